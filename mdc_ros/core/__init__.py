@@ -1,0 +1,63 @@
+"""The mathematics of Modular Decentralised Control, numpy only (no ROS, no physics engine).
+
+>>> import numpy as np
+>>> from mdc_ros.core import Chain, simulate
+>>> run = simulate(Chain([100.0, 100.0, 100.0]), np.radians([-1.0, 0.0, 0.0]), [0.0, 100.0])
+>>> run.converged
+True
+"""
+
+from .equilibria import (
+    Equilibrium,
+    collinear_configurations,
+    equilibria,
+    equilibrium_type,
+    goal_configurations,
+)
+from .kinematics import Chain, bearing, perp
+from .law import (
+    DEGENERATE_DISTANCE,
+    check_goal,
+    mdc_error,
+    mdc_field,
+    mdc_step,
+    system_matrix,
+    wrap_angle,
+)
+from .modes import Modes, classify, eigenvalues, modes, reduced_matrix, sort_order
+from .simulate import (
+    SampledInstabilityWarning,
+    Trajectory,
+    default_dt,
+    simulate,
+    stable_gain_dt,
+)
+
+__all__ = [
+    'Chain',
+    'DEGENERATE_DISTANCE',
+    'Equilibrium',
+    'Modes',
+    'SampledInstabilityWarning',
+    'Trajectory',
+    'bearing',
+    'check_goal',
+    'classify',
+    'collinear_configurations',
+    'default_dt',
+    'eigenvalues',
+    'equilibria',
+    'equilibrium_type',
+    'goal_configurations',
+    'mdc_error',
+    'mdc_field',
+    'mdc_step',
+    'modes',
+    'perp',
+    'reduced_matrix',
+    'simulate',
+    'sort_order',
+    'stable_gain_dt',
+    'system_matrix',
+    'wrap_angle',
+]

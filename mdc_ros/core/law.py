@@ -1,0 +1,124 @@
+"""The MDC law (paper eqs. 1-6) and its analytic linearisation, the system matrix A (eqs. 7-11).
+
+Module i sits at joint i, i.e. at point ``p_{i-1}`` of the chain. It sees two directions: to
+the goal, ``g - p_{i-1}``, and to the end effector, ``e - p_{i-1}``. Its error is the signed angle
+from the effector direction to the goal direction, wrapped to (-pi, pi] (the paper's
+``iθ_g - iθ_e``; the module's own frame rotation cancels in the difference). The law turns the
+joint to close that angle: ``theta_dot_i = gain * error_i``.
+
+Where a module has no view (the goal or the effector lies on its own joint, within
+``DEGENERATE_DISTANCE * reach``) its error is defined as 0: the module holds its joint, since no
+direction can be compared. ``system_matrix`` marks such rows with NaN, because A does not exist
+there.
+"""
+
+import numpy as np
+
+from ._checks import finite_array, positive_scalar
+from .kinematics import bearing
+
+DEGENERATE_DISTANCE = 1e-9
+"""A view is undefined when goal or effector is closer than this times the reach to the joint."""
+
+
+def wrap_angle(angle):
+    """Wrap angles (rad) to (-pi, pi].
+
+    >>> float(wrap_angle(-np.pi)), float(wrap_angle(3 * np.pi / 2))
+    (3.141592653589793, -1.5707963267948966)
+    """
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
+
+
+def check_goal(goal):
+    """Return ``goal`` as a finite float array of shape (2,) or (..., 2), or raise ValueError."""
+    return finite_array('goal', goal, 2)
+
+
+def _views(chain, theta, goal):
+    """Vectors from every joint to the goal and to the effector, each (..., n, 2)."""
+    points = chain.points(theta)
+    joints = points[..., :-1, :]
+    to_goal = check_goal(goal)[..., None, :] - joints
+    to_effector = points[..., -1:, :] - joints
+    return joints, to_goal, to_effector
+
+
+def _undefined(chain, to_goal, to_effector):
+    """(..., n) True where module i has no view of the goal or of the effector."""
+    limit = DEGENERATE_DISTANCE * chain.reach
+    return (np.linalg.norm(to_goal, axis=-1) <= limit) | (
+        np.linalg.norm(to_effector, axis=-1) <= limit
+    )
+
+
+def mdc_error(chain, theta, goal):
+    """Each module's own view error, rad, wrapped to (-pi, pi]; shape (..., n).
+
+    Parameters
+    ----------
+    chain : Chain
+    theta : array_like, shape (..., n)
+        Joint angles, rad (paper convention).
+    goal : array_like, shape (2,) or (..., 2)
+        Goal in the base frame, same length unit as the chain.
+
+    Examples
+    --------
+    >>> from mdc_ros.core import Chain
+    >>> mdc_error(Chain([1.0]), [0.0], [1.0, 0.0])   # goal 90 deg clockwise of the arm
+    array([1.57079633])
+    """
+    _, to_goal, to_effector = _views(chain, theta, goal)
+    error = wrap_angle(bearing(to_goal) - bearing(to_effector))
+    return np.where(_undefined(chain, to_goal, to_effector), 0.0, error)
+
+
+def mdc_field(chain, theta, goal, gain=1.0):
+    """Continuous law, eq. 6: ``theta_dot = gain * error`` (rad/s), shape (..., n)."""
+    return positive_scalar('gain', gain) * mdc_error(chain, theta, goal)
+
+
+def mdc_step(chain, theta, goal, gain=1.0, dt=0.01):
+    """Discrete law, eq. 1: one Euler step ``theta + dt * gain * error``.
+
+    Angles are not wrapped: a joint is continuous, its angle is the one the encoder counts.
+    """
+    dt = positive_scalar('dt', dt)
+    theta = chain.check_theta(theta)
+    return theta + dt * mdc_field(chain, theta, goal, gain)
+
+
+def system_matrix(chain, theta, goal, gain=1.0):
+    """The system matrix A = d(mdc_field)/d(theta), analytic for every n; shape (..., n, n).
+
+    With ``v_i = g - p_{i-1}`` (goal seen from joint i) and ``w_i = e - p_{i-1}`` (effector seen
+    from joint i), and the bearing derivative ``d bearing(v) = (v . dv_perp) / |v|^2``:
+
+    - ``k < i`` (joint k upstream of module i): the whole subchain beyond joint i turns rigidly,
+      so the effector bearing changes by 1, while joint i moves past the fixed goal:
+      ``A_ik = -gain * (1 + v_i . (p_{i-1} - p_{k-1}) / |v_i|^2)``;
+    - ``k >= i``: module i does not move, only the effector does:
+      ``A_ik = -gain * (w_i . w_k) / |w_i|^2``, so ``A_ii = -gain`` (eq. 11's diagonal).
+
+    Rows of modules without a view (see ``mdc_error``) are NaN: A does not exist there.
+    Discontinuities of the wrapped error (a module seeing the goal exactly behind the effector)
+    do not affect A, which is the derivative of the smooth branch on either side.
+    """
+    gain = positive_scalar('gain', gain)
+    joints, to_goal, to_effector = _views(chain, theta, goal)
+    n = chain.n
+    joint_offsets = joints[..., :, None, :] - joints[..., None, :, :]  # p_{i-1} - p_{k-1}
+    with np.errstate(divide='ignore', invalid='ignore'):
+        goal_term = (
+            np.einsum('...id,...ikd->...ik', to_goal, joint_offsets)
+            / np.sum(to_goal**2, axis=-1)[..., :, None]
+        )
+        effector_term = (
+            np.einsum('...id,...kd->...ik', to_effector, to_effector)
+            / np.sum(to_effector**2, axis=-1)[..., :, None]
+        )
+    upstream = np.tril(np.ones((n, n), dtype=bool), k=-1)
+    a = -gain * np.where(upstream, 1.0 + goal_term, effector_term)
+    undefined = _undefined(chain, to_goal, to_effector)
+    return np.where(undefined[..., :, None], np.nan, a)

@@ -1,0 +1,183 @@
+"""Eigen-analysis of the linearised loop: which modes are stable, which move the effector.
+
+At a configuration ``theta`` the loop linearises to ``d(delta theta)/dt = A delta theta``. Each
+eigenpair ``(lambda, v)`` of A is a mode; ``|J v|`` says how much that mode moves the end
+effector. At the goal A has rank 2 and ``null(A) = null(J)``: two modes move the effector and
+must be stable, the other n-2 are marginal self-motions (the paper's section 4).
+
+The discrete law (eq. 1) is the Euler step of that loop, so each mode is also a sampled mode
+with multiplier ``mu = 1 + dt * lambda`` (A already carries the gain, so this is the paper's
+``1 + gain * dt * lambda`` of the gain-1 matrix); the sampled loop is stable in a mode when
+``|mu| < 1``.
+
+Classification tolerance: a mode is *marginal* when ``|Re lambda| <= tol * gain`` and
+*oscillatory* when ``|Im lambda| > tol * gain``; it *moves the effector* when the effector speed
+of its unit eigenvector, relative to the largest the chain can give (``|J v| / ||J||_2``), exceeds
+``motion_tol``. The defaults (1e-6) suit exact configurations; a run stopped within a distance
+``d`` of the goal perturbs the marginal eigenvalues by about ``d / reach``, so pass a ``tol``
+above that (the monitor uses 1e-3).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import positive_scalar
+from .law import system_matrix
+
+STABILITY = ('stable', 'marginal', 'unstable')
+
+
+def _live_joints(chain, locked):
+    locked = sorted({int(k) for k in np.atleast_1d(np.asarray(locked, dtype=int))})
+    if any(k < 0 or k >= chain.n for k in locked):
+        raise ValueError(f'locked joints must be indices in 0..{chain.n - 1}, got {locked}')
+    return np.array([k for k in range(chain.n) if k not in locked], dtype=int)
+
+
+def reduced_matrix(chain, theta, goal, gain=1.0, locked=()):
+    """A of the live modules only, with the ``locked`` (0-based) joints held fixed.
+
+    Returns ``(A_live, live)``: the (..., m, m) matrix and the m live joint indices.
+    """
+    live = _live_joints(chain, locked)
+    a = system_matrix(chain, theta, goal, gain)
+    return a[..., live[:, None], live[None, :]], live
+
+
+def sort_order(eigenvalues):
+    """Order of the documented sort: real part descending (least stable first), then imag."""
+    eigenvalues = np.asarray(eigenvalues)
+    return np.lexsort((-eigenvalues.imag, -eigenvalues.real), axis=-1)
+
+
+def eigenvalues(chain, theta, goal, gain=1.0, locked=()):
+    """Eigenvalues of A for one or many configurations, (..., m) complex, sorted.
+
+    Vectorised over the leading axes of ``theta``: this is what figures and benchmarks call
+    over grids of configurations. Configurations where A does not exist give NaN rows.
+    """
+    a, _ = reduced_matrix(chain, theta, goal, gain, locked)
+    finite = np.all(np.isfinite(a), axis=(-2, -1))
+    safe = np.where(finite[..., None, None], a, 0.0)
+    values = np.linalg.eigvals(safe)
+    values = np.take_along_axis(values, sort_order(values), axis=-1)
+    return np.where(finite[..., None], values, np.nan + 0j)
+
+
+def classify(values, gain=1.0, tol=1e-6):
+    """Stability of each eigenvalue ('stable', 'marginal', 'unstable'), and if it oscillates."""
+    values = np.asarray(values, dtype=complex)
+    limit = tol * gain
+    stability = np.where(
+        values.real < -limit, 'stable', np.where(values.real > limit, 'unstable', 'marginal')
+    )
+    return stability, np.abs(values.imag) > limit
+
+
+@dataclass(frozen=True, eq=False)
+class Modes:
+    """The modes of A at one configuration; arrays are indexed by mode, in sorted order.
+
+    Attributes
+    ----------
+    eigenvalues : (m,) complex, 1/s
+    eigenvectors : (n, m) complex, unit columns over all n joints (zero on locked joints)
+    effector_motion : (m,) float in [0, 1], ``|J v| / ||J||_2``
+    moves_effector : (m,) bool
+    stability : (m,) str, 'stable' | 'marginal' | 'unstable'
+    oscillatory : (m,) bool
+    multipliers : (m,) complex or None, ``1 + dt * lambda`` when ``dt`` was given
+    live : (m,) int, the 0-based joints the modes act on
+    """
+
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    effector_motion: np.ndarray
+    moves_effector: np.ndarray
+    stability: np.ndarray
+    oscillatory: np.ndarray
+    multipliers: np.ndarray | None
+    live: np.ndarray
+
+    @property
+    def classes(self):
+        """Per mode 'stable-real', 'unstable-oscillatory', ... (stability and oscillation)."""
+        return [
+            f'{s}-{"oscillatory" if o else "real"}'
+            for s, o in zip(self.stability, self.oscillatory, strict=True)
+        ]
+
+    def count(self, stability):
+        """How many modes have the given stability."""
+        return int(np.sum(self.stability == stability))
+
+    @property
+    def max_multiplier(self):
+        """Largest ``|1 + dt * lambda|`` over the non-marginal modes (None without dt).
+
+        Marginal modes sit on the unit circle by definition and decide nothing, so they are left
+        out; 0.0 when every mode is marginal.
+        """
+        if self.multipliers is None:
+            return None
+        decisive = np.abs(self.multipliers[self.stability != 'marginal'])
+        return float(decisive.max()) if decisive.size else 0.0
+
+    @property
+    def sampled_stable(self):
+        """True when every non-marginal mode of the sampled loop lies inside the unit circle."""
+        return None if self.multipliers is None else self.max_multiplier < 1.0
+
+
+def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=1e-6):
+    """Eigenvalues, eigenvectors and effector motion of every mode of A at ``theta``.
+
+    Parameters
+    ----------
+    chain, theta, goal, gain
+        As for ``system_matrix``; ``theta`` is a single configuration, shape (n,).
+    dt : float, optional
+        Control period, s: adds the sampled-loop multipliers ``1 + dt * lambda``.
+    locked : sequence of int
+        0-based joints held fixed (braked); the modes are those of the reduced system.
+    tol, motion_tol : float
+        Classification tolerances, see the module docstring.
+
+    Raises
+    ------
+    ValueError
+        On bad input, or where A does not exist (a module has no view).
+
+    Examples
+    --------
+    >>> from mdc_ros.core import Chain
+    >>> from mdc_ros.core.equilibria import goal_configurations
+    >>> chain = Chain([100.0, 100.0, 100.0])
+    >>> theta = goal_configurations(chain, [0.0, 100.0], samples=1, seed=0)[0]
+    >>> m = modes(chain, theta, [0.0, 100.0])
+    >>> m.count('stable'), m.count('marginal'), int(m.moves_effector.sum())
+    (2, 1, 2)
+    """
+    gain = positive_scalar('gain', gain)
+    theta = chain.check_theta(theta)
+    if theta.ndim != 1:
+        raise ValueError(f'modes takes one configuration of shape ({chain.n},), got {theta.shape}')
+    a, live = reduced_matrix(chain, theta, goal, gain, locked)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(
+            f'A does not exist at theta={theta.tolist()}: the goal or the effector lies on a joint'
+        )
+    values, vectors = np.linalg.eig(a)
+    order = sort_order(values)
+    values, vectors = values[order], vectors[:, order]
+    full = np.zeros((chain.n, live.size), dtype=complex)
+    full[live] = vectors
+    jac = chain.jacobian(theta)
+    scale = max(np.linalg.norm(jac, 2), np.finfo(float).tiny)
+    motion = np.linalg.norm(jac @ full, axis=0) / scale
+    stability, oscillatory = classify(values, gain, tol)
+    multipliers = None if dt is None else 1.0 + positive_scalar('dt', dt) * values
+    return Modes(
+        values, full, motion, motion > motion_tol, stability, oscillatory, multipliers, live
+    )

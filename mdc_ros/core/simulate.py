@@ -1,0 +1,187 @@
+"""The discrete MDC loop (eq. 1) run to the goal, with its eigenvalues recorded along the way.
+
+Sampling and stability. Eq. 1 is an Euler step, stable in a mode only when
+``|1 + dt * lambda| < 1``. At any configuration on the goal the two non-zero eigenvalues are
+``-gain`` times those of ``sum_i u_i u_i^T`` (one unit vector ``u_i`` per module), so they lie in
+``[-gain * n, 0]`` and add up to ``-gain * n``. Hence a fixed ``gain * dt`` that is fine for three
+modules diverges for long chains: above ``gain * dt = 4 / n`` every goal configuration is
+unstable as sampled, and ``gain * dt <= 1 / n`` keeps every multiplier there in ``[0, 1]``
+(no overshoot). The default period is therefore ``default_dt(n, gain) = min(0.01, 1 / (gain * n))``
+and ``simulate`` warns with ``SampledInstabilityWarning`` the first time a non-marginal
+multiplier leaves the unit circle.
+"""
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import positive_scalar
+from .law import check_goal, mdc_field
+from .modes import _live_joints, classify, eigenvalues
+
+DEFAULT_PERIOD = 0.01
+"""Default control period, s (100 Hz), used while it keeps the sampled loop stable."""
+
+
+class SampledInstabilityWarning(RuntimeWarning):
+    """The sampled loop (eq. 1) has a mode outside the unit circle: gain * dt is too large."""
+
+
+def default_dt(n, gain=1.0):
+    """Default control period, s: ``min(0.01, 1 / (gain * n))`` (see the module docstring)."""
+    return min(DEFAULT_PERIOD, 1.0 / (positive_scalar('gain', gain) * int(n)))
+
+
+def stable_gain_dt(n):
+    """The largest ``gain * dt`` that keeps every goal configuration stable as sampled: 2 / n."""
+    return 2.0 / int(n)
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A run of the discrete law. Arrays have one row per sample, T = steps + 1.
+
+    Attributes
+    ----------
+    t : (T,) s;  theta : (T, n) rad;  effector : (T, 2);  distance : (T,) effector to goal
+    eigenvalues : (T, m) complex (sorted as ``modes``) or None when not recorded
+    max_multiplier : (T,) largest ``|1 + dt lambda|`` over the non-marginal modes, or None
+    reason : 'converged' | 'settled' | 'horizon'
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    effector: np.ndarray
+    distance: np.ndarray
+    eigenvalues: np.ndarray | None
+    max_multiplier: np.ndarray | None
+    reason: str
+    dt: float
+    gain: float
+    goal: np.ndarray
+    locked: tuple
+
+    @property
+    def converged(self):
+        return self.reason == 'converged'
+
+    @property
+    def steps(self):
+        return self.t.size - 1
+
+    @property
+    def final(self):
+        """Final joint angles, (n,) rad."""
+        return self.theta[-1]
+
+
+def simulate(
+    chain,
+    theta0,
+    goal,
+    gain=1.0,
+    dt=None,
+    *,
+    tol=1e-3,
+    max_steps=20000,
+    locked=(),
+    record_eigs=True,
+    settle_speed=1e-9,
+    progress=None,
+):
+    """Run eq. 1 from ``theta0`` until the effector is within ``tol`` of the goal.
+
+    Parameters
+    ----------
+    chain : Chain
+    theta0 : array_like, shape (n,)
+        Initial angles, rad.
+    goal : array_like, shape (2,)
+    gain : float
+        The paper's r, 1/s.
+    dt : float, optional
+        Control period, s; default ``default_dt(n, gain)``.
+    tol : float
+        Stop when the effector is this close to the goal (chain length unit).
+    max_steps : int
+        Horizon.
+    locked : sequence of int
+        0-based joints that are braked: they keep their angle, the others run the law.
+    record_eigs : bool
+        Record A's eigenvalues (of the live joints) at every sample.
+    settle_speed : float
+        Stop as 'settled' when every joint moves slower than this (rad/s) away from the goal.
+    progress : callable, optional
+        Called as ``progress(step, distance)`` every 1000 steps.
+
+    Returns
+    -------
+    Trajectory
+    """
+    gain = positive_scalar('gain', gain)
+    dt = default_dt(chain.n, gain) if dt is None else positive_scalar('dt', dt)
+    theta = chain.check_theta(theta0, 'theta0').copy()
+    if theta.ndim != 1:
+        raise ValueError(f'theta0 must have shape ({chain.n},), got {theta.shape}')
+    goal = check_goal(goal)
+    if goal.shape != (2,):
+        raise ValueError(f'goal must have shape (2,), got {goal.shape}')
+    max_steps = int(max_steps)
+    if max_steps < 0:
+        raise ValueError(f'max_steps must be >= 0, got {max_steps}')
+    live = _live_joints(chain, locked)
+    moving = np.zeros(chain.n)
+    moving[live] = 1.0
+
+    thetas = [theta.copy()]
+    reason = 'horizon'
+    for step in range(max_steps + 1):
+        distance = np.linalg.norm(chain.effector(theta) - goal)
+        if distance <= tol:
+            reason = 'converged'
+            break
+        if step == max_steps:
+            break
+        velocity = moving * mdc_field(chain, theta, goal, gain)
+        if np.max(np.abs(velocity)) < settle_speed:
+            reason = 'settled'
+            break
+        theta = theta + dt * velocity
+        thetas.append(theta.copy())
+        if progress is not None and step % 1000 == 0:
+            progress(step, distance)
+
+    thetas = np.array(thetas)
+    effector = chain.effector(thetas)
+    values = multipliers = None
+    if record_eigs:
+        values = eigenvalues(chain, thetas, goal, gain, locked=tuple(int(k) for k in locked))
+        stability, _ = classify(values, gain)
+        sampled = np.abs(1.0 + dt * values)
+        multipliers = np.max(np.where(stability == 'marginal', 0.0, sampled), axis=-1)
+        # Only modes the continuous loop calls stable can be lost to sampling alone.
+        lost = np.any((stability == 'stable') & (sampled >= 1.0), axis=-1)
+        unstable = np.flatnonzero(lost)
+        if unstable.size:
+            warnings.warn(
+                f'sampled loop unstable: gain*dt = {gain * dt:.4g} puts a stable mode at '
+                f'|1 + dt*lambda| = {multipliers[unstable[0]]:.4g} >= 1 at step {unstable[0]} '
+                f'(n = {chain.n}; gain*dt <= {stable_gain_dt(chain.n):.4g} keeps every goal '
+                f'configuration stable, the default is {default_dt(chain.n, gain) * gain:.4g})',
+                SampledInstabilityWarning,
+                stacklevel=2,
+            )
+    return Trajectory(
+        t=dt * np.arange(thetas.shape[0]),
+        theta=thetas,
+        effector=effector,
+        distance=np.linalg.norm(effector - goal, axis=-1),
+        eigenvalues=values,
+        max_multiplier=multipliers,
+        reason=reason,
+        dt=dt,
+        gain=gain,
+        goal=goal,
+        locked=tuple(sorted(set(range(chain.n)) - set(live.tolist()))),
+    )

@@ -1,0 +1,38 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'mdc_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='mdc_ros maintainers',
+    maintainer_email='maintainers@mdc-ros.invalid',
+    description='Modular Decentralised Control for n-module hyper-redundant manipulators',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            # ROS executables (`ros2 run mdc_ros <name>`)
+            'module_node = mdc_ros.nodes.module:main',
+            'physics_node = mdc_ros.nodes.physics:main',
+            'monitor_node = mdc_ros.nodes.monitor:main',
+            # user commands
+            'mdc-launch = mdc_ros.launch:main',
+            'mdc-goal = mdc_ros.nodes.goal:main',
+            'mdc-echo = mdc_ros.nodes.echo:main',
+            'mdc-analysis = mdc_ros.analysis.cli:main',
+            'mdc-bench = mdc_ros.bench:main',
+            'mdc-sim = mdc_ros.core.cli:main',
+        ],
+    },
+)
