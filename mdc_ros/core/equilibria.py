@@ -50,6 +50,7 @@ class Equilibrium:
     type : 'stable' | 'saddle' | 'unstable' | 'marginal' | 'undefined' (from the eigenvalues;
         'stable' allows marginal modes, as on the goal set)
     distance : effector to goal
+    collinear : True for the 2^n collinear candidates, False for samples of the goal set
     """
 
     theta: np.ndarray
@@ -57,6 +58,7 @@ class Equilibrium:
     eigenvalues: np.ndarray
     type: str
     distance: float
+    collinear: bool
 
     @property
     def is_equilibrium(self):
@@ -178,12 +180,13 @@ def equilibria(chain, goal, gain=1.0, *, box=False, goal_samples=None, seed=0, t
     values = eigenvalues(chain, configurations, goal, gain)
     distances = np.linalg.norm(chain.effector(configurations) - goal, axis=-1)
     result = []
-    for theta, kind, vals, dist in zip(configurations, kinds, values, distances, strict=True):
-        copies = _expand_box(theta) if box else [theta]
-        for copy in copies:
-            result.append(
-                Equilibrium(copy, kind, vals, equilibrium_type(vals, gain, tol), float(dist))
-            )
+    for index, (theta, kind, vals, dist) in enumerate(
+        zip(configurations, kinds, values, distances, strict=True)
+    ):
+        fixed_point_type = equilibrium_type(vals, gain, tol)
+        collinear = index < candidates.shape[0]
+        for copy in _expand_box(theta) if box else [theta]:
+            result.append(Equilibrium(copy, kind, vals, fixed_point_type, float(dist), collinear))
     return result
 
 

@@ -46,7 +46,8 @@ class Trajectory:
     ----------
     t : (T,) s;  theta : (T, n) rad;  effector : (T, 2);  distance : (T,) effector to goal
     eigenvalues : (T, m) complex (sorted as ``modes``) or None when not recorded
-    max_multiplier : (T,) largest ``|1 + dt lambda|`` over the non-marginal modes, or None
+    max_multiplier : (T,) largest ``|1 + dt lambda|`` over the non-marginal modes, or None;
+        a mode counts as marginal when ``|Re lambda| <= gain * max(1e-6, 10 tol / reach)``
     reason : 'converged' | 'settled' | 'horizon'
     """
 
@@ -157,7 +158,8 @@ def simulate(
     values = multipliers = None
     if record_eigs:
         values = eigenvalues(chain, thetas, goal, gain, locked=tuple(int(k) for k in locked))
-        stability, _ = classify(values, gain)
+        # Near the goal the self-motion modes are perturbed by about distance / reach.
+        stability, _ = classify(values, gain, max(1e-6, 10.0 * tol / chain.reach))
         sampled = np.abs(1.0 + dt * values)
         multipliers = np.max(np.where(stability == 'marginal', 0.0, sampled), axis=-1)
         # Only modes the continuous loop calls stable can be lost to sampling alone.

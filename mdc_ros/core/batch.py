@@ -1,0 +1,150 @@
+"""The discrete MDC loop (eq. 1) for many runs at once, vectorised over the runs.
+
+``simulate`` follows one run and records everything; maps over thousands of starting
+configurations need the same loop for a batch. ``simulate_batch`` steps every run that is still
+going with one numpy call per step and freezes each run the step it stops, with the same stop
+rules as ``simulate`` (converged within ``tol``, settled below ``settle_speed``, or horizon).
+
+>>> import numpy as np
+>>> from mdc_ros.core import Chain
+>>> run = simulate_batch(Chain([100.0] * 3), np.radians([[-1.0, 0.0, 0.0]]), [0.0, 100.0])
+>>> run.reason.tolist(), run.steps.tolist()
+(['converged'], [807])
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import positive_scalar
+from .law import check_goal, mdc_field
+from .modes import _live_joints
+from .simulate import default_dt
+
+
+@dataclass(frozen=True, eq=False)
+class BatchRun:
+    """Runs of the discrete law from B starts. Arrays have one row per run.
+
+    Attributes
+    ----------
+    theta : (B, n) rad, final angles (unwrapped, as the joints count them)
+    steps : (B,) int, Euler steps taken
+    reason : (B,) str, 'converged' | 'settled' | 'horizon'
+    distance : (B,) final effector-to-goal distance (chain length unit)
+    path : (S, B, n) rad or None, the angles every ``record_every`` steps (frozen after a stop)
+    path_steps : (S,) int or None, the step index of each recorded sample
+    dt, gain, tol : float, the period (s), gain (1/s) and stop distance used
+    """
+
+    theta: np.ndarray
+    steps: np.ndarray
+    reason: np.ndarray
+    distance: np.ndarray
+    path: np.ndarray | None
+    path_steps: np.ndarray | None
+    dt: float
+    gain: float
+    tol: float
+
+    @property
+    def converged(self):
+        """(B,) bool, True for runs that reached the goal within ``tol``."""
+        return self.reason == 'converged'
+
+
+def simulate_batch(
+    chain,
+    theta0,
+    goal,
+    gain=1.0,
+    dt=None,
+    *,
+    tol=1e-3,
+    max_steps=20000,
+    locked=(),
+    settle_speed=1e-9,
+    record_every=0,
+    progress=None,
+):
+    """Run eq. 1 from every row of ``theta0`` until each effector is within ``tol`` of its goal.
+
+    Parameters
+    ----------
+    chain : Chain
+    theta0 : array_like, shape (B, n)
+        Initial angles, rad.
+    goal : array_like, shape (2,) or (B, 2)
+        One goal for all runs or one per run.
+    gain : float
+        The paper's r, 1/s.
+    dt : float, optional
+        Control period, s; default ``default_dt(n, gain)``.
+    tol : float
+        Stop distance to the goal (chain length unit).
+    max_steps : int
+        Horizon, steps.
+    locked : sequence of int
+        0-based joints held fixed in every run.
+    settle_speed : float
+        A run stops as 'settled' when every joint moves slower than this, rad/s.
+    record_every : int
+        Record the angles of every run every this many steps (0: do not record).
+    progress : callable, optional
+        Called as ``progress(step, running)`` every 200 steps.
+
+    Returns
+    -------
+    BatchRun
+    """
+    gain = positive_scalar('gain', gain)
+    dt = default_dt(chain.n, gain) if dt is None else positive_scalar('dt', dt)
+    theta = chain.check_theta(theta0, 'theta0').copy()
+    if theta.ndim != 2:
+        raise ValueError(f'theta0 must have shape (B, {chain.n}), got {theta.shape}')
+    batch = theta.shape[0]
+    goal = np.broadcast_to(check_goal(goal), (batch, 2)).copy()
+    max_steps = int(max_steps)
+    if max_steps < 0:
+        raise ValueError(f'max_steps must be >= 0, got {max_steps}')
+    record_every = int(record_every)
+    moving = np.zeros(chain.n)
+    moving[_live_joints(chain, locked)] = 1.0
+
+    steps = np.zeros(batch, dtype=int)
+    reason = np.full(batch, 'horizon', dtype=object)
+    running = np.arange(batch)
+    path, path_steps = [], []
+    for step in range(max_steps + 1):
+        if record_every and step % record_every == 0:
+            path.append(theta.copy())
+            path_steps.append(step)
+        if running.size == 0:
+            break
+        current = theta[running]
+        distance = np.linalg.norm(chain.effector(current) - goal[running], axis=-1)
+        arrived = distance <= tol
+        velocity = moving * mdc_field(chain, current, goal[running], gain)
+        still = ~arrived & (np.max(np.abs(velocity), axis=-1) < settle_speed)
+        reason[running[arrived]] = 'converged'
+        reason[running[still]] = 'settled'
+        going = ~(arrived | still)
+        if step == max_steps:
+            break
+        running, velocity = running[going], velocity[going]
+        theta[running] += dt * velocity
+        steps[running] += 1
+        if progress is not None and step % 200 == 0:
+            progress(step, running.size)
+    final_distance = np.linalg.norm(chain.effector(theta) - goal, axis=-1)
+    return BatchRun(
+        theta=theta,
+        steps=steps,
+        reason=reason.astype(str),
+        distance=final_distance,
+        path=np.array(path) if record_every else None,
+        path_steps=np.array(path_steps) if record_every else None,
+        dt=dt,
+        gain=gain,
+        tol=float(tol),
+    )
