@@ -13,9 +13,9 @@ with multiplier ``mu = 1 + dt * lambda`` (A already carries the gain, so this is
 Classification tolerance: a mode is *marginal* when ``|Re lambda| <= tol * gain`` and
 *oscillatory* when ``|Im lambda| > tol * gain``; it *moves the effector* when the effector speed
 of its unit eigenvector, relative to the largest the chain can give (``|J v| / ||J||_2``), exceeds
-``motion_tol``. The defaults (1e-6) suit exact configurations; a run stopped within a distance
-``d`` of the goal perturbs the marginal eigenvalues by about ``d / reach``, so pass a ``tol``
-above that (the monitor uses 1e-3).
+``motion_tol`` (by default equal to ``tol``). The default (1e-6) suits exact configurations; a
+run stopped within a distance ``d`` of the goal perturbs the marginal eigenvalues by about
+``d / reach``, so pass a ``tol`` above that (the monitor uses 1e-3).
 """
 
 from dataclasses import dataclass
@@ -130,7 +130,7 @@ class Modes:
         return None if self.multipliers is None else self.max_multiplier < 1.0
 
 
-def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=1e-6):
+def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
     """Eigenvalues, eigenvectors and effector motion of every mode of A at ``theta``.
 
     Parameters
@@ -142,7 +142,7 @@ def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_
     locked : sequence of int
         0-based joints held fixed (braked); the modes are those of the reduced system.
     tol, motion_tol : float
-        Classification tolerances, see the module docstring.
+        Classification tolerances, see the module docstring; ``motion_tol`` defaults to ``tol``.
 
     Raises
     ------
@@ -178,6 +178,5 @@ def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_
     motion = np.linalg.norm(jac @ full, axis=0) / scale
     stability, oscillatory = classify(values, gain, tol)
     multipliers = None if dt is None else 1.0 + positive_scalar('dt', dt) * values
-    return Modes(
-        values, full, motion, motion > motion_tol, stability, oscillatory, multipliers, live
-    )
+    moves = motion > (tol if motion_tol is None else motion_tol)
+    return Modes(values, full, motion, moves, stability, oscillatory, multipliers, live)

@@ -1,0 +1,74 @@
+"""`mdc-sim`: run the core's discrete MDC loop (no ROS) and print the result.
+
+mdc-sim                                  # the paper's three-module arm to (0, 100)
+mdc-sim --modules 6 --goal 120 250 --initial 10 -20 0 0 0 0
+"""
+
+import argparse
+import sys
+import warnings
+
+import numpy as np
+
+from . import Chain, modes, simulate
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog='mdc-sim', description=__doc__.splitlines()[0])
+    parser.add_argument('--modules', type=int, help='number of modules n (default 3)')
+    parser.add_argument('--lengths', type=float, nargs='+', help='link lengths (default 100 each)')
+    parser.add_argument('--goal', type=float, nargs=2, default=[0.0, 100.0], metavar=('X', 'Y'))
+    parser.add_argument(
+        '--initial', type=float, nargs='+', help='initial angles, degrees (default -1, 0, ..., 0)'
+    )
+    parser.add_argument('--gain', type=float, default=1.0, help="the paper's r, 1/s")
+    parser.add_argument(
+        '--dt', type=float, help='control period, s (default min(0.01, 1/(gain n)))'
+    )
+    parser.add_argument('--tol', type=float, default=1e-3, help='goal tolerance, length units')
+    parser.add_argument('--max-steps', type=int, default=100000)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        modules = 3 if args.modules is None else args.modules
+        lengths = args.lengths or [100.0] * max(modules, 0)
+        if args.modules is not None and len(lengths) != args.modules:
+            raise ValueError(f'--lengths has {len(lengths)} values for {args.modules} modules')
+        chain = Chain(lengths)
+        initial = args.initial or [-1.0] + [0.0] * (chain.n - 1)
+        if len(initial) != chain.n:
+            raise ValueError(f'--initial needs {chain.n} angles, got {len(initial)}')
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            run = simulate(
+                chain, np.radians(initial), args.goal, args.gain, args.dt,
+                tol=args.tol, max_steps=args.max_steps,
+            )  # fmt: skip
+    except ValueError as error:
+        print(f'mdc-sim: {error}', file=sys.stderr)
+        return 2
+    for warning in caught:
+        print(f'warning: {warning.message}', file=sys.stderr)
+    final = modes(chain, run.final, args.goal, args.gain, dt=run.dt, tol=1e-3)
+    print(f'chain: {chain.n} modules, lengths {chain.lengths.tolist()}, goal {args.goal}')
+    print(f'gain {run.gain:g} 1/s, dt {run.dt:g} s (gain*dt = {run.gain * run.dt:.4g})')
+    print(
+        f'result: {run.reason} after {run.steps} steps ({run.t[-1]:.2f} s), '
+        f'distance to goal {run.distance[-1]:.3g}'
+    )
+    print('final angles (deg): ' + ', '.join(f'{a:.3f}' for a in np.degrees(run.final)))
+    print('final effector: ' + ', '.join(f'{v:.4f}' for v in run.effector[-1]))
+    for value, kind, moves in zip(
+        final.eigenvalues, final.classes, final.moves_effector, strict=True
+    ):
+        effect = 'moves the effector' if moves else 'self-motion (effector still)'
+        print(f'  eigenvalue {value.real:+.5f} {value.imag:+.5f}j  {kind:<22} {effect}')
+    print(f'largest sampled multiplier |1 + dt lambda|: {final.max_multiplier:.6f}')
+    return 0 if run.converged else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
