@@ -1,0 +1,41 @@
+# mdc_ros runtime parameters: a standard ROS 2 parameter file.
+#   ros2 run mdc_ros physics_node --ros-args -r __ns:=/mdc --params-file config/mdc.yaml
+#   mdc-launch --params-file config/mdc.yaml
+# Units: lengths and positions in the chain unit, mm for the paper's arm (every ROS topic uses
+# it too; only the PyBullet world is in metres, via length_scale); angles rad; times s;
+# rates Hz. Every value here is the built-in default (mdc_ros/nodes/params.py); doubles must be
+# written with a decimal point (100.0, not 100).
+
+/**:
+  ros__parameters:
+    n_modules: 3                     # number of modules n (one module node each), 1..64
+    lengths: [100.0, 100.0, 100.0]   # link lengths, mm, n entries, each > 0
+    gain: 1.0                        # the paper's gain r, 1/s: command = gain * view error
+    dt: 0.01                         # control period, s (100 Hz; the lockstep step of eq. 1)
+    mode: lockstep                   # lockstep (eq. 1 exactly) | realtime (free running)
+    command_timeout: 0.25            # watchdog: brake a joint whose command is older, s
+    goal_tolerance: 0.001            # goal reached within this distance, mm
+
+/mdc/physics:
+  ros__parameters:
+    initial: [-0.017453292519943295, 0.0, 0.0]   # initial angles, rad: the paper's (-1, 0, 0) deg
+    goal: [0.0, 100.0]               # initial goal (x, y) in base_link, mm
+    state_rate: 100.0                # realtime: engine step and /joint_states rate, Hz
+    substeps: 4                      # engine steps per physics step
+    max_joint_speed: 10.0            # commands clamped to +- this, rad/s
+    max_joint_force: 10.0            # motor and brake torque limit, N m
+    link_mass: 0.1                   # mass of each link, kg
+    length_scale: 0.001              # metres per mm in the PyBullet world, m
+    gravity: 9.81                    # along -z, the joint axes (horizontal arm), m/s^2
+    gui: false                       # true opens the PyBullet GUI
+    startup_timeout: 30.0            # lockstep: wait this long for every module, s
+    marker_rate: 10.0                # /mdc/markers rate, Hz of (sim) time
+    wait_for: ''                     # lockstep: extra /joint_states readers to wait for
+
+# /mdc/module_<i>: index (1..n) is set per module by the launcher (-p index:=<i>); a section
+# such as /mdc/module_2: ros__parameters: {gain: 0.5} would give that module its own values.
+
+/mdc/monitor:
+  ros__parameters:
+    classify_tol: 0.001              # marginal when |re| <= tol * gain, oscillatory |im| > it
+    motion_tol: 0.001                # a mode moves the effector when |J v| / ||J|| > this

@@ -1,0 +1,1 @@
+"""Thin rclpy nodes of the MDC runtime: module, physics, monitor, and the goal/echo CLIs."""

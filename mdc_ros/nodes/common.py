@@ -1,0 +1,39 @@
+"""Small helpers the nodes share: reading joint states by name, stamps, goal messages."""
+
+import math
+
+import numpy as np
+
+
+def theta_by_name(msg, names):
+    """Angles of ``names`` from a sensor_msgs/JointState, (n,) rad, or a reason it is unusable."""
+    if len(msg.position) != len(msg.name):
+        return None, f'{len(msg.name)} names but {len(msg.position)} positions'
+    index = {name: k for k, name in enumerate(msg.name)}
+    missing = [name for name in names if name not in index]
+    if missing:
+        return None, f'no position for {missing}'
+    theta = np.array([msg.position[index[name]] for name in names], dtype=float)
+    if not np.all(np.isfinite(theta)):
+        return None, f'non-finite positions {theta.tolist()}'
+    return theta, None
+
+
+def goal_of(msg):
+    """(x, y) of a geometry_msgs/PointStamped goal, or None with a reason when unusable."""
+    goal = (msg.point.x, msg.point.y)
+    if not all(math.isfinite(v) for v in goal):
+        return None, f'non-finite goal {goal}'
+    if msg.header.frame_id not in ('', 'base_link'):
+        return None, f"goal in frame '{msg.header.frame_id}', expected 'base_link'"
+    return np.array(goal, dtype=float), None
+
+
+def stamp_seconds(stamp):
+    """builtin_interfaces/Time to float seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def stamp_key(stamp):
+    """An exact, hashable key for a stamp."""
+    return (stamp.sec, stamp.nanosec)

@@ -1,0 +1,162 @@
+"""Monitor node ``/mdc/monitor``: A, its eigenvalues and eigenvectors, online.
+
+For every joint state it computes the modes of the live modules' system matrix (braked joints,
+heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` and publishes
+
+- ``/mdc/eigs`` (std_msgs/Float64MultiArray): one row per mode, columns ``re, im`` (1/s), layout
+  dims labelled ``mode`` and ``re_im``. Rows are sorted by real part descending (least stable
+  first), ties by imaginary part descending: ``core.sort_order``.
+- ``/mdc/stability`` (diagnostic_msgs/DiagnosticArray, stamped with the state it analysed): a
+  summary status ``mdc: stability`` (distance to goal, goal reached, locked and live joints,
+  the sampled-loop view max |1 + gain dt lambda| over the non-marginal modes) and one status
+  ``mdc: mode k`` per row of ``/mdc/eigs`` (re, im, class, moves_effector, effector_motion,
+  |multiplier| and the unit eigenvector over all n joints, zero on braked ones).
+
+It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
+"""
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+from ..core import Chain, modes
+from . import params, qos
+from .common import goal_of, theta_by_name
+
+
+def eigs_message(eigenvalues):
+    """Float64MultiArray of (m,) complex eigenvalues: m rows ``re, im``, labelled dims."""
+    m = len(eigenvalues)
+    layout = MultiArrayLayout(dim=[
+        MultiArrayDimension(label='mode', size=m, stride=2 * m),
+        MultiArrayDimension(label='re_im', size=2, stride=2),
+    ])
+    data = np.column_stack([np.real(eigenvalues), np.imag(eigenvalues)]).reshape(-1)
+    return Float64MultiArray(layout=layout, data=data.tolist())
+
+
+def eigs_from_message(msg):
+    """The (m,) complex eigenvalues of an ``/mdc/eigs`` message."""
+    rows = np.asarray(msg.data, dtype=float).reshape(-1, 2)
+    return rows[:, 0] + 1j * rows[:, 1]
+
+
+def format_vector(vector):
+    """A unit eigenvector over all n joints as text, ``[0.577, -0.577, ...]`` (complex if so)."""
+    if np.allclose(vector.imag, 0.0):
+        return '[' + ', '.join(f'{v:.6g}' for v in vector.real) + ']'
+    return '[' + ', '.join(f'{v.real:.6g}{v.imag:+.6g}j' for v in vector) + ']'
+
+
+def _values(pairs):
+    return [KeyValue(key=k, value=str(v)) for k, v in pairs.items()]
+
+
+class MonitorNode(Node):
+    """Online eigen-analysis of the running chain."""
+
+    def __init__(self):
+        super().__init__('monitor')
+        self.config = params.declare(self, params.MONITOR)
+        self.chain = Chain(self.config.lengths)
+        self.names = qos.joint_names(self.chain.n)
+        self.goal = None
+        self.locked = ()
+        self.sampled_warned = False
+        self.skipped = set()
+        self.eigs_pub = self.create_publisher(Float64MultiArray, qos.EIGS_TOPIC, qos.ANALYSIS)
+        self.stability_pub = self.create_publisher(
+            DiagnosticArray, qos.STABILITY_TOPIC, qos.ANALYSIS
+        )
+        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
+        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
+        self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
+
+    def on_goal(self, msg):
+        goal, reason = goal_of(msg)
+        if goal is None:
+            self.get_logger().error(f'goal refused: {reason}')
+        else:
+            self.goal = goal
+
+    def on_braked(self, msg):
+        self.locked = tuple(self.names.index(name) for name in msg.name if name in self.names)
+
+    def on_state(self, msg):
+        theta, reason = theta_by_name(msg, self.names)
+        if theta is None or self.goal is None:
+            reason = reason or 'no goal yet'
+            if reason not in self.skipped:
+                self.skipped.add(reason)
+                self.get_logger().warn(f'no analysis: {reason}')
+            return
+        header = msg.header
+        header.frame_id = qos.BASE_FRAME
+        distance = float(np.linalg.norm(self.chain.effector(theta) - self.goal))
+        c = self.config
+        summary = dict(
+            distance=f'{distance:.6g}',
+            goal_reached=distance <= c.goal_tolerance,
+            locked=','.join(self.names[k] for k in self.locked) or 'none',
+            live=self.chain.n - len(self.locked),
+            gain_dt=f'{c.gain * c.dt:.6g}',
+        )
+        if len(self.locked) == self.chain.n:
+            self.publish_status(header, DiagnosticStatus.WARN, 'every joint braked', summary)
+            return
+        try:
+            m = modes(self.chain, theta, self.goal, c.gain, dt=c.dt, locked=self.locked,
+                      tol=c.classify_tol, motion_tol=c.motion_tol)
+        except ValueError as error:
+            self.publish_status(header, DiagnosticStatus.ERROR, str(error), summary)
+            return
+        self.eigs_pub.publish(eigs_message(m.eigenvalues))
+        worst = m.max_multiplier
+        # a mode A calls stable but the sampled loop does not: gain * dt is too large
+        lost = bool(np.any((m.stability == 'stable') & (np.abs(m.multipliers) >= 1.0)))
+        summary.update(max_multiplier=f'{worst:.9g}', sampled_stable=worst < 1.0,
+                       lost_to_sampling=lost)
+        if worst >= 1.0 and not self.sampled_warned:
+            cause = (f'gain*dt = {c.gain * c.dt:g} is too large: a stable mode is lost to '
+                     'sampling' if lost else 'a mode of A is unstable here (Re lambda > 0), '
+                     'which the paper allows on the way to the goal')
+            self.get_logger().warn(
+                f'sampled loop: max |1 + gain dt lambda| = {worst:.9g} >= 1: {cause}'
+            )
+        self.sampled_warned = worst >= 1.0
+        counts = ', '.join(f'{m.count(s)} {s}' for s in ('stable', 'marginal', 'unstable'))
+        level = DiagnosticStatus.WARN if worst >= 1.0 else DiagnosticStatus.OK
+        per_mode = [
+            DiagnosticStatus(
+                level=DiagnosticStatus.OK, name=f'mdc: mode {k + 1}', hardware_id='mdc',
+                message=m.classes[k],
+                values=_values({
+                    're': f'{value.real:.9g}',
+                    'im': f'{value.imag:.9g}',
+                    'class': m.classes[k],
+                    'moves_effector': bool(m.moves_effector[k]),
+                    'effector_motion': f'{m.effector_motion[k]:.6g}',
+                    'multiplier_abs': f'{abs(m.multipliers[k]):.9g}',
+                    'eigenvector': format_vector(m.eigenvectors[:, k]),
+                }),
+            )
+            for k, value in enumerate(m.eigenvalues)
+        ]
+        self.publish_status(header, level, f'{counts}; distance {distance:.4g}', summary,
+                            per_mode)
+
+    def publish_status(self, header, level, message, summary, per_mode=()):
+        status = DiagnosticStatus(level=level, name='mdc: stability', hardware_id='mdc',
+                                  message=message, values=_values(summary))
+        self.stability_pub.publish(DiagnosticArray(header=header, status=[status, *per_mode]))
+
+
+def main(args=None):
+    params.run(MonitorNode, args)
+
+
+if __name__ == '__main__':
+    main()

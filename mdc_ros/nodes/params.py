@@ -1,0 +1,273 @@
+"""The parameter table of every node, declared with descriptors and checked at startup.
+
+One row per parameter: name, default, unit and description, and the accepted range. Nodes
+declare their rows with ``declare`` (so ``ros2 param describe`` explains them and rclpy refuses
+a scalar out of range); ``check`` then applies what a descriptor cannot say (array lengths,
+element ranges, choices, agreement between parameters). The launcher runs the same ``check``
+before starting anything. A bad value raises ``ConfigError`` naming the parameter, the value and
+what was expected; ``run`` turns it into a message on stderr and exit code 2.
+
+Units: lengths and positions in the chain unit (mm for the paper's arm; the PyBullet world scales
+them by ``length_scale`` to metres), angles in rad, rates in Hz, times in s.
+"""
+
+import ctypes
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation
+
+EXIT_BAD_CONFIG = 2
+PARENT_ENV = 'MDC_LAUNCHER_PID'
+"""Set by the launcher: the child dies with that process (``PR_SET_PDEATHSIG``)."""
+PR_SET_PDEATHSIG = 1
+MODES = ('lockstep', 'realtime')
+MAX_MODULES = 64
+
+
+class ConfigError(ValueError):
+    """A parameter value the runtime refuses; the message names it and says what was expected."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One row of the table: ``low``/``high`` bound a scalar or every element of an array."""
+
+    name: str
+    default: object
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple = ()
+
+    @property
+    def is_array(self):
+        return isinstance(self.default, list)
+
+    @property
+    def is_float(self):
+        element = self.default[0] if self.is_array else self.default
+        return isinstance(element, float)
+
+    def range_text(self):
+        if self.choices:
+            return 'one of ' + ', '.join(self.choices)
+        if self.low is None:
+            return ''
+        each = 'entries ' if self.is_array else ''
+        return f'{each}in [{self.low:g}, {self.high:g}]'
+
+    def descriptor(self):
+        descriptor = ParameterDescriptor(
+            name=self.name, description=self.description, additional_constraints=self.range_text()
+        )
+        if self.low is not None and not self.is_array:
+            if self.is_float:
+                descriptor.floating_point_range = [
+                    FloatingPointRange(from_value=float(self.low), to_value=float(self.high))
+                ]
+            else:
+                descriptor.integer_range = [
+                    IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)
+                ]
+        return descriptor
+
+
+_PAPER_START = [math.radians(-1.0), 0.0, 0.0]
+
+TABLE = {
+    p.name: p
+    for p in (
+        # shared by every node (the /** section of config/mdc.yaml)
+        Param('n_modules', 3, 'number of modules n, one module node each', 1, MAX_MODULES),
+        Param('lengths', [100.0, 100.0, 100.0], 'link lengths, chain unit (mm), n entries',
+              1e-9, 1e9),
+        Param('gain', 1.0, "the paper's gain r, 1/s: command = gain * view error", 1e-6, 1e3),
+        Param('dt', 0.01, 'control period, s (the lockstep step of eq. 1)', 1e-4, 1.0),
+        Param('mode', 'lockstep', 'lockstep (eq. 1 exactly) or realtime (free running)',
+              choices=MODES),
+        Param('command_timeout', 0.25, 'a joint whose command is older than this is braked, s',
+              1e-3, 60.0),
+        Param('goal_tolerance', 1e-3, 'goal reached when the effector is this close, chain unit',
+              0.0, 1e9),
+        # module
+        Param('index', 1, 'which module this node is, 1-based from the base', 1, MAX_MODULES),
+        # physics
+        Param('initial', list(_PAPER_START), 'initial joint angles, rad, n entries',
+              -1e3, 1e3),
+        Param('goal', [0.0, 100.0], 'initial goal (x, y) in base_link, chain unit', -1e9, 1e9),
+        Param('state_rate', 100.0, 'realtime: physics step and /joint_states rate, Hz',
+              1.0, 2000.0),
+        Param('substeps', 4, 'engine steps per physics step', 1, 100),
+        Param('max_joint_speed', 10.0, 'commands are clamped to +- this, rad/s', 1e-3, 1e3),
+        Param('max_joint_force', 10.0, 'motor and brake torque limit, N m', 1e-6, 1e6),
+        Param('link_mass', 0.1, 'mass of every link, kg', 1e-6, 1e3),
+        Param('length_scale', 0.001, 'metres per chain unit in the PyBullet world, m',
+              1e-9, 1e3),
+        Param('gravity', 9.81, 'gravity along -z (the joint axes), m/s^2', 0.0, 100.0),
+        Param('gui', False, 'open the PyBullet GUI instead of the headless engine'),
+        Param('startup_timeout', 30.0, 'lockstep: wait this long for every module, s',
+              0.0, 3600.0),
+        Param('wait_for', '', 'lockstep: comma-separated names of nodes (besides the modules) '
+              'whose /joint_states subscription must be matched before state 0'),
+        Param('marker_rate', 10.0, 'rate of /mdc/markers, Hz of (sim) time', 0.1, 1000.0),
+        # monitor
+        Param('classify_tol', 1e-3, 'a mode is marginal when |re| <= this * gain, and '
+              'oscillatory when |im| > this * gain', 0.0, 1.0),
+        Param('motion_tol', 1e-3, 'a mode moves the effector when |J v| / ||J|| > this',
+              0.0, 1.0),
+    )
+}
+
+SHARED = ('n_modules', 'lengths', 'gain', 'dt', 'mode', 'command_timeout', 'goal_tolerance')
+MODULE = SHARED + ('index',)
+PHYSICS = SHARED + (
+    'initial', 'goal', 'state_rate', 'substeps', 'max_joint_speed', 'max_joint_force',
+    'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout', 'marker_rate', 'wait_for',
+)
+MONITOR = SHARED + ('classify_tol', 'motion_tol')
+
+
+def defaults():
+    """Every parameter's default, ``{name: value}``."""
+    return {name: p.default for name, p in TABLE.items()}
+
+
+def _type_name(param):
+    kind = 'double' if param.is_float else type(param.default).__name__
+    if isinstance(param.default, bool):
+        kind = 'bool'
+    elif isinstance(param.default, str):
+        kind = 'string'
+    return f'{kind} array' if param.is_array else kind
+
+
+def _check_one(param, value):
+    if param.choices:
+        if value not in param.choices:
+            raise ConfigError(f'{param.name} must be {param.range_text()}, got {value!r}')
+        return value
+    if isinstance(param.default, bool | str):
+        if type(value) is not type(param.default):
+            raise ConfigError(f'{param.name} must be a {_type_name(param)}, got {value!r}')
+        return value
+    values = list(value) if param.is_array else [value]
+    if param.is_array and not isinstance(value, list | tuple):
+        raise ConfigError(f'{param.name} must be a {_type_name(param)}, got {value!r}')
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ConfigError(f'{param.name} must be a {_type_name(param)}, got {value!r}')
+        if not math.isfinite(v) or (param.low is not None and not param.low <= v <= param.high):
+            verb = 'must have' if param.is_array else 'must be'
+            raise ConfigError(f'{param.name} {verb} {param.range_text()}, got {value!r}')
+    if not param.is_float and any(int(v) != v for v in values):
+        raise ConfigError(f'{param.name} must be an integer, got {value!r}')
+    cast = float if param.is_float else int
+    return [cast(v) for v in values] if param.is_array else cast(values[0])
+
+
+def check(values):
+    """Check ``{name: value}`` against the table and against each other; return a namespace.
+
+    Raises
+    ------
+    ConfigError
+        With a message naming the bad parameter, its value and what was expected.
+    """
+    checked = {name: _check_one(TABLE[name], value) for name, value in values.items()}
+    n = checked.get('n_modules')
+    if n is not None:
+        for name in ('lengths', 'initial'):
+            if name in checked and len(checked[name]) != n:
+                raise ConfigError(
+                    f'{name} must have n_modules = {n} entries, got {len(checked[name])}: '
+                    f'{checked[name]}'
+                )
+        if 'index' in checked and checked['index'] > n:
+            raise ConfigError(f'index must be in 1..n_modules = {n}, got {checked["index"]}')
+    if 'goal' in checked and len(checked['goal']) != 2:
+        raise ConfigError(f'goal must be (x, y), 2 entries, got {checked["goal"]}')
+    return SimpleNamespace(**checked)
+
+
+def declare(node, names):
+    """Declare ``names`` on ``node`` from the table and return their checked values."""
+    values = {}
+    for name in names:
+        param = TABLE[name]
+        try:
+            parameter = node.declare_parameter(name, param.default, param.descriptor())
+        except InvalidParameterTypeException as error:
+            raise ConfigError(
+                f'{name} must be a {_type_name(param)} (write 1.0, not 1, for a double): {error}'
+            ) from None
+        except InvalidParameterValueException:
+            raise ConfigError(
+                f'{name} must be {param.range_text()}, got {_override(node, name)!r}'
+            ) from None
+        except ParameterException as error:
+            raise ConfigError(f'{name}: {error}') from None
+        values[name] = parameter.value
+    return check(values)
+
+
+def _override(node, name):
+    override = node._parameter_overrides.get(name)  # the refused value, for the message
+    return None if override is None else override.value
+
+
+def die_with_launcher():
+    """When started by ``mdc-launch``, get SIGTERM if it dies, even by SIGKILL (Linux)."""
+    parent = os.environ.get(PARENT_ENV)
+    if not parent or not sys.platform.startswith('linux'):
+        return
+    libc = ctypes.CDLL('libc.so.6', use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != int(parent):  # the launcher died before prctl took effect
+        sys.exit(1)
+
+
+def run(node_class, args=None, **kwargs):
+    """Jazzy's main() idiom for one node, with a refused configuration exiting with code 2."""
+    die_with_launcher()
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # a params file rcl cannot parse, a bad --ros-args
+        print(f'{node_class.__name__}: cannot start: {error}', file=sys.stderr)
+        sys.exit(EXIT_BAD_CONFIG)
+    node = None
+    try:
+        node = node_class(**kwargs)
+        rclpy.spin(node)
+    except ConfigError as error:
+        name = node_class.__name__.removesuffix('Node').lower()
+        print(f'{name}: bad parameter: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(EXIT_BAD_CONFIG)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (rclpy_implementation.RCLError, RuntimeError):
+        # a callback racing the shutdown of a SIGINT/SIGTERM is a normal end; the context may
+        # report it a moment later than the error
+        deadline = time.monotonic() + 1.0
+        while rclpy.ok() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

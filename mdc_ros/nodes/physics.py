@@ -1,0 +1,338 @@
+"""Physics node ``/mdc/physics``: the PyBullet chain, the clock of the run, and the watchdog.
+
+It applies each module's latest command (clamped to ``max_joint_speed``, non-finite refused),
+steps the world, and publishes ``/joint_states`` (names ``joint_1``..``joint_n``, measured angle
+and velocity), ``/mdc/effector`` (from the engine's link frames), ``/mdc/markers``, the braked
+joints on ``/mdc/braked`` and, in lockstep, ``/clock``. It also keeps the goal: it publishes the
+``goal`` parameter on ``/mdc/goal`` (transient local) and re-publishes any valid new goal it hears
+there, so a late joiner always gets the current one.
+
+lockstep (default). The physics publishes state k stamped ``k * dt`` (sim time, also on
+``/clock``) and advances only when every live module has answered it: a heartbeat stamped with
+state k and a command received since state k was published. A module that has not answered
+within ``command_timeout`` (wall time) is braked and no longer waited for, until its heartbeat
+is heard again: then the next state waits for it (up to ``command_timeout``), and its answer
+releases it. With every module braked, the watchdog steps the held arm once per
+``command_timeout``. Because a velocity motor does not integrate exactly, each step drives
+the motors and steps the engine, then pins the joints to eq. 1, ``theta + dt * command``
+(``ChainWorld.step_exact``); the engine's gap is tracked and logged at shutdown. Before step 0 it
+waits (up to ``startup_timeout``) until every module's command, heartbeat and state endpoints,
+and the /joint_states readers of the nodes named in ``wait_for`` (the launcher passes
+``monitor,launcher``), are matched, so that none of them misses state 0.
+
+realtime. A timer at ``state_rate`` steps the engine with the velocity motors by the wall time
+elapsed since the previous tick and publishes the state stamped with the wall clock; the
+watchdog brakes a joint whose last command is older than ``command_timeout``; a fresh command
+releases it. Achieved rates are logged at shutdown.
+"""
+
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, PointStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, Float64, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..sim import ChainWorld
+from . import params, qos
+from .common import goal_of, stamp_key, stamp_seconds
+
+STARTUP_SETTLE = 0.3
+"""s to wait after every endpoint is matched before state 0 (discovery completes both ways)."""
+
+
+def sim_stamp(step, dt):
+    """The lockstep stamp of step ``step``: ``step * dt`` s as builtin_interfaces/Time."""
+    nanoseconds = round(step * dt * 1e9)
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+class PhysicsNode(Node):
+    """The world, stepped in lockstep with the modules or free running."""
+
+    def __init__(self):
+        super().__init__('physics')
+        self.config = c = params.declare(self, params.PHYSICS)
+        self.n = c.n_modules
+        self.names = qos.joint_names(self.n)
+        self.world = ChainWorld(
+            c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
+            substeps=c.substeps, max_force=c.max_joint_force, gravity=c.gravity,
+            initial=c.initial,
+        )
+        self.goal = np.array(c.goal, dtype=float)
+        self.goal_stamp = 0.0
+        self.commands = np.zeros(self.n)
+        self.command_time = [None] * self.n
+        self.fresh = np.zeros(self.n, dtype=bool)
+        self.answered = [None] * self.n
+        self.braked = np.zeros(self.n, dtype=bool)
+        self.returning = np.zeros(self.n, dtype=bool)  # braked, but heard from again
+        self.warned = set()
+        self.step = 0
+        self.max_gap = 0.0
+        self.ticks = 0
+        self.started = None
+        self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
+        self.effector_pub = self.create_publisher(PointStamped, qos.EFFECTOR_TOPIC, qos.ANALYSIS)
+        self.marker_pub = self.create_publisher(MarkerArray, qos.MARKERS_TOPIC, qos.ANALYSIS)
+        self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
+        self.goal_pub = self.create_publisher(PointStamped, qos.GOAL_TOPIC, qos.GOAL)
+        self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
+        self.command_subs, self.heartbeat_subs = [], []
+        for i in range(self.n):
+            self.command_subs.append(self.create_subscription(
+                Float64, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
+                qos.COMMAND,
+            ))
+            self.heartbeat_subs.append(self.create_subscription(
+                Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m),
+                qos.HEARTBEAT,
+            ))
+        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
+        self.publish_goal()
+        self.publish_braked()
+        self.lockstep = c.mode == 'lockstep'
+        if self.lockstep:
+            self.marker_every = max(1, round(1.0 / (c.marker_rate * c.dt)))
+            self.created = time.monotonic()
+            self.ready_since = None
+            self.create_timer(0.005, self.lockstep_watchdog)
+        else:
+            self.period = 1.0 / c.state_rate
+            self.last_tick = None
+            self.marker_every = max(1, round(c.state_rate / c.marker_rate))
+            self.create_timer(self.period, self.realtime_tick)
+        self.get_logger().info(
+            f'{self.n} links {c.lengths} (x {c.length_scale} m), {c.mode}, dt {c.dt} s, '
+            f'goal ({self.goal[0]:g}, {self.goal[1]:g})'
+        )
+
+    # inputs ---------------------------------------------------------------------------------
+    def log_once(self, key, text, level='warn'):
+        if key in self.warned:
+            return
+        self.warned.add(key)
+        # one call site per severity: rclpy refuses a call site that changes severity
+        if level == 'error':
+            self.get_logger().error(text)
+        else:
+            self.get_logger().warn(text)
+
+    def on_command(self, i, msg):
+        value = msg.data
+        if not np.isfinite(value):
+            self.log_once(('nan', i), f'module_{i + 1} sent a non-finite command {value}: refused',
+                          'error')
+            return
+        limit = self.config.max_joint_speed
+        if abs(value) > limit:
+            self.log_once(('clamp', i), f'module_{i + 1} command {value:.4g} rad/s clamped to '
+                          f'+-{limit:g}')
+            value = float(np.clip(value, -limit, limit))
+        self.commands[i] = value
+        self.command_time[i] = time.monotonic()
+        self.fresh[i] = True
+        if self.lockstep:
+            self.try_advance()
+
+    def on_heartbeat(self, i, msg):
+        self.answered[i] = stamp_key(msg.stamp)
+        if self.braked[i]:
+            self.returning[i] = True  # wait for it again: it may answer the next state
+        if self.lockstep:
+            self.try_advance()
+
+    def on_goal(self, msg):
+        goal, reason = goal_of(msg)
+        stamp = stamp_seconds(msg.header.stamp)
+        if goal is None:
+            self.get_logger().error(f'goal refused: {reason}')
+        elif stamp and stamp < self.goal_stamp:
+            pass  # an older goal delivered late (e.g. our own first one): the newer one stands
+        elif not np.array_equal(goal, self.goal):
+            self.goal, self.goal_stamp = goal, stamp
+            self.get_logger().info(f'new goal ({goal[0]:g}, {goal[1]:g})')
+            self.publish_goal()
+
+    # braking --------------------------------------------------------------------------------
+    def set_braked(self, i, braked, reason=''):
+        if self.braked[i] == braked:
+            return
+        self.braked[i] = braked
+        self.world.brake(np.flatnonzero(self.braked))
+        if braked:
+            self.get_logger().warn(f'joint_{i + 1} braked: {reason}')
+        else:
+            self.get_logger().info(f'joint_{i + 1} released: module_{i + 1} answers again')
+        self.publish_braked()
+
+    # lockstep -------------------------------------------------------------------------------
+    def endpoints_ready(self):
+        readers = {
+            info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
+        }
+        others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
+        return all(name in readers for name in others) and all(
+            f'module_{i + 1}' in readers
+            and self.command_subs[i].get_publisher_count() > 0
+            and self.heartbeat_subs[i].get_publisher_count() > 0
+            for i in range(self.n)
+        )
+
+    def lockstep_watchdog(self):
+        now = time.monotonic()
+        if self.started is None:
+            if self.endpoints_ready():
+                self.ready_since = self.ready_since or now
+            timed_out = now - self.created > self.config.startup_timeout
+            if timed_out or (self.ready_since and now - self.ready_since > STARTUP_SETTLE):
+                if timed_out:
+                    self.get_logger().warn('startup_timeout: starting without every module')
+                else:
+                    self.get_logger().info(
+                        f'every module matched after {self.ready_since - self.created:.2f} s: '
+                        'state 0'
+                    )
+                self.started = now
+                self.publish_state()
+            return
+        if now - self.published_at <= self.config.command_timeout:
+            return
+        for i in np.flatnonzero(self.waited_for()):
+            if not self.has_answered(i):
+                self.returning[i] = False
+                self.set_braked(i, True, f'module_{i + 1} did not answer state {self.step} '
+                                f'within command_timeout {self.config.command_timeout} s')
+        self.advance()
+
+    def has_answered(self, i):
+        return self.answered[i] == self.current and self.fresh[i]
+
+    def waited_for(self):
+        """The live modules, and the braked ones that were heard from again (n,) bool."""
+        return ~self.braked | self.returning
+
+    def try_advance(self):
+        if self.started is None:
+            return
+        for i in np.flatnonzero(self.braked):
+            if self.has_answered(i):
+                self.returning[i] = False
+                self.set_braked(i, False)
+        waited = np.flatnonzero(self.waited_for())
+        # with nobody to wait for, only the watchdog steps (the arm holds, at 1/command_timeout)
+        if waited.size and all(self.has_answered(i) for i in waited):
+            self.advance()
+
+    def advance(self):
+        commands = np.where(self.braked, 0.0, self.commands)
+        self.max_gap = max(self.max_gap, self.world.step_exact(commands, self.config.dt))
+        self.step += 1
+        self.publish_state()
+
+    # realtime -------------------------------------------------------------------------------
+    def realtime_tick(self):
+        now = time.monotonic()
+        # the world advances by the wall time that really passed (a late tick moves further,
+        # as hardware would), at most a few periods after a stall
+        elapsed = min(now - (self.last_tick or now - self.period), 5.0 * self.period)
+        self.last_tick = now
+        self.started = self.started or now
+        for i in range(self.n):
+            last = self.command_time[i]
+            if last is None:
+                self.braked[i] = True  # not yet heard from: hold, quietly
+            elif now - last > self.config.command_timeout:
+                self.set_braked(i, True, f'module_{i + 1} command is {now - last:.3f} s old '
+                                f'(command_timeout {self.config.command_timeout} s)')
+            else:
+                self.set_braked(i, False)
+        self.world.brake(np.flatnonzero(self.braked))
+        self.world.step_velocity(np.where(self.braked, 0.0, self.commands), elapsed)
+        self.step += 1
+        self.publish_state()
+
+    # outputs --------------------------------------------------------------------------------
+    def stamp(self):
+        if self.lockstep:
+            return sim_stamp(self.step, self.config.dt)
+        return self.get_clock().now().to_msg()
+
+    def publish_state(self):
+        stamp = self.stamp()
+        self.current = stamp_key(stamp)
+        self.fresh[:] = False
+        theta, velocity = self.world.measured()
+        if self.lockstep:
+            self.clock_pub.publish(Clock(clock=stamp))
+        header = Header(stamp=stamp, frame_id=qos.BASE_FRAME)
+        self.published_at = time.monotonic()
+        self.ticks += 1
+        self.state_pub.publish(JointState(
+            header=header, name=self.names, position=theta.tolist(), velocity=velocity.tolist()
+        ))
+        x, y = self.world.effector()
+        self.effector_pub.publish(PointStamped(header=header, point=Point(x=x, y=y)))
+        if self.step % self.marker_every == 0:
+            self.marker_pub.publish(self.markers(header, theta))
+
+    def publish_goal(self):
+        stamp = self.get_clock().now().to_msg()
+        self.goal_stamp = max(self.goal_stamp, stamp_seconds(stamp))
+        self.goal_pub.publish(PointStamped(
+            header=Header(stamp=stamp, frame_id=qos.BASE_FRAME),
+            point=Point(x=float(self.goal[0]), y=float(self.goal[1])),
+        ))
+
+    def publish_braked(self):
+        held = np.flatnonzero(self.braked)
+        self.braked_pub.publish(JointState(
+            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
+            name=[self.names[i] for i in held],
+            position=[float(self.world.theta[i]) for i in held],
+        ))
+
+    def markers(self, header, theta):
+        points = [Point(x=float(x), y=float(y)) for x, y in self.world.chain.points(theta)]
+        width = 0.03 * self.world.chain.reach
+        blue = ColorRGBA(r=0.2, g=0.5, b=0.9, a=1.0)
+        red = ColorRGBA(r=0.9, g=0.2, b=0.2, a=1.0)
+        links = Marker(header=header, ns='mdc', id=0, type=Marker.LINE_STRIP, points=points,
+                       color=blue)
+        links.scale.x = width
+        joints = Marker(header=header, ns='mdc', id=1, type=Marker.SPHERE_LIST,
+                        points=points[:-1], colors=[red if b else blue for b in self.braked])
+        joints.scale.x = joints.scale.y = joints.scale.z = 2.0 * width
+        goal = Marker(header=header, ns='mdc', id=2, type=Marker.SPHERE,
+                      color=ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8))
+        goal.pose.position = Point(x=float(self.goal[0]), y=float(self.goal[1]))
+        goal.pose.orientation.w = 1.0
+        goal.scale.x = goal.scale.y = goal.scale.z = 2.0 * width
+        for marker in (links, joints):
+            marker.pose.orientation.w = 1.0
+        return MarkerArray(markers=[links, joints, goal])
+
+    def destroy_node(self):
+        if self.started is not None:
+            elapsed = max(time.monotonic() - self.started, 1e-9)
+            gap = f', engine gap to eq. 1 pinned: max {self.max_gap:.3g} rad'
+            gap = gap if self.lockstep else ''
+            # print: after a SIGINT the context (and /rosout) is already shut down
+            print(f'[physics] {self.step} steps in {elapsed:.2f} s wall '
+                  f'({self.ticks / elapsed:.1f} Hz){gap}', file=sys.stderr, flush=True)
+        self.world.close()
+        super().destroy_node()
+
+
+def main(args=None):
+    params.run(PhysicsNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,63 @@
+"""Every topic of the runtime with its QoS profile, in one place.
+
+Topic names are relative to the node's namespace (``/mdc`` as launched) unless absolute.
+
+- state (``/joint_states``): reliable, keep last 10. Lockstep must not lose a step, and a
+  best-effort subscriber (RViz, a sensor-data reader) still matches a reliable publisher.
+- commands and heartbeats: reliable, keep last 10 (ros2_control style plain messages).
+- goal: reliable + transient local, depth 1, so a late joiner gets the current goal.
+- analysis (eigs, stability, effector, markers): reliable, keep last 10.
+- braked joints: reliable + transient local, depth 1 (a state, published on change).
+- ``/clock``: reliable, depth 1 (matches rclpy's best-effort time-source subscription too).
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+STATE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+COMMAND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+HEARTBEAT = COMMAND
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+GOAL = LATCHED
+BRAKED = LATCHED
+ANALYSIS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
+)
+
+NAMESPACE = '/mdc'
+"""Where the launcher puts every node (``-r __ns:=/mdc``); the CLIs address topics in it."""
+JOINT_STATES = '/joint_states'
+CLOCK_TOPIC = '/clock'
+GOAL_TOPIC = 'goal'
+EFFECTOR_TOPIC = 'effector'
+EIGS_TOPIC = 'eigs'
+STABILITY_TOPIC = 'stability'
+MARKERS_TOPIC = 'markers'
+BRAKED_TOPIC = 'braked'
+BASE_FRAME = 'base_link'
+
+
+def command_topic(index):
+    """Module ``index``'s command, std_msgs/Float64, rad/s."""
+    return f'module_{int(index)}/command'
+
+
+def heartbeat_topic(index):
+    """Module ``index``'s heartbeat, std_msgs/Header: stamp of the state it answered."""
+    return f'module_{int(index)}/heartbeat'
+
+
+def joint_names(n):
+    """``joint_1`` .. ``joint_n``: the names every node reads joint states by."""
+    return [f'joint_{i}' for i in range(1, int(n) + 1)]

@@ -1,0 +1,201 @@
+"""Helpers for the tests that start real ROS 2 processes (imported by test/test_ros_*.py).
+
+Every system runs on its own random free ROS_DOMAIN_ID with discovery limited to localhost;
+every process a test starts is reaped by pid in a finalizer, whatever happens; every wait has a
+deadline.
+"""
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import psutil
+
+ROOT = Path(__file__).resolve().parents[1]
+_used_domains = set()
+
+
+def _domain_ports_busy(domain):
+    """True when a UDP port of the domain's RTPS range (7400 + 250 d ...) is bound here."""
+    low = 7400 + 250 * domain
+    try:
+        connections = psutil.net_connections(kind='udp')
+    except psutil.Error:
+        return False
+    return any(low <= c.laddr.port < low + 250 for c in connections if c.laddr)
+
+
+def free_domain_id():
+    """A random ROS_DOMAIN_ID in 1..101 that no test used yet and no local process uses."""
+    candidates = [d for d in range(1, 102) if d not in _used_domains]
+    random.shuffle(candidates)
+    for domain in candidates:
+        if not _domain_ports_busy(domain):
+            _used_domains.add(domain)
+            return domain
+    raise RuntimeError('no free ROS domain id in 1..101')
+
+
+def ros_env(domain):
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    env.pop('MDC_LAUNCHER_PID', None)
+    return env
+
+
+def wait_until(predicate, timeout, what, interval=0.05):
+    """Poll ``predicate`` until it returns a truthy value; fail with ``what`` after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+
+def process_tree(pid):
+    """pids of ``pid``'s descendants (empty when it is gone)."""
+    try:
+        return [p.pid for p in psutil.Process(pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
+
+
+def alive(pid):
+    try:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
+def kill_pids(pids, grace=5.0):
+    """SIGINT, then SIGKILL after ``grace``, each pid we started (never by name)."""
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        for pid in pids:
+            if alive(pid):
+                try:
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + grace
+        while any(alive(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+
+class Launch:
+    """``mdc-launch`` as a subprocess, with its output in files and its children remembered."""
+
+    def __init__(self, tmp_path, domain, *args, name='launch'):
+        self.domain = domain
+        self.out_path = tmp_path / f'{name}.out'
+        self.err_path = tmp_path / f'{name}.err'
+        self.log_dir = tmp_path / f'{name}-logs'
+        command = [sys.executable, '-m', 'mdc_ros.launch', '--domain-id', str(domain),
+                   '--log-dir', str(self.log_dir), *map(str, args)]
+        with open(self.out_path, 'wb') as out, open(self.err_path, 'wb') as err:
+            self.process = subprocess.Popen(command, cwd=ROOT, env=ros_env(domain), stdout=out,
+                                            stderr=err, stdin=subprocess.DEVNULL)
+        self.children = set()
+
+    @property
+    def pid(self):
+        return self.process.pid
+
+    def remember_children(self):
+        self.children.update(process_tree(self.pid))
+        return self.children
+
+    def child_pid(self, node):
+        """pid of the child whose command line carries ``__node:=<node>``."""
+        for pid in self.remember_children():
+            try:
+                if f'__node:={node}' in psutil.Process(pid).cmdline():
+                    return pid
+            except psutil.NoSuchProcess:
+                continue
+        return None
+
+    def wait(self, timeout):
+        try:
+            return self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f'mdc-launch still running after {timeout} s:\n'
+                                 f'{self.stderr()[-2000:]}') from None
+
+    def stdout(self):
+        return self.out_path.read_text(errors='replace')
+
+    def stderr(self):
+        return self.err_path.read_text(errors='replace')
+
+    def log(self, node):
+        return (self.log_dir / f'{node}.log').read_text(errors='replace')
+
+    def stop(self):
+        """Reap the launcher and every child it had (by pid)."""
+        self.remember_children()
+        kill_pids([self.pid])
+        kill_pids(sorted(self.children))
+        self.process.wait(5)
+
+
+class Probe:
+    """An independent rclpy node in the test process, with its own context and spin thread."""
+
+    def __init__(self, domain, name='probe', namespace='/test'):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        from rclpy.signals import SignalHandlerOptions
+
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(name, namespace=namespace, context=self.context)
+        self.lock = threading.Lock()
+        self.messages = {}
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # shut down under the executor
+            pass
+
+    def subscribe(self, msg_type, topic, qos, key=None):
+        key = key or topic
+        self.messages.setdefault(key, [])
+
+        def keep(msg):
+            with self.lock:
+                self.messages[key].append((time.monotonic(), msg))
+
+        self.node.create_subscription(msg_type, topic, keep, qos)
+        return key
+
+    def received(self, key):
+        with self.lock:
+            return [msg for _, msg in self.messages.get(key, [])]
+
+    def nodes(self):
+        return {f'{ns.rstrip("/")}/{name}'
+                for name, ns in self.node.get_node_names_and_namespaces()}
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+        self.thread.join(timeout=2.0)

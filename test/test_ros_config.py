@@ -1,0 +1,127 @@
+"""Configuration: the parameter table, config/mdc.yaml, refusal of bad values (exit code 2),
+and the launcher's promise that no child outlives it, even when it is SIGKILLed."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+import yaml
+from ros_helpers import ROOT, Launch, alive, free_domain_id, ros_env, wait_until
+
+from mdc_ros.launch import parse_args, resolve, ros_value
+from mdc_ros.nodes import params
+
+
+def test_config_file_holds_the_table_defaults():
+    document = yaml.safe_load((ROOT / 'config' / 'mdc.yaml').read_text())
+    values = {}
+    for section in ('/**', '/mdc/physics', '/mdc/monitor'):
+        values.update(document[section]['ros__parameters'])
+    expected = params.defaults()
+    del expected['index']  # one per module node, given by the launcher (-p index:=i)
+    assert values == expected
+    assert set(document['/**']['ros__parameters']) == set(params.SHARED)
+
+
+def test_every_parameter_has_a_description_and_a_range():
+    for param in params.TABLE.values():
+        descriptor = param.descriptor()
+        assert descriptor.description
+        if isinstance(param.default, int | float) and not isinstance(param.default, bool):
+            assert descriptor.floating_point_range or descriptor.integer_range, param.name
+
+
+@pytest.mark.parametrize(
+    ('values', 'message'),
+    [
+        ({'n_modules': 0}, 'n_modules must be in [1, 64], got 0'),
+        ({'gain': -1.0}, 'gain must be in [1e-06, 1000], got -1.0'),
+        ({'dt': 0.0}, 'dt must be in [0.0001, 1], got 0.0'),
+        ({'lengths': [100.0, -5.0]}, 'lengths must have entries in'),
+        ({'n_modules': 3, 'lengths': [100.0, 100.0]}, 'lengths must have n_modules = 3 entries'),
+        ({'mode': 'fast'}, "mode must be one of lockstep, realtime, got 'fast'"),
+        ({'gain': math.nan}, 'gain must be in'),
+        ({'gain': 'big'}, 'gain must be a double'),
+        ({'n_modules': 2, 'index': 3}, 'index must be in 1..n_modules = 2, got 3'),
+    ],
+)
+def test_check_refuses_bad_values_with_a_clear_message(values, message):
+    with pytest.raises(params.ConfigError, match=message.replace('[', r'\[').replace('(', r'\(')):
+        params.check(values)
+
+
+def test_launcher_resolves_defaults_file_and_command_line(tmp_path):
+    config, overrides = resolve(parse_args([]))
+    assert overrides == {} and config.lengths == [100.0] * 3 and config.mode == 'lockstep'
+    assert config.initial == [math.radians(-1.0), 0.0, 0.0]
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    gain: 2.0\n')
+    config, overrides = resolve(parse_args(['--params-file', str(path), '--modules', '6']))
+    assert config.gain == 2.0 and config.n_modules == 6 and len(config.lengths) == 6
+    assert config.initial == [math.radians(-1.0)] + [0.0] * 5
+    assert 'gain' not in overrides  # the file's own value reaches the nodes through the file
+    assert ros_value([math.radians(-1.0), 0.0]) == '[-0.017453292519943295,0.0]'
+
+
+def run(command, domain, timeout=60):
+    return subprocess.run(command, cwd=ROOT, env=ros_env(domain), capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_launcher_refuses_a_bad_parameter_file_before_starting_anything(tmp_path):
+    path = tmp_path / 'bad.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    gain: -1.0\n')
+    result = run([sys.executable, '-m', 'mdc_ros.launch', '--params-file', str(path)], 0, 20)
+    assert result.returncode == 2
+    assert 'bad configuration: gain must be in [1e-06, 1000], got -1.0' in result.stderr
+
+
+@pytest.mark.ros
+def test_a_node_refuses_a_bad_value_and_the_launcher_fails_fast(tmp_path):
+    domain = free_domain_id()
+    path = tmp_path / 'bad-module.yaml'
+    # only module_2 reads this section, the launcher does not: the node itself refuses it
+    path.write_text('/mdc/module_2:\n  ros__parameters:\n    gain: 0.0\n')
+    launch = Launch(tmp_path, domain, '--params-file', path, '--duration', 60)
+    try:
+        assert launch.wait(40) == 2
+    finally:
+        launch.stop()
+    assert 'module_2 exited with code 2' in launch.stderr()
+    assert 'module: bad parameter: gain must be in [1e-06, 1000], got 0.0' in launch.stderr()
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(
+    ('node', 'args', 'message'),
+    [
+        ('physics', ['-p', 'n_modules:=2'], 'lengths must have n_modules = 2 entries, got 3'),
+        ('monitor', ['-p', 'gain:=1'], 'gain must be a double (write 1.0, not 1'),
+        ('module', ['-p', 'index:=0'], 'index must be in [1, 64], got 0'),
+        ('physics', ['-p', 'mode:=fast'], "mode must be one of lockstep, realtime, got 'fast'"),
+    ],
+)
+def test_nodes_refuse_bad_parameters_with_exit_code_2(node, args, message):
+    command = [sys.executable, '-m', f'mdc_ros.nodes.{node}', '--ros-args',
+               '-r', '__ns:=/mdc', *args]
+    result = run(command, free_domain_id(), 30)
+    assert result.returncode == 2, result.stderr
+    assert f'{node}: bad parameter: {message}' in result.stderr
+
+
+@pytest.mark.ros
+def test_children_die_when_the_launcher_is_killed(tmp_path):
+    launch = Launch(tmp_path, free_domain_id(), '--keep-running', '--duration', 120)
+    try:
+        children = wait_until(lambda: len(launch.remember_children()) >= 5 and
+                              launch.remember_children(), 20, 'the children')
+        wait_until(lambda: 'waiting' in launch.stderr() or 't=' in launch.stderr(), 20,
+                   'the launcher running')
+        os.kill(launch.pid, signal.SIGKILL)
+        launch.process.wait(5)
+        wait_until(lambda: not any(alive(p) for p in children), 15, 'no orphan left')
+    finally:
+        launch.stop()

@@ -1,0 +1,277 @@
+"""The distributed runtime, three modules: real processes, real DDS, one system for the file.
+
+The system is started once (``mdc-launch --keep-running``) with an independent probe node in
+the test process; the tests below read it in order: lockstep exactness, the monitor at the goal,
+the graph, a new goal, the watchdog, and finally Ctrl-C and the reaping of every child.
+"""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import ROOT, Launch, Probe, alive, free_domain_id, ros_env, wait_until
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from visualization_msgs.msg import MarkerArray
+
+from mdc_ros.core import Chain, modes, simulate
+from mdc_ros.nodes.monitor import eigs_from_message
+
+pytestmark = pytest.mark.ros
+
+N = 3
+CHAIN = Chain([100.0] * N)
+GOAL = np.array([0.0, 100.0])
+THETA0 = np.radians([-1.0, 0.0, 0.0])
+DT = 0.01
+RELIABLE = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def stamp(msg):
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def step_of(msg):
+    return round(stamp(msg) / DT)
+
+
+def theta_of(msg):
+    index = {name: k for k, name in enumerate(msg.name)}
+    return np.array([msg.position[index[f'joint_{i}']] for i in range(1, N + 1)])
+
+
+def summary_of(msg):
+    status = next(s for s in msg.status if s.name == 'mdc: stability')
+    return {kv.key: kv.value for kv in status.values}
+
+
+@pytest.fixture(scope='module')
+def system(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('ros3')
+    domain = free_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(JointState, '/joint_states', RELIABLE)
+    probe.subscribe(Float64MultiArray, '/mdc/eigs', RELIABLE)
+    probe.subscribe(DiagnosticArray, '/mdc/stability', RELIABLE)
+    probe.subscribe(PointStamped, '/mdc/effector', RELIABLE)
+    probe.subscribe(MarkerArray, '/mdc/markers', RELIABLE)
+    probe.subscribe(JointState, '/mdc/braked', LATCHED)
+    # command_timeout 2 s (default 0.25 s): on a loaded 2-core CI machine a module can be
+    # descheduled for seconds (seen: 1 s at load 15), which brakes it and ends the exact run
+    launch = Launch(tmp, domain, '--keep-running', '--duration', 240, '--wait-for', 'probe',
+                    '--command-timeout', 2.0, '--record', tmp / 'run.csv')
+    try:
+        yield probe, launch
+    finally:
+        launch.stop()
+        probe.close()
+
+
+def test_three_modules_reach_the_goal_and_lockstep_equals_core(system):
+    probe, launch = system
+    core = simulate(CHAIN, THETA0, GOAL, 1.0, DT, tol=1e-3, record_eigs=False)
+    assert core.steps == 807
+    wait_until(lambda: any(step_of(m) >= core.steps for m in probe.received('/joint_states')),
+               60, 'state 807 on /joint_states')
+    states = {step_of(m): theta_of(m) for m in probe.received('/joint_states')}
+    longer = simulate(CHAIN, THETA0, GOAL, 1.0, DT, tol=-1.0, max_steps=max(states),
+                      record_eigs=False)
+    assert 0 in states and core.steps in states
+    assert len(states) >= 0.95 * (max(states) + 1)  # the probe may lose a sample, not more
+    deviation = max(np.max(np.abs(theta - longer.theta[k])) for k, theta in states.items())
+    print(f'lockstep max |theta_ros - theta_core| over {len(states)} steps: {deviation:.3g} rad')
+    assert deviation <= 1e-6
+    final = states[core.steps]
+    assert np.linalg.norm(CHAIN.effector(final) - GOAL) <= 1e-3  # well within 1 mm
+    assert np.linalg.norm(CHAIN.effector(states[core.steps - 1]) - GOAL) > 1e-3
+    # the physics' measured effector (engine link frames) agrees with the paper's kinematics
+    effector = {step_of(m): m for m in probe.received('/mdc/effector')}
+    msg = effector[core.steps]
+    assert msg.header.frame_id == 'base_link'
+    assert math.dist((msg.point.x, msg.point.y), GOAL) < 1e-2
+
+
+def test_monitor_at_the_goal_two_stable_rows_and_n_minus_2_marginal(system):
+    probe, _ = system
+
+    def at_goal():
+        for msg in reversed(probe.received('/mdc/stability')):
+            if summary_of(msg).get('goal_reached') == 'True' and stamp(msg) > 9.0:
+                return msg
+        return None
+
+    stability = wait_until(at_goal, 30, '/mdc/stability at the goal')
+    eigs_msg = wait_until(lambda: probe.received('/mdc/eigs')[-1:], 5, '/mdc/eigs')[0]
+    assert [d.label for d in eigs_msg.layout.dim] == ['mode', 're_im']
+    assert [d.size for d in eigs_msg.layout.dim] == [N, 2]
+    eigs = eigs_from_message(eigs_msg)
+    assert eigs.shape == (N,)
+    assert list(eigs.real) == sorted(eigs.real, reverse=True)  # documented rule: Re descending
+    negative = [e for e in eigs if e.real < -0.1 and abs(e.imag) < 1e-9]
+    near_zero = [e for e in eigs if abs(e) < 1e-3]
+    assert len(negative) == 2 and len(near_zero) == N - 2
+    # /mdc/stability agrees with /mdc/eigs and with the core at the same state
+    per_mode = [{kv.key: kv.value for kv in s.values} for s in stability.status[1:]]
+    assert len(per_mode) == N
+    values = np.array([complex(float(m['re']), float(m['im'])) for m in per_mode])
+    np.testing.assert_allclose(values, eigs, atol=1e-4)
+    assert [m['class'] for m in per_mode] == ['marginal-real'] * (N - 2) + ['stable-real'] * 2
+    assert [m['moves_effector'] for m in per_mode] == ['False'] * (N - 2) + ['True'] * 2
+    summary = summary_of(stability)
+    assert summary['locked'] == 'none' and summary['live'] == str(N)
+    assert float(summary['distance']) <= 1e-3
+    assert float(summary['max_multiplier']) < 1.0
+    theta = next(theta_of(m) for m in probe.received('/joint_states')
+                 if m.header.stamp == stability.header.stamp)
+    core = modes(CHAIN, theta, GOAL, 1.0, dt=DT, tol=1e-3, motion_tol=1e-3)
+    np.testing.assert_allclose(values, core.eigenvalues, atol=1e-6)
+
+
+def test_graph_holds_exactly_the_expected_nodes(system):
+    probe, launch = system
+    expected = {'/mdc/physics', '/mdc/monitor', '/mdc/launcher'} | {
+        f'/mdc/module_{i}' for i in range(1, N + 1)
+    }
+
+    def graph():
+        return {name for name in probe.nodes() if name.startswith('/mdc/')}
+
+    wait_until(lambda: graph() == expected, 20, f'graph {expected}')
+    # n + 2 system nodes (physics, monitor, modules) plus the launcher's observer
+    assert len(expected - {'/mdc/launcher'}) == N + 2
+    for i in range(1, N + 1):
+        assert launch.child_pid(f'module_{i}') is not None  # ps shows who is who
+
+
+def test_markers_show_links_joints_and_goal(system):
+    probe, _ = system
+    markers = wait_until(lambda: probe.received('/mdc/markers')[-1:], 10, '/mdc/markers')[0]
+    links, joints, goal = markers.markers
+    assert links.header.frame_id == 'base_link'
+    assert len(links.points) == N + 1 and len(joints.points) == N
+    assert (goal.pose.position.x, goal.pose.position.y) == tuple(GOAL)
+
+
+def test_mdc_goal_moves_the_goal_and_a_late_joiner_gets_it(system, tmp_path):
+    probe, launch = system
+    new_goal = (100.0, 150.0)
+    result = subprocess.run(
+        [sys.executable, '-m', 'mdc_ros.nodes.goal', *map(str, new_goal)],
+        cwd=ROOT, env=ros_env(launch.domain), capture_output=True, text=True, timeout=30,
+    )
+    assert result.returncode == 0, result.stderr
+    assert 'goal (100, 150) mm published' in result.stdout
+
+    def reached():
+        msg = probe.received('/mdc/effector')[-1]
+        return math.dist((msg.point.x, msg.point.y), new_goal) < 1.0
+
+    wait_until(reached, 60, 'the effector at the new goal')
+    late = probe.subscribe(PointStamped, '/mdc/goal', LATCHED, key='late goal')
+    msg = wait_until(lambda: probe.received(late)[-1:], 10, 'the latched goal')[0]
+    assert (msg.point.x, msg.point.y) == new_goal and msg.header.frame_id == 'base_link'
+
+
+def test_non_finite_inputs_never_reach_a_joint(system):
+    probe, launch = system
+    from std_msgs.msg import Float64
+
+    command = probe.node.create_publisher(Float64, '/mdc/module_1/command', 10)
+    goal = probe.node.create_publisher(PointStamped, '/mdc/goal', LATCHED)
+    wait_until(lambda: command.get_subscription_count() and goal.get_subscription_count() >= 3,
+               10, 'the physics and the modules to match the intruders')
+    before = len(probe.received('/joint_states'))
+    command.publish(Float64(data=math.nan))
+    command.publish(Float64(data=1e6))
+    nan_goal = PointStamped()
+    nan_goal.header.frame_id = 'base_link'
+    nan_goal.point.x = math.nan
+    goal.publish(nan_goal)
+    wait_until(lambda: 'non-finite command nan: refused' in launch.log('physics'), 10,
+               'the NaN command refused')
+    wait_until(lambda: 'clamped to +-10' in launch.log('physics'), 10, 'the command clamped')
+    wait_until(lambda: 'goal refused: non-finite goal' in launch.log('module_1'), 10,
+               'the NaN goal refused by a module')
+    assert 'goal refused: non-finite goal' in launch.log('physics')
+    wait_until(lambda: len(probe.received('/joint_states')) > before + 50, 10, 'more states')
+    for msg in probe.received('/joint_states')[before:]:
+        assert np.all(np.isfinite(msg.position)) and np.all(np.isfinite(msg.velocity))
+        assert np.all(np.abs(msg.velocity) <= 10.0)
+    probe.node.destroy_publisher(command)
+    probe.node.destroy_publisher(goal)
+
+
+def test_watchdog_brakes_a_stopped_module_and_releases_it(system):
+    probe, launch = system
+    pid = launch.child_pid('module_2')
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        braked = wait_until(
+            lambda: [m for m in probe.received('/mdc/braked') if 'joint_2' in m.name], 10,
+            'joint_2 on /mdc/braked')
+        assert braked[-1].name == ['joint_2']
+        held = braked[-1].position[0]
+
+        def reduced():
+            for msg in reversed(probe.received('/mdc/stability')):
+                if summary_of(msg)['locked'] == 'joint_2':
+                    return msg
+            return None
+
+        stability = wait_until(reduced, 10, 'the reduced analysis')
+        assert summary_of(stability)['live'] == str(N - 1) and len(stability.status) == N
+        wait_until(lambda: len(eigs_from_message(probe.received('/mdc/eigs')[-1])) == N - 1,
+                   10, 'n - 1 rows on /mdc/eigs')
+        latest = probe.received('/joint_states')[-1]
+        assert theta_of(latest)[1] == pytest.approx(held, abs=1e-9)  # the joint holds
+        assert 'joint_2 braked' in launch.log('physics')
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    wait_until(lambda: probe.received('/mdc/braked')[-1].name == [], 20, 'joint_2 released')
+    assert 'joint_2 released' in launch.log('physics')
+    assert alive(pid)
+
+
+def test_every_module_stopped_holds_the_arm_and_all_come_back(system):
+    probe, launch = system
+    pids = [launch.child_pid(f'module_{i}') for i in range(1, N + 1)]
+    for pid in pids:
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        wait_until(lambda: len(probe.received('/mdc/braked')[-1].name) == N, 15,
+                   'every joint braked')
+        wait_until(lambda: summary_of(probe.received('/mdc/stability')[-1])['live'] == '0', 10,
+                   'the monitor with no live module')
+    finally:
+        for pid in pids:
+            os.kill(pid, signal.SIGCONT)
+    wait_until(lambda: probe.received('/mdc/braked')[-1].name == [], 30, 'every joint released')
+    count = len(probe.received('/joint_states'))
+    wait_until(lambda: len(probe.received('/joint_states')) > count + 100, 20,
+               'lockstep at full speed again')
+
+
+def test_ctrl_c_stops_the_launcher_and_reaps_every_child(system):
+    _, launch = system
+    children = launch.remember_children()
+    assert len(children) >= N + 2
+    launch.process.send_signal(signal.SIGINT)
+    assert launch.wait(30) == 130
+    wait_until(lambda: not any(alive(p) for p in children), 10, 'every child gone')
+    out = launch.stdout()
+    assert 'mdc-launch: stopped by SIGINT' in out and 'final angles (deg)' in out
+    for log in launch.log_dir.glob('*.log'):  # every child shut down cleanly
+        assert 'Traceback' not in log.read_text(), log.read_text()[-3000:]
+    assert 'engine gap to eq. 1 pinned' in launch.log('physics')
+    csv = (launch.out_path.parent / 'run.csv').read_text().splitlines()
+    assert csv[0].startswith('t,theta_1,theta_2,theta_3,x,y,eig_re_1,eig_im_1')
+    assert len(csv) > 800
