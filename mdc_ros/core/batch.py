@@ -53,6 +53,21 @@ class BatchRun:
         return self.reason == 'converged'
 
 
+def _moving_mask(chain, locked, batch):
+    """(n,) or (B, n) float, 1.0 on the joints that run the law."""
+    mask = np.asarray(locked)
+    if mask.ndim == 2:
+        if mask.shape != (batch, chain.n) or mask.dtype != bool:
+            raise ValueError(
+                f'a per-run locked mask must be bool of shape ({batch}, {chain.n}), '
+                f'got {mask.dtype} {mask.shape}'
+            )
+        return (~mask).astype(float)
+    moving = np.zeros(chain.n)
+    moving[_live_joints(chain, locked)] = 1.0
+    return moving
+
+
 def simulate_batch(
     chain,
     theta0,
@@ -84,8 +99,8 @@ def simulate_batch(
         Stop distance to the goal (chain length unit).
     max_steps : int
         Horizon, steps.
-    locked : sequence of int
-        0-based joints held fixed in every run.
+    locked : sequence of int, or array_like of bool, shape (B, n)
+        0-based joints held fixed in every run, or a mask of the joints locked in each run.
     settle_speed : float
         A run stops as 'settled' when every joint moves slower than this, rad/s.
     record_every : int
@@ -108,8 +123,7 @@ def simulate_batch(
     if max_steps < 0:
         raise ValueError(f'max_steps must be >= 0, got {max_steps}')
     record_every = int(record_every)
-    moving = np.zeros(chain.n)
-    moving[_live_joints(chain, locked)] = 1.0
+    moving = _moving_mask(chain, locked, batch)
 
     steps = np.zeros(batch, dtype=int)
     reason = np.full(batch, 'horizon', dtype=object)
@@ -124,7 +138,8 @@ def simulate_batch(
         current = theta[running]
         distance = np.linalg.norm(chain.effector(current) - goal[running], axis=-1)
         arrived = distance <= tol
-        velocity = moving * mdc_field(chain, current, goal[running], gain)
+        mask = moving[running] if moving.ndim == 2 else moving
+        velocity = mask * mdc_field(chain, current, goal[running], gain)
         still = ~arrived & (np.max(np.abs(velocity), axis=-1) < settle_speed)
         reason[running[arrived]] = 'converged'
         reason[running[still]] = 'settled'

@@ -1,0 +1,194 @@
+"""Classical inverse kinematics for the planar chain, to set MDC against (textbook forms).
+
+Every solver takes the chain, a start ``theta0`` (n,) rad, a goal (2,) in the chain's length
+unit, a stop distance ``tol`` and an iteration limit, and optionally ``locked`` joints (0-based)
+that keep their start angle. Each returns an ``IKResult`` with the final angles in the paper's
+convention (from base +y, clockwise positive, relative joint angles) and the iteration count.
+What one iteration is differs, and is stated per solver: compare times as well as counts.
+
+- ``ccd``: cyclic coordinate descent (Wang & Chen 1991); one iteration is a sweep from the
+  last joint to the first, each joint turned so that its own view of the effector points at the
+  goal. That per-joint angle is the MDC module error (``mdc_error``): CCD is MDC with full
+  steps taken one module at a time.
+
+Every solver also stops, unconverged, when an iteration moves the effector by less than
+``STALL`` of the reach (a locked chain that cannot reach the goal stops there).
+- ``jacobian_transpose``: ``dtheta = alpha J^T e`` with Buss & Kim's step
+  ``alpha = <e, J J^T e> / |J J^T e|^2`` and the error clamped to ``CLAMP`` of the reach.
+- ``damped_least_squares``: ``dtheta = J^T (J J^T + lambda^2 I)^-1 e`` with the damping
+  constant ``DAMPING`` (length unit) and the same clamp.
+- ``fabrik``: forward-and-backward reaching (Aristidou & Lasenby 2011) on the joint positions,
+  one iteration being one backward and one forward pass; the angles are recovered from the
+  link directions. A locked joint keeps its relative angle: the link it drives is placed along
+  the direction the lock dictates instead of towards the next point.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import bearing, wrap_angle
+from ..core.modes import _live_joints
+
+DAMPING = 10.0
+"""DLS damping constant lambda, length unit (mm): a tenth of one 100 mm module."""
+
+CLAMP = 0.1
+"""JT and DLS clamp the effector error to this share of the reach per iteration."""
+
+STALL = 1e-10
+"""An iteration that moves the effector less than this share of the reach ends the solve."""
+
+
+@dataclass(frozen=True, eq=False)
+class IKResult:
+    """Outcome of one solve.
+
+    Attributes
+    ----------
+    method : str
+    theta : (n,) rad, final relative joint angles (paper convention), nearest copy to the start
+    iterations : int, iterations taken (see the module docstring for what one is)
+    converged : bool, effector within ``tol`` of the goal
+    distance : float, final effector-to-goal distance
+    """
+
+    method: str
+    theta: np.ndarray
+    iterations: int
+    converged: bool
+    distance: float
+
+
+def _finish(method, chain, theta0, theta, goal, iterations, tol):
+    theta = theta0 + wrap_angle(theta - theta0)
+    distance = float(np.linalg.norm(chain.effector(theta) - goal))
+    return IKResult(method, theta, int(iterations), distance <= tol, distance)
+
+
+def _prepare(chain, theta0, goal, locked):
+    theta = chain.check_theta(theta0, 'theta0').astype(float).copy()
+    if theta.shape != (chain.n,):
+        raise ValueError(f'theta0 must have shape ({chain.n},), got {theta.shape}')
+    goal = np.asarray(goal, dtype=float)
+    if goal.shape != (2,):
+        raise ValueError(f'goal must have shape (2,), got {goal.shape}')
+    free = np.zeros(chain.n, dtype=bool)
+    free[_live_joints(chain, locked)] = True
+    return theta, goal, free
+
+
+def ccd(chain, theta0, goal, *, tol=1e-3, max_iterations=2000, locked=()):
+    """Cyclic coordinate descent; one iteration = one tip-to-base sweep over the free joints."""
+    theta, goal, free = _prepare(chain, theta0, goal, locked)
+    effector = chain.effector(theta)
+    for iteration in range(max_iterations + 1):
+        if np.linalg.norm(effector - goal) <= tol or iteration == max_iterations:
+            break
+        for joint in np.flatnonzero(free)[::-1]:
+            points = chain.points(theta)
+            pivot = points[joint]
+            theta[joint] += wrap_angle(bearing(goal - pivot) - bearing(points[-1] - pivot))
+        effector, previous = chain.effector(theta), effector
+        if np.linalg.norm(effector - previous) < STALL * chain.reach:
+            break
+    return _finish('CCD', chain, np.asarray(theta0, float), theta, goal, iteration, tol)
+
+
+def _clamped_error(chain, theta, goal):
+    error = goal - chain.effector(theta)
+    limit = CLAMP * chain.reach
+    norm = np.linalg.norm(error)
+    return error if norm <= limit else error * (limit / norm)
+
+
+def _jacobian_solver(method, step):
+    def solve(chain, theta0, goal, *, tol=1e-3, max_iterations=2000, locked=()):
+        theta, goal, free = _prepare(chain, theta0, goal, locked)
+        for iteration in range(max_iterations + 1):
+            if np.linalg.norm(chain.effector(theta) - goal) <= tol:
+                break
+            if iteration == max_iterations:
+                break
+            jac = chain.jacobian(theta) * free
+            before = chain.effector(theta)
+            theta = theta + step(jac, _clamped_error(chain, theta, goal))
+            if np.linalg.norm(chain.effector(theta) - before) < STALL * chain.reach:
+                break
+        return _finish(method, chain, np.asarray(theta0, float), theta, goal, iteration, tol)
+
+    return solve
+
+
+def _transpose_step(jac, error):
+    direction = jac.T @ error
+    image = jac @ direction
+    denominator = image @ image
+    return direction * (error @ image / denominator) if denominator > 0.0 else direction * 0.0
+
+
+def _dls_step(jac, error):
+    return jac.T @ np.linalg.solve(jac @ jac.T + DAMPING**2 * np.eye(2), error)
+
+
+jacobian_transpose = _jacobian_solver('Jacobian transpose', _transpose_step)
+jacobian_transpose.__doc__ = 'Jacobian transpose with the Buss-Kim step; one iteration = one step.'
+damped_least_squares = _jacobian_solver('DLS', _dls_step)
+damped_least_squares.__doc__ = 'Damped least squares, lambda = DAMPING; one iteration = one step.'
+
+
+def _direction(angle):
+    return np.array([np.sin(angle), np.cos(angle)])
+
+
+def _unit_or(vector, fallback):
+    norm = np.linalg.norm(vector)
+    return vector / norm if norm > 1e-12 else fallback
+
+
+def fabrik(chain, theta0, goal, *, tol=1e-3, max_iterations=2000, locked=()):
+    """FABRIK for a planar chain; one iteration = one backward and one forward pass."""
+    theta, goal, free = _prepare(chain, theta0, goal, locked)
+    lengths, n = chain.lengths, chain.n
+    points = chain.points(theta)
+    for iteration in range(max_iterations + 1):
+        if np.linalg.norm(points[-1] - goal) <= tol or iteration == max_iterations:
+            break
+        tip = points[-1].copy()
+        # Backward: from the goal to the base; link k (1-based) lies from points[k-1] to [k].
+        old = points.copy()
+        points[n] = goal
+        for k in range(n, 0, -1):
+            if k < n and not free[k]:
+                # joint k+1 is locked: link k keeps its angle to link k+1.
+                along = bearing(points[k + 1] - points[k]) - theta[k]
+                unit = _direction(along)
+            else:
+                unit = _unit_or(points[k] - old[k - 1], _direction(bearing(old[k] - old[k - 1])))
+            points[k - 1] = points[k] - lengths[k - 1] * unit
+        # Forward: from the base back out.
+        old = points.copy()
+        points[0] = 0.0
+        previous = 0.0
+        for k in range(1, n + 1):
+            if free[k - 1]:
+                unit = _unit_or(old[k] - points[k - 1], _direction(previous))
+            else:
+                unit = _direction(previous + theta[k - 1])
+            points[k] = points[k - 1] + lengths[k - 1] * unit
+            previous = bearing(unit)
+        if np.linalg.norm(points[-1] - tip) < STALL * chain.reach:
+            break
+    absolute = bearing(np.diff(points, axis=0))
+    solved = np.diff(np.concatenate([[0.0], absolute]))
+    solved = np.where(free, solved, theta)
+    return _finish('FABRIK', chain, np.asarray(theta0, float), solved, goal, iteration, tol)
+
+
+SOLVERS = {
+    'CCD': ccd,
+    'Jacobian transpose': jacobian_transpose,
+    'DLS': damped_least_squares,
+    'FABRIK': fabrik,
+}
+"""Every baseline by the name the figures and tables use."""

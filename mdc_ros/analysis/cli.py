@@ -1,0 +1,54 @@
+"""The ``mdc-analysis`` command: ``mdc-analysis SUBCOMMAND --out DIR [--quick]``.
+
+Each subcommand writes PNG figures and JSON/CSV into ``--out DIR`` (``report`` writes
+``DIR/paper-reproduction.md`` and its figures into ``DIR/figures``); ``--quick`` uses the small
+settings of the tests. Progress goes to stderr.
+"""
+
+import argparse
+import sys
+import time
+
+from .report import SUBCOMMANDS
+from .report import run as run_report
+
+HELP = {
+    'equilibria': 'equilibrium maps (Figs. 4, 5, 13) and counts against u = 3^n (eq. 10)',
+    'trajectories': 'two-module approaches, flow, critical lines, periodic map (Figs. 6-11)',
+    'profile': 'angles, eigenvalues and effector path over time (Figs. 12, 15)',
+    'solution-curve': 'the three-module goal set and its tangent mode (Fig. 14)',
+    'eigen-structure': 'modes at the goal and on the way, n = 2..24',
+    'compare': 'MDC against CCD, Jacobian transpose, DLS and FABRIK, n = 2..24',
+    'report': 'all of the above, then DIR/paper-reproduction.md (use --out docs)',
+}
+
+
+def build_parser():
+    """The argument parser, one subparser per subcommand."""
+    parser = argparse.ArgumentParser(prog='mdc-analysis', description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest='command', required=True, metavar='SUBCOMMAND')
+    for name, text in HELP.items():
+        sub = commands.add_parser(name, help=text, description=text)
+        sub.add_argument('--out', required=True, help='output directory')
+        sub.add_argument('--quick', action='store_true', help='small settings (tests)')
+    return parser
+
+
+def main(argv=None):
+    """Entry point of the console script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    began = time.perf_counter()
+    if args.command == 'report':
+        result = run_report(args.out, quick=args.quick)
+        verdicts = [claim['verdict'] for claim in result['claims']]
+        summary = ', '.join(f'{verdicts.count(v)} {v}' for v in sorted(set(verdicts)))
+        print(f'wrote {result["report"]}: {len(verdicts)} claims ({summary})')
+    else:
+        SUBCOMMANDS[args.command](args.out, quick=args.quick)
+        print(f'wrote {args.command} results into {args.out}')
+    print(f'{args.command} took {time.perf_counter() - began:.1f} s', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

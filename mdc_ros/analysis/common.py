@@ -1,0 +1,141 @@
+"""Plumbing shared by every analysis subcommand: progress lines, output files, plot helpers.
+
+Every subcommand is a function ``run(out, quick=False) -> dict`` that writes its figures (PNG)
+and data (JSON, CSV) into ``out`` and returns the same numbers as a plain dict, so that tests
+and the report read results without parsing files.
+"""
+
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+LINKS = (100.0, 100.0)
+"""The paper's two-module arm: two 100 mm modules."""
+
+GOAL = (0.0, 100.0)
+"""The paper's usual goal, mm, in the base frame."""
+
+ANGLE_LIMIT_DEG = 180.0
+"""Maps cover the paper's box [-180, 180] deg per joint."""
+
+plt.rcParams.update(
+    {
+        'figure.dpi': 100,
+        'savefig.dpi': 100,
+        'font.size': 10,
+        'axes.titlesize': 11,
+        'legend.fontsize': 8,
+        'axes.grid': True,
+        'grid.alpha': 0.3,
+    }
+)
+
+
+class Progress:
+    """A one-line progress report on stderr: ``label: done/total (elapsed s)``."""
+
+    def __init__(self, label, total, stream=None):
+        self.label, self.total = label, int(total)
+        self.stream = sys.stderr if stream is None else stream
+        self.start = time.perf_counter()
+        self.done = 0
+
+    def step(self, count=1, note=''):
+        """Advance by ``count`` and rewrite the line."""
+        self.done += count
+        elapsed = time.perf_counter() - self.start
+        self.stream.write(
+            f'\r{self.label}: {self.done}/{self.total} ({elapsed:.1f} s) {note}'.ljust(79)
+        )
+        if self.done >= self.total:
+            self.stream.write('\n')
+        self.stream.flush()
+
+
+def to_plain(value):
+    """``value`` with numpy scalars and arrays turned into JSON-ready Python objects."""
+    if isinstance(value, dict):
+        return {str(k): to_plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_plain(value.tolist())
+    if isinstance(value, np.bool_ | bool):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        number = float(value)
+        return number if np.isfinite(number) else None
+    if isinstance(value, complex | np.complexfloating):
+        return [to_plain(value.real), to_plain(value.imag)]
+    return value
+
+
+def write_json(out, name, results):
+    """Write ``results`` as ``out/name.json``; return the path."""
+    path = Path(out) / f'{name}.json'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(to_plain(results), indent=1) + '\n')
+    return path
+
+
+def write_csv(out, name, rows):
+    """Write a list of flat dicts as ``out/name.csv``; return the path."""
+    path = Path(out) / f'{name}.csv'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open('w', newline='') as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(to_plain(rows))
+    return path
+
+
+def save_figure(fig, out, name):
+    """Save ``fig`` as ``out/name.png``, close it and return the file name."""
+    path = Path(out) / f'{name}.png'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, bbox_inches='tight')
+    plt.close(fig)
+    return path.name
+
+
+def degrees(angles):
+    """Angles in rad -> deg, as a float array."""
+    return np.degrees(np.asarray(angles, dtype=float))
+
+
+def grid_configurations(points, limit_deg=ANGLE_LIMIT_DEG):
+    """A square grid of two-module configurations over [-limit, limit]^2 deg.
+
+    Returns ``(axis, theta)``: the (points,) axis in rad and the (points**2, 2) configurations,
+    theta_1 varying slowest.
+    """
+    axis = np.radians(np.linspace(-limit_deg, limit_deg, int(points)))
+    first, second = np.meshgrid(axis, axis, indexing='ij')
+    return axis, np.stack([first.ravel(), second.ravel()], axis=-1)
+
+
+def draw_arm(ax, chain, theta, goal=None, **style):
+    """Draw the chain at ``theta`` (links, joints, effector) and the goal on ``ax``."""
+    points = chain.points(theta)
+    ax.plot(points[:, 0], points[:, 1], '-o', ms=3, **style)
+    ax.plot(*points[-1], 's', ms=5, color=style.get('color', 'k'))
+    if goal is not None:
+        ax.plot(*goal, '*', ms=11, color='gold', mec='k', zorder=5)
+    ax.set_aspect('equal')
+
+
+def wrapped_distance(first, second):
+    """Joint-space distance on the torus between configurations, rad; broadcasts (..., n)."""
+    difference = np.angle(np.exp(1j * (np.asarray(first) - np.asarray(second))))
+    return np.linalg.norm(difference, axis=-1)

@@ -1,0 +1,57 @@
+"""The batched loop must be the plain loop, run by run."""
+
+import numpy as np
+import pytest
+
+from mdc_ros.core import Chain, simulate
+from mdc_ros.core.batch import simulate_batch
+
+CHAIN = Chain([100.0, 100.0, 100.0])
+GOAL = np.array([0.0, 100.0])
+
+
+def test_batch_matches_simulate_run_by_run():
+    starts = np.radians([[-1.0, 0.0, 0.0], [40.0, -70.0, 120.0], [170.0, 10.0, -30.0]])
+    batch = simulate_batch(CHAIN, starts, GOAL)
+    for k, start in enumerate(starts):
+        single = simulate(CHAIN, start, GOAL, record_eigs=False)
+        assert batch.reason[k] == single.reason
+        assert batch.steps[k] == single.steps
+        np.testing.assert_allclose(batch.theta[k], single.final, atol=1e-12)
+    assert batch.steps[0] == 807
+
+
+def test_per_run_goals_and_locked_mask():
+    starts = np.radians([[10.0, 20.0, 30.0], [-50.0, 60.0, 10.0]])
+    goals = np.array([[50.0, 150.0], [-80.0, 120.0]])
+    mask = np.array([[False, True, False], [True, False, False]])
+    batch = simulate_batch(CHAIN, starts, goals, locked=mask)
+    assert np.all(batch.converged)
+    np.testing.assert_array_equal(batch.theta[mask], starts[mask])
+    np.testing.assert_allclose(CHAIN.effector(batch.theta), goals, atol=1e-3)
+    for k in range(2):
+        single = simulate(CHAIN, starts[k], goals[k], locked=np.flatnonzero(mask[k]),
+                          record_eigs=False)
+        assert batch.steps[k] == single.steps
+
+
+def test_recorded_path_is_frozen_after_the_stop():
+    starts = np.radians([[-1.0, 0.0, 0.0], [40.0, -70.0, 120.0]])
+    batch = simulate_batch(CHAIN, starts, GOAL, record_every=100)
+    assert batch.path.shape == (batch.path_steps.size, 2, 3)
+    first = int(np.argmin(batch.steps))
+    after = batch.path_steps > batch.steps[first]
+    np.testing.assert_array_equal(batch.path[after, first], batch.theta[first][None].repeat(
+        after.sum(), axis=0))
+
+
+def test_horizon_and_bad_input():
+    batch = simulate_batch(CHAIN, [[0.3, 0.2, 0.1], [0.0, 0.0, 0.0]], [0.0, 250.0], max_steps=3)
+    # The straight arm with the goal straight ahead is a true (line) equilibrium: it settles.
+    assert batch.reason.tolist() == ['horizon', 'settled'] and batch.steps.tolist() == [3, 0]
+    with pytest.raises(ValueError, match='shape'):
+        simulate_batch(CHAIN, np.zeros(3), GOAL)
+    with pytest.raises(ValueError, match='locked mask'):
+        simulate_batch(CHAIN, np.zeros((2, 3)), GOAL, locked=np.zeros((3, 3), bool))
+    with pytest.raises(ValueError, match='max_steps'):
+        simulate_batch(CHAIN, np.zeros((2, 3)), GOAL, max_steps=-1)
