@@ -48,7 +48,9 @@ class Equilibrium:
     kind : 'goal' | 'line' | 'wrap' | 'degenerate'
     eigenvalues : (n,) complex, sorted as ``modes``; NaN where A does not exist
     type : 'stable' | 'saddle' | 'unstable' | 'marginal' | 'undefined' (from the eigenvalues;
-        'stable' allows marginal modes, as on the goal set)
+        'stable' allows marginal modes, as on the goal set). For a 'wrap' point, which is no
+        fixed point, it describes A of the smooth branches there, not a fixed point's type:
+        read ``is_equilibrium`` first.
     distance : effector to goal
     collinear : True for the 2^n collinear candidates, False for samples of the goal set
     """
@@ -101,6 +103,9 @@ def goal_configurations(chain, goal, samples=64, seed=None):
     n >= 3: ``samples`` points of the (n-2)-manifold, drawing ``theta_3..theta_n`` uniformly and
     solving the remaining two-link problem in closed form (draws that cannot reach are redrawn,
     up to ``50 * samples`` tries; fewer rows come back for goals that are rarely reachable).
+    Parts of the goal set on which the distal angles are pinned to single values are not drawn:
+    for links (100, 100, 100) and the goal (0, 100) the line theta_1 = 0, theta_3 = pi (a
+    parallelogram fold) lies in the goal set but has zero probability under this sampling.
     """
     goal = check_goal(goal)
     lengths, n = chain.lengths, chain.n
