@@ -1,9 +1,11 @@
 """``mdc-launch``: start the distributed MDC system, watch it, stop it, report.
 
 It starts one physics, one monitor and n module processes (each ``python -m mdc_ros.nodes.<x>
---ros-args -r __node:=<name> -r __ns:=/mdc ...``, so ``ps`` shows who is who), and joins the
-graph itself as the observer node ``/mdc/launcher`` (it only subscribes: joint states, goal,
-stability, heartbeats). It shows a status line, ends on goal reached, ``--duration`` (wall
+--ros-args -r __node:=<name> -r __ns:=/mdc ...``, so ``ps`` shows who is who) or, with
+``--isolation threads``, one container process hosting the n module nodes on one executor
+(``mdc_ros.nodes.container``; a module is killed there by ``/mdc/container/kill_module``). It
+joins the graph itself as the observer node ``/mdc/launcher`` (it only subscribes: joint states,
+goal, stability, heartbeats). It shows a status line, ends on goal reached, ``--duration`` (wall
 seconds) or Ctrl-C, shuts every child down (SIGINT, then SIGTERM, then SIGKILL, by pid) and prints
 a summary. Children die with the launcher even when it is SIGKILLed (``PR_SET_PDEATHSIG``).
 
@@ -12,9 +14,19 @@ Configuration: the table defaults of ``mdc_ros.nodes.params``, then ``--params-f
 The file is passed to every child, and only the values given on the command line are passed as
 ``-p`` overrides, so per-node sections of the file keep their effect.
 
+Faults. A child that dies does not end the run: the launcher reports it (name, pid, exit code or
+signal, run time) and the others carry on, the physics braking a dead module's joint. With
+``--respawn`` it restarts the child after ``--respawn-delay`` s: a module rejoins from the current
+state, a physics node starts from the last angles the launcher saw (its sim clock continues).
+``--kill-module K --at T`` (repeatable) SIGKILLs module K at run time T (sim time in lockstep, so a
+run replays exactly; time since the first state in realtime); the goal then counts as reached only
+once every scripted fault is done. The summary lists every child's exit and counts the faults the
+system survived (the goal was reached after them). Only a child refusing its configuration (exit
+code 2) ends the run at once.
+
 Exit codes: 0 goal reached (with ``--keep-running``: at the goal when the duration is over),
-1 not reached (duration over, or a child died), 2 bad configuration, 130 interrupted (SIGINT),
-143 terminated (SIGTERM).
+1 not reached (duration over, or settled short of a goal the monitor calls unreachable),
+2 bad configuration, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
 """
 
 import argparse
@@ -36,11 +48,14 @@ from .core import Chain
 from .nodes import params
 
 EXIT_REACHED, EXIT_NOT_REACHED, EXIT_BAD_CONFIG = 0, 1, 2
+ISOLATIONS = ('process', 'threads')
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 STARTUP_WAIT = 20.0
 """s the observer waits for the monitor's and modules' publishers before reading states."""
 ANALYSIS_WAIT = 3.0
 """s the launcher waits, at the goal, for the monitor's analysis of the state that reached it."""
+SETTLED_FOR = 2.0
+"""s (wall): an unreachable goal ends the run once the arm has stayed settled this long."""
 STOP_GRACE = (('SIGINT', signal.SIGINT, 5.0), ('SIGTERM', signal.SIGTERM, 3.0))
 
 
@@ -59,6 +74,9 @@ def parse_args(argv=None):
     parser.add_argument('--gain', type=float, help="the paper's gain r, 1/s (default 1.0)")
     parser.add_argument('--dt', type=float, help='control period, s (default 0.01)')
     parser.add_argument('--mode', choices=params.MODES, help='time (default lockstep)')
+    parser.add_argument('--isolation', choices=ISOLATIONS, default='process',
+                        help='process: one process per module (default); threads: every module '
+                        'a node of one container process, on one executor')
     parser.add_argument('--tolerance', type=float, help='goal reached within this, mm')
     parser.add_argument('--state-rate', type=float, help='realtime state rate, Hz')
     parser.add_argument('--command-timeout', type=float, help='watchdog timeout, s')
@@ -75,6 +93,15 @@ def parse_args(argv=None):
     parser.add_argument('--plot', type=Path, help='write a PNG of the run')
     parser.add_argument('--log-dir', type=Path, help="children's logs (default a temp dir)")
     parser.add_argument('--quiet', action='store_true', help='no status line')
+    parser.add_argument('--kill-module', type=int, action='append', default=[], metavar='K',
+                        help='scripted fault: SIGKILL module K at the matching --at time '
+                        '(repeatable)')
+    parser.add_argument('--at', type=float, action='append', default=[], metavar='T',
+                        help='run time of the matching --kill-module, s (sim time in lockstep)')
+    parser.add_argument('--respawn', action='store_true',
+                        help='restart a child that dies (not one that refuses its configuration)')
+    parser.add_argument('--respawn-delay', type=float, default=1.0, metavar='S',
+                        help='wait this long before restarting a dead child, s (default 1)')
     parser.add_argument('--wait-for', default='', metavar='NAMES',
                         help='lockstep: comma-separated extra nodes whose /joint_states reader '
                         'physics waits for before state 0 (monitor and launcher always)')
@@ -142,12 +169,17 @@ def ros_value(value):
 class Child:
     """One node process the launcher started (it stops only these, by pid)."""
 
-    def __init__(self, name, module, ros_args, log_dir, env):
+    def __init__(self, name, module, ros_args, log_dir, env, args=(), node_name=True,
+                 append=False):
         self.name = name
+        self.module, self.ros_args = module, list(ros_args)
+        self.args, self.node_name = list(args), node_name
         self.log_path = log_dir / f'{name}.log'
-        self.command = [sys.executable, '-m', f'mdc_ros.nodes.{module}', '--ros-args',
-                        '-r', f'__node:={name}', '-r', '__ns:=/mdc', *ros_args]
-        with open(self.log_path, 'wb') as log:
+        rename = ['-r', f'__node:={name}'] if node_name else []  # a container names its nodes
+        self.command = [sys.executable, '-m', f'mdc_ros.nodes.{module}', *args, '--ros-args',
+                        *rename, '-r', '__ns:=/mdc', *ros_args]
+        self.scripted_kill = False
+        with open(self.log_path, 'ab' if append else 'wb') as log:  # a restart appends
             self.process = subprocess.Popen(
                 self.command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                 env=env, process_group=0,  # a terminal's Ctrl-C reaches the launcher only
@@ -156,6 +188,12 @@ class Child:
     @property
     def pid(self):
         return self.process.pid
+
+    def cause(self, code):
+        """Why it ended: 'killed by SIGKILL' or 'exited with code 1'."""
+        if code < 0:
+            return f'killed by {signal.Signals(-code).name}'
+        return f'exited with code {code}'
 
     def log_tail(self, lines=8):
         try:
@@ -215,6 +253,7 @@ class Observer:
         self.heartbeats = [[] for _ in range(config.n_modules)]  # (arrival, latency)
         self.state_arrivals = []
         self.reached = None  # (key, t, theta) of the first state within goal_tolerance
+        self.offset = 0  # ns added to lockstep stamps: a respawned physics restarts at 0
         self.chain = Chain(config.lengths)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -258,7 +297,8 @@ class Observer:
         theta, _ = self._theta_by_name(msg, self.names)
         if theta is None:
             return
-        key, t = self._stamp_key(msg.header.stamp), self._seconds(msg.header.stamp)
+        key = self.key(msg.header.stamp)
+        t = 1e-9 * key[0] if self.config.mode == 'lockstep' else self._seconds(msg.header.stamp)
         with self.lock:
             self.states[key] = (t, theta)
             self.state_arrivals.append(time.monotonic())
@@ -266,8 +306,14 @@ class Observer:
             if self.reached is None and distance <= self.config.goal_tolerance:
                 self.reached = (key, t, theta)
 
+    def key(self, stamp):
+        """The record's key of a stamp (lockstep: shifted past a physics restart)."""
+        if self.config.mode != 'lockstep':
+            return self._stamp_key(stamp)
+        return (stamp.sec * 1_000_000_000 + stamp.nanosec + self.offset, 0)
+
     def on_goal(self, msg):
-        goal, _ = self._goal_of(msg)
+        goal, _ = self._goal_of(msg, self.chain)
         if goal is not None:
             with self.lock:
                 if not np.array_equal(goal, self.goal):
@@ -291,7 +337,7 @@ class Observer:
         with self.lock:
             self.summary = summary
             if values:
-                self.eigs[self._stamp_key(msg.header.stamp)] = (np.array(values), classes)
+                self.eigs[self.key(msg.header.stamp)] = (np.array(values), classes)
 
     def latest(self):
         with self.lock:
@@ -404,6 +450,11 @@ class Launcher:
         self.args, self.config, self.overrides = args, config, overrides
         self.chain = Chain(config.lengths)
         self.children = []
+        self.exits = []  # every child that ended during the run, see note_exit
+        self.faults = sorted(zip(args.at, args.kill_module, strict=True))  # pending (T, K)
+        self.respawns = []  # pending (monotonic due time, dead Child)
+        self.settled_since = None  # since when the monitor says: unreachable, and settled
+        self.fault_time = -math.inf  # monotonic time of the last fault (kill or exit)
         self.signal = None
         self.log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='mdc-launch-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -432,9 +483,72 @@ class Launcher:
         physics_args = [*ros_args, '-p', f'wait_for:={wait_for}']
         self.children.append(Child('physics', 'physics', physics_args, self.log_dir, env))
         self.children.append(Child('monitor', 'monitor', ros_args, self.log_dir, env))
-        for i in range(1, self.config.n_modules + 1):
+        indices = range(1, self.config.n_modules + 1)
+        if self.args.isolation == 'threads':
+            self.children.append(Child('modules', 'container', ros_args, self.log_dir, env,
+                                       args=[str(i) for i in indices], node_name=False))
+            return
+        for i in indices:
             self.children.append(Child(f'module_{i}', 'module',
                                        [*ros_args, '-p', f'index:={i}'], self.log_dir, env))
+
+    # faults ---------------------------------------------------------------------------------
+    def run_time(self, observer):
+        """Run time of the latest state, s (sim time in lockstep), or None before state 0."""
+        latest = observer.latest()
+        return None if latest is None else latest[1][0] - observer.t0()
+
+    def note_exit(self, child, code, observer):
+        """Record and report a child that ended during the run; queue its restart."""
+        t = self.run_time(observer)
+        cause = child.cause(code) + (' (scripted)' if child.scripted_kill else '')
+        child.exit = dict(name=child.name, pid=child.pid, code=code, cause=cause, t=t,
+                          epoch=time.time(), respawned=None)
+        self.exits.append(child.exit)
+        when = '' if t is None else f' at t={t:.3f} s'
+        then = (f'restart in {self.args.respawn_delay:g} s' if self.args.respawn
+                else 'the others carry on')
+        print(f'mdc-launch: {child.name} (pid {child.pid}) {cause}{when}; {then} '
+              f'(epoch {child.exit["epoch"]:.6f})', file=sys.stderr, flush=True)
+        observer.reached = None  # the goal counts once reached after the fault
+        self.fault_time = time.monotonic()
+        if self.args.respawn:
+            self.respawns.append((time.monotonic() + self.args.respawn_delay, child))
+
+    def respawn(self, child, observer):
+        ros_args = child.ros_args
+        if child.module == 'physics':  # start from where the arm is, and continue the clock
+            latest = observer.latest()
+            if latest is not None:
+                key, (_, theta), _, _, goal = latest
+                ros_args = [*ros_args, '-p', f'initial:={ros_value(theta.tolist())}',
+                            '-p', f'goal:={ros_value([float(v) for v in goal])}']
+                if self.config.mode == 'lockstep':
+                    observer.offset = key[0] + round(self.config.dt * 1e9)
+        new = Child(child.name, child.module, ros_args, self.log_dir, self.environment(),
+                    args=child.args, node_name=child.node_name, append=True)
+        new.ros_args = child.ros_args
+        self.children.append(new)
+        child.exit['respawned'] = (new.pid, self.run_time(observer))
+        print(f'mdc-launch: {child.name} restarted (pid {new.pid}) (epoch {time.time():.6f})',
+              file=sys.stderr, flush=True)
+
+    def inject(self, observer):
+        """SIGKILL the modules whose scripted time has come."""
+        t = self.run_time(observer)
+        while self.faults and t is not None and self.faults[0][0] <= t:
+            at, k = self.faults.pop(0)
+            target = next((c for c in self.children if c.name == f'module_{k}'), None)
+            if target is None or target.process.poll() is not None:
+                print(f'mdc-launch: fault at t={at:g} s skipped: module_{k} is not running',
+                      file=sys.stderr, flush=True)
+                continue
+            target.scripted_kill = True
+            os.kill(target.pid, signal.SIGKILL)
+            print(f'mdc-launch: fault: SIGKILL module_{k} (pid {target.pid}) at t={t:.3f} s '
+                  f'(epoch {time.time():.6f})', file=sys.stderr, flush=True)
+            observer.reached = None
+            self.fault_time = time.monotonic()
 
     def on_signal(self, signum, _frame):
         self.signal = signum
@@ -466,14 +580,33 @@ class Launcher:
             now = time.monotonic()
             if self.signal is not None:
                 return EXIT_SIGNAL[self.signal], f'stopped by {signal.Signals(self.signal).name}'
-            for child in self.children:
+            for child in list(self.children):
                 rc = child.process.poll()
-                if rc is not None:
+                if rc is None:
+                    continue
+                if rc == params.EXIT_BAD_CONFIG:  # it refused its configuration: fail fast
                     print(f'\nmdc-launch: {child.name} exited with code {rc}:\n'
                           f'{child.log_tail()}', file=sys.stderr)
-                    code = EXIT_BAD_CONFIG if rc == params.EXIT_BAD_CONFIG else EXIT_NOT_REACHED
-                    return code, f'{child.name} exited with code {rc}'
-            if observer.reached is not None and not self.args.keep_running:
+                    return EXIT_BAD_CONFIG, f'{child.name} exited with code {rc}'
+                self.children.remove(child)
+                self.note_exit(child, rc, observer)
+            for due, child in list(self.respawns):
+                if now >= due:
+                    self.respawns.remove((due, child))
+                    self.respawn(child, observer)
+            self.inject(observer)
+            # after a fault, give the watchdog time to act before the goal counts as reached
+            pending = (self.faults or self.respawns
+                       or now - self.fault_time < 2.0 * self.config.command_timeout)
+            summary = observer.latest()[3] if observer.latest() is not None else {}
+            if summary.get('reachable') == 'False' and summary.get('settled') == 'True':
+                self.settled_since = self.settled_since or now
+            else:
+                self.settled_since = None
+            if (self.settled_since and now - self.settled_since > SETTLED_FOR
+                    and not self.args.keep_running and not pending):
+                return EXIT_NOT_REACHED, 'settled short of an unreachable goal'
+            if observer.reached is not None and not self.args.keep_running and not pending:
                 # give the monitor a moment to analyse the state that reached the goal
                 deadline = now + ANALYSIS_WAIT
                 while observer.reached[0] not in observer.eigs and time.monotonic() < deadline:
@@ -501,6 +634,12 @@ class Launcher:
             text = (f'[{elapsed:5.1f} s] t={t:7.2f} s  distance {distance:9.4f} mm  '
                     f'live {summary.get("live", "?")}/{self.config.n_modules}  '
                     f'locked {summary.get("locked", "?")}  modes: {classes}')
+            if summary.get('reachable') == 'False':
+                settled = ', settled' if summary.get('settled') == 'True' else ''
+                text += f'  UNREACHABLE{settled}'
+            down = sorted({e['name'] for e in self.exits} - {c.name for c in self.children})
+            if down:
+                text += '  down: ' + ','.join(down)
         if sys.stderr.isatty():
             print('\r' + text + '\x1b[K', end='', file=sys.stderr, flush=True)
         else:
@@ -536,6 +675,10 @@ class Launcher:
             if summary:
                 lines.append(f'  locked joints: {summary.get("locked")}; max |1 + gain dt '
                              f'lambda| = {summary.get("max_multiplier", "-")}')
+                if summary.get('reachable') == 'False':
+                    lines.append(f'  goal unreachable: {summary.get("message")}; settled: '
+                                 f'{summary.get("settled")}')
+        lines += self.fault_lines(observer)
         state_rate = rate(observer.state_arrivals)
         beats = [rate([a for a, _ in h]) for h in observer.heartbeats]
         lines.append(f'  rates: /joint_states {state_rate:.1f} Hz; module answers '
@@ -557,6 +700,28 @@ class Launcher:
         lines.append(f'  logs: {self.log_dir}')
         print('\n'.join(lines), flush=True)
 
+    def fault_lines(self, observer):
+        """The summary's account of every child that ended, during the run and at shutdown."""
+        lines = []
+        if self.exits or self.args.kill_module:
+            reached = None if observer.reached is None else observer.reached[1] - observer.t0()
+            survived = sum(reached is not None and (e['t'] or 0.0) <= reached
+                           for e in self.exits)
+            scripted = sum('(scripted)' in e['cause'] for e in self.exits)
+            lines.append(f'  faults: {len(self.exits)} ({scripted} scripted kills, '
+                         f'{len(self.exits) - scripted} other exits), {survived} survived '
+                         '(the goal was reached after them)')
+            for e in self.exits:
+                when = '' if e['t'] is None else f' at t={e["t"]:.3f} s'
+                again = 'not restarted'
+                if e['respawned'] is not None:
+                    pid, t = e['respawned']
+                    again = f'restarted as pid {pid}' + ('' if t is None else f' at t={t:.3f} s')
+                lines.append(f'    {e["name"]} (pid {e["pid"]}) {e["cause"]}{when}; {again}')
+        lines.append('  children at shutdown: ' + ', '.join(
+            f'{c.name} {c.cause(c.process.returncode)}' for c in self.children))
+        return lines
+
 
 def main(argv=None):
     args = parse_args(argv)
@@ -564,6 +729,17 @@ def main(argv=None):
         config, overrides = resolve(args)
         if args.duration <= 0:
             raise params.ConfigError(f'--duration must be > 0 s, got {args.duration}')
+        if len(args.kill_module) != len(args.at):
+            raise params.ConfigError(f'every --kill-module needs its --at time, got '
+                                     f'{len(args.kill_module)} --kill-module and {len(args.at)} '
+                                     '--at')
+        bad = [k for k in args.kill_module if not 1 <= k <= config.n_modules]
+        if bad:
+            raise params.ConfigError(f'--kill-module must be in 1..{config.n_modules}, got {bad}')
+        if any(not math.isfinite(t) or t < 0.0 for t in args.at):
+            raise params.ConfigError(f'--at times must be >= 0 s, got {args.at}')
+        if not math.isfinite(args.respawn_delay) or args.respawn_delay < 0.0:
+            raise params.ConfigError(f'--respawn-delay must be >= 0 s, got {args.respawn_delay}')
         if args.domain_id is not None and not 0 <= args.domain_id <= 232:
             raise params.ConfigError(f'--domain-id must be in 0..232, got {args.domain_id}')
     except params.ConfigError as error:

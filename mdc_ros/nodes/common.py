@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 
+from ..core.reach import at_base
+
 
 def theta_by_name(msg, names):
     """Angles of ``names`` from a sensor_msgs/JointState, (n,) rad, or a reason it is unusable."""
@@ -19,13 +21,18 @@ def theta_by_name(msg, names):
     return theta, None
 
 
-def goal_of(msg):
-    """(x, y) of a geometry_msgs/PointStamped goal, or None with a reason when unusable."""
+def goal_of(msg, chain=None):
+    """(x, y) of a geometry_msgs/PointStamped goal, or None with a reason when unusable.
+
+    With ``chain``, a goal at the base is refused too: module 1 could never see it.
+    """
     goal = (msg.point.x, msg.point.y)
     if not all(math.isfinite(v) for v in goal):
         return None, f'non-finite goal {goal}'
     if msg.header.frame_id not in ('', 'base_link'):
         return None, f"goal in frame '{msg.header.frame_id}', expected 'base_link'"
+    if chain is not None and at_base(chain, goal):
+        return None, f'goal {goal} is at the base: module 1 has no view of it'
     return np.array(goal, dtype=float), None
 
 

@@ -1,36 +1,63 @@
 """Module node ``/mdc/module_<i>``: one process per module, its own view, its own command.
 
 It reads the chain's joint states by name and the goal, computes its own error with the core's
-per-module law (``core.view.module_error``) and publishes ``command = gain * error`` (rad/s) on
-``/mdc/module_<i>/command``. After every command it publishes a heartbeat on
-``/mdc/module_<i>/heartbeat`` (std_msgs/Header: stamp = the stamp of the JointState it answered,
-frame_id = its node name): the physics node's lockstep waits for it, and it tells anyone how
-fresh a module's answer is.
+per-module law (``core.scalar_view.ScalarView``, ``core.view.module_error`` in scalar arithmetic)
+and publishes ``command = gain * error`` (rad/s) on ``/mdc/module_<i>/command``. After every
+command it publishes a heartbeat on ``/mdc/module_<i>/heartbeat`` (std_msgs/Header: stamp = the
+stamp of the JointState it answered, frame_id = its node name): the physics node's lockstep waits
+for it, and it tells anyone how fresh a module's answer is.
 
-- lockstep: answers every joint state as it arrives;
-- realtime: a timer at 1/dt answers the latest joint state.
+The loop is event-driven in both modes: every joint state is answered inside its callback (no
+timer, no polling), so in realtime the command rate is the physics node's state rate and the
+state->command latency is one callback. The callback is lean, because at 100 Hz and tens of
+modules on two cores it is the whole budget: the joint order of the states is looked up once
+per name layout (not per message), the law is scalar arithmetic on the few floats it needs, and
+the two outgoing messages are allocated once. ``main`` spins the node on rclpy's EventsExecutor
+(``nodes.executors``), about a third of the SingleThreadedExecutor's CPU per message here.
 
 Nothing it does not trust reaches a command: malformed joint states and non-finite goals are
 skipped with a log line; without a goal the module commands 0 (hold).
+
+Faults. A joint state older than the last one answered is skipped as stale (unless the physics
+has been silent for ``command_timeout``: then it restarted and its clock with it); in realtime
+so is one older than ``command_timeout``. When no joint state has arrived for two
+``command_timeout`` the module says once that the physics is gone and sends nothing until states
+come back; it does not spin meanwhile (a 10 Hz check, nothing else). A goal at the base is
+refused (module 1 could never see it); a goal on this module's own joint leaves it without a
+view: it holds and says so.
 """
 
-import numpy as np
+import math
+import time
+
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
 from ..core import Chain
-from ..core.view import module_error
+from ..core.reach import joints_at
+from ..core.scalar_view import ScalarView
 from . import params, qos
-from .common import goal_of, theta_by_name
+from .common import goal_of, stamp_seconds, theta_by_name
+from .executors import run_nodes
+
+PHYSICS_CHECK_PERIOD = 0.1
+"""s between two checks that joint states still arrive (the physics is alive)."""
+PHYSICS_SILENCE = 2.0
+"""command_timeouts without a joint state before the physics counts as gone (in lockstep a
+physics with every joint braked steps once per command_timeout: that is not silence)."""
 
 
 class ModuleNode(Node):
-    """One MDC module (run with ``-r __node:=module_<i> -p index:=<i>``)."""
+    """One MDC module (run with ``-r __node:=module_<i> -p index:=<i>``).
 
-    def __init__(self):
-        super().__init__('module')
+    ``node_options`` go to ``rclpy.node.Node`` (the container passes each module its own
+    ``cli_args``).
+    """
+
+    def __init__(self, **node_options):
+        super().__init__('module', **node_options)
         self.config = params.declare(self, params.MODULE)
         self.index = self.config.index
         self.chain = Chain(self.config.lengths)
@@ -41,9 +68,15 @@ class ModuleNode(Node):
                 f'run with -r __node:=module_{self.index}'
             )
         self.goal = None
-        self.theta = None
-        self.stamp = None
+        self.view = ScalarView(self.chain, self.index)
+        self.layout = None  # the joint names of the last usable state, as sent
+        self.order = None  # where joint_1 .. joint_n sit in that layout
+        self.command_msg = Float64()
+        self.heartbeat_msg = Header(frame_id=self.get_name())
         self.warned = set()
+        self.stamp = None  # stamp of the last joint state answered
+        self.state_arrival = None  # monotonic time it arrived
+        self.physics_lost = False
         self.command_pub = self.create_publisher(
             Float64, qos.command_topic(self.index), qos.COMMAND
         )
@@ -52,8 +85,7 @@ class ModuleNode(Node):
         )
         self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
-        if self.config.mode == 'realtime':
-            self.create_timer(self.config.dt, self.answer)
+        self.create_timer(PHYSICS_CHECK_PERIOD, self.check_physics)
 
     def warn_once(self, key, text):
         if key not in self.warned:
@@ -61,42 +93,106 @@ class ModuleNode(Node):
             self.get_logger().warn(text)
 
     def on_goal(self, msg):
-        goal, reason = goal_of(msg)
+        goal, reason = goal_of(msg, self.chain)
         if goal is None:
-            self.get_logger().error(f'goal refused: {reason}')
+            kept = 'none' if self.goal is None else f'({self.goal[0]:g}, {self.goal[1]:g})'
+            self.get_logger().error(f'goal refused: {reason}; keeping goal {kept}')
             return
-        self.goal = goal
+        self.goal = (float(goal[0]), float(goal[1]))  # floats: the law runs on plain floats
         self.get_logger().info(f'goal ({goal[0]:g}, {goal[1]:g})')
 
-    def on_state(self, msg):
-        theta, reason = theta_by_name(msg, self.names)
-        if theta is None:
-            self.warn_once(('state', reason), f'joint state skipped: {reason}')
-            return
-        self.theta, self.stamp = theta, msg.header.stamp
-        if self.config.mode == 'lockstep':
-            self.answer()
+    def skip(self, reason):
+        self.warn_once(('state', reason), f'joint state skipped: {reason}')
 
-    def command(self):
-        """gain * this module's view error, rad/s (0 = hold without a goal)."""
+    def on_state(self, msg):
+        if msg.name != self.layout:  # first state, or a new layout: look the names up once
+            theta, reason = theta_by_name(msg, self.names)
+            if theta is None:
+                self.skip(reason)
+                return
+            index = {name: k for k, name in enumerate(msg.name)}
+            self.layout, self.order = list(msg.name), [index[name] for name in self.names]
+            unknown = sorted(set(msg.name) - set(self.names))
+            if unknown:
+                self.warn_once(('unknown', tuple(unknown)),
+                               f'joint state names {unknown} are no joint of this chain: ignored')
+        positions = msg.position
+        if len(positions) != len(self.layout):
+            self.skip(f'{len(self.layout)} names but {len(positions)} positions')
+            return
+        theta = [positions[k] for k in self.order]
+        if not all(map(math.isfinite, theta)):
+            self.skip(f'non-finite positions {theta}')
+            return
+        now = time.monotonic()
+        stale = self.stale_reason(msg.header.stamp, now)
+        if stale:
+            key, reason = stale
+            self.warn_once(key, f'joint state skipped: {reason}')
+            return
+        if self.physics_lost:
+            self.physics_lost = False
+            self.get_logger().info(f'joint states resume after {now - self.state_arrival:.2f} '
+                                   's: commanding again')
+        self.stamp, self.state_arrival = msg.header.stamp, now
+        self.answer(theta, msg.header.stamp)
+
+    def stale_reason(self, stamp, now):
+        """``(log key, reason)`` when a joint state stamped ``stamp`` is stale, else None.
+
+        Each out-of-order stamp is named once; late states (realtime) once in all, since a
+        loaded machine delivers them late again and again.
+        """
+        if self.stamp is None:
+            return None
+        t, last = stamp_seconds(stamp), stamp_seconds(self.stamp)
+        silent = now - self.state_arrival > self.config.command_timeout
+        if t < last and not silent:  # after a silence the physics restarted, clock and all
+            return ('stale', t), (f'stamped {t:.9g} s, older than the last one answered '
+                                  f'({last:.9g} s)')
+        if self.config.mode == 'realtime':
+            age = stamp_seconds(self.get_clock().now().to_msg()) - t
+            if age > self.config.command_timeout:
+                return ('late',), (f'stamped {t:.9g} s, {age:.3g} s old (command_timeout '
+                                   f'{self.config.command_timeout:g} s)')
+        return None
+
+    def check_physics(self):
+        if self.state_arrival is None or self.physics_lost:
+            return
+        silence = time.monotonic() - self.state_arrival
+        if silence > PHYSICS_SILENCE * self.config.command_timeout:
+            self.physics_lost = True
+            self.get_logger().warn(
+                f'no joint state for {silence:.2f} s (command_timeout '
+                f'{self.config.command_timeout:g} s): physics gone? no commands until it returns'
+            )
+
+    def command(self, theta):
+        """gain * this module's view error at ``theta`` (n floats, rad), rad/s (0 = hold)."""
         if self.goal is None:
             self.warn_once('goal', 'no goal yet: holding (command 0)')
             return 0.0
-        return self.config.gain * module_error(self.chain, self.theta, self.goal, self.index)
+        error = self.view.error(theta, self.goal[0], self.goal[1])
+        if error == 0.0 and self.index in joints_at(self.chain, theta, self.goal):
+            x, y = self.goal
+            self.warn_once(('on joint', x, y), f'goal ({x:g}, {y:g}) lies on joint_{self.index}: '
+                           f'module_{self.index} has no view of it and holds (command 0)')
+        return self.config.gain * error
 
-    def answer(self):
-        if self.theta is None:
-            return
-        command = self.command()
-        if not np.isfinite(command):  # cannot happen with validated inputs; never send it
+    def answer(self, theta, stamp):
+        command = self.command(theta)
+        if not math.isfinite(command):  # cannot happen with validated inputs; never send it
             self.warn_once('nan', f'non-finite command {command} not sent')
             return
-        self.command_pub.publish(Float64(data=float(command)))
-        self.heartbeat_pub.publish(Header(stamp=self.stamp, frame_id=self.get_name()))
+        self.command_msg.data = command
+        self.command_pub.publish(self.command_msg)
+        self.heartbeat_msg.stamp = stamp
+        self.heartbeat_pub.publish(self.heartbeat_msg)
 
 
 def main(args=None):
-    params.run(ModuleNode, args)
+    run_nodes(lambda: [ModuleNode()], 'events', args, name='module')
 
 
 if __name__ == '__main__':

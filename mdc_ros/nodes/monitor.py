@@ -13,6 +13,12 @@ heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` a
   |multiplier| and the unit eigenvector over all n joints, zero on braked ones).
 
 It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
+
+Degradation. The summary also says whether the goal is still reachable with the braked joints
+held (``reachable``, from ``core.reach``: the annulus the live joints can still cover) and whether
+the arm has ``settled`` (no live joint's law speed above ``SETTLED_SPEED``). An unreachable
+goal turns the summary WARN with a message starting ``unreachable``, logged once per goal and set
+of braked joints; so is the moment the arm settles short of it.
 """
 
 import numpy as np
@@ -22,9 +28,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..core import Chain, modes
+from ..core import Chain, mdc_error, modes
+from ..core.reach import joints_at, workspace
 from . import params, qos
 from .common import goal_of, theta_by_name
+
+SETTLED_SPEED = 0.01
+"""rad/s (0.6 deg/s): when no live joint is commanded faster, the arm has settled."""
 
 
 def eigs_message(eigenvalues):
@@ -76,7 +86,7 @@ class MonitorNode(Node):
         self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
 
     def on_goal(self, msg):
-        goal, reason = goal_of(msg)
+        goal, reason = goal_of(msg, self.chain)
         if goal is None:
             self.get_logger().error(f'goal refused: {reason}')
         else:
@@ -104,6 +114,8 @@ class MonitorNode(Node):
             live=self.chain.n - len(self.locked),
             gain_dt=f'{c.gain * c.dt:.6g}',
         )
+        reach = self.reach_status(theta, distance)
+        summary.update(reachable=reach is None, settled=self.settled(theta))
         if len(self.locked) == self.chain.n:
             self.publish_status(header, DiagnosticStatus.WARN, 'every joint braked', summary)
             return
@@ -111,7 +123,11 @@ class MonitorNode(Node):
             m = modes(self.chain, theta, self.goal, c.gain, dt=c.dt, locked=self.locked,
                       tol=c.classify_tol, motion_tol=c.motion_tol)
         except ValueError as error:
-            self.publish_status(header, DiagnosticStatus.ERROR, str(error), summary)
+            reason, on_joint = str(error), joints_at(self.chain, theta, self.goal)
+            if on_joint:
+                reason = (f'goal on joint_{on_joint[0]}: module_{on_joint[0]} has no view and '
+                          'holds; A does not exist here')
+            self.publish_status(header, DiagnosticStatus.ERROR, reason, summary)
             return
         self.eigs_pub.publish(eigs_message(m.eigenvalues))
         worst = m.max_multiplier
@@ -145,8 +161,36 @@ class MonitorNode(Node):
             )
             for k, value in enumerate(m.eigenvalues)
         ]
-        self.publish_status(header, level, f'{counts}; distance {distance:.4g}', summary,
-                            per_mode)
+        message = f'{counts}; distance {distance:.4g}'
+        if reach is not None:
+            level, message = DiagnosticStatus.WARN, f'{reach}; {message}'
+        self.publish_status(header, level, message, summary, per_mode)
+
+    def reach_status(self, theta, distance):
+        """None when the goal is reachable with the braked joints held, else why not."""
+        c = self.config
+        space = workspace(self.chain, theta, self.locked)
+        if space.contains(self.goal, c.goal_tolerance):
+            return None
+        locked = ','.join(self.names[k] for k in self.locked) or 'no joint'
+        x, y = self.goal
+        text = (f'unreachable with {locked} locked: goal ({x:g}, {y:g}) outside the '
+                f'{space.describe()}')
+        key = ('unreachable', x, y, self.locked)
+        if key not in self.skipped:
+            self.skipped.add(key)
+            self.get_logger().warn(text)
+        if self.settled(theta) and key + ('settled',) not in self.skipped:
+            self.skipped.add(key + ('settled',))
+            self.get_logger().warn(f'settled {distance:.4g} from the unreachable goal ({x:g}, '
+                                   f'{y:g}) with {locked} locked')
+        return text
+
+    def settled(self, theta):
+        """True when no live joint's law speed ``gain * |error|`` reaches ``SETTLED_SPEED``."""
+        live = [k for k in range(self.chain.n) if k not in self.locked]
+        speeds = self.config.gain * np.abs(mdc_error(self.chain, theta, self.goal))[live]
+        return bool(np.all(speeds < SETTLED_SPEED))
 
     def publish_status(self, header, level, message, summary, per_mode=()):
         status = DiagnosticStatus(level=level, name='mdc: stability', hardware_id='mdc',

@@ -22,10 +22,17 @@ and the /joint_states readers of the nodes named in ``wait_for`` (the launcher p
 
 realtime. A timer at ``state_rate`` steps the engine with the velocity motors by the wall time
 elapsed since the previous tick and publishes the state stamped with the wall clock; the
-watchdog brakes a joint whose last command is older than ``command_timeout``; a fresh command
-releases it. Achieved rates are logged at shutdown.
+watchdog brakes a joint whose last command or heartbeat is older than ``command_timeout``; a
+fresh command and heartbeat release it. Achieved rates are logged at shutdown.
+
+Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases):
+a killed module is braked ``command_timeout`` after its last answer, in both modes, and a
+braked joint stays braked until its module answers again. A goal at the base is refused (the
+current one is kept), a goal out of reach is taken and reported, and a command topic for a joint
+the chain does not have (``module_<k>/command``, k > n) is named once in the log and ignored.
 """
 
+import re
 import sys
 import time
 
@@ -42,6 +49,15 @@ from ..sim import ChainWorld
 from . import params, qos
 from .common import goal_of, stamp_key, stamp_seconds
 
+ROGUE_CHECK_PERIOD = 1.0
+"""s between two looks at the graph for command topics of joints that do not exist."""
+COMMAND_TOPIC = re.compile(r'/module_(\d+)/command$')
+
+STALL = 0.1
+"""s: a watchdog tick this much later than its period means the physics itself was not running
+(a loaded machine); answers may be queued unread, so that tick judges no module."""
+WATCHDOG_PERIOD = 0.005
+"""s between two lockstep watchdog ticks."""
 STARTUP_SETTLE = 0.3
 """s to wait after every endpoint is matched before state 0 (discovery completes both ways)."""
 
@@ -69,10 +85,12 @@ class PhysicsNode(Node):
         self.goal_stamp = 0.0
         self.commands = np.zeros(self.n)
         self.command_time = [None] * self.n
+        self.heartbeat_time = [None] * self.n
         self.fresh = np.zeros(self.n, dtype=bool)
         self.answered = [None] * self.n
         self.braked = np.zeros(self.n, dtype=bool)
         self.returning = np.zeros(self.n, dtype=bool)  # braked, but heard from again
+        self.last_watchdog = None
         self.warned = set()
         self.step = 0
         self.max_gap = 0.0
@@ -95,6 +113,7 @@ class PhysicsNode(Node):
                 qos.HEARTBEAT,
             ))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
+        self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.publish_goal()
         self.publish_braked()
         self.lockstep = c.mode == 'lockstep'
@@ -102,7 +121,7 @@ class PhysicsNode(Node):
             self.marker_every = max(1, round(1.0 / (c.marker_rate * c.dt)))
             self.created = time.monotonic()
             self.ready_since = None
-            self.create_timer(0.005, self.lockstep_watchdog)
+            self.create_timer(WATCHDOG_PERIOD, self.lockstep_watchdog)
         else:
             self.period = 1.0 / c.state_rate
             self.last_tick = None
@@ -143,22 +162,41 @@ class PhysicsNode(Node):
 
     def on_heartbeat(self, i, msg):
         self.answered[i] = stamp_key(msg.stamp)
+        self.heartbeat_time[i] = time.monotonic()
         if self.braked[i]:
             self.returning[i] = True  # wait for it again: it may answer the next state
         if self.lockstep:
             self.try_advance()
 
     def on_goal(self, msg):
-        goal, reason = goal_of(msg)
+        goal, reason = goal_of(msg, self.world.chain)
         stamp = stamp_seconds(msg.header.stamp)
         if goal is None:
-            self.get_logger().error(f'goal refused: {reason}')
+            self.get_logger().error(f'goal refused: {reason}; keeping goal '
+                                    f'({self.goal[0]:g}, {self.goal[1]:g})')
         elif stamp and stamp < self.goal_stamp:
             pass  # an older goal delivered late (e.g. our own first one): the newer one stands
         elif not np.array_equal(goal, self.goal):
             self.goal, self.goal_stamp = goal, stamp
-            self.get_logger().info(f'new goal ({goal[0]:g}, {goal[1]:g})')
+            distance, reach = float(np.hypot(*goal)), self.world.chain.reach
+            if distance > reach:
+                self.get_logger().warn(
+                    f'new goal ({goal[0]:g}, {goal[1]:g}) is out of reach ({distance:.4g} from '
+                    f'the base, reach {reach:g}): the arm will stretch toward it and settle')
+            else:
+                self.get_logger().info(f'new goal ({goal[0]:g}, {goal[1]:g})')
             self.publish_goal()
+
+    def check_command_topics(self):
+        """Name, once each, command topics for joints this chain does not have."""
+        for topic, _ in self.get_topic_names_and_types():
+            match = COMMAND_TOPIC.search(topic)
+            if match and topic.startswith(self.get_namespace().rstrip('/') + '/') and not (
+                1 <= int(match[1]) <= self.n
+            ):
+                self.log_once(('rogue', topic), f'command topic {topic} is for joint_{match[1]}, '
+                              f'which this chain does not have (joint_1..joint_{self.n}): ignored',
+                              'error')
 
     # braking --------------------------------------------------------------------------------
     def set_braked(self, i, braked, reason=''):
@@ -169,7 +207,8 @@ class PhysicsNode(Node):
         if braked:
             self.get_logger().warn(f'joint_{i + 1} braked: {reason}')
         else:
-            self.get_logger().info(f'joint_{i + 1} released: module_{i + 1} answers again')
+            self.get_logger().info(f'joint_{i + 1} released at state {self.step}: '
+                                   f'module_{i + 1} answers again')
         self.publish_braked()
 
     # lockstep -------------------------------------------------------------------------------
@@ -185,8 +224,15 @@ class PhysicsNode(Node):
             for i in range(self.n)
         )
 
+    def stalled(self, now, period):
+        """True when the previous watchdog tick was more than ``period + STALL`` s ago."""
+        last, self.last_watchdog = self.last_watchdog or now, now
+        return now - last > period + STALL
+
     def lockstep_watchdog(self):
         now = time.monotonic()
+        if self.stalled(now, WATCHDOG_PERIOD):
+            return
         if self.started is None:
             if self.endpoints_ready():
                 self.ready_since = self.ready_since or now
@@ -244,13 +290,16 @@ class PhysicsNode(Node):
         elapsed = min(now - (self.last_tick or now - self.period), 5.0 * self.period)
         self.last_tick = now
         self.started = self.started or now
+        judge = not self.stalled(now, self.period)
         for i in range(self.n):
-            last = self.command_time[i]
+            times = (self.command_time[i], self.heartbeat_time[i])
+            last = None if None in times else min(times)  # both must be fresh
             if last is None:
                 self.braked[i] = True  # not yet heard from: hold, quietly
             elif now - last > self.config.command_timeout:
-                self.set_braked(i, True, f'module_{i + 1} command is {now - last:.3f} s old '
-                                f'(command_timeout {self.config.command_timeout} s)')
+                if judge:
+                    self.set_braked(i, True, f'module_{i + 1} command is {now - last:.3f} s old '
+                                    f'(command_timeout {self.config.command_timeout} s)')
             else:
                 self.set_braked(i, False)
         self.world.brake(np.flatnonzero(self.braked))

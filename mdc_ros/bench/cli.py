@@ -1,0 +1,193 @@
+"""``mdc-bench``: the MDC runtime against bare rclpy on this machine, side by side in one run.
+
+    mdc-bench --quick            # under two minutes: a few n of each part
+    mdc-bench --out bench-out    # the full run; also writes docs/benchmarks.md
+
+Writes OUT/bench.json (every figure, the machine, what else ran), OUT/bench.md (tables with
+ratios to the baseline) and OUT/bench.png; progress goes to stderr. Timing targets are checked
+here and reported, never asserted by the tests.
+"""
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, replace
+from importlib import metadata
+from pathlib import Path
+
+import psutil
+
+from . import core_bench, report
+from .harness import memory_floor
+from .scenarios import Settings, measure
+
+PROCESS_TRIO = ('baseline', 'modules-process', 'process')
+THREADS_TRIO = ('baseline-threads', 'modules-threads', 'threads')
+LOCKSTEP_PAIR = ('baseline-lockstep', 'lockstep')
+HOLD_HZ = 95.0
+"""A realtime system holds its 100 Hz target at this rate (the issue's 95 %)."""
+
+PLANS = {
+    # (system, n) in the order run: each MDC system right after its baseline at the same n, so
+    # both see the same machine. 'extend': (system, n) -> further (system, n) run only when
+    # that system held HOLD_HZ at that n ("and more if it holds").
+    'quick': {
+        'realtime': [*[(s, n) for n in (6, 12) for s in ('baseline', 'process')],
+                     *[(s, 24) for s in ('baseline-threads', 'threads')],
+                     *[(s, 3) for s in LOCKSTEP_PAIR]],
+        'extend': {},
+        'core': [3, 6, 24],
+        'engine': [3, 24],
+        'settings': Settings(warmup=1.0, window=2.5, ready_timeout=40.0),
+        'core_seconds': 0.3,
+    },
+    'full': {
+        'realtime': [
+            *[(s, n) for n in (3, 6, 12, 24) for s in PROCESS_TRIO],
+            *[('modules-physics-events', n) for n in (12, 24)],
+            *[(s, n) for n in (6, 24, 64, 128) for s in THREADS_TRIO],
+            *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_PAIR],
+        ],
+        'extend': {('process', 24): [(s, 48) for s in PROCESS_TRIO],
+                   ('modules-physics-events', 24): [('modules-physics-events', 48)]},
+        'core': [3, 6, 24],
+        'engine': [3, 6, 12, 24, 64],
+        'settings': Settings(warmup=2.0, window=6.0, ready_timeout=60.0),
+        'core_seconds': 1.5,
+    },
+}
+
+DOCS = Path(__file__).resolve().parents[2] / 'docs'
+
+
+def progress(text):
+    print(f'[mdc-bench {time.strftime("%H:%M:%S")}] {text}', file=sys.stderr, flush=True)
+
+
+def machine():
+    model = platform.processor()
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+
+    def version(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return 'unknown'
+
+    return {
+        'cpu_count': psutil.cpu_count(),
+        'cpu_model': model,
+        'memory_gb': psutil.virtual_memory().total / 1e9,
+        'platform': platform.platform(),
+        'python': platform.python_version(),
+        'rclpy': version('ros-jazzy-rclpy'),
+        'numpy': version('numpy'),
+        'rmw': os.environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp (default)'),
+        'load_average': os.getloadavg(),
+    }
+
+
+def summarize_concurrent(scenarios):
+    """Every outside process seen busy in some window, with its largest CPU share."""
+    busiest = {}
+    for record in scenarios:
+        for busy in record.get('concurrent', []):
+            key = busy['cmdline']
+            if key not in busiest or busy['cpu_percent'] > busiest[key]['cpu_percent']:
+                busiest[key] = busy
+    return sorted(busiest.values(), key=lambda b: -b['cpu_percent'])
+
+
+def log_line(record):
+    if 'rate_hz' not in record:
+        return f"{record['system']} n={record['n']}: {record.get('error', 'no result')}"
+    lat = record['latency_ms']['publish']
+    p99 = '-' if lat['p99'] is None else f"{lat['p99']:.2f}"
+    cpu, rss = record['cpu_percent']['per_module'], record['rss_mb']['per_module']
+    return (f"{record['system']} n={record['n']}: slowest {record['rate_hz']['min']:.1f} Hz, "
+            f"states {record['state_rate_hz']:.1f} Hz, p99 {p99} ms, "
+            f"CPU/module {cpu or 0:.1f} %, RSS/module {rss or 0:.1f} MB "
+            f"({record['wall_s']:.0f} s)")
+
+
+def run(plan, out, settings=None, docs=None):
+    """Run ``plan`` (a ``PLANS`` entry), write OUT/bench.{json,md,png}; return the results."""
+    settings = settings or plan['settings']
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = replace(settings, log_dir=out / 'logs')
+    started = time.monotonic()
+    results = {
+        'quick': plan is PLANS['quick'],
+        'started': datetime.datetime.now(datetime.UTC).strftime('%Y-%m-%d %H:%M UTC'),
+        'machine': machine(),
+        'settings': {k: str(v) if isinstance(v, Path) else v
+                     for k, v in asdict(settings).items()},
+        'scenarios': [],
+        'core': [],
+    }
+    queue = list(plan['realtime'])
+    while queue:
+        system, n = queue.pop(0)
+        progress(f'{system} n={n} ...')
+        record = measure(system, n, settings)
+        results['scenarios'].append(record)
+        progress(log_line(record))
+        if (report.figure(record, 'rate') or 0.0) >= HOLD_HZ:
+            queue[:0] = plan.get('extend', {}).get((system, n), [])
+    for n in plan['core']:
+        record = core_bench.measure(n, plan['core_seconds'])
+        results['core'].append(record)
+        f = record['per_s']
+        progress(f"core n={n}: {f['single']:,.0f}/s single, {f['vectorised']:,.0f}/s "
+                 'vectorised')
+    results['engine'] = [core_bench.engine_step(n) for n in plan.get('engine', [])]
+    progress('physics engine step: ' + ', '.join(
+        f"n={e['n']} {e['step_ms']:.2f} ms" for e in results['engine']))
+    results['memory_floor'] = memory_floor()
+    results['wall_s'] = time.monotonic() - started
+    results['targets'] = report.evaluate_targets(results)
+    results['concurrent_summary'] = summarize_concurrent(results['scenarios'])
+    (out / 'bench.json').write_text(json.dumps(results, indent=1, default=float) + '\n')
+    text = report.markdown(results)
+    (out / 'bench.md').write_text(text)
+    report.plot(results, out / 'bench.png')
+    if docs is not None:
+        report.plot(results, docs / 'figures' / 'bench.png')
+        page = docs / 'benchmarks.md'
+        existing = page.read_text() if page.exists() else ''
+        page.write_text(report.docs_page(existing, text))
+    progress(f'wrote {out}/bench.json, bench.md, bench.png in {results["wall_s"]:.0f} s')
+    return results
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='mdc-bench', description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='a short run (under two minutes)')
+    parser.add_argument('--out', type=Path, default=Path('bench-out'), help='output directory')
+    parser.add_argument('--docs', type=Path, default=DOCS,
+                        help='full run: write DOCS/benchmarks.md and DOCS/figures/bench.png')
+    parser.add_argument('--no-docs', action='store_true', help='full run: do not touch docs')
+    args = parser.parse_args(argv)
+    plan = PLANS['quick' if args.quick else 'full']
+    docs = None if args.quick or args.no_docs else args.docs
+    results = run(plan, args.out, docs=docs)
+    for row in results['targets']:
+        state = {True: 'holds', False: 'MISSED', None: 'not measured'}[row['holds']]
+        value = '-' if row['value'] is None else f"{row['value']:.4g}"
+        print(f"{row['target']}: {value} {row['unit']} ({row['limit']}): {state}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,295 @@
+"""Start a ROS system, watch it with the observer, measure its processes, and reap everything.
+
+Every process runs with a random ``ROS_DOMAIN_ID`` (1..101) and
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so that runs do not see each other or anything else
+on the machine. Processes are stopped by pid (SIGINT, then SIGTERM, then SIGKILL) and always
+waited for, whatever happened.
+"""
+
+import json
+import os
+import random
+import select
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import psutil
+
+MAX_OBSERVED = 4
+"""Modules the observer watches at most (evenly spread, first and last included)."""
+
+
+def ros_env(domain_id):
+    """The environment of every ROS process of one run."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy, conflicts with the range
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def _domain_busy(domain):
+    """True when a UDP port of the domain's RTPS range (7400 + 250 d ...) is bound here."""
+    low = 7400 + 250 * domain
+    try:
+        return any(low <= c.laddr.port < low + 250
+                   for c in psutil.net_connections(kind='udp') if c.laddr)
+    except psutil.Error:
+        return False
+
+
+def random_domain():
+    """A random ROS_DOMAIN_ID in 1..101 that no local process is using right now."""
+    candidates = list(range(1, 102))
+    random.SystemRandom().shuffle(candidates)
+    return next((d for d in candidates if not _domain_busy(d)), candidates[0])
+
+
+def python_module(name, *args):
+    """The command line that runs ``python -m name args`` with this interpreter."""
+    return [sys.executable, '-m', name, *[str(a) for a in args]]
+
+
+def observed_indices(n, limit=MAX_OBSERVED):
+    """Up to ``limit`` module indices of 1..n, evenly spread, first and last included."""
+    if n <= limit:
+        return list(range(1, n + 1))
+    return sorted({int(round(k)) for k in np.linspace(1, n, limit)})
+
+
+@dataclass
+class Role:
+    """Which processes of a run are what: ``modules`` are the measured ones."""
+
+    modules: list = field(default_factory=list)
+    others: dict = field(default_factory=dict)
+
+
+class ProcessGroup:
+    """Processes started for one run; ``stop`` reaps every one of them, by pid."""
+
+    def __init__(self, env, log_path):
+        self.env = env
+        self.log = open(log_path, 'ab')  # closed in stop()
+        self.procs = []
+
+    def start(self, cmd, stdout=None):
+        proc = subprocess.Popen(
+            cmd, env=self.env, stdin=subprocess.DEVNULL,
+            stdout=self.log if stdout is None else stdout, stderr=self.log,
+        )
+        self.procs.append(proc)
+        return proc
+
+    def first_exit(self, exclude=()):
+        """'<command> exited with code c' for the first process that ended, else None."""
+        for proc in self.procs:
+            if proc not in exclude and proc.poll() is not None:
+                command = ' '.join(map(str, proc.args[:6]))
+                return f'{command} ... exited with code {proc.returncode}'
+        return None
+
+    def descendants(self):
+        """Every live process started here and their children, as psutil.Process."""
+        found = []
+        for proc in self.procs:
+            try:
+                parent = psutil.Process(proc.pid)
+                found.append(parent)
+                found.extend(parent.children(recursive=True))
+            except psutil.NoSuchProcess:
+                pass
+        return found
+
+    def stop(self, grace=5.0):
+        """SIGINT every process (children first), then SIGTERM/SIGKILL; wait for all."""
+        tree = self.descendants()
+        started = {p.pid for p in self.procs}
+        orphans = [p for p in tree if p.pid not in started]
+        for proc in reversed(self.procs):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            deadline = time.monotonic() + grace
+            for proc in self.procs:
+                try:
+                    proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    proc.send_signal(sig)
+        for proc in self.procs:
+            proc.wait()
+        # children of a launcher that did not reap them: stop them by pid too
+        for child in orphans:
+            try:
+                child.send_signal(signal.SIGINT)
+                child.wait(timeout=grace)
+            except psutil.TimeoutExpired:
+                child.kill()
+                child.wait(timeout=grace)
+            except psutil.NoSuchProcess:
+                pass
+        self.log.close()
+        return [p.returncode for p in self.procs]
+
+
+class CpuClock:
+    """CPU time of processes between ``start`` and ``stop``, as % of one core."""
+
+    def __init__(self, processes):
+        self.processes = processes
+        self.start_cpu, self.start_wall = {}, None
+
+    @staticmethod
+    def _cpu(proc):
+        try:
+            t = proc.cpu_times()
+            return t.user + t.system
+        except psutil.NoSuchProcess:
+            return None
+
+    def start(self):
+        self.start_wall = time.monotonic()
+        self.start_cpu = {p.pid: self._cpu(p) for p in self.processes}
+
+    def stop(self):
+        """{pid: cpu %}, over the interval (None for processes gone meanwhile)."""
+        wall = time.monotonic() - self.start_wall
+        result = {}
+        for proc in self.processes:
+            before, after = self.start_cpu.get(proc.pid), self._cpu(proc)
+            ok = before is not None and after is not None
+            result[proc.pid] = 100.0 * (after - before) / wall if ok else None
+        return result
+
+
+def rss_mb(proc):
+    """Resident and unique set size of a process, MB (None if it is gone)."""
+    try:
+        info = proc.memory_full_info()
+        return info.rss / 1e6, info.uss / 1e6
+    except psutil.NoSuchProcess:
+        return None, None
+
+
+def others_snapshot(exclude):
+    """CPU time of every other process on the machine, {pid: (name, seconds)}."""
+    snapshot = {}
+    for proc in psutil.process_iter(['name', 'cmdline', 'cpu_times']):
+        if proc.pid in exclude or proc.info['cpu_times'] is None:
+            continue
+        cmdline = ' '.join(proc.info['cmdline'] or [proc.info['name'] or ''])
+        t = proc.info['cpu_times']
+        snapshot[proc.pid] = (cmdline[:120], t.user + t.system)
+    return snapshot
+
+
+def concurrent_load(before, after, seconds, min_percent=5.0):
+    """Processes outside the run that used >= ``min_percent`` of a core during it."""
+    busy = []
+    for pid, (cmdline, cpu) in after.items():
+        if pid in before:
+            percent = 100.0 * (cpu - before[pid][1]) / seconds
+            if percent >= min_percent:
+                busy.append({'pid': pid, 'cpu_percent': round(percent, 1), 'cmdline': cmdline})
+    return sorted(busy, key=lambda b: -b['cpu_percent'])
+
+
+class ObserverError(RuntimeError):
+    """The observer did not report in time or failed."""
+
+
+def _event(line):
+    """The JSON object of an observer line, or None for anything else on its stdout.
+
+    Fast DDS logs its own warnings to stdout (e.g. a shared-memory port it cannot lock), so a
+    line that is not one of ours is skipped, not an error.
+    """
+    line = line.strip()
+    if not line.startswith(b'{'):
+        return None
+    try:
+        event = json.loads(line)
+    except json.JSONDecodeError:
+        return None
+    return event if isinstance(event, dict) and 'event' in event else None
+
+
+def read_events(proc, deadline, check=None):
+    """Yield the observer's JSON lines until it exits or ``deadline`` (monotonic) passes.
+
+    ``check()`` is called every second; a text it returns (a process of the run died) ends the
+    wait with an ObserverError.
+    """
+    buffer = b''
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise ObserverError('the observer did not finish in time')
+        problem = check() if check is not None else None
+        if problem:
+            raise ObserverError(problem)
+        ready, _, _ = select.select([proc.stdout], [], [], min(remaining, 1.0))
+        if not ready:
+            if proc.poll() is not None:
+                raise ObserverError(f'the observer exited with code {proc.returncode}')
+            continue
+        chunk = os.read(proc.stdout.fileno(), 65536)
+        if not chunk:
+            raise ObserverError(f'the observer closed its output (code {proc.poll()})')
+        buffer += chunk
+        while b'\n' in buffer:
+            line, buffer = buffer.split(b'\n', 1)
+            event = _event(line)
+            if event is not None:
+                yield event
+
+
+def percentiles_ms(samples_ns):
+    if not samples_ns:
+        return {'p50': None, 'p99': None, 'max': None}
+    values = np.asarray(samples_ns, dtype=float) / 1e6
+    return {
+        'p50': float(np.percentile(values, 50)),
+        'p99': float(np.percentile(values, 99)),
+        'max': float(values.max()),
+    }
+
+
+IDLE_NODE = (
+    'import sys, rclpy\n'
+    'rclpy.init()\n'
+    "node = rclpy.create_node('idle', namespace='/mdc')\n"
+    "print('ready', flush=True)\n"
+    'try:\n'
+    '    rclpy.spin(node)\n'
+    'except BaseException:\n'
+    '    pass\n'
+)
+
+
+def memory_floor(settle=2.0):
+    """RSS/USS (MB) of a bare Python and of an idle rclpy node: what no module can go below."""
+    floors = {}
+    programs = {'python': 'import time; print("ready", flush=True); time.sleep(60)',
+                'idle_rclpy_node': IDLE_NODE}
+    for name, code in programs.items():
+        proc = subprocess.Popen([sys.executable, '-c', code], env=ros_env(random_domain()),
+                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL)
+        try:
+            proc.stdout.readline()
+            time.sleep(settle)
+            rss, uss = rss_mb(psutil.Process(proc.pid))
+            floors[name] = {'rss_mb': rss, 'uss_mb': uss}
+        finally:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            proc.stdout.close()
+    return floors

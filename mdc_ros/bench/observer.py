@@ -1,0 +1,158 @@
+"""The bench observer: achieved rate and state->command latency of modules, from their heartbeats.
+
+Run in its own process next to the system being measured. It subscribes to
+``/mdc/module_<i>/heartbeat`` of the modules it is told to watch and to ``/joint_states``, and
+reads the DDS message info of every sample:
+
+- rate: the publisher's sequence number advances by one per heartbeat, so the rate of module i
+  is (sequence numbers advanced over the window) / window, which stays right even if this
+  observer drops samples under load;
+- latency: the heartbeat's stamp is the stamp of the joint state it answered, and the DDS
+  source timestamp is the instant the module published it, so
+  ``publish latency = source_timestamp - stamp`` is state->command time measured on the modules'
+  side (no observer queueing in it); ``receive latency = received_timestamp - stamp`` adds the
+  delivery to this observer; ``turnaround = source_timestamp - the state's own source
+  timestamp`` (the state found by its stamp) is the same from publish to publish, and needs no
+  wall-clock stamp, so it also works in lockstep (sim-time stamps).
+
+Protocol on stdout, one JSON object a line: ``{"event": "ready", ...}`` once every watched module
+has been heard (or ``--ready-timeout`` passed), ``{"event": "start"}`` when the window opens after
+``--warmup`` s, and ``{"event": "result", ...}`` at its end, after which it exits.
+"""
+
+import argparse
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from ..nodes import qos
+from ..nodes.executors import EXECUTORS, make_executor
+
+PUBLISHED_KEPT = 2000
+"""States whose publish time is kept to match heartbeats against (20 s at 100 Hz)."""
+
+
+class Stream:
+    """Sequence numbers and latencies of one topic's samples, from their message info."""
+
+    def __init__(self, published=None):
+        self.last_seq = None
+        self.window_seq = None
+        self.latency_publish = []
+        self.latency_receive = []
+        self.turnaround = []
+        self.measuring = False
+        self.published = published  # stamp (ns) -> source timestamp (ns) of the states
+
+    def on_sample(self, stamp, info):
+        self.last_seq = info['publication_sequence_number']
+        if self.measuring:
+            stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            self.latency_publish.append(info['source_timestamp'] - stamp_ns)
+            self.latency_receive.append(info['received_timestamp'] - stamp_ns)
+            state_published = self.published.get(stamp_ns) if self.published else None
+            if state_published is not None:
+                self.turnaround.append(info['source_timestamp'] - state_published)
+
+    def open(self):
+        self.window_seq = self.last_seq
+        self.measuring = True
+
+    def close(self, seconds):
+        """Figures of the window: rate (Hz), samples seen, latencies (ns lists)."""
+        self.measuring = False
+        first = self.window_seq if self.window_seq is not None else 0
+        return {
+            'rate_hz': 0.0 if self.last_seq is None else (self.last_seq - first) / seconds,
+            'samples': len(self.latency_publish),
+            'publish_ns': self.latency_publish,
+            'receive_ns': self.latency_receive,
+            'turnaround_ns': self.turnaround,
+        }
+
+
+class Observer(Node):
+    """Watch the heartbeats of modules ``indices`` and the joint states."""
+
+    def __init__(self, indices):
+        super().__init__('bench_observer', namespace='/mdc')
+        self.published = {}
+        self.modules = {i: Stream(self.published) for i in indices}
+        self.states = Stream()
+        for i, stream in self.modules.items():
+            self.create_subscription(
+                Header, qos.heartbeat_topic(i),
+                lambda msg, info, s=stream: s.on_sample(msg.stamp, info), qos.HEARTBEAT,
+            )
+        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
+
+    def on_state(self, msg, info):
+        stamp = msg.header.stamp
+        self.published[stamp.sec * 1_000_000_000 + stamp.nanosec] = info['source_timestamp']
+        if len(self.published) > PUBLISHED_KEPT:
+            del self.published[next(iter(self.published))]  # the oldest (dicts keep order)
+        self.states.on_sample(stamp, info)
+
+    def heard(self):
+        return sum(s.last_seq is not None for s in self.modules.values())
+
+    def streams(self):
+        return [self.states, *self.modules.values()]
+
+
+def emit(event, **fields):
+    print(json.dumps({'event': event, **fields}), flush=True)
+
+
+def spin_for(executor, seconds, until=None):
+    """Spin for ``seconds`` of wall time, or until ``until()`` is true."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not (until and until()):
+        executor.spin_once(timeout_sec=0.05)
+
+
+def main(args=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('indices', type=int, nargs='+', help='watch these modules, 1-based')
+    parser.add_argument('--warmup', type=float, default=2.0, help='s after ready')
+    parser.add_argument('--window', type=float, default=5.0, help='measured window, s')
+    parser.add_argument('--ready-timeout', type=float, default=60.0, help='s')
+    parser.add_argument('--executor', choices=EXECUTORS, default='events')
+    options, ros_args = parser.parse_known_args(args)
+    rclpy.init(args=ros_args)
+    node = Observer(options.indices)
+    executor = make_executor(options.executor)
+    executor.add_node(node)
+    try:
+        started = time.monotonic()
+        spin_for(executor, options.ready_timeout,
+                 until=lambda: node.heard() == len(node.modules))
+        emit('ready', heard=node.heard(), after_s=time.monotonic() - started)
+        spin_for(executor, options.warmup)
+        for stream in node.streams():
+            stream.open()
+        opened = time.monotonic()
+        emit('start')
+        spin_for(executor, options.window)
+        seconds = time.monotonic() - opened
+        emit(
+            'result',
+            window_s=seconds,
+            states=node.states.close(seconds),
+            modules={str(i): s.close(seconds) for i, s in node.modules.items()},
+        )
+    except KeyboardInterrupt:
+        sys.exit(1)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,347 @@
+"""The bench's results as tables (markdown, with ratios to the baseline), targets, and a plot."""
+
+import math
+
+TARGETS = (
+    # (name, system, n, figure, comparison, value, unit)
+    ('process mode n = 12 holds the rate', 'process', 12, 'rate', '>=', 95.0, 'Hz'),
+    ('process mode n = 24 holds the rate', 'process', 24, 'rate', '>=', 95.0, 'Hz'),
+    ('process mode p99 latency at n = 6', 'process', 6, 'p99', '<=', 5.0, 'ms'),
+    ('process mode RSS per module process (largest n)', 'process', None, 'rss', '<=', 60.0,
+     'MB'),
+    ('threads mode n = 64 holds the rate', 'threads', 64, 'rate', '>=', 95.0, 'Hz'),
+    ('lockstep at n = 3', 'lockstep', 3, 'rate', '>=', 500.0, 'steps/s'),
+    ('core A + eig at n = 6, vectorised', 'core', 6, 'vectorised', '>=', 50000.0, '/s'),
+)
+
+CONCURRENT_SHOWN = 15
+
+def figure(record, name):
+    """One figure of a scenario record by short name (None when not measured)."""
+    if record is None or 'rate_hz' not in record:
+        return None
+    if name == 'rate':  # the slowest watched module (lockstep: the state rate = steps/s)
+        if record['system'].endswith('lockstep'):
+            return record.get('state_rate_hz')
+        return record.get('rate_hz', {}).get('min')
+    if name in ('p50', 'p99'):
+        return record.get('latency_ms', {}).get('publish', {}).get(name)
+    if name == 'cpu':
+        return record.get('cpu_percent', {}).get('per_module')
+    if name == 'rss':
+        return record.get('rss_mb', {}).get('per_module')
+    if name == 'state':
+        return record.get('state_rate_hz')
+    raise KeyError(name)
+
+
+def find(results, system, n):
+    for record in results.get('scenarios', []):
+        if record['system'] == system and record['n'] == n:
+            return record
+    return None
+
+
+def ratio(value, base):
+    if value is None or base is None or base == 0 or not math.isfinite(base):
+        return None
+    return value / base
+
+
+def evaluate_targets(results):
+    """Each target with the measured value and whether it holds (None: not measured)."""
+    rows = []
+    for name, system, n, fig, comparison, limit, unit in TARGETS:
+        if system == 'core':
+            core = next((c for c in results.get('core', []) if c['n'] == n), None)
+            value = core['per_s'][fig] if core else None
+        else:
+            if n is None:
+                ns = [r['n'] for r in results.get('scenarios', []) if r['system'] == system]
+                n = max(ns) if ns else None
+            value = figure(find(results, system, n), fig)
+        holds = None
+        if value is not None:
+            holds = value >= limit if comparison == '>=' else value <= limit
+        rows.append({'target': name, 'n': n, 'limit': f'{comparison} {limit:g} {unit}',
+                     'value': value, 'unit': unit, 'holds': holds})
+    return rows
+
+
+def _cell(value, digits=1):
+    if value is None:
+        return '-'
+    if abs(value) >= 1000:
+        return f'{value:,.0f}'
+    return f'{value:.{digits}f}'
+
+
+def _ratio_cell(value, base):
+    r = ratio(value, base)
+    return '-' if r is None else f'{r:.2f}'
+
+
+ROWS_OF = {
+    'process': (('baseline', 'bare rclpy echo'), ('modules-process', 'MDC modules, bare source'),
+                ('modules-physics-events', 'MDC modules, physics on EventsExecutor'),
+                ('process', 'MDC runtime (mdc-launch)')),
+    'threads': (('baseline-threads', 'bare rclpy echo'),
+                ('modules-threads', 'MDC modules, bare source'),
+                ('threads', 'MDC runtime (mdc-launch)')),
+}
+
+
+def realtime_table(results, mode):
+    """One row per n and system (baseline first); ratios are to the baseline of that n."""
+    head = ('| n | system | rate Hz (slowest) | ratio | states Hz | p50 ms | p99 ms | ratio | '
+            'CPU %/module | ratio | RSS MB/module | ratio | USS MB/process |')
+    lines = [head, '|' + '---|' * (head.count('|') - 1)]
+    rows = ROWS_OF[mode]
+    ns = sorted({r['n'] for r in results['scenarios'] if r['system'] in dict(rows)})
+    for n in ns:
+        base = find(results, rows[0][0], n)
+        for system, label in rows:
+            rec = find(results, system, n)
+            if rec is None:
+                continue
+            cells = [str(n), label]
+            if 'rate_hz' not in rec:
+                lines.append(f"| {n} | {label} | {rec.get('error', 'no result')} |")
+                continue
+            v, b = figure(rec, 'rate'), figure(base, 'rate')
+            cells += [_cell(v), _ratio_cell(v, b), _cell(figure(rec, 'state')),
+                      _cell(figure(rec, 'p50'), 2)]
+            v, b = figure(rec, 'p99'), figure(base, 'p99')
+            cells += [_cell(v, 2), _ratio_cell(v, b)]
+            for fig in ('cpu', 'rss'):
+                v, b = figure(rec, fig), figure(base, fig)
+                cells += [_cell(v), _ratio_cell(v, b)]
+            cells.append(_cell(rec['rss_mb'].get('uss_per_process')))
+            lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+ROLE_COLUMNS = ('modules_total', 'state', 'monitor', 'launcher', 'observer')
+
+
+def cpu_table(results):
+    """CPU of every kind of process in each run, % of one core (of 100 x cores in all)."""
+    lines = ['| system | n | modules (all) | physics / source | monitor | launcher | '
+             'bench observer | sum |', '|---|---|---|---|---|---|---|---|']
+    for rec in results['scenarios']:
+        cpu = rec.get('cpu_percent')
+        if not cpu:
+            continue
+        values = [cpu.get(role) for role in ROLE_COLUMNS]
+        total = sum(v for v in values if v is not None)
+        cells = ' | '.join(_cell(v, 0) for v in values)
+        lines.append(f"| {rec['system']} | {rec['n']} | {cells} | {_cell(total, 0)} |")
+    return '\n'.join(lines)
+
+
+def lockstep_table(results):
+    lines = ['| n | steps/s | baseline steps/s | ratio | module turnaround p50 / p99 ms | '
+             'baseline p50 / p99 ms | CPU ms per step: modules / physics / monitor / launcher |',
+             '|---|---|---|---|---|---|---|']
+    ns = sorted({r['n'] for r in results['scenarios'] if r['system'] == 'lockstep'})
+    for n in ns:
+        rec, base = find(results, 'lockstep', n), find(results, 'baseline-lockstep', n)
+        v, b = figure(rec, 'rate'), figure(base, 'rate')
+        turns = []
+        for r in (rec, base):
+            t = (r or {}).get('latency_ms', {}).get('turnaround', {})
+            turns.append(f"{_cell(t.get('p50'), 2)} / {_cell(t.get('p99'), 2)}")
+        per_step = '-'
+        if v:
+            cpu = rec['cpu_percent']
+            per_step = ' / '.join(_cell(None if cpu.get(role) is None else
+                                        10.0 * cpu[role] / v, 2)
+                                  for role in ('modules_total', 'state', 'monitor', 'launcher'))
+        lines.append(f'| {n} | {_cell(v)} | {_cell(b)} | {_ratio_cell(v, b)} | {turns[0]} | '
+                     f'{turns[1]} | {per_step} |')
+    return '\n'.join(lines)
+
+
+def core_table(results):
+    lines = ['| n | single /s | numpy eigvals /s | ratio | vectorised /s | numpy eigvals '
+             'batched /s | ratio |', '|---|---|---|---|---|---|---|']
+    for core in results.get('core', []):
+        f = core['per_s']
+        lines.append(
+            f"| {core['n']} | {_cell(f['single'])} | {_cell(f['baseline_single'])} | "
+            f"{_ratio_cell(f['single'], f['baseline_single'])} | {_cell(f['vectorised'])} | "
+            f"{_cell(f['baseline_vectorised'])} | "
+            f"{_ratio_cell(f['vectorised'], f['baseline_vectorised'])} |"
+        )
+    return '\n'.join(lines)
+
+
+def targets_table(results):
+    lines = ['| target | n | limit | measured | holds |', '|---|---|---|---|---|']
+    for row in results.get('targets', []):
+        holds = {True: 'yes', False: '**no**', None: 'not measured'}[row['holds']]
+        lines.append(f"| {row['target']} | {row['n'] if row['n'] is not None else '-'} | "
+                     f"{row['limit']} | {_cell(row['value'], 2)} | {holds} |")
+    return '\n'.join(lines)
+
+
+def engine_text(results):
+    steps = results.get('engine') or []
+    if not steps:
+        return 'not measured'
+    cells = ', '.join(f"n = {e['n']}: {e['step_ms']:.2f} ms" for e in steps)
+    return (f'{cells} of wall time per step (best of 3 x 50). At 100 Hz the physics node spends '
+            'that share of a core in the engine alone, before any ROS work.')
+
+
+def memory_text(results):
+    floor = results.get('memory_floor')
+    if not floor:
+        return 'not measured'
+    python, node = floor['python'], floor['idle_rclpy_node']
+    return (f"A bare Python interpreter: RSS {_cell(python['rss_mb'])} MB "
+            f"(USS {_cell(python['uss_mb'])} MB); an idle rclpy node (init + one node, no "
+            f"topics): RSS {_cell(node['rss_mb'])} MB (USS {_cell(node['uss_mb'])} MB). RSS "
+            'counts the shared libraries (Fast DDS, rcl, numpy) in every process; USS is what '
+            'each process adds.')
+
+
+def markdown(results):
+    """The whole report as markdown: machine, targets, one table per part."""
+    m = results['machine']
+    lines = [
+        f"# mdc-bench ({'quick' if results['quick'] else 'full'} run, {results['started']})",
+        '',
+        f"Machine: {m['cpu_count']} cores ({m['cpu_model']}), {m['memory_gb']:.0f} GB, "
+        f"{m['platform']}; Python {m['python']}, rclpy {m['rclpy']}, {m['rmw']}, "
+        f"executor of module/echo processes: {results['settings']['executor']}. "
+        f"Window {results['settings']['window']:g} s after {results['settings']['warmup']:g} s "
+        f"warm-up; {results['wall_s']:.0f} s in all.",
+        '',
+        'Rates are those of the slowest watched module (heartbeat sequence numbers over the '
+        'window); latencies are state -> command, from the joint state stamp to the '
+        "module's publish time (DDS source timestamp of the heartbeat). Ratios are MDC / "
+        'baseline of the same n in the same run.',
+        '',
+        '## Targets',
+        '',
+        targets_table(results),
+        '',
+        '## Process mode (one process per module, realtime, 100 Hz joint states)',
+        '',
+        realtime_table(results, 'process'),
+        '',
+        '## Threads mode (every module a node in one process, one executor)',
+        '',
+        realtime_table(results, 'threads'),
+        '',
+        '## Lockstep throughput',
+        '',
+        lockstep_table(results),
+        '',
+        '## Core: system_matrix + eigenvalues',
+        '',
+        core_table(results),
+        '',
+        '## Physics engine step (PyBullet, 4 substeps, one realtime state)',
+        '',
+        engine_text(results),
+        '',
+        '## CPU by process (% of one core, over the window)',
+        '',
+        cpu_table(results),
+        '',
+        '## Memory floor',
+        '',
+        memory_text(results),
+        '',
+        '## Ran concurrently (other processes above 5 % of a core during a window)',
+        '',
+    ]
+    busy = results.get('concurrent_summary', [])
+    lines += [f"- `{' '.join(b['cmdline'].split())}` (up to {b['cpu_percent']:.0f} % of a core)"
+              for b in busy[:CONCURRENT_SHOWN]] or ['- none']
+    if len(busy) > CONCURRENT_SHOWN:
+        lines.append(f'- and {len(busy) - CONCURRENT_SHOWN} more (bench.json)')
+    errors = [r for r in results['scenarios'] if 'error' in r]
+    if errors:
+        lines += ['', '## Errors', '']
+        lines += [f"- {r['system']} n = {r['n']}: {r['error']}" for r in errors]
+    return '\n'.join(lines) + '\n'
+
+
+def plot(results, path):
+    """Rate, latency and CPU per module against n for every realtime system."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    styles = {
+        'baseline': ('bare rclpy, process per node', 'tab:grey', '--'),
+        'modules-process': ('MDC modules (process), bare source', 'tab:cyan', ':'),
+        'modules-physics-events': ('MDC modules (process), physics on events', 'tab:purple',
+                                   '-.'),
+        'process': ('MDC process mode', 'tab:blue', '-'),
+        'baseline-threads': ('bare rclpy, one process', 'tab:olive', '--'),
+        'modules-threads': ('MDC modules (threads), bare source', 'tab:pink', ':'),
+        'threads': ('MDC threads mode', 'tab:orange', '-'),
+    }
+    fig, (ax_rate, ax_lat, ax_cpu) = plt.subplots(1, 3, figsize=(16, 4.8))
+    for system, (label, colour, line) in styles.items():
+        records = sorted((r for r in results['scenarios'] if r['system'] == system),
+                         key=lambda r: r['n'])
+        if not records:
+            continue
+        ns = [r['n'] for r in records]
+
+        def values(name, records=records):
+            return [math.nan if figure(r, name) is None else figure(r, name) for r in records]
+
+        ax_rate.plot(ns, values('rate'), line, marker='o', color=colour, label=label)
+        ax_lat.plot(ns, values('p99'), line, marker='^', color=colour, label=label)
+        ax_cpu.plot(ns, values('cpu'), line, marker='o', color=colour, label=label)
+    ax_rate.axhline(95.0, color='tab:red', lw=0.8, ls=':', label='target 95 Hz')
+    ax_rate.set(xscale='log', xlabel='modules n', ylabel='achieved rate, slowest module (Hz)',
+                title='Control rate (100 Hz joint states)')
+    ax_lat.axhline(5.0, color='tab:red', lw=0.8, ls=':', label='5 ms')
+    ax_lat.set(xscale='log', yscale='log', xlabel='modules n',
+               ylabel='state -> command p99 (ms)', title='Latency p99 (p50 in the tables)')
+    ax_cpu.set(xscale='log', xlabel='modules n', ylabel='CPU per module (% of a core)',
+               title='CPU per module')
+    for ax in (ax_rate, ax_lat, ax_cpu):
+        ax.grid(alpha=0.3, which='both')
+        ax.legend(fontsize=7)
+    fig.suptitle(f"mdc-bench, {results['machine']['cpu_count']} cores, {results['started']}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+BEGIN, END = '<!-- mdc-bench results: begin -->', '<!-- mdc-bench results: end -->'
+
+
+def docs_page(existing, table_text):
+    """docs/benchmarks.md with the results block replaced by this run's tables.
+
+    Everything outside the markers (the written method, design and findings) is kept; a page
+    without the markers gets a short introduction and the block.
+    """
+    text = table_text.replace('\n## ', '\n### ').replace('# mdc-bench', '## Results: mdc-bench', 1)
+    block = f'{BEGIN}\n{text}{END}'
+    if existing and BEGIN in existing and END in existing:
+        head, rest = existing.split(BEGIN, 1)
+        return head + block + rest.split(END, 1)[1]
+    return DOCS_INTRO.strip() + '\n\n' + block + '\n'
+
+
+DOCS_INTRO = """
+# Benchmarks
+
+`mdc-bench` (`make bench`) measures the MDC runtime next to bare rclpy on this machine, in one
+run, and writes `bench.json`, `bench.md` and `bench.png` (`--out DIR`, default `bench-out/`);
+the full run also refreshes the results below and `docs/figures/bench.png`.
+
+![rate, latency and CPU per module against n](figures/bench.png)
+"""

@@ -1,0 +1,255 @@
+"""The measured systems: the bare-rclpy baseline and the MDC runtime, each at one n.
+
+A scenario starts its processes with ``start(group, n)``, the observer watches the heartbeats of
+up to ``MAX_OBSERVED`` modules, and ``measure`` turns what it saw into one flat record (rates in
+Hz, latencies in ms, CPU in % of one core, memory in MB). Which started process is what is told
+by its command line (``ROLES``), so a launcher's children are found and measured too.
+
+- ``baseline``: ``bench.source`` (joint states at 100 Hz) and n ``bench.echo`` processes;
+- ``baseline-threads``: the same source and one ``bench.echo`` process hosting n echo nodes;
+- ``baseline-lockstep``: the source in lockstep with n echo processes;
+- ``process`` / ``threads`` / ``lockstep``: ``mdc-launch`` (physics, monitor, modules) in realtime
+  with one process per module, in realtime with every module in one container, and in lockstep;
+- ``modules-process`` / ``modules-threads``: the MDC module nodes alone (one process each, or one
+  container) fed by the bare source instead of the physics node, which tells the modules' limit
+  from the physics node's;
+- ``modules-physics-events``: one process per module fed by the runtime's physics node spun on
+  the EventsExecutor (``bench.physics_events``), no monitor and no launcher: what process mode
+  reaches once the physics node is lean too.
+"""
+
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..nodes import params
+from .harness import (
+    CpuClock,
+    ObserverError,
+    ProcessGroup,
+    concurrent_load,
+    observed_indices,
+    others_snapshot,
+    percentiles_ms,
+    python_module,
+    random_domain,
+    read_events,
+    ros_env,
+    rss_mb,
+)
+
+STATE_RATE = 100.0
+"""Target rate of ``/joint_states`` and so of every module's commands, Hz."""
+
+ROLES = (
+    ('observer', 'mdc_ros.bench.observer'),
+    ('modules', 'mdc_ros.bench.echo'),
+    ('modules', 'mdc_ros.nodes.module'),
+    ('modules', 'mdc_ros.nodes.container'),
+    ('state', 'mdc_ros.bench.source'),
+    ('state', 'mdc_ros.bench.physics_events'),
+    ('state', 'mdc_ros.nodes.physics'),
+    ('monitor', 'mdc_ros.nodes.monitor'),
+    ('launcher', 'mdc_ros.launch'),
+)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How long to measure, s, and where the processes' logs go."""
+
+    warmup: float = 3.0
+    window: float = 8.0
+    ready_timeout: float = 90.0
+    executor: str = 'events'
+    log_dir: Path = Path('/tmp')
+
+
+def role_of(proc):
+    try:
+        cmdline = ' '.join(proc.cmdline())
+    except Exception:  # gone, or a zombie
+        return None
+    for role, marker in ROLES:
+        if marker in cmdline:
+            return role
+    return 'launcher' if 'mdc-launch' in cmdline else None
+
+
+# the systems -------------------------------------------------------------------------------------
+def start_baseline(group, n, settings, threads=False, lockstep=False):
+    source = ['--lockstep'] if lockstep else ['--rate', STATE_RATE]
+    group.start(python_module('mdc_ros.bench.source', n, *source))
+    if threads:
+        group.start(python_module('mdc_ros.bench.echo', *range(1, n + 1),
+                                  '--executor', settings.executor))
+    else:
+        for i in range(1, n + 1):
+            group.start(python_module('mdc_ros.bench.echo', i, '--executor', settings.executor))
+
+
+def module_params(n, mode='realtime'):
+    """The shared parameters of n module nodes, as ``--ros-args`` (what the launcher passes)."""
+    lengths = ','.join(['100.0'] * n)
+    return ['-r', '__ns:=/mdc', '-p', f'n_modules:={n}', '-p', f'lengths:=[{lengths}]',
+            '-p', f'mode:={mode}']
+
+
+def start_modules(group, n, settings, threads=False, physics=None):
+    """The MDC module nodes fed by the bare source, or by ``physics`` (a program name)."""
+    if physics is None:
+        group.start(python_module('mdc_ros.bench.source', n, '--rate', STATE_RATE))
+    else:
+        initial = ','.join(['0.1'] * n)  # a bent arm, away from the goal and from singularities
+        group.start(python_module(physics, '--ros-args', '-r', '__node:=physics',
+                                  *module_params(n), '-p', f'initial:=[{initial}]',
+                                  '-p', f'state_rate:={STATE_RATE}'))
+    if threads:
+        group.start(python_module('mdc_ros.nodes.container', *range(1, n + 1), '--executor',
+                                  settings.executor, '--ros-args', *module_params(n)))
+    else:
+        for i in range(1, n + 1):
+            group.start(python_module('mdc_ros.nodes.module', '--ros-args', '-r',
+                                      f'__node:=module_{i}', '-p', f'index:={i}',
+                                      *module_params(n)))
+
+
+def start_runtime(group, n, settings, mode='realtime', isolation='process', domain_id=0):
+    isolation_args = [] if isolation == 'process' else ['--isolation', isolation]
+    group.start(python_module(
+        'mdc_ros.launch', '--modules', n, '--mode', mode, *isolation_args,
+        '--state-rate', STATE_RATE, '--domain-id', domain_id, '--keep-running', '--quiet',
+        '--duration', 3600, '--log-dir', settings.log_dir / f'launch-{mode}-{isolation}-{n}',
+    ))
+
+
+SYSTEMS = {
+    'baseline': lambda g, n, s, d: start_baseline(g, n, s),
+    'baseline-threads': lambda g, n, s, d: start_baseline(g, n, s, threads=True),
+    'baseline-lockstep': lambda g, n, s, d: start_baseline(g, n, s, lockstep=True),
+    'modules-process': lambda g, n, s, d: start_modules(g, n, s),
+    'modules-threads': lambda g, n, s, d: start_modules(g, n, s, threads=True),
+    'modules-physics-events': lambda g, n, s, d: start_modules(
+        g, n, s, physics='mdc_ros.bench.physics_events'),
+    'process': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d),
+    'threads': lambda g, n, s, d: start_runtime(g, n, s, isolation='threads', domain_id=d),
+    'lockstep': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d),
+}
+
+
+# one measurement ---------------------------------------------------------------------------------
+def _mean(values):
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def _max(values):
+    values = [v for v in values if v is not None]
+    return float(np.max(values)) if values else None
+
+
+def measure(system, n, settings, progress=print):
+    """Run ``system`` with ``n`` modules, measure one window, stop it; return one record."""
+    domain_id = random_domain()
+    settings.log_dir.mkdir(parents=True, exist_ok=True)
+    group = ProcessGroup(ros_env(domain_id), settings.log_dir / f'{system}-{n}.log')
+    watched = observed_indices(n)
+    record = {'system': system, 'n': n, 'domain_id': domain_id, 'observed': watched}
+    started = time.monotonic()
+    if not system.startswith('baseline') and n > params.MAX_MODULES:
+        record.update(error=f'refused by the runtime: n_modules must be in [1, '
+                      f'{params.MAX_MODULES}] (nodes.params.MAX_MODULES)', exit_codes=[],
+                      wall_s=0.0)
+        group.log.close()
+        return record
+    try:
+        SYSTEMS[system](group, n, settings, domain_id)
+        observer = group.start(
+            python_module('mdc_ros.bench.observer', *watched, '--warmup', settings.warmup,
+                          '--window', settings.window, '--ready-timeout', settings.ready_timeout,
+                          '--executor', 'single'),
+            stdout=subprocess.PIPE,
+        )
+        deadline = time.monotonic() + settings.ready_timeout + settings.warmup
+        deadline += settings.window + 30.0
+        def died():
+            return group.first_exit(exclude=(observer,))
+
+        for event in read_events(observer, deadline, died):
+            if event['event'] == 'ready':
+                record['ready_after_s'] = round(time.monotonic() - started, 2)
+                record['heard'] = event['heard']
+                processes = {}
+                for proc in group.descendants():
+                    processes.setdefault(role_of(proc), []).append(proc)
+                everyone = [p for ps in processes.values() for p in ps]
+                clock = CpuClock(everyone)
+            elif event['event'] == 'start':
+                clock.start()
+                before = others_snapshot({p.pid for p in everyone})
+            elif event['event'] == 'result':
+                cpu = clock.stop()
+                after = others_snapshot({p.pid for p in everyone})
+                record.update(summarize(event, processes, cpu, n))
+                if system == 'lockstep':  # stamps are sim time: only the turnaround counts
+                    record['latency_ms']['publish'] = percentiles_ms([])
+                    record['latency_ms']['receive'] = percentiles_ms([])
+                record['concurrent'] = concurrent_load(before, after, event['window_s'])
+                break
+    except ObserverError as error:
+        record['error'] = str(error)
+    finally:
+        record['exit_codes'] = group.stop()
+        record['wall_s'] = round(time.monotonic() - started, 2)
+    return record
+
+
+def summarize(event, processes, cpu, n):
+    """The record's figures from the observer's result and the processes' CPU and memory."""
+    modules = event['modules']
+    rates = {int(i): m['rate_hz'] for i, m in modules.items()}
+    publish = [v for m in modules.values() for v in m['publish_ns']]
+    receive = [v for m in modules.values() for v in m['receive_ns']]
+    turnaround = [v for m in modules.values() for v in m['turnaround_ns']]
+    module_procs = processes.get('modules', [])
+    module_cpu = [cpu.get(p.pid) for p in module_procs]
+    memory = [rss_mb(p) for p in module_procs]
+    per_process = len(module_procs) > 1 or n == 1
+    share = 1 if per_process else max(n, 1)  # threads: one process for n modules
+    rss = [m[0] for m in memory]
+    uss = [m[1] for m in memory]
+    role_cpu = {
+        role: round(sum(cpu.get(p.pid) or 0.0 for p in procs), 1)
+        for role, procs in processes.items() if role != 'modules'
+    }
+    return {
+        'window_s': event['window_s'],
+        'module_processes': len(module_procs),
+        'rate_hz': {
+            'mean': _mean(rates.values()),
+            'min': min(rates.values()) if rates else None,
+            'per_module': rates,
+        },
+        'state_rate_hz': event['states']['rate_hz'],
+        'latency_ms': {
+            'publish': percentiles_ms(publish),
+            'receive': percentiles_ms(receive),
+            'turnaround': percentiles_ms(turnaround),
+            'samples': len(publish),
+        },
+        'cpu_percent': {
+            'per_module': _mean(module_cpu) / share if module_cpu else None,
+            'per_process': _mean(module_cpu),
+            'modules_total': float(sum(c or 0.0 for c in module_cpu)),
+            **role_cpu,
+        },
+        'rss_mb': {
+            'per_process': _mean(rss),
+            'max_process': _max(rss),
+            'per_module': _mean(rss) / share if rss else None,
+            'uss_per_process': _mean(uss),
+        },
+    }

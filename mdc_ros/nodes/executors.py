@@ -1,0 +1,78 @@
+"""The executors a process of many nodes can spin, by name, and how to spin each.
+
+``single`` is rclpy's SingleThreadedExecutor, which builds its wait set in Python on every
+wait, so its cost per callback grows with the number of entities it spins. ``events`` is rclpy's
+EventsExecutor (``rclpy.experimental``, a C++ event queue), whose cost per callback does not. In
+rclpy 7.1.6 the EventsExecutor's ``spin()`` never returns to Python (a SIGINT is not seen) and it
+cannot deliver message info, so ``spin`` below runs it in short ``spin_until_future_complete``
+slices, which return to the interpreter and let a shutdown through.
+"""
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
+from rclpy.task import Future
+
+from . import params
+
+EXECUTORS = ('single', 'events')
+SPIN_SLICE = 0.25
+"""s: how long the EventsExecutor runs before control returns to Python (shutdown check)."""
+
+
+def make_executor(name):
+    """An rclpy executor by name: 'single' (SingleThreadedExecutor) or 'events'."""
+    if name == 'single':
+        return SingleThreadedExecutor()
+    if name == 'events':
+        return EventsExecutor()
+    raise ValueError(f'executor must be one of {", ".join(EXECUTORS)}, got {name!r}')
+
+
+def spin(executor):
+    """Spin ``executor`` until the context shuts down (SIGINT), whichever executor it is."""
+    if isinstance(executor, SingleThreadedExecutor):
+        executor.spin()
+        return
+    never = Future()
+    while executor.context.ok():
+        executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
+
+
+def run_nodes(build, executor='events', args=None, name='node'):
+    """``params.run`` for the nodes ``build()`` returns, all on one executor of the given name.
+
+    ``build`` is called after ``rclpy.init(args)`` and returns a list of nodes; the list is the
+    one destroyed at the end (a node removed from it meanwhile is the remover's to destroy). A
+    refused configuration exits with code 2 as ``params.run`` does; SIGINT ends it cleanly.
+    """
+    params.die_with_launcher()
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # a params file rcl cannot parse, a bad --ros-args
+        print(f'{name}: cannot start: {error}', file=sys.stderr)
+        sys.exit(params.EXIT_BAD_CONFIG)
+    spinner = make_executor(executor)
+    nodes = []
+    try:
+        nodes = build()
+        for node in nodes:
+            spinner.add_node(node)
+        spin(spinner)
+    except params.ConfigError as error:
+        print(f'{name}: bad parameter: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(params.EXIT_BAD_CONFIG)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (rclpy_implementation.RCLError, RuntimeError):
+        if rclpy.ok():  # not a callback racing the shutdown of a SIGINT: a real error
+            raise
+    finally:
+        spinner.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()

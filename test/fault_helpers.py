@@ -1,0 +1,326 @@
+"""Helpers for the fault tests (test/test_faults*.py, test_bad_input*.py, test_two_hosts.py).
+
+On top of ``ros_helpers`` (random domain, localhost discovery, reaping by pid):
+
+- ``fault_rng``: the seeded RNG of a test, its seed printed so that a failure can be replayed
+  (``MDC_FAULT_SEED=<seed> pytest ...``);
+- ``log_events``: the timestamped lines of a node's log (rcutils prints epoch seconds), so that a
+  detection time is ``log time - kill time`` on one clock;
+- ``record``: measured numbers, appended as JSON lines to ``$MDC_FAULT_RESULTS`` when it is set
+  (docs/reliability.md is written from such a file) and always printed;
+- ``Netns``: two network namespaces joined by a veth pair with their own addresses, and a Fast DDS
+  profile that keeps every packet on that pair (UDPv4 only, no shared memory, unicast discovery to
+  the two addresses); everything is removed again by ``close``.
+"""
+
+import json
+import os
+import random
+import re
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+LOG_LINE = re.compile(r'^\[(?P<level>[A-Z]+)\] \[(?P<time>\d+\.\d+)\] \[(?P<node>[^\]]+)\]: '
+                      r'(?P<text>.*)$')
+KILL_LINE = re.compile(r'fault: SIGKILL module_(?P<k>\d+) \(pid (?P<pid>\d+)\) at '
+                       r't=(?P<t>[\d.]+) s \(epoch (?P<epoch>[\d.]+)\)')
+BRAKE_TEXT = re.compile(r'joint_(?P<k>\d+) braked: module_\d+ (did not answer state '
+                        r'(?P<step>\d+)|command is)')
+
+
+def fault_rng(name):
+    """A numpy Generator seeded from ``$MDC_FAULT_SEED`` or at random; the seed is printed."""
+    seed = int(os.environ.get('MDC_FAULT_SEED', random.SystemRandom().randrange(2**32)))
+    print(f'{name}: MDC_FAULT_SEED={seed}')
+    return np.random.default_rng(seed), seed
+
+
+def log_events(path, pattern=''):
+    """``[(epoch_s, level, text)]`` of the log lines of ``path`` whose text matches ``pattern``."""
+    try:
+        lines = Path(path).read_text(errors='replace').splitlines()
+    except OSError:
+        return []
+    found = []
+    for line in lines:
+        match = LOG_LINE.match(line.strip())
+        if match and re.search(pattern, match['text']):
+            found.append((float(match['time']), match['level'], match['text']))
+    return found
+
+
+def first_event(path, pattern, after=0.0):
+    """Epoch time of the first log line matching ``pattern`` at or after ``after``, or None."""
+    times = [t for t, _, _ in log_events(path, pattern) if t >= after]
+    return min(times) if times else None
+
+
+def kills(launcher_stderr):
+    """The launcher's scripted kills: ``[(k, pid, run_time_s, epoch_s)]`` in order."""
+    return [(int(m['k']), int(m['pid']), float(m['t']), float(m['epoch']))
+            for m in KILL_LINE.finditer(launcher_stderr)]
+
+
+def brakes(physics_log):
+    """The physics' brake events: ``[(epoch_s, k, step or None)]`` (step: lockstep only)."""
+    found = []
+    for t, _, text in log_events(physics_log, r'braked: '):
+        match = BRAKE_TEXT.search(text)
+        if match:
+            step = match['step']
+            found.append((t, int(match['k']), None if step is None else int(step)))
+    return found
+
+
+def read_record(path, n):
+    """The launcher's ``--record`` CSV: t (T,), theta (T, n) and the eigenvalue count per row."""
+    import csv
+
+    with open(path) as stream:
+        rows = list(csv.DictReader(stream))
+    t = np.array([float(r['t']) for r in rows])
+    theta = np.array([[float(r[f'theta_{i}']) for i in range(1, n + 1)] for r in rows])
+    eigs = np.array([sum(1 for key, v in r.items() if key.startswith('eig_re_') and v)
+                     for r in rows])
+    return t, theta, eigs
+
+
+def record(kind, **values):
+    """Print a measurement and append it to ``$MDC_FAULT_RESULTS`` (JSON lines) when set."""
+    entry = {'kind': kind, **values}
+    print('measured:', json.dumps(entry))
+    target = os.environ.get('MDC_FAULT_RESULTS')
+    if target:
+        with open(target, 'a') as stream:
+            stream.write(json.dumps(entry) + '\n')
+
+
+def cpu_percent(pid, seconds):
+    """CPU use of ``pid`` over ``seconds`` of wall time, percent of one core."""
+    import psutil
+
+    process = psutil.Process(pid)
+    before = process.cpu_times()
+    time.sleep(seconds)
+    after = process.cpu_times()
+    return 100.0 * ((after.user - before.user) + (after.system - before.system)) / seconds
+
+
+# two hosts on one machine ----------------------------------------------------------------------
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>veth_only</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList><address>{own}</address></interfaceWhiteList>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="mdc_two_hosts" is_default_profile="true">
+      <rtps>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports><transport_id>veth_only</transport_id></userTransports>
+        <builtin>
+          <initialPeersList>
+{peers}
+          </initialPeersList>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+PEER = '            <locator><udpv4><address>{}</address></udpv4></locator>'
+
+
+class NetnsUnavailable(RuntimeError):
+    """This machine (or this user) may not create network namespaces."""
+
+
+def _ip(*args, check=True):
+    return subprocess.run(['ip', *args], capture_output=True, text=True, check=check,
+                          timeout=10)
+
+
+class Netns:
+    """Two namespaces ``<tag>a`` and ``<tag>b``, a veth pair between them, one address each.
+
+    ``exec_prefix(side)`` is the command prefix that runs a program inside a side; ``env(side,
+    domain)`` its environment (the Fast DDS profile of that side, discovery beyond localhost).
+    ``link(up)`` cuts and restores the pair. ``close`` deletes both namespaces (the veth pair goes
+    with them); it is safe to call twice.
+    """
+
+    SUBNET = '10.231.0.{}/24'
+
+    def __init__(self, tmp_path, tag=None):
+        if shutil.which('ip') is None:
+            raise NetnsUnavailable('iproute2 (the ip command) is not installed')
+        self.tag = tag or f'mdc{os.getpid() % 10000}x{random.randrange(1000)}'
+        self.names = {'a': f'{self.tag}a', 'b': f'{self.tag}b'}
+        self.addresses = {'a': '10.231.0.1', 'b': '10.231.0.2'}
+        self.veth = {'a': f'{self.tag}va'[:15], 'b': f'{self.tag}vb'[:15]}
+        self.created = []
+        self.profiles = {}
+        try:
+            for side in ('a', 'b'):
+                result = _ip('netns', 'add', self.names[side], check=False)
+                if result.returncode != 0:
+                    raise NetnsUnavailable(f'ip netns add is not permitted here: '
+                                           f'{result.stderr.strip()}')
+                self.created.append(self.names[side])
+            _ip('link', 'add', self.veth['a'], 'netns', self.names['a'], 'type', 'veth',
+                'peer', 'name', self.veth['b'], 'netns', self.names['b'])
+            for side in ('a', 'b'):
+                ns = self.names[side]
+                _ip('-n', ns, 'link', 'set', 'lo', 'up')
+                _ip('-n', ns, 'addr', 'add', self.SUBNET.format(self.addresses[side][-1]),
+                    'dev', self.veth[side])
+                _ip('-n', ns, 'link', 'set', self.veth[side], 'up')
+                other = self.addresses['b' if side == 'a' else 'a']
+                path = Path(tmp_path) / f'fastdds-{side}.xml'
+                path.write_text(FASTDDS_PROFILE.format(
+                    own=self.addresses[side],
+                    peers='\n'.join(PEER.format(a) for a in (self.addresses[side], other)),
+                ))
+                self.profiles[side] = path
+        except BaseException:
+            self.close()
+            raise
+
+    def exec_prefix(self, side):
+        return ['ip', 'netns', 'exec', self.names[side]]
+
+    def env(self, side, domain):
+        env = dict(os.environ)
+        env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET',
+                   FASTRTPS_DEFAULT_PROFILES_FILE=str(self.profiles[side]),
+                   FASTDDS_DEFAULT_PROFILES_FILE=str(self.profiles[side]),
+                   PYTHONUNBUFFERED='1')
+        for name in ('MDC_LAUNCHER_PID', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
+            env.pop(name, None)
+        return env
+
+    def link(self, up):
+        """Bring the veth pair up or down (both ends). Returns the epoch at which the link
+        changed: a veth pair loses its carrier with its first end down, and has it again once
+        both ends are up."""
+        moments = []
+        for side in ('a', 'b'):
+            _ip('-n', self.names[side], 'link', 'set', self.veth[side], 'up' if up else 'down')
+            moments.append(time.time())
+        return moments[-1] if up else moments[0]
+
+    def ping(self):
+        """True when side a reaches side b over the pair."""
+        result = subprocess.run([*self.exec_prefix('a'), 'ping', '-c', '1', '-W', '1',
+                                 self.addresses['b']], capture_output=True, timeout=10)
+        return result.returncode == 0
+
+    def close(self):
+        for name in reversed(self.created):
+            _ip('netns', 'del', name, check=False)
+        self.created = []
+
+
+RESTART_LINE = re.compile(r'mdc-launch: (?P<name>\S+) restarted \(pid (?P<pid>\d+)\) '
+                          r'\(epoch (?P<epoch>[\d.]+)\)')
+
+
+def restarts(launcher_stderr):
+    """The launcher's restarts: ``[(name, pid, epoch_s)]`` in order."""
+    return [(m['name'], int(m['pid']), float(m['epoch']))
+            for m in RESTART_LINE.finditer(launcher_stderr)]
+
+
+def releases(physics_log):
+    """The physics' releases: ``[(epoch_s, k, step)]``."""
+    found = []
+    for t, _, text in log_events(physics_log, r'released at state'):
+        match = re.match(r'joint_(\d+) released at state (\d+)', text)
+        found.append((t, int(match[1]), int(match[2])))
+    return found
+
+
+def plot_campaign(path, t, theta, distance, intervals, kills_at, title):
+    """Joint angles with their braked intervals shaded, and the distance to the goal."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, (ax_angle, ax_distance) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    for j in range(theta.shape[1]):
+        colour = colours[j % len(colours)]
+        ax_angle.plot(t, np.degrees(theta[:, j]), color=colour, label=f'theta_{j + 1}')
+        for start, end in intervals.get(j + 1, []):
+            ax_angle.axvspan(start, end, color=colour, alpha=0.15)
+    for at, k in kills_at:
+        for ax in (ax_angle, ax_distance):
+            ax.axvline(at, color='black', lw=0.8, ls='--')
+        ax_angle.annotate(f'kill module_{k}', (at, ax_angle.get_ylim()[1]), fontsize=8,
+                          rotation=90, va='top', ha='right')
+    ax_angle.set(ylabel='joint angle (deg)',
+                 title='Joint angles; shaded: joint braked (dead module), dashed: SIGKILL')
+    ax_angle.legend(loc='best', fontsize=8)
+    ax_angle.grid(alpha=0.3)
+    ax_distance.semilogy(t, np.maximum(distance, 1e-6), color='tab:blue')
+    ax_distance.set(xlabel='t (s, sim time)', ylabel='distance to goal (mm)',
+                    title='End effector to goal')
+    ax_distance.grid(alpha=0.3, which='both')
+    fig.suptitle(title)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_detection(results, path):
+    """Detection times from a ``$MDC_FAULT_RESULTS`` file, one bar per measurement."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    entries = [json.loads(line) for line in Path(results).read_text().splitlines() if line]
+    labels, values = [], []
+    for e in entries:
+        if e['kind'] == 'detection':
+            seconds = e['seconds'] if isinstance(e['seconds'], list) else [e['seconds']]
+            who = f" module_{e['module']}" if 'module' in e else ''
+            for k, s in enumerate(seconds):
+                labels.append(f"{e['fault']}{who} ({e['mode']})"
+                              + (f' [module_{k + 1}]' if len(seconds) > 1 else ''))
+                values.append(s)
+        elif e['kind'] == 'campaign':
+            labels += [f'campaign kill {k + 1} (lockstep)' for k in range(len(e['detection_s']))]
+            values += e['detection_s']
+        elif e['kind'] == 'two_hosts':
+            labels += [f'link cut, far module {k + 1} (lockstep)'
+                       for k in range(len(e['cut_to_brake_s']))]
+            values += e['cut_to_brake_s']
+    fig, ax = plt.subplots(figsize=(10, 0.32 * len(values) + 1.5))
+    ax.barh(range(len(values)), values, color='tab:blue')
+    ax.axvline(0.25, color='tab:red', ls='--', label='command_timeout 0.25 s')
+    ax.axvline(0.5, color='tab:orange', ls=':', label='2 x command_timeout (physics gone)')
+    ax.set_yticks(range(len(values)), labels, fontsize=8)
+    ax.invert_yaxis()
+    ax.set(xlabel='fault -> detection (brake or log line), s',
+           title='Measured detection times (fault tests, loaded 2-core machine)')
+    ax.legend(loc='lower right', fontsize=8)
+    ax.grid(alpha=0.3, axis='x')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == '__main__':  # python test/fault_helpers.py RESULTS.jsonl OUT.png
+    import sys
+
+    plot_detection(sys.argv[1], sys.argv[2])

@@ -1,0 +1,216 @@
+"""Bad input on a running 4-module arm (lockstep): goals, joint states and commands from a rogue
+publisher. Each is asserted on the log line that names it and on behaviour: nothing crashes,
+nothing non-finite reaches a joint, no joint moves faster than max_joint_speed, and the valid
+input that follows is served (the arm reaches the next goal).
+
+One system serves the whole file (started once, reaped by the fixture); the tests run in order.
+"""
+
+import math
+import time
+
+import numpy as np
+import pytest
+from fault_helpers import log_events
+from geometry_msgs.msg import Point, PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import Launch, Probe, alive, free_domain_id, wait_until
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Header
+
+from mdc_ros.core import Chain
+
+pytestmark = pytest.mark.ros
+
+N = 4
+CHAIN = Chain([100.0] * N)
+DT, TOL, MAX_JOINT_SPEED = 0.01, 0.05, 10.0
+RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+NAMES = [f'joint_{i}' for i in range(1, N + 1)]
+
+
+def theta_of(msg):
+    index = {name: k for k, name in enumerate(msg.name)}
+    return np.array([msg.position[index[name]] for name in NAMES])
+
+
+class System:
+    """The launched arm, a probe that listens, and the probe's rogue publishers."""
+
+    def __init__(self, tmp_path):
+        self.domain = free_domain_id()
+        self.probe = Probe(self.domain)
+        self.probe.subscribe(JointState, '/joint_states', RELIABLE)
+        self.launch = Launch(tmp_path, self.domain, '--modules', N, '--gain', 2.0, '--tolerance',
+                             TOL, '--keep-running', '--duration', 280, '--wait-for', 'probe',
+                             '--quiet')
+        node = self.probe.node
+        self.goal_pub = node.create_publisher(PointStamped, '/mdc/goal', LATCHED)
+        self.state_pub = node.create_publisher(JointState, '/joint_states', STATE)
+        self.command_pubs = {}
+        self.goal = (0.0, 100.0)
+
+    def command_pub(self, k):
+        if k not in self.command_pubs:
+            self.command_pubs[k] = self.probe.node.create_publisher(
+                Float64, f'/mdc/module_{k}/command', 10)
+        return self.command_pubs[k]
+
+    def log(self, node):
+        return self.launch.log_dir / f'{node}.log'
+
+    def states(self):
+        return [m for m in self.probe.received('/joint_states')
+                if m.header.frame_id == 'base_link']  # not the rogue ones
+
+    def effector(self):
+        return CHAIN.effector(theta_of(self.states()[-1]))
+
+    def at_goal(self, goal, timeout=60):
+        wait_until(lambda: self.states() and math.dist(self.effector(), goal) <= TOL, timeout,
+                   f'the effector at {goal}')
+
+    def send_goal(self, x, y, frame='base_link'):
+        wait_until(lambda: self.goal_pub.get_subscription_count() >= N + 2, 20,
+                   'every goal reader')
+        self.goal_pub.publish(PointStamped(header=Header(frame_id=frame),
+                                           point=Point(x=float(x), y=float(y))))
+        return time.time()
+
+    def serve(self, goal):
+        """A valid goal after bad input: it is taken and reached."""
+        sent = self.send_goal(*goal)
+        self.at_goal(goal)
+        self.goal = goal
+        return sent
+
+    def logged(self, node, pattern, after, timeout=10):
+        return wait_until(lambda: log_events(self.log(node), pattern) and [
+            e for e in log_events(self.log(node), pattern) if e[0] >= after - 0.5], timeout,
+            f'{node} logging {pattern!r}')
+
+    def assert_healthy(self):
+        """Every node alive, every state finite, no joint ever faster than max_joint_speed."""
+        for name in ['physics', 'monitor'] + [f'module_{i}' for i in range(1, N + 1)]:
+            assert alive(self.launch.child_pid(name)), name
+        states = self.states()
+        theta = np.array([theta_of(m) for m in states])
+        assert np.all(np.isfinite(theta))
+        steps = np.array([round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / DT)
+                          for m in states])
+        consecutive = np.diff(steps) == 1
+        jumps = np.abs(np.diff(theta, axis=0))[consecutive]
+        assert np.max(jumps) <= MAX_JOINT_SPEED * DT + 1e-9
+
+    def close(self):
+        self.launch.stop()
+        self.probe.close()
+
+
+@pytest.fixture(scope='module')
+def system(tmp_path_factory):
+    system = System(tmp_path_factory.mktemp('bad-input'))
+    try:
+        system.at_goal((0.0, 100.0))
+        yield system
+    finally:
+        system.close()
+
+
+@pytest.mark.parametrize(
+    ('goal', 'frame', 'reason'),
+    [
+        ((math.nan, 100.0), 'base_link', r'non-finite goal \(nan, 100\.0\)'),
+        ((math.inf, 0.0), 'base_link', r'non-finite goal \(inf, 0\.0\)'),
+        ((-math.inf, math.nan), '', r'non-finite goal \(-inf, nan\)'),
+        ((50.0, 50.0), 'world', r"goal in frame 'world', expected 'base_link'"),
+        ((0.0, 0.0), 'base_link', r'goal \(0\.0, 0\.0\) is at the base: module 1 has no view'),
+    ],
+)
+def test_a_bad_goal_is_refused_by_name_and_the_current_one_kept(system, goal, frame, reason):
+    kept = system.goal
+    sent = system.send_goal(*goal, frame=frame)
+    for node in ('physics', 'module_1', f'module_{N}', 'monitor'):
+        system.logged(node, 'goal refused: ' + reason, sent)
+    [(_, level, text)] = system.logged('physics', 'goal refused: ' + reason, sent)[-1:]
+    assert level == 'ERROR' and f'keeping goal ({kept[0]:g}, {kept[1]:g})' in text
+    time.sleep(0.5)
+    assert math.dist(system.effector(), kept) <= TOL  # still holding the previous goal
+    system.assert_healthy()
+    system.serve((100.0, 150.0) if kept == (0.0, 100.0) else (0.0, 100.0))
+
+
+def test_an_out_of_reach_goal_is_taken_the_arm_stretches_and_says_so(system):
+    sent = system.send_goal(0.0, 500.0)
+    system.logged('physics', r'new goal \(0, 500\) is out of reach \(500 from the base, reach '
+                  r'400\): the arm will stretch toward it and settle', sent)
+    system.logged('monitor', r'unreachable with no joint locked: goal \(0, 500\) outside the '
+                  r'workspace: annulus around \(0, 0\), radii \[0, 400\]', sent, timeout=20)
+    # it stretches toward the goal, monotonically (no oscillation), toward 100 mm short
+    wait_until(lambda: system.effector()[1] > 330.0, 60, 'the arm stretching')
+    tail = np.array([theta_of(m) for m in system.states()[-30:]])  # all after the new goal
+    distance = np.linalg.norm(CHAIN.effector(tail) - [0.0, 500.0], axis=-1)
+    assert np.all(np.diff(distance) <= 1e-9) and distance[-1] < 200.0
+    system.assert_healthy()
+    system.serve((100.0, 150.0))
+
+
+def joint_state(names, positions, stamp_sec=None):
+    msg = JointState(name=names, position=[float(p) for p in positions])
+    msg.header.frame_id = 'rogue'
+    if stamp_sec is not None:
+        msg.header.stamp.sec = stamp_sec
+    return msg
+
+
+@pytest.mark.parametrize(
+    ('names', 'positions', 'stamp', 'pattern'),
+    [
+        (NAMES[:2], [0.0, 0.0], None, r"joint state skipped: no position for \['joint_3', "
+                                      r"'joint_4'\]"),
+        (NAMES, [0.0, 0.0, 0.0], None, r'joint state skipped: 4 names but 3 positions'),
+        (NAMES, [0.0, math.nan, 0.0, 0.0], None,
+         r'joint state skipped: non-finite positions \[0\.0, nan, 0\.0, 0\.0\]'),
+        ([*NAMES, 'joint_9'], [0.0] * 5, 0,
+         r"joint state names \['joint_9'\] are no joint of this chain: ignored"),
+        (NAMES, [0.5] * 4, 1, r'joint state skipped: stamped 1 s, older than the last one '
+                              r'answered'),
+    ],
+)
+def test_a_bad_joint_state_is_skipped_by_name(system, names, positions, stamp, pattern):
+    wait_until(lambda: system.state_pub.get_subscription_count() >= N, 20, 'the state readers')
+    sent = time.time()
+    system.state_pub.publish(joint_state(names, positions, stamp))
+    for i in range(1, N + 1):
+        system.logged(f'module_{i}', pattern, sent)
+    time.sleep(0.3)
+    system.assert_healthy()
+    assert math.dist(system.effector(), system.goal) <= TOL
+    system.serve((100.0, 150.0) if system.goal == (0.0, 100.0) else (0.0, 100.0))
+
+
+@pytest.mark.parametrize(
+    ('k', 'value', 'pattern'),
+    [
+        (2, math.nan, r'module_2 sent a non-finite command nan: refused'),
+        (3, math.inf, r'module_3 sent a non-finite command inf: refused'),
+        (4, 1e6, r'module_4 command 1e\+06 rad/s clamped to \+-10'),
+        (9, 1.0, r'command topic /mdc/module_9/command is for joint_9, which this chain does not '
+                 r'have \(joint_1\.\.joint_4\): ignored'),
+    ],
+)
+def test_a_rogue_command_is_refused_clamped_or_ignored_by_name(system, k, value, pattern):
+    publisher = system.command_pub(k)
+    if k <= N:
+        wait_until(lambda: publisher.get_subscription_count() >= 1, 20, 'the physics reader')
+    sent = time.time()
+    for _ in range(3):
+        publisher.publish(Float64(data=value))
+        time.sleep(0.05)
+    system.logged('physics', pattern, sent, timeout=15)
+    time.sleep(0.3)
+    system.assert_healthy()  # includes: never faster than max_joint_speed, never non-finite
+    system.serve((100.0, 150.0) if system.goal == (0.0, 100.0) else (0.0, 100.0))

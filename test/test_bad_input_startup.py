@@ -1,0 +1,85 @@
+"""Bad input at startup: a configuration the runtime refuses (non-zero exit, the reason on stderr,
+nothing started), and a goal that starts exactly on a joint (that module holds and says so).
+"""
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fault_helpers import log_events
+from ros_helpers import ROOT, Launch, free_domain_id, ros_env
+
+from mdc_ros.core import Chain
+from mdc_ros.launch import main as launch_main
+
+N = 4
+CHAIN = Chain([100.0] * N)
+TOL = 0.05
+
+
+@pytest.mark.parametrize(
+    ('args', 'reason'),
+    [
+        (['--modules', '0'], 'n_modules must be in [1, 64], got 0'),
+        (['--modules', '-2'], 'n_modules must be in [1, 64], got -2'),
+        (['--modules', '4', '--lengths', '100', '-5', '100', '100'],
+         'lengths must have entries in [1e-09, 1e+09], got [100.0, -5.0, 100.0, 100.0]'),
+        (['--modules', '3', '--lengths', '100', '0', '100'],
+         'lengths must have entries in [1e-09, 1e+09], got [100.0, 0.0, 100.0]'),
+        (['--modules', '4', '--lengths', '100', '100'],
+         'lengths must have n_modules = 4 entries, got 2: [100.0, 100.0]'),
+        (['--gain', '0'], 'gain must be in [1e-06, 1000], got 0.0'),
+        (['--gain', '-1'], 'gain must be in [1e-06, 1000], got -1.0'),
+        (['--dt', '0'], 'dt must be in [0.0001, 1], got 0.0'),
+        (['--dt', '-0.01'], 'dt must be in [0.0001, 1], got -0.01'),
+        (['--kill-module', '5', '--at', '1'], '--kill-module must be in 1..3, got [5]'),
+        (['--kill-module', '1'], 'every --kill-module needs its --at time'),
+    ],
+)
+def test_the_launcher_refuses_a_bad_configuration_before_starting_anything(args, reason,
+                                                                         tmp_path, capsys):
+    logs = tmp_path / 'logs'
+    assert launch_main(['--log-dir', str(logs), *args]) == 2
+    assert f'mdc-launch: bad configuration: {reason}' in capsys.readouterr().err
+    assert not logs.exists()  # nothing was started
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(
+    ('node', 'args', 'reason'),
+    [
+        ('physics', ['-p', 'dt:=0.0'], 'dt must be in [0.0001, 1], got 0.0'),
+        ('module', ['-p', 'gain:=-2.0'], 'gain must be in [1e-06, 1000], got -2.0'),
+        ('monitor', ['-p', 'n_modules:=0'], 'n_modules must be in [1, 64], got 0'),
+        ('physics', ['-p', 'lengths:=[100.0,-1.0,100.0]'], 'lengths must have entries in'),
+    ],
+)
+def test_a_node_started_by_hand_refuses_it_too(node, args, reason):
+    result = subprocess.run([sys.executable, '-m', f'mdc_ros.nodes.{node}', '--ros-args',
+                             '-r', '__ns:=/mdc', *args], cwd=ROOT, env=ros_env(free_domain_id()),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert f'{node}: bad parameter: {reason}' in result.stderr
+
+
+@pytest.mark.ros
+def test_a_goal_on_a_joint_makes_that_module_hold_and_say_so(tmp_path):
+    # the goal exactly on joint 3 of the starting arm: module_3 has no view, modules 1 and 2 see
+    # goal and effector ahead alike, module 4 sees the goal behind it and turns
+    start = np.radians([-1.0, 0.0, 0.0, 0.0])
+    joint = CHAIN.points(start)[2]
+    launch = Launch(tmp_path, free_domain_id(), '--modules', N, '--gain', 2.0, '--tolerance',
+                    TOL, '--goal', *map(repr, joint.tolist()), '--duration', 80, '--quiet')
+    try:
+        code = launch.wait(110)
+    finally:
+        launch.stop()
+    [(_, level, text)] = log_events(launch.log_dir / 'module_3.log', r'lies on joint_3')
+    assert level == 'WARN'
+    assert text == (f'goal ({joint[0]:g}, {joint[1]:g}) lies on joint_3: module_3 has no view of '
+                    'it and holds (command 0)')
+    assert code == 0, launch.stderr()[-3000:]  # and once the arm moved, the goal was reached
+    assert 'mdc-launch: goal reached' in launch.stdout()
+    assert not re.search(r'mdc-launch: \S+ \(pid \d+\)', launch.stderr())  # nobody died

@@ -1,0 +1,161 @@
+"""mdc-bench runs and writes well-formed output; timing thresholds live in the bench only."""
+
+import json
+import math
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from mdc_ros.bench import cli, report
+from mdc_ros.bench.harness import (
+    _event,
+    observed_indices,
+    python_module,
+    random_domain,
+    ros_env,
+)
+from mdc_ros.bench.scenarios import Settings
+
+TINY = {
+    'realtime': [('baseline', 2), ('process', 2), ('baseline-threads', 3), ('threads', 3),
+                 ('baseline-lockstep', 2), ('lockstep', 2)],
+    'core': [3],
+    'engine': [2],
+    'settings': Settings(warmup=0.5, window=1.5, ready_timeout=30.0),
+    'core_seconds': 0.05,
+}
+
+
+def finite(value):
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def test_observed_modules_are_spread_over_the_chain():
+    assert observed_indices(3) == [1, 2, 3]
+    watched = observed_indices(128)
+    assert watched[0] == 1 and watched[-1] == 128 and len(watched) == 4
+
+
+def test_foreign_lines_on_the_observer_output_are_skipped():
+    assert _event(b'[RTPS_TRANSPORT_SHM Error] Failed init_port fastrtps_port7413') is None
+    assert _event(b'{truncated') is None
+    assert _event(b'{"event": "start"}') == {'event': 'start'}
+
+
+def test_targets_of_an_empty_run_are_not_measured():
+    rows = report.evaluate_targets({'scenarios': [], 'core': []})
+    assert len(rows) == len(report.TARGETS)
+    assert all(row['holds'] is None and row['value'] is None for row in rows)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(150)
+def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
+    results = cli.run(TINY, tmp_path)
+    document = json.loads((tmp_path / 'bench.json').read_text())
+    assert document['scenarios'] == json.loads(json.dumps(results['scenarios']))
+    assert {'machine', 'settings', 'scenarios', 'core', 'targets', 'concurrent_summary',
+            'memory_floor', 'engine', 'wall_s', 'started', 'quick'} <= set(document)
+    floors = document['memory_floor']
+    assert set(floors) == {'python', 'idle_rclpy_node'}
+    assert all(finite(v) and v > 0 for floor in floors.values() for v in floor.values())
+    assert [(r['system'], r['n']) for r in document['scenarios']] == [
+        tuple(entry) for entry in TINY['realtime']
+    ]
+    for record in document['scenarios']:
+        where = f"{record['system']} n={record['n']}"
+        assert 'error' not in record, f"{where}: {record['error']}"
+        assert record['observed'] == observed_indices(record['n'])
+        assert finite(record['window_s']) and record['window_s'] > 0.0, where
+        rates = record['rate_hz']
+        assert finite(rates['mean']) and finite(rates['min']), where
+        assert sorted(map(int, rates['per_module'])) == record['observed'], where
+        assert finite(record['state_rate_hz']), where
+        assert all(finite(v) for v in record['cpu_percent'].values()), where
+        assert all(finite(v) for v in record['rss_mb'].values()), where
+        latency = record['latency_ms']
+        for kind in ('publish', 'receive'):
+            values = latency[kind].values()
+            if record['system'] == 'lockstep':  # sim-time stamps: no wall latency
+                assert all(v is None for v in values), where
+            else:
+                assert all(finite(v) for v in values), where
+        assert all(code is not None for code in record['exit_codes']), where
+    [engine] = document['engine']
+    assert engine['n'] == 2 and finite(engine['step_ms']) and engine['step_ms'] > 0
+    [core] = document['core']
+    assert core['n'] == 3 and all(finite(v) and v > 0 for v in core['per_s'].values())
+    assert [row['target'] for row in document['targets']] == [t[0] for t in report.TARGETS]
+    text = (tmp_path / 'bench.md').read_text()
+    for heading in ('## Targets', '## Process mode', '## Threads mode', '## Lockstep',
+                    '## Core'):
+        assert heading in text
+    assert (tmp_path / 'bench.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(60)
+def test_a_killed_module_of_a_container_goes_silent_and_the_others_answer(tmp_path):
+    env = ros_env(random_domain())
+    n = 3
+    shared = ['--ros-args', '-r', '__ns:=/mdc', '-p', f'n_modules:={n}',
+              '-p', f'lengths:=[{",".join(["100.0"] * n)}]', '-p', 'mode:=realtime']
+    commands = [
+        python_module('mdc_ros.bench.source', n),
+        python_module('mdc_ros.nodes.container', *range(1, n + 1), *shared),
+    ]
+    log = open(tmp_path / 'log.txt', 'wb')
+    procs = [subprocess.Popen(c, env=env, stdout=log, stderr=log) for c in commands]
+    probe = subprocess.Popen(
+        [sys.executable, '-c', KILL_PROBE], env=env, stdout=subprocess.PIPE, stderr=log, text=True,
+    )
+    try:
+        out, _ = probe.communicate(timeout=45)
+    finally:
+        for proc in [probe, *procs]:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in [probe, *procs]:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        log.close()
+    assert probe.returncode == 0, (tmp_path / 'log.txt').read_text()[-3000:]
+    counts = json.loads(out.strip().splitlines()[-1])
+    assert counts['before']['2'] > 0 and counts['after']['2'] == 0
+    assert counts['after']['1'] > 0 and counts['after']['3'] > 0
+
+
+KILL_PROBE = """
+import json, time
+import rclpy
+from std_msgs.msg import Header, UInt32
+rclpy.init()
+node = rclpy.create_node('kill_probe', namespace='/mdc')
+counts = {str(i): 0 for i in (1, 2, 3)}
+for i in (1, 2, 3):
+    node.create_subscription(Header, f'module_{i}/heartbeat',
+                             lambda m, i=i: counts.__setitem__(str(i), counts[str(i)] + 1), 10)
+kill = node.create_publisher(UInt32, 'container/kill_module', 10)
+def spin(seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+deadline = time.monotonic() + 30
+while min(counts.values()) == 0 and time.monotonic() < deadline:
+    spin(0.2)
+while kill.get_subscription_count() == 0 and time.monotonic() < deadline:
+    spin(0.1)
+before = dict(counts)
+kill.publish(UInt32(data=2))
+spin(1.0)
+counts.update({k: 0 for k in counts})
+spin(1.5)
+print(json.dumps({'before': before, 'after': counts}), flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+"""

@@ -1,0 +1,146 @@
+"""Killed modules, 4-module arm, lockstep: braked within command_timeout, the rest go on.
+
+Every kill time comes from a seeded RNG whose seed is printed (``MDC_FAULT_SEED=<seed>`` replays
+a run). Lockstep makes each run exact: from the state at which the physics braked the dead
+module's joint, the ROS trajectory must be the core's ``simulate(..., locked=[k])``, which also
+says whether the goal is reachable with that joint locked.
+"""
+
+import re
+
+import numpy as np
+import pytest
+from fault_helpers import brakes, fault_rng, kills, log_events, read_record, record
+from ros_helpers import Launch, free_domain_id
+
+from mdc_ros.core import Chain, simulate
+from mdc_ros.core.reach import reachable_with_locked
+
+pytestmark = pytest.mark.ros
+
+N = 4
+CHAIN = Chain([100.0] * N)
+GOAL = np.array([0.0, 100.0])
+GAIN, DT, TOL = 2.0, 0.01, 0.05
+COMMAND_TIMEOUT = 0.25
+MAX_JOINT_SPEED = 10.0
+DETECTION_SLACK = 1.0
+"""s on top of command_timeout: the watchdog period and stalls of a loaded 2-core machine (the
+measured times are recorded; docs/reliability.md reports them)."""
+ARM = ('--modules', N, '--gain', GAIN, '--tolerance', TOL, '--quiet')
+
+
+def launch_and_wait(tmp_path, *args, timeout=150):
+    launch = Launch(tmp_path, free_domain_id(), *ARM, '--record', tmp_path / 'run.csv', *args)
+    try:
+        code = launch.wait(timeout)
+    finally:
+        launch.stop()
+    return launch, code
+
+
+def steps_of(t):
+    return np.round(t / DT).astype(int)
+
+
+def assert_speeds_within_limit(theta):
+    """No joint ever moved faster than max_joint_speed and nothing non-finite reached one."""
+    assert np.all(np.isfinite(theta))
+    assert np.max(np.abs(np.diff(theta, axis=0))) <= MAX_JOINT_SPEED * DT + 1e-9
+
+
+def released_after(launch, joint, epoch):
+    """Epoch times of the physics' releases of ``joint`` after ``epoch``."""
+    return [t for t, _, _ in log_events(launch.log_dir / 'physics.log',
+                                        rf'^joint_{joint} released at state') if t > epoch]
+
+
+def assert_spurious_brakes_released(launch, events, killed, kill_epoch):
+    """Brakes of live modules (late by command_timeout on a loaded machine), and of the killed
+    one before its kill: each must have been released again. Returns them."""
+    spurious = [b for b in events if b[1] != killed or b[0] < kill_epoch]
+    for epoch, joint, _ in spurious:
+        assert released_after(launch, joint, epoch), f'joint_{joint} braked for good'
+    if spurious:
+        print(f'{len(spurious)} live module(s) braked for a while (late by command_timeout) '
+              'and released: ' + ', '.join(f'joint_{j}' for _, j, _ in spurious))
+    return spurious
+
+
+@pytest.mark.parametrize('k', range(1, N + 1))
+def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
+    rng, seed = fault_rng(f'kill module_{k}')
+    at = round(float(rng.uniform(0.2, 1.5)), 2)
+    launch, code = launch_and_wait(tmp_path, '--kill-module', k, '--at', at, '--duration', 100)
+    out, err = launch.stdout(), launch.stderr()
+    [(killed, _, t_kill, kill_epoch)] = kills(err)
+    assert killed == k and t_kill >= at
+    events = brakes(launch.log_dir / 'physics.log')
+    [(brake_epoch, _, step)] = [b for b in events if b[1] == k and b[0] >= kill_epoch]
+    assert not released_after(launch, k, brake_epoch)  # braked once, and for good
+    spurious = assert_spurious_brakes_released(launch, events, k, kill_epoch)
+    detection = brake_epoch - kill_epoch
+    record('detection', fault='module SIGKILL', mode='lockstep', module=k, at=t_kill,
+           seconds=round(detection, 4), spurious_brakes=len(spurious), seed=seed)
+    assert 0.0 < detection <= COMMAND_TIMEOUT + DETECTION_SLACK
+
+    t, theta, eigs = read_record(tmp_path / 'run.csv', N)
+    steps = steps_of(t)
+    assert step * DT >= t_kill - 1e-9  # the physics did not step past the dead module
+    after = steps >= step
+    assert np.ptp(theta[after, k - 1]) == 0.0  # the braked joint's angle is constant
+    assert_speeds_within_limit(theta)
+
+    start = theta[steps == step][0]
+    core = simulate(CHAIN, start, GOAL, GAIN, DT, tol=TOL, locked=[k - 1], max_steps=6000,
+                    record_eigs=False)
+    assert not core.converged or reachable_with_locked(CHAIN, start, GOAL, [k - 1], tol=TOL)
+    if core.converged:
+        assert code == 0, err[-3000:]
+        assert 'mdc-launch: goal reached' in out
+        shared = min(core.steps + 1, int(after.sum()))
+        deviation = np.max(np.abs(theta[after][:shared] - core.theta[:shared]))
+        print(f'module_{k} killed at t={t_kill} s, braked at state {step}: '
+              f'{core.steps} more steps to the goal, max |ros - core| {deviation:.3g} rad')
+        if not spurious:  # exact unless a slow live module was braked for a while too
+            assert deviation <= 1e-6
+        assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+    else:
+        assert code == 1 and 'unreachable' in out
+    # the monitor analyses the reduced system: n - 1 modes once the brake is known
+    analysed = eigs[after & (eigs > 0)]
+    assert analysed.size and analysed[-1] == N - 1
+    others = ['physics', 'monitor'] + [f'module_{i}' for i in range(1, N + 1) if i != k]
+    for name in others:  # every other node kept running to the end (no exit reported)
+        assert not re.search(rf'mdc-launch: {name} \(pid \d+\)', err), err[-3000:]
+        assert f'{name} ' in out.split('children at shutdown:')[1]
+    assert re.search(rf'module_{k} \(pid \d+\) killed by SIGKILL \(scripted\)', out)
+
+
+def test_an_unreachable_goal_with_a_braked_joint_settles_and_says_so(tmp_path):
+    # the arm folded back past the base toward the goal (0, -250), reachable with every joint;
+    # module 1 sees almost no error at the start, so it dies with the base near 0 deg, where the
+    # other three links reach 300 mm around joint 2 (0, 100), 350 mm from the goal
+    goal, initial = (0.0, -250.0), (0.0, 170.0, 0.0, 0.0)
+    start = np.radians(initial)
+    assert not reachable_with_locked(CHAIN, start, goal, [0])
+    assert simulate(CHAIN, start, goal, 4.0, 0.05, tol=TOL, record_eigs=False).converged
+    launch, code = launch_and_wait(tmp_path, '--goal', *goal, '--initial', *initial,
+                                   '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.0,
+                                   '--duration', 100)
+    out = launch.stdout()
+    assert code == 1, launch.stderr()[-3000:]
+    assert 'mdc-launch: settled short of an unreachable goal' in out
+    assert 'goal unreachable: unreachable with joint_1 locked' in out
+    assert log_events(launch.log_dir / 'monitor.log', r'unreachable with joint_1 locked')
+    assert log_events(launch.log_dir / 'monitor.log', r'^settled .* from the unreachable goal')
+    t, theta, _ = read_record(tmp_path / 'run.csv', N)
+    assert np.ptp(theta[:, 0]) < np.radians(60.0)  # braked early: the goal stayed unreachable
+    speed = np.abs(np.diff(theta, axis=0)) / 0.05
+    assert np.all(np.isfinite(theta)) and np.max(speed) <= MAX_JOINT_SPEED + 1e-9
+    # settled, and it stays so: no joint faster than 0.01 rad/s over the last states recorded
+    assert np.max(speed[-5:]) < 0.01
+    final = np.linalg.norm(CHAIN.effector(theta[-1]) - goal)
+    record('unreachable', goal=goal, locked='joint_1', final_distance=round(float(final), 3),
+           sim_time=round(float(t[-1]), 2), steps=int(t.size))
+    assert 40.0 < final < 60.0  # stretched toward the goal: about 350 - 300 mm short

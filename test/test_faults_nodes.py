@@ -1,0 +1,181 @@
+"""The other nodes die: the monitor (control goes on untouched), the physics (modules stop, say
+so once, idle, and resume), and a module in realtime mode (detection time of the watchdog there).
+"""
+
+import os
+import re
+import signal
+import time
+
+import numpy as np
+import pytest
+from fault_helpers import brakes, cpu_percent, kills, log_events, read_record, record, restarts
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_helpers import Launch, Probe, free_domain_id, wait_until
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from mdc_ros.core import Chain, simulate
+
+pytestmark = pytest.mark.ros
+
+N = 4
+CHAIN = Chain([100.0] * N)
+GOAL = np.array([0.0, 100.0])
+THETA0 = np.radians([-1.0, 0.0, 0.0, 0.0])
+DT, TOL = 0.01, 0.05
+COMMAND_TIMEOUT, DETECTION_SLACK = 0.25, 1.0
+RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+ARM = ('--modules', N, '--tolerance', TOL, '--quiet', '--wait-for', 'probe')
+
+
+def theta_of(msg):
+    index = {name: k for k, name in enumerate(msg.name)}
+    return np.array([msg.position[index[f'joint_{i}']] for i in range(1, N + 1)])
+
+
+def stamp_of(msg):
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def step_of(msg):
+    return round(stamp_of(msg) / DT)
+
+
+@pytest.fixture
+def probe():
+    domain = free_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(JointState, '/joint_states', RELIABLE)
+    probe.subscribe(Float64MultiArray, '/mdc/eigs', RELIABLE)
+    try:
+        yield probe, domain
+    finally:
+        probe.close()
+
+
+def arrivals(probe, key):
+    with probe.lock:
+        return list(probe.messages.get(key, []))
+
+
+def test_the_monitor_dies_control_goes_on_and_a_restarted_monitor_resumes(probe, tmp_path):
+    probe, domain = probe
+    launch = Launch(tmp_path, domain, *ARM, '--keep-running', '--respawn',
+                    '--respawn-delay', 0.5, '--duration', 120)
+    try:
+        wait_until(lambda: any(step_of(m) >= 30 for m in probe.received('/joint_states')), 60,
+                   'state 30')
+        wait_until(lambda: probe.received('/mdc/eigs'), 10, '/mdc/eigs')
+        monitor = launch.child_pid('monitor')
+        kill_time, kill_epoch = time.monotonic(), time.time()
+        launch_kill(monitor)
+        wait_until(lambda: restarts(launch.stderr()), 20, 'the monitor restarted')
+        wait_until(lambda: any(t > kill_time + 0.5 for t, _ in arrivals(probe, '/mdc/eigs')), 30,
+                   '/mdc/eigs again')
+        eigs = arrivals(probe, '/mdc/eigs')
+        before = max(t for t, _ in eigs if t < kill_time)
+        after = min(t for t, _ in eigs if t > kill_time + 0.5)
+        states = arrivals(probe, '/joint_states')
+        during = [m for t, m in states if before < t < after]
+        noticed = float(re.search(r'monitor \(pid \d+\) killed by SIGKILL.*\(epoch ([\d.]+)\)',
+                                  launch.stderr())[1])
+        record('outage', fault='monitor SIGKILL', mode='lockstep',
+               launcher_noticed_s=round(noticed - kill_epoch, 3),
+               eigs_gap_s=round(after - before, 3), states_during_gap=len(during))
+        assert during  # control went on while no monitor existed
+        wait_until(lambda: any(step_of(m) >= 400 for m in probe.received('/joint_states')), 60,
+                   'state 400')
+    finally:
+        launch.stop()
+    # untouched: lockstep stayed exactly the core's run, unless a module late by command_timeout
+    # on a loaded machine was braked for a while (and then released: no joint stays braked)
+    late = brakes(launch.log_dir / 'physics.log')
+    released = log_events(launch.log_dir / 'physics.log', r'released at state')
+    for epoch, joint, _ in late:
+        assert any(t > epoch and text.startswith(f'joint_{joint} ') for t, _, text in released)
+    states = {step_of(m): theta_of(m) for m in probe.received('/joint_states')}
+    core = simulate(CHAIN, THETA0, GOAL, 1.0, DT, tol=-1.0, max_steps=max(states),
+                    record_eigs=False)
+    deviation = max(np.max(np.abs(theta - core.theta[k])) for k, theta in states.items())
+    print(f'monitor killed and restarted: max |ros - core| = {deviation:.3g} rad, '
+          f'{len(late)} late-module brake(s)')
+    assert deviation <= 1e-6 or late
+    assert 'monitor (pid' in launch.stderr() and 'killed by SIGKILL' in launch.stderr()
+
+
+def launch_kill(pid):
+    os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize(('mode', 'tolerance'), [('lockstep', TOL), ('realtime', 0.5)])
+def test_the_physics_dies_modules_idle_say_so_once_and_resume(probe, tmp_path, mode, tolerance):
+    probe, domain = probe
+    args = [a for a in ARM if a != '--quiet']  # its status line says when it has states
+    launch = Launch(tmp_path, domain, *args, '--respawn', '--respawn-delay', 2.0, '--mode', mode,
+                    '--tolerance', tolerance, '--duration', 120)
+    try:
+        wait_until(lambda: len(probe.received('/joint_states')) >= 50, 60, '50 states')
+        # the launcher restarts the physics from the last state it saw: let it see one
+        wait_until(lambda: ' t=' in launch.stderr(), 30, 'the launcher reading states')
+        modules = {i: launch.child_pid(f'module_{i}') for i in range(1, N + 1)}
+        physics = launch.child_pid('physics')
+        kill_epoch = time.time()
+        launch_kill(physics)
+        time.sleep(0.8)  # past the modules' detection (two command_timeouts)
+        usage = {i: cpu_percent(pid, 1.0) for i, pid in modules.items()}
+        print('module CPU while the physics is dead (% of a core):', usage)
+        assert all(u < 25.0 for u in usage.values())
+        code = launch.wait(90)
+    finally:
+        launch.stop()
+    assert code == 0, launch.stderr()[-3000:]
+    [(name, _, restart_epoch)] = restarts(launch.stderr())
+    assert name == 'physics'
+    detections = []
+    for i in range(1, N + 1):
+        log = launch.log_dir / f'module_{i}.log'
+        resumed = min(t for t, _, _ in log_events(log, r'joint states resume') if t > kill_epoch)
+        gone = [t for t, _, _ in log_events(log, r'physics gone\?') if kill_epoch < t < resumed]
+        assert len(gone) == 1, f'module_{i} said it {len(gone)} times'  # once per outage
+        assert resumed > restart_epoch
+        detections.append(gone[0] - kill_epoch)
+    record('detection', fault='physics SIGKILL', mode=mode, detector='modules',
+           seconds=[round(d, 3) for d in detections], module_cpu_percent=usage,
+           outage_s=round(restart_epoch - kill_epoch, 2))
+    assert max(detections) <= 2 * COMMAND_TIMEOUT + DETECTION_SLACK
+    # lockstep: the restarted physics went on from the angles the arm had, one of those of the
+    # old physics' last second (the launcher passes the latest it saw); its state 0 waits for
+    # the probe, so the probe sees it
+    out = launch.stdout()
+    assert 'physics (pid' in out and 'killed by SIGKILL' in out and 'restarted as pid' in out
+    assert 'mdc-launch: goal reached' in out
+    if mode == 'realtime':  # the new physics runs at once: the probe may match it late
+        return
+    states = probe.received('/joint_states')
+    first = next(k for k, m in enumerate(states) if k and step_of(m) == 0)  # its clock restarts
+    old = [theta_of(m) for m in states[:first] if stamp_of(m) >= stamp_of(states[first - 1]) - 1.0]
+    assert min(np.max(np.abs(theta_of(states[first]) - theta)) for theta in old) <= 1e-6
+
+
+def test_realtime_a_killed_module_is_braked_within_command_timeout(tmp_path):
+    launch = Launch(tmp_path, free_domain_id(), '--modules', N, '--mode', 'realtime', '--quiet',
+                    '--gain', 2.0, '--tolerance', 0.5, '--kill-module', 2, '--at', 1.0,
+                    '--record', tmp_path / 'run.csv', '--duration', 60)
+    try:
+        code = launch.wait(90)
+    finally:
+        launch.stop()
+    assert code == 0, launch.stderr()[-3000:]
+    [(_, _, t_kill, kill_epoch)] = kills(launch.stderr())
+    brake_epoch = min(b[0] for b in brakes(launch.log_dir / 'physics.log')
+                      if b[1] == 2 and b[0] > kill_epoch)
+    detection = brake_epoch - kill_epoch
+    record('detection', fault='module SIGKILL', mode='realtime', module=2,
+           seconds=round(detection, 4))
+    assert 0.1 < detection <= COMMAND_TIMEOUT + DETECTION_SLACK  # last answer ~ the kill
+    t, theta, _ = read_record(tmp_path / 'run.csv', N)
+    # realtime stamps are wall clock: the brake happened at run time t_kill + detection
+    held = t >= t_kill + detection + 0.05
+    assert held.sum() >= 2 and np.ptp(theta[held, 1]) <= 1e-3  # the motor brake holds it
+    assert 'mdc-launch: goal reached' in launch.stdout()

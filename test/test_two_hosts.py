@@ -1,0 +1,153 @@
+"""Two hosts on one machine: physics and monitor in one network namespace, the four modules in
+another, DDS between them over a veth pair the test creates (10.231.0.1 <-> 10.231.0.2, unicast
+discovery to those two addresses only, UDPv4 only: no shared memory, nothing leaves the pair).
+Then the link is cut: the far modules are braked as dead; restored: they rejoin and the arm
+reaches the goal.
+
+Skipped, with the reason, where the test may not create network namespaces (not root, no
+iproute2, a container without CAP_NET_ADMIN).
+"""
+
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from fault_helpers import Netns, NetnsUnavailable, brakes, log_events, record, releases
+from ros_helpers import ROOT, free_domain_id, kill_pids, wait_until
+
+from mdc_ros.core import Chain
+
+pytestmark = pytest.mark.ros
+
+N = 4
+CHAIN = Chain([100.0] * N)
+GOAL = (0.0, 100.0)
+TOL = 0.05
+COMMAND_TIMEOUT, DETECTION_SLACK = 0.25, 1.0
+SHARED = ['-p', f'n_modules:={N}', '-p', 'lengths:=[' + ','.join(['100.0'] * N) + ']',
+          '-p', 'goal_tolerance:=0.05']
+
+RECORDER = """
+import sys, time
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+rclpy.init()
+node = rclpy.create_node('recorder', namespace='/mdc')
+out = open(sys.argv[1], 'w', buffering=1)
+
+def state(msg):
+    step = round((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec) / 0.01)
+    out.write(f'{time.time():.6f} state {step} ' + ' '.join(map(repr, msg.position)) + '\\n')
+
+def braked(msg):
+    out.write(f'{time.time():.6f} braked ' + ','.join(msg.name) + '\\n')
+
+node.create_subscription(JointState, '/joint_states', state,
+                         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+node.create_subscription(JointState, 'braked', braked, QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL))
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, Exception):
+    pass
+"""
+
+
+@pytest.fixture
+def hosts(tmp_path):
+    try:
+        netns = Netns(tmp_path)
+    except NetnsUnavailable as error:
+        pytest.skip(f'two-host test needs network namespaces: {error}')
+    processes = []
+    try:
+        yield netns, processes
+    finally:
+        kill_pids([p.pid for p in processes])
+        for process in processes:
+            try:
+                process.wait(5)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(5)
+        netns.close()
+
+
+def start(netns, processes, side, domain, log, command):
+    with open(log, 'wb') as stream:
+        process = subprocess.Popen([*netns.exec_prefix(side), sys.executable, *command],
+                                   cwd=ROOT, env=netns.env(side, domain), stdout=stream,
+                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    processes.append(process)
+    return process
+
+
+def node(name, module, *args):
+    return ['-m', f'mdc_ros.nodes.{module}', '--ros-args', '-r', f'__node:={name}',
+            '-r', '__ns:=/mdc', *SHARED, *args]
+
+
+def read_states(path):
+    states = []
+    for line in path.read_text().splitlines():
+        fields = line.split()
+        if len(fields) == N + 3 and fields[1] == 'state':
+            states.append((float(fields[0]), int(fields[2]), np.array(fields[3:], dtype=float)))
+    return states
+
+
+def test_physics_and_modules_on_two_hosts_the_link_cut_and_restored(hosts, tmp_path):
+    netns, processes = hosts
+    domain = free_domain_id()
+    logs = {name: tmp_path / f'{name}.log' for name in
+            ['physics', 'monitor', 'recorder'] + [f'module_{i}' for i in range(1, N + 1)]}
+    script = tmp_path / 'recorder.py'
+    script.write_text(RECORDER)
+    record_path = tmp_path / 'states.txt'
+    start(netns, processes, 'a', domain, logs['recorder'], [str(script), str(record_path)])
+    start(netns, processes, 'a', domain, logs['monitor'], node('monitor', 'monitor'))
+    for i in range(1, N + 1):
+        start(netns, processes, 'b', domain, logs[f'module_{i}'],
+              node(f'module_{i}', 'module', '-p', f'index:={i}'))
+    start(netns, processes, 'a', domain, logs['physics'],
+          node('physics', 'physics', '-p', 'initial:=[-0.017453292519943295,0.0,0.0,0.0]',
+               '-p', 'wait_for:=monitor,recorder'))
+
+    # the modules on host b drive the physics on host a: lockstep advances only on their answers
+    wait_until(lambda: record_path.exists() and any(s >= 100 for _, s, _ in
+                                                    read_states(record_path)), 90, 'state 100')
+    assert not brakes(logs['physics']), 'a module was braked before the cut'
+    cut = netns.link(False)
+    wait_until(lambda: len({k for t, k, _ in brakes(logs['physics']) if t > cut}) == N, 10,
+               'every far module braked')
+    braked_at = [t for t, _, _ in brakes(logs['physics']) if t > cut]
+    # a module host without the physics: each module says so once, and stops
+    wait_until(lambda: all(log_events(logs[f'module_{i}'], r'physics gone\?')
+                           for i in range(1, N + 1)), 10, 'the modules noticing')
+    time.sleep(2.0)
+    during = [s for t, s, _ in read_states(record_path) if t > max(braked_at)]
+    held = [theta for t, _, theta in read_states(record_path) if t > max(braked_at)]
+    assert np.ptp(np.array(held), axis=0).max() == 0.0  # every joint held while cut off
+
+    restored = netns.link(True)
+    wait_until(lambda: len({k for t, k, _ in releases(logs['physics']) if t > restored}) == N,
+               30, 'every module rejoined')
+    released_at = [t for t, _, _ in releases(logs['physics']) if t > restored]
+
+    def at_goal():
+        states = read_states(record_path)
+        return states and math.dist(CHAIN.effector(states[-1][2]), GOAL) <= TOL
+
+    wait_until(at_goal, 90, 'the arm at the goal after the link came back')
+    for i in range(1, N + 1):
+        assert log_events(logs[f'module_{i}'], r'joint states resume')
+    record('two_hosts', cut_to_brake_s=[round(t - cut, 3) for t in braked_at],
+           restore_to_release_s=[round(t - restored, 3) for t in released_at],
+           states_while_cut=len(during))
+    assert max(braked_at) - cut <= COMMAND_TIMEOUT + DETECTION_SLACK
