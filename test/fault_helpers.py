@@ -99,15 +99,20 @@ def record(kind, **values):
             stream.write(json.dumps(entry) + '\n')
 
 
-def cpu_percent(pid, seconds):
-    """CPU use of ``pid`` over ``seconds`` of wall time, percent of one core."""
+def cpu_percent(pids, seconds):
+    """CPU use of each of ``pids`` (a dict key -> pid) over one window of ``seconds`` of wall
+    time, percent of one core. One window for all, so the measurement stays inside the fault."""
     import psutil
 
-    process = psutil.Process(pid)
-    before = process.cpu_times()
+    processes = {key: psutil.Process(pid) for key, pid in pids.items()}
+    before = {key: process.cpu_times() for key, process in processes.items()}
     time.sleep(seconds)
-    after = process.cpu_times()
-    return 100.0 * ((after.user - before.user) + (after.system - before.system)) / seconds
+    after = {key: process.cpu_times() for key, process in processes.items()}
+    return {
+        key: 100.0 * (after[key].user - before[key].user + after[key].system - before[key].system)
+        / seconds
+        for key in processes
+    }
 
 
 # two hosts on one machine ----------------------------------------------------------------------

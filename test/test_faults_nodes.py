@@ -123,7 +123,7 @@ def test_the_physics_dies_modules_idle_say_so_once_and_resume(probe, tmp_path, m
         kill_epoch = time.time()
         launch_kill(physics)
         time.sleep(0.8)  # past the modules' detection (two command_timeouts)
-        usage = {i: cpu_percent(pid, 1.0) for i, pid in modules.items()}
+        usage = cpu_percent(modules, 1.0)
         print('module CPU while the physics is dead (% of a core):', usage)
         assert all(u < 25.0 for u in usage.values())
         code = launch.wait(90)
