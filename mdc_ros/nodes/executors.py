@@ -8,7 +8,10 @@ cannot deliver message info, so ``spin`` below runs it in short ``spin_until_fut
 slices, which return to the interpreter and let a shutdown through.
 """
 
+import os
 import sys
+import threading
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -21,6 +24,29 @@ from . import params
 EXECUTORS = ('single', 'events')
 SPIN_SLICE = 0.25
 """s: how long the EventsExecutor runs before control returns to Python (shutdown check)."""
+SHUTDOWN_GRACE = 3.0
+"""s a process may take from a shutdown request (SIGINT) to its exit before it forces it."""
+
+
+def exit_if_shutdown_hangs(name, grace=SHUTDOWN_GRACE, poll=0.1):
+    """Start a guard that ends the process ``grace`` s after rclpy's context stops, if it runs.
+
+    Seen with rclpy 7.1.6's experimental EventsExecutor: a module's shutdown after SIGINT hung
+    (and ignored SIGTERM) until the launcher's SIGKILL, in one of seven demo runs under load. The
+    guard is a daemon thread that watches the context (a SIGINT shuts it down in C, where no
+    Python shutdown callback runs); a normal shutdown exits before it fires.
+    """
+    context = rclpy.get_default_context()
+
+    def guard():
+        while context.ok():
+            time.sleep(poll)
+        time.sleep(grace)
+        print(f'{name}: shutdown still unfinished {grace:g} s after the request; exiting',
+              file=sys.stderr, flush=True)
+        os._exit(0)
+
+    threading.Thread(target=guard, name='exit-guard', daemon=True).start()
 
 
 def make_executor(name):
@@ -55,6 +81,7 @@ def run_nodes(build, executor='events', args=None, name='node'):
     except Exception as error:  # a params file rcl cannot parse, a bad --ros-args
         print(f'{name}: cannot start: {error}', file=sys.stderr)
         sys.exit(params.EXIT_BAD_CONFIG)
+    exit_if_shutdown_hangs(name)
     spinner = make_executor(executor)
     nodes = []
     try:
