@@ -12,14 +12,12 @@ echo nodes on one executor, so the same program is the baseline of both isolatio
 
 import argparse
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
 from ..nodes import qos
-from ..nodes.executors import EXECUTORS, make_executor, spin
+from ..nodes.executors import EXECUTORS, run_nodes
 
 
 class EchoNode(Node):
@@ -48,20 +46,7 @@ def main(args=None):
     parser.add_argument('indices', type=int, nargs='+', help='echo these joints, 1-based')
     parser.add_argument('--executor', choices=EXECUTORS, default='single')
     options, ros_args = parser.parse_known_args(args)
-    rclpy.init(args=ros_args)
-    nodes = [EchoNode(i) for i in options.indices]
-    executor = make_executor(options.executor)
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_nodes(lambda: [EchoNode(i) for i in options.indices], options.executor, ros_args, 'echo')
 
 
 if __name__ == '__main__':

@@ -10,15 +10,13 @@ It also latches a goal on ``/mdc/goal`` so that module nodes driven by it comput
 
 import argparse
 
-import rclpy
 from geometry_msgs.msg import PointStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ..nodes import qos
-from ..nodes.executors import EXECUTORS, make_executor, spin
+from ..nodes.executors import EXECUTORS, run_nodes
 
 
 class StateSource(Node):
@@ -73,18 +71,10 @@ def main(args=None):
     parser.add_argument('--lockstep', action='store_true', help='step when all have answered')
     parser.add_argument('--executor', choices=EXECUTORS, default='single')
     options, ros_args = parser.parse_known_args(args)
-    rclpy.init(args=ros_args)
-    node = StateSource(options.n, options.rate, options.lockstep)
-    executor = make_executor(options.executor)
-    executor.add_node(node)
-    try:
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_nodes(
+        lambda: [StateSource(options.n, options.rate, options.lockstep)],
+        options.executor, ros_args, 'source',
+    )
 
 
 if __name__ == '__main__':

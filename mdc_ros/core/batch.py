@@ -16,10 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import positive_scalar
 from .law import check_goal, mdc_field
 from .modes import _live_joints
-from .simulate import default_dt
+from .simulate import run_settings
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,16 +111,9 @@ def simulate_batch(
     -------
     BatchRun
     """
-    gain = positive_scalar('gain', gain)
-    dt = default_dt(chain.n, gain) if dt is None else positive_scalar('dt', dt)
-    theta = chain.check_theta(theta0, 'theta0').copy()
-    if theta.ndim != 2:
-        raise ValueError(f'theta0 must have shape (B, {chain.n}), got {theta.shape}')
+    gain, dt, theta, max_steps = run_settings(chain, gain, dt, theta0, max_steps, batched=True)
     batch = theta.shape[0]
     goal = np.broadcast_to(check_goal(goal), (batch, 2)).copy()
-    max_steps = int(max_steps)
-    if max_steps < 0:
-        raise ValueError(f'max_steps must be >= 0, got {max_steps}')
     record_every = int(record_every)
     moving = _moving_mask(chain, locked, batch)
 

@@ -38,6 +38,20 @@ def stable_gain_dt(n):
     return 2.0 / int(n)
 
 
+def run_settings(chain, gain, dt, theta0, max_steps, batched):
+    """Checked ``(gain, dt, theta, max_steps)`` of a run; ``theta`` is a copy, (n,) or (B, n)."""
+    gain = positive_scalar('gain', gain)
+    dt = default_dt(chain.n, gain) if dt is None else positive_scalar('dt', dt)
+    theta = chain.check_theta(theta0, 'theta0').copy()
+    if theta.ndim != (2 if batched else 1):
+        expected = f'(B, {chain.n})' if batched else f'({chain.n},)'
+        raise ValueError(f'theta0 must have shape {expected}, got {theta.shape}')
+    max_steps = int(max_steps)
+    if max_steps < 0:
+        raise ValueError(f'max_steps must be >= 0, got {max_steps}')
+    return gain, dt, theta, max_steps
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """A run of the discrete law. Arrays have one row per sample, T = steps + 1.
@@ -120,17 +134,10 @@ def simulate(
     -------
     Trajectory
     """
-    gain = positive_scalar('gain', gain)
-    dt = default_dt(chain.n, gain) if dt is None else positive_scalar('dt', dt)
-    theta = chain.check_theta(theta0, 'theta0').copy()
-    if theta.ndim != 1:
-        raise ValueError(f'theta0 must have shape ({chain.n},), got {theta.shape}')
+    gain, dt, theta, max_steps = run_settings(chain, gain, dt, theta0, max_steps, batched=False)
     goal = check_goal(goal)
     if goal.shape != (2,):
         raise ValueError(f'goal must have shape (2,), got {goal.shape}')
-    max_steps = int(max_steps)
-    if max_steps < 0:
-        raise ValueError(f'max_steps must be >= 0, got {max_steps}')
     live = _live_joints(chain, locked)
     moving = np.zeros(chain.n)
     moving[live] = 1.0
