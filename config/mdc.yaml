@@ -8,7 +8,7 @@
 
 /**:
   ros__parameters:
-    n_modules: 3                     # number of modules n (one module node each), 1..64
+    n_modules: 3                     # number of modules n (one module node each), 1..128
     lengths: [100.0, 100.0, 100.0]   # link lengths, mm, n entries, each > 0
     gain: 1.0                        # the paper's gain r, 1/s: command = gain * view error
     dt: 0.01                         # control period, s (100 Hz; the lockstep step of eq. 1)
@@ -39,3 +39,4 @@
   ros__parameters:
     classify_tol: 0.001              # marginal when |re| <= tol * gain, oscillatory |im| > it
     motion_tol: 0.001                # a mode moves the effector when |J v| / ||J|| > this
+    analysis_rate: 20.0              # realtime: analyses per s at most (0: every state)

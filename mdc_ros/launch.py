@@ -5,9 +5,10 @@ It starts one physics, one monitor and n module processes (each ``python -m mdc_
 ``--isolation threads``, one container process hosting the n module nodes on one executor
 (``mdc_ros.nodes.container``; a module is killed there by ``/mdc/container/kill_module``). It
 joins the graph itself as the observer node ``/mdc/launcher`` (it only subscribes: joint states,
-goal, stability, heartbeats). It shows a status line, ends on goal reached, ``--duration`` (wall
-seconds) or Ctrl-C, shuts every child down (SIGINT, then SIGTERM, then SIGKILL, by pid) and prints
-a summary. Children die with the launcher even when it is SIGKILLed (``PR_SET_PDEATHSIG``).
+goal, stability, and the heartbeats of up to four modules spread over the chain). It shows a status
+line, ends on goal reached, ``--duration`` (wall seconds) or Ctrl-C, shuts every child down
+(SIGINT, then SIGTERM, then SIGKILL, by pid) and prints a summary. Children die with the launcher
+even when it is SIGKILLed (``PR_SET_PDEATHSIG``).
 
 Configuration: the table defaults of ``mdc_ros.nodes.params``, then ``--params-file`` (its
 ``/**`` section and the ``/mdc/physics``, ``/mdc/monitor`` sections), then the command line.
@@ -53,7 +54,8 @@ EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 STARTUP_WAIT = 20.0
 """s the observer waits for the monitor's and modules' publishers before reading states."""
 ANALYSIS_WAIT = 3.0
-"""s the launcher waits, at the goal, for the monitor's analysis of the state that reached it."""
+"""s the launcher waits, at the goal, for the monitor's analysis of the state that reached it
+(or of a later state)."""
 SETTLED_FOR = 2.0
 """s (wall): an unreachable goal ends the run once the arm has stayed settled this long."""
 STOP_GRACE = (('SIGINT', signal.SIGINT, 5.0), ('SIGTERM', signal.SIGTERM, 3.0))
@@ -232,14 +234,20 @@ class Observer:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PointStamped
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Header
 
         from .nodes import qos
-        from .nodes.common import goal_of, stamp_key, stamp_seconds, theta_by_name
+        from .nodes.common import (
+            goal_of,
+            stamp_key,
+            stamp_seconds,
+            theta_by_name,
+            watched_modules,
+        )
 
         self._rclpy, self._stamp_key, self._seconds = rclpy, stamp_key, stamp_seconds
         self._theta_by_name, self._goal_of = theta_by_name, goal_of
@@ -250,7 +258,9 @@ class Observer:
         self.eigs = {}  # stamp key -> (eigenvalues, classes)
         self.summary = {}
         self.goal = np.array(config.goal, dtype=float)
-        self.heartbeats = [[] for _ in range(config.n_modules)]  # (arrival, latency)
+        # a few modules' heartbeats tell the answer rates; all n would cost 35-50 % of a core
+        self.watched = watched_modules(config.n_modules)
+        self.heartbeats = {i: [] for i in self.watched}  # index -> [(arrival, latency)]
         self.state_arrivals = []
         self.reached = None  # (key, t, theta) of the first state within goal_tolerance
         self.offset = 0  # ns added to lockstep stamps: a respawned physics restarts at 0
@@ -265,9 +275,9 @@ class Observer:
             self.node.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL),
         ] + [
             self.node.create_subscription(
-                Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m), deep
+                Header, qos.heartbeat_topic(i), lambda m, i=i: self.on_heartbeat(i, m), deep
             )
-            for i in range(config.n_modules)
+            for i in self.watched
         ]
         # The physics waits (lockstep) for our /joint_states reader before state 0; create it
         # only once the monitor's and the modules' publishers are matched, so that the record
@@ -276,7 +286,8 @@ class Observer:
         self.created = time.monotonic()
         self.state_args = (JointState, qos.JOINT_STATES, self.on_state, deep)
         self.ready_timer = self.node.create_timer(0.02, self.subscribe_states)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # the EventsExecutor: a third of the SingleThreadedExecutor's CPU per message
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
@@ -288,8 +299,10 @@ class Observer:
             self.state_sub = self.node.create_subscription(*self.state_args)
 
     def _spin(self):
+        from .nodes.executors import spin
+
         try:
-            self.executor.spin()
+            spin(self.executor)
         except Exception:  # the context was shut down under the executor: the end
             pass
 
@@ -302,9 +315,10 @@ class Observer:
         with self.lock:
             self.states[key] = (t, theta)
             self.state_arrivals.append(time.monotonic())
-            distance = np.linalg.norm(self.chain.effector(theta) - self.goal)
-            if self.reached is None and distance <= self.config.goal_tolerance:
-                self.reached = (key, t, theta)
+            if self.reached is None:  # the effector only until the goal is reached
+                distance = np.linalg.norm(self.chain.effector(theta) - self.goal)
+                if distance <= self.config.goal_tolerance:
+                    self.reached = (key, t, theta)
 
     def key(self, stamp):
         """The record's key of a stamp (lockstep: shifted past a physics restart)."""
@@ -347,6 +361,12 @@ class Observer:
             eigs = self.eigs[max(self.eigs)] if self.eigs else None  # the monitor's latest
             return key, self.states[key], eigs, dict(self.summary), self.goal
 
+    def analysis_from(self, key):
+        """The monitor's analysis of the state ``key``, or of the first analysed one after it."""
+        with self.lock:
+            later = [k for k in self.eigs if k >= key]
+            return self.eigs[min(later)] if later else None
+
     def t0(self):
         """Origin of the recorded time: 0 in lockstep (sim time), the first stamp in realtime."""
         if self.config.mode == 'lockstep' or not self.states:
@@ -354,10 +374,11 @@ class Observer:
         return self.states[min(self.states)][0]
 
     def close(self):
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
+        # the context first: that ends the spin thread's slices; then executor and node
         self._rclpy.try_shutdown(context=self.context)
         self.thread.join(timeout=2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
 
 
 # reporting ------------------------------------------------------------------------------------
@@ -607,9 +628,11 @@ class Launcher:
                     and not self.args.keep_running and not pending):
                 return EXIT_NOT_REACHED, 'settled short of an unreachable goal'
             if observer.reached is not None and not self.args.keep_running and not pending:
-                # give the monitor a moment to analyse the state that reached the goal
+                # give the monitor a moment to analyse the state that reached the goal (or a
+                # later one: in realtime it analyses at analysis_rate, not every state)
                 deadline = now + ANALYSIS_WAIT
-                while observer.reached[0] not in observer.eigs and time.monotonic() < deadline:
+                while (observer.analysis_from(observer.reached[0]) is None
+                       and time.monotonic() < deadline):
                     time.sleep(0.02)
                 return EXIT_REACHED, 'goal reached'
             latest = observer.latest()
@@ -656,7 +679,7 @@ class Launcher:
             key, (t, theta), eigs, summary, goal = latest
             if observer.reached is not None:  # report the state that reached the goal
                 key, t, theta = observer.reached
-                eigs = observer.eigs.get(key, eigs)
+                eigs = observer.analysis_from(key) or eigs
             distance = float(np.linalg.norm(self.chain.effector(theta) - goal))
             lockstep = c.mode == 'lockstep'
             steps = round(t / c.dt) if lockstep else sum(k <= key for k in observer.states) - 1
@@ -680,11 +703,12 @@ class Launcher:
                                  f'{summary.get("settled")}')
         lines += self.fault_lines(observer)
         state_rate = rate(observer.state_arrivals)
-        beats = [rate([a for a, _ in h]) for h in observer.heartbeats]
+        beats = {i: rate([a for a, _ in h]) for i, h in observer.heartbeats.items()}
         lines.append(f'  rates: /joint_states {state_rate:.1f} Hz; module answers '
-                     + ', '.join(f'{b:.1f}' for b in beats) + ' Hz')
+                     + ', '.join(f'{b:.1f}' for b in beats.values()) + ' Hz ('
+                     + ', '.join(f'module_{i}' for i in beats) + ')')
         if c.mode == 'realtime':
-            latencies = [lat for h in observer.heartbeats for _, lat in h]
+            latencies = [lat for h in observer.heartbeats.values() for _, lat in h]
             if latencies:
                 lines.append('  state -> heartbeat latency: median '
                              f'{1e3 * np.median(latencies):.2f} ms, '

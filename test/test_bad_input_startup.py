@@ -22,8 +22,8 @@ TOL = 0.05
 @pytest.mark.parametrize(
     ('args', 'reason'),
     [
-        (['--modules', '0'], 'n_modules must be in [1, 64], got 0'),
-        (['--modules', '-2'], 'n_modules must be in [1, 64], got -2'),
+        (['--modules', '0'], 'n_modules must be in [1, 128], got 0'),
+        (['--modules', '-2'], 'n_modules must be in [1, 128], got -2'),
         (['--modules', '4', '--lengths', '100', '-5', '100', '100'],
          'lengths must have entries in [1e-09, 1e+09], got [100.0, -5.0, 100.0, 100.0]'),
         (['--modules', '3', '--lengths', '100', '0', '100'],
@@ -52,7 +52,7 @@ def test_the_launcher_refuses_a_bad_configuration_before_starting_anything(args,
     [
         ('physics', ['-p', 'dt:=0.0'], 'dt must be in [0.0001, 1], got 0.0'),
         ('module', ['-p', 'gain:=-2.0'], 'gain must be in [1e-06, 1000], got -2.0'),
-        ('monitor', ['-p', 'n_modules:=0'], 'n_modules must be in [1, 64], got 0'),
+        ('monitor', ['-p', 'n_modules:=0'], 'n_modules must be in [1, 128], got 0'),
         ('physics', ['-p', 'lengths:=[100.0,-1.0,100.0]'], 'lengths must have entries in'),
     ],
 )

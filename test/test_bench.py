@@ -11,12 +11,12 @@ import pytest
 from mdc_ros.bench import cli, report
 from mdc_ros.bench.harness import (
     _event,
-    observed_indices,
     python_module,
     random_domain,
     ros_env,
 )
 from mdc_ros.bench.scenarios import Settings
+from mdc_ros.nodes.common import watched_modules
 
 TINY = {
     'realtime': [('baseline', 2), ('process', 2), ('baseline-threads', 3), ('threads', 3),
@@ -33,8 +33,8 @@ def finite(value):
 
 
 def test_observed_modules_are_spread_over_the_chain():
-    assert observed_indices(3) == [1, 2, 3]
-    watched = observed_indices(128)
+    assert watched_modules(3) == [1, 2, 3]
+    watched = watched_modules(128)
     assert watched[0] == 1 and watched[-1] == 128 and len(watched) == 4
 
 
@@ -67,7 +67,7 @@ def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
     for record in document['scenarios']:
         where = f"{record['system']} n={record['n']}"
         assert 'error' not in record, f"{where}: {record['error']}"
-        assert record['observed'] == observed_indices(record['n'])
+        assert record['observed'] == watched_modules(record['n'])
         assert finite(record['window_s']) and record['window_s'] > 0.0, where
         rates = record['rate_hz']
         assert finite(rates['mean']) and finite(rates['min']), where

@@ -37,7 +37,7 @@ def test_every_parameter_has_a_description_and_a_range():
 @pytest.mark.parametrize(
     ('values', 'message'),
     [
-        ({'n_modules': 0}, 'n_modules must be in [1, 64], got 0'),
+        ({'n_modules': 0}, 'n_modules must be in [1, 128], got 0'),
         ({'gain': -1.0}, 'gain must be in [1e-06, 1000], got -1.0'),
         ({'dt': 0.0}, 'dt must be in [0.0001, 1], got 0.0'),
         ({'lengths': [100.0, -5.0]}, 'lengths must have entries in'),
@@ -100,7 +100,7 @@ def test_a_node_refuses_a_bad_value_and_the_launcher_fails_fast(tmp_path):
     [
         ('physics', ['-p', 'n_modules:=2'], 'lengths must have n_modules = 2 entries, got 3'),
         ('monitor', ['-p', 'gain:=1'], 'gain must be a double (write 1.0, not 1'),
-        ('module', ['-p', 'index:=0'], 'index must be in [1, 64], got 0'),
+        ('module', ['-p', 'index:=0'], 'index must be in [1, 128], got 0'),
         ('physics', ['-p', 'mode:=fast'], "mode must be one of lockstep, realtime, got 'fast'"),
     ],
 )

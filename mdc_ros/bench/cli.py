@@ -48,12 +48,12 @@ PLANS = {
     'full': {
         'realtime': [
             *[(s, n) for n in (3, 6, 12, 24) for s in PROCESS_TRIO],
-            *[('modules-physics-events', n) for n in (12, 24)],
+            *[('modules-physics', n) for n in (12, 24)],
             *[(s, n) for n in (6, 24, 64, 128) for s in THREADS_TRIO],
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_PAIR],
         ],
         'extend': {('process', 24): [(s, 48) for s in PROCESS_TRIO],
-                   ('modules-physics-events', 24): [('modules-physics-events', 48)]},
+                   ('modules-physics', 24): [('modules-physics', 48)]},
         'core': [3, 6, 24],
         'engine': [3, 6, 12, 24, 64],
         'settings': Settings(warmup=2.0, window=6.0, ready_timeout=60.0),

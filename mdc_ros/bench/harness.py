@@ -19,9 +19,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import psutil
 
-MAX_OBSERVED = 4
-"""Modules the observer watches at most (evenly spread, first and last included)."""
-
 
 def ros_env(domain_id):
     """The environment of every ROS process of one run."""
@@ -51,13 +48,6 @@ def random_domain():
 def python_module(name, *args):
     """The command line that runs ``python -m name args`` with this interpreter."""
     return [sys.executable, '-m', name, *[str(a) for a in args]]
-
-
-def observed_indices(n, limit=MAX_OBSERVED):
-    """Up to ``limit`` module indices of 1..n, evenly spread, first and last included."""
-    if n <= limit:
-        return list(range(1, n + 1))
-    return sorted({int(round(k)) for k in np.linspace(1, n, limit)})
 
 
 @dataclass

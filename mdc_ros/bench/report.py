@@ -83,7 +83,7 @@ def _ratio_cell(value, base):
 
 ROWS_OF = {
     'process': (('baseline', 'bare rclpy echo'), ('modules-process', 'MDC modules, bare source'),
-                ('modules-physics-events', 'MDC modules, physics on EventsExecutor'),
+                ('modules-physics', 'MDC modules + physics node (no monitor, no launcher)'),
                 ('process', 'MDC runtime (mdc-launch)')),
     'threads': (('baseline-threads', 'bare rclpy echo'),
                 ('modules-threads', 'MDC modules, bare source'),
@@ -280,8 +280,7 @@ def plot(results, path):
     styles = {
         'baseline': ('bare rclpy, process per node', 'tab:grey', '--'),
         'modules-process': ('MDC modules (process), bare source', 'tab:cyan', ':'),
-        'modules-physics-events': ('MDC modules (process), physics on events', 'tab:purple',
-                                   '-.'),
+        'modules-physics': ('MDC modules (process) + physics node', 'tab:purple', '-.'),
         'process': ('MDC process mode', 'tab:blue', '-'),
         'baseline-threads': ('bare rclpy, one process', 'tab:olive', '--'),
         'modules-threads': ('MDC modules (threads), bare source', 'tab:pink', ':'),

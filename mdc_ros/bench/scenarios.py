@@ -1,9 +1,10 @@
 """The measured systems: the bare-rclpy baseline and the MDC runtime, each at one n.
 
-A scenario starts its processes with ``start(group, n)``, the observer watches the heartbeats of
-up to ``MAX_OBSERVED`` modules, and ``measure`` turns what it saw into one flat record (rates in
-Hz, latencies in ms, CPU in % of one core, memory in MB). Which started process is what is told
-by its command line (``ROLES``), so a launcher's children are found and measured too.
+A scenario starts its processes with ``start(group, n)``, the observer watches the heartbeats
+of up to ``nodes.common.WATCHED`` modules, and ``measure`` turns what it saw into one flat
+record (rates in Hz, latencies in ms, CPU in % of one core, memory in MB). Which started
+process is what is told by its command line (``ROLES``), so a launcher's children are found and
+measured too.
 
 - ``baseline``: ``bench.source`` (joint states at 100 Hz) and n ``bench.echo`` processes;
 - ``baseline-threads``: the same source and one ``bench.echo`` process hosting n echo nodes;
@@ -13,9 +14,8 @@ by its command line (``ROLES``), so a launcher's children are found and measured
 - ``modules-process`` / ``modules-threads``: the MDC module nodes alone (one process each, or one
   container) fed by the bare source instead of the physics node, which tells the modules' limit
   from the physics node's;
-- ``modules-physics-events``: one process per module fed by the runtime's physics node spun on
-  the EventsExecutor (``bench.physics_events``), no monitor and no launcher: what process mode
-  reaches once the physics node is lean too.
+- ``modules-physics``: one process per module fed by the runtime's physics node, with no monitor
+  and no launcher: the modules and the physics together, without the observers.
 """
 
 import subprocess
@@ -26,12 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from ..nodes import params
+from ..nodes.common import watched_modules
 from .harness import (
     CpuClock,
     ObserverError,
     ProcessGroup,
     concurrent_load,
-    observed_indices,
     others_snapshot,
     percentiles_ms,
     python_module,
@@ -50,7 +50,6 @@ ROLES = (
     ('modules', 'mdc_ros.nodes.module'),
     ('modules', 'mdc_ros.nodes.container'),
     ('state', 'mdc_ros.bench.source'),
-    ('state', 'mdc_ros.bench.physics_events'),
     ('state', 'mdc_ros.nodes.physics'),
     ('monitor', 'mdc_ros.nodes.monitor'),
     ('launcher', 'mdc_ros.launch'),
@@ -132,8 +131,7 @@ SYSTEMS = {
     'baseline-lockstep': lambda g, n, s, d: start_baseline(g, n, s, lockstep=True),
     'modules-process': lambda g, n, s, d: start_modules(g, n, s),
     'modules-threads': lambda g, n, s, d: start_modules(g, n, s, threads=True),
-    'modules-physics-events': lambda g, n, s, d: start_modules(
-        g, n, s, physics='mdc_ros.bench.physics_events'),
+    'modules-physics': lambda g, n, s, d: start_modules(g, n, s, physics='mdc_ros.nodes.physics'),
     'process': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d),
     'threads': lambda g, n, s, d: start_runtime(g, n, s, isolation='threads', domain_id=d),
     'lockstep': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d),
@@ -156,7 +154,7 @@ def measure(system, n, settings, progress=print):
     domain_id = random_domain()
     settings.log_dir.mkdir(parents=True, exist_ok=True)
     group = ProcessGroup(ros_env(domain_id), settings.log_dir / f'{system}-{n}.log')
-    watched = observed_indices(n)
+    watched = watched_modules(n)
     record = {'system': system, 'n': n, 'domain_id': domain_id, 'observed': watched}
     started = time.monotonic()
     if not system.startswith('baseline') and n > params.MAX_MODULES:

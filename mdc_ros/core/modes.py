@@ -19,6 +19,7 @@ run stopped within a distance ``d`` of the goal perturbs the marginal eigenvalue
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -100,7 +101,7 @@ class Modes:
     multipliers: np.ndarray | None
     live: np.ndarray
 
-    @property
+    @cached_property  # built once per Modes (it is frozen)
     def classes(self):
         """Per mode 'stable-real', 'unstable-oscillatory', ... (stability and oscillation)."""
         return [

@@ -6,6 +6,20 @@ import numpy as np
 
 from ..core.reach import at_base
 
+WATCHED = 4
+"""How many modules an observer (the launcher, the bench) watches the heartbeats of."""
+
+
+def watched_modules(n, limit=WATCHED):
+    """Up to ``limit`` module indices of 1..n, evenly spread, first and last included.
+
+    Watching every module's heartbeat costs an observer n subscriptions and 100 n messages/s in
+    realtime (35-50 % of a core at n = 24 here); a few spread over the chain tell the rates.
+    """
+    if n <= limit:
+        return list(range(1, n + 1))
+    return sorted({int(round(k)) for k in np.linspace(1, n, limit)})
+
 
 def theta_by_name(msg, names):
     """Angles of ``names`` from a sensor_msgs/JointState, (n,) rad, or a reason it is unusable."""

@@ -8,7 +8,9 @@ cannot deliver message info, so ``spin`` below runs it in short ``spin_until_fut
 slices, which return to the interpreter and let a shutdown through.
 """
 
+import functools
 import os
+import signal
 import sys
 import threading
 import time
@@ -49,6 +51,28 @@ def exit_if_shutdown_hangs(name, grace=SHUTDOWN_GRACE, poll=0.1):
     threading.Thread(target=guard, name='exit-guard', daemon=True).start()
 
 
+def ends_quietly_at_shutdown(callback):
+    """Decorate a node's callback: an rcl error it raises once the context is shut down is the
+    end of the process, not a fault.
+
+    A SIGINT shuts the context down from the signal handler, possibly in the middle of a
+    callback; the callback's next publish then fails ('publisher's context is invalid'), which
+    the EventsExecutor would log as a FATAL exception. Errors while the context is up still
+    raise.
+    """
+
+    @functools.wraps(callback)
+    def guarded(node, *args):
+        try:
+            return callback(node, *args)
+        except (rclpy_implementation.RCLError, RuntimeError):
+            if node.context.ok():
+                raise
+            return None
+
+    return guarded
+
+
 def make_executor(name):
     """An rclpy executor by name: 'single' (SingleThreadedExecutor) or 'events'."""
     if name == 'single':
@@ -69,13 +93,19 @@ def spin(executor):
 
 
 def run_nodes(build, executor='events', args=None, name='node'):
-    """``params.run`` for the nodes ``build()`` returns, all on one executor of the given name.
+    """Jazzy's ``main()`` idiom for the nodes ``build()`` returns, all on one executor.
 
     ``build`` is called after ``rclpy.init(args)`` and returns a list of nodes; the list is the
     one destroyed at the end (a node removed from it meanwhile is the remover's to destroy). A
-    refused configuration exits with code 2 as ``params.run`` does; SIGINT ends it cleanly.
+    refused configuration (``params.ConfigError``) exits with code 2 and says why; SIGINT ends
+    it cleanly. Every node of the runtime (physics, monitor, modules, container) starts here.
     """
     params.die_with_launcher()
+    # rclpy's SIGINT handler (installed by init) shuts the context down and then calls the
+    # handler it replaced: with Python's default that raised KeyboardInterrupt inside whatever
+    # callback was running, which the EventsExecutor logs as a FATAL exception. With this one
+    # the spin ends on the shutdown alone (ExternalShutdownException), between callbacks.
+    signal.signal(signal.SIGINT, lambda signum, frame: None)
     try:
         rclpy.init(args=args)
     except Exception as error:  # a params file rcl cannot parse, a bad --ros-args
@@ -96,7 +126,12 @@ def run_nodes(build, executor='events', args=None, name='node'):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (rclpy_implementation.RCLError, RuntimeError):
-        if rclpy.ok():  # not a callback racing the shutdown of a SIGINT: a real error
+        # a callback racing the shutdown of a SIGINT/SIGTERM is a normal end; the context may
+        # report it a moment later than the error
+        deadline = time.monotonic() + 1.0
+        while rclpy.ok() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if rclpy.ok():
             raise
     finally:
         spinner.shutdown()

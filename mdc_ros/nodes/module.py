@@ -40,7 +40,7 @@ from ..core.reach import joints_at
 from ..core.scalar_view import ScalarView
 from . import params, qos
 from .common import goal_of, stamp_seconds, theta_by_name
-from .executors import run_nodes
+from .executors import ends_quietly_at_shutdown, run_nodes
 
 PHYSICS_CHECK_PERIOD = 0.1
 """s between two checks that joint states still arrive (the physics is alive)."""
@@ -83,7 +83,8 @@ class ModuleNode(Node):
         self.heartbeat_pub = self.create_publisher(
             Header, qos.heartbeat_topic(self.index), qos.HEARTBEAT
         )
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
+        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
+                                 qos.state_reader(self.config.mode))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_timer(PHYSICS_CHECK_PERIOD, self.check_physics)
 
@@ -104,6 +105,7 @@ class ModuleNode(Node):
     def skip(self, reason):
         self.warn_once(('state', reason), f'joint state skipped: {reason}')
 
+    @ends_quietly_at_shutdown
     def on_state(self, msg):
         if msg.name != self.layout:  # first state, or a new layout: look the names up once
             theta, reason = theta_by_name(msg, self.names)

@@ -14,12 +14,20 @@ heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` a
 
 It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
 
+Rate. In lockstep every state is analysed (the launcher records the modes of every step). In
+realtime the monitor analyses the newest state at most ``analysis_rate`` times a second (20 Hz
+by default; 0 analyses every state) and reads the states keep-last-1: the analysis and its
+messages cost far more than a module's answer (a DiagnosticArray of n + 1 statuses), and on two
+cores an analysis of every state at 100 Hz took the CPU the modules needed at n = 24.
+
 Degradation. The summary also says whether the goal is still reachable with the braked joints
 held (``reachable``, from ``core.reach``: the annulus the live joints can still cover) and whether
 the arm has ``settled`` (no live joint's law speed above ``SETTLED_SPEED``). An unreachable
 goal turns the summary WARN with a message starting ``unreachable``, logged once per goal and set
 of braked joints; so is the moment the arm settles short of it.
 """
+
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,6 +40,7 @@ from ..core import Chain, mdc_error, modes
 from ..core.reach import joints_at, workspace
 from . import params, qos
 from .common import goal_of, theta_by_name
+from .executors import ends_quietly_at_shutdown, run_nodes
 
 SETTLED_SPEED = 0.01
 """rad/s (0.6 deg/s): when no live joint is commanded faster, the arm has settled."""
@@ -54,11 +63,17 @@ def eigs_from_message(msg):
     return rows[:, 0] + 1j * rows[:, 1]
 
 
-def format_vector(vector):
-    """A unit eigenvector over all n joints as text, ``[0.577, -0.577, ...]`` (complex if so)."""
-    if np.allclose(vector.imag, 0.0):
-        return '[' + ', '.join(f'{v:.6g}' for v in vector.real) + ']'
-    return '[' + ', '.join(f'{v.real:.6g}{v.imag:+.6g}j' for v in vector) + ']'
+def format_vectors(vectors):
+    """Each column of (n, m) unit eigenvectors as text, ``[0.577, -0.577, ...]`` (complex when
+    a column is: any |imaginary part| above 1e-8)."""
+    real = (np.abs(vectors.imag) <= 1e-8).all(axis=0).tolist()
+    texts = []
+    for is_real, column in zip(real, vectors.T.tolist(), strict=True):  # Python complex
+        if is_real:
+            texts.append('[' + ', '.join([f'{v.real:.6g}' for v in column]) + ']')
+        else:
+            texts.append('[' + ', '.join([f'{v.real:.6g}{v.imag:+.6g}j' for v in column]) + ']')
+    return texts
 
 
 def _values(pairs):
@@ -77,11 +92,15 @@ class MonitorNode(Node):
         self.locked = ()
         self.sampled_warned = False
         self.skipped = set()
+        rate = self.config.analysis_rate
+        self.period = 1.0 / rate if rate > 0.0 and self.config.mode == 'realtime' else 0.0
+        self.analysed = None  # monotonic time of the last analysis (realtime)
         self.eigs_pub = self.create_publisher(Float64MultiArray, qos.EIGS_TOPIC, qos.ANALYSIS)
         self.stability_pub = self.create_publisher(
             DiagnosticArray, qos.STABILITY_TOPIC, qos.ANALYSIS
         )
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
+        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
+                                 qos.state_reader(self.config.mode))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
 
@@ -95,7 +114,13 @@ class MonitorNode(Node):
     def on_braked(self, msg):
         self.locked = tuple(self.names.index(name) for name in msg.name if name in self.names)
 
+    @ends_quietly_at_shutdown
     def on_state(self, msg):
+        if self.period:  # realtime: at most analysis_rate analyses per second, of the newest
+            now = time.monotonic()
+            if self.analysed is not None and now - self.analysed < self.period:
+                return
+            self.analysed = now
         theta, reason = theta_by_name(msg, self.names)
         if theta is None or self.goal is None:
             reason = reason or 'no goal yet'
@@ -145,21 +170,27 @@ class MonitorNode(Node):
         self.sampled_warned = worst >= 1.0
         counts = ', '.join(f'{m.count(s)} {s}' for s in ('stable', 'marginal', 'unstable'))
         level = DiagnosticStatus.WARN if worst >= 1.0 else DiagnosticStatus.OK
+        # per mode: numbers as Python lists and text made once (at n = 24 this loop was most of
+        # the monitor's time)
         per_mode = [
             DiagnosticStatus(
                 level=DiagnosticStatus.OK, name=f'mdc: mode {k + 1}', hardware_id='mdc',
-                message=m.classes[k],
+                message=kind,
                 values=_values({
                     're': f'{value.real:.9g}',
                     'im': f'{value.imag:.9g}',
-                    'class': m.classes[k],
-                    'moves_effector': bool(m.moves_effector[k]),
-                    'effector_motion': f'{m.effector_motion[k]:.6g}',
-                    'multiplier_abs': f'{abs(m.multipliers[k]):.9g}',
-                    'eigenvector': format_vector(m.eigenvectors[:, k]),
+                    'class': kind,
+                    'moves_effector': moves,
+                    'effector_motion': f'{motion:.6g}',
+                    'multiplier_abs': f'{multiplier:.9g}',
+                    'eigenvector': vector,
                 }),
             )
-            for k, value in enumerate(m.eigenvalues)
+            for k, (value, kind, moves, motion, multiplier, vector) in enumerate(zip(
+                m.eigenvalues.tolist(), m.classes, m.moves_effector.tolist(),
+                m.effector_motion.tolist(), np.abs(m.multipliers).tolist(),
+                format_vectors(m.eigenvectors), strict=True,
+            ))
         ]
         message = f'{counts}; distance {distance:.4g}'
         if reach is not None:
@@ -199,7 +230,7 @@ class MonitorNode(Node):
 
 
 def main(args=None):
-    params.run(MonitorNode, args)
+    run_nodes(lambda: [MonitorNode()], 'events', args, name='monitor')
 
 
 if __name__ == '__main__':

@@ -16,26 +16,22 @@ import math
 import os
 import signal
 import sys
-import time
 from dataclasses import dataclass
 from types import SimpleNamespace
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
     ParameterException,
 )
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation
 
 EXIT_BAD_CONFIG = 2
 PARENT_ENV = 'MDC_LAUNCHER_PID'
 """Set by the launcher: the child dies with that process (``PR_SET_PDEATHSIG``)."""
 PR_SET_PDEATHSIG = 1
 MODES = ('lockstep', 'realtime')
-MAX_MODULES = 64
+MAX_MODULES = 128
 
 
 class ConfigError(ValueError):
@@ -129,6 +125,8 @@ TABLE = {
               'oscillatory when |im| > this * gain', 0.0, 1.0),
         Param('motion_tol', 1e-3, 'a mode moves the effector when |J v| / ||J|| > this',
               0.0, 1.0),
+        Param('analysis_rate', 20.0, 'realtime: analyse the newest state at most this often, Hz '
+              '(0: every state; lockstep analyses every state)', 0.0, 1000.0),
     )
 }
 
@@ -138,7 +136,7 @@ PHYSICS = SHARED + (
     'initial', 'goal', 'state_rate', 'substeps', 'max_joint_speed', 'max_joint_force',
     'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout', 'marker_rate', 'wait_for',
 )
-MONITOR = SHARED + ('classify_tol', 'motion_tol')
+MONITOR = SHARED + ('classify_tol', 'motion_tol', 'analysis_rate')
 
 
 def defaults():
@@ -238,36 +236,3 @@ def die_with_launcher():
     libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     if os.getppid() != int(parent):  # the launcher died before prctl took effect
         sys.exit(1)
-
-
-def run(node_class, args=None, **kwargs):
-    """Jazzy's main() idiom for one node, with a refused configuration exiting with code 2."""
-    die_with_launcher()
-    try:
-        rclpy.init(args=args)
-    except Exception as error:  # a params file rcl cannot parse, a bad --ros-args
-        print(f'{node_class.__name__}: cannot start: {error}', file=sys.stderr)
-        sys.exit(EXIT_BAD_CONFIG)
-    node = None
-    try:
-        node = node_class(**kwargs)
-        rclpy.spin(node)
-    except ConfigError as error:
-        name = node_class.__name__.removesuffix('Node').lower()
-        print(f'{name}: bad parameter: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(EXIT_BAD_CONFIG)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (rclpy_implementation.RCLError, RuntimeError):
-        # a callback racing the shutdown of a SIGINT/SIGTERM is a normal end; the context may
-        # report it a moment later than the error
-        deadline = time.monotonic() + 1.0
-        while rclpy.ok() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()

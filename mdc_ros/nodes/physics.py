@@ -22,8 +22,11 @@ and the /joint_states readers of the nodes named in ``wait_for`` (the launcher p
 
 realtime. A timer at ``state_rate`` steps the engine with the velocity motors by the wall time
 elapsed since the previous tick and publishes the state stamped with the wall clock; the
-watchdog brakes a joint whose last command or heartbeat is older than ``command_timeout``; a
-fresh command and heartbeat release it. Achieved rates are logged at shutdown.
+watchdog brakes a joint whose last command is older than ``command_timeout``; a fresh command
+releases it. The heartbeats are lockstep's handshake: in realtime the physics does not
+subscribe to them (n subscriptions and n messages per state fewer), and it reads states and
+commands keep-last-1 (``qos.LATEST``): only the newest command of a module counts. Achieved
+rates are logged at shutdown.
 
 Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases):
 a killed module is braked ``command_timeout`` after its last answer, in both modes, and a
@@ -48,6 +51,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..sim import ChainWorld
 from . import params, qos
 from .common import goal_of, stamp_key, stamp_seconds
+from .executors import ends_quietly_at_shutdown, run_nodes
 
 ROGUE_CHECK_PERIOD = 1.0
 """s between two looks at the graph for command topics of joints that do not exist."""
@@ -102,21 +106,22 @@ class PhysicsNode(Node):
         self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
         self.goal_pub = self.create_publisher(PointStamped, qos.GOAL_TOPIC, qos.GOAL)
         self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
+        self.lockstep = c.mode == 'lockstep'
         self.command_subs, self.heartbeat_subs = [], []
         for i in range(self.n):
             self.command_subs.append(self.create_subscription(
                 Float64, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
-                qos.COMMAND,
+                qos.COMMAND if self.lockstep else qos.LATEST,
             ))
-            self.heartbeat_subs.append(self.create_subscription(
-                Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m),
-                qos.HEARTBEAT,
-            ))
+            if self.lockstep:  # the handshake; realtime judges a module by its commands
+                self.heartbeat_subs.append(self.create_subscription(
+                    Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m),
+                    qos.HEARTBEAT,
+                ))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.publish_goal()
         self.publish_braked()
-        self.lockstep = c.mode == 'lockstep'
         if self.lockstep:
             self.marker_every = max(1, round(1.0 / (c.marker_rate * c.dt)))
             self.created = time.monotonic()
@@ -143,6 +148,7 @@ class PhysicsNode(Node):
         else:
             self.get_logger().warn(text)
 
+    @ends_quietly_at_shutdown
     def on_command(self, i, msg):
         value = msg.data
         if not np.isfinite(value):
@@ -160,6 +166,7 @@ class PhysicsNode(Node):
         if self.lockstep:
             self.try_advance()
 
+    @ends_quietly_at_shutdown
     def on_heartbeat(self, i, msg):
         self.answered[i] = stamp_key(msg.stamp)
         self.heartbeat_time[i] = time.monotonic()
@@ -168,6 +175,7 @@ class PhysicsNode(Node):
         if self.lockstep:
             self.try_advance()
 
+    @ends_quietly_at_shutdown
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.world.chain)
         stamp = stamp_seconds(msg.header.stamp)
@@ -229,6 +237,7 @@ class PhysicsNode(Node):
         last, self.last_watchdog = self.last_watchdog or now, now
         return now - last > period + STALL
 
+    @ends_quietly_at_shutdown
     def lockstep_watchdog(self):
         now = time.monotonic()
         if self.stalled(now, WATCHDOG_PERIOD):
@@ -283,6 +292,7 @@ class PhysicsNode(Node):
         self.publish_state()
 
     # realtime -------------------------------------------------------------------------------
+    @ends_quietly_at_shutdown
     def realtime_tick(self):
         now = time.monotonic()
         # the world advances by the wall time that really passed (a late tick moves further,
@@ -292,8 +302,7 @@ class PhysicsNode(Node):
         self.started = self.started or now
         judge = not self.stalled(now, self.period)
         for i in range(self.n):
-            times = (self.command_time[i], self.heartbeat_time[i])
-            last = None if None in times else min(times)  # both must be fresh
+            last = self.command_time[i]
             if last is None:
                 self.braked[i] = True  # not yet heard from: hold, quietly
             elif now - last > self.config.command_timeout:
@@ -380,7 +389,7 @@ class PhysicsNode(Node):
 
 
 def main(args=None):
-    params.run(PhysicsNode, args)
+    run_nodes(lambda: [PhysicsNode()], 'events', args, name='physics')
 
 
 if __name__ == '__main__':

@@ -9,6 +9,10 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
 - analysis (eigs, stability, effector, markers): reliable, keep last 10.
 - braked joints: reliable + transient local, depth 1 (a state, published on change).
 - ``/clock``: reliable, depth 1 (matches rclpy's best-effort time-source subscription too).
+- realtime readers of states (modules, monitor) and commands (physics): reliable, keep last 1
+  (``LATEST``, via ``state_reader``). Only the newest sample counts there, so a reader that falls
+  behind skips to it instead of answering a queue of old ones: under overload the latency stays
+  one period, not ten. History depth is not part of QoS matching, so any publisher still matches.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -31,6 +35,9 @@ BRAKED = LATCHED
 ANALYSIS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
 )
+LATEST = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
+)
 CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
 )
@@ -46,6 +53,12 @@ STABILITY_TOPIC = 'stability'
 MARKERS_TOPIC = 'markers'
 BRAKED_TOPIC = 'braked'
 BASE_FRAME = 'base_link'
+
+
+def state_reader(mode):
+    """The QoS a node reads ``/joint_states`` with: every state in lockstep, the newest in
+    realtime."""
+    return STATE if mode == 'lockstep' else LATEST
 
 
 def command_topic(index):
