@@ -235,7 +235,6 @@ class Observer:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PointStamped
         from rclpy.experimental import EventsExecutor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Header
@@ -268,7 +267,7 @@ class Observer:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('launcher', namespace='/mdc', context=self.context)
-        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        deep = qos.BACKLOG
         self.inputs = [
             self.node.create_subscription(DiagnosticArray, qos.STABILITY_TOPIC,
                                           self.on_stability, deep),

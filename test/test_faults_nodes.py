@@ -95,8 +95,9 @@ def test_the_monitor_dies_control_goes_on_and_a_restarted_monitor_resumes(probe,
     for epoch, joint, _ in late:
         assert any(t > epoch and text.startswith(f'joint_{joint} ') for t, _, text in released)
     states = {step_of(m): theta_of(m) for m in probe.received('/joint_states')}
+    # every step the probe saw (a fast lockstep runs far past the goal before the stop)
     core = simulate(CHAIN, THETA0, GOAL, 1.0, DT, tol=-1.0, max_steps=max(states),
-                    record_eigs=False)
+                    settle_speed=-1.0, record_eigs=False)
     deviation = max(np.max(np.abs(theta - core.theta[k])) for k, theta in states.items())
     print(f'monitor killed and restarted: max |ros - core| = {deviation:.3g} rad, '
           f'{len(late)} late-module brake(s)')

@@ -84,7 +84,7 @@ def test_three_modules_reach_the_goal_and_lockstep_equals_core(system):
                60, 'state 807 on /joint_states')
     states = {step_of(m): theta_of(m) for m in probe.received('/joint_states')}
     longer = simulate(CHAIN, THETA0, GOAL, 1.0, DT, tol=-1.0, max_steps=max(states),
-                      record_eigs=False)
+                      settle_speed=-1.0, record_eigs=False)
     assert 0 in states and core.steps in states
     assert len(states) >= 0.95 * (max(states) + 1)  # the probe may lose a sample, not more
     deviation = max(np.max(np.abs(theta - longer.theta[k])) for k, theta in states.items())

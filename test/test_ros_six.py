@@ -4,6 +4,7 @@ import csv
 import os
 import re
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from mdc_ros.core import Chain, simulate
 
@@ -76,6 +78,15 @@ def test_realtime_mode_reaches_the_goal_brakes_a_stopped_module_and_reports_rate
         try:
             wait_until(lambda: 'joint_2' in probe.received('/mdc/braked')[-1].name, 10,
                        'joint_2 braked in realtime')
+            # a rogue command on the stopped module's topic does not release its brake: that
+            # takes the module's own heartbeat too
+            releases = launch.log('physics').count('joint_2 released')  # 1: at the start
+            rogue = probe.node.create_publisher(Float64, '/mdc/module_2/command', 10)
+            for _ in range(100):
+                rogue.publish(Float64(data=0.5))
+                time.sleep(0.01)
+            assert 'joint_2' in probe.received('/mdc/braked')[-1].name
+            assert launch.log('physics').count('joint_2 released') == releases
         finally:
             os.kill(pid, signal.SIGCONT)
         wait_until(lambda: 'joint_2' not in probe.received('/mdc/braked')[-1].name, 10,

@@ -14,7 +14,8 @@ heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` a
 
 It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
 
-Rate. In lockstep every state is analysed (the launcher records the modes of every step). In
+Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
+with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. In
 realtime the monitor analyses the newest state at most ``analysis_rate`` times a second (20 Hz
 by default; 0 analyses every state) and reads the states keep-last-1: the analysis and its
 messages cost far more than a module's answer (a DiagnosticArray of n + 1 statuses), and on two
@@ -100,7 +101,7 @@ class MonitorNode(Node):
             DiagnosticArray, qos.STABILITY_TOPIC, qos.ANALYSIS
         )
         self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
-                                 qos.state_reader(self.config.mode))
+                                 qos.state_reader(self.config.mode, observer=True))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
 

@@ -23,9 +23,10 @@ and the /joint_states readers of the nodes named in ``wait_for`` (the launcher p
 realtime. A timer at ``state_rate`` steps the engine with the velocity motors by the wall time
 elapsed since the previous tick and publishes the state stamped with the wall clock; the
 watchdog brakes a joint whose last command is older than ``command_timeout``; a fresh command
-releases it. The heartbeats are lockstep's handshake: in realtime the physics does not
-subscribe to them (n subscriptions and n messages per state fewer), and it reads states and
-commands keep-last-1 (``qos.LATEST``): only the newest command of a module counts. Achieved
+and a heartbeat heard since the brake release it (a command alone, e.g. from a rogue publisher,
+does not). The physics subscribes to a module's heartbeat only while its joint is braked: a
+running arm costs it n subscriptions and n messages per state fewer (6 % of a core at n = 24).
+It reads commands keep-last-1 (``qos.LATEST``): only a module's newest command counts. Achieved
 rates are logged at shutdown.
 
 Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases):
@@ -107,19 +108,20 @@ class PhysicsNode(Node):
         self.goal_pub = self.create_publisher(PointStamped, qos.GOAL_TOPIC, qos.GOAL)
         self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
         self.lockstep = c.mode == 'lockstep'
-        self.command_subs, self.heartbeat_subs = [], []
-        for i in range(self.n):
-            self.command_subs.append(self.create_subscription(
+        self.command_subs = [
+            self.create_subscription(
                 Float64, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
                 qos.COMMAND if self.lockstep else qos.LATEST,
-            ))
-            if self.lockstep:  # the handshake; realtime judges a module by its commands
-                self.heartbeat_subs.append(self.create_subscription(
-                    Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m),
-                    qos.HEARTBEAT,
-                ))
+            )
+            for i in range(self.n)
+        ]
+        # lockstep: every heartbeat, always (the handshake); realtime: only a braked joint's,
+        # until its module is heard again (it starts braked)
+        self.heartbeat_subs = [self.listen_to_heartbeat(i) for i in range(self.n)]
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
+        if not self.lockstep:
+            self.braked[:] = True  # held until its module is heard (command and heartbeat)
         self.publish_goal()
         self.publish_braked()
         if self.lockstep:
@@ -167,6 +169,12 @@ class PhysicsNode(Node):
             self.try_advance()
 
     @ends_quietly_at_shutdown
+    def listen_to_heartbeat(self, i):
+        return self.create_subscription(
+            Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m),
+            qos.HEARTBEAT,
+        )
+
     def on_heartbeat(self, i, msg):
         self.answered[i] = stamp_key(msg.stamp)
         self.heartbeat_time[i] = time.monotonic()
@@ -211,6 +219,13 @@ class PhysicsNode(Node):
         if self.braked[i] == braked:
             return
         self.braked[i] = braked
+        if not self.lockstep:  # realtime hears a module's heartbeat only while it is braked
+            if braked:
+                self.heartbeat_time[i] = None  # only a heartbeat from now on releases it
+                self.heartbeat_subs[i] = self.heartbeat_subs[i] or self.listen_to_heartbeat(i)
+            elif self.heartbeat_subs[i] is not None:
+                self.destroy_subscription(self.heartbeat_subs[i])
+                self.heartbeat_subs[i] = None
         self.world.brake(np.flatnonzero(self.braked))
         if braked:
             self.get_logger().warn(f'joint_{i + 1} braked: {reason}')
@@ -301,16 +316,19 @@ class PhysicsNode(Node):
         self.last_tick = now
         self.started = self.started or now
         judge = not self.stalled(now, self.period)
+        timeout = self.config.command_timeout
         for i in range(self.n):
             last = self.command_time[i]
             if last is None:
-                self.braked[i] = True  # not yet heard from: hold, quietly
-            elif now - last > self.config.command_timeout:
+                continue  # not yet heard from: still held since the start
+            if now - last > timeout:
                 if judge:
                     self.set_braked(i, True, f'module_{i + 1} command is {now - last:.3f} s old '
-                                    f'(command_timeout {self.config.command_timeout} s)')
-            else:
-                self.set_braked(i, False)
+                                    f'(command_timeout {timeout} s)')
+            elif self.braked[i]:  # a fresh command; the module's fresh heartbeat releases it
+                beat = self.heartbeat_time[i]
+                if beat is not None and now - beat <= timeout:
+                    self.set_braked(i, False)
         self.world.brake(np.flatnonzero(self.braked))
         self.world.step_velocity(np.where(self.braked, 0.0, self.commands), elapsed)
         self.step += 1

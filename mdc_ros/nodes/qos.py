@@ -13,6 +13,9 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
   (``LATEST``, via ``state_reader``). Only the newest sample counts there, so a reader that falls
   behind skips to it instead of answering a queue of old ones: under overload the latency stays
   one period, not ten. History depth is not part of QoS matching, so any publisher still matches.
+- observers that must see every lockstep state although they are not in the loop (the monitor,
+  the launcher's record): reliable, keep last 1000 (``BACKLOG``): the physics does not wait for
+  them, so they may fall behind for a while and catch up.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -38,6 +41,9 @@ ANALYSIS = QoSProfile(
 LATEST = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
 )
+BACKLOG = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+)
 CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
 )
@@ -55,10 +61,12 @@ BRAKED_TOPIC = 'braked'
 BASE_FRAME = 'base_link'
 
 
-def state_reader(mode):
-    """The QoS a node reads ``/joint_states`` with: every state in lockstep, the newest in
-    realtime."""
-    return STATE if mode == 'lockstep' else LATEST
+def state_reader(mode, observer=False):
+    """The QoS a node reads ``/joint_states`` with: every state in lockstep (an ``observer``,
+    outside the loop, with a deep queue), the newest in realtime."""
+    if mode != 'lockstep':
+        return LATEST
+    return BACKLOG if observer else STATE
 
 
 def command_topic(index):
