@@ -9,6 +9,7 @@
 /**:
   ros__parameters:
     n_modules: 3                     # number of modules n (one module node each), 1..128
+                                     # (the PyBullet physics stand-in moves at most 121)
     lengths: [100.0, 100.0, 100.0]   # link lengths, mm, n entries, each > 0
     gain: 1.0                        # the paper's gain r, 1/s: command = gain * view error
     dt: 0.01                         # control period, s (100 Hz; the lockstep step of eq. 1)

@@ -5,6 +5,7 @@ import pytest
 
 from mdc_ros.core import Chain, mdc_field, simulate
 from mdc_ros.sim import ChainWorld
+from mdc_ros.sim.world import MAX_LINKS
 
 
 @pytest.fixture
@@ -73,3 +74,37 @@ def test_close_is_idempotent():
     w = ChainWorld([1.0, 2.0], length_scale=1.0)
     w.close()
     w.close()
+
+
+def test_the_longest_chain_pybullet_moves_and_one_link_more_is_refused_by_name():
+    with ChainWorld([10.0] * MAX_LINKS) as world:  # every joint is set, stepped and read
+        world.reset(np.full(MAX_LINKS, 0.3))
+        world.step_exact(np.full(MAX_LINKS, 0.1), 0.01)
+        np.testing.assert_allclose(world.measured()[0], 0.301, atol=1e-12)
+    with pytest.raises(ValueError, match=rf'at most {MAX_LINKS} links .*got {MAX_LINKS + 1}'):
+        ChainWorld([10.0] * (MAX_LINKS + 1))
+
+
+def test_pybullet_itself_loses_the_joints_past_max_links():
+    # why MAX_LINKS is 121: the limit is pybullet's, and silent
+    import pybullet
+    from pybullet_utils.bullet_client import BulletClient
+
+    n = MAX_LINKS + 1
+    client = BulletClient(connection_mode=pybullet.DIRECT)
+    try:
+        box = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[0.001, 0.005, 0.001])
+        body = client.createMultiBody(
+            0.0, -1, -1, [0, 0, 0], linkMasses=[0.1] * n, linkCollisionShapeIndices=[box] * n,
+            linkVisualShapeIndices=[-1] * n, linkPositions=[[0, 0.01, 0]] * n,
+            linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=list(range(n)),
+            linkJointTypes=[pybullet.JOINT_REVOLUTE] * n, linkJointAxis=[[0, 0, 1]] * n,
+        )
+        for j in range(n):
+            client.resetJointState(body, j, 0.3)
+        angles = [client.getJointState(body, j)[0] for j in range(n)]
+    finally:
+        client.disconnect()
+    assert angles[:MAX_LINKS] == pytest.approx([0.3] * MAX_LINKS)
+    assert angles[MAX_LINKS] == 0.0

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..nodes import params
 from ..nodes.common import watched_modules
+from ..sim.world import MAX_LINKS
 from .harness import (
     CpuClock,
     ObserverError,
@@ -138,6 +139,10 @@ SYSTEMS = {
 }
 
 
+PHYSICS_SYSTEMS = ('modules-physics', 'process', 'threads', 'lockstep')
+"""The systems that run the PyBullet physics node (and so its size limit)."""
+
+
 # one measurement ---------------------------------------------------------------------------------
 def _mean(values):
     values = [v for v in values if v is not None]
@@ -157,10 +162,15 @@ def measure(system, n, settings, progress=print):
     watched = watched_modules(n)
     record = {'system': system, 'n': n, 'domain_id': domain_id, 'observed': watched}
     started = time.monotonic()
+    refusal = None
     if not system.startswith('baseline') and n > params.MAX_MODULES:
-        record.update(error=f'refused by the runtime: n_modules must be in [1, '
-                      f'{params.MAX_MODULES}] (nodes.params.MAX_MODULES)', exit_codes=[],
-                      wall_s=0.0)
+        refusal = (f'refused by the runtime: n_modules must be in [1, {params.MAX_MODULES}] '
+                   '(nodes.params.MAX_MODULES)')
+    elif system in PHYSICS_SYSTEMS and n > MAX_LINKS:
+        refusal = (f'refused by the physics stand-in: pybullet 3.2.7 moves at most {MAX_LINKS} '
+                   'links in one body (sim.world.MAX_LINKS)')
+    if refusal:
+        record.update(error=refusal, exit_codes=[], wall_s=0.0)
         group.log.close()
         return record
     try:

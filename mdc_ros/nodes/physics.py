@@ -81,11 +81,14 @@ class PhysicsNode(Node):
         self.config = c = params.declare(self, params.PHYSICS)
         self.n = c.n_modules
         self.names = qos.joint_names(self.n)
-        self.world = ChainWorld(
-            c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
-            substeps=c.substeps, max_force=c.max_joint_force, gravity=c.gravity,
-            initial=c.initial,
-        )
+        try:
+            self.world = ChainWorld(
+                c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
+                substeps=c.substeps, max_force=c.max_joint_force, gravity=c.gravity,
+                initial=c.initial,
+            )
+        except ValueError as error:  # e.g. more links than the engine builds
+            raise params.ConfigError(f'n_modules: {error}') from None
         self.goal = np.array(c.goal, dtype=float)
         self.goal_stamp = 0.0
         self.commands = np.zeros(self.n)

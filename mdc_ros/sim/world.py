@@ -18,6 +18,12 @@ Two ways to move the joints:
   engine integrated and eq. 1 is returned so that it can be reported.
 
 A braked joint (``brake``) is held by its motor at zero speed with ``max_force`` in both modes.
+
+Size. PyBullet 3.2.7 handles at most ``MAX_LINKS`` = 121 revolute links in one body, silently:
+``createMultiBody`` drops every link past 127, and the joints past 121 are neither reset nor
+read (with 122 links, ``resetJointState`` leaves the 122nd at 0 and ``getJointState`` says 0:
+128 state values, 7 of them the base's pose). A longer chain is refused here with a ValueError
+instead of running with dead joints.
 """
 
 import numpy as np
@@ -25,6 +31,9 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from ..core import Chain
+
+MAX_LINKS = 121
+"""The most links one PyBullet 3.2.7 multibody moves correctly (see Size above)."""
 
 
 class ChainWorld:
@@ -71,6 +80,9 @@ class ChainWorld:
     ):
         self.chain = Chain(lengths)
         n = self.chain.n
+        if n > MAX_LINKS:
+            raise ValueError(f'the PyBullet chain holds at most {MAX_LINKS} links (pybullet '
+                             f'3.2.7 reads and resets no joint past that), got {n}')
         masses = np.broadcast_to(np.asarray(masses, dtype=float), (n,))
         if not np.all(np.isfinite(masses)) or np.any(masses <= 0.0):
             raise ValueError(f'link masses must be finite and > 0 kg, got {masses.tolist()}')
