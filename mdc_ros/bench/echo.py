@@ -32,7 +32,9 @@ class EchoNode(Node):
         self.heartbeat_pub = self.create_publisher(
             Header, qos.heartbeat_topic(index), qos.HEARTBEAT
         )
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
+        # the realtime modules' reader (keep last 1); in lockstep only one state is ever pending
+        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
+                                 qos.state_reader('realtime'))
 
     def on_state(self, msg):
         self.command.data = msg.position[self.position]
