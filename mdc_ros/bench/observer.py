@@ -43,6 +43,7 @@ class Stream:
     def __init__(self, published=None):
         self.last_seq = None
         self.window_seq = None
+        self.window_start = None
         self.latency_publish = []
         self.latency_receive = []
         self.turnaround = []
@@ -51,6 +52,10 @@ class Stream:
 
     def on_sample(self, stamp, info):
         self.last_seq = info['publication_sequence_number']
+        if self.measuring and self.window_seq is None:
+            # nothing heard before the window opened: count from this first sample, over the
+            # time since it (counting from sequence 0 would credit the whole run to the window)
+            self.window_seq, self.window_start = self.last_seq, time.monotonic()
         if self.measuring:
             stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
             self.latency_publish.append(info['source_timestamp'] - stamp_ns)
@@ -60,15 +65,17 @@ class Stream:
                 self.turnaround.append(info['source_timestamp'] - state_published)
 
     def open(self):
-        self.window_seq = self.last_seq
+        self.window_seq, self.window_start = self.last_seq, time.monotonic()
         self.measuring = True
 
     def close(self, seconds):
         """Figures of the window: rate (Hz), samples seen, latencies (ns lists)."""
         self.measuring = False
-        first = self.window_seq if self.window_seq is not None else 0
+        if self.window_seq is not None:  # heard from late: the part of the window it was heard
+            seconds = min(seconds, time.monotonic() - self.window_start)
         return {
-            'rate_hz': 0.0 if self.last_seq is None else (self.last_seq - first) / seconds,
+            'rate_hz': (0.0 if self.window_seq is None or seconds <= 0.0
+                        else (self.last_seq - self.window_seq) / seconds),
             'samples': len(self.latency_publish),
             'publish_ns': self.latency_publish,
             'receive_ns': self.latency_receive,

@@ -171,13 +171,13 @@ class PhysicsNode(Node):
         if self.lockstep:
             self.try_advance()
 
-    @ends_quietly_at_shutdown
     def listen_to_heartbeat(self, i):
         return self.create_subscription(
             Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m),
             qos.HEARTBEAT,
         )
 
+    @ends_quietly_at_shutdown
     def on_heartbeat(self, i, msg):
         self.answered[i] = stamp_key(msg.stamp)
         self.heartbeat_time[i] = time.monotonic()
