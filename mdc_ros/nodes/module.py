@@ -22,13 +22,15 @@ Faults. A joint state older than the last one answered is skipped as stale (unle
 has been silent for ``command_timeout``: then it restarted and its clock with it); in realtime
 so is one older than ``command_timeout``. When no joint state has arrived for two
 ``command_timeout`` the module says once that the physics is gone and sends nothing until states
-come back; it does not spin meanwhile (a 10 Hz check, nothing else). A goal at the base is
-refused (module 1 could never see it); a goal on this module's own joint leaves it without a
-view: it holds and says so.
+come back; it does not spin meanwhile (a 10 Hz check in a thread of its own, ``SilenceWatch``,
+nothing else). A goal at the base is refused (module 1 could never see it); a goal on this
+module's own joint leaves it without a view: it holds and says so.
 """
 
 import math
+import threading
 import time
+import weakref
 
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
@@ -47,6 +49,48 @@ PHYSICS_CHECK_PERIOD = 0.1
 PHYSICS_SILENCE = 2.0
 """command_timeouts without a joint state before the physics counts as gone (in lockstep a
 physics with every joint braked steps once per command_timeout: that is not silence)."""
+
+
+class SilenceWatch:
+    """One daemon thread per process that runs every live module node's ``check_physics``
+    each ``PHYSICS_CHECK_PERIOD`` s.
+
+    Not an executor timer: with rclpy 7.1.6's EventsExecutor, a module's 10 Hz timer was seen
+    not to fire for 2-3 s after the physics died (1 run in 8 of the physics-death fault test, 3
+    of 4 modules), when no other event reached the executor; the outage was then named 2-3 s
+    late instead of after 0.5 s. The check only reads the time of the last state and sets a
+    flag, so running it beside the executor is safe.
+    """
+
+    _nodes = weakref.WeakSet()
+    _lock = threading.Lock()
+    _thread = None
+
+    @classmethod
+    def add(cls, node):
+        with cls._lock:
+            cls._nodes.add(node)
+            if cls._thread is None:
+                cls._thread = threading.Thread(target=cls._run, args=(node.context,),
+                                               name='silence-watch', daemon=True)
+                cls._thread.start()
+
+    @classmethod
+    def remove(cls, node):
+        with cls._lock:
+            cls._nodes.discard(node)
+
+    @classmethod
+    def _run(cls, context):
+        while context.ok():
+            time.sleep(PHYSICS_CHECK_PERIOD)
+            with cls._lock:
+                nodes = list(cls._nodes)
+            for node in nodes:
+                try:
+                    node.check_physics()
+                except Exception:  # a node being destroyed, or the context going down
+                    pass
 
 
 class ModuleNode(Node):
@@ -86,7 +130,7 @@ class ModuleNode(Node):
         self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
                                  qos.state_reader(self.config.mode))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
-        self.create_timer(PHYSICS_CHECK_PERIOD, self.check_physics)
+        SilenceWatch.add(self)
 
     def warn_once(self, key, text):
         if key not in self.warned:
@@ -169,6 +213,10 @@ class ModuleNode(Node):
                 f'no joint state for {silence:.2f} s (command_timeout '
                 f'{self.config.command_timeout:g} s): physics gone? no commands until it returns'
             )
+
+    def destroy_node(self):
+        SilenceWatch.remove(self)
+        super().destroy_node()
 
     def command(self, theta):
         """gain * this module's view error at ``theta`` (n floats, rad), rad/s (0 = hold)."""
