@@ -49,9 +49,11 @@ def test_campaign_of_kills_and_restarts(tmp_path):
     plan = [(at, int(k) + 1) for at, k in schedule(rng)]
     print('campaign plan (t, module):', plan)
     faults = [arg for at, k in plan for arg in ('--kill-module', k, '--at', at)]
+    # gain 0.25: a lockstep of 300-400 steps/s reaches the goal at gain 1 before a module
+    # killed late in the plan has restarted (1-2 s), and its rejoining is what is checked here
     launch = Launch(tmp_path, free_domain_id(), '--modules', N, '--tolerance', TOL, '--quiet',
-                    '--respawn', '--respawn-delay', 0.5, '--record', tmp_path / 'run.csv',
-                    '--duration', 150, *faults)
+                    '--gain', 0.25, '--respawn', '--respawn-delay', 0.5,
+                    '--record', tmp_path / 'run.csv', '--duration', 150, *faults)
     try:
         code = launch.wait(200)
     finally:
