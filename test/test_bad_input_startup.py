@@ -3,13 +3,11 @@ nothing started), and a goal that starts exactly on a joint (that module holds a
 """
 
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from fault_helpers import log_events
-from ros_helpers import ROOT, Launch, free_domain_id, ros_env
+from ros_helpers import Launch, free_domain_id
 
 from mdc_ros.core import Chain
 from mdc_ros.launch import main as launch_main
@@ -44,24 +42,6 @@ def test_the_launcher_refuses_a_bad_configuration_before_starting_anything(args,
     assert launch_main(['--log-dir', str(logs), *args]) == 2
     assert f'mdc-launch: bad configuration: {reason}' in capsys.readouterr().err
     assert not logs.exists()  # nothing was started
-
-
-@pytest.mark.ros
-@pytest.mark.parametrize(
-    ('node', 'args', 'reason'),
-    [
-        ('physics', ['-p', 'dt:=0.0'], 'dt must be in [0.0001, 1], got 0.0'),
-        ('module', ['-p', 'gain:=-2.0'], 'gain must be in [1e-06, 1000], got -2.0'),
-        ('monitor', ['-p', 'n_modules:=0'], 'n_modules must be in [1, 128], got 0'),
-        ('physics', ['-p', 'lengths:=[100.0,-1.0,100.0]'], 'lengths must have entries in'),
-    ],
-)
-def test_a_node_started_by_hand_refuses_it_too(node, args, reason):
-    result = subprocess.run([sys.executable, '-m', f'mdc_ros.nodes.{node}', '--ros-args',
-                             '-r', '__ns:=/mdc', *args], cwd=ROOT, env=ros_env(free_domain_id()),
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2, result.stderr
-    assert f'{node}: bad parameter: {reason}' in result.stderr
 
 
 @pytest.mark.ros

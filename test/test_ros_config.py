@@ -102,12 +102,16 @@ def test_a_node_refuses_a_bad_value_and_the_launcher_fails_fast(tmp_path):
         ('monitor', ['-p', 'gain:=1'], 'gain must be a double (write 1.0, not 1'),
         ('module', ['-p', 'index:=0'], 'index must be in [1, 128], got 0'),
         ('physics', ['-p', 'mode:=fast'], "mode must be one of lockstep, realtime, got 'fast'"),
+        ('physics', ['-p', 'dt:=0.0'], 'dt must be in [0.0001, 1], got 0.0'),
+        ('module', ['-p', 'gain:=-2.0'], 'gain must be in [1e-06, 1000], got -2.0'),
+        ('monitor', ['-p', 'n_modules:=0'], 'n_modules must be in [1, 128], got 0'),
+        ('physics', ['-p', 'lengths:=[100.0,-1.0,100.0]'], 'lengths must have entries in'),
     ],
 )
 def test_nodes_refuse_bad_parameters_with_exit_code_2(node, args, message):
     command = [sys.executable, '-m', f'mdc_ros.nodes.{node}', '--ros-args',
                '-r', '__ns:=/mdc', *args]
-    result = run(command, free_domain_id(), 30)
+    result = run(command, free_domain_id())
     assert result.returncode == 2, result.stderr
     assert f'{node}: bad parameter: {message}' in result.stderr
 
