@@ -113,8 +113,9 @@ def launch_kill(pid):
 def test_the_physics_dies_modules_idle_say_so_once_and_resume(probe, tmp_path, mode, tolerance):
     probe, domain = probe
     args = [a for a in ARM if a != '--quiet']  # its status line says when it has states
-    if mode == 'lockstep':  # at gain 1 a 400 steps/s lockstep reaches the goal before the kill
-        args += ['--gain', 0.25]
+    # gain 0.25: at gain 1 a 400 steps/s lockstep reaches the goal before the kill, and a
+    # realtime arm killed 1.8 mm short reached it before every module had matched the new physics
+    args += ['--gain', 0.25]
     launch = Launch(tmp_path, domain, *args, '--respawn', '--respawn-delay', 2.0, '--mode', mode,
                     '--tolerance', tolerance, '--duration', 120)
     try:
