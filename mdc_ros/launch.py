@@ -21,9 +21,11 @@ signal, run time) and the others carry on, the physics braking a dead module's j
 state, a physics node starts from the last angles the launcher saw (its sim clock continues).
 ``--kill-module K --at T`` (repeatable) SIGKILLs module K at run time T (sim time in lockstep, so a
 run replays exactly; time since the first state in realtime); the goal then counts as reached only
-once every scripted fault is done. The summary lists every child's exit and counts the faults the
-system survived (the goal was reached after them). Only a child refusing its configuration (exit
-code 2) ends the run at once.
+once every scripted fault is done and every restarted module has rejoined (the physics released
+its joint; at most ``REJOIN_WAIT`` s after its restart); so does an unreachable goal's "settled
+short". The summary lists every child's exit and counts the faults the system survived (the goal
+was reached after them). Only a child refusing its configuration (exit code 2) ends the run at
+once.
 
 Exit codes: 0 goal reached (with ``--keep-running``: at the goal when the duration is over),
 1 not reached (duration over, or settled short of a goal the monitor calls unreachable),
@@ -58,6 +60,9 @@ ANALYSIS_WAIT = 3.0
 (or of a later state)."""
 SETTLED_FOR = 2.0
 """s (wall): an unreachable goal ends the run once the arm has stayed settled this long."""
+REJOIN_WAIT = 15.0
+"""s (wall) a restarted module may take to rejoin (the physics releases its joint) before the run
+may end without it; a new Python/rclpy process took 1-4 s on a loaded 2-core machine."""
 STOP_GRACE = (('SIGINT', signal.SIGINT, 5.0), ('SIGTERM', signal.SIGTERM, 3.0))
 
 
@@ -191,6 +196,11 @@ class Child:
     def pid(self):
         return self.process.pid
 
+    @property
+    def index(self):
+        """The module index K of a ``module_K`` process, else None."""
+        return int(self.name.split('_')[1]) if self.module == 'module' else None
+
     def cause(self, code):
         """Why it ended: 'killed by SIGKILL' or 'exited with code 1'."""
         if code < 0:
@@ -262,6 +272,8 @@ class Observer:
         self.heartbeats = {i: [] for i in self.watched}  # index -> [(arrival, latency)]
         self.state_arrivals = []
         self.reached = None  # (key, t, theta) of the first state within goal_tolerance
+        self.braked = set()  # joint names the physics holds braked (/mdc/braked)
+        self.released = {}  # joint name -> monotonic time the physics last released it
         self.offset = 0  # ns added to lockstep stamps: a respawned physics restarts at 0
         self.chain = Chain(config.lengths)
         self.context = rclpy.Context()
@@ -282,6 +294,8 @@ class Observer:
         # only once the monitor's and the modules' publishers are matched, so that the record
         # holds the analysis from state 0 too (or after STARTUP_WAIT, whatever is matched).
         self.state_sub = None
+        self.braked_sub = self.node.create_subscription(JointState, qos.BRAKED_TOPIC,
+                                                        self.on_braked, qos.BRAKED)
         self.created = time.monotonic()
         self.state_args = (JointState, qos.JOINT_STATES, self.on_state, deep)
         self.ready_timer = self.node.create_timer(0.02, self.subscribe_states)
@@ -337,6 +351,19 @@ class Observer:
         latency = self._seconds(self.node.get_clock().now().to_msg()) - self._seconds(msg.stamp)
         with self.lock:
             self.heartbeats[i].append((time.monotonic(), latency))
+
+    def on_braked(self, msg):
+        held = set(msg.name) & set(self.names)
+        with self.lock:
+            now = time.monotonic()
+            for name in self.braked - held:
+                self.released[name] = now
+            self.braked = held
+
+    def released_since(self, k, since):
+        """Whether the physics released module k's joint (1-based) after monotonic ``since``."""
+        with self.lock:
+            return self.released.get(self.names[k - 1], -math.inf) > since
 
     def on_stability(self, msg):
         values, classes, summary = [], [], {}
@@ -473,6 +500,7 @@ class Launcher:
         self.exits = []  # every child that ended during the run, see note_exit
         self.faults = sorted(zip(args.at, args.kill_module, strict=True))  # pending (T, K)
         self.respawns = []  # pending (monotonic due time, dead Child)
+        self.rejoining = {}  # restarted module index -> monotonic restart time, until released
         self.settled_since = None  # since when the monitor says: unreachable, and settled
         self.fault_time = -math.inf  # monotonic time of the last fault (kill or exit)
         self.signal = None
@@ -532,6 +560,7 @@ class Launcher:
               f'(epoch {child.exit["epoch"]:.6f})', file=sys.stderr, flush=True)
         observer.reached = None  # the goal counts once reached after the fault
         self.fault_time = time.monotonic()
+        self.rejoining.pop(child.index, None)
         if self.args.respawn:
             self.respawns.append((time.monotonic() + self.args.respawn_delay, child))
 
@@ -550,8 +579,20 @@ class Launcher:
         new.ros_args = child.ros_args
         self.children.append(new)
         child.exit['respawned'] = (new.pid, self.run_time(observer))
+        if child.index is not None:
+            self.rejoining[child.index] = time.monotonic()
         print(f'mdc-launch: {child.name} restarted (pid {new.pid}) (epoch {time.time():.6f})',
               file=sys.stderr, flush=True)
+
+    def check_rejoins(self, observer, now):
+        """Forget the restarted modules whose joint the physics released, or that took too long."""
+        for k, since in list(self.rejoining.items()):
+            if observer.released_since(k, since):
+                del self.rejoining[k]
+            elif now - since > REJOIN_WAIT:
+                del self.rejoining[k]
+                print(f'mdc-launch: module_{k} restarted {REJOIN_WAIT:g} s ago and has not '
+                      'rejoined; the run no longer waits for it', file=sys.stderr, flush=True)
 
     def inject(self, observer):
         """SIGKILL the modules whose scripted time has come."""
@@ -615,16 +656,20 @@ class Launcher:
                     self.respawns.remove((due, child))
                     self.respawn(child, observer)
             self.inject(observer)
-            # after a fault, give the watchdog time to act before the goal counts as reached
-            pending = (self.faults or self.respawns
+            self.check_rejoins(observer, now)
+            # after a fault, give the watchdog time to act before the goal counts as reached,
+            # and a restarted module time to rejoin before the run ends (at the goal or not)
+            pending = (self.faults or self.respawns or self.rejoining
                        or now - self.fault_time < 2.0 * self.config.command_timeout)
             summary = observer.latest()[3] if observer.latest() is not None else {}
-            if summary.get('reachable') == 'False' and summary.get('settled') == 'True':
+            # settled for SETTLED_FOR s with nothing pending: a rejoined module may move the arm
+            if (summary.get('reachable') == 'False' and summary.get('settled') == 'True'
+                    and not pending):
                 self.settled_since = self.settled_since or now
             else:
                 self.settled_since = None
             if (self.settled_since and now - self.settled_since > SETTLED_FOR
-                    and not self.args.keep_running and not pending):
+                    and not self.args.keep_running):
                 return EXIT_NOT_REACHED, 'settled short of an unreachable goal'
             if observer.reached is not None and not self.args.keep_running and not pending:
                 # give the monitor a moment to analyse the state that reached the goal (or a

@@ -10,7 +10,7 @@ import re
 
 import numpy as np
 import pytest
-from fault_helpers import brakes, fault_rng, kills, log_events, read_record, record
+from fault_helpers import brakes, fault_rng, kills, log_events, read_record, record, restarts
 from ros_helpers import Launch, free_domain_id
 
 from mdc_ros.core import Chain, simulate
@@ -144,3 +144,27 @@ def test_an_unreachable_goal_with_a_braked_joint_settles_and_says_so(tmp_path):
     record('unreachable', goal=goal, locked='joint_1', final_distance=round(float(final), 3),
            sim_time=round(float(t[-1]), 2), steps=int(t.size))
     assert 40.0 < final < 60.0  # stretched toward the goal: about 350 - 300 mm short
+
+
+def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_path):
+    # the setting of the test above, with --respawn: the arm settles short of the goal while
+    # joint_1 is braked, and module_1 comes back only after that (respawn delay 4 s, then the
+    # start of a new process). The launcher waits for the physics to release joint_1 before any
+    # verdict; then the whole arm reaches the goal. Ending "settled short" as soon as the
+    # restart was launched was the bug a CI run hit in the fault campaign.
+    goal, initial = (0.0, -250.0), (0.0, 170.0, 0.0, 0.0)
+    launch, code = launch_and_wait(tmp_path, '--goal', *goal, '--initial', *initial,
+                                   '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.0,
+                                   '--respawn', '--respawn-delay', 4.0, '--duration', 100)
+    out, err = launch.stdout(), launch.stderr()
+    assert code == 0, out[-3000:] + err[-3000:]
+    assert 'mdc-launch: goal reached' in out
+    assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+    assert log_events(launch.log_dir / 'monitor.log', r'unreachable with joint_1 locked')
+    [(name, _, restart_epoch)] = restarts(err)
+    assert name == 'module_1'
+    [release_epoch] = released_after(launch, 1, restart_epoch)
+    record('rejoin before verdict', restart_to_release_s=round(release_epoch - restart_epoch, 3))
+    t, theta, _ = read_record(tmp_path / 'run.csv', N)
+    assert np.all(np.isfinite(theta))
+    assert np.linalg.norm(CHAIN.effector(theta[-1]) - goal) <= TOL

@@ -59,7 +59,7 @@ def test_campaign_of_kills_and_restarts(tmp_path):
     finally:
         launch.stop()
     out, err = launch.stdout(), launch.stderr()
-    assert code == 0, err[-4000:]
+    assert code == 0, out[-3000:] + err[-3000:]
     assert 'mdc-launch: goal reached' in out
     assert f'faults: {KILLS} ({KILLS} scripted kills, 0 other exits), {KILLS} survived' in out
 
