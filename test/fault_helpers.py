@@ -198,6 +198,22 @@ class Netns:
             self.close()
             raise
 
+    def operstate(self, side):
+        """The kernel's operational state of one end of the pair: 'UP', 'DOWN', ..."""
+        result = _ip('-n', self.names[side], '-br', 'link', 'show', 'dev', self.veth[side])
+        return result.stdout.split()[1]
+
+    def wait_ready(self, timeout=10.0):
+        """Wait until both ends of the pair are operationally UP (0.5-1 s after it is set up
+        here). A Fast DDS participant created before that finds no whitelisted interface ("All
+        whitelist interfaces were filtered out": 25 of 32 participants started at once did) and
+        never matches anything over the pair."""
+        deadline = time.monotonic() + timeout
+        while not all(self.operstate(side) == 'UP' for side in ('a', 'b')):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'the veth pair of {self.tag} is not up after {timeout:g} s')
+            time.sleep(0.05)
+
     def exec_prefix(self, side):
         return ['ip', 'netns', 'exec', self.names[side]]
 
@@ -220,12 +236,6 @@ class Netns:
             _ip('-n', self.names[side], 'link', 'set', self.veth[side], 'up' if up else 'down')
             moments.append(time.time())
         return moments[-1] if up else moments[0]
-
-    def ping(self):
-        """True when side a reaches side b over the pair."""
-        result = subprocess.run([*self.exec_prefix('a'), 'ping', '-c', '1', '-W', '1',
-                                 self.addresses['b']], capture_output=True, timeout=10)
-        return result.returncode == 0
 
     def close(self):
         for name in reversed(self.created):

@@ -164,16 +164,23 @@ class Probe:
         self.node = rclpy.create_node(name, namespace=namespace, context=self.context)
         self.lock = threading.Lock()
         self.messages = {}
+        self.error = None  # what ended the spin thread before close, if anything
+        self.spin_lock = threading.Lock()
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
     def _spin(self):
+        # spin in slices under a lock: an entity created or destroyed while the executor waits
+        # on the node kills it (InvalidHandle, "destruction was requested"), see publisher()
         try:
-            self.executor.spin()
-        except Exception:  # shut down under the executor
-            pass
+            while self.context.ok():
+                with self.spin_lock:
+                    self.executor.spin_once(timeout_sec=0.02)
+        except Exception as error:  # shut down under the executor, or a real failure
+            if self.context.ok():
+                self.error = error
 
     def subscribe(self, msg_type, topic, qos, key=None):
         key = key or topic
@@ -183,10 +190,22 @@ class Probe:
             with self.lock:
                 self.messages[key].append((time.monotonic(), msg))
 
-        self.node.create_subscription(msg_type, topic, keep, qos)
+        with self.spin_lock:
+            self.node.create_subscription(msg_type, topic, keep, qos)
         return key
 
+    def publisher(self, msg_type, topic, qos):
+        """A publisher of the probe's node, created between two spin slices."""
+        with self.spin_lock:
+            return self.node.create_publisher(msg_type, topic, qos)
+
+    def destroy(self, publisher):
+        with self.spin_lock:
+            self.node.destroy_publisher(publisher)
+
     def received(self, key):
+        if self.error is not None:  # a dead probe receives nothing: say why, not "timed out"
+            raise RuntimeError(f'the probe stopped spinning: {self.error!r}') from self.error
         with self.lock:
             return [msg for _, msg in self.messages.get(key, [])]
 
@@ -195,7 +214,8 @@ class Probe:
                 for name, ns in self.node.get_node_names_and_namespaces()}
 
     def close(self):
-        self.executor.shutdown(timeout_sec=2.0)
-        self.node.destroy_node()
+        # the context first: that ends the spin slices; then executor and node
         self.rclpy.try_shutdown(context=self.context)
         self.thread.join(timeout=2.0)
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()

@@ -47,16 +47,15 @@ class System:
         self.launch = Launch(tmp_path, self.domain, '--modules', N, '--gain', 2.0, '--tolerance',
                              TOL, '--keep-running', '--duration', 280, '--wait-for', 'probe',
                              '--quiet')
-        node = self.probe.node
-        self.goal_pub = node.create_publisher(PointStamped, '/mdc/goal', LATCHED)
-        self.state_pub = node.create_publisher(JointState, '/joint_states', STATE)
+        self.goal_pub = self.probe.publisher(PointStamped, '/mdc/goal', LATCHED)
+        self.state_pub = self.probe.publisher(JointState, '/joint_states', STATE)
         self.command_pubs = {}
         self.goal = (0.0, 100.0)
 
     def command_pub(self, k):
         if k not in self.command_pubs:
-            self.command_pubs[k] = self.probe.node.create_publisher(
-                Float64, f'/mdc/module_{k}/command', 10)
+            self.command_pubs[k] = self.probe.publisher(Float64, f'/mdc/module_{k}/command',
+                                                        10)
         return self.command_pubs[k]
 
     def log(self, node):

@@ -185,8 +185,8 @@ def test_non_finite_inputs_never_reach_a_joint(system):
     probe, launch = system
     from std_msgs.msg import Float64
 
-    command = probe.node.create_publisher(Float64, '/mdc/module_1/command', 10)
-    goal = probe.node.create_publisher(PointStamped, '/mdc/goal', LATCHED)
+    command = probe.publisher(Float64, '/mdc/module_1/command', 10)
+    goal = probe.publisher(PointStamped, '/mdc/goal', LATCHED)
     wait_until(lambda: command.get_subscription_count() and goal.get_subscription_count() >= 3,
                10, 'the physics and the modules to match the intruders')
     before = len(probe.received('/joint_states'))
@@ -201,13 +201,14 @@ def test_non_finite_inputs_never_reach_a_joint(system):
     wait_until(lambda: 'clamped to +-10' in launch.log('physics'), 10, 'the command clamped')
     wait_until(lambda: 'goal refused: non-finite goal' in launch.log('module_1'), 10,
                'the NaN goal refused by a module')
-    assert 'goal refused: non-finite goal' in launch.log('physics')
+    wait_until(lambda: 'goal refused: non-finite goal' in launch.log('physics'), 10,
+               'the NaN goal refused by the physics')  # each node logs when it reads it
     wait_until(lambda: len(probe.received('/joint_states')) > before + 50, 10, 'more states')
     for msg in probe.received('/joint_states')[before:]:
         assert np.all(np.isfinite(msg.position)) and np.all(np.isfinite(msg.velocity))
         assert np.all(np.abs(msg.velocity) <= 10.0)
-    probe.node.destroy_publisher(command)
-    probe.node.destroy_publisher(goal)
+    probe.destroy(command)
+    probe.destroy(goal)
 
 
 def test_watchdog_brakes_a_stopped_module_and_releases_it(system):

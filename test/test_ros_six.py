@@ -81,7 +81,7 @@ def test_realtime_mode_reaches_the_goal_brakes_a_stopped_module_and_reports_rate
             # a rogue command on the stopped module's topic does not release its brake: that
             # takes the module's own heartbeat too
             releases = launch.log('physics').count('joint_2 released')  # 1: at the start
-            rogue = probe.node.create_publisher(Float64, '/mdc/module_2/command', 10)
+            rogue = probe.publisher(Float64, '/mdc/module_2/command', 10)
             for _ in range(100):
                 rogue.publish(Float64(data=0.5))
                 time.sleep(0.01)

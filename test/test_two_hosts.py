@@ -67,6 +67,7 @@ def hosts(tmp_path):
         pytest.skip(f'two-host test needs network namespaces: {error}')
     processes = []
     try:
+        netns.wait_ready()
         yield netns, processes
     finally:
         kill_pids([p.pid for p in processes])

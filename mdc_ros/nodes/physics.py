@@ -243,7 +243,10 @@ class PhysicsNode(Node):
             info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
         }
         others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
-        return all(name in readers for name in others) and all(
+        # the graph can name a reader before our state writer has matched it (seen across two
+        # hosts): state 0 would then be lost to it, so count the matched readers too
+        matched = self.state_pub.get_subscription_count() >= self.n + len(others)
+        return matched and all(name in readers for name in others) and all(
             f'module_{i + 1}' in readers
             and self.command_subs[i].get_publisher_count() > 0
             and self.heartbeat_subs[i].get_publisher_count() > 0
