@@ -76,6 +76,24 @@ def brakes(physics_log):
     return found
 
 
+def stalls(physics_log):
+    """The physics' own stalls it logged (longer than command_timeout): ``[(start, end)]``."""
+    found = []
+    for t, _, text in log_events(physics_log, r'^physics stalled '):
+        found.append((t - float(text.split()[2]), t))
+    return found
+
+
+def detection_time(physics_log, fault_epoch, brake_epoch):
+    """``(detection_s, stalled_s)``: from a fault to the physics' brake, and how much of that
+    the physics itself was stalled (not running: an overloaded machine, see its log line). The
+    watchdog's promise, ``command_timeout`` after the last answer, holds in the physics' own
+    running time, so the tests bound ``detection_s - stalled_s``."""
+    stalled = sum(max(0.0, min(end, brake_epoch) - max(start, fault_epoch))
+                  for start, end in stalls(physics_log))
+    return brake_epoch - fault_epoch, stalled
+
+
 def read_record(path, n):
     """The launcher's ``--record`` CSV: t (T,), theta (T, n) and the eigenvalue count per row."""
     import csv

@@ -10,7 +10,16 @@ import re
 
 import numpy as np
 import pytest
-from fault_helpers import brakes, fault_rng, kills, log_events, read_record, record, restarts
+from fault_helpers import (
+    brakes,
+    detection_time,
+    fault_rng,
+    kills,
+    log_events,
+    read_record,
+    record,
+    restarts,
+)
 from ros_helpers import Launch, free_domain_id
 
 from mdc_ros.core import Chain, simulate
@@ -79,10 +88,11 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     [(brake_epoch, _, step)] = [b for b in events if b[1] == k and b[0] >= kill_epoch]
     assert not released_after(launch, k, brake_epoch)  # braked once, and for good
     spurious = assert_spurious_brakes_released(launch, events, k, kill_epoch)
-    detection = brake_epoch - kill_epoch
+    detection, stalled = detection_time(launch.log_dir / 'physics.log', kill_epoch, brake_epoch)
     record('detection', fault='module SIGKILL', mode='lockstep', module=k, at=t_kill,
-           seconds=round(detection, 4), spurious_brakes=len(spurious), seed=seed)
-    assert 0.0 < detection <= COMMAND_TIMEOUT + DETECTION_SLACK
+           seconds=round(detection, 4), physics_stalled_s=round(stalled, 3),
+           spurious_brakes=len(spurious), seed=seed)
+    assert 0.0 < detection - stalled <= COMMAND_TIMEOUT + DETECTION_SLACK
 
     t, theta, eigs = read_record(tmp_path / 'run.csv', N)
     steps = steps_of(t)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from fault_helpers import (
     brakes,
+    detection_time,
     fault_rng,
     kills,
     plot_campaign,
@@ -72,13 +73,15 @@ def test_campaign_of_kills_and_restarts(tmp_path):
     assert np.all(np.isfinite(theta))
     assert np.max(np.abs(np.diff(theta, axis=0))) <= MAX_JOINT_SPEED * DT + 1e-9
 
-    intervals, detections, rejoins = {}, [], []
+    intervals, detections, stalls_s, rejoins = {}, [], [], []
     for k, pid, _, kill_epoch in done:
         # detection: the first brake of joint k after the kill, within command_timeout (+ slack)
         brake_epoch, _, brake_step = min(b for b in brake_events
                                          if b[1] == k and b[0] >= kill_epoch)
-        detections.append(brake_epoch - kill_epoch)
-        assert 0.0 < brake_epoch - kill_epoch <= COMMAND_TIMEOUT + DETECTION_SLACK
+        detection, stalled = detection_time(physics_log, kill_epoch, brake_epoch)
+        detections.append(detection)
+        stalls_s.append(stalled)
+        assert 0.0 < detection - stalled <= COMMAND_TIMEOUT + DETECTION_SLACK, stalled
         # the restart: launched by the launcher, then the brake released once it answers
         [restart_epoch] = [e for name, new_pid, e in back
                            if name == f'module_{k}' and e > kill_epoch][:1]
@@ -100,6 +103,7 @@ def test_campaign_of_kills_and_restarts(tmp_path):
     spurious = len(brake_events) - KILLS
     record('campaign', seed=seed, plan=plan, faults=KILLS, survived=KILLS,
            detection_s=[round(d, 4) for d in detections],
+           physics_stalled_s=[round(d, 3) for d in stalls_s],
            restart_to_release_s=[round(r, 3) for r in rejoins],
            spurious_brakes=spurious, sim_time=round(float(t[-1]), 2),
            steps=int(steps[-1]))

@@ -9,7 +9,16 @@ import time
 
 import numpy as np
 import pytest
-from fault_helpers import brakes, cpu_percent, kills, log_events, read_record, record, restarts
+from fault_helpers import (
+    brakes,
+    cpu_percent,
+    detection_time,
+    kills,
+    log_events,
+    read_record,
+    record,
+    restarts,
+)
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
@@ -174,12 +183,42 @@ def test_realtime_a_killed_module_is_braked_within_command_timeout(tmp_path):
     [(_, _, t_kill, kill_epoch)] = kills(launch.stderr())
     brake_epoch = min(b[0] for b in brakes(launch.log_dir / 'physics.log')
                       if b[1] == 2 and b[0] > kill_epoch)
-    detection = brake_epoch - kill_epoch
+    detection, stalled = detection_time(launch.log_dir / 'physics.log', kill_epoch, brake_epoch)
     record('detection', fault='module SIGKILL', mode='realtime', module=2,
-           seconds=round(detection, 4))
-    assert 0.1 < detection <= COMMAND_TIMEOUT + DETECTION_SLACK  # last answer ~ the kill
+           seconds=round(detection, 4), physics_stalled_s=round(stalled, 3))
+    # the last answer came about at the kill
+    assert 0.1 < detection - stalled <= COMMAND_TIMEOUT + DETECTION_SLACK
     t, theta, _ = read_record(tmp_path / 'run.csv', N)
     # realtime stamps are wall clock: the brake happened at run time t_kill + detection
     held = t >= t_kill + detection + 0.05
     assert held.sum() >= 2 and np.ptp(theta[held, 1]) <= 1e-3  # the motor brake holds it
     assert 'mdc-launch: goal reached' in launch.stdout()
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_a_stopped_physics_logs_its_stall_and_brakes_no_module(tmp_path, mode):
+    # SIGSTOP the physics for 0.6 s (> command_timeout): on SIGCONT it logs the stall, with the
+    # scheduler's account (stopped: not on a CPU, not waiting for one), and judges no module by
+    # the time it lost: the fault tests subtract such logged stalls from detection times
+    launch = Launch(tmp_path, free_domain_id(), '--modules', N, '--mode', mode, '--quiet',
+                    '--gain', 0.25, '--keep-running', '--duration', 60)
+    try:
+        wait_until(lambda: launch.child_pid('physics') and ' links [' in launch.log('physics'),
+                   30, 'the physics node')
+        time.sleep(3.0)  # the run under way
+        pid = launch.child_pid('physics')
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(0.6)
+        os.kill(pid, signal.SIGCONT)
+        stall = wait_until(lambda: log_events(launch.log_dir / 'physics.log', r'^physics stalled'),
+                           10, 'the stall logged')[0][2]
+        time.sleep(1.0)
+    finally:
+        launch.stop()
+    print(stall)
+    match = re.match(r'physics stalled ([\d.]+) s \(on a CPU ([\d.]+) s, waiting for one '
+                     r'([\d.]+) s, blocked or asleep ([\d.]+) s\): blocked or stopped', stall)
+    assert match, stall
+    gap, on_cpu, waiting, blocked = map(float, match.groups())
+    assert 0.6 <= gap and blocked >= 0.6 - 0.05 and on_cpu + waiting < gap - 0.5
+    assert not brakes(launch.log_dir / 'physics.log'), launch.log('physics')

@@ -15,7 +15,15 @@ import time
 
 import numpy as np
 import pytest
-from fault_helpers import Netns, NetnsUnavailable, brakes, log_events, record, releases
+from fault_helpers import (
+    Netns,
+    NetnsUnavailable,
+    brakes,
+    detection_time,
+    log_events,
+    record,
+    releases,
+)
 from ros_helpers import ROOT, free_domain_id, kill_pids, wait_until
 
 from mdc_ros.core import Chain
@@ -148,7 +156,9 @@ def test_physics_and_modules_on_two_hosts_the_link_cut_and_restored(hosts, tmp_p
     wait_until(at_goal, 90, 'the arm at the goal after the link came back')
     for i in range(1, N + 1):
         assert log_events(logs[f'module_{i}'], r'joint states resume')
+    detection, stalled = detection_time(logs['physics'], cut, max(braked_at))
     record('two_hosts', cut_to_brake_s=[round(t - cut, 3) for t in braked_at],
+           physics_stalled_s=round(stalled, 3),
            restore_to_release_s=[round(t - restored, 3) for t in released_at],
            states_while_cut=len(during))
-    assert max(braked_at) - cut <= COMMAND_TIMEOUT + DETECTION_SLACK
+    assert detection - stalled <= COMMAND_TIMEOUT + DETECTION_SLACK

@@ -36,8 +36,11 @@ current one is kept), a goal out of reach is taken and reported, and a command t
 the chain does not have (``module_<k>/command``, k > n) is named once in the log and ignored.
 """
 
+import math
+import os
 import re
 import sys
+import threading
 import time
 
 import numpy as np
@@ -65,6 +68,34 @@ WATCHDOG_PERIOD = 0.005
 """s between two lockstep watchdog ticks."""
 STARTUP_SETTLE = 0.3
 """s to wait after every endpoint is matched before state 0 (discovery completes both ways)."""
+
+
+class ThreadClock:
+    """The calling thread's scheduler account (Linux ``/proc/thread-self/schedstat``): seconds on
+    a CPU and seconds runnable but waiting for one. It tells a physics stall caused by a loaded
+    machine (waiting for a CPU) from one where the thread was blocked or asleep. Elsewhere, or
+    when the kernel keeps no schedstat, both read as NaN."""
+
+    def __init__(self):
+        self.fd, self.thread = None, None
+
+    def read(self):
+        """(on_cpu_s, waiting_s) of the calling thread."""
+        if self.thread != threading.get_native_id():  # the file names the thread that opens it
+            if self.fd is not None:
+                os.close(self.fd)
+            self.thread = threading.get_native_id()
+            try:
+                self.fd = os.open('/proc/thread-self/schedstat', os.O_RDONLY)
+            except OSError:
+                self.fd = None
+        if self.fd is not None:
+            try:
+                on_cpu, waiting = os.pread(self.fd, 128, 0).split()[:2]
+                return 1e-9 * int(on_cpu), 1e-9 * int(waiting)
+            except (OSError, ValueError):
+                pass
+        return math.nan, math.nan
 
 
 def sim_stamp(step, dt):
@@ -99,6 +130,8 @@ class PhysicsNode(Node):
         self.braked = np.zeros(self.n, dtype=bool)
         self.returning = np.zeros(self.n, dtype=bool)  # braked, but heard from again
         self.last_watchdog = None
+        self.clock = ThreadClock()  # the watchdog thread's: see stalled()
+        self.sched = self.clock.read()
         self.warned = set()
         self.step = 0
         self.max_gap = 0.0
@@ -254,9 +287,21 @@ class PhysicsNode(Node):
         )
 
     def stalled(self, now, period):
-        """True when the previous watchdog tick was more than ``period + STALL`` s ago."""
+        """True when the previous watchdog tick was more than ``period + STALL`` s ago. A stall
+        longer than ``command_timeout`` (one that can delay a detection or brake a live module)
+        is logged with the thread's scheduler account over it."""
         last, self.last_watchdog = self.last_watchdog or now, now
-        return now - last > period + STALL
+        account, self.sched = self.sched, self.clock.read()
+        gap = now - last
+        if gap > self.config.command_timeout:
+            on_cpu, waiting = (b - a for a, b in zip(account, self.sched, strict=True))
+            blocked = gap - on_cpu - waiting
+            why = 'the machine is overloaded' if waiting >= blocked else 'blocked or stopped'
+            self.get_logger().warn(
+                f'physics stalled {gap:.3f} s (on a CPU {on_cpu:.3f} s, waiting for one '
+                f'{waiting:.3f} s, blocked or asleep {blocked:.3f} s): {why}; no module was '
+                'judged meanwhile')
+        return gap > period + STALL
 
     @ends_quietly_at_shutdown
     def lockstep_watchdog(self):
