@@ -15,12 +15,12 @@ from mdc_ros.bench.harness import (
     random_domain,
     ros_env,
 )
-from mdc_ros.bench.scenarios import Settings
+from mdc_ros.bench.scenarios import SIM_TIME_SYSTEMS, Settings
 from mdc_ros.nodes.common import watched_modules
 
 TINY = {
     'realtime': [('baseline', 2), ('process', 2), ('baseline-threads', 3), ('threads', 3),
-                 ('baseline-lockstep', 2), ('lockstep', 2)],
+                 ('baseline-lockstep', 2), ('lockstep', 2), ('modules-physics-lockstep', 2)],
     'core': [3],
     'engine': [2],
     'settings': Settings(warmup=0.5, window=1.5, ready_timeout=30.0),
@@ -78,7 +78,7 @@ def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
         latency = record['latency_ms']
         for kind in ('publish', 'receive'):
             values = latency[kind].values()
-            if record['system'] == 'lockstep':  # sim-time stamps: no wall latency
+            if record['system'] in SIM_TIME_SYSTEMS:  # sim-time stamps: no wall latency
                 assert all(v is None for v in values), where
             else:
                 assert all(finite(v) for v in values), where

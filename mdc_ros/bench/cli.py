@@ -27,7 +27,7 @@ from .scenarios import Settings, measure
 
 PROCESS_TRIO = ('baseline', 'modules-process', 'process')
 THREADS_TRIO = ('baseline-threads', 'modules-threads', 'threads')
-LOCKSTEP_PAIR = ('baseline-lockstep', 'lockstep')
+LOCKSTEP_TRIO = ('baseline-lockstep', 'modules-physics-lockstep', 'lockstep')
 HOLD_HZ = 95.0
 """A realtime system holds its 100 Hz target at this rate (the issue's 95 %)."""
 
@@ -38,7 +38,7 @@ PLANS = {
     'quick': {
         'realtime': [*[(s, n) for n in (6, 12) for s in ('baseline', 'process')],
                      *[(s, 24) for s in ('baseline-threads', 'threads')],
-                     *[(s, 3) for s in LOCKSTEP_PAIR]],
+                     *[(s, 3) for s in LOCKSTEP_TRIO]],
         'extend': {},
         'core': [3, 6, 24],
         'engine': [3, 24],
@@ -50,7 +50,7 @@ PLANS = {
             *[(s, n) for n in (3, 6, 12, 24) for s in PROCESS_TRIO],
             *[('modules-physics', n) for n in (12, 24)],
             *[(s, n) for n in (6, 24, 64, 128) for s in THREADS_TRIO],
-            *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_PAIR],
+            *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
         ],
         'extend': {('process', 24): [(s, 48) for s in PROCESS_TRIO],
                    ('modules-physics', 24): [('modules-physics', 48)]},

@@ -140,13 +140,15 @@ def cpu_table(results):
 
 
 def lockstep_table(results):
-    lines = ['| n | steps/s | baseline steps/s | ratio | module turnaround p50 / p99 ms | '
-             'baseline p50 / p99 ms | CPU ms per step: modules / physics / monitor / launcher |',
-             '|---|---|---|---|---|---|---|']
+    lines = ['| n | steps/s | baseline steps/s | ratio | loop alone steps/s (physics + modules) | '
+             'module turnaround p50 / p99 ms | baseline p50 / p99 ms | CPU ms per step: '
+             'modules / physics / monitor / launcher |',
+             '|---|---|---|---|---|---|---|---|']
     ns = sorted({r['n'] for r in results['scenarios'] if r['system'] == 'lockstep'})
     for n in ns:
         rec, base = find(results, 'lockstep', n), find(results, 'baseline-lockstep', n)
         v, b = figure(rec, 'rate'), figure(base, 'rate')
+        loop = figure(find(results, 'modules-physics-lockstep', n), 'rate')
         turns = []
         for r in (rec, base):
             t = (r or {}).get('latency_ms', {}).get('turnaround', {})
@@ -157,8 +159,8 @@ def lockstep_table(results):
             per_step = ' / '.join(_cell(None if cpu.get(role) is None else
                                         10.0 * cpu[role] / v, 2)
                                   for role in ('modules_total', 'state', 'monitor', 'launcher'))
-        lines.append(f'| {n} | {_cell(v)} | {_cell(b)} | {_ratio_cell(v, b)} | {turns[0]} | '
-                     f'{turns[1]} | {per_step} |')
+        lines.append(f'| {n} | {_cell(v)} | {_cell(b)} | {_ratio_cell(v, b)} | {_cell(loop)} | '
+                     f'{turns[0]} | {turns[1]} | {per_step} |')
     return '\n'.join(lines)
 
 

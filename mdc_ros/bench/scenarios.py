@@ -15,7 +15,8 @@ measured too.
   container) fed by the bare source instead of the physics node, which tells the modules' limit
   from the physics node's;
 - ``modules-physics``: one process per module fed by the runtime's physics node, with no monitor
-  and no launcher: the modules and the physics together, without the observers.
+  and no launcher: the modules and the physics together, without the observers;
+  ``modules-physics-lockstep`` the same in lockstep (the control loop alone).
 """
 
 import subprocess
@@ -98,23 +99,24 @@ def module_params(n, mode='realtime'):
             '-p', f'mode:={mode}']
 
 
-def start_modules(group, n, settings, threads=False, physics=None):
-    """The MDC module nodes fed by the bare source, or by ``physics`` (a program name)."""
+def start_modules(group, n, settings, threads=False, physics=None, mode='realtime'):
+    """The MDC module nodes fed by the bare source, or by ``physics`` (a program name) in
+    ``mode``."""
     if physics is None:
         group.start(python_module('mdc_ros.bench.source', n, '--rate', STATE_RATE))
     else:
         initial = ','.join(['0.1'] * n)  # a bent arm, away from the goal and from singularities
         group.start(python_module(physics, '--ros-args', '-r', '__node:=physics',
-                                  *module_params(n), '-p', f'initial:=[{initial}]',
+                                  *module_params(n, mode), '-p', f'initial:=[{initial}]',
                                   '-p', f'state_rate:={STATE_RATE}'))
     if threads:
         group.start(python_module('mdc_ros.nodes.container', *range(1, n + 1), '--executor',
-                                  settings.executor, '--ros-args', *module_params(n)))
+                                  settings.executor, '--ros-args', *module_params(n, mode)))
     else:
         for i in range(1, n + 1):
             group.start(python_module('mdc_ros.nodes.module', '--ros-args', '-r',
                                       f'__node:=module_{i}', '-p', f'index:={i}',
-                                      *module_params(n)))
+                                      *module_params(n, mode)))
 
 
 def start_runtime(group, n, settings, mode='realtime', isolation='process', domain_id=0):
@@ -133,13 +135,18 @@ SYSTEMS = {
     'modules-process': lambda g, n, s, d: start_modules(g, n, s),
     'modules-threads': lambda g, n, s, d: start_modules(g, n, s, threads=True),
     'modules-physics': lambda g, n, s, d: start_modules(g, n, s, physics='mdc_ros.nodes.physics'),
+    'modules-physics-lockstep': lambda g, n, s, d: start_modules(
+        g, n, s, physics='mdc_ros.nodes.physics', mode='lockstep'),
     'process': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d),
     'threads': lambda g, n, s, d: start_runtime(g, n, s, isolation='threads', domain_id=d),
     'lockstep': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d),
 }
 
 
-PHYSICS_SYSTEMS = ('modules-physics', 'process', 'threads', 'lockstep')
+PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
+                   'lockstep')
+SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep')
+"""The systems whose states are stamped with sim time: no wall-clock latency from the stamps."""
 """The systems that run the PyBullet physics node (and so its size limit)."""
 
 
@@ -202,7 +209,7 @@ def measure(system, n, settings, progress=print):
                 cpu = clock.stop()
                 after = others_snapshot({p.pid for p in everyone})
                 record.update(summarize(event, processes, cpu, n))
-                if system == 'lockstep':  # stamps are sim time: only the turnaround counts
+                if system in SIM_TIME_SYSTEMS:  # only the turnaround counts
                     record['latency_ms']['publish'] = percentiles_ms([])
                     record['latency_ms']['receive'] = percentiles_ms([])
                 record['concurrent'] = concurrent_load(before, after, event['window_s'])
