@@ -31,9 +31,13 @@ rates are logged at shutdown.
 
 Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases):
 a killed module is braked ``command_timeout`` after its last answer, in both modes, and a
-braked joint stays braked until its module answers again. A goal at the base is refused (the
-current one is kept), a goal out of reach is taken and reported, and a command topic for a joint
-the chain does not have (``module_<k>/command``, k > n) is named once in the log and ignored.
+braked joint stays braked until its module answers again. A stall of the physics itself (its
+tick late by more than ``STALL``) sends no state, so no module is judged by it: each gets
+``command_timeout`` from the physics' return; a stall longer than ``command_timeout`` is logged
+with the thread's scheduler account (on a CPU, waiting for one, blocked). A goal at the base is
+refused (the current one is kept), a goal out of reach is taken and reported, and a command topic
+for a joint the chain does not have (``module_<k>/command``, k > n) is named once in the log and
+ignored.
 """
 
 import math
@@ -130,6 +134,7 @@ class PhysicsNode(Node):
         self.braked = np.zeros(self.n, dtype=bool)
         self.returning = np.zeros(self.n, dtype=bool)  # braked, but heard from again
         self.last_watchdog = None
+        self.resumed_at = -math.inf  # monotonic time of the tick after the last stall
         self.clock = ThreadClock()  # the watchdog thread's: see stalled()
         self.sched = self.clock.read()
         self.warned = set()
@@ -300,8 +305,11 @@ class PhysicsNode(Node):
             self.get_logger().warn(
                 f'physics stalled {gap:.3f} s (on a CPU {on_cpu:.3f} s, waiting for one '
                 f'{waiting:.3f} s, blocked or asleep {blocked:.3f} s): {why}; no module was '
-                'judged meanwhile')
-        return gap > period + STALL
+                'judged meanwhile, and each has command_timeout from now to answer')
+        if gap > period + STALL:
+            self.resumed_at = now  # no state went out meanwhile: no answer could come
+            return True
+        return False
 
     @ends_quietly_at_shutdown
     def lockstep_watchdog(self):
@@ -323,7 +331,7 @@ class PhysicsNode(Node):
                 self.started = now
                 self.publish_state()
             return
-        if now - self.published_at <= self.config.command_timeout:
+        if now - max(self.published_at, self.resumed_at) <= self.config.command_timeout:
             return
         for i in np.flatnonzero(self.waited_for()):
             if not self.has_answered(i):
@@ -372,7 +380,7 @@ class PhysicsNode(Node):
             last = self.command_time[i]
             if last is None:
                 continue  # not yet heard from: still held since the start
-            if now - last > timeout:
+            if now - max(last, self.resumed_at) > timeout:  # a stall sent no state to answer
                 if judge:
                     self.set_braked(i, True, f'module_{i + 1} command is {now - last:.3f} s old '
                                     f'(command_timeout {timeout} s)')
