@@ -145,9 +145,9 @@ SYSTEMS = {
 
 PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
                    'lockstep')
+"""The systems that run the PyBullet physics node (and so its size limit)."""
 SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep')
 """The systems whose states are stamped with sim time: no wall-clock latency from the stamps."""
-"""The systems that run the PyBullet physics node (and so its size limit)."""
 
 
 # one measurement ---------------------------------------------------------------------------------

@@ -301,7 +301,8 @@ class PhysicsNode(Node):
         if gap > self.config.command_timeout:
             on_cpu, waiting = (b - a for a, b in zip(account, self.sched, strict=True))
             blocked = gap - on_cpu - waiting
-            why = 'the machine is overloaded' if waiting >= blocked else 'blocked or stopped'
+            why = ('not running' if math.isnan(waiting) else  # no schedstat here
+                   'the machine is overloaded' if waiting >= blocked else 'blocked or stopped')
             self.get_logger().warn(
                 f'physics stalled {gap:.3f} s (on a CPU {on_cpu:.3f} s, waiting for one '
                 f'{waiting:.3f} s, blocked or asleep {blocked:.3f} s): {why}; no module was '
