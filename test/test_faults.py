@@ -19,6 +19,7 @@ from fault_helpers import (
     read_record,
     record,
     restarts,
+    xfail_if_a_restart_was_deaf,
 )
 from ros_helpers import Launch, free_domain_id
 
@@ -167,6 +168,7 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
                                    '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.0,
                                    '--respawn', '--respawn-delay', 4.0, '--duration', 100)
     out, err = launch.stdout(), launch.stderr()
+    xfail_if_a_restart_was_deaf(launch)
     assert code == 0, out[-3000:] + err[-3000:]
     assert 'mdc-launch: goal reached' in out
     assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out

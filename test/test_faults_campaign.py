@@ -21,6 +21,7 @@ from fault_helpers import (
     record,
     releases,
     restarts,
+    xfail_if_a_restart_was_deaf,
 )
 from ros_helpers import Launch, free_domain_id
 
@@ -60,6 +61,7 @@ def test_campaign_of_kills_and_restarts(tmp_path):
     finally:
         launch.stop()
     out, err = launch.stdout(), launch.stderr()
+    xfail_if_a_restart_was_deaf(launch)
     assert code == 0, out[-3000:] + err[-3000:]
     assert 'mdc-launch: goal reached' in out
     assert f'faults: {KILLS} ({KILLS} scripted kills, 0 other exits), {KILLS} survived' in out
