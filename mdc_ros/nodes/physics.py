@@ -375,13 +375,16 @@ class PhysicsNode(Node):
         elapsed = min(now - (self.last_tick or now - self.period), 5.0 * self.period)
         self.last_tick = now
         self.started = self.started or now
-        judge = not self.stalled(now, self.period)
+        self.stalled(now, self.period)
         timeout = self.config.command_timeout
+        # within command_timeout of the physics' return from a stall no module is judged: the
+        # stall sent no state to answer
+        judge = now - self.resumed_at > timeout
         for i in range(self.n):
             last = self.command_time[i]
             if last is None:
                 continue  # not yet heard from: still held since the start
-            if now - max(last, self.resumed_at) > timeout:  # a stall sent no state to answer
+            if now - last > timeout:
                 if judge:
                     self.set_braked(i, True, f'module_{i + 1} command is {now - last:.3f} s old '
                                     f'(command_timeout {timeout} s)')
