@@ -58,8 +58,10 @@ class SilenceWatch:
     Not an executor timer: with rclpy 7.1.6's EventsExecutor, a module's 10 Hz timer was seen
     not to fire for 2-3 s after the physics died (1 run in 8 of the physics-death fault test, 3
     of 4 modules), when no other event reached the executor; the outage was then named 2-3 s
-    late instead of after 0.5 s. The check only reads the time of the last state and sets a
-    flag, so running it beside the executor is safe.
+    late instead of after 0.5 s. The check and a node's state callback share the last state's
+    arrival time and the "physics lost" flag under the node's ``silence_lock``: without it, a
+    state arriving at the end of an outage once made the check say "physics gone?" a second
+    time between the callback's clearing of the flag and its update of the arrival time.
     """
 
     _nodes = weakref.WeakSet()
@@ -121,6 +123,7 @@ class ModuleNode(Node):
         self.stamp = None  # stamp of the last joint state answered
         self.state_arrival = None  # monotonic time it arrived
         self.physics_lost = False
+        self.silence_lock = threading.Lock()  # physics_lost and state_arrival, see check_physics
         self.command_pub = self.create_publisher(
             Float64, qos.command_topic(self.index), qos.COMMAND
         )
@@ -176,11 +179,12 @@ class ModuleNode(Node):
             key, reason = stale
             self.warn_once(key, f'joint state skipped: {reason}')
             return
-        if self.physics_lost:
-            self.physics_lost = False
-            self.get_logger().info(f'joint states resume after {now - self.state_arrival:.2f} '
-                                   's: commanding again')
-        self.stamp, self.state_arrival = msg.header.stamp, now
+        with self.silence_lock:  # against SilenceWatch's thread (check_physics)
+            lost, silent_for = self.physics_lost, now - (self.state_arrival or now)
+            self.stamp, self.state_arrival, self.physics_lost = msg.header.stamp, now, False
+        if lost:
+            self.get_logger().info(f'joint states resume after {silent_for:.2f} s: commanding '
+                                   'again')
         self.answer(theta, msg.header.stamp)
 
     def stale_reason(self, stamp, now):
@@ -204,15 +208,19 @@ class ModuleNode(Node):
         return None
 
     def check_physics(self):
-        if self.state_arrival is None or self.physics_lost:
-            return
-        silence = time.monotonic() - self.state_arrival
-        if silence > PHYSICS_SILENCE * self.config.command_timeout:
+        # under the lock: a state arriving meanwhile either comes first (no silence) or sees the
+        # flag set and says the states resume; never both a fresh state and a second "gone"
+        with self.silence_lock:
+            if self.state_arrival is None or self.physics_lost:
+                return
+            silence = time.monotonic() - self.state_arrival
+            if silence <= PHYSICS_SILENCE * self.config.command_timeout:
+                return
             self.physics_lost = True
-            self.get_logger().warn(
-                f'no joint state for {silence:.2f} s (command_timeout '
-                f'{self.config.command_timeout:g} s): physics gone? no commands until it returns'
-            )
+        self.get_logger().warn(
+            f'no joint state for {silence:.2f} s (command_timeout '
+            f'{self.config.command_timeout:g} s): physics gone? no commands until it returns'
+        )
 
     def destroy_node(self):
         SilenceWatch.remove(self)
