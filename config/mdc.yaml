@@ -30,6 +30,7 @@
     gravity: 9.81                    # along -z, the joint axes (horizontal arm), m/s^2
     gui: false                       # true opens the PyBullet GUI
     startup_timeout: 30.0            # lockstep: wait this long for every module, s
+    join_timeout: 10.0               # lockstep: a joining module's first answer, s
     marker_rate: 10.0                # /mdc/markers rate, Hz of (sim) time
     wait_for: ''                     # lockstep: extra /joint_states readers to wait for
 

@@ -14,6 +14,7 @@ On top of ``ros_helpers`` (random domain, localhost discovery, reaping by pid):
 """
 
 import json
+import math
 import os
 import random
 import re
@@ -23,14 +24,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 LOG_LINE = re.compile(r'^\[(?P<level>[A-Z]+)\] \[(?P<time>\d+\.\d+)\] \[(?P<node>[^\]]+)\]: '
                       r'(?P<text>.*)$')
 KILL_LINE = re.compile(r'fault: SIGKILL module_(?P<k>\d+) \(pid (?P<pid>\d+)\) at '
                        r't=(?P<t>[\d.]+) s \(epoch (?P<epoch>[\d.]+)\)')
-BRAKE_TEXT = re.compile(r'joint_(?P<k>\d+) braked: module_\d+ (did not answer state '
-                        r'(?P<step>\d+)|command is)')
+BRAKE_TEXT = re.compile(r'joint_(?P<k>\d+) braked at state (?P<step>\d+): module_\d+ ')
 
 
 def fault_rng(name):
@@ -67,14 +66,40 @@ def kills(launcher_stderr):
 
 
 def brakes(physics_log):
-    """The physics' brake events: ``[(epoch_s, k, step or None)]`` (step: lockstep only)."""
+    """The physics' brake events: ``[(epoch_s, k, step)]`` (step: the state out when it braked;
+    in lockstep the step from which the joint is held)."""
     found = []
-    for t, _, text in log_events(physics_log, r'braked: '):
+    for t, _, text in log_events(physics_log, r' braked at state '):
         match = BRAKE_TEXT.search(text)
         if match:
-            step = match['step']
-            found.append((t, int(match['k']), None if step is None else int(step)))
+            found.append((t, int(match['k']), int(match['step'])))
     return found
+
+
+def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0):
+    """Eq. 1 from ``theta0`` at ``first_step`` for ``steps`` steps with every joint held that
+    the physics' log says was braked (lockstep: held from the state of its brake up to the state
+    of its release): ``{step: theta}``. What a lockstep run must equal exactly, spurious brakes
+    of slow live modules included."""
+    from mdc_ros.core import mdc_field
+
+    held = {}
+    for _, k, step in brakes(physics_log):
+        held.setdefault(k - 1, []).append([step, math.inf])
+    for _, k, step in releases(physics_log):
+        open_intervals = [iv for iv in held.get(k - 1, []) if iv[0] <= step and iv[1] == math.inf]
+        if open_intervals:
+            open_intervals[0][1] = step
+    theta = np.array(theta0, dtype=float)
+    out = {first_step: theta.copy()}
+    for s in range(first_step, first_step + steps):
+        velocity = mdc_field(chain, theta, goal, gain)
+        for j, intervals in held.items():
+            if any(a <= s < b for a, b in intervals):
+                velocity[j] = 0.0
+        theta = theta + dt * velocity
+        out[s + 1] = theta.copy()
+    return out
 
 
 def stalls(physics_log):
@@ -270,33 +295,6 @@ def restarts(launcher_stderr):
     """The launcher's restarts: ``[(name, pid, epoch_s)]`` in order."""
     return [(m['name'], int(m['pid']), float(m['epoch']))
             for m in RESTART_LINE.finditer(launcher_stderr)]
-
-
-GAVE_UP_LINE = re.compile(r'mdc-launch: (?P<name>module_\d+) restarted [\d.]+ s ago and has not '
-                          r'rejoined')
-
-
-def deaf_restarts(launcher_stderr, log_dir):
-    """The restarted modules the launcher stopped waiting for that logged nothing at all after
-    their restart, not even the latched goal every module logs on start: their DDS participant
-    never received a sample."""
-    gave_up = {m['name'] for m in GAVE_UP_LINE.finditer(launcher_stderr)}
-    return [name for name, _, epoch in restarts(launcher_stderr)
-            if name in gave_up and not [t for t, _, _ in log_events(log_dir / f'{name}.log')
-                                        if t > epoch]]
-
-
-def xfail_if_a_restart_was_deaf(launch):
-    """A module restarted after a SIGKILL sometimes never receives anything on this stack: in one
-    of about 15 runs of the rejoin test, the new process logged nothing for 15 s and answered
-    nothing, while the other nodes ran on. That matches Fast DDS 2.14's open shared-memory
-    restart issues (eProsima/Fast-DDS#5053, #5469: a process restarted after kill -9 receives
-    no data) rather than anything in MDC, so such a run is reported as an expected failure,
-    named, instead of failing the suite; any other way of failing still fails."""
-    deaf = deaf_restarts(launch.stderr(), launch.log_dir)
-    if deaf:
-        pytest.xfail(f'{", ".join(deaf)} restarted after SIGKILL and never received a sample: '
-                     'the Fast DDS shared-memory restart issue (eProsima/Fast-DDS#5053)')
 
 
 def releases(physics_log):

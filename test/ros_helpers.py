@@ -10,11 +10,14 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 
 import psutil
+
+from mdc_ros.launch.supervisor import PROFILE_VARIABLES, stop_processes, transport_env
 
 ROOT = Path(__file__).resolve().parents[1]
 _used_domains = set()
@@ -41,10 +44,15 @@ def free_domain_id():
     raise RuntimeError('no free ROS domain id in 1..101')
 
 
+PROFILE_DIR = Path(tempfile.mkdtemp(prefix='mdc-test-dds-'))
+"""Where the tests' Fast DDS profile lives (the runtime's default transport, see ros_env)."""
+
+
 def ros_env(domain):
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
+    """The environment of every ROS process a test starts, and of the test's own probes: the
+    domain, and the runtime's default transport (loopback UDP, no shared memory)."""
+    env = transport_env(os.environ, 'udp', PROFILE_DIR)
+    env.update(ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
     env.pop('MDC_LAUNCHER_PID', None)
     return env
 
@@ -76,17 +84,9 @@ def alive(pid):
 
 
 def kill_pids(pids, grace=5.0):
-    """SIGINT, then SIGKILL after ``grace``, each pid we started (never by name)."""
-    for sig in (signal.SIGINT, signal.SIGKILL):
-        for pid in pids:
-            if alive(pid):
-                try:
-                    os.kill(pid, sig)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + grace
-        while any(alive(p) for p in pids) and time.monotonic() < deadline:
-            time.sleep(0.05)
+    """SIGINT, then SIGKILL after ``grace``, each pid we started (never by name): the project's
+    one stop-and-reap routine, ``mdc_ros.launch.supervisor.stop_processes``."""
+    stop_processes(pids, steps=((signal.SIGINT, grace), (signal.SIGKILL, grace)))
 
 
 class Launch:
@@ -153,8 +153,9 @@ class Probe:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        env = ros_env(domain)  # read by Fast DDS at this process's first participant
+        os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                                               *PROFILE_VARIABLES)})
         self.rclpy = rclpy
         self.context = rclpy.Context()
         from rclpy.signals import SignalHandlerOptions

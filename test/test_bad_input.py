@@ -16,7 +16,7 @@ from geometry_msgs.msg import Point, PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, alive, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Header
 
 from mdc_ros.core import Chain
 
@@ -54,7 +54,7 @@ class System:
 
     def command_pub(self, k):
         if k not in self.command_pubs:
-            self.command_pubs[k] = self.probe.publisher(Float64, f'/mdc/module_{k}/command',
+            self.command_pubs[k] = self.probe.publisher(JointState, f'/mdc/module_{k}/command',
                                                         10)
         return self.command_pubs[k]
 
@@ -192,22 +192,27 @@ def test_a_bad_joint_state_is_skipped_by_name(system, names, positions, stamp, p
 
 
 @pytest.mark.parametrize(
-    ('k', 'value', 'pattern'),
+    ('k', 'joint', 'value', 'pattern'),
     [
-        (2, math.nan, r'module_2 sent a non-finite command nan: refused'),
-        (3, math.inf, r'module_3 sent a non-finite command inf: refused'),
-        (4, 1e6, r'module_4 command 1e\+06 rad/s clamped to \+-10'),
-        (9, 1.0, r'command topic /mdc/module_9/command is for joint_9, which this chain does not '
-                 r'have \(joint_1\.\.joint_4\): ignored'),
+        (2, 'joint_2', math.nan, r'module_2 command refused: non-finite command nan'),
+        (3, 'joint_3', math.inf, r'module_3 command refused: non-finite command inf'),
+        (3, 'joint_1', 0.5, r"module_3 command refused: expected one joint 'joint_3' with one "
+                            r"velocity, got names \['joint_1'\]"),
+        (4, 'joint_4', 1e6, r'module_4 command 1e\+06 rad/s clamped to \+-10'),
+        # stamped with state 0, long gone: an answer to an older state is never applied
+        # (module_4's clamped command above was refused so too, and that is said once a module)
+        (2, 'joint_2', 0.5, r'module_2 answer refused \(said once\): answer to state 0 \(0 s\)'),
+        (9, 'joint_9', 1.0, r'command topic /mdc/module_9/command is for joint_9, which this '
+                            r'chain does not have \(joint_1\.\.joint_4\): ignored'),
     ],
 )
-def test_a_rogue_command_is_refused_clamped_or_ignored_by_name(system, k, value, pattern):
+def test_a_rogue_command_is_refused_clamped_or_ignored_by_name(system, k, joint, value, pattern):
     publisher = system.command_pub(k)
     if k <= N:
         wait_until(lambda: publisher.get_subscription_count() >= 1, 20, 'the physics reader')
     sent = time.time()
     for _ in range(3):
-        publisher.publish(Float64(data=value))
+        publisher.publish(JointState(name=[joint], velocity=[value]))  # stamp 0: state 0
         time.sleep(0.05)
     system.logged('physics', pattern, sent, timeout=15)
     time.sleep(0.3)

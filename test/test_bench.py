@@ -82,7 +82,11 @@ def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
                 assert all(v is None for v in values), where
             else:
                 assert all(finite(v) for v in values), where
-        assert all(code is not None for code in record['exit_codes']), where
+        # every process of the run ended on SIGINT (none needed SIGTERM or SIGKILL, none
+        # failed): a node with 0, mdc-launch with its documented 130, and -SIGINT for one that
+        # was already finishing (the observer ends by itself after its result, and Python's
+        # finalisation restores SIGINT's default action)
+        assert set(record['exit_codes']) <= {0, 130, -2}, (where, record['exit_codes'])
     [engine] = document['engine']
     assert engine['n'] == 2 and finite(engine['step_ms']) and engine['step_ms'] > 0
     [core] = document['core']
@@ -133,12 +137,13 @@ def test_a_killed_module_of_a_container_goes_silent_and_the_others_answer(tmp_pa
 KILL_PROBE = """
 import json, time
 import rclpy
-from std_msgs.msg import Header, UInt32
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt32
 rclpy.init()
 node = rclpy.create_node('kill_probe', namespace='/mdc')
 counts = {str(i): 0 for i in (1, 2, 3)}
 for i in (1, 2, 3):
-    node.create_subscription(Header, f'module_{i}/heartbeat',
+    node.create_subscription(JointState, f'module_{i}/command',
                              lambda m, i=i: counts.__setitem__(str(i), counts[str(i)] + 1), 10)
 kill = node.create_publisher(UInt32, 'container/kill_module', 10)
 def spin(seconds):

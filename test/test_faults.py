@@ -18,8 +18,8 @@ from fault_helpers import (
     log_events,
     read_record,
     record,
+    replay,
     restarts,
-    xfail_if_a_restart_was_deaf,
 )
 from ros_helpers import Launch, free_domain_id
 
@@ -38,6 +38,7 @@ DETECTION_SLACK = 1.0
 """s on top of command_timeout: the watchdog period and stalls of a loaded 2-core machine (the
 measured times are recorded; docs/reliability.md reports them)."""
 ARM = ('--modules', N, '--gain', GAIN, '--tolerance', TOL, '--quiet')
+THETA0 = np.radians([-1.0, 0.0, 0.0, 0.0])
 
 
 def launch_and_wait(tmp_path, *args, timeout=150):
@@ -89,6 +90,7 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     [(brake_epoch, _, step)] = [b for b in events if b[1] == k and b[0] >= kill_epoch]
     assert not released_after(launch, k, brake_epoch)  # braked once, and for good
     spurious = assert_spurious_brakes_released(launch, events, k, kill_epoch)
+    assert step is not None
     detection, stalled = detection_time(launch.log_dir / 'physics.log', kill_epoch, brake_epoch)
     record('detection', fault='module SIGKILL', mode='lockstep', module=k, at=t_kill,
            seconds=round(detection, 4), physics_stalled_s=round(stalled, 3),
@@ -102,6 +104,13 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     assert np.ptp(theta[after, k - 1]) == 0.0  # the braked joint's angle is constant
     assert_speeds_within_limit(theta)
 
+    # lockstep is eq. 1 exactly, with the joints held that the physics braked (the dead one,
+    # and any live module it braked for a while on a loaded machine)
+    exact = replay(CHAIN, GOAL, GAIN, DT, THETA0, int(steps.max()), launch.log_dir / 'physics.log')
+    deviation = max(np.max(np.abs(theta[r] - exact[s])) for r, s in enumerate(steps))
+    print(f'module_{k} killed at t={t_kill} s, braked at state {step}; '
+          f'max |ros - eq. 1 with the logged brakes| {deviation:.3g} rad')
+    assert deviation <= 1e-6
     start = theta[steps == step][0]
     core = simulate(CHAIN, start, GOAL, GAIN, DT, tol=TOL, locked=[k - 1], max_steps=6000,
                     record_eigs=False)
@@ -109,12 +118,6 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     if core.converged:
         assert code == 0, err[-3000:]
         assert 'mdc-launch: goal reached' in out
-        shared = min(core.steps + 1, int(after.sum()))
-        deviation = np.max(np.abs(theta[after][:shared] - core.theta[:shared]))
-        print(f'module_{k} killed at t={t_kill} s, braked at state {step}: '
-              f'{core.steps} more steps to the goal, max |ros - core| {deviation:.3g} rad')
-        if not spurious:  # exact unless a slow live module was braked for a while too
-            assert deviation <= 1e-6
         assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
     else:
         assert code == 1 and 'unreachable' in out
@@ -168,7 +171,6 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
                                    '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.0,
                                    '--respawn', '--respawn-delay', 4.0, '--duration', 100)
     out, err = launch.stdout(), launch.stderr()
-    xfail_if_a_restart_was_deaf(launch)
     assert code == 0, out[-3000:] + err[-3000:]
     assert 'mdc-launch: goal reached' in out
     assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out

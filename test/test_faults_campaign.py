@@ -20,8 +20,8 @@ from fault_helpers import (
     read_record,
     record,
     releases,
+    replay,
     restarts,
-    xfail_if_a_restart_was_deaf,
 )
 from ros_helpers import Launch, free_domain_id
 
@@ -61,7 +61,6 @@ def test_campaign_of_kills_and_restarts(tmp_path):
     finally:
         launch.stop()
     out, err = launch.stdout(), launch.stderr()
-    xfail_if_a_restart_was_deaf(launch)
     assert code == 0, out[-3000:] + err[-3000:]
     assert 'mdc-launch: goal reached' in out
     assert f'faults: {KILLS} ({KILLS} scripted kills, 0 other exits), {KILLS} survived' in out
@@ -99,8 +98,12 @@ def test_campaign_of_kills_and_restarts(tmp_path):
     # any other brake (a live module late on a loaded machine) was released again
     for epoch, joint, _ in brake_events:
         assert any(r[1] == joint and r[0] > epoch for r in release_events), joint
-    final = np.linalg.norm(CHAIN.effector(theta[-1]) - GOAL)
-    assert final <= TOL or eigs[-1] == N  # the run ended at the goal, every module live
+    # the whole run is eq. 1 exactly, with the joints held that the physics braked
+    exact = replay(CHAIN, GOAL, 0.25, DT, np.radians([-1.0, 0.0, 0.0, 0.0]), int(steps.max()),
+                   physics_log)
+    assert max(np.max(np.abs(theta[r] - exact[s])) for r, s in enumerate(steps)) <= 1e-6
+    # every module live at the end: the monitor's last analysis has all n modes
+    assert eigs[eigs > 0][-1] == N
 
     spurious = len(brake_events) - KILLS
     record('campaign', seed=seed, plan=plan, faults=KILLS, survived=KILLS,

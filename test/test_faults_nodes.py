@@ -17,6 +17,7 @@ from fault_helpers import (
     log_events,
     read_record,
     record,
+    replay,
     restarts,
 )
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -24,7 +25,7 @@ from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from mdc_ros.core import Chain, simulate
+from mdc_ros.core import Chain
 
 pytestmark = pytest.mark.ros
 
@@ -97,20 +98,19 @@ def test_the_monitor_dies_control_goes_on_and_a_restarted_monitor_resumes(probe,
                    'state 400')
     finally:
         launch.stop()
-    # untouched: lockstep stayed exactly the core's run, unless a module late by command_timeout
-    # on a loaded machine was braked for a while (and then released: no joint stays braked)
+    # untouched: lockstep stayed exactly eq. 1, with the joints held that the physics braked
+    # (a module late by command_timeout on a loaded machine), each of them released again
     late = brakes(launch.log_dir / 'physics.log')
     released = log_events(launch.log_dir / 'physics.log', r'released at state')
     for epoch, joint, _ in late:
         assert any(t > epoch and text.startswith(f'joint_{joint} ') for t, _, text in released)
     states = {step_of(m): theta_of(m) for m in probe.received('/joint_states')}
     # every step the probe saw (a fast lockstep runs far past the goal before the stop)
-    core = simulate(CHAIN, THETA0, GOAL, 1.0, DT, tol=-1.0, max_steps=max(states),
-                    settle_speed=-1.0, record_eigs=False)
-    deviation = max(np.max(np.abs(theta - core.theta[k])) for k, theta in states.items())
-    print(f'monitor killed and restarted: max |ros - core| = {deviation:.3g} rad, '
+    exact = replay(CHAIN, GOAL, 1.0, DT, THETA0, max(states), launch.log_dir / 'physics.log')
+    deviation = max(np.max(np.abs(theta - exact[k])) for k, theta in states.items())
+    print(f'monitor killed and restarted: max |ros - eq. 1| = {deviation:.3g} rad, '
           f'{len(late)} late-module brake(s)')
-    assert deviation <= 1e-6 or late
+    assert deviation <= 1e-6
     assert 'monitor (pid' in launch.stderr() and 'killed by SIGKILL' in launch.stderr()
 
 
@@ -207,10 +207,15 @@ def test_a_stopped_physics_logs_its_stall_and_brakes_no_module(tmp_path, mode):
                    30, 'the physics node')
         time.sleep(3.0)  # the run under way
         pid = launch.child_pid('physics')
+        stopped = time.time()
         os.kill(pid, signal.SIGSTOP)
         time.sleep(0.6)
         os.kill(pid, signal.SIGCONT)
-        stall = wait_until(lambda: log_events(launch.log_dir / 'physics.log', r'^physics stalled'),
+        resumed = time.time()
+        # the stall logged on SIGCONT (a start-up stall, e.g. 0.33 s blocked while a module
+        # joined, may have been logged before it)
+        stall = wait_until(lambda: [e for e in log_events(launch.log_dir / 'physics.log',
+                                                          r'^physics stalled') if e[0] >= resumed],
                            10, 'the stall logged')[0][2]
         time.sleep(1.0)
     finally:
@@ -221,4 +226,8 @@ def test_a_stopped_physics_logs_its_stall_and_brakes_no_module(tmp_path, mode):
     assert match, stall
     gap, on_cpu, waiting, blocked = map(float, match.groups())
     assert 0.6 <= gap and blocked >= 0.6 - 0.05 and on_cpu + waiting < gap - 0.5
-    assert not brakes(launch.log_dir / 'physics.log'), launch.log('physics')
+    # the stall brakes nobody: no brake from the stop to a second after the physics' return
+    # (a live module late by command_timeout on a loaded machine at another time is another
+    # matter: the fault tests count those)
+    during = [b for b in brakes(launch.log_dir / 'physics.log') if stopped <= b[0] <= resumed + 1]
+    assert not during, launch.log('physics')

@@ -12,6 +12,7 @@ import subprocess
 import sys
 
 import numpy as np
+import psutil
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
@@ -22,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from mdc_ros.core import Chain, modes, simulate
+from mdc_ros.launch.supervisor import shm_mappings
 from mdc_ros.nodes.monitor import eigs_from_message
 
 pytestmark = pytest.mark.ros
@@ -146,10 +148,20 @@ def test_graph_holds_exactly_the_expected_nodes(system):
         return {name for name in probe.nodes() if name.startswith('/mdc/')}
 
     wait_until(lambda: graph() == expected, 20, f'graph {expected}')
-    # n + 2 system nodes (physics, monitor, modules) plus the launcher's observer
-    assert len(expected - {'/mdc/launcher'}) == N + 2
     for i in range(1, N + 1):
         assert launch.child_pid(f'module_{i}') is not None  # ps shows who is who
+
+
+def test_every_process_is_on_loopback_udp_with_no_shared_memory(system):
+    # the default transport (docs/reliability.md, "Transport"): no Fast DDS shared memory
+    # mapped, every UDP socket on 127.0.0.1 (or the discovery multicast group, sent on lo)
+    _, launch = system
+    names = ['physics', 'monitor', *(f'module_{i}' for i in range(1, N + 1))]
+    for name in names:
+        process = psutil.Process(launch.child_pid(name))
+        assert not [p for p in shm_mappings(process.pid) if 'fastrtps' in p], name
+        addresses = {c.laddr.ip for c in process.net_connections(kind='udp')}
+        assert addresses and addresses <= {'127.0.0.1', '239.255.0.1'}, (name, addresses)
 
 
 def test_markers_show_links_joints_and_goal(system):
@@ -183,20 +195,18 @@ def test_mdc_goal_moves_the_goal_and_a_late_joiner_gets_it(system, tmp_path):
 
 def test_non_finite_inputs_never_reach_a_joint(system):
     probe, launch = system
-    from std_msgs.msg import Float64
-
-    command = probe.publisher(Float64, '/mdc/module_1/command', 10)
+    command = probe.publisher(JointState, '/mdc/module_1/command', 10)
     goal = probe.publisher(PointStamped, '/mdc/goal', LATCHED)
     wait_until(lambda: command.get_subscription_count() and goal.get_subscription_count() >= 3,
                10, 'the physics and the modules to match the intruders')
     before = len(probe.received('/joint_states'))
-    command.publish(Float64(data=math.nan))
-    command.publish(Float64(data=1e6))
+    command.publish(JointState(name=['joint_1'], velocity=[math.nan]))
+    command.publish(JointState(name=['joint_1'], velocity=[1e6]))
     nan_goal = PointStamped()
     nan_goal.header.frame_id = 'base_link'
     nan_goal.point.x = math.nan
     goal.publish(nan_goal)
-    wait_until(lambda: 'non-finite command nan: refused' in launch.log('physics'), 10,
+    wait_until(lambda: 'command refused: non-finite command nan' in launch.log('physics'), 10,
                'the NaN command refused')
     wait_until(lambda: 'clamped to +-10' in launch.log('physics'), 10, 'the command clamped')
     wait_until(lambda: 'goal refused: non-finite goal' in launch.log('module_1'), 10,

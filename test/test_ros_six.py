@@ -12,7 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Header
 
 from mdc_ros.core import Chain, simulate
 
@@ -78,12 +78,14 @@ def test_realtime_mode_reaches_the_goal_brakes_a_stopped_module_and_reports_rate
         try:
             wait_until(lambda: 'joint_2' in probe.received('/mdc/braked')[-1].name, 10,
                        'joint_2 braked in realtime')
-            # a rogue command on the stopped module's topic does not release its brake: that
-            # takes the module's own heartbeat too
+            # a rogue command on the stopped module's topic replaying an old state's stamp does
+            # not release its brake: only an answer to a fresh state does
             releases = launch.log('physics').count('joint_2 released')  # 1: at the start
-            rogue = probe.publisher(Float64, '/mdc/module_2/command', 10)
+            rogue = probe.publisher(JointState, '/mdc/module_2/command', 10)
+            old = probe.received('/mdc/stability')[0].header.stamp  # an old state's
             for _ in range(100):
-                rogue.publish(Float64(data=0.5))
+                rogue.publish(JointState(header=Header(stamp=old), name=['joint_2'],
+                                         velocity=[0.5]))
                 time.sleep(0.01)
             assert 'joint_2' in probe.received('/mdc/braked')[-1].name
             assert launch.log('physics').count('joint_2 released') == releases
@@ -99,8 +101,10 @@ def test_realtime_mode_reaches_the_goal_brakes_a_stopped_module_and_reports_rate
     out = launch.stdout()
     print(out)
     assert 'stopped by SIGINT (realtime, 3 modules' in out
-    assert re.search(r'joint_2 braked: module_2 command is [0-9.]+ s old', launch.log('physics'))
+    assert re.search(r'joint_2 braked at state \d+: module_2 command is [0-9.]+ s old',
+                     launch.log('physics'))
     rates = re.search(r'/joint_states ([0-9.]+) Hz; module answers ([0-9., ]+) Hz', out)
     assert float(rates.group(1)) > 30.0  # 100 Hz asked for, on a loaded 2-core machine
     assert all(float(r) > 30.0 for r in rates.group(2).split(','))
-    assert 'state -> heartbeat latency: median' in out
+    assert 'state -> command latency: median' in out
+    assert 'module_2 answer refused (said once)' in launch.log('physics')

@@ -1,7 +1,7 @@
 """``mdc-bench``: rate, latency, CPU and memory of the MDC runtime against bare rclpy.
 
 Parts: ``echo``/``source`` (the bare-rclpy baseline), ``observer`` (rates and latencies from
-heartbeats), ``harness`` (processes, CPU, memory, reaping), ``scenarios`` (what is run at each n),
+commands), ``harness`` (processes, CPU, memory, reaping), ``scenarios`` (what is run at each n),
 ``core_bench`` (A + eig throughput), ``report`` (tables, targets, plot), ``cli`` (the command).
 """
 

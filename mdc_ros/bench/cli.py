@@ -28,6 +28,12 @@ from .scenarios import Settings, measure
 PROCESS_TRIO = ('baseline', 'modules-process', 'process')
 THREADS_TRIO = ('baseline-threads', 'modules-threads', 'threads')
 LOCKSTEP_TRIO = ('baseline-lockstep', 'modules-physics-lockstep', 'lockstep')
+def transport_pairs(n_realtime, n_lockstep):
+    """The runtime on both transports at one n of each mode, next to each other."""
+    return [('process', n_realtime), ('process-shm', n_realtime),
+            ('lockstep', n_lockstep), ('lockstep-shm', n_lockstep)]
+
+
 HOLD_HZ = 95.0
 """A realtime system holds its 100 Hz target at this rate (the issue's 95 %)."""
 
@@ -38,7 +44,8 @@ PLANS = {
     'quick': {
         'realtime': [*[(s, n) for n in (6, 12) for s in ('baseline', 'process')],
                      *[(s, 24) for s in ('baseline-threads', 'threads')],
-                     *[(s, 3) for s in LOCKSTEP_TRIO]],
+                     *[(s, 3) for s in LOCKSTEP_TRIO],
+                     *transport_pairs(6, 3)],
         'extend': {},
         'core': [3, 6, 24],
         'engine': [3, 24],
@@ -51,6 +58,7 @@ PLANS = {
             *[('modules-physics', n) for n in (12, 24)],
             *[(s, n) for n in (6, 24, 64, 128) for s in THREADS_TRIO],
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
+            *transport_pairs(6, 3), *transport_pairs(24, 12),
         ],
         'extend': {('process', 24): [(s, 48) for s in PROCESS_TRIO],
                    ('modules-physics', 24): [('modules-physics', 48)]},

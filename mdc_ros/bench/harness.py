@@ -1,9 +1,9 @@
 """Start a ROS system, watch it with the observer, measure its processes, and reap everything.
 
-Every process runs with a random ``ROS_DOMAIN_ID`` (1..101) and
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so that runs do not see each other or anything else
-on the machine. Processes are stopped by pid (SIGINT, then SIGTERM, then SIGKILL) and always
-waited for, whatever happened.
+Every process runs with a random ``ROS_DOMAIN_ID`` (1..101) on loopback UDP (the runtime's
+default transport), so that runs do not see each other or anything else on the machine.
+Processes are stopped by pid (SIGINT, then SIGTERM, then SIGKILL: the launcher's
+``stop_processes``) and always waited for, whatever happened.
 """
 
 import json
@@ -13,18 +13,28 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import psutil
 
+from ..launch.supervisor import stop_processes, transport_env
 
-def ros_env(domain_id):
-    """The environment of every ROS process of one run."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy, conflicts with the range
-    env['PYTHONUNBUFFERED'] = '1'
+_profile_dir = None
+
+
+def ros_env(domain_id, profile_dir=None):
+    """The environment of every ROS process of one run: its domain, and the runtime's default
+    transport (loopback UDP, no shared memory; its profile is written into ``profile_dir``, by
+    default a temporary folder of this process)."""
+    global _profile_dir
+    if profile_dir is None:
+        _profile_dir = _profile_dir or tempfile.mkdtemp(prefix='mdc-bench-dds-')
+        profile_dir = _profile_dir
+    env = transport_env(os.environ, 'udp', profile_dir)
+    env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
     return env
 
 
@@ -94,33 +104,12 @@ class ProcessGroup:
                 pass
         return found
 
-    def stop(self, grace=5.0):
-        """SIGINT every process (children first), then SIGTERM/SIGKILL; wait for all."""
-        tree = self.descendants()
-        started = {p.pid for p in self.procs}
-        orphans = [p for p in tree if p.pid not in started]
-        for proc in reversed(self.procs):
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for sig in (signal.SIGTERM, signal.SIGKILL):
-            deadline = time.monotonic() + grace
-            for proc in self.procs:
-                try:
-                    proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    proc.send_signal(sig)
-        for proc in self.procs:
-            proc.wait()
-        # children of a launcher that did not reap them: stop them by pid too
-        for child in orphans:
-            try:
-                child.send_signal(signal.SIGINT)
-                child.wait(timeout=grace)
-            except psutil.TimeoutExpired:
-                child.kill()
-                child.wait(timeout=grace)
-            except psutil.NoSuchProcess:
-                pass
+    def stop(self):
+        """Stop every process started here and the children they left (a launcher's), by pid,
+        with ``launch.supervisor.stop_processes``; their return codes, in start order."""
+        orphans = [p.pid for p in self.descendants() if p.pid not in {q.pid for q in self.procs}]
+        stop_processes(list(reversed(self.procs)))
+        stop_processes(orphans)  # children of a launcher that did not reap them
         self.log.close()
         return [p.returncode for p in self.procs]
 

@@ -1,13 +1,13 @@
-"""The bench observer: achieved rate and state->command latency of modules, from their heartbeats.
+"""The bench observer: achieved rate and state->command latency of modules, from their commands.
 
 Run in its own process next to the system being measured. It subscribes to
-``/mdc/module_<i>/heartbeat`` of the modules it is told to watch and to ``/joint_states``, and
-reads the DDS message info of every sample:
+``/mdc/module_<i>/command`` (stamped with the state each answers) of the modules it is told to
+watch and to ``/joint_states``, and reads the DDS message info of every sample:
 
-- rate: the publisher's sequence number advances by one per heartbeat, so the rate of module i
+- rate: the publisher's sequence number advances by one per command, so the rate of module i
   is (sequence numbers advanced over the window) / window, which stays right even if this
   observer drops samples under load;
-- latency: the heartbeat's stamp is the stamp of the joint state it answered, and the DDS
+- latency: the command's stamp is the stamp of the joint state it answered, and the DDS
   source timestamp is the instant the module published it, so
   ``publish latency = source_timestamp - stamp`` is state->command time measured on the modules'
   side (no observer queueing in it); ``receive latency = received_timestamp - stamp`` adds the
@@ -28,13 +28,12 @@ import time
 import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from ..nodes import qos
 from ..nodes.executors import EXECUTORS, make_executor
 
 PUBLISHED_KEPT = 2000
-"""States whose publish time is kept to match heartbeats against (20 s at 100 Hz)."""
+"""States whose publish time is kept to match commands against (20 s at 100 Hz)."""
 
 
 class Stream:
@@ -84,7 +83,7 @@ class Stream:
 
 
 class Observer(Node):
-    """Watch the heartbeats of modules ``indices`` and the joint states."""
+    """Watch the commands of modules ``indices`` and the joint states."""
 
     def __init__(self, indices):
         super().__init__('bench_observer', namespace='/mdc')
@@ -93,8 +92,8 @@ class Observer(Node):
         self.states = Stream()
         for i, stream in self.modules.items():
             self.create_subscription(
-                Header, qos.heartbeat_topic(i),
-                lambda msg, info, s=stream: s.on_sample(msg.stamp, info), qos.HEARTBEAT,
+                JointState, qos.command_topic(i),
+                lambda msg, info, s=stream: s.on_sample(msg.header.stamp, info), qos.COMMAND,
             )
         self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
 

@@ -21,7 +21,7 @@ def figure(record, name):
     if record is None or 'rate_hz' not in record:
         return None
     if name == 'rate':  # the slowest watched module (lockstep: the state rate = steps/s)
-        if record['system'].endswith('lockstep'):
+        if 'lockstep' in record['system']:
             return record.get('state_rate_hz')
         return record.get('rate_hz', {}).get('min')
     if name in ('p50', 'p99'):
@@ -164,6 +164,28 @@ def lockstep_table(results):
     return '\n'.join(lines)
 
 
+def transport_table(results):
+    """The runtime on loopback UDP (its default) and on shared memory, run after each other."""
+    lines = ['| system | n | transport | rate Hz (slowest) or steps/s | p50 ms | p99 ms | '
+             'CPU %/module | CPU % all processes |', '|---|---|---|---|---|---|---|---|']
+    runs = [r for r in results['scenarios']
+            if r['system'] in ('process-shm', 'lockstep-shm')]
+    for shm in runs:
+        system = shm['system'].removesuffix('-shm')
+        pair = [r for r in results['scenarios'] if r['system'] == system and r['n'] == shm['n']]
+        for rec, transport in ((pair[-1] if pair else None, 'udp'), (shm, 'shm')):
+            if rec is None or 'rate_hz' not in rec:
+                continue
+            latency = rec['latency_ms']['turnaround' if system == 'lockstep' else 'publish']
+            cpu = rec['cpu_percent']
+            total = sum(v for k, v in cpu.items() if k not in ('per_module', 'per_process')
+                        and v is not None)
+            lines.append(f"| {system} | {rec['n']} | {transport} | {_cell(figure(rec, 'rate'))} | "
+                         f"{_cell(latency.get('p50'), 2)} | {_cell(latency.get('p99'), 2)} | "
+                         f"{_cell(cpu.get('per_module'))} | {_cell(total, 0)} |")
+    return '\n'.join(lines)
+
+
 def core_table(results):
     lines = ['| n | single /s | numpy eigvals /s | ratio | vectorised /s | numpy eigvals '
              'batched /s | ratio |', '|---|---|---|---|---|---|---|']
@@ -220,9 +242,9 @@ def markdown(results):
         f"Window {results['settings']['window']:g} s after {results['settings']['warmup']:g} s "
         f"warm-up; {results['wall_s']:.0f} s in all.",
         '',
-        'Rates are those of the slowest watched module (heartbeat sequence numbers over the '
+        'Rates are those of the slowest watched module (command sequence numbers over the '
         'window); latencies are state -> command, from the joint state stamp to the '
-        "module's publish time (DDS source timestamp of the heartbeat). Ratios are MDC / "
+        "module's publish time (DDS source timestamp of the command). Ratios are MDC / "
         'baseline of the same n in the same run.',
         '',
         '## Targets',
@@ -236,6 +258,14 @@ def markdown(results):
         '## Threads mode (every module a node in one process, one executor)',
         '',
         realtime_table(results, 'threads'),
+        '',
+        '## Transport: loopback UDP (the default) against shared memory',
+        '',
+        'Each pair ran one after the other on the same machine. Lockstep latencies are the '
+        'module turnaround (state published -> command published); realtime ones state stamp -> '
+        'command published.',
+        '',
+        transport_table(results),
         '',
         '## Lockstep throughput',
         '',

@@ -1,6 +1,6 @@
 """The measured systems: the bare-rclpy baseline and the MDC runtime, each at one n.
 
-A scenario starts its processes with ``start(group, n)``, the observer watches the heartbeats
+A scenario starts its processes with ``start(group, n)``, the observer watches the commands
 of up to ``nodes.common.WATCHED`` modules, and ``measure`` turns what it saw into one flat
 record (rates in Hz, latencies in ms, CPU in % of one core, memory in MB). Which started
 process is what is told by its command line (``ROLES``), so a launcher's children are found and
@@ -10,7 +10,9 @@ measured too.
 - ``baseline-threads``: the same source and one ``bench.echo`` process hosting n echo nodes;
 - ``baseline-lockstep``: the source in lockstep with n echo processes;
 - ``process`` / ``threads`` / ``lockstep``: ``mdc-launch`` (physics, monitor, modules) in realtime
-  with one process per module, in realtime with every module in one container, and in lockstep;
+  with one process per module, in realtime with every module in one container, and in lockstep,
+  on its default transport (loopback UDP, no shared memory); ``process-shm`` and ``lockstep-shm``
+  the same with ``--transport shm`` (Fast DDS shared memory), the cost of the transport choice;
 - ``modules-process`` / ``modules-threads``: the MDC module nodes alone (one process each, or one
   container) fed by the bare source instead of the physics node, which tells the modules' limit
   from the physics node's;
@@ -119,12 +121,14 @@ def start_modules(group, n, settings, threads=False, physics=None, mode='realtim
                                       *module_params(n, mode)))
 
 
-def start_runtime(group, n, settings, mode='realtime', isolation='process', domain_id=0):
+def start_runtime(group, n, settings, mode='realtime', isolation='process', domain_id=0,
+                  transport='udp'):
     isolation_args = [] if isolation == 'process' else ['--isolation', isolation]
     group.start(python_module(
         'mdc_ros.launch', '--modules', n, '--mode', mode, *isolation_args,
         '--state-rate', STATE_RATE, '--domain-id', domain_id, '--keep-running', '--quiet',
-        '--duration', 3600, '--log-dir', settings.log_dir / f'launch-{mode}-{isolation}-{n}',
+        '--duration', 3600, '--transport', transport,
+        '--log-dir', settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{n}',
     ))
 
 
@@ -140,13 +144,16 @@ SYSTEMS = {
     'process': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d),
     'threads': lambda g, n, s, d: start_runtime(g, n, s, isolation='threads', domain_id=d),
     'lockstep': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d),
+    'process-shm': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d, transport='shm'),
+    'lockstep-shm': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
+                                                     transport='shm'),
 }
 
 
 PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
-                   'lockstep')
+                   'lockstep', 'process-shm', 'lockstep-shm')
 """The systems that run the PyBullet physics node (and so its size limit)."""
-SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep')
+SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep', 'lockstep-shm')
 """The systems whose states are stamped with sim time: no wall-clock latency from the stamps."""
 
 
@@ -165,7 +172,8 @@ def measure(system, n, settings, progress=print):
     """Run ``system`` with ``n`` modules, measure one window, stop it; return one record."""
     domain_id = random_domain()
     settings.log_dir.mkdir(parents=True, exist_ok=True)
-    group = ProcessGroup(ros_env(domain_id), settings.log_dir / f'{system}-{n}.log')
+    group = ProcessGroup(ros_env(domain_id, settings.log_dir),
+                         settings.log_dir / f'{system}-{n}.log')
     watched = watched_modules(n)
     record = {'system': system, 'n': n, 'domain_id': domain_id, 'observed': watched}
     started = time.monotonic()

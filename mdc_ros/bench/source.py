@@ -2,7 +2,7 @@
 
 - realtime: a timer publishes a sensor_msgs/JointState (``joint_1`` .. ``joint_n``, stamped with
   the wall clock) every ``1 / rate`` s, as the physics node does in realtime mode;
-- lockstep: it publishes the next state as soon as every module's heartbeat has answered the
+- lockstep: it publishes the next state as soon as every module's command has answered the
   current one (the ceiling of the runtime's lockstep).
 
 It also latches a goal on ``/mdc/goal`` so that module nodes driven by it compute their law.
@@ -13,7 +13,6 @@ import argparse
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from ..nodes import qos
 from ..nodes.executors import EXECUTORS, run_nodes
@@ -37,7 +36,7 @@ class StateSource(Node):
         if lockstep:
             for i in range(1, n + 1):
                 self.create_subscription(
-                    Header, qos.heartbeat_topic(i), self.on_heartbeat, qos.HEARTBEAT
+                    JointState, qos.command_topic(i), self.on_command, qos.COMMAND
                 )
             # sends the first state, and resends if a step was lost before everyone listened
             self.checked_steps = -1
@@ -51,10 +50,10 @@ class StateSource(Node):
         self.steps += 1
         self.state_pub.publish(self.state)
 
-    def on_heartbeat(self, msg):
-        if msg.stamp != self.state.header.stamp:
+    def on_command(self, msg):
+        if msg.header.stamp != self.state.header.stamp:
             return
-        self.answered.add(msg.frame_id)
+        self.answered.add(msg.name[0])
         if len(self.answered) == self.n:
             self.publish()
 

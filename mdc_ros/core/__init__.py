@@ -14,6 +14,7 @@ from .equilibria import (
     equilibrium_type,
     goal_configurations,
 )
+from .goal import goal_reached, settled
 from .kinematics import Chain, bearing, perp
 from .law import (
     DEGENERATE_DISTANCE,
@@ -49,12 +50,14 @@ __all__ = [
     'equilibria',
     'equilibrium_type',
     'goal_configurations',
+    'goal_reached',
     'mdc_error',
     'mdc_field',
     'mdc_step',
     'modes',
     'perp',
     'reduced_matrix',
+    'settled',
     'simulate',
     'sort_order',
     'stable_gain_dt',

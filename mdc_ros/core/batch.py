@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .goal import goal_reached, settled
 from .law import check_goal, mdc_field
 from .modes import _live_joints
 from .simulate import run_settings
@@ -129,10 +130,10 @@ def simulate_batch(
             break
         current = theta[running]
         distance = np.linalg.norm(chain.effector(current) - goal[running], axis=-1)
-        arrived = distance <= tol
+        arrived = goal_reached(distance, tol)
         mask = moving[running] if moving.ndim == 2 else moving
         velocity = mask * mdc_field(chain, current, goal[running], gain)
-        still = ~arrived & (np.max(np.abs(velocity), axis=-1) < settle_speed)
+        still = ~arrived & settled(velocity, settle_speed)
         reason[running[arrived]] = 'converged'
         reason[running[still]] = 'settled'
         going = ~(arrived | still)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import positive_scalar
+from .goal import goal_reached, settled
 from .law import check_goal, mdc_field
 from .modes import _live_joints, classify, eigenvalues
 
@@ -146,13 +147,13 @@ def simulate(
     reason = 'horizon'
     for step in range(max_steps + 1):
         distance = np.linalg.norm(chain.effector(theta) - goal)
-        if distance <= tol:
+        if goal_reached(distance, tol):
             reason = 'converged'
             break
         if step == max_steps:
             break
         velocity = moving * mdc_field(chain, theta, goal, gain)
-        if np.max(np.abs(velocity)) < settle_speed:
+        if settled(velocity, settle_speed):
             reason = 'settled'
             break
         theta = theta + dt * velocity

@@ -7,13 +7,13 @@ import numpy as np
 from ..core.reach import at_base
 
 WATCHED = 4
-"""How many modules an observer (the launcher, the bench) watches the heartbeats of."""
+"""How many modules an observer (the launcher, the bench) watches the commands of."""
 
 
 def watched_modules(n, limit=WATCHED):
     """Up to ``limit`` module indices of 1..n, evenly spread, first and last included.
 
-    Watching every module's heartbeat costs an observer n subscriptions and 100 n messages/s in
+    Watching every module's commands costs an observer n subscriptions and 100 n messages/s in
     realtime (35-50 % of a core at n = 24 here); a few spread over the chain tell the rates.
     """
     if n <= limit:
@@ -33,6 +33,18 @@ def theta_by_name(msg, names):
     if not np.all(np.isfinite(theta)):
         return None, f'non-finite positions {theta.tolist()}'
     return theta, None
+
+
+def command_of(msg, joint):
+    """The command (rad/s) of a one-joint sensor_msgs/JointState for ``joint``, or a reason it
+    is unusable: ``(value, None)`` or ``(None, reason)``."""
+    if list(msg.name) != [joint] or len(msg.velocity) != 1:
+        return None, (f'expected one joint {joint!r} with one velocity, got names '
+                      f'{list(msg.name)} and {len(msg.velocity)} velocities')
+    value = msg.velocity[0]
+    if not math.isfinite(value):
+        return None, f'non-finite command {value}'
+    return float(value), None
 
 
 def goal_of(msg, chain=None):

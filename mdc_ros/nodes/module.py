@@ -2,29 +2,33 @@
 
 It reads the chain's joint states by name and the goal, computes its own error with the core's
 per-module law (``core.scalar_view.ScalarView``, ``core.view.module_error`` in scalar arithmetic)
-and publishes ``command = gain * error`` (rad/s) on ``/mdc/module_<i>/command``. After every
-command it publishes a heartbeat on ``/mdc/module_<i>/heartbeat`` (std_msgs/Header: stamp = the
-stamp of the JointState it answered, frame_id = its node name): the physics node's lockstep waits
-for it, and it tells anyone how fresh a module's answer is.
+and publishes ``command = gain * error`` (rad/s) on ``/mdc/module_<i>/command``: a one-joint
+sensor_msgs/JointState (``name = [joint_<i>]``, ``velocity = [command]``) whose ``header.stamp``
+is the stamp of the joint state it answers. That one message is the answer and its proof: the
+physics' lockstep waits for it, and it tells anyone how fresh a module's answer is.
 
 The loop is event-driven in both modes: every joint state is answered inside its callback (no
 timer, no polling), so in realtime the command rate is the physics node's state rate and the
 state->command latency is one callback. The callback is lean, because at 100 Hz and tens of
 modules on two cores it is the whole budget: the joint order of the states is looked up once
 per name layout (not per message), the law is scalar arithmetic on the few floats it needs, and
-the two outgoing messages are allocated once. ``main`` spins the node on rclpy's EventsExecutor
+the outgoing message is allocated once. ``main`` spins the node on rclpy's EventsExecutor
 (``nodes.executors``), about a third of the SingleThreadedExecutor's CPU per message here.
 
 Nothing it does not trust reaches a command: malformed joint states and non-finite goals are
-skipped with a log line; without a goal the module commands 0 (hold).
+skipped with a log line. Without a goal a module does not answer at all (it has no law to
+compute: an answer of 0 would be a command the law never gave, and a restarted module once so
+held its joint for a second before the latched goal arrived, which broke lockstep's eq. 1); its
+joint stays held until it answers.
 
-Faults. A joint state older than the last one answered is skipped as stale (unless the physics
-has been silent for ``command_timeout``: then it restarted and its clock with it); in realtime
-so is one older than ``command_timeout``. When no joint state has arrived for two
-``command_timeout`` the module says once that the physics is gone and sends nothing until states
-come back; it does not spin meanwhile (a 10 Hz check in a thread of its own, ``SilenceWatch``,
-nothing else). A goal at the base is refused (module 1 could never see it); a goal on this
-module's own joint leaves it without a view: it holds and says so.
+Faults. Which states it answers, and when the physics counts as gone, are the protocol's rules
+(``mdc_ros.protocol.module.StateGate``): a joint state older than the last one answered is
+skipped as stale (unless the physics has been silent for ``command_timeout``: then it restarted
+and its clock with it); in realtime so is one older than ``command_timeout``. When no joint
+state has arrived for two ``command_timeout`` the module says once that the physics is gone and
+sends nothing until states come back; it does not spin meanwhile (a 10 Hz check in a thread of
+its own, ``SilenceWatch``, nothing else). A goal at the base is refused (module 1 could never
+see it); a goal on this module's own joint leaves it without a view: it holds and says so.
 """
 
 import math
@@ -35,20 +39,18 @@ import weakref
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Header
 
 from ..core import Chain
 from ..core.reach import joints_at
 from ..core.scalar_view import ScalarView
+from ..protocol import StateGate
 from . import params, qos
 from .common import goal_of, stamp_seconds, theta_by_name
 from .executors import ends_quietly_at_shutdown, run_nodes
 
 PHYSICS_CHECK_PERIOD = 0.1
 """s between two checks that joint states still arrive (the physics is alive)."""
-PHYSICS_SILENCE = 2.0
-"""command_timeouts without a joint state before the physics counts as gone (in lockstep a
-physics with every joint braked steps once per command_timeout: that is not silence)."""
 
 
 class SilenceWatch:
@@ -117,18 +119,13 @@ class ModuleNode(Node):
         self.view = ScalarView(self.chain, self.index)
         self.layout = None  # the joint names of the last usable state, as sent
         self.order = None  # where joint_1 .. joint_n sit in that layout
-        self.command_msg = Float64()
-        self.heartbeat_msg = Header(frame_id=self.get_name())
+        self.command_msg = JointState(header=Header(frame_id=qos.BASE_FRAME),
+                                      name=[self.names[self.index - 1]], velocity=[0.0])
         self.warned = set()
-        self.stamp = None  # stamp of the last joint state answered
-        self.state_arrival = None  # monotonic time it arrived
-        self.physics_lost = False
-        self.silence_lock = threading.Lock()  # physics_lost and state_arrival, see check_physics
+        self.gate = StateGate(self.config.command_timeout, self.config.mode == 'realtime')
+        self.silence_lock = threading.Lock()  # the gate, against SilenceWatch's thread
         self.command_pub = self.create_publisher(
-            Float64, qos.command_topic(self.index), qos.COMMAND
-        )
-        self.heartbeat_pub = self.create_publisher(
-            Header, qos.heartbeat_topic(self.index), qos.HEARTBEAT
+            JointState, qos.command_topic(self.index), qos.COMMAND
         )
         self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
                                  qos.state_reader(self.config.mode))
@@ -173,64 +170,41 @@ class ModuleNode(Node):
         if not all(map(math.isfinite, theta)):
             self.skip(f'non-finite positions {theta}')
             return
-        now = time.monotonic()
-        stale = self.stale_reason(msg.header.stamp, now)
-        if stale:
-            key, reason = stale
-            self.warn_once(key, f'joint state skipped: {reason}')
-            return
+        stamp = stamp_seconds(msg.header.stamp)
+        age = 0.0
+        if self.gate.realtime:
+            age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
         with self.silence_lock:  # against SilenceWatch's thread (check_physics)
-            lost, silent_for = self.physics_lost, now - (self.state_arrival or now)
-            self.stamp, self.state_arrival, self.physics_lost = msg.header.stamp, now, False
-        if lost:
-            self.get_logger().info(f'joint states resume after {silent_for:.2f} s: commanding '
-                                   'again')
+            gate = self.gate.on_state(stamp, time.monotonic(), age)
+        if not gate.answer:
+            self.warn_once(gate.key, f'joint state skipped: {gate.skipped}')
+            return
+        if gate.resumed_after is not None:
+            self.get_logger().info(f'joint states resume after {gate.resumed_after:.2f} s: '
+                                   'commanding again')
         self.answer(theta, msg.header.stamp)
-
-    def stale_reason(self, stamp, now):
-        """``(log key, reason)`` when a joint state stamped ``stamp`` is stale, else None.
-
-        Each out-of-order stamp is named once; late states (realtime) once in all, since a
-        loaded machine delivers them late again and again.
-        """
-        if self.stamp is None:
-            return None
-        t, last = stamp_seconds(stamp), stamp_seconds(self.stamp)
-        silent = now - self.state_arrival > self.config.command_timeout
-        if t < last and not silent:  # after a silence the physics restarted, clock and all
-            return ('stale', t), (f'stamped {t:.9g} s, older than the last one answered '
-                                  f'({last:.9g} s)')
-        if self.config.mode == 'realtime':
-            age = stamp_seconds(self.get_clock().now().to_msg()) - t
-            if age > self.config.command_timeout:
-                return ('late',), (f'stamped {t:.9g} s, {age:.3g} s old (command_timeout '
-                                   f'{self.config.command_timeout:g} s)')
-        return None
 
     def check_physics(self):
         # under the lock: a state arriving meanwhile either comes first (no silence) or sees the
-        # flag set and says the states resume; never both a fresh state and a second "gone"
+        # outage and says the states resume; never both a fresh state and a second "gone"
         with self.silence_lock:
-            if self.state_arrival is None or self.physics_lost:
-                return
-            silence = time.monotonic() - self.state_arrival
-            if silence <= PHYSICS_SILENCE * self.config.command_timeout:
-                return
-            self.physics_lost = True
-        self.get_logger().warn(
-            f'no joint state for {silence:.2f} s (command_timeout '
-            f'{self.config.command_timeout:g} s): physics gone? no commands until it returns'
-        )
+            silence = self.gate.check(time.monotonic())
+        if silence is not None:
+            self.get_logger().warn(
+                f'no joint state for {silence:.2f} s (command_timeout '
+                f'{self.config.command_timeout:g} s): physics gone? no commands until it returns'
+            )
 
     def destroy_node(self):
         SilenceWatch.remove(self)
         super().destroy_node()
 
     def command(self, theta):
-        """gain * this module's view error at ``theta`` (n floats, rad), rad/s (0 = hold)."""
+        """gain * this module's view error at ``theta`` (n floats, rad), rad/s (0 = hold), or
+        None without a goal (no answer)."""
         if self.goal is None:
-            self.warn_once('goal', 'no goal yet: holding (command 0)')
-            return 0.0
+            self.warn_once('goal', 'no goal yet: not answering (the joint stays held)')
+            return None
         error = self.view.error(theta, self.goal[0], self.goal[1])
         if error == 0.0 and self.index in joints_at(self.chain, theta, self.goal):
             x, y = self.goal
@@ -240,13 +214,14 @@ class ModuleNode(Node):
 
     def answer(self, theta, stamp):
         command = self.command(theta)
+        if command is None:
+            return
         if not math.isfinite(command):  # cannot happen with validated inputs; never send it
             self.warn_once('nan', f'non-finite command {command} not sent')
             return
-        self.command_msg.data = command
+        self.command_msg.header.stamp = stamp
+        self.command_msg.velocity[0] = command
         self.command_pub.publish(self.command_msg)
-        self.heartbeat_msg.stamp = stamp
-        self.heartbeat_pub.publish(self.heartbeat_msg)
 
 
 def main(args=None):

@@ -23,7 +23,8 @@ cores an analysis of every state at 100 Hz took the CPU the modules needed at n 
 
 Degradation. The summary also says whether the goal is still reachable with the braked joints
 held (``reachable``, from ``core.reach``: the annulus the live joints can still cover) and whether
-the arm has ``settled`` (no live joint's law speed above ``SETTLED_SPEED``). An unreachable
+the arm has ``settled`` (no live joint's law speed above ``SETTLED_SPEED``; never with every
+joint braked, which is a fault state and says so: ``every joint braked``). An unreachable
 goal turns the summary WARN with a message starting ``unreachable``, logged once per goal and set
 of braked joints; so is the moment the arm settles short of it.
 """
@@ -37,7 +38,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..core import Chain, mdc_error, modes
+from ..core import Chain, goal_reached, mdc_error, modes, settled
 from ..core.reach import joints_at, workspace
 from . import params, qos
 from .common import goal_of, theta_by_name
@@ -135,13 +136,13 @@ class MonitorNode(Node):
         c = self.config
         summary = dict(
             distance=f'{distance:.6g}',
-            goal_reached=distance <= c.goal_tolerance,
+            goal_reached=bool(goal_reached(distance, c.goal_tolerance)),
             locked=','.join(self.names[k] for k in self.locked) or 'none',
             live=self.chain.n - len(self.locked),
             gain_dt=f'{c.gain * c.dt:.6g}',
         )
         reach = self.reach_status(theta, distance)
-        summary.update(reachable=reach is None, settled=self.settled(theta))
+        summary.update(reachable=reach is None, settled=self.is_settled(theta))
         if len(self.locked) == self.chain.n:
             self.publish_status(header, DiagnosticStatus.WARN, 'every joint braked', summary)
             return
@@ -212,17 +213,18 @@ class MonitorNode(Node):
         if key not in self.skipped:
             self.skipped.add(key)
             self.get_logger().warn(text)
-        if self.settled(theta) and key + ('settled',) not in self.skipped:
+        if self.is_settled(theta) and key + ('settled',) not in self.skipped:
             self.skipped.add(key + ('settled',))
             self.get_logger().warn(f'settled {distance:.4g} from the unreachable goal ({x:g}, '
                                    f'{y:g}) with {locked} locked')
         return text
 
-    def settled(self, theta):
-        """True when no live joint's law speed ``gain * |error|`` reaches ``SETTLED_SPEED``."""
+    def is_settled(self, theta):
+        """True when no live joint's law speed ``gain * |error|`` reaches ``SETTLED_SPEED``
+        (``core.settled``: never with no live joint)."""
         live = [k for k in range(self.chain.n) if k not in self.locked]
-        speeds = self.config.gain * np.abs(mdc_error(self.chain, theta, self.goal))[live]
-        return bool(np.all(speeds < SETTLED_SPEED))
+        speeds = self.config.gain * mdc_error(self.chain, theta, self.goal)[live]
+        return bool(settled(speeds, SETTLED_SPEED))
 
     def publish_status(self, header, level, message, summary, per_mode=()):
         status = DiagnosticStatus(level=level, name='mdc: stability', hardware_id='mdc',

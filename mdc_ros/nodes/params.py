@@ -117,6 +117,9 @@ TABLE = {
         Param('gui', False, 'open the PyBullet GUI instead of the headless engine'),
         Param('startup_timeout', 30.0, 'lockstep: wait this long for every module, s',
               0.0, 3600.0),
+        Param('join_timeout', 10.0, 'lockstep: a module not heard from since the physics '
+              'started may take this long to answer its first state before its joint is '
+              'braked, s', 1e-3, 3600.0),
         Param('wait_for', '', 'lockstep: comma-separated names of nodes (besides the modules) '
               'whose /joint_states subscription must be matched before state 0'),
         Param('marker_rate', 10.0, 'rate of /mdc/markers, Hz of (sim) time', 0.1, 1000.0),
@@ -134,7 +137,8 @@ SHARED = ('n_modules', 'lengths', 'gain', 'dt', 'mode', 'command_timeout', 'goal
 MODULE = SHARED + ('index',)
 PHYSICS = SHARED + (
     'initial', 'goal', 'state_rate', 'substeps', 'max_joint_speed', 'max_joint_force',
-    'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout', 'marker_rate', 'wait_for',
+    'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout', 'join_timeout',
+    'marker_rate', 'wait_for',
 )
 MONITOR = SHARED + ('classify_tol', 'motion_tol', 'analysis_rate')
 

@@ -7,27 +7,33 @@ joints on ``/mdc/braked`` and, in lockstep, ``/clock``. It also keeps the goal: 
 ``goal`` parameter on ``/mdc/goal`` (transient local) and re-publishes any valid new goal it hears
 there, so a late joiner always gets the current one.
 
+Each module answers a state with one command: a one-joint sensor_msgs/JointState on
+``/mdc/module_<i>/command`` (``velocity`` rad/s) stamped with the state it answers. The decisions
+are the protocol's (``mdc_ros.protocol.watchdog``): this node feeds it the answers and its
+timer's ticks, and carries out what it returns (brake, release, step, publish).
+
 lockstep (default). The physics publishes state k stamped ``k * dt`` (sim time, also on
-``/clock``) and advances only when every live module has answered it: a heartbeat stamped with
-state k and a command received since state k was published. A module that has not answered
-within ``command_timeout`` (wall time) is braked and no longer waited for, until its heartbeat
-is heard again: then the next state waits for it (up to ``command_timeout``), and its answer
-releases it. With every module braked, the watchdog steps the held arm once per
-``command_timeout``. Because a velocity motor does not integrate exactly, each step drives
-the motors and steps the engine, then pins the joints to eq. 1, ``theta + dt * command``
-(``ChainWorld.step_exact``); the engine's gap is tracked and logged at shutdown. Before step 0 it
-waits (up to ``startup_timeout``) until every module's command, heartbeat and state endpoints,
-and the /joint_states readers of the nodes named in ``wait_for`` (the launcher passes
-``monitor,launcher``), are matched, so that none of them misses state 0.
+``/clock``) and advances only when every waited-for module has answered it with a command
+stamped k (``Lockstep``); an answer to an older state is never applied. A live module that has
+not answered within ``command_timeout`` (wall time) is braked and no longer waited for, until
+it is heard again: then the next state waits for it, and its answer releases it. A module not
+heard from since this physics started is *joining*, not dead: the barrier waits up to
+``join_timeout`` for its first answer and sends the state again every ``command_timeout``
+meanwhile. With every module braked, the held arm steps once per ``command_timeout``. Because a
+velocity motor does not integrate exactly, each step drives the motors and steps the engine,
+then pins the joints to eq. 1, ``theta + dt * command`` (``ChainWorld.step_exact``); the
+engine's gap is tracked and logged at shutdown. Before state 0 it waits (up to
+``startup_timeout``) until every module's command and state endpoints, and the /joint_states
+readers of the nodes named in ``wait_for`` (the launcher passes ``monitor,launcher``), are
+matched.
 
 realtime. A timer at ``state_rate`` steps the engine with the velocity motors by the wall time
-elapsed since the previous tick and publishes the state stamped with the wall clock; the
-watchdog brakes a joint whose last command is older than ``command_timeout``; a fresh command
-and a heartbeat heard since the brake release it (a command alone, e.g. from a rogue publisher,
-does not). The physics subscribes to a module's heartbeat only while its joint is braked: a
-running arm costs it n subscriptions and n messages per state fewer (6 % of a core at n = 24).
-It reads commands keep-last-1 (``qos.LATEST``): only a module's newest command counts. Achieved
-rates are logged at shutdown.
+elapsed since the previous tick and publishes the state stamped with the wall clock
+(``Realtime``): a joint is held until its module's first fresh command, and braked when its
+last command is older than ``command_timeout``; a command answering a state older than
+``command_timeout``, or not newer than the last applied one, is refused (so a rogue publisher
+replaying old stamps releases nothing). Commands are read keep-last-1 (``qos.LATEST``).
+Achieved rates are logged at shutdown.
 
 Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases):
 a killed module is braked ``command_timeout`` after its last answer, in both modes, and a
@@ -35,9 +41,9 @@ braked joint stays braked until its module answers again. A stall of the physics
 tick late by more than ``STALL``) sends no state, so no module is judged by it: each gets
 ``command_timeout`` from the physics' return; a stall longer than ``command_timeout`` is logged
 with the thread's scheduler account (on a CPU, waiting for one, blocked). A goal at the base is
-refused (the current one is kept), a goal out of reach is taken and reported, and a command topic
-for a joint the chain does not have (``module_<k>/command``, k > n) is named once in the log and
-ignored.
+refused (the current one is kept), a goal out of reach is taken and reported, a malformed or
+non-finite command is refused and named once, and a command topic for a joint the chain does
+not have (``module_<k>/command``, k > n) is named once in the log and ignored.
 """
 
 import math
@@ -53,25 +59,21 @@ from geometry_msgs.msg import Point, PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Float64, Header
+from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ..protocol import Advance, Brake, Lockstep, Publish, Realtime, Refused, Release, Stalled
 from ..sim import ChainWorld
 from . import params, qos
-from .common import goal_of, stamp_key, stamp_seconds
+from .common import command_of, goal_of, stamp_key, stamp_seconds
 from .executors import ends_quietly_at_shutdown, run_nodes
 
 ROGUE_CHECK_PERIOD = 1.0
 """s between two looks at the graph for command topics of joints that do not exist."""
 COMMAND_TOPIC = re.compile(r'/module_(\d+)/command$')
 
-STALL = 0.1
-"""s: a watchdog tick this much later than its period means the physics itself was not running
-(a loaded machine); answers may be queued unread, so that tick judges no module."""
 WATCHDOG_PERIOD = 0.005
 """s between two lockstep watchdog ticks."""
-STARTUP_SETTLE = 0.3
-"""s to wait after every endpoint is matched before state 0 (discovery completes both ways)."""
 
 
 class ThreadClock:
@@ -126,17 +128,8 @@ class PhysicsNode(Node):
             raise params.ConfigError(f'n_modules: {error}') from None
         self.goal = np.array(c.goal, dtype=float)
         self.goal_stamp = 0.0
-        self.commands = np.zeros(self.n)
-        self.command_time = [None] * self.n
-        self.heartbeat_time = [None] * self.n
-        self.fresh = np.zeros(self.n, dtype=bool)
-        self.answered = [None] * self.n
-        self.braked = np.zeros(self.n, dtype=bool)
-        self.returning = np.zeros(self.n, dtype=bool)  # braked, but heard from again
-        self.last_watchdog = None
-        self.resumed_at = -math.inf  # monotonic time of the tick after the last stall
-        self.clock = ThreadClock()  # the watchdog thread's: see stalled()
-        self.sched = self.clock.read()
+        self.clock = ThreadClock()  # the ticking thread's: see log_stall()
+        self.sched = None
         self.warned = set()
         self.step = 0
         self.max_gap = 0.0
@@ -149,31 +142,32 @@ class PhysicsNode(Node):
         self.goal_pub = self.create_publisher(PointStamped, qos.GOAL_TOPIC, qos.GOAL)
         self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
         self.lockstep = c.mode == 'lockstep'
+        now = time.monotonic()
+        if self.lockstep:
+            self.protocol = Lockstep(self.n, c.command_timeout, c.join_timeout,
+                                     c.startup_timeout, WATCHDOG_PERIOD, now, self.state_label)
+            self.marker_every = max(1, round(1.0 / (c.marker_rate * c.dt)))
+        else:
+            self.period = 1.0 / c.state_rate
+            self.protocol = Realtime(self.n, c.command_timeout, self.period)
+            self.last_tick = None
+            self.marker_every = max(1, round(c.state_rate / c.marker_rate))
+        self.held = self.protocol_held()
+        self.world.brake(np.flatnonzero(self.held))  # realtime: held until first answered
         self.command_subs = [
             self.create_subscription(
-                Float64, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
+                JointState, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
                 qos.COMMAND if self.lockstep else qos.LATEST,
             )
             for i in range(self.n)
         ]
-        # lockstep: every heartbeat, always (the handshake); realtime: only a braked joint's,
-        # until its module is heard again (it starts braked)
-        self.heartbeat_subs = [self.listen_to_heartbeat(i) for i in range(self.n)]
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
-        if not self.lockstep:
-            self.braked[:] = True  # held until its module is heard (command and heartbeat)
         self.publish_goal()
         self.publish_braked()
         if self.lockstep:
-            self.marker_every = max(1, round(1.0 / (c.marker_rate * c.dt)))
-            self.created = time.monotonic()
-            self.ready_since = None
-            self.create_timer(WATCHDOG_PERIOD, self.lockstep_watchdog)
+            self.create_timer(WATCHDOG_PERIOD, self.lockstep_tick)
         else:
-            self.period = 1.0 / c.state_rate
-            self.last_tick = None
-            self.marker_every = max(1, round(c.state_rate / c.marker_rate))
             self.create_timer(self.period, self.realtime_tick)
         self.get_logger().info(
             f'{self.n} links {c.lengths} (x {c.length_scale} m), {c.mode}, dt {c.dt} s, '
@@ -193,9 +187,9 @@ class PhysicsNode(Node):
 
     @ends_quietly_at_shutdown
     def on_command(self, i, msg):
-        value = msg.data
-        if not np.isfinite(value):
-            self.log_once(('nan', i), f'module_{i + 1} sent a non-finite command {value}: refused',
+        value, reason = command_of(msg, self.names[i])
+        if reason:
+            self.log_once(('bad', i, reason[:10]), f'module_{i + 1} command refused: {reason}',
                           'error')
             return
         limit = self.config.max_joint_speed
@@ -203,26 +197,13 @@ class PhysicsNode(Node):
             self.log_once(('clamp', i), f'module_{i + 1} command {value:.4g} rad/s clamped to '
                           f'+-{limit:g}')
             value = float(np.clip(value, -limit, limit))
-        self.commands[i] = value
-        self.command_time[i] = time.monotonic()
-        self.fresh[i] = True
+        now = time.monotonic()
         if self.lockstep:
-            self.try_advance()
-
-    def listen_to_heartbeat(self, i):
-        return self.create_subscription(
-            Header, qos.heartbeat_topic(i + 1), lambda m, i=i: self.on_heartbeat(i, m),
-            qos.HEARTBEAT,
-        )
-
-    @ends_quietly_at_shutdown
-    def on_heartbeat(self, i, msg):
-        self.answered[i] = stamp_key(msg.stamp)
-        self.heartbeat_time[i] = time.monotonic()
-        if self.braked[i]:
-            self.returning[i] = True  # wait for it again: it may answer the next state
-        if self.lockstep:
-            self.try_advance()
+            self.carry_out(self.protocol.on_answer(i, stamp_key(msg.header.stamp), value, now))
+        else:
+            stamp = stamp_seconds(msg.header.stamp)
+            age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
+            self.carry_out(self.protocol.on_answer(i, stamp, value, now, age))
 
     @ends_quietly_at_shutdown
     def on_goal(self, msg):
@@ -255,116 +236,89 @@ class PhysicsNode(Node):
                               f'which this chain does not have (joint_1..joint_{self.n}): ignored',
                               'error')
 
-    # braking --------------------------------------------------------------------------------
-    def set_braked(self, i, braked, reason=''):
-        if self.braked[i] == braked:
+    def state_label(self, key):
+        """A lockstep stamp key as a log reads it: 'state 105 (1.05 s)'."""
+        seconds = key[0] + 1e-9 * key[1]
+        return f'state {round(seconds / self.config.dt)} ({seconds:.9g} s)'
+
+    # the protocol's decisions -----------------------------------------------------------------
+    def protocol_held(self):
+        return self.protocol.braked() if self.lockstep else self.protocol.held()
+
+    def carry_out(self, decisions):
+        """Do what the protocol decided, in order."""
+        for decision in decisions:
+            if isinstance(decision, Brake):
+                self.get_logger().warn(f'joint_{decision.index + 1} braked at state {self.step}: '
+                                       f'{decision.reason}')
+            elif isinstance(decision, Release):
+                self.get_logger().info(f'joint_{decision.index + 1} released at state '
+                                       f'{self.step}: module_{decision.index + 1} answers')
+            elif isinstance(decision, Refused):
+                self.log_once(('refused', decision.index),
+                              f'module_{decision.index + 1} answer refused (said once): '
+                              f'{decision.reason}')
+            elif isinstance(decision, Stalled):
+                self.log_stall(decision.gap)
+            elif isinstance(decision, Advance):
+                self.max_gap = max(self.max_gap,
+                                   self.world.step_exact(decision.commands, self.config.dt))
+                self.step += 1
+                self.publish_state()
+            elif isinstance(decision, Publish):
+                if not decision.again:
+                    self.started = time.monotonic()
+                    self.get_logger().info(
+                        f'state 0 after {self.started - self.protocol.created:.2f} s')
+                self.publish_state()
+            if isinstance(decision, Brake | Release):
+                self.update_brakes()
+
+    def update_brakes(self):
+        held = self.protocol_held()
+        if not np.array_equal(held, self.held):
+            self.held = held
+            self.world.brake(np.flatnonzero(held))
+            self.publish_braked()
+
+    def log_stall(self, gap):
+        """A stall longer than ``command_timeout`` (one that can delay a detection or brake a
+        live module) is logged with the thread's scheduler account over it."""
+        if gap <= self.config.command_timeout or self.sched is None:
             return
-        self.braked[i] = braked
-        if not self.lockstep:  # realtime hears a module's heartbeat only while it is braked
-            if braked:
-                self.heartbeat_time[i] = None  # only a heartbeat from now on releases it
-                self.heartbeat_subs[i] = self.heartbeat_subs[i] or self.listen_to_heartbeat(i)
-            elif self.heartbeat_subs[i] is not None:
-                self.destroy_subscription(self.heartbeat_subs[i])
-                self.heartbeat_subs[i] = None
-        self.world.brake(np.flatnonzero(self.braked))
-        if braked:
-            self.get_logger().warn(f'joint_{i + 1} braked: {reason}')
-        else:
-            self.get_logger().info(f'joint_{i + 1} released at state {self.step}: '
-                                   f'module_{i + 1} answers again')
-        self.publish_braked()
+        account = self.clock.read()
+        on_cpu, waiting = (b - a for a, b in zip(self.sched, account, strict=True))
+        blocked = gap - on_cpu - waiting
+        why = ('not running' if math.isnan(waiting) else  # no schedstat here
+               'the machine is overloaded' if waiting >= blocked else 'blocked or stopped')
+        self.get_logger().warn(
+            f'physics stalled {gap:.3f} s (on a CPU {on_cpu:.3f} s, waiting for one '
+            f'{waiting:.3f} s, blocked or asleep {blocked:.3f} s): {why}; no module was '
+            'judged meanwhile, and each has command_timeout from now to answer')
 
     # lockstep -------------------------------------------------------------------------------
-    def endpoints_ready(self):
+    def endpoints(self):
+        """``(ready, present)``: every endpoint state 0 needs is matched; per module, its own."""
         readers = {
             info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
         }
         others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
+        present = [f'module_{i + 1}' in readers and self.command_subs[i].get_publisher_count() > 0
+                   for i in range(self.n)]
         # the graph can name a reader before our state writer has matched it (seen across two
         # hosts): state 0 would then be lost to it, so count the matched readers too
         matched = self.state_pub.get_subscription_count() >= self.n + len(others)
-        return matched and all(name in readers for name in others) and all(
-            f'module_{i + 1}' in readers
-            and self.command_subs[i].get_publisher_count() > 0
-            and self.heartbeat_subs[i].get_publisher_count() > 0
-            for i in range(self.n)
-        )
-
-    def stalled(self, now, period):
-        """True when the previous watchdog tick was more than ``period + STALL`` s ago. A stall
-        longer than ``command_timeout`` (one that can delay a detection or brake a live module)
-        is logged with the thread's scheduler account over it."""
-        last, self.last_watchdog = self.last_watchdog or now, now
-        account, self.sched = self.sched, self.clock.read()
-        gap = now - last
-        if gap > self.config.command_timeout:
-            on_cpu, waiting = (b - a for a, b in zip(account, self.sched, strict=True))
-            blocked = gap - on_cpu - waiting
-            why = ('not running' if math.isnan(waiting) else  # no schedstat here
-                   'the machine is overloaded' if waiting >= blocked else 'blocked or stopped')
-            self.get_logger().warn(
-                f'physics stalled {gap:.3f} s (on a CPU {on_cpu:.3f} s, waiting for one '
-                f'{waiting:.3f} s, blocked or asleep {blocked:.3f} s): {why}; no module was '
-                'judged meanwhile, and each has command_timeout from now to answer')
-        if gap > period + STALL:
-            self.resumed_at = now  # no state went out meanwhile: no answer could come
-            return True
-        return False
+        return matched and all(present) and all(name in readers for name in others), present
 
     @ends_quietly_at_shutdown
-    def lockstep_watchdog(self):
+    def lockstep_tick(self):
         now = time.monotonic()
-        if self.stalled(now, WATCHDOG_PERIOD):
-            return
+        ready = present = None
         if self.started is None:
-            if self.endpoints_ready():
-                self.ready_since = self.ready_since or now
-            timed_out = now - self.created > self.config.startup_timeout
-            if timed_out or (self.ready_since and now - self.ready_since > STARTUP_SETTLE):
-                if timed_out:
-                    self.get_logger().warn('startup_timeout: starting without every module')
-                else:
-                    self.get_logger().info(
-                        f'every module matched after {self.ready_since - self.created:.2f} s: '
-                        'state 0'
-                    )
-                self.started = now
-                self.publish_state()
-            return
-        if now - max(self.published_at, self.resumed_at) <= self.config.command_timeout:
-            return
-        for i in np.flatnonzero(self.waited_for()):
-            if not self.has_answered(i):
-                self.returning[i] = False
-                self.set_braked(i, True, f'module_{i + 1} did not answer state {self.step} '
-                                f'within command_timeout {self.config.command_timeout} s')
-        self.advance()
-
-    def has_answered(self, i):
-        return self.answered[i] == self.current and self.fresh[i]
-
-    def waited_for(self):
-        """The live modules, and the braked ones that were heard from again (n,) bool."""
-        return ~self.braked | self.returning
-
-    def try_advance(self):
-        if self.started is None:
-            return
-        for i in np.flatnonzero(self.braked):
-            if self.has_answered(i):
-                self.returning[i] = False
-                self.set_braked(i, False)
-        waited = np.flatnonzero(self.waited_for())
-        # with nobody to wait for, only the watchdog steps (the arm holds, at 1/command_timeout)
-        if waited.size and all(self.has_answered(i) for i in waited):
-            self.advance()
-
-    def advance(self):
-        commands = np.where(self.braked, 0.0, self.commands)
-        self.max_gap = max(self.max_gap, self.world.step_exact(commands, self.config.dt))
-        self.step += 1
-        self.publish_state()
+            ready, present = self.endpoints()
+        decisions = self.protocol.tick(now, ready, present)
+        self.carry_out(decisions)
+        self.sched = self.clock.read()
 
     # realtime -------------------------------------------------------------------------------
     @ends_quietly_at_shutdown
@@ -375,25 +329,10 @@ class PhysicsNode(Node):
         elapsed = min(now - (self.last_tick or now - self.period), 5.0 * self.period)
         self.last_tick = now
         self.started = self.started or now
-        self.stalled(now, self.period)
-        timeout = self.config.command_timeout
-        # within command_timeout of the physics' return from a stall no module is judged: the
-        # stall sent no state to answer
-        judge = now - self.resumed_at > timeout
-        for i in range(self.n):
-            last = self.command_time[i]
-            if last is None:
-                continue  # not yet heard from: still held since the start
-            if now - last > timeout:
-                if judge:
-                    self.set_braked(i, True, f'module_{i + 1} command is {now - last:.3f} s old '
-                                    f'(command_timeout {timeout} s)')
-            elif self.braked[i]:  # a fresh command; the module's fresh heartbeat releases it
-                beat = self.heartbeat_time[i]
-                if beat is not None and now - beat <= timeout:
-                    self.set_braked(i, False)
-        self.world.brake(np.flatnonzero(self.braked))
-        self.world.step_velocity(np.where(self.braked, 0.0, self.commands), elapsed)
+        decisions, commands = self.protocol.tick(now)
+        self.carry_out(decisions)
+        self.sched = self.clock.read()
+        self.world.step_velocity(commands, elapsed)
         self.step += 1
         self.publish_state()
 
@@ -405,13 +344,10 @@ class PhysicsNode(Node):
 
     def publish_state(self):
         stamp = self.stamp()
-        self.current = stamp_key(stamp)
-        self.fresh[:] = False
         theta, velocity = self.world.measured()
         if self.lockstep:
             self.clock_pub.publish(Clock(clock=stamp))
         header = Header(stamp=stamp, frame_id=qos.BASE_FRAME)
-        self.published_at = time.monotonic()
         self.ticks += 1
         self.state_pub.publish(JointState(
             header=header, name=self.names, position=theta.tolist(), velocity=velocity.tolist()
@@ -420,6 +356,8 @@ class PhysicsNode(Node):
         self.effector_pub.publish(PointStamped(header=header, point=Point(x=x, y=y)))
         if self.step % self.marker_every == 0:
             self.marker_pub.publish(self.markers(header, theta))
+        if self.lockstep:
+            self.protocol.published(stamp_key(stamp), time.monotonic())
 
     def publish_goal(self):
         stamp = self.get_clock().now().to_msg()
@@ -430,7 +368,7 @@ class PhysicsNode(Node):
         ))
 
     def publish_braked(self):
-        held = np.flatnonzero(self.braked)
+        held = np.flatnonzero(self.held)
         self.braked_pub.publish(JointState(
             header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
             name=[self.names[i] for i in held],
@@ -446,7 +384,7 @@ class PhysicsNode(Node):
                        color=blue)
         links.scale.x = width
         joints = Marker(header=header, ns='mdc', id=1, type=Marker.SPHERE_LIST,
-                        points=points[:-1], colors=[red if b else blue for b in self.braked])
+                        points=points[:-1], colors=[red if b else blue for b in self.held])
         joints.scale.x = joints.scale.y = joints.scale.z = 2.0 * width
         goal = Marker(header=header, ns='mdc', id=2, type=Marker.SPHERE,
                       color=ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8))

@@ -4,7 +4,9 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
 
 - state (``/joint_states``): reliable, keep last 10. Lockstep must not lose a step, and a
   best-effort subscriber (RViz, a sensor-data reader) still matches a reliable publisher.
-- commands and heartbeats: reliable, keep last 10 (ros2_control style plain messages).
+- commands: reliable, keep last 10. A command is a one-joint sensor_msgs/JointState (the
+  module's joint name, ``velocity`` = the command in rad/s) stamped with the state it answers:
+  one message is the answer and the proof of life (no separate heartbeat).
 - goal: reliable + transient local, depth 1, so a late joiner gets the current goal.
 - analysis (eigs, stability, effector, markers): reliable, keep last 10.
 - braked joints: reliable + transient local, depth 1 (a state, published on change).
@@ -26,7 +28,6 @@ STATE = QoSProfile(
 COMMAND = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
 )
-HEARTBEAT = COMMAND
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
@@ -70,13 +71,9 @@ def state_reader(mode, observer=False):
 
 
 def command_topic(index):
-    """Module ``index``'s command, std_msgs/Float64, rad/s."""
+    """Module ``index``'s command: a one-joint sensor_msgs/JointState, ``velocity`` rad/s,
+    ``header.stamp`` the stamp of the joint state it answers."""
     return f'module_{int(index)}/command'
-
-
-def heartbeat_topic(index):
-    """Module ``index``'s heartbeat, std_msgs/Header: stamp of the state it answered."""
-    return f'module_{int(index)}/heartbeat'
 
 
 def joint_names(n):

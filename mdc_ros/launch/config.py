@@ -1,0 +1,146 @@
+"""The launcher's configuration: command line, parameter file, and the checks of both.
+
+The values a run uses come from the table defaults of ``mdc_ros.nodes.params``, then
+``--params-file`` (its ``/**`` section and the ``/mdc/physics``, ``/mdc/monitor`` sections), then
+the command line. The file is passed to every child, and only the values given on the command
+line are passed as ``-p`` overrides, so per-node sections of the file keep their effect.
+"""
+
+import argparse
+import math
+from pathlib import Path
+
+import yaml
+
+from ..nodes import params
+from .supervisor import TRANSPORTS
+
+ISOLATIONS = ('process', 'threads')
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(
+        prog='mdc-launch',
+        description='Run the MDC chain as a distributed ROS 2 system (one process per module).',
+        epilog='exit codes: 0 goal reached, 1 not reached, 2 bad configuration, '
+        '3 every joint braked, 130 Ctrl-C, 143 SIGTERM',
+    )
+    parser.add_argument('--modules', type=int, help='number of modules n (default 3)')
+    parser.add_argument('--lengths', type=float, nargs='+', help='link lengths, mm (chain unit)')
+    parser.add_argument('--goal', type=float, nargs=2, metavar=('X', 'Y'), help='goal, mm')
+    parser.add_argument('--initial', type=float, nargs='+', metavar='DEG',
+                        help='initial angles, degrees (default -1 0 ... 0)')
+    parser.add_argument('--gain', type=float, help="the paper's gain r, 1/s (default 1.0)")
+    parser.add_argument('--dt', type=float, help='control period, s (default 0.01)')
+    parser.add_argument('--mode', choices=params.MODES, help='time (default lockstep)')
+    parser.add_argument('--isolation', choices=ISOLATIONS, default='process',
+                        help='process: one process per module (default); threads: every module '
+                        'a node of one container process, on one executor')
+    parser.add_argument('--tolerance', type=float, help='goal reached within this, mm')
+    parser.add_argument('--state-rate', type=float, help='realtime state rate, Hz')
+    parser.add_argument('--command-timeout', type=float, help='watchdog timeout, s')
+    parser.add_argument('--gui', action='store_true', help='open the PyBullet GUI')
+    parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for every process')
+    parser.add_argument('--network', action='store_true',
+                        help='discover beyond this host (default: localhost only)')
+    parser.add_argument('--duration', type=float, default=60.0,
+                        help='give up after this many wall seconds (default 60)')
+    parser.add_argument('--keep-running', action='store_true',
+                        help='do not stop at the goal (end on --duration or Ctrl-C)')
+    parser.add_argument('--params-file', type=Path, help='ROS parameter file (config/mdc.yaml)')
+    parser.add_argument('--record', type=Path, help='write t, theta, effector, eigs to a CSV')
+    parser.add_argument('--plot', type=Path, help='write a PNG of the run')
+    parser.add_argument('--log-dir', type=Path, help="children's logs (default a temp dir)")
+    parser.add_argument('--quiet', action='store_true', help='no status line')
+    parser.add_argument('--kill-module', type=int, action='append', default=[], metavar='K',
+                        help='scripted fault: SIGKILL module K at the matching --at time '
+                        '(repeatable)')
+    parser.add_argument('--at', type=float, action='append', default=[], metavar='T',
+                        help='run time of the matching --kill-module, s (sim time in lockstep)')
+    parser.add_argument('--respawn', action='store_true',
+                        help='restart a child that dies (not one that refuses its configuration)')
+    parser.add_argument('--respawn-delay', type=float, default=1.0, metavar='S',
+                        help='wait this long before restarting a dead child, s (default 1)')
+    parser.add_argument('--transport', choices=TRANSPORTS, default='udp',
+                        help='DDS transport between the processes: udp (loopback UDP only, '
+                        'the default: survives kill -9) or shm (Fast DDS shared memory)')
+    parser.add_argument('--wait-for', default='', metavar='NAMES',
+                        help='lockstep: comma-separated extra nodes whose /joint_states reader '
+                        'physics waits for before state 0 (monitor and launcher always)')
+    return parser.parse_args(argv)
+
+
+# configuration ------------------------------------------------------------------------------
+def read_params_file(path):
+    """Shared (``/**``) and physics/monitor values of a ROS parameter file, ``{name: value}``."""
+    try:
+        document = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise params.ConfigError(f'cannot read params file {path}: {error}') from None
+    if not isinstance(document, dict):
+        raise params.ConfigError(f'params file {path} is not a mapping of node sections')
+    values = {}
+    for section in ('/**', '**', '/mdc/physics', '/**/physics', '/mdc/monitor', '/**/monitor'):
+        entry = document.get(section) or {}
+        found = entry.get('ros__parameters') if isinstance(entry, dict) else None
+        if entry and not isinstance(found, dict):
+            raise params.ConfigError(f"params file {path}: section '{section}' has no "
+                                     'ros__parameters mapping')
+        values.update({k: v for k, v in (found or {}).items() if k in params.TABLE})
+    return values
+
+
+def resolve(args):
+    """``(config, overrides)``: every value the run uses, and those the command line set."""
+    values = params.defaults()
+    if args.params_file is not None:
+        values.update(read_params_file(args.params_file))
+    cli = {}
+    if args.modules is not None:
+        cli['n_modules'] = args.modules
+        if args.lengths is None and len(values['lengths']) != args.modules:
+            cli['lengths'] = [float(values['lengths'][0])] * max(args.modules, 0)
+        if args.initial is None and len(values['initial']) != args.modules:
+            cli['initial'] = [math.radians(-1.0)] + [0.0] * max(args.modules - 1, 0)
+    if args.lengths is not None:
+        cli['lengths'] = args.lengths
+    if args.initial is not None:
+        cli['initial'] = [math.radians(v) for v in args.initial]
+    for name, value in (('goal', args.goal), ('gain', args.gain), ('dt', args.dt),
+                        ('mode', args.mode), ('goal_tolerance', args.tolerance),
+                        ('state_rate', args.state_rate),
+                        ('command_timeout', args.command_timeout)):
+        if value is not None:
+            cli[name] = list(value) if isinstance(value, list) else value
+    if args.gui:
+        cli['gui'] = True
+    values.update(cli)
+    return params.check(values), cli
+
+
+def ros_value(value):
+    """A parameter value as ``-p name:=value`` text (floats exact, via repr)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, list):
+        return '[' + ','.join(ros_value(v) for v in value) + ']'
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def check_args(args, config):
+    """Raise ``params.ConfigError`` for launcher options that make no sense with ``config``."""
+    if args.duration <= 0:
+        raise params.ConfigError(f'--duration must be > 0 s, got {args.duration}')
+    if len(args.kill_module) != len(args.at):
+        raise params.ConfigError(f'every --kill-module needs its --at time, got '
+                                 f'{len(args.kill_module)} --kill-module and {len(args.at)} '
+                                 '--at')
+    bad = [k for k in args.kill_module if not 1 <= k <= config.n_modules]
+    if bad:
+        raise params.ConfigError(f'--kill-module must be in 1..{config.n_modules}, got {bad}')
+    if any(not math.isfinite(t) or t < 0.0 for t in args.at):
+        raise params.ConfigError(f'--at times must be >= 0 s, got {args.at}')
+    if not math.isfinite(args.respawn_delay) or args.respawn_delay < 0.0:
+        raise params.ConfigError(f'--respawn-delay must be >= 0 s, got {args.respawn_delay}')
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise params.ConfigError(f'--domain-id must be in 0..232, got {args.domain_id}')

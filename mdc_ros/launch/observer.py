@@ -1,0 +1,306 @@
+"""The launcher's node ``/mdc/launcher``: it subscribes, keeps what the run needs, and feeds the
+verdict (``protocol.RunVerdict``).
+
+Memory and work stay bounded however long a run lasts: the latest state and analysis are kept
+as typed snapshots, updated in O(1) on arrival (``latest``); rates are counts and first/last
+arrival times; latencies a bounded sample; the record of every state and analysis (for
+``--record`` and ``--plot``) is kept only when asked for, in a ``Record`` that halves its
+resolution when it is full. Every callback and every reader takes the one lock.
+"""
+
+import collections
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import Chain, goal_reached
+from ..protocol import RunVerdict, Summary
+
+STARTUP_WAIT = 20.0
+"""s the observer waits for the monitor's and modules' publishers before reading states."""
+RECORD_LIMIT = 200_000
+"""states a record holds before it keeps every other one (and so on): 2000 s at 100 Hz."""
+LATENCY_SAMPLES = 20_000
+"""answer latencies kept for the median and p95 (the newest)."""
+RECENT_ANALYSES = 256
+"""analyses kept to find the one of the state that reached the goal."""
+
+
+@dataclass(frozen=True)
+class StateSample:
+    key: tuple  # comparable along the run, across physics restarts
+    t: float  # s: sim time in lockstep, the stamp in realtime
+    theta: np.ndarray  # (n,) rad
+
+
+@dataclass(frozen=True)
+class Analysis:
+    key: tuple
+    eigenvalues: np.ndarray  # (m,) complex, 1/s
+    classes: tuple  # (m,) str
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What the observer knows of the run at one moment."""
+
+    state: StateSample | None
+    analysis: Analysis | None  # the monitor's latest
+    summary: dict  # the latest 'mdc: stability' values, and 'message'
+    goal: np.ndarray
+
+
+class Rate:
+    """Arrivals counted with their first and last time: the achieved rate over the run."""
+
+    def __init__(self):
+        self.count, self.first, self.last = 0, None, None
+
+    def add(self, t):
+        self.count += 1
+        self.first = t if self.first is None else self.first
+        self.last = t
+
+    def hz(self):
+        if self.count < 2 or self.last <= self.first:
+            return 0.0
+        return (self.count - 1) / (self.last - self.first)
+
+
+class Record:
+    """Every ``stride``-th state and its analysis, in order; the stride doubles when full."""
+
+    def __init__(self, limit=RECORD_LIMIT):
+        self.limit, self.stride, self.seen = limit, 1, 0
+        self.states = {}  # key -> StateSample
+        self.analyses = {}  # key -> Analysis
+
+    def add_state(self, sample):
+        self.seen += 1
+        if (self.seen - 1) % self.stride:
+            return
+        self.states[sample.key] = sample
+        if len(self.states) >= self.limit:
+            self.stride *= 2
+            self.states = dict(list(self.states.items())[::2])
+            self.analyses = {k: a for k, a in self.analyses.items() if k in self.states}
+
+    def add_analysis(self, analysis):
+        if analysis.key in self.states:
+            self.analyses[analysis.key] = analysis
+
+    def rows(self):
+        """``[(StateSample, Analysis or None)]`` in key order."""
+        return [(self.states[k], self.analyses.get(k)) for k in sorted(self.states)]
+
+
+def summary_of(msg):
+    """``(summary dict, eigenvalues, classes)`` of a /mdc/stability DiagnosticArray."""
+    values, classes, summary = [], [], {}
+    for status in msg.status:
+        pairs = {kv.key: kv.value for kv in status.values}
+        if status.name == 'mdc: stability':
+            summary = dict(pairs, message=status.message)
+        elif 're' in pairs:
+            values.append(complex(float(pairs['re']), float(pairs['im'])))
+            classes.append(pairs.get('class', ''))
+    return summary, np.array(values), tuple(classes)
+
+
+class Observer:
+    """The launcher's node ``/mdc/launcher``, spun in a thread of its own."""
+
+    def __init__(self, config, verdict=None, record=False):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PointStamped
+        from rclpy.experimental import EventsExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+
+        from ..nodes import qos
+        from ..nodes.common import (
+            goal_of,
+            stamp_key,
+            stamp_seconds,
+            theta_by_name,
+            watched_modules,
+        )
+
+        self._rclpy, self._stamp_key, self._seconds = rclpy, stamp_key, stamp_seconds
+        self._theta_by_name, self._goal_of = theta_by_name, goal_of
+        self.config = config
+        self.lockstep = config.mode == 'lockstep'
+        self.names = qos.joint_names(config.n_modules)
+        self.chain = Chain(config.lengths)
+        self.lock = threading.Lock()
+        self.verdict = verdict or RunVerdict(config.command_timeout)
+        self.record = Record() if record else None
+        self.state = self.analysis = None
+        self.summary = {}
+        self.goal = np.array(config.goal, dtype=float)
+        self.first_t = None  # t of the first state (realtime's time origin)
+        self.states_seen = 0
+        self.reached = None  # (StateSample, states seen until it) of the state that reached it
+        self.reached_analysis = None  # the monitor's analysis of it, or of a later state
+        self.recent = collections.deque(maxlen=RECENT_ANALYSES)
+        # a few modules' answers tell the answer rates; all n would cost 35-50 % of a core
+        self.watched = watched_modules(config.n_modules)
+        self.answer_rates = {i: Rate() for i in self.watched}
+        self.latencies = collections.deque(maxlen=LATENCY_SAMPLES)
+        self.state_rate = Rate()
+        self.braked = frozenset()  # joint names the physics holds (/mdc/braked)
+        self.braked_at = -math.inf  # monotonic arrival of the last /mdc/braked
+        self.offset = 0  # ns added to lockstep stamps: a respawned physics restarts at 0
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('launcher', namespace='/mdc', context=self.context)
+        deep = qos.BACKLOG
+        self.inputs = [
+            self.node.create_subscription(DiagnosticArray, qos.STABILITY_TOPIC,
+                                          self.on_stability, deep),
+            self.node.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL),
+        ] + [
+            self.node.create_subscription(
+                JointState, qos.command_topic(i), lambda m, i=i: self.on_answer(i, m), deep
+            )
+            for i in self.watched
+        ]
+        # The physics waits (lockstep) for our /joint_states reader before state 0; create it
+        # only once the monitor's and the modules' publishers are matched, so that the record
+        # holds the analysis from state 0 too (or after STARTUP_WAIT, whatever is matched).
+        self.state_sub = None
+        self.node.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
+        self.created = time.monotonic()
+        self.state_args = (JointState, qos.JOINT_STATES, self.on_state, deep)
+        self.ready_timer = self.node.create_timer(0.02, self.subscribe_states)
+        # the EventsExecutor: a third of the SingleThreadedExecutor's CPU per message
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def subscribe_states(self):
+        matched = all(sub.get_publisher_count() > 0 for sub in self.inputs)
+        if matched or time.monotonic() - self.created > STARTUP_WAIT:
+            self.node.destroy_timer(self.ready_timer)
+            self.state_sub = self.node.create_subscription(*self.state_args)
+
+    def _spin(self):
+        from ..nodes.executors import spin
+
+        try:
+            spin(self.executor)
+        except Exception:  # the context was shut down under the executor: the end
+            pass
+
+    # callbacks ------------------------------------------------------------------------------
+    def key(self, stamp):
+        """The record's key of a stamp (lockstep: shifted past a physics restart)."""
+        if not self.lockstep:
+            return self._stamp_key(stamp)
+        return (stamp.sec * 1_000_000_000 + stamp.nanosec + self.offset, 0)
+
+    def on_state(self, msg):
+        theta, _ = self._theta_by_name(msg, self.names)
+        if theta is None:
+            return
+        now = time.monotonic()
+        with self.lock:
+            key = self.key(msg.header.stamp)
+            t = 1e-9 * key[0] if self.lockstep else self._seconds(msg.header.stamp)
+            sample = StateSample(key, t, theta)
+            self.first_t = t if self.first_t is None else self.first_t
+            if self.state is None or key > self.state.key:
+                self.state = sample
+            self.states_seen += 1
+            self.state_rate.add(now)
+            if self.record is not None:
+                self.record.add_state(sample)
+            distance = np.linalg.norm(self.chain.effector(theta) - self.goal)
+            self.verdict.on_state(key, bool(goal_reached(distance, self.config.goal_tolerance)))
+            self._sync_reached()
+            if self.reached is None and self.verdict.reached == key:
+                self.reached = (sample, self.states_seen)
+                self.reached_analysis = next(
+                    (a for a in sorted(self.recent, key=lambda a: a.key) if a.key >= key), None)
+
+    def _sync_reached(self):
+        if self.verdict.reached is None:
+            self.reached = self.reached_analysis = None
+
+    def on_goal(self, msg):
+        goal, _ = self._goal_of(msg, self.chain)
+        if goal is not None:
+            with self.lock:
+                if not np.array_equal(goal, self.goal):
+                    self.verdict.on_goal()
+                    self._sync_reached()
+                self.goal = goal
+
+    def on_answer(self, i, msg):
+        latency = self._seconds(self.node.get_clock().now().to_msg()) - self._seconds(
+            msg.header.stamp)
+        with self.lock:
+            self.answer_rates[i].add(time.monotonic())
+            self.latencies.append(latency)
+
+    def on_braked(self, msg):
+        with self.lock:
+            self.braked = frozenset(msg.name) & frozenset(self.names)
+            self.braked_at = time.monotonic()
+
+    def on_stability(self, msg):
+        summary, values, classes = summary_of(msg)
+        now = time.monotonic()
+        with self.lock:
+            key = self.key(msg.header.stamp)
+            self.summary = summary
+            if summary:
+                self.verdict.on_summary(Summary(
+                    key, live=int(summary.get('live', -1)),
+                    reachable=summary.get('reachable') == 'True',
+                    settled=summary.get('settled') == 'True', arrived=now))
+            if values.size:
+                analysis = Analysis(key, values, classes)
+                self.analysis = analysis
+                self.recent.append(analysis)
+                if self.record is not None:
+                    self.record.add_analysis(analysis)
+                if (self.reached is not None and self.reached_analysis is None
+                        and key >= self.reached[0].key):
+                    self.reached_analysis = analysis
+
+    # the launcher's thread ----------------------------------------------------------------------
+    def tell(self, event, *args):
+        """Call ``verdict.<event>(*args)`` under the lock (``on_fault`` gets the latest key)."""
+        with self.lock:
+            if event == 'on_fault':
+                args = (*args, None if self.state is None else self.state.key)
+            result = getattr(self.verdict, event)(*args)
+            self._sync_reached()
+            return result
+
+    def latest(self):
+        with self.lock:
+            return Snapshot(self.state, self.analysis, dict(self.summary), self.goal.copy())
+
+    def rejoined(self, k, since):
+        """Whether the physics said after monotonic ``since`` that joint k (1-based) is driven
+        by its module (``/mdc/braked`` without it)."""
+        with self.lock:
+            return self.braked_at > since and self.names[k - 1] not in self.braked
+
+    def t0(self):
+        """Origin of the recorded time: 0 in lockstep (sim time), the first stamp in realtime."""
+        return 0.0 if self.lockstep or self.first_t is None else self.first_t
+
+    def close(self):
+        # the context first: that ends the spin thread's slices; then executor and node
+        self._rclpy.try_shutdown(context=self.context)
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()

@@ -1,0 +1,167 @@
+"""What the launcher shows: the status line, the summary at the end, the CSV and the plot."""
+
+import sys
+
+import numpy as np
+
+
+def format_eigs(values, classes):
+    return ', '.join(f'{v.real:+.4f}{v.imag:+.4f}j ({c})' for v, c in zip(values, classes,
+                                                                          strict=True))
+
+
+def status_line(snapshot, chain, n, elapsed, down, decision):
+    """The one-line status: time, distance, live joints, modes, and the verdict's state."""
+    state, summary = snapshot.state, snapshot.summary
+    if state is None:
+        return f'[{elapsed:5.1f} s] waiting for /joint_states ...'
+    distance = float(np.linalg.norm(chain.effector(state.theta) - snapshot.goal))
+    classes = ' '.join(snapshot.analysis.classes) if snapshot.analysis else '-'
+    text = (f'[{elapsed:5.1f} s] t={state.t:7.2f} s  distance {distance:9.4f} mm  '
+            f'live {summary.get("live", "?")}/{n}  locked {summary.get("locked", "?")}  '
+            f'modes: {classes}')
+    if summary.get('reachable') == 'False':
+        settled = ', settled' if summary.get('settled') == 'True' else ''
+        text += f'  UNREACHABLE{settled}'
+    if down:
+        text += '  down: ' + ','.join(down)
+    if decision.pending:
+        text += '  pending: ' + '; '.join(decision.pending)
+    return text
+
+
+def show(text):
+    if sys.stderr.isatty():
+        print('\r' + text + '\x1b[K', end='', file=sys.stderr, flush=True)
+    else:
+        print(text, file=sys.stderr, flush=True)
+
+
+def summary_lines(launcher, observer, code, result):
+    """The summary printed at the end of a run."""
+    c, chain = launcher.config, launcher.chain
+    snapshot = observer.latest()
+    lines = [f'mdc-launch: {result} ({c.mode}, {c.n_modules} modules, exit code {code})']
+    headline = result
+    if snapshot.state is not None:
+        state, analysis = snapshot.state, snapshot.analysis
+        summary, goal = snapshot.summary, snapshot.goal
+        seen = observer.states_seen
+        if observer.reached is not None:  # report the state that reached the goal
+            state, seen = observer.reached
+            analysis = observer.reached_analysis or analysis
+        distance = float(np.linalg.norm(chain.effector(state.theta) - goal))
+        lockstep = c.mode == 'lockstep'
+        steps = round(state.t / c.dt) if lockstep else seen - 1
+        t = state.t - observer.t0()
+        clock = 'sim time' if lockstep else 'wall time since the first state'
+        headline = f'{result} at t = {t:.2f} s ({steps} steps)'
+        lines += [
+            f'  goal ({goal[0]:g}, {goal[1]:g}) mm, distance {distance:.6g} mm '
+            f'(tolerance {c.goal_tolerance:g})',
+            f'  steps {steps}, t = {t:.3f} s ({clock}); {observer.states_seen} states seen',
+            '  final angles (deg): ' + ', '.join(f'{v:.4f}' for v in np.degrees(state.theta)),
+        ]
+        if analysis is not None:
+            lines.append('  final eigenvalues (1/s): '
+                         f'{format_eigs(analysis.eigenvalues, analysis.classes)}')
+        if summary:
+            lines.append(f'  locked joints: {summary.get("locked")}; max |1 + gain dt '
+                         f'lambda| = {summary.get("max_multiplier", "-")}')
+            if summary.get('reachable') == 'False':
+                lines.append(f'  goal unreachable: {summary.get("message")}; settled: '
+                             f'{summary.get("settled")}')
+    lines += launcher.fault_lines(observer)
+    rates = {i: r.hz() for i, r in observer.answer_rates.items()}
+    lines.append(f'  rates: /joint_states {observer.state_rate.hz():.1f} Hz; module answers '
+                 + ', '.join(f'{r:.1f}' for r in rates.values()) + ' Hz ('
+                 + ', '.join(f'module_{i}' for i in rates) + ')')
+    if c.mode == 'realtime' and observer.latencies:
+        latencies = np.array(observer.latencies)
+        lines.append('  state -> command latency: median '
+                     f'{1e3 * np.median(latencies):.2f} ms, '
+                     f'p95 {1e3 * np.percentile(latencies, 95):.2f} ms')
+    args = launcher.args
+    if args.record is not None:
+        rows = write_csv(args.record, observer, chain)
+        lines.append(f'  recorded {rows} samples to {args.record}')
+    if args.plot is not None:
+        title = (f'MDC, {c.n_modules} modules ({c.mode}), gain {c.gain:g}, dt {c.dt:g} s, '
+                 f'goal ({snapshot.goal[0]:g}, {snapshot.goal[1]:g}) mm: {headline}')
+        write_plot(args.plot, observer, chain, title)
+        lines.append(f'  plot: {args.plot}')
+    return lines
+
+
+def write_csv(path, observer, chain):
+    """t, theta_1..n, x, y and the eigenvalues of every recorded state; returns the row count."""
+    import csv
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = observer.record.rows()
+    m = max((len(a.eigenvalues) for _, a in rows if a is not None), default=0)
+    with open(path, 'w', newline='') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['t', *(f'theta_{i}' for i in range(1, chain.n + 1)), 'x', 'y',
+                         *(f'eig_{part}_{k}' for k in range(1, m + 1) for part in ('re', 'im'))])
+        for state, analysis in rows:
+            x, y = chain.effector(state.theta)
+            eigs = analysis.eigenvalues if analysis is not None else ()
+            cells = [repr(float(v)) for e in eigs for v in (e.real, e.imag)]
+            cells += [''] * (2 * m - len(cells))
+            writer.writerow([repr(state.t - observer.t0()),
+                             *(repr(float(v)) for v in state.theta), repr(float(x)),
+                             repr(float(y)), *cells])
+    return len(rows)
+
+
+def write_plot(path, observer, chain, title):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    rows = observer.record.rows()
+    if not rows:
+        return
+    t = np.array([s.t for s, _ in rows]) - observer.t0()
+    theta = np.array([s.theta for s, _ in rows])
+    effector = chain.effector(theta)
+    goal = observer.latest().goal
+    fig, (ax_path, ax_angle, ax_eig) = plt.subplots(1, 3, figsize=(16, 5.2))
+    for row, style, label in ((0, ':', 'arm at start'), (-1, '-', 'arm at end')):
+        pts = chain.points(theta[row])
+        ax_path.plot(pts[:, 0], pts[:, 1], style, color='grey', marker='o', ms=4, label=label)
+    ax_path.plot(effector[:, 0], effector[:, 1], color='tab:blue', lw=2, label='effector path')
+    ax_path.plot(*goal, marker='*', ms=16, color='tab:green', ls='none', label='goal')
+    ax_path.set(xlabel='x (mm)', ylabel='y (mm)', title='End-effector path')
+    ax_path.set_aspect('equal', adjustable='datalim')
+    ax_path.grid(alpha=0.3)
+    ax_path.legend(loc='best', fontsize=8)
+    for i in range(chain.n):
+        ax_angle.plot(t, np.degrees(theta[:, i]), label=rf'$\theta_{{{i + 1}}}$')
+    ax_angle.set(xlabel='t (s)', ylabel='joint angle (deg)', title='Joint angles')
+    ax_angle.grid(alpha=0.3)
+    ax_angle.legend(loc='best', fontsize=8)
+    analysed = [(s, a) for s, a in rows if a is not None]
+    if analysed:
+        m = max(len(a.eigenvalues) for _, a in analysed)
+        te = np.array([s.t for s, _ in analysed]) - observer.t0()
+        values = np.full((len(analysed), m), np.nan + 0j)
+        for row, (_, a) in enumerate(analysed):
+            values[row, :len(a.eigenvalues)] = a.eigenvalues
+        for k in range(m):
+            line, = ax_eig.plot(te, values[:, k].real, label=rf'Re $\lambda_{{{k + 1}}}$')
+            if np.nanmax(np.abs(values[:, k].imag)) > 1e-9:
+                ax_eig.plot(te, values[:, k].imag, ls=':', color=line.get_color(),
+                            label=rf'Im $\lambda_{{{k + 1}}}$')
+    ax_eig.axhline(0.0, color='black', lw=0.8)
+    ax_eig.set(xlabel='t (s)', ylabel='eigenvalue of A (1/s)',
+               title='Eigenvalues of A (rows sorted by Re, descending)')
+    ax_eig.grid(alpha=0.3)
+    ax_eig.legend(loc='best', fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,300 @@
+"""The run: start the children, watch them and the arm, inject faults, restart, end, report.
+
+The verdict is the protocol's (``protocol.RunVerdict``, fed by the observer): this loop adds
+what only the supervisor knows (which process ended, which restart is queued or not rejoined
+yet) and carries out the decision.
+"""
+
+import math
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ..core import Chain
+from ..nodes import params
+from ..protocol import ALL_BRAKED, REACHED, UNREACHABLE
+from . import report
+from .config import ros_value
+from .observer import Observer
+from .supervisor import (
+    Child,
+    ShmSegments,
+    check_no_shared_memory,
+    stop_processes,
+    transport_env,
+)
+
+EXIT_REACHED, EXIT_NOT_REACHED, EXIT_BAD_CONFIG, EXIT_ALL_BRAKED = 0, 1, 2, 3
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+EXIT_OF = {REACHED: EXIT_REACHED, UNREACHABLE: EXIT_NOT_REACHED, ALL_BRAKED: EXIT_ALL_BRAKED}
+ANALYSIS_WAIT = 3.0
+"""s the launcher waits, at the goal, for the monitor's analysis of the state that reached it
+(or of a later state)."""
+REJOIN_WAIT = 15.0
+"""s (wall) a restarted process may take to rejoin before the run may end without it; a new
+Python/rclpy process took 1-4 s on a loaded 2-core machine."""
+SHM_NOTE_PERIOD = 2.0
+"""s between two looks at the shared-memory segments the children map."""
+
+
+class Launcher:
+    def __init__(self, args, config, overrides):
+        self.args, self.config, self.overrides = args, config, overrides
+        self.chain = Chain(config.lengths)
+        self.children = []
+        self.exits = []  # every child that ended during the run, see note_exit
+        self.faults = sorted(zip(args.at, args.kill_module, strict=True))  # pending (T, K)
+        self.respawns = []  # pending (monotonic due time, dead Child)
+        self.rejoining = {}  # restarted name -> monotonic restart time, until it rejoined
+        self.physics_restart = None  # (first key of the new physics, monotonic restart time)
+        self.signal = None
+        self.log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='mdc-launch-'))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.shm = ShmSegments()
+        self.env = None
+
+    def environment(self):
+        if self.env is None:
+            env = transport_env(os.environ, self.args.transport, self.log_dir, self.args.network)
+            if self.args.domain_id is not None:
+                env['ROS_DOMAIN_ID'] = str(self.args.domain_id)
+            env['PYTHONUNBUFFERED'] = '1'
+            env[params.PARENT_ENV] = str(os.getpid())  # children die with the launcher
+            self.env = env
+        return self.env
+
+    def start(self):
+        env = self.environment()
+        ros_args = []
+        if self.args.params_file is not None:
+            ros_args += ['--params-file', str(self.args.params_file.resolve())]
+        for name, value in self.overrides.items():
+            ros_args += ['-p', f'{name}:={ros_value(value)}']
+        wait_for = ','.join(filter(None, ['monitor', 'launcher', self.args.wait_for]))
+        physics_args = [*ros_args, '-p', f'wait_for:={wait_for}']
+        self.children.append(Child('physics', 'physics', physics_args, self.log_dir, env))
+        self.children.append(Child('monitor', 'monitor', ros_args, self.log_dir, env))
+        indices = range(1, self.config.n_modules + 1)
+        if self.args.isolation == 'threads':
+            self.children.append(Child('modules', 'container', ros_args, self.log_dir, env,
+                                       args=[str(i) for i in indices], node_name=False))
+            return
+        for i in indices:
+            self.children.append(Child(f'module_{i}', 'module',
+                                       [*ros_args, '-p', f'index:={i}'], self.log_dir, env))
+
+    # faults ---------------------------------------------------------------------------------
+    def run_time(self, observer):
+        """Run time of the latest state, s (sim time in lockstep), or None before state 0."""
+        state = observer.latest().state
+        return None if state is None else state.t - observer.t0()
+
+    def note_exit(self, child, code, observer):
+        """Record and report a child that ended during the run; queue its restart."""
+        t = self.run_time(observer)
+        cause = child.cause(code) + (' (scripted)' if child.scripted_kill else '')
+        child.exit = dict(name=child.name, pid=child.pid, code=code, cause=cause, t=t,
+                          epoch=time.time(), respawned=None)
+        self.exits.append(child.exit)
+        when = '' if t is None else f' at t={t:.3f} s'
+        then = (f'restart in {self.args.respawn_delay:g} s' if self.args.respawn
+                else 'the others carry on')
+        print(f'mdc-launch: {child.name} (pid {child.pid}) {cause}{when}; {then} '
+              f'(epoch {child.exit["epoch"]:.6f})', file=sys.stderr, flush=True)
+        now = time.monotonic()
+        observer.tell('on_fault', now)  # the goal counts once reached after the fault
+        self.rejoining.pop(child.name, None)
+        observer.tell('resolve', child.name, now)
+        if self.args.respawn:
+            self.respawns.append((now + self.args.respawn_delay, child))
+            observer.tell('hold', child.name, 'restart queued')
+
+    def respawn(self, child, observer):
+        ros_args = child.ros_args
+        now = time.monotonic()
+        if child.module == 'physics':  # start from where the arm is, and continue the clock
+            snapshot = observer.latest()
+            if snapshot.state is not None:
+                ros_args = [*ros_args, '-p',
+                            f'initial:={ros_value(snapshot.state.theta.tolist())}',
+                            '-p', f'goal:={ros_value([float(v) for v in snapshot.goal])}']
+            with observer.lock:
+                if self.config.mode == 'lockstep':
+                    last = observer.state.key[0] if observer.state is not None else 0
+                    observer.offset = last + round(self.config.dt * 1e9)
+                    first = (observer.offset, 0)
+                else:  # realtime stamps are the wall clock: the new states come after now
+                    first = observer._stamp_key(observer.node.get_clock().now().to_msg())
+            observer.tell('on_physics_restart', first)
+            self.physics_restart = (first, now)
+        new = Child(child.name, child.module, ros_args, self.log_dir, self.environment(),
+                    args=child.args, node_name=child.node_name, append=True)
+        new.ros_args = child.ros_args
+        self.children.append(new)
+        child.exit['respawned'] = (new.pid, self.run_time(observer))
+        self.rejoining[child.name] = now
+        observer.tell('hold', child.name, 'restarted, not rejoined')
+        print(f'mdc-launch: {child.name} restarted (pid {new.pid}) (epoch {time.time():.6f})',
+              file=sys.stderr, flush=True)
+
+    def rejoined(self, name, since, observer):
+        """A restarted module rejoined when the physics says its joint is driven again; a
+        restarted physics when it has stepped past its first state (lockstep: every module
+        answered it, or was braked), and then its modules rejoin it as restarted ones do."""
+        if name == 'physics':
+            first, _ = self.physics_restart
+            state = observer.latest().state
+            return state is not None and state.key > first
+        if name.startswith('module_'):
+            return observer.rejoined(int(name.split('_')[1]), since)
+        return True  # the monitor: its summaries are checked for age by the verdict
+
+    def check_rejoins(self, observer, now):
+        for name, since in list(self.rejoining.items()):
+            if self.rejoined(name, since, observer):
+                del self.rejoining[name]
+                observer.tell('resolve', name, now)
+                if name == 'physics':  # its modules now rejoin it
+                    for child in self.children:
+                        if child.index is not None and child.name not in self.rejoining:
+                            self.rejoining[child.name] = since
+                            observer.tell('hold', child.name, 'rejoining the new physics')
+            elif now - since > REJOIN_WAIT:
+                del self.rejoining[name]
+                observer.tell('resolve', name, now)
+                print(f'mdc-launch: {name} restarted {REJOIN_WAIT:g} s ago and has not '
+                      'rejoined; the run no longer waits for it', file=sys.stderr, flush=True)
+
+    def inject(self, observer):
+        """SIGKILL the modules whose scripted time has come."""
+        t = self.run_time(observer)
+        while self.faults and t is not None and self.faults[0][0] <= t:
+            at, k = self.faults.pop(0)
+            target = next((c for c in self.children if c.name == f'module_{k}'), None)
+            if target is None or target.process.poll() is not None:
+                print(f'mdc-launch: fault at t={at:g} s skipped: module_{k} is not running',
+                      file=sys.stderr, flush=True)
+                continue
+            target.scripted_kill = True
+            os.kill(target.pid, signal.SIGKILL)
+            print(f'mdc-launch: fault: SIGKILL module_{k} (pid {target.pid}) at t={t:.3f} s '
+                  f'(epoch {time.time():.6f})', file=sys.stderr, flush=True)
+            observer.tell('on_fault', time.monotonic())
+
+    def on_signal(self, signum, _frame):
+        self.signal = signum
+
+    # the loop -------------------------------------------------------------------------------
+    def run(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self.on_signal)
+        observer = None
+        try:
+            # the observer is a participant too, on the same transport
+            own = {k: v for k, v in self.environment().items() if k != params.PARENT_ENV}
+            os.environ.clear()
+            os.environ.update(own)
+            record = self.args.record is not None or self.args.plot is not None
+            observer = Observer(self.config, record=record)  # first: it sees state 0
+            if self.args.transport == 'udp':
+                try:
+                    check_no_shared_memory()
+                except RuntimeError as error:
+                    print(f'mdc-launch: {error}', file=sys.stderr)
+                    return EXIT_BAD_CONFIG
+            self.start()
+            code, result = self.watch(observer)
+        except BaseException:
+            self.stop()
+            raise
+        self.stop()
+        if observer is not None:
+            if sys.stderr.isatty() and not self.args.quiet:
+                print(file=sys.stderr)
+            lines = report.summary_lines(self, observer, code, result)
+            removed = self.shm.clean()
+            if removed:
+                lines.append(f'  removed {removed} stale shared-memory file(s) of our processes')
+            lines.append(f'  logs: {self.log_dir}')
+            print('\n'.join(lines), flush=True)
+            observer.close()
+        return code
+
+    def stop(self):
+        self.shm.note(c.pid for c in self.children if c.process.poll() is None)
+        stop_processes([c.process for c in self.children])
+
+    def watch(self, observer):
+        started = time.monotonic()
+        status_every = 0.2 if sys.stderr.isatty() else 2.0
+        last_status = last_shm = -math.inf
+        while True:
+            time.sleep(0.05)
+            now = time.monotonic()
+            if self.signal is not None:
+                return EXIT_SIGNAL[self.signal], f'stopped by {signal.Signals(self.signal).name}'
+            if now - last_shm > SHM_NOTE_PERIOD and self.args.transport == 'shm':
+                last_shm = now
+                self.shm.note(c.pid for c in self.children)
+            for child in list(self.children):
+                rc = child.process.poll()
+                if rc is None:
+                    continue
+                if rc == params.EXIT_BAD_CONFIG:  # it refused its configuration: fail fast
+                    print(f'\nmdc-launch: {child.name} exited with code {rc}:\n'
+                          f'{child.log_tail()}', file=sys.stderr)
+                    return EXIT_BAD_CONFIG, f'{child.name} exited with code {rc}'
+                self.children.remove(child)
+                self.note_exit(child, rc, observer)
+            for due, child in list(self.respawns):
+                if now >= due:
+                    self.respawns.remove((due, child))
+                    self.respawn(child, observer)
+            self.inject(observer)
+            self.check_rejoins(observer, now)
+            with observer.lock:
+                decision = observer.verdict.decide(now, faults_to_come=len(self.faults))
+            if decision.verdict != 'running' and not self.args.keep_running:
+                if decision.verdict == REACHED:
+                    # give the monitor a moment to analyse the state that reached the goal (or
+                    # a later one: in realtime it analyses at analysis_rate, not every state)
+                    deadline = now + ANALYSIS_WAIT
+                    while observer.reached_analysis is None and time.monotonic() < deadline:
+                        time.sleep(0.02)
+                return EXIT_OF[decision.verdict], decision.reason
+            if now - started > self.args.duration:
+                if self.args.keep_running and decision.verdict != 'running':
+                    return EXIT_OF[decision.verdict], (f'duration {self.args.duration:g} s '
+                                                       f'over; {decision.reason}')
+                return EXIT_NOT_REACHED, f'duration {self.args.duration:g} s over'
+            if not self.args.quiet and now - last_status >= status_every:
+                last_status = now
+                down = sorted({e['name'] for e in self.exits} - {c.name for c in self.children})
+                report.show(report.status_line(observer.latest(), self.chain,
+                                               self.config.n_modules, now - started, down,
+                                               decision))
+
+    def fault_lines(self, observer):
+        """The summary's account of every child that ended, during the run and at shutdown."""
+        lines = []
+        if self.exits or self.args.kill_module:
+            reached = None if observer.reached is None else observer.reached[0].t - observer.t0()
+            survived = sum(reached is not None and (e['t'] or 0.0) <= reached
+                           for e in self.exits)
+            scripted = sum('(scripted)' in e['cause'] for e in self.exits)
+            lines.append(f'  faults: {len(self.exits)} ({scripted} scripted kills, '
+                         f'{len(self.exits) - scripted} other exits), {survived} survived '
+                         '(the goal was reached after them)')
+            for e in self.exits:
+                when = '' if e['t'] is None else f' at t={e["t"]:.3f} s'
+                again = 'not restarted'
+                if e['respawned'] is not None:
+                    pid, t = e['respawned']
+                    again = f'restarted as pid {pid}' + ('' if t is None else f' at t={t:.3f} s')
+                lines.append(f'    {e["name"]} (pid {e["pid"]}) {e["cause"]}{when}; {again}')
+        lines.append('  children at shutdown: ' + ', '.join(
+            f'{c.name} {c.cause(c.process.returncode)}' for c in self.children))
+        return lines

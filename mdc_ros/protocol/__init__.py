@@ -1,0 +1,42 @@
+"""The runtime's protocol, ROS-free: plain state machines fed events and a clock.
+
+- ``watchdog``: the physics' lockstep barrier (``Lockstep``) and realtime watchdog
+  (``Realtime``), with the joining / live / braked states of a module;
+- ``module``: a module's rules for the joint states it answers (``StateGate``);
+- ``verdict``: the launcher's verdict on a run (``RunVerdict``): reached, unreachable, every
+  joint braked, or running (and what is pending).
+
+Nothing here imports rclpy or pybullet (a test checks it): the nodes in ``mdc_ros.nodes`` and
+the launcher translate messages into these calls and carry out what they return.
+"""
+
+from .module import PHYSICS_SILENCE, Gate, StateGate
+from .verdict import (
+    ALL_BRAKED,
+    REACHED,
+    RUNNING,
+    SETTLED_FOR,
+    UNREACHABLE,
+    Decision,
+    RunVerdict,
+    Summary,
+)
+from .watchdog import (
+    BRAKED,
+    JOINING,
+    LIVE,
+    Advance,
+    Brake,
+    Lockstep,
+    Publish,
+    Realtime,
+    Refused,
+    Release,
+    Stalled,
+)
+
+__all__ = [
+    'ALL_BRAKED', 'BRAKED', 'JOINING', 'LIVE', 'PHYSICS_SILENCE', 'REACHED', 'RUNNING',
+    'SETTLED_FOR', 'UNREACHABLE', 'Advance', 'Brake', 'Decision', 'Gate', 'Lockstep', 'Publish',
+    'Realtime', 'Refused', 'Release', 'RunVerdict', 'StateGate', 'Stalled', 'Summary',
+]
