@@ -182,3 +182,20 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
     t, theta, _ = read_record(tmp_path / 'run.csv', N)
     assert np.all(np.isfinite(theta))
     assert np.linalg.norm(CHAIN.effector(theta[-1]) - goal) <= TOL
+
+
+def test_every_module_killed_is_the_all_braked_fault_state_not_settled(tmp_path):
+    # no module answers any more: the arm is held, nothing moves because nothing can; that is a
+    # fault state with its own exit code (3), never "settled short of an unreachable goal"
+    kills_at = [arg for k in range(1, N + 1) for arg in ('--kill-module', k, '--at', 0.5)]
+    launch, code = launch_and_wait(tmp_path, *kills_at, '--duration', 60)
+    out, err = launch.stdout(), launch.stderr()
+    assert code == 3, out[-3000:] + err[-3000:]
+    assert 'mdc-launch: every joint braked: no module answers' in out
+    assert 'settled short' not in out
+    assert sorted(k for k, *_ in kills(err)) == list(range(1, N + 1))
+    braked = {k for _, k, _ in brakes(launch.log_dir / 'physics.log')}
+    assert braked == set(range(1, N + 1))
+    t, theta, _ = read_record(tmp_path / 'run.csv', N)
+    held = t >= max(step for _, _, step in brakes(launch.log_dir / 'physics.log')) * DT
+    assert held.sum() >= 2 and np.all(np.ptp(theta[held], axis=0) == 0.0)  # held exactly

@@ -5,20 +5,11 @@
 project's ``.venv`` interpreter (made by ``make``).
 """
 
-import os
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import _bootstrap
 
-try:
-    import rclpy  # noqa: F401
-except ImportError:
-    venv = ROOT / '.venv' / 'bin' / 'python'
-    if not venv.exists() or Path(sys.executable).resolve() == venv.resolve():
-        sys.exit('tools/launch.py: rclpy is not importable; run `make` first (it makes .venv)')
-    os.execv(str(venv), [str(venv), __file__, *sys.argv[1:]])
+_bootstrap.ensure_venv(__file__)
 
 from mdc_ros.launch import main  # noqa: E402
 

@@ -6,10 +6,9 @@ shuffled plan of ``--module-kills`` module kills and ``--physics-kills`` physics
 SIGKILLs one child by pid, waits for the launcher's restart, and waits for the new process to
 be *heard*:
 
-- a restarted module: a command of its own on ``/mdc/module_<i>/command`` stamped with a state
-  published after its restart;
-- a restarted physics: a joint state after its restart, and then a command of every module
-  answering one of its states.
+- a restarted module: a command on its ``/mdc/module_<i>/command`` arriving after its restart;
+- a restarted physics: a joint state arriving after its restart, and a command of every
+  module after it.
 
 A restart not heard within ``--deaf-after`` s is *deaf* (the Fast DDS 2.14 shared-memory
 restart issue looks like that: the new participant never receives a sample). Every cycle is a
@@ -31,19 +30,14 @@ import threading
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import _bootstrap
 
-try:
-    import rclpy  # noqa: F401
-except ImportError:
-    venv = ROOT / '.venv' / 'bin' / 'python'
-    if not venv.exists() or Path(sys.executable).resolve() == venv.resolve():
-        sys.exit('tools/soak.py: rclpy is not importable; run `make` first (it makes .venv)')
-    os.execv(str(venv), [str(venv), __file__, *sys.argv[1:]])
+_bootstrap.ensure_venv(__file__)
+ROOT = _bootstrap.ROOT
 
 import numpy as np  # noqa: E402
 import psutil  # noqa: E402
+import rclpy  # noqa: E402
 
 from mdc_ros.launch.supervisor import stop_processes, transport_env  # noqa: E402
 

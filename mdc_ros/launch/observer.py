@@ -113,7 +113,7 @@ def summary_of(msg):
 class Observer:
     """The launcher's node ``/mdc/launcher``, spun in a thread of its own."""
 
-    def __init__(self, config, verdict=None, record=False):
+    def __init__(self, config, record=False):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PointStamped
@@ -137,7 +137,7 @@ class Observer:
         self.names = qos.joint_names(config.n_modules)
         self.chain = Chain(config.lengths)
         self.lock = threading.Lock()
-        self.verdict = verdict or RunVerdict(config.command_timeout)
+        self.verdict = RunVerdict(config.command_timeout)
         self.record = Record() if record else None
         self.state = self.analysis = None
         self.summary = {}

@@ -86,6 +86,22 @@ class Launcher:
             self.children.append(Child(f'module_{i}', 'module',
                                        [*ros_args, '-p', f'index:={i}'], self.log_dir, env))
 
+    def running_modules(self):
+        """Names of the modules whose process runs (every one while the container runs)."""
+        if self.args.isolation == 'threads':
+            if any(c.name == 'modules' for c in self.children):
+                return [f'module_{i}' for i in range(1, self.config.n_modules + 1)]
+            return []
+        return [c.name for c in self.children if c.index is not None]
+
+    def hold_joining(self, observer, since, why):
+        """Hold the verdict until every running module has joined (the physics drives its
+        joint), at most ``REJOIN_WAIT`` s after ``since``."""
+        for name in self.running_modules():
+            if name not in self.rejoining:
+                self.rejoining[name] = since
+                observer.tell('hold', name, why)
+
     # faults ---------------------------------------------------------------------------------
     def run_time(self, observer):
         """Run time of the latest state, s (sim time in lockstep), or None before state 0."""
@@ -158,15 +174,12 @@ class Launcher:
                 del self.rejoining[name]
                 observer.tell('resolve', name, now)
                 if name == 'physics':  # its modules now rejoin it
-                    for child in self.children:
-                        if child.index is not None and child.name not in self.rejoining:
-                            self.rejoining[child.name] = since
-                            observer.tell('hold', child.name, 'rejoining the new physics')
+                    self.hold_joining(observer, since, 'rejoining the new physics')
             elif now - since > REJOIN_WAIT:
                 del self.rejoining[name]
                 observer.tell('resolve', name, now)
-                print(f'mdc-launch: {name} restarted {REJOIN_WAIT:g} s ago and has not '
-                      'rejoined; the run no longer waits for it', file=sys.stderr, flush=True)
+                print(f'mdc-launch: {name} has not (re)joined {REJOIN_WAIT:g} s after its '
+                      '(re)start; the run no longer waits for it', file=sys.stderr, flush=True)
 
     def inject(self, observer):
         """SIGKILL the modules whose scripted time has come."""
@@ -203,15 +216,20 @@ class Launcher:
                 try:
                     check_no_shared_memory()
                 except RuntimeError as error:
+                    observer.close()
                     print(f'mdc-launch: {error}', file=sys.stderr)
                     return EXIT_BAD_CONFIG
             self.start()
+            # a module is joining until the physics drives its joint (realtime holds it until
+            # its first answer): no verdict before, however slowly the processes start
+            self.hold_joining(observer, time.monotonic(), 'joining')
             code, result = self.watch(observer)
         except BaseException:
             self.stop()
             raise
         self.stop()
         if observer is not None:
+            observer.close()  # no callback changes what the report reads from here on
             if sys.stderr.isatty() and not self.args.quiet:
                 print(file=sys.stderr)
             lines = report.summary_lines(self, observer, code, result)
@@ -220,7 +238,6 @@ class Launcher:
                 lines.append(f'  removed {removed} stale shared-memory file(s) of our processes')
             lines.append(f'  logs: {self.log_dir}')
             print('\n'.join(lines), flush=True)
-            observer.close()
         return code
 
     def stop(self):
