@@ -284,6 +284,21 @@ class Observer:
             self._sync_reached()
             return result
 
+    def physics_restarted(self, dt):
+        """A new physics is starting: the key its first state will have (lockstep: its sim clock
+        restarts at 0, so its stamps are shifted past the last state seen; realtime: wall-clock
+        stamps, after now), told to the verdict."""
+        with self.lock:
+            if self.lockstep:
+                last = self.state.key[0] if self.state is not None else 0
+                self.offset = last + round(dt * 1e9)
+                first = (self.offset, 0)
+            else:
+                first = self._stamp_key(self.node.get_clock().now().to_msg())
+            self.verdict.on_physics_restart(first)
+            self._sync_reached()
+            return first
+
     def latest(self):
         with self.lock:
             return Snapshot(self.state, self.analysis, dict(self.summary), self.goal.copy())

@@ -49,7 +49,7 @@ class Launcher:
         self.faults = sorted(zip(args.at, args.kill_module, strict=True))  # pending (T, K)
         self.respawns = []  # pending (monotonic due time, dead Child)
         self.rejoining = {}  # restarted name -> monotonic restart time, until it rejoined
-        self.physics_restart = None  # (first key of the new physics, monotonic restart time)
+        self.physics_first_key = None  # key of the restarted physics' first state
         self.signal = None
         self.log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='mdc-launch-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -137,15 +137,7 @@ class Launcher:
                 ros_args = [*ros_args, '-p',
                             f'initial:={ros_value(snapshot.state.theta.tolist())}',
                             '-p', f'goal:={ros_value([float(v) for v in snapshot.goal])}']
-            with observer.lock:
-                if self.config.mode == 'lockstep':
-                    last = observer.state.key[0] if observer.state is not None else 0
-                    observer.offset = last + round(self.config.dt * 1e9)
-                    first = (observer.offset, 0)
-                else:  # realtime stamps are the wall clock: the new states come after now
-                    first = observer._stamp_key(observer.node.get_clock().now().to_msg())
-            observer.tell('on_physics_restart', first)
-            self.physics_restart = (first, now)
+            self.physics_first_key = observer.physics_restarted(self.config.dt)
         new = Child(child.name, child.module, ros_args, self.log_dir, self.environment(),
                     args=child.args, node_name=child.node_name, append=True)
         new.ros_args = child.ros_args
@@ -159,22 +151,24 @@ class Launcher:
     def rejoined(self, name, since, observer):
         """A restarted module rejoined when the physics says its joint is driven again; a
         restarted physics when it has stepped past its first state (lockstep: every module
-        answered it, or was braked), and then its modules rejoin it as restarted ones do."""
+        answered it, or was braked), and then its modules rejoin it as restarted ones do
+        (``check_rejoins``)."""
         if name == 'physics':
-            first, _ = self.physics_restart
             state = observer.latest().state
-            return state is not None and state.key > first
+            return state is not None and state.key > self.physics_first_key
         if name.startswith('module_'):
             return observer.rejoined(int(name.split('_')[1]), since)
-        return True  # the monitor: its summaries are checked for age by the verdict
+        # the monitor (the verdict checks its summaries' age) or the modules' container (its
+        # modules then join one by one)
+        return True
 
     def check_rejoins(self, observer, now):
         for name, since in list(self.rejoining.items()):
             if self.rejoined(name, since, observer):
                 del self.rejoining[name]
                 observer.tell('resolve', name, now)
-                if name == 'physics':  # its modules now rejoin it
-                    self.hold_joining(observer, since, 'rejoining the new physics')
+                if name in ('physics', 'modules'):  # now each module (re)joins
+                    self.hold_joining(observer, since, f'joining the restarted {name}')
             elif now - since > REJOIN_WAIT:
                 del self.rejoining[name]
                 observer.tell('resolve', name, now)
