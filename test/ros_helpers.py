@@ -69,9 +69,9 @@ def wait_until(predicate, timeout, what, interval=0.05):
 
 
 def process_tree(pid):
-    """pids of ``pid``'s descendants (empty when it is gone)."""
+    """``pid``'s descendants as psutil.Process (empty when it is gone)."""
     try:
-        return [p.pid for p in psutil.Process(pid).children(recursive=True)]
+        return psutil.Process(pid).children(recursive=True)
     except psutil.NoSuchProcess:
         return []
 
@@ -83,10 +83,11 @@ def alive(pid):
         return False
 
 
-def kill_pids(pids, grace=5.0):
-    """SIGINT, then SIGKILL after ``grace``, each pid we started (never by name): the project's
-    one stop-and-reap routine, ``mdc_ros.launch.supervisor.stop_processes``."""
-    stop_processes(pids, steps=((signal.SIGINT, grace), (signal.SIGKILL, grace)))
+def kill_pids(targets, grace=5.0):
+    """SIGINT, then SIGKILL after ``grace``, each process we started (pids, or psutil.Process
+    seen while they ran; never by name): the project's one stop-and-reap routine,
+    ``mdc_ros.launch.supervisor.stop_processes``."""
+    stop_processes(targets, steps=((signal.SIGINT, grace), (signal.SIGKILL, grace)))
 
 
 class Launch:
@@ -102,15 +103,15 @@ class Launch:
         with open(self.out_path, 'wb') as out, open(self.err_path, 'wb') as err:
             self.process = subprocess.Popen(command, cwd=ROOT, env=ros_env(domain), stdout=out,
                                             stderr=err, stdin=subprocess.DEVNULL)
-        self.children = set()
+        self.children = {}  # pid -> psutil.Process, seen while it ran
 
     @property
     def pid(self):
         return self.process.pid
 
     def remember_children(self):
-        self.children.update(process_tree(self.pid))
-        return self.children
+        self.children.update({p.pid: p for p in process_tree(self.pid)})
+        return set(self.children)
 
     def child_pid(self, node):
         """pid of the child whose command line carries ``__node:=<node>``."""
@@ -141,8 +142,8 @@ class Launch:
     def stop(self):
         """Reap the launcher and every child it had (by pid)."""
         self.remember_children()
-        kill_pids([self.pid])
-        kill_pids(sorted(self.children))
+        kill_pids([self.process])
+        kill_pids(list(self.children.values()))
         self.process.wait(5)
 
 

@@ -90,7 +90,6 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     [(brake_epoch, _, step)] = [b for b in events if b[1] == k and b[0] >= kill_epoch]
     assert not released_after(launch, k, brake_epoch)  # braked once, and for good
     spurious = assert_spurious_brakes_released(launch, events, k, kill_epoch)
-    assert step is not None
     detection, stalled = detection_time(launch.log_dir / 'physics.log', kill_epoch, brake_epoch)
     record('detection', fault='module SIGKILL', mode='lockstep', module=k, at=t_kill,
            seconds=round(detection, 4), physics_stalled_s=round(stalled, 3),

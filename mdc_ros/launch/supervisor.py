@@ -30,14 +30,20 @@ FASTDDS_SHM = ('fastrtps_', 'sem.fastrtps_')
 
 
 def stop_processes(targets, steps=STOP_STEPS):
-    """Stop ``targets`` (subprocess.Popen objects or pids) and reap them; ``{pid: returncode}``.
+    """Stop ``targets`` and reap them; ``{pid: returncode}``.
 
-    Each step sends its signal to every target still running and waits up to its time for them
-    with ``psutil.wait_procs``. A Popen keeps its returncode (a killed one: ``-signal``).
+    A target is a subprocess.Popen, a psutil.Process or a pid. Prefer the first two for a
+    process that may have ended long ago: psutil refuses to signal a pid the kernel has given
+    to another process since, a bare pid cannot tell. Each step sends its signal to every target
+    still running and waits up to its time for them with ``psutil.wait_procs``. A Popen keeps
+    its returncode (a killed one: ``-signal``).
     """
     popens = {t.pid: t for t in targets if isinstance(t, subprocess.Popen)}
     running = []
     for target in targets:
+        if isinstance(target, psutil.Process):
+            running.append(target)
+            continue
         pid = target.pid if isinstance(target, subprocess.Popen) else int(target)
         if pid in popens and popens[pid].poll() is not None:
             continue
