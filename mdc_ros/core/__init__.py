@@ -26,6 +26,7 @@ from .law import (
     wrap_angle,
 )
 from .modes import Modes, classify, eigenvalues, modes, reduced_matrix, sort_order
+from .relay import relay_errors
 from .simulate import (
     SampledInstabilityWarning,
     Trajectory,
@@ -57,6 +58,7 @@ __all__ = [
     'modes',
     'perp',
     'reduced_matrix',
+    'relay_errors',
     'settled',
     'simulate',
     'sort_order',

@@ -1,0 +1,83 @@
+"""The neighbour relay: module i's view from what its neighbours tell it, O(1) per module.
+
+``mdc_error`` locates every joint from every angle. A module on a chain of real modules knows
+only its own angle and link, and what its two neighbours send it. Two vectors travelling in
+opposite directions along the chain carry exactly what a module's view needs:
+
+- downstream, from the base: ``G_i``, the goal relative to joint i, in the frame of link i - 1
+  (origin at joint i, y along link i - 1; for module 1 the base frame, so ``G_1`` is the goal);
+- upstream, from the effector: ``E_i``, the effector relative to joint i, in the same frame.
+
+Module i turns joint i by ``theta_i``; link i then points at bearing ``theta_i`` in that frame,
+and a vector of link i's frame turns into it by the clockwise rotation ``R(theta_i)``. So
+
+    G_{i+1} = R(-theta_i) G_i - (0, l_i)          (what module i sends module i + 1)
+    E_i     = R(theta_i) ((0, l_i) + E_{i+1})     (what module i sends module i - 1; E_{n+1} = 0)
+
+and module i's view error is ``bearing(G_i) - bearing(E_i)``: both vectors are in one frame,
+and a bearing difference does not depend on which. Every message is two floats whatever n, and
+each module's work per message is a few multiplications. ``relay_errors`` runs the relay for a
+whole chain; it equals ``mdc_error`` to rounding (1e-12 rad, ``test/test_relay.py``).
+
+Same conventions as the rest of the core: angles in rad, clockwise from +y; lengths in the
+chain's unit; 0.0 where the module has no view (goal or effector on its joint).
+
+>>> from mdc_ros.core import Chain, mdc_error
+>>> chain, theta, goal = Chain([1.0, 1.0]), [0.3, -0.2], (1.0, 1.0)
+>>> [round(e, 12) for e in relay_errors(chain, theta, goal)] == [
+...     round(float(e), 12) for e in mdc_error(chain, theta, goal)]
+True
+"""
+
+import math
+
+from .law import DEGENERATE_DISTANCE
+
+
+def rotate(vector, angle):
+    """``vector`` (x, y) of a frame turned clockwise by ``angle`` rad, in the unturned frame.
+
+    >>> [round(v, 12) for v in rotate((0.0, 1.0), math.pi / 2)]   # its y axis: bearing 90 deg
+    [1.0, 0.0]
+    """
+    x, y = vector
+    c, s = math.cos(angle), math.sin(angle)
+    return (x * c + y * s, y * c - x * s)
+
+
+def goal_downstream(goal, theta, length):
+    """``G_{i+1}`` from module i's ``G_i`` (goal), its angle ``theta`` and link ``length``."""
+    x, y = rotate(goal, -theta)
+    return (x, y - length)
+
+
+def effector_upstream(effector, theta, length):
+    """``E_i`` from ``E_{i+1}`` (``effector``; (0, 0) at the last module), module i's angle
+    ``theta`` and link ``length``."""
+    return rotate((effector[0], effector[1] + length), theta)
+
+
+def view_error(goal, effector, limit):
+    """Module i's view error, rad in (-pi, pi], from ``G_i`` and ``E_i``; 0.0 when either is
+    within ``limit`` of the joint (no view)."""
+    if math.hypot(*goal) <= limit or math.hypot(*effector) <= limit:
+        return 0.0
+    error = math.atan2(goal[0], goal[1]) - math.atan2(effector[0], effector[1])
+    return math.pi - (math.pi - error) % (2.0 * math.pi)
+
+
+def relay_errors(chain, theta, goal):
+    """Every module's view error through the relay: one pass down, one pass up; list of n
+    floats, rad. ``goal`` is (x, y) in the base frame."""
+    lengths = [float(length) for length in chain.lengths]
+    theta = [float(t) for t in chain.check_theta(theta).reshape(-1)]
+    if len(theta) != chain.n:
+        raise ValueError(f'theta must have shape ({chain.n},), got {len(theta)} angles')
+    goals = [(float(goal[0]), float(goal[1]))]
+    for t, length in zip(theta[:-1], lengths[:-1], strict=True):
+        goals.append(goal_downstream(goals[-1], t, length))
+    effectors = [(0.0, 0.0)] * (chain.n + 1)
+    for i in reversed(range(chain.n)):
+        effectors[i] = effector_upstream(effectors[i + 1], theta[i], lengths[i])
+    limit = DEGENERATE_DISTANCE * chain.reach
+    return [view_error(g, e, limit) for g, e in zip(goals, effectors[:-1], strict=True)]
