@@ -15,6 +15,7 @@ Agreement with ``module_error`` to rounding (1e-12 rad) is tested.
 import math
 
 from .law import DEGENERATE_DISTANCE
+from .relay import view_error
 
 
 class ScalarView:
@@ -47,10 +48,5 @@ class ScalarView:
             phi += theta[k]
             x += length * math.sin(phi)
             y += length * math.cos(phi)
-        goal_dx, goal_dy = goal_x - joint_x, goal_y - joint_y
-        effector_dx, effector_dy = x - joint_x, y - joint_y
-        if (math.hypot(goal_dx, goal_dy) <= self.limit
-                or math.hypot(effector_dx, effector_dy) <= self.limit):
-            return 0.0
-        error = math.atan2(goal_dx, goal_dy) - math.atan2(effector_dx, effector_dy)
-        return math.pi - (math.pi - error) % (2.0 * math.pi)
+        return view_error((goal_x - joint_x, goal_y - joint_y), (x - joint_x, y - joint_y),
+                          self.limit)

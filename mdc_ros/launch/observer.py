@@ -220,9 +220,10 @@ class Observer:
             self.state_rate.add(now)
             if self.record is not None:
                 self.record.add_state(sample)
-            distance = np.linalg.norm(self.chain.effector(theta) - self.goal)
-            self.verdict.on_state(key, bool(goal_reached(distance, self.config.goal_tolerance)))
-            self._sync_reached()
+            if self.verdict.reached is None:  # the effector only until the goal is reached
+                distance = np.linalg.norm(self.chain.effector(theta) - self.goal)
+                self.verdict.on_state(key, bool(goal_reached(distance,
+                                                             self.config.goal_tolerance)))
             if self.reached is None and self.verdict.reached == key:
                 self.reached = (sample, self.states_seen)
                 self.reached_analysis = next(
