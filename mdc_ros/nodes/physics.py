@@ -38,12 +38,13 @@ Achieved rates are logged at shutdown.
 Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases):
 a killed module is braked ``command_timeout`` after its last answer, in both modes, and a
 braked joint stays braked until its module answers again. A stall of the physics itself (its
-tick late by more than ``STALL``) sends no state, so no module is judged by it: each gets
-``command_timeout`` from the physics' return; a stall longer than ``command_timeout`` is logged
-with the thread's scheduler account (on a CPU, waiting for one, blocked). A goal at the base is
-refused (the current one is kept), a goal out of reach is taken and reported, a malformed or
-non-finite command is refused and named once, and a command topic for a joint the chain does
-not have (``module_<k>/command``, k > n) is named once in the log and ignored.
+tick late by more than ``protocol.watchdog.STALL``) sends no state, so no module is judged by
+it: each gets ``command_timeout`` from the physics' return; a stall longer than
+``command_timeout`` is logged with the thread's scheduler account (on a CPU, waiting for one,
+blocked). A goal at the base is refused (the current one is kept), a goal out of reach is taken
+and reported, a malformed or non-finite command is refused and named once, and a command topic
+for a joint the chain does not have (``module_<k>/command``, k > n) is named once in the log and
+ignored.
 """
 
 import math
@@ -317,6 +318,8 @@ class PhysicsNode(Node):
         if self.started is None:
             ready, present = self.endpoints()
         decisions = self.protocol.tick(now, ready, present)
+        if ready is False and Publish() in decisions:  # state 0 at startup_timeout
+            self.get_logger().warn('startup_timeout: state 0 without every endpoint matched')
         self.carry_out(decisions)
         self.sched = self.clock.read()
 
