@@ -1,0 +1,334 @@
+"""One module's side of the neighbour topology: what it tells its neighbours, when it commands,
+and whom it listens to. ROS-free: the module node feeds it messages and the monotonic time and
+carries out what it returns.
+
+What travels (``core.relay``): downstream, module i sends module i + 1 ``G_{i+1}``, the goal
+relative to joint i + 1 in the frame at the tip of link i; upstream, module i sends module i - 1
+``E_i``, the effector relative to joint i in the frame at the tip of link i - 1 (``base_link``
+for i = 1). Each value carries a stamp: the oldest joint state it was composed from (an
+integer, ns on the physics' clock). The goal itself and the tip's zero effector never age
+(``FRESH``).
+
+When module i speaks. On every message it recomputes what it can, and sends a value (or its
+command) only when that value's stamp has advanced past the last one it sent:
+
+- lockstep (``strict``): a value for state k is composed only of parts that are all stamped k,
+  so the run is eq. 1 exactly. Each value and each command goes out once per state;
+- realtime: a value is composed of the newest part of each kind, stamped with the oldest of
+  them. It is relayed the moment a newer part arrives (not on the module's next tick), so
+  information ages one hop latency per module, and a module commands once per state, as soon as
+  its view of that state is complete.
+
+A restarted physics starts its clock again: an own state stamped older than the last one starts
+the relay afresh (the module's ``StateGate`` has already told a restart from a stale state).
+
+Whom it listens to (``wanted``): its own joint's state and the goal always; the goal relay of
+module i - 1 and the effector relay of module i + 1. A neighbour silent for ``silence`` s after
+it was heard (``ROUTE_AFTER`` of command_timeout: the chain behind a dead module is blocked, so
+routing must be in place before the physics' watchdog brakes the blocked modules at
+command_timeout), or never heard within ``join_silence`` s of this module's first state (it
+may still be starting), or never heard within ``DISCOVERY`` s of being listened to, is routed
+around: module i then also listens to that module's joint state (its braked joint's angle,
+which the physics keeps publishing) and to the next module beyond, composes through the held
+joint with its angle and length, and keeps listening to the silent module so that it hears it
+return. A module heard again is routed through again. Any set of dead modules is routed around
+this way, the first and the last included (the base's goal and the tip's zero effector stand in
+for a missing source). Routing is never wrong, only slower: the values composed around a module
+are the values that module would have sent, bit for bit.
+
+Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
+value again (same stamp), or, before it had any, a sign of life without a value. So a module
+blocked behind a dead one, waiting for the physics, or not yet given its first state, is never
+taken for dead itself. A value with a stamp already held counts as a sign of life only.
+"""
+
+import math
+from dataclasses import dataclass
+
+from ..core.relay import effector_upstream, goal_downstream, view_error
+
+FRESH = math.inf
+"""The stamp of what never ages: the goal at the base, the zero effector beyond the tip."""
+ROUTE_AFTER = 0.4
+"""A neighbour silent for this share of command_timeout is routed around (see the docstring)."""
+KEEPALIVE = 1.0 / 3.0
+"""A relay silent for this share of the silence limit sends its last value again."""
+DISCOVERY = 1.0
+"""s a module just listened to (a routed source) may take to be heard: the match of a new
+subscription and the delivery of its last value (transient local)."""
+
+GOAL, EFFECTOR, JOINT = 'goal', 'effector', 'joint'
+"""The kinds of topic a module reads of another: its goal relay, its effector relay, and its
+joint's state."""
+
+
+def frame_before(index):
+    """The frame a relay value for joint ``index`` is expressed in: origin at joint ``index``,
+    axes of link ``index - 1`` (the base frame for joint 1)."""
+    return 'base_link' if index == 1 else f'link_{index - 1}_tip'
+
+
+@dataclass(frozen=True)
+class Send:
+    """Publish ``vector`` (x, y) stamped ``stamp`` on this module's ``topic`` relay (``GOAL``,
+    to module i + 1, or ``EFFECTOR``, to module i - 1); ``again`` for a keep-alive, which
+    before the first value has no ``vector`` (None) and no ``stamp`` (None): a sign of life."""
+
+    topic: str
+    stamp: int | None
+    vector: tuple | None
+    again: bool = False
+
+
+@dataclass(frozen=True)
+class Command:
+    """Command ``error`` (rad; the node multiplies by the gain) stamped ``stamp``, the oldest
+    part of the view. ``goal_stamp`` and ``effector_stamp`` are the stamps of the two relayed
+    halves of the view (``FRESH`` when they do not age), for the information ages."""
+
+    stamp: int
+    error: float
+    goal_stamp: float
+    effector_stamp: float
+
+
+@dataclass(frozen=True)
+class Lost:
+    """Module ``module`` counts as dead after ``silence`` s (``never`` heard): routed around."""
+
+    module: int
+    silence: float
+    never: bool
+
+
+@dataclass(frozen=True)
+class Back:
+    """Module ``module`` is heard again: routed through again."""
+
+    module: int
+
+
+class Neighbourhood:
+    """Module ``index`` (1-based) of a chain with link ``lengths``.
+
+    ``limit`` is the distance within which a module has no view (``DEGENERATE_DISTANCE`` times
+    the reach); ``silence`` and ``join_silence`` are the routing limits, s (see the module
+    docstring). Times are monotonic seconds; stamps integer ns.
+    """
+
+    def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0.0):
+        self.lengths = [float(length) for length in lengths]
+        self.n, self.i = len(self.lengths), int(index)
+        if not 1 <= self.i <= self.n:
+            raise ValueError(f'module index must be in 1..{self.n}, got {index}')
+        self.strict, self.silence, self.join_silence = strict, silence, join_silence
+        self.limit = limit
+        self.created = now
+        self.goal = None  # (x, y) in base_link: this module's goal, used when no module is below
+        self.own = None  # (stamp, theta) of this module's joint
+        self.values = {}  # (kind, j) -> (stamp, value): the last heard on each topic read
+        self.heard = {}  # module j -> monotonic time last heard on any topic read
+        self.since = {}  # module j -> when this module began listening to it
+        self.dead = set()
+        self.started = None  # when this module's first own state arrived
+        self.sent = {GOAL: -math.inf, EFFECTOR: -math.inf, 'command': -math.inf}
+        self.topics = [t for t, on in ((GOAL, self.i < self.n), (EFFECTOR, self.i > 1)) if on]
+        self.last = {topic: (None, None, now) for topic in self.topics}  # (stamp, vector, sent)
+        for module in self.neighbours():
+            self.since[module] = now
+
+    # who is read --------------------------------------------------------------------------
+    def _walk(self, step):
+        """The modules from the neighbour on one side (``step`` -1 below, +1 above) to the
+        first live one, and that source (0 / n + 1 for the base / beyond the tip)."""
+        passed, j = [], self.i + step
+        while 1 <= j <= self.n and j in self.dead:
+            passed.append(j)
+            j += step
+        return passed, j
+
+    def neighbours(self):
+        """Every module read now: the dead ones passed on each side and the live source."""
+        below, source_below = self._walk(-1)
+        above, source_above = self._walk(+1)
+        return [j for j in below + [source_below] + above + [source_above] if 1 <= j <= self.n]
+
+    def wanted(self):
+        """Every topic this module must read now besides its own joint state and the goal:
+        a set of ``(kind, module)``, kind ``GOAL`` (module j's goal relay), ``EFFECTOR``
+        (its effector relay) or ``JOINT`` (its joint's state, for a dead module)."""
+        below, source_below = self._walk(-1)
+        above, source_above = self._walk(+1)
+        topics = {(GOAL, j) for j in below} | {(EFFECTOR, j) for j in above}
+        topics |= {(JOINT, j) for j in below + above}
+        if source_below >= 1:
+            topics.add((GOAL, source_below))
+        if source_above <= self.n:
+            topics.add((EFFECTOR, source_above))
+        return topics
+
+    # events -------------------------------------------------------------------------------
+    def on_goal(self, goal):
+        """The goal (x, y) in base_link changed; it takes effect with the next state."""
+        self.goal = (float(goal[0]), float(goal[1]))
+
+    def on_own(self, stamp, theta, now):
+        """This module's joint state: its angle ``theta`` rad, stamped ``stamp`` ns."""
+        if self.own is not None and stamp < self.own[0]:  # a restarted physics: a new clock,
+            self.sent = dict.fromkeys(self.sent, -math.inf)  # and nothing heard is of it yet
+            self.values.clear()
+        self.own = (int(stamp), float(theta))
+        if self.started is None:
+            self.started = now
+        return self._compute(now)
+
+    def on_value(self, kind, module, stamp, value, now):
+        """A message of module ``module`` on its ``kind`` topic: a relay vector (x, y) or, for
+        ``JOINT``, a joint angle (rad); ``value`` None for a sign of life without a value.
+        Returns the decisions it leads to."""
+        if value is not None:
+            self.values[(kind, module)] = (int(stamp), value)
+        decisions = []
+        if kind != JOINT:
+            self.heard[module] = now
+            if module in self.dead:
+                before = set(self.neighbours())
+                self.dead.discard(module)
+                self._relisten(before, now)
+                decisions.append(Back(module))
+        return decisions + self._compute(now)
+
+    def check(self, now):
+        """The periodic check: routing around silent neighbours, and keep-alives."""
+        decisions = []
+        changed = True
+        while changed:  # a routed source may be dead too: one pass per newly found
+            changed = False
+            for j in self._sources():
+                lost = self._silent(j, now)
+                if lost is not None:
+                    before = set(self.neighbours())
+                    self.dead.add(j)
+                    self._relisten(before, now)
+                    decisions.append(lost)
+                    changed = True
+                    break
+        if decisions:
+            decisions += self._compute(now)
+        for topic, (stamp, vector, sent) in list(self.last.items()):
+            if now - sent >= KEEPALIVE * self.silence:
+                self.last[topic] = (stamp, vector, now)
+                decisions.append(Send(topic, stamp, vector, again=True))
+        return decisions
+
+    def _relisten(self, before, now):
+        """The routing changed: start the silence clocks of the modules now read, forget what
+        was heard of those no longer read (and the values of topics no longer read)."""
+        after = set(self.neighbours())
+        for j in after - before:
+            self.since[j] = now
+        for j in before - after:
+            self.since.pop(j, None)
+            self.heard.pop(j, None)
+        wanted = self.wanted()
+        for key in [key for key in self.values if key not in wanted]:
+            del self.values[key]
+
+    def _sources(self):
+        _, below = self._walk(-1)
+        _, above = self._walk(+1)
+        return [j for j in (below, above) if 1 <= j <= self.n]
+
+    def _silent(self, j, now):
+        if self.started is None:  # nothing to wait for yet
+            return None
+        heard = self.heard.get(j)
+        if heard is not None and heard >= self.since.get(j, -math.inf):
+            silence = now - heard
+            return Lost(j, silence, False) if silence > self.silence else None
+        since = max(self.since.get(j, self.created), self.started)
+        initial = self.since.get(j, self.created) == self.created
+        limit = self.join_silence if initial else max(self.silence, DISCOVERY)
+        silence = now - since
+        return Lost(j, silence, True) if silence > limit else None
+
+    # the view -----------------------------------------------------------------------------
+    def _part(self, key):
+        return self.values.get(key)
+
+    def _goal_view(self):
+        """``(stamp, G_i)`` or None: the goal relative to this joint, through dead modules."""
+        below, source = self._walk(-1)
+        if source == 0:
+            if self.goal is None:
+                return None
+            stamp, vector = FRESH, self.goal
+        else:
+            part = self._part((GOAL, source))
+            if part is None:
+                return None
+            stamp, vector = part
+        for j in reversed(below):  # from the source up: joints source + 1 .. i - 1
+            joint = self._part((JOINT, j))
+            if joint is None:
+                return None
+            stamp, vector = min(stamp, joint[0]), goal_downstream(vector, joint[1],
+                                                                  self.lengths[j - 1])
+        return stamp, vector
+
+    def _effector_view(self):
+        """``(stamp, E_{i+1})`` or None: the effector relative to the next joint."""
+        above, source = self._walk(+1)
+        if source == self.n + 1:
+            stamp, vector = FRESH, (0.0, 0.0)
+        else:
+            part = self._part((EFFECTOR, source))
+            if part is None:
+                return None
+            stamp, vector = part
+        for j in reversed(above):  # from the source down: joints source - 1 .. i + 1
+            joint = self._part((JOINT, j))
+            if joint is None:
+                return None
+            stamp, vector = min(stamp, joint[0]), effector_upstream(vector, joint[1],
+                                                                    self.lengths[j - 1])
+        return stamp, vector
+
+    def _usable(self, stamps):
+        """The stamp of a value composed of parts stamped ``stamps``, or None if it may not be
+        composed now (lockstep: every part must be of this module's current state)."""
+        own = self.own[0]
+        if self.strict and any(s != own for s in stamps if s != FRESH):
+            return None
+        return min(own, *stamps)
+
+    def _compute(self, now):
+        if self.own is None:
+            return []
+        own_stamp, theta = self.own
+        length = self.lengths[self.i - 1]
+        decisions = []
+        goal, effector = self._goal_view(), self._effector_view()
+        if goal is not None and self.i < self.n:
+            stamp = self._usable([goal[0]])
+            if stamp is not None and stamp > self.sent[GOAL]:
+                decisions.append(self._send(GOAL, stamp, goal_downstream(goal[1], theta, length),
+                                            now))
+        if effector is not None:
+            mine = effector_upstream(effector[1], theta, length)  # E_i
+            if self.i > 1:
+                stamp = self._usable([effector[0]])
+                if stamp is not None and stamp > self.sent[EFFECTOR]:
+                    decisions.append(self._send(EFFECTOR, stamp, mine, now))
+            if goal is not None:
+                stamp = self._usable([goal[0], effector[0]])
+                if stamp is not None and stamp > self.sent['command']:
+                    self.sent['command'] = stamp
+                    decisions.append(Command(stamp, view_error(goal[1], mine, self.limit),
+                                             goal[0], effector[0]))
+        return decisions
+
+    def _send(self, topic, stamp, vector, now):
+        self.sent[topic] = stamp
+        self.last[topic] = (stamp, vector, now)
+        return Send(topic, stamp, vector)

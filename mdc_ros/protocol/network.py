@@ -1,0 +1,199 @@
+"""The neighbour protocol run without ROS: n ``Neighbourhood`` state machines, a message bus with
+a latency per hop, and an ideal physics (eq. 1, velocity held between its ticks).
+
+It is the reference the runtime is checked against, and the protocol-level model of the delay
+analysis: in lockstep the run must be eq. 1 exactly (``core.simulate``) whatever the latencies,
+and in realtime it shows how old each module's information is when it commands.
+
+Time is simulated (s); every message from a module reaches each reader ``hop`` s later, every
+joint state reaches its reader ``hop`` s after the physics sends it, and a command reaches the
+physics ``hop`` s after it is sent. Dead modules send nothing; their joints are held.
+
+>>> import numpy as np
+>>> from mdc_ros.core import Chain, simulate
+>>> chain = Chain([100.0, 100.0, 100.0])
+>>> theta0 = np.radians([-1.0, 0.0, 0.0])
+>>> net = Network(chain.lengths, theta0, (0.0, 100.0), gain=1.0, dt=0.01, strict=True)
+>>> net.run_lockstep(200)
+>>> core = simulate(chain, theta0, (0.0, 100.0), 1.0, 0.01, tol=-1.0, max_steps=200)
+>>> bool(np.max(np.abs(net.history[-1] - core.theta[-1])) < 1e-12)
+True
+"""
+
+import heapq
+import itertools
+
+import numpy as np
+
+from ..core.kinematics import Chain
+from ..core.law import DEGENERATE_DISTANCE
+from .neighbour import EFFECTOR, GOAL, JOINT, Back, Command, Lost, Neighbourhood, Send
+
+NS = 1_000_000_000
+
+
+class Network:
+    """A chain of neighbour modules on a simulated bus (see the module docstring).
+
+    ``dead``: modules that never run (their joints held). ``silence`` and ``join_silence``
+    are the routing limits of every module, s.
+    """
+
+    def __init__(self, lengths, theta0, goal, *, gain, dt, strict, hop=0.0, dead=(),
+                 silence=0.1, join_silence=5.0):
+        self.chain = Chain(lengths)
+        self.n = self.chain.n
+        self.theta = np.array(theta0, dtype=float)
+        self.gain, self.dt, self.strict, self.hop = float(gain), float(dt), strict, float(hop)
+        self.dead = set(dead)
+        limit = DEGENERATE_DISTANCE * self.chain.reach
+        self.modules = {
+            i: Neighbourhood(self.chain.lengths, i, strict=strict, silence=silence,
+                             join_silence=join_silence, limit=limit)
+            for i in range(1, self.n + 1)
+        }
+        for module in self.modules.values():
+            module.on_goal(goal)
+        self.now = 0.0
+        self.queue = []
+        self.order = itertools.count()
+        self.commands = np.zeros(self.n)  # rad/s, as applied by the physics
+        self.answered = {}  # lockstep: module -> stamp answered
+        self.history = [self.theta.copy()]
+        self.ages = {i: [] for i in range(1, self.n + 1)}  # (goal age, effector age), s
+        self.decisions = []  # (time, module, decision), for tests
+        self.next_check = None
+        self.step = 0  # lockstep: the next state
+        self.latched = {}  # (kind, module) -> (stamp, value): each topic's last message
+        self.reading = {i: module.wanted() for i, module in self.modules.items()}
+
+    # the bus ------------------------------------------------------------------------------
+    def _at(self, when, event):
+        heapq.heappush(self.queue, (when, next(self.order), event))
+
+    def _deliver(self, module, decisions):
+        for decision in decisions:
+            self.decisions.append((self.now, module, decision))
+            if isinstance(decision, Lost | Back):
+                self._latch(module)
+            if isinstance(decision, Send):
+                kind = GOAL if decision.topic == GOAL else EFFECTOR
+                if decision.vector is not None:
+                    self.latched[(kind, module)] = (decision.stamp, decision.vector)
+                for reader, other in self.modules.items():
+                    if reader not in self.dead and (kind, module) in other.wanted():
+                        self._at(self.now + self.hop, ('value', reader, kind, module,
+                                                       decision.stamp, decision.vector))
+            elif isinstance(decision, Command):
+                value = self.gain * decision.error
+                self._at(self.now + self.hop, ('command', module, decision.stamp, value))
+                stamp = decision.stamp / NS
+                self.ages[module].append((self.now - min(decision.goal_stamp / NS, stamp),
+                                          self.now - min(decision.effector_stamp / NS, stamp)))
+
+    def _latch(self, reader):
+        """Transient local: a topic ``reader`` reads from now on delivers its last value."""
+        wanted = self.modules[reader].wanted()
+        for key in wanted - self.reading.get(reader, set()):
+            if key in self.latched:
+                self._at(self.now + self.hop, ('value', reader, *key, *self.latched[key]))
+        self.reading[reader] = wanted
+
+    def kill(self, module):
+        """Module ``module`` stops: it reads and sends nothing more."""
+        self.dead.add(module)
+
+    def restart(self, module, goal):
+        """A fresh state machine for ``module``: it reads its topics' last values (transient
+        local), its own joint's included, and the goal."""
+        self.dead.discard(module)
+        old = self.modules[module]
+        self.modules[module] = fresh = Neighbourhood(
+            old.lengths, module, strict=self.strict, silence=old.silence,
+            join_silence=old.join_silence, limit=old.limit, now=self.now)
+        fresh.on_goal(goal)
+        self.reading[module] = set()
+        self._latch(module)
+        stamp, theta = self.latched[(JOINT, module)]
+        self._at(self.now + self.hop, ('own', module, stamp, theta))
+
+    def _publish_state(self, stamp):
+        for j in range(1, self.n + 1):
+            self.latched[(JOINT, j)] = (stamp, float(self.theta[j - 1]))
+            for reader, module in self.modules.items():
+                if reader in self.dead:
+                    continue
+                if reader == j:
+                    self._at(self.now + self.hop, ('own', reader, stamp, float(self.theta[j - 1])))
+                elif (JOINT, j) in module.wanted():
+                    self._at(self.now + self.hop, ('value', reader, JOINT, j, stamp,
+                                                   float(self.theta[j - 1])))
+
+    def _handle(self, event):
+        kind = event[0]
+        if kind == 'own':
+            _, reader, stamp, theta = event
+            self._deliver(reader, self.modules[reader].on_own(stamp, theta, self.now))
+        elif kind == 'value':
+            _, reader, topic, module, stamp, value = event
+            self._deliver(reader, self.modules[reader].on_value(topic, module, stamp, value,
+                                                                self.now))
+        elif kind == 'command':
+            _, module, stamp, value = event
+            if self.strict:
+                self.answered[module] = (stamp, value)
+            else:
+                self.commands[module - 1] = value
+        elif kind == 'check':
+            for i, module in self.modules.items():
+                if i not in self.dead:
+                    self._deliver(i, module.check(self.now))
+
+    def _run_until(self, when):
+        while self.queue and self.queue[0][0] <= when:
+            self.now, _, event = heapq.heappop(self.queue)
+            self._handle(event)
+        self.now = max(self.now, when)
+
+    # the physics --------------------------------------------------------------------------
+    def run_lockstep(self, steps, check_every=0.02, timeout=10.0):
+        """Eq. 1 for ``steps`` states: state k goes out, the physics waits until every live
+        module answered state k (checks run every ``check_every`` s meanwhile), then steps."""
+        live = [i for i in range(1, self.n + 1) if i not in self.dead]
+        for _ in range(steps):
+            stamp = round(self.step * self.dt * NS)
+            self.step += 1
+            self._publish_state(stamp)
+            deadline = self.now + timeout
+            while not all(self.answered.get(i, (None,))[0] == stamp for i in live):
+                if self.now > deadline:
+                    raise RuntimeError(f'state {self.step - 1}: no answer from '
+                                       f'{[i for i in live if self.answered.get(i) is None]}')
+                if self.next_check is None:
+                    self.next_check = self.now + check_every
+                if not self.queue or self.queue[0][0] > self.next_check:
+                    self._run_until(self.next_check)
+                    self._handle(('check',))
+                    self.next_check += check_every
+                else:
+                    self._run_until(self.queue[0][0])
+            commands = np.array([self.answered[i][1] if i in live else 0.0
+                                 for i in range(1, self.n + 1)])
+            self.theta = self.theta + self.dt * commands
+            self.history.append(self.theta.copy())
+            self.now += 1e-6  # the physics' own step takes time
+
+    def run_realtime(self, duration, check_every=0.02):
+        """Free running: a tick every ``dt`` s applies the newest commands for ``dt`` and
+        sends the state stamped with the tick's time."""
+        ticks = round(duration / self.dt)
+        for k in range(ticks):
+            tick = k * self.dt
+            self._run_until(tick)
+            if k:
+                self.theta = self.theta + self.dt * self.commands
+                self.history.append(self.theta.copy())
+            self._publish_state(round(tick * NS))
+            if (k * self.dt) % check_every < self.dt:
+                self._at(tick + 0.5 * self.dt, ('check',))
+        self._run_until(ticks * self.dt)

@@ -1,0 +1,181 @@
+"""The neighbour protocol (protocol.neighbour, protocol.network) without ROS: each module
+commands from its own angle and its neighbours' two-float messages, routes around dead ones, and
+a lockstep run is eq. 1 exactly (core.simulate), whatever the latencies and the dead set."""
+
+import doctest
+import math
+
+import numpy as np
+import pytest
+
+from mdc_ros.core import Chain, mdc_error, simulate
+from mdc_ros.core.law import DEGENERATE_DISTANCE
+from mdc_ros.protocol import neighbour, network
+from mdc_ros.protocol.neighbour import (
+    EFFECTOR,
+    FRESH,
+    GOAL,
+    JOINT,
+    Back,
+    Command,
+    Lost,
+    Neighbourhood,
+    Send,
+    frame_before,
+)
+from mdc_ros.protocol.network import NS, Network
+
+
+def random_case(rng, n):
+    chain = Chain(rng.uniform(10.0, 200.0, n))
+    theta = rng.uniform(-2.0, 2.0, n)
+    goal = tuple(rng.uniform(-0.8, 0.8, 2) * chain.reach)
+    return chain, theta, goal
+
+
+def test_doctests():
+    for module in (network, neighbour):
+        assert doctest.testmod(module).failed == 0
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 12, 64])
+def test_one_lockstep_state_gives_every_module_the_core_law(n):
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        chain, theta, goal = random_case(rng, n)
+        net = Network(chain.lengths, theta, goal, gain=1.0, dt=0.01, strict=True, hop=1e-4)
+        net.run_lockstep(1)
+        errors = [d.error for _, _, d in net.decisions if isinstance(d, Command)]
+        assert len(errors) == n  # one command per module per state
+        order = [m for _, m, d in net.decisions if isinstance(d, Command)]
+        got = np.array([e for _, e in sorted(zip(order, errors, strict=True))])
+        np.testing.assert_allclose(got, mdc_error(chain, theta, goal), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize('n', [3, 12])
+def test_a_lockstep_run_is_eq_1_exactly(n):
+    chain = Chain([300.0 / n] * n)
+    theta0 = np.radians([-1.0] + [0.0] * (n - 1))
+    goal = (100.0, 150.0) if n == 3 else (60.0, 200.0)
+    net = Network(chain.lengths, theta0, goal, gain=1.0, dt=0.01, strict=True, hop=3e-4)
+    net.run_lockstep(300)
+    core = simulate(chain, theta0, goal, 1.0, 0.01, tol=-1.0, max_steps=300, record_eigs=False)
+    np.testing.assert_allclose(np.array(net.history), core.theta, rtol=0, atol=1e-12)
+    sends = [d for _, _, d in net.decisions if isinstance(d, Send)]
+    assert len(sends) == 300 * 2 * (n - 1)  # each relay once per state, no keep-alive needed
+
+
+@pytest.mark.parametrize('dead', [{1}, {3}, {6}, {2, 3}, {5, 6}, {1, 2}, {1, 6}, {2, 4},
+                                  {1, 2, 3, 4, 5}])
+def test_dead_modules_are_routed_around_and_the_run_is_eq_1_with_them_locked(dead):
+    chain = Chain([50.0] * 6)
+    theta0 = np.radians([10.0, -20.0, 15.0, 5.0, -10.0, 20.0])
+    goal = (80.0, 180.0)
+    net = Network(chain.lengths, theta0, goal, gain=1.0, dt=0.01, strict=True, hop=1e-4,
+                  dead=dead)
+    net.run_lockstep(150)
+    locked = [j - 1 for j in sorted(dead)]
+    core = simulate(chain, theta0, goal, 1.0, 0.01, tol=-1.0, max_steps=150, locked=locked,
+                    record_eigs=False)
+    np.testing.assert_allclose(np.array(net.history), core.theta, rtol=0, atol=1e-12)
+    lost = {(m, d.module) for _, m, d in net.decisions if isinstance(d, Lost)}
+    live = set(range(1, 7)) - dead
+    # only the live modules next to a dead run, and only modules that are dead, are routed
+    assert {d for _, d in lost} <= dead
+    for module, lost_one in lost:
+        between = range(min(module, lost_one) + 1, max(module, lost_one))
+        assert module in live and all(j in dead for j in between)
+    for module in live:  # it reads only its neighbours, or through dead ones the next live
+        readers = net.modules[module].wanted()
+        for _, j in readers:
+            between = range(min(module, j) + 1, max(module, j))
+            assert all(k in dead for k in between), (module, readers)
+
+
+def test_a_module_killed_mid_run_is_routed_around_and_heard_again_when_it_returns():
+    lengths = [60.0] * 5
+    theta0 = np.radians([5.0, -5.0, 10.0, 0.0, 3.0])
+    net = Network(lengths, theta0, (50.0, 200.0), gain=1.0, dt=0.01, strict=True, hop=1e-4)
+    net.run_lockstep(20)
+    net.dead.add(3)  # killed: it reads and sends nothing more
+    net.run_lockstep(20)
+    lost = [(m, d.module) for _, m, d in net.decisions if isinstance(d, Lost)]
+    assert sorted(lost) == [(2, 3), (4, 3)]
+    assert net.modules[4].wanted() == {(GOAL, 3), (GOAL, 2), (JOINT, 3), (EFFECTOR, 5)}
+    assert net.modules[2].wanted() == {(GOAL, 1), (EFFECTOR, 3), (EFFECTOR, 4), (JOINT, 3)}
+    net.restart(3, (50.0, 200.0))
+    net.run_lockstep(20)
+    backs = sorted((m, d.module) for _, m, d in net.decisions if isinstance(d, Back))
+    assert backs == [(2, 3), (4, 3)]
+    assert net.modules[4].wanted() == {(GOAL, 3), (EFFECTOR, 5)}
+    assert net.modules[2].wanted() == {(GOAL, 1), (EFFECTOR, 3)}
+    locked = np.zeros(60, dtype=bool)
+    core = [np.asarray(theta0)]
+    chain = Chain(lengths)
+    for k in range(60):  # eq. 1 with joint 3 held while its module was dead
+        locked = 20 <= k < 40
+        step = 0.01 * np.asarray(mdc_error(chain, core[-1], (50.0, 200.0)))
+        if locked:
+            step[2] = 0.0
+        core.append(core[-1] + step)
+    np.testing.assert_allclose(np.array(net.history), np.array(core), rtol=0, atol=1e-12)
+
+
+def test_realtime_relays_on_arrival_so_information_ages_one_hop_per_module():
+    n, hop, dt = 12, 2e-4, 0.01
+    chain = Chain([25.0] * n)
+    theta0 = np.radians([-1.0] + [0.0] * (n - 1))
+    net = Network(chain.lengths, theta0, (60.0, 200.0), gain=1.0, dt=dt, strict=False, hop=hop)
+    net.run_realtime(1.0)
+    # module 1's effector comes over n - 1 hops, module n's base pose over n - 1 hops: each
+    # module relays the moment a value arrives, so the age is (hops + own state's hop) * hop
+    effector_age = np.median([e for _, e in net.ages[1][5:]])
+    goal_age = np.median([g for g, _ in net.ages[n][5:]])
+    assert effector_age == pytest.approx(n * hop, abs=1e-9)
+    assert goal_age == pytest.approx(n * hop, abs=1e-9)
+    commands = [d for _, m, d in net.decisions if m == 5 and isinstance(d, Command)]
+    assert len(commands) == 100  # one command per state, once its view is complete
+    assert len({d.stamp for d in commands}) == 100
+
+
+def test_silence_routes_and_keep_alives_prevent_it():
+    limit = DEGENERATE_DISTANCE * 300.0
+    module = Neighbourhood([100.0] * 3, 2, strict=True, silence=0.1, join_silence=5.0,
+                           limit=limit, now=0.0)
+    assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3)}
+    # a sign of life goes out before any value, and nothing is judged before the first state
+    assert module.check(0.04) == [Send(GOAL, None, None, again=True),
+                                  Send(EFFECTOR, None, None, again=True)]
+    assert module.check(20.0) == [Send(GOAL, None, None, again=True),
+                                  Send(EFFECTOR, None, None, again=True)]
+    module.on_own(0, 0.1, 20.0)
+    assert [d for d in module.check(24.9) if not isinstance(d, Send)] == []
+    lost = [d for d in module.check(25.1) if isinstance(d, Lost)]
+    assert lost == [Lost(1, pytest.approx(5.1), True), Lost(3, pytest.approx(5.1), True)]
+    assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3), (JOINT, 1), (JOINT, 3)}
+    # heard again: routed through again; silent for `silence` after being heard: lost again
+    assert Back(1) in module.on_value(GOAL, 1, 0, (0.0, 100.0), 26.0)
+    assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3), (JOINT, 3)}
+    assert [d for d in module.check(26.09) if isinstance(d, Lost)] == []
+    assert [d for d in module.check(26.11) if isinstance(d, Lost)] == [
+        Lost(1, pytest.approx(0.11), False)]
+
+
+def test_a_restarted_physics_clock_starts_the_relay_afresh():
+    module = Neighbourhood([100.0] * 3, 2, strict=True, silence=0.1, join_silence=5.0,
+                           limit=0.0)
+    module.on_value(GOAL, 1, 500, (0.0, 150.0), 0.0)
+    module.on_value(EFFECTOR, 3, 500, (0.0, 100.0), 0.0)
+    assert [(d.topic, d.stamp) for d in module.on_own(500, 0.0, 0.0)[:2]] == [
+        (GOAL, 500), (EFFECTOR, 500)]
+    # state 0 of a new physics: what was heard is of the old clock, and stamps start afresh
+    assert module.on_own(0, 0.0, 1.0) == []
+    decisions = module.on_value(GOAL, 1, 0, (0.0, 180.0), 1.0)
+    assert decisions == [Send(GOAL, 0, (0.0, 80.0))]
+    decisions = module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), 1.0)
+    assert [(type(d), d.stamp) for d in decisions] == [(Send, 0), (Command, 0)]
+
+
+def test_frames_name_the_joint_a_value_is_relative_to():
+    assert frame_before(1) == 'base_link' and frame_before(4) == 'link_3_tip'
+    assert FRESH == math.inf and NS == 10**9
