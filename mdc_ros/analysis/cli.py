@@ -9,8 +9,12 @@ import argparse
 import sys
 import time
 
+from . import delay
 from .report import SUBCOMMANDS
 from .report import run as run_report
+
+EXTRA = {'delay': delay.run}
+"""Subcommands outside the report (``report`` runs only ``report.SUBCOMMANDS``)."""
 
 HELP = {
     'equilibria': 'equilibrium maps (Figs. 4, 5, 13) and counts against u = 3^n (eq. 10)',
@@ -19,7 +23,8 @@ HELP = {
     'solution-curve': 'the three-module goal set and its tangent mode (Fig. 14)',
     'eigen-structure': 'modes at the goal and on the way, n = 2..24',
     'compare': 'MDC against CCD, Jacobian transpose, DLS and FABRIK, n = 2..24',
-    'report': 'all of the above, then DIR/paper-reproduction.md (use --out docs)',
+    'delay': 'the neighbour topology: delays, largest stable gain*dt, n = 2..48',
+    'report': 'all of the above but delay, then DIR/paper-reproduction.md (use --out docs)',
 }
 
 
@@ -44,7 +49,7 @@ def main(argv=None):
         summary = ', '.join(f'{verdicts.count(v)} {v}' for v in sorted(set(verdicts)))
         print(f'wrote {result["report"]}: {len(verdicts)} claims ({summary})')
     else:
-        SUBCOMMANDS[args.command](args.out, quick=args.quick)
+        {**SUBCOMMANDS, **EXTRA}[args.command](args.out, quick=args.quick)
         print(f'wrote {args.command} results into {args.out}')
     print(f'{args.command} took {time.perf_counter() - began:.1f} s', file=sys.stderr)
     return 0

@@ -33,6 +33,9 @@ def parse_args(argv=None):
     parser.add_argument('--gain', type=float, help="the paper's gain r, 1/s (default 1.0)")
     parser.add_argument('--dt', type=float, help='control period, s (default 0.01)')
     parser.add_argument('--mode', choices=params.MODES, help='time (default lockstep)')
+    parser.add_argument('--topology', choices=params.TOPOLOGIES,
+                        help="neighbour: a module reads its own joint and its neighbours' "
+                        'relays (default); global: every module reads /joint_states')
     parser.add_argument('--isolation', choices=ISOLATIONS, default='process',
                         help='process: one process per module (default); threads: every module '
                         'a node of one container process, on one executor')
@@ -108,6 +111,7 @@ def resolve(args):
         cli['initial'] = [math.radians(v) for v in args.initial]
     for name, value in (('goal', args.goal), ('gain', args.gain), ('dt', args.dt),
                         ('mode', args.mode), ('goal_tolerance', args.tolerance),
+                        ('topology', args.topology),
                         ('state_rate', args.state_rate),
                         ('command_timeout', args.command_timeout)):
         if value is not None:

@@ -8,6 +8,7 @@ cannot deliver message info, so ``spin`` below runs it in short ``spin_until_fut
 slices, which return to the interpreter and let a shutdown through.
 """
 
+import faulthandler
 import functools
 import os
 import signal
@@ -106,6 +107,9 @@ def run_nodes(build, executor='events', args=None, name='node'):
     # callback was running, which the EventsExecutor logs as a FATAL exception. With this one
     # the spin ends on the shutdown alone (ExternalShutdownException), between callbacks.
     signal.signal(signal.SIGINT, lambda signum, frame: None)
+    # a process that did not stop on SIGINT gets SIGTERM from the launcher: it first writes
+    # every thread's stack to its log (from C, so even a thread holding the GIL is shown)
+    faulthandler.register(signal.SIGTERM, all_threads=True, chain=True)
     try:
         rclpy.init(args=args)
     except Exception as error:  # a params file rcl cannot parse, a bad --ros-args

@@ -1,10 +1,25 @@
 """Module node ``/mdc/module_<i>``: one process per module, its own view, its own command.
 
-It reads the chain's joint states by name and the goal, computes its own error with the core's
-per-module law (``core.scalar_view.ScalarView``, ``core.view.module_error`` in scalar arithmetic)
+What it reads depends on ``topology``:
+
+- ``neighbour`` (the default): its own joint's state (``module_<i>/joint_state``), the goal, and
+  its neighbours' relays (``protocol.neighbour``): module i - 1's goal relay (the goal relative
+  to joint i) and module i + 1's effector relay (the effector relative to joint i + 1). It sends
+  its own two relays on ``module_<i>/relay/goal`` and ``module_<i>/relay/effector``
+  (geometry_msgs/PointStamped, ``frame_id`` the frame at the joint the value is relative to,
+  ``header.stamp`` the oldest joint state it was composed from; an empty ``frame_id`` is a sign
+  of life without a value). It never reads ``/joint_states`` and knows no other joint's angle:
+  while a neighbour is silent it routes around it (its held joint's state and the next live
+  module's relay). In realtime it reports the age of its information on ``/diagnostics``.
+- ``global``: the chain's joint states by name (``/joint_states``) and the goal; the module
+  runs the chain's forward kinematics itself.
+
+Either way it computes its own error with the core's per-module law (neighbour:
+``core.relay.view_error`` of the relayed values; global: ``core.scalar_view.ScalarView``)
 and publishes ``command = gain * error`` (rad/s) on ``/mdc/module_<i>/command``: a one-joint
 sensor_msgs/JointState (``name = [joint_<i>]``, ``velocity = [command]``) whose ``header.stamp``
-is the stamp of the joint state it answers. That one message is the answer and its proof: the
+is the stamp of the joint state it answers (neighbour, realtime: the oldest state its view was
+composed from). That one message is the answer and its proof: the
 physics' lockstep waits for it, and it tells anyone how fresh a module's answer is.
 
 The loop is event-driven in both modes: every joint state is answered inside its callback (no
@@ -31,37 +46,69 @@ its own, ``SilenceWatch``, nothing else). A goal at the base is refused (module 
 see it); a goal on this module's own joint leaves it without a view: it holds and says so.
 """
 
+import collections
 import math
 import threading
 import time
 import weakref
 
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ..core import Chain
+from ..core.law import DEGENERATE_DISTANCE
 from ..core.reach import joints_at
 from ..core.scalar_view import ScalarView
 from ..protocol import StateGate
+from ..protocol.neighbour import (
+    EFFECTOR,
+    GOAL,
+    JOINT,
+    ROUTE_AFTER,
+    Back,
+    Command,
+    Lost,
+    Neighbourhood,
+    Send,
+    frame_before,
+)
 from . import params, qos
 from .common import goal_of, stamp_seconds, theta_by_name
 from .executors import ends_quietly_at_shutdown, run_nodes
 
 PHYSICS_CHECK_PERIOD = 0.1
 """s between two checks that joint states still arrive (the physics is alive)."""
+DIAGNOSTICS_PERIOD = 1.0
+"""s between two reports of a neighbour module on /diagnostics."""
+AGES_KEPT = 2000
+"""How many commands' information ages a module keeps for its p50 / p99."""
+
+
+def time_of(stamp_ns):
+    """Integer ns to builtin_interfaces/Time."""
+    return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+
+
+def ns_of(stamp):
+    """builtin_interfaces/Time to integer ns (exact)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class SilenceWatch:
-    """One daemon thread per process that runs every live module node's ``check_physics``
-    each ``PHYSICS_CHECK_PERIOD`` s.
+    """One daemon thread per process that runs every live module node's ``watch`` (its physics
+    silence check each ``PHYSICS_CHECK_PERIOD`` s; in the neighbour topology also its routing
+    check and keep-alives, every ``node.watch_period`` s).
 
     Not an executor timer: with rclpy 7.1.6's EventsExecutor, a module's 10 Hz timer was seen
     not to fire for 2-3 s after the physics died (1 run in 8 of the physics-death fault test, 3
     of 4 modules), when no other event reached the executor; the outage was then named 2-3 s
     late instead of after 0.5 s. The check and a node's state callback share the last state's
-    arrival time and the "physics lost" flag under the node's ``silence_lock``: without it, a
+    arrival time and the "physics lost" flag under the node's ``lock``: without it, a
     state arriving at the end of an outage once made the check say "physics gone?" a second
     time between the callback's clearing of the flag and its update of the arrival time.
     """
@@ -87,12 +134,12 @@ class SilenceWatch:
     @classmethod
     def _run(cls, context):
         while context.ok():
-            time.sleep(PHYSICS_CHECK_PERIOD)
             with cls._lock:
                 nodes = list(cls._nodes)
+            time.sleep(min([PHYSICS_CHECK_PERIOD] + [node.watch_period for node in nodes]))
             for node in nodes:
                 try:
-                    node.check_physics()
+                    node.watch(time.monotonic())
                 except Exception:  # a node being destroyed, or the context going down
                     pass
 
@@ -123,14 +170,188 @@ class ModuleNode(Node):
                                       name=[self.names[self.index - 1]], velocity=[0.0])
         self.warned = set()
         self.gate = StateGate(self.config.command_timeout, self.config.mode == 'realtime')
-        self.silence_lock = threading.Lock()  # the gate, against SilenceWatch's thread
+        self.lock = threading.Lock()  # the gate and the relay, against SilenceWatch's thread
+        self.hood = None  # the neighbour relay (neighbour topology)
+        self.closed = False  # destroyed: SilenceWatch's thread does nothing more
+        self.watch_period = PHYSICS_CHECK_PERIOD
+        self.next_physics_check = 0.0
         self.command_pub = self.create_publisher(
             JointState, qos.command_topic(self.index), qos.COMMAND
         )
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
-                                 qos.state_reader(self.config.mode))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
+        if self.config.topology == 'neighbour':
+            self.setup_neighbour()
+        else:
+            self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
+                                     qos.state_reader(self.config.mode))
         SilenceWatch.add(self)
+
+    # neighbour topology ---------------------------------------------------------------------
+    def setup_neighbour(self):
+        c, i = self.config, self.index
+        now = time.monotonic()
+        self.hood = Neighbourhood(
+            c.lengths, i, strict=c.mode == 'lockstep', silence=ROUTE_AFTER * c.command_timeout,
+            join_silence=0.5 * c.join_timeout, limit=DEGENERATE_DISTANCE * self.chain.reach,
+            now=now)
+        # the routing check runs twice per keep-alive period: see protocol.neighbour
+        self.watch_period = min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * c.command_timeout / 6.0)
+        frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
+        self.relay_pubs = {kind: self.create_publisher(PointStamped, qos.relay_topic(i, kind),
+                                                       qos.RELAY)
+                           for kind in self.hood.topics}
+        self.relay_msgs = {kind: PointStamped(header=Header(frame_id=frames[kind]))
+                           for kind in self.hood.topics}
+        self.reading = {}  # (kind, module) -> subscription
+        self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), s
+        self.next_report = now + DIAGNOSTICS_PERIOD
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
+                                                     qos.DIAGNOSTICS)
+        self.create_subscription(JointState, qos.joint_state_topic(i), self.on_own_state,
+                                 qos.JOINT_STATE)
+        self.update_reading()
+
+    def update_reading(self):
+        """Read exactly the topics the relay wants (called under ``self.lock``)."""
+        wanted = self.hood.wanted()
+        for key in [key for key in self.reading if key not in wanted]:
+            self.destroy_subscription(self.reading.pop(key))
+        for key in sorted(wanted - set(self.reading)):
+            kind, j = key
+            if kind == JOINT:
+                self.reading[key] = self.create_subscription(
+                    JointState, qos.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
+                    qos.JOINT_STATE)
+            else:
+                self.reading[key] = self.create_subscription(
+                    PointStamped, qos.relay_topic(j, kind),
+                    lambda m, kind=kind, j=j: self.on_relay(kind, j, m), qos.RELAY)
+
+    def one_joint(self, msg, name):
+        """The finite position of a one-joint state for ``name``, or None (named once)."""
+        if list(msg.name) != [name] or len(msg.position) != 1 or not math.isfinite(
+                msg.position[0]):
+            self.skip(f'expected one finite position of {name}, got names {list(msg.name)} and '
+                      f'positions {list(msg.position)}')
+            return None
+        return float(msg.position[0])
+
+    @ends_quietly_at_shutdown
+    def on_own_state(self, msg):
+        theta = self.one_joint(msg, self.names[self.index - 1])
+        if theta is None:
+            return
+        stamp = stamp_seconds(msg.header.stamp)
+        age = 0.0
+        if self.gate.realtime:
+            age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
+        now = time.monotonic()
+        with self.lock:
+            gate = self.gate.on_state(stamp, now, age)
+            if gate.answer:
+                decisions = self.hood.on_own(ns_of(msg.header.stamp), theta, now)
+                self.carry_out(decisions)
+        if not gate.answer:
+            self.warn_once(gate.key, f'joint state skipped: {gate.skipped}')
+        elif gate.resumed_after is not None:
+            self.get_logger().info(f'joint states resume after {gate.resumed_after:.2f} s: '
+                                   'commanding again')
+
+    @ends_quietly_at_shutdown
+    def on_relay(self, kind, j, msg):
+        expected = frame_before(j + 1) if kind == GOAL else frame_before(j)
+        value = (msg.point.x, msg.point.y)
+        if msg.header.frame_id == '':
+            value = None  # a sign of life, no value yet
+        elif msg.header.frame_id != expected:
+            self.warn_once(('frame', kind, j), f'module_{j} {kind} relay in frame '
+                           f"'{msg.header.frame_id}', expected '{expected}': ignored")
+            return
+        elif not all(map(math.isfinite, value)):
+            self.warn_once(('relay nan', kind, j), f'module_{j} {kind} relay {value} is not '
+                           'finite: ignored')
+            return
+        with self.lock:
+            self.carry_out(self.hood.on_value(kind, j, ns_of(msg.header.stamp), value,
+                                              time.monotonic()))
+
+    @ends_quietly_at_shutdown
+    def on_joint(self, j, msg):
+        theta = self.one_joint(msg, self.names[j - 1])
+        if theta is not None:
+            with self.lock:
+                self.carry_out(self.hood.on_value(JOINT, j, ns_of(msg.header.stamp), theta,
+                                                  time.monotonic()))
+
+    def carry_out(self, decisions):
+        """Publish what the relay decided (called under ``self.lock``)."""
+        for decision in decisions:
+            if isinstance(decision, Send):
+                msg = self.relay_msgs[decision.topic]
+                if decision.vector is None:  # a sign of life: no frame, no value
+                    alive = PointStamped(header=Header(stamp=self.get_clock().now().to_msg()))
+                    self.relay_pubs[decision.topic].publish(alive)
+                    continue
+                msg.header.stamp = time_of(decision.stamp)
+                msg.point.x, msg.point.y = decision.vector
+                self.relay_pubs[decision.topic].publish(msg)
+            elif isinstance(decision, Command):
+                self.answer_neighbour(decision)
+            elif isinstance(decision, Lost):
+                heard = 'never heard' if decision.never else 'silent'
+                self.get_logger().warn(
+                    f'module_{decision.module} {heard} for {decision.silence:.2f} s: routed '
+                    f'around (its joint held); now reading {self.reading_text()}')
+                self.update_reading()
+            elif isinstance(decision, Back):
+                self.get_logger().info(f'module_{decision.module} heard again: routed through '
+                                       f'it again; now reading {self.reading_text()}')
+                self.update_reading()
+
+    def reading_text(self):
+        names = {GOAL: 'relay/goal', EFFECTOR: 'relay/effector', JOINT: 'joint_state'}
+        return ', '.join(f'module_{j}/{names[kind]}' for kind, j in sorted(
+            self.hood.wanted(), key=lambda key: (key[1], key[0])))
+
+    def answer_neighbour(self, decision):
+        if decision.no_view:
+            self.warn_once(('no view',), f'the goal or the effector lies on joint_{self.index}: '
+                           f'module_{self.index} has no view of it and holds (command 0)')
+        command = self.config.gain * decision.error
+        if not math.isfinite(command):  # cannot happen with validated inputs; never send it
+            self.warn_once('nan', f'non-finite command {command} not sent')
+            return
+        self.command_msg.header.stamp = time_of(decision.stamp)
+        self.command_msg.velocity[0] = command
+        self.command_pub.publish(self.command_msg)
+        if self.gate.realtime:
+            now = ns_of(self.get_clock().now().to_msg())
+            self.ages.append((1e-9 * (now - min(decision.goal_stamp, now)),
+                              1e-9 * (now - min(decision.effector_stamp, now))))
+
+    def report(self):
+        """This module's neighbour status on /diagnostics: whom it reads, whom it routes
+        around, and (realtime) the age of its information, p50 and p99 in ms (called under
+        ``self.lock``)."""
+        dead = sorted(self.hood.dead)
+        reading = self.reading_text()
+        ages = np.array(self.ages) if self.ages else np.zeros((0, 2))
+        values = [KeyValue(key='topology', value='neighbour'),
+                  KeyValue(key='reading', value=reading),
+                  KeyValue(key='routed_around', value=','.join(f'module_{j}' for j in dead))]
+        if len(ages):
+            for column, side in enumerate(('goal', 'effector')):
+                p50, p99 = np.percentile(1e3 * ages[:, column], [50, 99])
+                values += [KeyValue(key=f'{side}_age_p50_ms', value=f'{p50:.3f}'),
+                           KeyValue(key=f'{side}_age_p99_ms', value=f'{p99:.3f}')]
+            values.append(KeyValue(key='age_samples', value=str(len(ages))))
+        level = DiagnosticStatus.WARN if dead else DiagnosticStatus.OK
+        message = (f'routing around {", ".join(f"module_{j}" for j in dead)}' if dead
+                   else 'neighbours heard')
+        status = DiagnosticStatus(level=level, name=f'mdc/module_{self.index}', message=message,
+                                  hardware_id=self.names[self.index - 1], values=values)
+        self.diagnostics_pub.publish(DiagnosticArray(
+            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
     def warn_once(self, key, text):
         if key not in self.warned:
@@ -144,6 +365,9 @@ class ModuleNode(Node):
             self.get_logger().error(f'goal refused: {reason}; keeping goal {kept}')
             return
         self.goal = (float(goal[0]), float(goal[1]))  # floats: the law runs on plain floats
+        if self.hood is not None:
+            with self.lock:
+                self.hood.on_goal(self.goal)
         self.get_logger().info(f'goal ({goal[0]:g}, {goal[1]:g})')
 
     def skip(self, reason):
@@ -174,7 +398,7 @@ class ModuleNode(Node):
         age = 0.0
         if self.gate.realtime:
             age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
-        with self.silence_lock:  # against SilenceWatch's thread (check_physics)
+        with self.lock:  # against SilenceWatch's thread (check_physics)
             gate = self.gate.on_state(stamp, time.monotonic(), age)
         if not gate.answer:
             self.warn_once(gate.key, f'joint state skipped: {gate.skipped}')
@@ -184,10 +408,28 @@ class ModuleNode(Node):
                                    'commanding again')
         self.answer(theta, msg.header.stamp)
 
+    def watch(self, now):
+        """SilenceWatch's call: the physics check, and the neighbour relay's routing check,
+        keep-alives and report."""
+        if now >= self.next_physics_check:
+            self.next_physics_check = now + PHYSICS_CHECK_PERIOD
+            self.check_physics()
+        if self.hood is None:
+            return
+        with self.lock:
+            if self.closed:
+                return
+            self.carry_out(self.hood.check(now))
+            if now >= self.next_report:
+                self.next_report = now + DIAGNOSTICS_PERIOD
+                self.report()
+
     def check_physics(self):
         # under the lock: a state arriving meanwhile either comes first (no silence) or sees the
         # outage and says the states resume; never both a fresh state and a second "gone"
-        with self.silence_lock:
+        with self.lock:
+            if self.closed:
+                return
             silence = self.gate.check(time.monotonic())
         if silence is not None:
             self.get_logger().warn(
@@ -197,7 +439,9 @@ class ModuleNode(Node):
 
     def destroy_node(self):
         SilenceWatch.remove(self)
-        super().destroy_node()
+        with self.lock:  # SilenceWatch's thread may be publishing: it stops before this
+            self.closed = True
+            super().destroy_node()
 
     def command(self, theta):
         """gain * this module's view error at ``theta`` (n floats, rad), rad/s (0 = hold), or

@@ -31,6 +31,7 @@ PARENT_ENV = 'MDC_LAUNCHER_PID'
 """Set by the launcher: the child dies with that process (``PR_SET_PDEATHSIG``)."""
 PR_SET_PDEATHSIG = 1
 MODES = ('lockstep', 'realtime')
+TOPOLOGIES = ('neighbour', 'global')
 MAX_MODULES = 128
 
 
@@ -99,6 +100,9 @@ TABLE = {
               1e-3, 60.0),
         Param('goal_tolerance', 1e-3, 'goal reached when the effector is this close, chain unit',
               0.0, 1e9),
+        Param('topology', 'neighbour', 'neighbour: a module reads its own joint and its '
+              "neighbours' relays; global: every module reads /joint_states",
+              choices=TOPOLOGIES),
         # module
         Param('index', 1, 'which module this node is, 1-based from the base', 1, MAX_MODULES),
         # physics
@@ -134,8 +138,8 @@ TABLE = {
 }
 
 SHARED = ('n_modules', 'lengths', 'gain', 'dt', 'mode', 'command_timeout', 'goal_tolerance')
-MODULE = SHARED + ('index',)
-PHYSICS = SHARED + (
+MODULE = SHARED + ('index', 'topology', 'join_timeout')
+PHYSICS = SHARED + ('topology',
     'initial', 'goal', 'state_rate', 'substeps', 'max_joint_speed', 'max_joint_force',
     'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout', 'join_timeout',
     'marker_rate', 'wait_for',

@@ -2,10 +2,13 @@
 
 It applies each module's latest command (clamped to ``max_joint_speed``, non-finite refused),
 steps the world, and publishes ``/joint_states`` (names ``joint_1``..``joint_n``, measured angle
-and velocity), ``/mdc/effector`` (from the engine's link frames), ``/mdc/markers``, the braked
-joints on ``/mdc/braked`` and, in lockstep, ``/clock``. It also keeps the goal: it publishes the
-``goal`` parameter on ``/mdc/goal`` (transient local) and re-publishes any valid new goal it hears
-there, so a late joiner always gets the current one.
+and velocity; for observers, and for the modules in the ``global`` topology), in the
+``neighbour`` topology each joint's own state on ``/mdc/module_<i>/joint_state`` (the encoder
+of that joint alone, braked joints included: a neighbour routing around a dead module reads
+its held angle there), ``/mdc/effector`` (from the engine's link frames), ``/mdc/markers``,
+the braked joints on ``/mdc/braked`` and, in lockstep, ``/clock``. It also keeps the goal: it
+publishes the ``goal`` parameter on ``/mdc/goal`` (transient local) and re-publishes any valid
+new goal it hears there, so a late joiner always gets the current one.
 
 Each module answers a state with one command: a one-joint sensor_msgs/JointState on
 ``/mdc/module_<i>/command`` (``velocity`` rad/s) stamped with the state it answers. The decisions
@@ -137,6 +140,13 @@ class PhysicsNode(Node):
         self.ticks = 0
         self.started = None
         self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
+        self.neighbour = c.topology == 'neighbour'
+        self.joint_pubs, self.joint_msgs = [], []
+        if self.neighbour:
+            self.joint_pubs = [self.create_publisher(JointState, qos.joint_state_topic(i + 1),
+                                                     qos.JOINT_STATE) for i in range(self.n)]
+            self.joint_msgs = [JointState(name=[name], position=[0.0], velocity=[0.0])
+                               for name in self.names]
         self.effector_pub = self.create_publisher(PointStamped, qos.EFFECTOR_TOPIC, qos.ANALYSIS)
         self.marker_pub = self.create_publisher(MarkerArray, qos.MARKERS_TOPIC, qos.ANALYSIS)
         self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
@@ -299,16 +309,23 @@ class PhysicsNode(Node):
 
     # lockstep -------------------------------------------------------------------------------
     def endpoints(self):
-        """``(ready, present)``: every endpoint state 0 needs is matched; per module, its own."""
+        """``(ready, present)``: every endpoint state 0 needs is matched; per module, its own
+        (its command, and its reader of ``/joint_states`` or, in the neighbour topology, of its
+        own joint's state)."""
         readers = {
             info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
         }
         others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
-        present = [f'module_{i + 1}' in readers and self.command_subs[i].get_publisher_count() > 0
+        if self.neighbour:
+            reads = [pub.get_subscription_count() > 0 for pub in self.joint_pubs]
+        else:
+            reads = [f'module_{i + 1}' in readers for i in range(self.n)]
+        present = [reads[i] and self.command_subs[i].get_publisher_count() > 0
                    for i in range(self.n)]
         # the graph can name a reader before our state writer has matched it (seen across two
         # hosts): state 0 would then be lost to it, so count the matched readers too
-        matched = self.state_pub.get_subscription_count() >= self.n + len(others)
+        wanted = len(others) + (0 if self.neighbour else self.n)
+        matched = self.state_pub.get_subscription_count() >= wanted
         return matched and all(present) and all(name in readers for name in others), present
 
     @ends_quietly_at_shutdown
@@ -352,9 +369,15 @@ class PhysicsNode(Node):
             self.clock_pub.publish(Clock(clock=stamp))
         header = Header(stamp=stamp, frame_id=qos.BASE_FRAME)
         self.ticks += 1
+        positions, velocities = theta.tolist(), velocity.tolist()
         self.state_pub.publish(JointState(
-            header=header, name=self.names, position=theta.tolist(), velocity=velocity.tolist()
+            header=header, name=self.names, position=positions, velocity=velocities
         ))
+        for pub, msg, position, speed in zip(self.joint_pubs, self.joint_msgs, positions,
+                                             velocities, strict=False):
+            msg.header = header
+            msg.position[0], msg.velocity[0] = position, speed
+            pub.publish(msg)
         x, y = self.world.effector()
         self.effector_pub.publish(PointStamped(header=header, point=Point(x=x, y=y)))
         if self.step % self.marker_every == 0:

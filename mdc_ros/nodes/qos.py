@@ -10,6 +10,11 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
 - goal: reliable + transient local, depth 1, so a late joiner gets the current goal.
 - analysis (eigs, stability, effector, markers): reliable, keep last 10.
 - braked joints: reliable + transient local, depth 1 (a state, published on change).
+- neighbour topology: each joint's own state (``module_<i>/joint_state``) and each module's two
+  relays (``module_<i>/relay/goal``, ``module_<i>/relay/effector``): reliable + transient local,
+  depth 1 (``LATCHED``), so a module that starts reading one (a restart, or routing around a dead
+  neighbour) gets its last value at once. One value per state is outstanding per topic.
+- diagnostics (``/diagnostics``): reliable, keep last 10, as diagnostic_aggregator reads it.
 - ``/clock``: reliable, depth 1 (matches rclpy's best-effort time-source subscription too).
 - realtime readers of states (modules, monitor) and commands (physics): reliable, keep last 1
   (``LATEST``, via ``state_reader``). Only the newest sample counts there, so a reader that falls
@@ -60,6 +65,10 @@ STABILITY_TOPIC = 'stability'
 MARKERS_TOPIC = 'markers'
 BRAKED_TOPIC = 'braked'
 BASE_FRAME = 'base_link'
+JOINT_STATE = LATCHED
+RELAY = LATCHED
+DIAGNOSTICS = ANALYSIS
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
 
 def state_reader(mode, observer=False):
@@ -79,3 +88,15 @@ def command_topic(index):
 def joint_names(n):
     """``joint_1`` .. ``joint_n``: the names every node reads joint states by."""
     return [f'joint_{i}' for i in range(1, int(n) + 1)]
+
+
+def joint_state_topic(index):
+    """Joint ``index``'s own state (neighbour topology): a one-joint sensor_msgs/JointState,
+    its encoder alone, stamped like ``/joint_states``."""
+    return f'module_{int(index)}/joint_state'
+
+
+def relay_topic(index, kind):
+    """Module ``index``'s relay of ``kind`` (``goal``: to module index + 1; ``effector``: to
+    module index - 1), a geometry_msgs/PointStamped (``protocol.neighbour``)."""
+    return f'module_{int(index)}/relay/{kind}'

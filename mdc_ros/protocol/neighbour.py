@@ -84,12 +84,14 @@ class Send:
 class Command:
     """Command ``error`` (rad; the node multiplies by the gain) stamped ``stamp``, the oldest
     part of the view. ``goal_stamp`` and ``effector_stamp`` are the stamps of the two relayed
-    halves of the view (``FRESH`` when they do not age), for the information ages."""
+    halves of the view (``FRESH`` when they do not age), for the information ages; ``no_view``
+    when the goal or the effector lies on this joint (the error is then 0)."""
 
     stamp: int
     error: float
     goal_stamp: float
     effector_stamp: float
+    no_view: bool = False
 
 
 @dataclass(frozen=True)
@@ -324,8 +326,9 @@ class Neighbourhood:
                 stamp = self._usable([goal[0], effector[0]])
                 if stamp is not None and stamp > self.sent['command']:
                     self.sent['command'] = stamp
+                    no_view = min(math.hypot(*goal[1]), math.hypot(*mine)) <= self.limit
                     decisions.append(Command(stamp, view_error(goal[1], mine, self.limit),
-                                             goal[0], effector[0]))
+                                             goal[0], effector[0], no_view))
         return decisions
 
     def _send(self, topic, stamp, vector, now):

@@ -1,0 +1,471 @@
+"""The sampled MDC loop when modules act on old views: the price of the neighbour topology.
+
+With the neighbour relay (``relay``) module i learns about joint j only after ``|i - j|`` hops,
+and it commands once its view of state k is complete, after ``max(i - 1, n - i)`` hop latencies
+``h`` and one state-to-command latency ``c``. The physics applies a command from its first tick
+after arrival, so module i's command from state k acts ``d_i`` periods late::
+
+    d_i = floor((max(i - 1, n - i) * h + c) / dt)          (``hop_delays``; i = 1..n)
+
+and the sampled loop (eq. 1) becomes row-wise delayed::
+
+    theta_i(k+1) = theta_i(k) + dt * gain * e_i(theta(k - d_i))      (``simulate_delayed``)
+
+Linearised, ``x_i(k+1) = x_i(k) + dt * A[i] . x(k - d_i)`` with A from ``system_matrix`` (it
+carries the gain). With ``D = max d_i`` the state ``[x(k), x(k-1), ..., x(k-D)]`` evolves by one
+matrix (``delayed_matrix``) whose spectral radius decides stability. Two facts shape the
+analysis:
+
+- A self-motion ``v`` (``A v = 0``) is a fixed point whatever the delays, so ``[v, v, ..., v]``
+  keeps multiplier exactly 1 for every direction of ``null(A)`` (n - 2 of them at the goal);
+  ``delayed_radius`` leaves out exactly those (see there how).
+- At the goal ``A = -diag(1 / |w_i|^2) W W^T`` (rows ``w_i``: joint i to the effector), so the
+  effector displacement ``y = W^T x`` obeys ``y(k+1) = y(k) - dt gain sum_i u_i u_i^T
+  y(k - d_i)``, ``u_i = w_i / |w_i|``. All ``u_i`` aligned (a collinear arm, e.g. stretched to a
+  goal at full reach) gives the scalar loop ``y(k+1) = y(k) - dt gain sum_i y(k - d_i)``:
+  ``aligned_gain_dt``. Without delay it is the 2 / n of ``simulate.stable_gain_dt``.
+
+Uniform delay ``d`` decouples the modes: each eigenvalue ``lambda`` of A gives
+``z^(d+1) - z^d - dt lambda = 0``, stable for real ``lambda < 0`` iff
+``dt |lambda| < 2 sin(pi / (2 (2d + 1)))`` (2 for d = 0, 1 for d = 1; ``test/test_delay.py``).
+
+>>> delays = hop_delays(6, hop_latency=0.01, dt=0.01, command_latency=0.0005)
+>>> delays.tolist()
+[5, 4, 3, 3, 4, 5]
+>>> round(aligned_gain_dt(delays), 4), round(2 / 6, 4)   # against no delay: 1/5 of the gain
+(0.0603, 0.3333)
+"""
+
+import numpy as np
+
+from ._checks import positive_scalar
+from .equilibria import goal_configurations
+from .goal import goal_reached, settled
+from .law import check_goal, mdc_error, system_matrix
+from .simulate import Trajectory, run_settings
+
+MARGINAL_RTOL = 1e-8
+"""A direction of A is marginal (self-motion) when its singular value is at most this times A's
+largest. Exact goal configurations give about 1e-15; a state at distance d from the goal
+perturbs the self-motions by about d / reach, so pass ``marginal`` explicitly there."""
+
+SCAN_POINTS = 48
+"""Geometric grid on which ``largest_stable_gain_dt`` looks for the first unstable gain*dt."""
+
+SCAN_RANGE = (1e-3, 2.0)
+"""The grid spans these multiples of ``2 / rho(A)`` (the no-delay limit of a real spectrum)."""
+
+
+def _nonnegative(name, value):
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a finite number >= 0, got {value!r}') from None
+    if not np.isfinite(number) or number < 0.0:
+        raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
+    return number
+
+
+def hop_delays(n, hop_latency, dt, command_latency=0.0):
+    """Each module's delay in periods under the neighbour topology, int array (n,).
+
+    Parameters
+    ----------
+    n : int
+        Modules, >= 1.
+    hop_latency : float
+        One relay hop (module to neighbour), s, >= 0; 0 is the old global topology.
+    dt : float
+        Control period, s (``1 / state_rate``), > 0.
+    command_latency : float
+        State in to command out of one module, s, >= 0.
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        ``d_i = floor((max(i - 1, n - i) * hop_latency + command_latency) / dt)``. A latency
+        that is a whole number of periods to rounding (1e-9 of a period) counts as that many.
+
+    Examples
+    --------
+    >>> hop_delays(4, hop_latency=0.001, dt=0.01).tolist()
+    [0, 0, 0, 0]
+    >>> hop_delays(5, hop_latency=0.005, dt=0.01, command_latency=0.001).tolist()
+    [2, 1, 1, 1, 2]
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f'n must be an integer >= 1, got {n!r}')
+    hop_latency = _nonnegative('hop_latency', hop_latency)
+    command_latency = _nonnegative('command_latency', command_latency)
+    dt = positive_scalar('dt', dt)
+    i = np.arange(1, int(n) + 1)
+    hops = np.maximum(i - 1, int(n) - i)
+    return np.floor((hops * hop_latency + command_latency) / dt + 1e-9).astype(int)
+
+
+def _check_matrix(a):
+    try:
+        a = np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'A must be a numeric matrix, got {a!r}') from None
+    if a.ndim < 2 or a.shape[-1] != a.shape[-2] or a.shape[-1] == 0:
+        raise ValueError(f'A must have shape (..., n, n), got {a.shape}')
+    if not np.all(np.isfinite(a)):
+        raise ValueError('A must be finite (system_matrix gives NaN rows where a module has '
+                         'no view)')
+    return a
+
+
+def _check_delays(delays, n):
+    array = np.asarray(delays)
+    if n < 1 or array.shape != (n,) or not np.all(np.isfinite(array.astype(float))):
+        raise ValueError(f'delays must be {n} finite integers >= 0, got {delays!r}')
+    whole = np.round(array.astype(float))
+    if np.any(whole != array) or np.any(whole < 0):
+        raise ValueError(f'delays must be {n} finite integers >= 0, got {delays!r}')
+    return whole.astype(int)
+
+
+def delayed_matrix(a, delays, dt):
+    """The augmented matrix of the row-wise delayed loop, shape (n (D+1), n (D+1)).
+
+    ``x(k+1) = x(k) + dt * (row i of A) . x(k - d_i)`` on the state
+    ``X(k) = [x(k), x(k-1), ..., x(k-D)]``, ``D = max(delays)``: the first block row holds
+    ``I + dt P_0 A`` and ``dt P_d A`` (``P_d`` keeps the rows whose delay is d), the rest shifts
+    the history down.
+
+    Parameters
+    ----------
+    a : array_like, shape (n, n)
+        System matrix A, 1/s (including the gain).
+    delays : array_like of int, shape (n,)
+        ``d_i`` in periods, >= 0.
+    dt : float
+        Period, s.
+
+    Examples
+    --------
+    >>> delayed_matrix([[-1.0]], [1], 0.5)
+    array([[ 1. , -0.5],
+           [ 1. ,  0. ]])
+    """
+    a = _check_matrix(a)
+    if a.ndim != 2:
+        raise ValueError(f'A must have shape (n, n), got {a.shape}')
+    n = a.shape[0]
+    delays = _check_delays(delays, n)
+    dt = positive_scalar('dt', dt)
+    depth = int(delays.max()) + 1
+    matrix = np.zeros((n * depth, n * depth))
+    matrix[:n, :n] = np.eye(n)
+    rows = np.arange(n)
+    for i, d in zip(rows, delays, strict=True):
+        matrix[i, n * d:n * (d + 1)] += dt * a[i]
+    matrix[n:, :-n] = np.eye(n * (depth - 1))
+    return matrix
+
+
+def _nullity(a, marginal):
+    """Marginal directions per matrix of the (B, n, n) stack: given, or A's numerical nullity."""
+    count = a.shape[0]
+    n = a.shape[-1]
+    if marginal is not None:
+        if isinstance(marginal, bool) or int(marginal) != marginal or not 0 <= marginal <= n:
+            raise ValueError(f'marginal must be an integer in 0..{n}, got {marginal!r}')
+        return np.full(count, int(marginal))
+    singular = np.linalg.svd(a, compute_uv=False)
+    return np.sum(singular <= MARGINAL_RTOL * singular[:, :1], axis=-1)
+
+
+def _reduced_blocks(a, delays, rank):
+    """The delayed loop on ``w = V^T x`` (V: A's top ``rank`` right singular vectors).
+
+    ``A = A V V^T`` when the other directions are A's null space, so
+    ``w(k+1) = w(k) + dt sum_d C_d w(k - d)`` with ``C_d = V^T P_d (A V)`` is exact: the
+    self-motions ``null(A)`` and their history are left out, nothing else. Returns the (B, r,
+    r (D+1)) block row ``[C_0, ..., C_D]``.
+    """
+    _, _, vt = np.linalg.svd(a)
+    v = np.swapaxes(vt[:, :rank, :], -1, -2)  # (B, n, r)
+    projected = a @ v  # (B, n, r)
+    depth = int(delays.max()) + 1
+    blocks = np.zeros((a.shape[0], rank, rank * depth))
+    for d in np.unique(delays):
+        rows = delays == d
+        selected = np.swapaxes(v[:, rows], -1, -2) @ projected[:, rows]  # V^T P_d (A V)
+        blocks[:, :, rank * d:rank * (d + 1)] = selected
+    return blocks
+
+
+def _companion(blocks, scale):
+    """``I + scale * [C_0 ... C_D]`` over the shift of the history, (B, N, N) for every scale."""
+    count, rank, size = blocks.shape
+    matrix = np.zeros((count, size, size))
+    matrix[:, :rank, :] = scale[:, None, None] * blocks
+    matrix[:, :rank, :rank] += np.eye(rank)
+    matrix[:, rank:, :-rank] = np.eye(size - rank)
+    return matrix
+
+
+def _radii(blocks, scale):
+    if blocks.shape[1] == 0:
+        return np.zeros(blocks.shape[0])
+    return np.max(np.abs(np.linalg.eigvals(_companion(blocks, scale))), axis=-1)
+
+
+def _by_rank(a, delays, marginal, function):
+    """Apply ``function(blocks, index)`` to groups of the (B, n, n) stack of equal nullity."""
+    nullity = _nullity(a, marginal)
+    result = np.empty(a.shape[0])
+    for null in np.unique(nullity):
+        index = np.flatnonzero(nullity == null)
+        rank = a.shape[-1] - int(null)
+        result[index] = function(_reduced_blocks(a[index], delays, rank), index)
+    return result
+
+
+def delayed_radius(a, delays, dt, marginal=None):
+    """Largest multiplier modulus of the delayed loop over the modes that matter, (...) float.
+
+    The self-motions are removed exactly: for an orthonormal basis V of the non-marginal
+    directions (A's top right singular vectors) the loop on ``w = V^T x`` is closed
+    (``_reduced_blocks``), and its spectrum is that of ``delayed_matrix`` without the
+    ``marginal`` multipliers at 1 of ``[v, ..., v]``, ``A v = 0``, and the ``marginal * D``
+    zeros of their history. Nothing else is dropped: a second multiplier at 1 (a Jordan chain)
+    would stay and be reported.
+
+    Parameters
+    ----------
+    a : array_like, shape (n, n) or (..., n, n)
+        System matrix A, 1/s (including the gain), finite.
+    delays : array_like of int, shape (n,)
+    dt : float
+        Period, s.
+    marginal : int, optional
+        Marginal directions to remove (n - 2 at the goal, 0 to keep everything); default the
+        numerical nullity of each A (singular values <= ``MARGINAL_RTOL`` times the largest).
+
+    Returns
+    -------
+    float or ndarray
+        The loop is stable when this is < 1; 0.0 when every direction is marginal.
+
+    Examples
+    --------
+    >>> a = -np.ones((3, 3))                     # three aligned modules, rank 1
+    >>> round(float(delayed_radius(a, [0, 0, 0], 0.5)), 12)     # |1 - 0.5 * 3|
+    0.5
+    >>> round(float(delayed_radius(a, [1, 1, 1], 0.25)), 4)     # z^2 - z + 0.75 = 0
+    0.866
+    """
+    a = _check_matrix(a)
+    delays = _check_delays(delays, a.shape[-1])
+    dt = positive_scalar('dt', dt)
+    flat = a.reshape(-1, *a.shape[-2:])
+    radii = _by_rank(flat, delays, marginal,
+                     lambda blocks, index: _radii(blocks, np.full(index.size, dt)))
+    return radii.reshape(a.shape[:-2])[()]
+
+
+def _first_crossing(blocks, start):
+    """Per matrix, the largest s with every gain*dt in (0, s] stable (scan, then bisection)."""
+    count = blocks.shape[0]
+    grid = np.geomspace(*SCAN_RANGE, SCAN_POINTS)[None, :] * start[:, None]  # (B, S)
+    radii = _radii(np.repeat(blocks, SCAN_POINTS, axis=0), grid.ravel()).reshape(grid.shape)
+    unstable = radii >= 1.0
+    first = np.argmax(unstable, axis=1)
+    never = ~unstable.any(axis=1)
+    high = grid[np.arange(count), first]
+    low = np.where(first > 0, grid[np.arange(count), np.maximum(first - 1, 0)], 0.0)
+    for _ in range(80):
+        if np.all(high - low <= 1e-12 * high):
+            break
+        middle = 0.5 * (low + high)
+        stable = _radii(blocks, middle) < 1.0
+        low, high = np.where(stable, middle, low), np.where(stable, high, middle)
+    return np.where(never, np.inf, low)
+
+
+def largest_stable_gain_dt(a, delays, marginal=None):
+    """The largest ``gain * dt`` keeping the delayed loop stable, per matrix, (...) float.
+
+    ``a`` is A at gain 1 (``system_matrix(chain, theta, goal, 1.0)``): the loop depends on gain
+    and dt only through ``dt * A = (gain * dt) * A_1`` (the delays are fixed here). Returned is
+    the first crossing: every ``gain * dt`` below it is stable. It is found on a geometric grid
+    of ``SCAN_POINTS`` values over ``SCAN_RANGE`` times ``2 / rho(A_1)``, then by bisection to
+    1e-12 relative; an unstable window narrower than the grid step could be missed. ``inf``
+    when no grid value is unstable (e.g. every mode marginal).
+
+    Examples
+    --------
+    >>> round(float(largest_stable_gain_dt(-np.ones((4, 4)), [0, 0, 0, 0])), 9)   # 2 / n
+    0.5
+    >>> round(float(largest_stable_gain_dt(-np.ones((4, 4)), [1, 1, 1, 1])), 9)   # 1 / n
+    0.25
+    """
+    a = _check_matrix(a)
+    delays = _check_delays(delays, a.shape[-1])
+    flat = a.reshape(-1, *a.shape[-2:])
+    spectral = np.max(np.abs(np.linalg.eigvals(flat)), axis=-1)
+    start = 2.0 / np.where(spectral > 0.0, spectral, 1.0)
+    limits = _by_rank(flat, delays, marginal,
+                      lambda blocks, index: _first_crossing(blocks, start[index]))
+    return limits.reshape(a.shape[:-2])[()]
+
+
+def aligned_gain_dt(delays):
+    """The largest stable ``gain * dt`` with every module's view aligned, float.
+
+    The scalar loop ``y(k+1) = y(k) - gain dt sum_i y(k - d_i)`` of a collinear arm at the goal
+    (``A = -1 1^T`` up to a diagonal similarity, which keeps the row-wise delays): the stretched
+    arm on a goal at full reach has it exactly, near-collinear goal configurations come close.
+    Without delay it is ``2 / n``, the worst goal configuration of eq. 1. With delays it is not
+    always the worst: where part of the chain is delayed it can exceed ``2 / n`` (the delayed
+    rows cancel the others' overshoot), and there non-aligned views are worse; see
+    ``safe_gain_dt``.
+
+    Its reduced loop is built directly (``C_d`` = minus the number of modules with delay d), so
+    it costs no decomposition of an n x n matrix; it equals
+    ``largest_stable_gain_dt(-np.ones((n, n)), delays)``.
+
+    >>> round(float(aligned_gain_dt(np.zeros(8, dtype=int))), 9)
+    0.25
+    """
+    delays = _check_delays(delays, np.size(delays))
+    counts = np.bincount(delays).astype(float)
+    return float(_first_crossing(-counts[None, None, :], np.array([2.0 / delays.size]))[0])
+
+
+def safe_gain_dt(delays):
+    """The ``gain * dt`` below which ``safe`` calls the delayed loop safe, float.
+
+    ``min(aligned_gain_dt(delays), 2 / n)``: the aligned limit, but no credit for a delay that
+    raises it above the no-delay worst case. The aligned limit alone is beaten by non-aligned
+    goal configurations exactly there (by up to 10 % for n = 11, h = 1 ms, dt = 10 ms, where it
+    is 2 / 7 against 2 / 11 without delay); with the cap no sampled goal configuration of
+    ``mdc-analysis delay`` (every n = 2..48 and h of its grid, 6 goals x 16 configurations)
+    fell below it. A proof is missing: it is a tested bound, not a theorem.
+
+    >>> round(safe_gain_dt([1] + [0] * 9 + [1]), 9), round(aligned_gain_dt([1] + [0] * 9 + [1]), 9)
+    (0.181818182, 0.285714286)
+    """
+    delays = _check_delays(delays, np.size(delays))
+    return min(aligned_gain_dt(delays), 2.0 / delays.size)
+
+
+def goal_gain_dt(chain, goal, delays, samples=64, seed=None):
+    """The largest stable ``gain * dt`` over exact goal configurations of ``goal``, float.
+
+    The minimum of ``largest_stable_gain_dt`` over ``goal_configurations(chain, goal, samples,
+    seed)`` (their n - 2 self-motions removed by A's numerical nullity); ``inf`` when the goal
+    has no configuration (out of reach).
+    """
+    thetas = goal_configurations(chain, goal, samples=samples, seed=seed)
+    if thetas.shape[0] == 0:
+        return np.inf
+    a = system_matrix(chain, thetas, goal, 1.0)
+    return float(np.min(largest_stable_gain_dt(a, delays)))
+
+
+def safe(n, gain, dt, hop_latency, command_latency=0.0):
+    """True when ``gain * dt`` is below ``safe_gain_dt`` of the neighbour topology's delays.
+
+    A worst-case bound rather than a sampled minimum over goal configurations: it depends on n
+    and the delays alone (no goal, no sampling luck), and where it is the aligned limit it is
+    attained (a stretched arm on a goal at full reach), so a False there is a real unstable
+    configuration. Identical modules are assumed; the bound does not depend on their length.
+
+    >>> safe(48, gain=1.0, dt=0.01, hop_latency=0.0003, command_latency=0.0005)
+    True
+    >>> safe(48, gain=1.0, dt=0.01, hop_latency=0.001, command_latency=0.0005)
+    False
+    """
+    gain = positive_scalar('gain', gain)
+    dt = positive_scalar('dt', dt)
+    return bool(gain * dt < safe_gain_dt(hop_delays(n, hop_latency, dt, command_latency)))
+
+
+def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_steps=20000,
+                     tol=1e-3, *, settle_speed=1e-9):
+    """Run the nonlinear law with row-wise delayed views until the effector reaches the goal.
+
+    Module i's command at step k uses its view error of ``theta(k - d_i)``; before step 0 the
+    history is ``theta0``. With zero delays this is ``simulate`` (same steps, same stop rules).
+
+    Parameters
+    ----------
+    chain : Chain
+    theta0 : array_like, shape (n,)
+        Initial angles, rad.
+    goal : array_like, shape (2,)
+    gain : float
+        1/s.
+    dt : float, optional
+        Period, s; default ``default_dt(n, gain)``.
+    delays : array_like of int, shape (n,), optional
+        ``d_i`` in periods (``hop_delays``); default no delay.
+    max_steps : int
+        Horizon.
+    tol : float
+        Converged when the effector is this close to the goal.
+    settle_speed : float
+        Stop as 'settled' when every applied joint speed and every current ``gain * error``
+        is below this (rad/s): the arm is at rest and would stay there.
+
+    Returns
+    -------
+    Trajectory
+        Without eigenvalues (``eigenvalues`` and ``max_multiplier`` are None).
+
+    Examples
+    --------
+    >>> from mdc_ros.core import Chain
+    >>> chain = Chain([100.0, 100.0, 100.0])
+    >>> run = simulate_delayed(chain, np.radians([-1.0, 0.0, 0.0]), [0.0, 100.0], 1.0, 0.01,
+    ...                        delays=[2, 1, 2])
+    >>> run.converged
+    True
+    """
+    gain, dt, theta, max_steps = run_settings(chain, gain, dt, theta0, max_steps, batched=False)
+    goal = check_goal(goal)
+    if goal.shape != (2,):
+        raise ValueError(f'goal must have shape (2,), got {goal.shape}')
+    delays = np.zeros(chain.n, dtype=int) if delays is None else _check_delays(delays, chain.n)
+    depth = int(delays.max()) + 1
+    history = np.empty((depth, chain.n))  # view errors of the last ``depth`` states
+    modules = np.arange(chain.n)
+
+    thetas = [theta.copy()]
+    reason = 'horizon'
+    for step in range(max_steps + 1):
+        distance = np.linalg.norm(chain.effector(theta) - goal)
+        if goal_reached(distance, tol):
+            reason = 'converged'
+            break
+        if step == max_steps:
+            break
+        history[step % depth] = mdc_error(chain, theta, goal)
+        seen = np.maximum(step - delays, 0) % depth
+        velocity = gain * history[seen, modules]
+        if settled(velocity, settle_speed) and settled(gain * history[step % depth],
+                                                        settle_speed):
+            reason = 'settled'
+            break
+        theta = theta + dt * velocity
+        thetas.append(theta.copy())
+
+    thetas = np.array(thetas)
+    effector = chain.effector(thetas)
+    return Trajectory(
+        t=dt * np.arange(thetas.shape[0]),
+        theta=thetas,
+        effector=effector,
+        distance=np.linalg.norm(effector - goal, axis=-1),
+        eigenvalues=None,
+        max_multiplier=None,
+        reason=reason,
+        dt=dt,
+        gain=gain,
+        goal=goal,
+        locked=(),
+    )

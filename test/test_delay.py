@@ -1,0 +1,233 @@
+"""The delayed sampled loop of the neighbour topology (core.delay) and ``mdc-analysis delay``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mdc_ros.analysis import cli
+from mdc_ros.core import (
+    Chain,
+    aligned_gain_dt,
+    delayed_matrix,
+    delayed_radius,
+    eigenvalues,
+    goal_configurations,
+    goal_gain_dt,
+    hop_delays,
+    largest_stable_gain_dt,
+    safe,
+    safe_gain_dt,
+    simulate,
+    simulate_delayed,
+    system_matrix,
+)
+
+
+def uniform_limit(d):
+    """Closed form: z^(d+1) - z^d - dt lambda = 0 is stable iff dt |lambda| < this."""
+    return 2.0 * np.sin(np.pi / (2.0 * (2 * d + 1)))
+
+
+def goal_matrices(n, count, seed, gain=1.0):
+    """A (count, n, n) at exact goal configurations of one goal at 40 % of the reach."""
+    chain = Chain([100.0] * n)
+    goal = 0.4 * chain.reach * np.array([np.sin(0.7), np.cos(0.7)])
+    thetas = goal_configurations(chain, goal, samples=count, seed=seed)
+    assert thetas.shape == (min(count, 2) if n == 2 else count, n)
+    return chain, goal, thetas, system_matrix(chain, thetas, goal, gain)
+
+
+def test_hop_delays_values():
+    assert hop_delays(6, 0.003, 0.01, 0.0005).tolist() == [1, 1, 0, 0, 1, 1]
+    ends_and_middle = hop_delays(48, 0.001, 0.01, 0.0005)
+    assert ends_and_middle[[0, 23, 24, 47]].tolist() == [4, 2, 2, 4]  # 47.5, 24.5 ms
+    assert hop_delays(48, 0.0, 0.01, 0.0005).tolist() == [0] * 48  # global topology
+    assert hop_delays(1, 0.003, 0.01, 0.012).tolist() == [1]  # only the command latency
+    # 3 hops of 2.7 ms + 0.9 ms is 3 periods of 3 ms, in floats 2.9999999999999996 periods.
+    assert hop_delays(4, 0.0027, 0.003, 0.0009).tolist() == [3, 2, 2, 3]
+
+
+@pytest.mark.parametrize('kwargs', [
+    {'n': 0}, {'n': 2.5}, {'hop_latency': -1e-3}, {'dt': 0.0}, {'command_latency': np.nan},
+])
+def test_hop_delays_refuses_bad_input(kwargs):
+    arguments = {'n': 4, 'hop_latency': 1e-3, 'dt': 0.01, 'command_latency': 0.0} | kwargs
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        hop_delays(**arguments)
+
+
+def test_delayed_matrix_layout():
+    a = np.array([[-1.0, -2.0], [-3.0, -4.0]])
+    expected = np.array([[1.0 - 0.1, -0.2, 0.0, 0.0],
+                         [0.0, 1.0, -0.3, -0.4],
+                         [1.0, 0.0, 0.0, 0.0],
+                         [0.0, 1.0, 0.0, 0.0]])
+    assert np.allclose(delayed_matrix(a, [0, 1], 0.1), expected, atol=1e-15)
+    with pytest.raises(ValueError, match='delays'):
+        delayed_matrix(a, [0, -1], 0.1)
+    with pytest.raises(ValueError, match='delays'):
+        delayed_matrix(a, [0, 0.5], 0.1)
+
+
+@pytest.mark.parametrize('n', [2, 3, 5, 8])
+def test_zero_delays_give_the_euler_multipliers(n):
+    _, _, _, a = goal_matrices(n, 6, seed=n)
+    dt = 1.5 / n
+    values = np.linalg.eigvals(a)
+    decisive = np.abs(values) > 1e-9  # the two non-marginal modes at the goal
+    assert np.all(decisive.sum(axis=-1) == 2)
+    expected = np.max(np.where(decisive, np.abs(1.0 + dt * values), 0.0), axis=-1)
+    assert np.allclose(delayed_radius(a, np.zeros(n, dtype=int), dt), expected, atol=1e-12)
+
+
+@pytest.mark.parametrize('d', [0, 1, 2, 4])
+def test_uniform_delay_closed_form(d):
+    chain, goal, thetas, a = goal_matrices(5, 4, seed=d)
+    delays = np.full(5, d)
+    values = eigenvalues(chain, thetas, goal)
+    largest = -values.real[:, -1]  # real, negative: sorted least stable first
+    assert np.allclose(values.imag, 0.0, atol=1e-9)
+    limit = uniform_limit(d) / largest
+    assert np.allclose(largest_stable_gain_dt(a, delays), limit, rtol=1e-9)
+    for k, s in enumerate(limit):
+        assert delayed_radius(a[k], delays, 0.99 * s) < 1.0 < delayed_radius(a[k], delays,
+                                                                            1.01 * s)
+        # Every root of z^(d+1) - z^d - dt lambda, over the non-marginal eigenvalues.
+        roots = [np.roots([1.0, -1.0, *([0.0] * (d - 1)), -0.5 * s * lam] if d else
+                          [1.0, -1.0 - 0.5 * s * lam])
+                 for lam in values[k, np.abs(values[k]) > 1e-9]]
+        assert np.isclose(delayed_radius(a[k], delays, 0.5 * s), np.abs(roots).max(),
+                          atol=1e-9)
+    # The aligned loop is one eigenvalue -n: the closed form times 1 / n.
+    assert np.isclose(aligned_gain_dt(np.full(7, d)), uniform_limit(d) / 7, rtol=1e-9)
+
+
+def test_self_motions_keep_multiplier_one_and_are_removed_exactly():
+    n = 6
+    _, _, _, a = goal_matrices(n, 3, seed=1)
+    delays = np.array([2, 1, 0, 0, 1, 2])
+    dt = 0.05
+    for matrix in a:
+        full = delayed_matrix(matrix, delays, dt)
+        moduli = np.abs(np.linalg.eigvals(full))
+        at_one = np.abs(np.linalg.eigvals(full) - 1.0) < 1e-7
+        assert at_one.sum() == n - 2
+        null = np.linalg.svd(matrix)[2][2:]  # n - 2 self-motions, A v = 0
+        assert np.allclose(matrix @ null.T, 0.0, atol=1e-12)
+        for v in null:
+            stacked = np.tile(v, delays.max() + 1)
+            assert np.allclose(full @ stacked, stacked, atol=1e-12)
+        # Keeping them reports 1; removing them leaves the largest of the rest.
+        assert np.isclose(delayed_radius(matrix, delays, dt, marginal=0), 1.0, atol=1e-9)
+        rest = np.max(moduli[~at_one])
+        assert delayed_radius(matrix, delays, dt) < 1.0
+        assert np.isclose(delayed_radius(matrix, delays, dt), rest, atol=1e-9)
+        assert np.isclose(delayed_radius(matrix, delays, dt, marginal=n - 2), rest, atol=1e-9)
+    with pytest.raises(ValueError, match='marginal'):
+        delayed_radius(a[0], delays, dt, marginal=n + 1)
+
+
+def test_aligned_limit_without_delay_is_two_over_n_and_matches_the_matrix():
+    for n in (1, 2, 3, 12, 48):
+        assert np.isclose(aligned_gain_dt(np.zeros(n, dtype=int)), 2.0 / n, rtol=1e-9)
+    delays = hop_delays(16, 0.003, 0.01, 0.0005)
+    assert np.isclose(aligned_gain_dt(delays),
+                      largest_stable_gain_dt(-np.ones((16, 16)), delays), rtol=1e-9)
+
+
+def test_safe_bound_holds_where_the_aligned_limit_alone_does_not():
+    for n, h in ((8, 0.003), (12, 0.003), (16, 0.001)):
+        delays = hop_delays(n, h, 0.01, 0.0005)
+        chain = Chain([100.0] * n)
+        assert safe_gain_dt(delays) == aligned_gain_dt(delays) < 2.0 / n
+        for share in (0.3, 0.6, 0.9):
+            goal = share * chain.reach * np.array([np.sin(1.0), np.cos(1.0)])
+            assert goal_gain_dt(chain, goal, delays, samples=8, seed=n) >= aligned_gain_dt(
+                delays)
+    # Only the two end modules delayed: the aligned limit rises to 2 / 7 above 2 / 11, and
+    # non-aligned goal configurations are worse than it, but not worse than the capped bound.
+    n, delays = 11, hop_delays(11, 0.001, 0.01, 0.0005)
+    assert delays.tolist() == [1] + [0] * 9 + [1]
+    chain = Chain([100.0] * n)
+    goal = 0.6 * chain.reach * np.array([np.sin(1.0), np.cos(1.0)])
+    sampled = goal_gain_dt(chain, goal, delays, samples=16, seed=1)
+    assert np.isclose(aligned_gain_dt(delays), 2.0 / 7.0, rtol=1e-9)
+    assert 2.0 / n == safe_gain_dt(delays) < sampled < 0.95 * aligned_gain_dt(delays)
+    # Arbitrary delays: undelayed views orthogonal to the delayed ones are worse than aligned.
+    views = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
+    delays = [0, 0, 3, 3]
+    orthogonal = largest_stable_gain_dt(-views @ views.T, delays)
+    assert np.isclose(orthogonal, uniform_limit(3) / 2, rtol=1e-9)
+    assert orthogonal < 0.5 * aligned_gain_dt(delays)
+
+
+def test_safe_verdicts():
+    assert safe(48, 1.0, 0.01, 0.0003, 0.0005)
+    assert not safe(48, 1.0, 0.01, 0.001, 0.0005)
+    assert safe(4, 1.0, 0.01, 0.0, 0.0)
+    assert not safe(4, 60.0, 0.01, 0.0, 0.0)  # gain * dt = 0.6 > 2 / 4
+    with pytest.raises(ValueError, match='gain'):
+        safe(4, 0.0, 0.01, 0.0)
+
+
+def test_zero_delays_reproduce_simulate():
+    chain = Chain([100.0, 80.0, 60.0, 40.0])
+    theta0 = np.radians([20.0, -35.0, 50.0, 10.0])
+    goal = [90.0, 120.0]
+    reference = simulate(chain, theta0, goal, 2.0, 0.01, tol=1e-6, max_steps=3000,
+                         record_eigs=False)
+    delayed = simulate_delayed(chain, theta0, goal, 2.0, 0.01, np.zeros(4, dtype=int),
+                               max_steps=3000, tol=1e-6)
+    assert delayed.reason == reference.reason == 'converged'
+    assert delayed.theta.shape == reference.theta.shape
+    assert np.max(np.abs(delayed.theta - reference.theta)) <= 1e-12
+    assert np.max(np.abs(delayed.distance - reference.distance)) <= 1e-9
+
+
+def test_delayed_run_uses_old_views():
+    chain = Chain([100.0, 100.0])
+    theta0 = np.radians([30.0, 20.0])
+    goal = [0.0, 150.0]
+    run = simulate_delayed(chain, theta0, goal, 1.0, 0.01, [0, 2], max_steps=3, tol=1e-9)
+    first = simulate(chain, theta0, goal, 1.0, 0.01, max_steps=1, record_eigs=False)
+    # Step 1: both modules see theta0. Step 2: module 2 still does (history before 0 is
+    # theta0), module 1 sees theta(1).
+    assert np.allclose(run.theta[1], first.theta[1], atol=1e-15)
+    second = simulate(chain, run.theta[1], goal, 1.0, 0.01, max_steps=1, record_eigs=False)
+    assert np.isclose(run.theta[2, 0], second.theta[1, 0], atol=1e-15)
+    assert np.isclose(run.theta[2, 1] - run.theta[1, 1], first.theta[1, 1] - theta0[1],
+                      atol=1e-15)
+
+
+def test_predicted_stable_converges_and_predicted_unstable_does_not():
+    n, dt = 6, 0.01
+    chain, goal, thetas, a = goal_matrices(n, 1, seed=3)
+    delays = hop_delays(n, 0.003, dt, 0.0005)
+    limit = float(largest_stable_gain_dt(a[0], delays))
+    theta0 = thetas[0] + np.random.default_rng(0).normal(0.0, 2e-3, n)
+    stable = simulate_delayed(chain, theta0, goal, 0.8 * limit / dt, dt, delays,
+                              max_steps=2000, tol=1e-5)
+    assert stable.converged
+    unstable = simulate_delayed(chain, theta0, goal, 1.25 * limit / dt, dt, delays,
+                                max_steps=300, tol=1e-5)
+    assert not unstable.converged
+    assert unstable.distance[:300].max() > 100.0 * unstable.distance[0]
+    # Uniform delay 1 above 2 / n: every goal configuration is unstable (|lambda| >= n / 2),
+    # so the run keeps swinging and never reaches the goal.
+    swinging = simulate_delayed(chain, theta0, goal, 1.2 * (2.0 / n) / dt, dt, np.ones(n),
+                                max_steps=1500, tol=1e-6)
+    assert swinging.reason == 'horizon'
+    assert np.min(swinging.distance[500:]) > 1e-3
+
+
+def test_cli_quick_writes_its_files(tmp_path):
+    assert cli.main(['delay', '--out', str(tmp_path), '--quick']) == 0
+    saved = json.loads((tmp_path / 'delay.json').read_text())
+    assert saved['settings']['quick'] is True
+    for name in ('delay_safe_region.png', 'delay_check.png'):
+        assert (tmp_path / name).stat().st_size > 10_000
+    assert saved['goal_over_safe_min'] >= 1.0
+    for case in saved['check']:
+        for run in case['runs']:
+            assert run['predicted_stable'] == (run['factor'] < 1.0)
