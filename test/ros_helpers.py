@@ -215,6 +215,15 @@ class Probe:
         return {f'{ns.rstrip("/")}/{name}'
                 for name, ns in self.node.get_node_names_and_namespaces()}
 
+    def endpoints(self, name, namespace='/mdc'):
+        """``(subscribed, published)``: the topic names node ``namespace/name`` reads and
+        writes, as the ROS graph shows them (rclpy's own /rosout and /parameter_events left
+        out)."""
+        own = {'/rosout', '/parameter_events'}
+        subs = self.node.get_subscriber_names_and_types_by_node(name, namespace)
+        pubs = self.node.get_publisher_names_and_types_by_node(name, namespace)
+        return ({topic for topic, _ in subs} - own, {topic for topic, _ in pubs} - own)
+
     def close(self):
         # the context first: that ends the spin slices; then executor and node
         self.rclpy.try_shutdown(context=self.context)

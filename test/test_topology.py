@@ -1,0 +1,91 @@
+"""The two topologies as the ROS graph shows them, and lockstep exactness in each.
+
+``neighbour`` (the default): module i reads its own joint's state, the goal, module i - 1's goal
+relay and module i + 1's effector relay, nothing else (never ``/joint_states``), and its lockstep
+run is eq. 1 exactly (``core.simulate``), n = 3 and n = 12. ``global``: every module reads
+``/joint_states`` and no relay exists.
+"""
+
+import numpy as np
+import pytest
+from ros_helpers import Launch, Probe, free_domain_id, wait_until
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from mdc_ros.core import Chain, simulate
+
+pytestmark = pytest.mark.ros
+
+RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+DT = 0.01
+
+
+def neighbour_endpoints(i, n):
+    subs = {'/mdc/goal', f'/mdc/module_{i}/joint_state'}
+    pubs = {f'/mdc/module_{i}/command', '/diagnostics'}
+    if i > 1:
+        subs.add(f'/mdc/module_{i - 1}/relay/goal')
+        pubs.add(f'/mdc/module_{i}/relay/effector')
+    if i < n:
+        subs.add(f'/mdc/module_{i + 1}/relay/effector')
+        pubs.add(f'/mdc/module_{i}/relay/goal')
+    return subs, pubs
+
+
+def global_endpoints(i, n):
+    return {'/mdc/goal', '/joint_states'}, {f'/mdc/module_{i}/command'}
+
+
+def run_system(tmp_path, n, goal, topology, steps):
+    """Run ``mdc-launch`` (lockstep) until the probe has seen state ``steps``; return the
+    states by step and the graph's endpoints of every module and of the physics."""
+    domain = free_domain_id()
+    probe = Probe(domain)
+    probe.subscribe(JointState, '/joint_states', RELIABLE)
+    lengths = [300.0 / n] * n
+    launch = Launch(tmp_path, domain, '--modules', n, '--lengths', *lengths, '--goal', *goal,
+                    '--topology', topology, '--keep-running', '--duration', 200,
+                    '--wait-for', 'probe', '--command-timeout', 2.0)
+    try:
+        def seen():
+            return {round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / DT):
+                    np.array(m.position) for m in probe.received('/joint_states')}
+        wait_until(lambda: max(seen(), default=-1) >= steps, 150, f'state {steps}')
+        modules = {i: probe.endpoints(f'module_{i}') for i in range(1, n + 1)}
+        physics = probe.endpoints('physics')
+        return seen(), modules, physics, Chain(lengths)
+    finally:
+        launch.stop()
+        probe.close()
+
+
+def assert_lockstep_is_eq_1(states, chain, goal, steps):
+    theta0 = np.radians([-1.0] + [0.0] * (chain.n - 1))
+    core = simulate(chain, theta0, goal, 1.0, DT, tol=-1.0, max_steps=steps, settle_speed=-1.0,
+                    record_eigs=False)
+    assert 0 in states and len(states) >= 0.95 * (steps + 1)
+    deviation = max(np.max(np.abs(theta - core.theta[k])) for k, theta in states.items()
+                    if k <= steps)
+    print(f'n = {chain.n}: max |theta_ros - theta_core| over {len(states)} states '
+          f'{deviation:.3g} rad')
+    assert deviation <= 1e-6
+
+
+@pytest.mark.parametrize('n, goal, steps', [(3, (100.0, 150.0), 600), (12, (60.0, 200.0), 400)])
+def test_neighbour_modules_read_only_their_neighbours_and_lockstep_is_eq_1(n, goal, steps,
+                                                                          tmp_path):
+    states, modules, physics, chain = run_system(tmp_path, n, goal, 'neighbour', steps)
+    for i, (subs, pubs) in modules.items():
+        assert '/joint_states' not in subs
+        assert (subs, pubs) == neighbour_endpoints(i, n), f'module_{i}'
+    assert {f'/mdc/module_{i}/joint_state' for i in range(1, n + 1)} <= physics[1]
+    assert_lockstep_is_eq_1(states, chain, goal, steps)
+
+
+def test_global_modules_read_joint_states_and_lockstep_is_eq_1(tmp_path):
+    n, goal, steps = 3, (100.0, 150.0), 600
+    states, modules, physics, chain = run_system(tmp_path, n, goal, 'global', steps)
+    for i, endpoints in modules.items():
+        assert endpoints == global_endpoints(i, n), f'module_{i}'
+    assert not any('/joint_state' in topic and topic != '/joint_states' for topic in physics[1])
+    assert_lockstep_is_eq_1(states, chain, goal, steps)
