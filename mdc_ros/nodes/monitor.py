@@ -14,6 +14,15 @@ heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` a
 
 It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
 
+Relay delay (neighbour topology, realtime). Each module reports on ``/diagnostics`` how old its
+information is when it commands (p50, ms). The monitor turns those ages into per-module delays
+of ``d_i = floor(age_i / dt)`` periods and analyses the delayed sampled loop as well
+(``core.delay.delayed_radius`` of the live modules' A, the marginal modes removed): the summary
+gives ``delays`` and ``delayed_multiplier``, and when the delays alone take the loop out of the
+unit circle (the undelayed multiplier is below 1) it warns once and marks the summary WARN:
+the run would oscillate, not converge, because information crosses the chain too slowly for
+this gain.
+
 Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
 with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. In
 realtime the monitor analyses the newest state at most ``analysis_rate`` times a second (20 Hz
@@ -29,6 +38,8 @@ goal turns the summary WARN with a message starting ``unreachable``, logged once
 of braked joints; so is the moment the arm settles short of it.
 """
 
+import math
+import re
 import time
 
 import numpy as np
@@ -38,12 +49,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..core import Chain, goal_reached, mdc_error, modes, settled
+from ..core import Chain, delayed_radius, goal_reached, mdc_error, modes, settled
+from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
 from . import params, qos
 from .common import goal_of, theta_by_name
 from .executors import ends_quietly_at_shutdown, run_nodes
 
+DELAY_CLEAR = 20
+"""Stable analyses in a row that end a relay-delay warning episode (1 s at 20 Hz)."""
 SETTLED_SPEED = 0.01
 """rad/s (0.6 deg/s): when no live joint is commanded faster, the arm has settled."""
 
@@ -105,6 +119,27 @@ class MonitorNode(Node):
                                  qos.state_reader(self.config.mode, observer=True))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
+        self.delays = np.zeros(self.chain.n, dtype=int)  # periods, from the modules' ages
+        self.delay_warned = False
+        self.delay_stable = 0
+        if self.config.mode == 'realtime':
+            self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
+                                     qos.DIAGNOSTICS)
+
+    def on_diagnostics(self, msg):
+        """A module's information age (neighbour topology) as its delay in periods."""
+        for status in msg.status:
+            match = re.fullmatch(r'mdc/module_(\d+)', status.name)
+            if not match or not 1 <= int(match[1]) <= self.chain.n:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                age = 1e-3 * max(float(values['goal_age_p50_ms']),
+                                 float(values['effector_age_p50_ms']))
+            except (KeyError, ValueError):
+                continue
+            if math.isfinite(age) and age >= 0.0:
+                self.delays[int(match[1]) - 1] = math.floor(age / self.config.dt)
 
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.chain)
@@ -170,8 +205,12 @@ class MonitorNode(Node):
                 f'sampled loop: max |1 + gain dt lambda| = {worst:.9g} >= 1: {cause}'
             )
         self.sampled_warned = worst >= 1.0
+        if self.delays.any():
+            level_delay = self.delayed(theta, m, worst, summary)
+        else:
+            level_delay = DiagnosticStatus.OK
         counts = ', '.join(f'{m.count(s)} {s}' for s in ('stable', 'marginal', 'unstable'))
-        level = DiagnosticStatus.WARN if worst >= 1.0 else DiagnosticStatus.OK
+        level = DiagnosticStatus.WARN if worst >= 1.0 else level_delay
         # per mode: numbers as Python lists and text made once (at n = 24 this loop was most of
         # the monitor's time)
         per_mode = [
@@ -198,6 +237,28 @@ class MonitorNode(Node):
         if reach is not None:
             level, message = DiagnosticStatus.WARN, f'{reach}; {message}'
         self.publish_status(header, level, message, summary, per_mode)
+
+    def delayed(self, theta, m, worst, summary):
+        """The delayed sampled loop with the modules' measured delays: into ``summary``; WARN
+        (and a warning, once per episode) when the delays alone make it unstable."""
+        c = self.config
+        a, live = reduced_matrix(self.chain, theta, self.goal, c.gain, self.locked)
+        delays = self.delays[live]
+        radius = float(delayed_radius(a, delays, c.dt, marginal=m.count('marginal')))
+        summary.update(delays=','.join(map(str, self.delays.tolist())),
+                       delayed_multiplier=f'{radius:.9g}')
+        unstable = radius >= 1.0 and worst < 1.0
+        # once per episode: an episode ends after DELAY_CLEAR stable analyses in a row (near the
+        # boundary the radius flickers around 1 from one analysis to the next)
+        self.delay_stable = 0 if unstable else self.delay_stable + 1
+        if unstable and not self.delay_warned:
+            self.get_logger().warn(
+                f"relay delay: with the modules' information ages (delays {delays.tolist()} "
+                f"periods of {c.dt:g} s) the sampled loop's multiplier is {radius:.6g} >= 1 "
+                f'(without delay {worst:.6g}): the arm will oscillate here; lower the gain '
+                '(docs/topology.md) or run --topology global')
+        self.delay_warned = unstable or (self.delay_warned and self.delay_stable < DELAY_CLEAR)
+        return DiagnosticStatus.WARN if unstable else DiagnosticStatus.OK
 
     def reach_status(self, theta, distance):
         """None when the goal is reachable with the braked joints held, else why not."""
