@@ -19,7 +19,8 @@ from mdc_ros.bench.scenarios import SIM_TIME_SYSTEMS, Settings
 from mdc_ros.nodes.common import watched_modules
 
 TINY = {
-    'realtime': [('baseline', 2), ('process', 2), ('baseline-threads', 3), ('threads', 3),
+    'realtime': [('baseline', 2), ('process', 2), ('process-global', 2), ('baseline-threads', 3),
+                 ('threads', 3),
                  ('baseline-lockstep', 2), ('lockstep', 2), ('modules-physics-lockstep', 2)],
     'core': [3],
     'engine': [2],
@@ -93,8 +94,15 @@ def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
     assert core['n'] == 3 and all(finite(v) and v > 0 for v in core['per_s'].values())
     assert [row['target'] for row in document['targets']] == [t[0] for t in report.TARGETS]
     text = (tmp_path / 'bench.md').read_text()
-    for heading in ('## Targets', '## Process mode', '## Threads mode', '## Lockstep',
-                    '## Core'):
+    # the neighbour topology's information ages, as module 1 and module n report them
+    [neighbour] = [r for r in document['scenarios'] if r['system'] == 'process']
+    ages = neighbour['ages_ms']
+    assert set(ages) == {'effector_at_1', 'goal_at_n'}, ages
+    assert all(finite(v) and v >= 0.0 for age in ages.values() for v in age.values())
+    [global_run] = [r for r in document['scenarios'] if r['system'] == 'process-global']
+    assert global_run['ages_ms'] == {}  # no relay, no age
+    for heading in ('## Targets', '## Process mode', '## Threads mode', '## Topology',
+                    '## Lockstep', '## Core'):
         assert heading in text
     assert (tmp_path / 'bench.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
@@ -105,7 +113,8 @@ def test_a_killed_module_of_a_container_goes_silent_and_the_others_answer(tmp_pa
     env = ros_env(random_domain())
     n = 3
     shared = ['--ros-args', '-r', '__ns:=/mdc', '-p', f'n_modules:={n}',
-              '-p', f'lengths:=[{",".join(["100.0"] * n)}]', '-p', 'mode:=realtime']
+              '-p', f'lengths:=[{",".join(["100.0"] * n)}]', '-p', 'mode:=realtime',
+              '-p', 'topology:=global']  # the bare source publishes /joint_states only
     commands = [
         python_module('mdc_ros.bench.source', n),
         python_module('mdc_ros.nodes.container', *range(1, n + 1), *shared),

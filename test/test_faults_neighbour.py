@@ -24,7 +24,8 @@ CHAIN = Chain([50.0] * N)
 GOAL = np.array([60.0, 200.0])
 GAIN, DT, TOL = 2.0, 0.01, 0.05
 THETA0 = np.radians([-1.0] + [0.0] * (N - 1))
-ARM = ('--modules', N, '--lengths', *CHAIN.lengths, '--gain', GAIN, '--tolerance', TOL, '--goal', *GOAL, '--quiet')
+ARM = ('--modules', N, '--lengths', *CHAIN.lengths, '--gain', GAIN, '--tolerance', TOL,
+       '--goal', *GOAL, '--quiet')
 KILL_AT = 0.5
 
 

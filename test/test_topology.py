@@ -8,8 +8,8 @@ run is eq. 1 exactly (``core.simulate``), n = 3 and n = 12. ``global``: every mo
 
 import numpy as np
 import pytest
-from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
 
 from mdc_ros.core import Chain, simulate

@@ -34,6 +34,12 @@ def transport_pairs(n_realtime, n_lockstep):
             ('lockstep', n_lockstep), ('lockstep-shm', n_lockstep)]
 
 
+def topology_pairs(ns_realtime, ns_lockstep):
+    """The runtime in both topologies at each n, neighbour (the default) first."""
+    return [*[(s, n) for n in ns_realtime for s in ('process', 'process-global')],
+            *[(s, n) for n in ns_lockstep for s in ('lockstep', 'lockstep-global')]]
+
+
 HOLD_HZ = 95.0
 """A realtime system holds its 100 Hz target at this rate (the issue's 95 %)."""
 
@@ -45,7 +51,7 @@ PLANS = {
         'realtime': [*[(s, n) for n in (6, 12) for s in ('baseline', 'process')],
                      *[(s, 24) for s in ('baseline-threads', 'threads')],
                      *[(s, 3) for s in LOCKSTEP_TRIO],
-                     *transport_pairs(6, 3)],
+                     *transport_pairs(6, 3), *topology_pairs([6], [3])],
         'extend': {},
         'core': [3, 6, 24],
         'engine': [3, 24],
@@ -59,6 +65,7 @@ PLANS = {
             *[(s, n) for n in (6, 24, 64, 128) for s in THREADS_TRIO],
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
             *transport_pairs(6, 3), *transport_pairs(24, 12),
+            *topology_pairs([3, 6, 12, 24, 48], [3, 6, 12, 24, 48]),
         ],
         'extend': {('process', 24): [(s, 48) for s in PROCESS_TRIO],
                    ('modules-physics', 24): [('modules-physics', 48)]},

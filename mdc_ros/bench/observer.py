@@ -26,6 +26,7 @@ import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -96,6 +97,21 @@ class Observer(Node):
                 lambda msg, info, s=stream: s.on_sample(msg.header.stamp, info), qos.COMMAND,
             )
         self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
+        # the neighbour topology's information ages, as the first and last module report them
+        self.n = max(indices)
+        self.ages = {}
+        self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
+                                 qos.DIAGNOSTICS)
+
+    def on_diagnostics(self, msg):
+        """Keep module 1's effector age and module n's goal age (p50, p99 ms), the newest."""
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            for index, side, name in ((1, 'effector', 'effector_at_1'),
+                                      (self.n, 'goal', 'goal_at_n')):
+                if status.name == f'mdc/module_{index}' and f'{side}_age_p50_ms' in values:
+                    self.ages[name] = {q: float(values[f'{side}_age_{q}_ms'])
+                                       for q in ('p50', 'p99')}
 
     def on_state(self, msg, info):
         stamp = msg.header.stamp
@@ -151,6 +167,7 @@ def main(args=None):
             window_s=seconds,
             states=node.states.close(seconds),
             modules={str(i): s.close(seconds) for i, s in node.modules.items()},
+            ages_ms=node.ages,
         )
     except KeyboardInterrupt:
         sys.exit(1)

@@ -186,6 +186,38 @@ def transport_table(results):
     return '\n'.join(lines)
 
 
+def topology_table(results):
+    """Neighbour (the default) against global, each pair run one after the other."""
+    lines = ['| mode | n | topology | rate Hz (slowest) or steps/s | p50 ms | p99 ms | '
+             'CPU %/module | USS MB/module | effector age at module 1 p50 / p99 ms | '
+             'goal age at module n p50 / p99 ms |', '|---|---|---|---|---|---|---|---|---|---|']
+    runs = [r for r in results['scenarios']
+            if r['system'] in ('process-global', 'lockstep-global')]
+    for glob in runs:
+        system = glob['system'].removesuffix('-global')
+        pair = [r for r in results['scenarios'] if r['system'] == system and r['n'] == glob['n']]
+        for rec, topology in ((pair[-1] if pair else None, 'neighbour'), (glob, 'global')):
+            if rec is None or 'rate_hz' not in rec:
+                continue
+            latency = rec['latency_ms']['turnaround' if system == 'lockstep' else 'publish']
+            ages = rec.get('ages_ms', {})
+
+            mode = 'lockstep' if system == 'lockstep' else 'realtime'
+            shown = topology == 'neighbour' and mode == 'realtime'
+
+            def age(name, ages=ages, shown=shown):
+                found = ages.get(name) if shown else None
+                return '-' if not found else f"{found['p50']:.2f} / {found['p99']:.2f}"
+
+            lines.append(
+                f"| {mode} | {rec['n']} | {topology} | {_cell(figure(rec, 'rate'))} | "
+                f"{_cell(latency.get('p50'), 2)} | {_cell(latency.get('p99'), 2)} | "
+                f"{_cell(rec['cpu_percent'].get('per_module'))} | "
+                f"{_cell(rec['rss_mb'].get('uss_per_process'))} | "
+                f"{age('effector_at_1')} | {age('goal_at_n')} |")
+    return '\n'.join(lines)
+
+
 def core_table(results):
     lines = ['| n | single /s | numpy eigvals /s | ratio | vectorised /s | numpy eigvals '
              'batched /s | ratio |', '|---|---|---|---|---|---|---|']
@@ -266,6 +298,16 @@ def markdown(results):
         'command published.',
         '',
         transport_table(results),
+        '',
+        '## Topology: neighbour (the default) against global',
+        '',
+        'Each pair ran one after the other. In the neighbour topology a realtime command is '
+        'stamped with the oldest joint state its view was composed from, so its latency is the '
+        "age of the module's information (docs/topology.md); the ages are the first and last "
+        "modules' own reports on /diagnostics (their last 2000 commands). Lockstep latencies are "
+        'the module turnaround.',
+        '',
+        topology_table(results),
         '',
         '## Lockstep throughput',
         '',

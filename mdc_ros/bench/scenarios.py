@@ -13,9 +13,12 @@ measured too.
   with one process per module, in realtime with every module in one container, and in lockstep,
   on its default transport (loopback UDP, no shared memory); ``process-shm`` and ``lockstep-shm``
   the same with ``--transport shm`` (Fast DDS shared memory), the cost of the transport choice;
+  all of them in the neighbour topology (the default); ``process-global`` and
+  ``lockstep-global`` are ``process`` and ``lockstep`` with ``--topology global`` (every module
+  reads ``/joint_states``), the cost of the topology choice;
 - ``modules-process`` / ``modules-threads``: the MDC module nodes alone (one process each, or one
   container) fed by the bare source instead of the physics node, which tells the modules' limit
-  from the physics node's;
+  from the physics node's (global topology: the source publishes ``/joint_states`` only);
 - ``modules-physics``: one process per module fed by the runtime's physics node, with no monitor
   and no launcher: the modules and the physics together, without the observers;
   ``modules-physics-lockstep`` the same in lockstep (the control loop alone).
@@ -94,41 +97,44 @@ def start_baseline(group, n, settings, threads=False, lockstep=False):
             group.start(python_module('mdc_ros.bench.echo', i, '--executor', settings.executor))
 
 
-def module_params(n, mode='realtime'):
+def module_params(n, mode='realtime', topology='neighbour'):
     """The shared parameters of n module nodes, as ``--ros-args`` (what the launcher passes)."""
     lengths = ','.join(['100.0'] * n)
     return ['-r', '__ns:=/mdc', '-p', f'n_modules:={n}', '-p', f'lengths:=[{lengths}]',
-            '-p', f'mode:={mode}']
+            '-p', f'mode:={mode}', '-p', f'topology:={topology}']
 
 
 def start_modules(group, n, settings, threads=False, physics=None, mode='realtime'):
-    """The MDC module nodes fed by the bare source, or by ``physics`` (a program name) in
-    ``mode``."""
+    """The MDC module nodes fed by the bare source (which publishes ``/joint_states`` only: the
+    modules then run in the global topology), or by ``physics`` (a program name) in ``mode``."""
+    topology = 'global' if physics is None else 'neighbour'
     if physics is None:
         group.start(python_module('mdc_ros.bench.source', n, '--rate', STATE_RATE))
     else:
         initial = ','.join(['0.1'] * n)  # a bent arm, away from the goal and from singularities
         group.start(python_module(physics, '--ros-args', '-r', '__node:=physics',
-                                  *module_params(n, mode), '-p', f'initial:=[{initial}]',
+                                  *module_params(n, mode, topology), '-p',
+                                  f'initial:=[{initial}]',
                                   '-p', f'state_rate:={STATE_RATE}'))
     if threads:
         group.start(python_module('mdc_ros.nodes.container', *range(1, n + 1), '--executor',
-                                  settings.executor, '--ros-args', *module_params(n, mode)))
+                                  settings.executor, '--ros-args',
+                                  *module_params(n, mode, topology)))
     else:
         for i in range(1, n + 1):
             group.start(python_module('mdc_ros.nodes.module', '--ros-args', '-r',
                                       f'__node:=module_{i}', '-p', f'index:={i}',
-                                      *module_params(n, mode)))
+                                      *module_params(n, mode, topology)))
 
 
 def start_runtime(group, n, settings, mode='realtime', isolation='process', domain_id=0,
-                  transport='udp'):
+                  transport='udp', topology='neighbour'):
     isolation_args = [] if isolation == 'process' else ['--isolation', isolation]
     group.start(python_module(
         'mdc_ros.launch', '--modules', n, '--mode', mode, *isolation_args,
         '--state-rate', STATE_RATE, '--domain-id', domain_id, '--keep-running', '--quiet',
-        '--duration', 3600, '--transport', transport,
-        '--log-dir', settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{n}',
+        '--duration', 3600, '--transport', transport, '--topology', topology,
+        '--log-dir', settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{topology}-{n}',
     ))
 
 
@@ -147,13 +153,16 @@ SYSTEMS = {
     'process-shm': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d, transport='shm'),
     'lockstep-shm': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
                                                      transport='shm'),
+    'process-global': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d, topology='global'),
+    'lockstep-global': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
+                                                        topology='global'),
 }
 
 
 PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
-                   'lockstep', 'process-shm', 'lockstep-shm')
+                   'lockstep', 'process-shm', 'lockstep-shm', 'process-global', 'lockstep-global')
 """The systems that run the PyBullet physics node (and so its size limit)."""
-SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep', 'lockstep-shm')
+SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep', 'lockstep-shm', 'lockstep-global')
 """The systems whose states are stamped with sim time: no wall-clock latency from the stamps."""
 
 
@@ -250,6 +259,7 @@ def summarize(event, processes, cpu, n):
     }
     return {
         'window_s': event['window_s'],
+        'ages_ms': event.get('ages_ms', {}),
         'module_processes': len(module_procs),
         'rate_hz': {
             'mean': _mean(rates.values()),
