@@ -1,7 +1,8 @@
-"""Bad input on a running 4-module arm (lockstep): goals, joint states and commands from a rogue
-publisher. Each is asserted on the log line that names it and on behaviour: nothing crashes,
-nothing non-finite reaches a joint, no joint moves faster than max_joint_speed, and the valid
-input that follows is served (the arm reaches the next goal).
+"""Bad input on a running 4-module arm (lockstep, global topology: the modules read /joint_states):
+goals, joint states and commands from a rogue publisher. Each is asserted on the log line that
+names it and on behaviour: nothing crashes, nothing non-finite reaches a joint, no joint moves
+faster than max_joint_speed, and the valid input that follows is served (the arm reaches the
+next goal).
 
 One system serves the whole file (started once, reaped by the fixture); the tests run in order.
 """
@@ -46,7 +47,7 @@ class System:
         self.probe.subscribe(JointState, '/joint_states', RELIABLE)
         self.launch = Launch(tmp_path, self.domain, '--modules', N, '--gain', 2.0, '--tolerance',
                              TOL, '--keep-running', '--duration', 280, '--wait-for', 'probe',
-                             '--quiet')
+                             '--topology', 'global', '--quiet')
         self.goal_pub = self.probe.publisher(PointStamped, '/mdc/goal', LATCHED)
         self.state_pub = self.probe.publisher(JointState, '/joint_states', STATE)
         self.command_pubs = {}

@@ -222,6 +222,65 @@ def _plot_check(cases, out):
     return save_figure(fig, out, 'delay_check')
 
 
+def plot_topology(out, n=5, dead=3):
+    """Who talks to whom: the neighbour topology with every module alive, and with module
+    ``dead`` dead (its neighbours route around it through its held joint's state)."""
+    fig, axes = plt.subplots(2, 1, figsize=(10.0, 6.4))
+    for ax, killed in zip(axes, (None, dead), strict=True):
+        ax.set_xlim(-0.8, n + 0.9)
+        ax.set_ylim(-1.6, 1.5)
+        ax.axis('off')
+        title = ('every module alive' if killed is None else
+                 f'module {killed} dead: modules {killed - 1} and {killed + 1} route around it')
+        ax.set_title(title, fontsize=10)
+        ax.add_patch(plt.Rectangle((-0.6, -1.5), n + 1.2, 0.45, color='0.9'))
+        ax.text(n / 2 + 0.5, -1.28, 'physics (the hardware): module_<i>/joint_state, one joint '
+                'each (braked ones too)', ha='center', va='center', fontsize=8)
+        ax.text(-0.45, 0.0, 'goal\n/mdc/goal', ha='center', va='center', fontsize=8)
+        for i in range(1, n + 1):
+            alive = i != killed
+            ax.add_patch(plt.Rectangle((i - 0.35, -0.3), 0.7, 0.6,
+                                       color='tab:blue' if alive else '0.75', alpha=0.85))
+            ax.text(i, 0.0, f'module {i}' + ('' if alive else '\n(dead)'), ha='center',
+                    va='center', color='white' if alive else 'black', fontsize=8)
+            ax.annotate('', xy=(i, -0.3), xytext=(i, -1.05),
+                        arrowprops=dict(arrowstyle='->', color='0.4'))
+        for i in range(1, n):
+            for j, step, y, colour, name in ((i, 1, 0.55, 'tab:green', 'G'),
+                                             (i + 1, -1, 0.9, 'tab:red', 'E')):
+                source, target = j, j + step
+                if killed in (source, target):
+                    continue
+                ax.annotate('', xy=(target - 0.3 * step, y), xytext=(source + 0.3 * step, y),
+                            arrowprops=dict(arrowstyle='->', color=colour))
+                label = f'{name}$_{{{i + 1}}}$'
+                ax.text((source + target) / 2, y + 0.12, label, ha='center', fontsize=8,
+                        color=colour)
+        if killed is not None:
+            for source, target, y, colour, name in (
+                    (killed - 1, killed + 1, 1.25, 'tab:green', f'G$_{{{killed}}}$ + joint '
+                     f'{killed} held: G$_{{{killed + 1}}}$'),
+                    (killed + 1, killed - 1, -0.5, 'tab:red', f'E$_{{{killed + 1}}}$ + joint '
+                     f'{killed} held: E$_{{{killed}}}$')):
+                ax.annotate('', xy=(target, y - 0.1 if y > 0 else y + 0.1),
+                            xytext=(source, y - 0.1 if y > 0 else y + 0.1),
+                            arrowprops=dict(arrowstyle='->', color=colour, linestyle='--',
+                                            connectionstyle='arc3,rad=0.0'))
+                ax.text(killed, y if y > 0 else y - 0.02, name, ha='center', fontsize=8,
+                        color=colour, va='bottom' if y > 0 else 'top')
+            for reader in (killed - 1, killed + 1):  # both read the held joint's own state
+                ax.annotate('', xy=(reader + 0.25 * (killed - reader), -0.3),
+                            xytext=(killed, -1.05),
+                            arrowprops=dict(arrowstyle='->', color='tab:orange', linestyle='--'))
+            ax.text(killed, -0.95, f'joint_{killed} (held)', ha='center', fontsize=7,
+                    color='tab:orange')
+    axes[0].text(n + 0.5, 0.55, 'goal relay\n(downstream)', color='tab:green', fontsize=8,
+                 va='center')
+    axes[0].text(n + 0.5, 0.9, 'effector relay\n(upstream)', color='tab:red', fontsize=8,
+                 va='center')
+    return save_figure(fig, out, 'topology')
+
+
 def run(out, quick=False):
     """Delays, limits, the safe map and the nonlinear check; see the module docstring."""
     if quick:
@@ -245,7 +304,8 @@ def run(out, quick=False):
     sampled = [r for rows in table.values() for r in rows
                if r['goal_gain_dt'] is not None and np.isfinite(r['goal_gain_dt'])]
     figures = {'delay_safe_region': _plot_region(table, ns, hop_grid, gains, out),
-               'delay_check': _plot_check(checks, out)}
+               'delay_check': _plot_check(checks, out),
+               'topology': plot_topology(out)}
     results = {
         'settings': {'quick': quick, 'link_mm': LINK_MM, 'dt_s': DT,
                      'command_latency_s': COMMAND_LATENCY, 'hop_latencies_s': HOP_LATENCIES,
