@@ -16,6 +16,11 @@
     mode: lockstep                   # lockstep (eq. 1 exactly) | realtime (free running)
     command_timeout: 0.25            # watchdog: brake a joint whose command is older, s
     goal_tolerance: 0.001            # goal reached within this distance, mm
+    topology: neighbour              # neighbour: a module reads its own joint and its
+                                     # neighbours' relays | global: every module reads
+                                     # /joint_states (docs/topology.md)
+    join_timeout: 10.0               # lockstep: a joining module's first answer, s (a module
+                                     # waits half of it for a neighbour never heard)
 
 /mdc/physics:
   ros__parameters:
@@ -30,7 +35,6 @@
     gravity: 9.81                    # along -z, the joint axes (horizontal arm), m/s^2
     gui: false                       # true opens the PyBullet GUI
     startup_timeout: 30.0            # lockstep: wait this long for every module, s
-    join_timeout: 10.0               # lockstep: a joining module's first answer, s
     marker_rate: 10.0                # /mdc/markers rate, Hz of (sim) time
     wait_for: ''                     # lockstep: extra /joint_states readers to wait for
 

@@ -23,7 +23,10 @@ def test_config_file_holds_the_table_defaults():
     expected = params.defaults()
     del expected['index']  # one per module node, given by the launcher (-p index:=i)
     assert values == expected
-    assert set(document['/**']['ros__parameters']) == set(params.SHARED)
+    # /** holds what more than one node reads: the shared table, and what the modules share with
+    # the physics (topology, join_timeout)
+    shared = set(params.SHARED) | (set(params.MODULE) & set(params.PHYSICS))
+    assert set(document['/**']['ros__parameters']) == shared
 
 
 def test_every_parameter_has_a_description_and_a_range():

@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -31,23 +32,39 @@ SHUTDOWN_GRACE = 3.0
 """s a process may take from a shutdown request (SIGINT) to its exit before it forces it."""
 
 
+class Ending:
+    """How a process ends: ``begin(code)`` when its spin is over, however (the exit code it
+    will have); the exit guard watches it."""
+
+    event = threading.Event()
+    code = 0
+
+    @classmethod
+    def begin(cls, code=0):
+        cls.code = max(cls.code, code)
+        cls.event.set()
+
+
 def exit_if_shutdown_hangs(name, grace=SHUTDOWN_GRACE, poll=0.1):
-    """Start a guard that ends the process ``grace`` s after rclpy's context stops, if it runs.
+    """Start a guard that ends the process ``grace`` s after rclpy's context stops, or after its
+    spin ended for another reason (``Ending``), if it still runs then.
 
     Seen with rclpy 7.1.6's experimental EventsExecutor: a module's shutdown after SIGINT hung
-    (and ignored SIGTERM) until the launcher's SIGKILL, in one of seven demo runs under load. The
-    guard is a daemon thread that watches the context (a SIGINT shuts it down in C, where no
-    Python shutdown callback runs); a normal shutdown exits before it fires.
+    (and ignored SIGTERM) until the launcher's SIGKILL, in one of seven demo runs under load;
+    and a module whose spin ended on an error hung in ``destroy_node`` (seen once in a bench
+    run, with the context still up). The guard is a daemon thread that watches both (a SIGINT
+    shuts the context down in C, where no Python shutdown callback runs); a normal shutdown
+    exits before it fires.
     """
     context = rclpy.get_default_context()
 
     def guard():
-        while context.ok():
+        while context.ok() and not Ending.event.is_set():
             time.sleep(poll)
         time.sleep(grace)
         print(f'{name}: shutdown still unfinished {grace:g} s after the request; exiting',
               file=sys.stderr, flush=True)
-        os._exit(0)
+        os._exit(Ending.code)
 
     threading.Thread(target=guard, name='exit-guard', daemon=True).start()
 
@@ -136,8 +153,11 @@ def run_nodes(build, executor='events', args=None, name='node'):
         while rclpy.ok() and time.monotonic() < deadline:
             time.sleep(0.01)
         if rclpy.ok():
+            traceback.print_exc()  # now: the clean-up below may hang before it is shown
+            Ending.begin(1)
             raise
     finally:
+        Ending.begin()
         spinner.shutdown()
         for node in nodes:
             node.destroy_node()

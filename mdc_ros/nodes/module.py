@@ -314,9 +314,14 @@ class ModuleNode(Node):
             self.hood.wanted(), key=lambda key: (key[1], key[0])))
 
     def answer_neighbour(self, decision):
-        if decision.no_view:
-            self.warn_once(('no view',), f'the goal or the effector lies on joint_{self.index}: '
+        if decision.no_view == GOAL and self.goal is not None:
+            x, y = self.goal
+            self.warn_once(('on joint', x, y), f'goal ({x:g}, {y:g}) lies on joint_{self.index}: '
                            f'module_{self.index} has no view of it and holds (command 0)')
+        elif decision.no_view:
+            self.warn_once(('no view', decision.no_view), f'the {decision.no_view} lies on '
+                           f'joint_{self.index}: module_{self.index} has no view of it and holds '
+                           '(command 0)')
         command = self.config.gain * decision.error
         if not math.isfinite(command):  # cannot happen with validated inputs; never send it
             self.warn_once('nan', f'non-finite command {command} not sent')

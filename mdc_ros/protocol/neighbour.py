@@ -85,13 +85,13 @@ class Command:
     """Command ``error`` (rad; the node multiplies by the gain) stamped ``stamp``, the oldest
     part of the view. ``goal_stamp`` and ``effector_stamp`` are the stamps of the two relayed
     halves of the view (``FRESH`` when they do not age), for the information ages; ``no_view``
-    when the goal or the effector lies on this joint (the error is then 0)."""
+    names what lies on this joint (``GOAL`` or ``EFFECTOR``: the error is then 0), else ''."""
 
     stamp: int
     error: float
     goal_stamp: float
     effector_stamp: float
-    no_view: bool = False
+    no_view: str = ''
 
 
 @dataclass(frozen=True)
@@ -326,7 +326,8 @@ class Neighbourhood:
                 stamp = self._usable([goal[0], effector[0]])
                 if stamp is not None and stamp > self.sent['command']:
                     self.sent['command'] = stamp
-                    no_view = min(math.hypot(*goal[1]), math.hypot(*mine)) <= self.limit
+                    no_view = (GOAL if math.hypot(*goal[1]) <= self.limit else
+                               EFFECTOR if math.hypot(*mine) <= self.limit else '')
                     decisions.append(Command(stamp, view_error(goal[1], mine, self.limit),
                                              goal[0], effector[0], no_view))
         return decisions
