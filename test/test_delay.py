@@ -231,3 +231,23 @@ def test_cli_quick_writes_its_files(tmp_path):
     for case in saved['check']:
         for run in case['runs']:
             assert run['predicted_stable'] == (run['factor'] < 1.0)
+
+
+def test_the_per_entry_model_with_row_constant_delays_is_the_row_wise_one():
+    from mdc_ros.core.delay import entry_delayed_radius, hop_entry_delays
+    rng = np.random.default_rng(5)
+    for n in (3, 6, 12):
+        chain = Chain([100.0] * n)
+        theta = rng.uniform(-1.0, 1.0, n)
+        goal = chain.effector(theta)  # theta is on the goal: n - 2 self-motions
+        a = system_matrix(chain, theta, goal, 4.0)
+        rows = rng.integers(0, 3, n)
+        expected = delayed_radius(a, rows, 0.01, marginal=n - 2)
+        got = entry_delayed_radius(a, np.repeat(rows[:, None], n, axis=1), 0.01,
+                                   marginal=n - 2)
+        assert got == pytest.approx(float(expected), abs=1e-7)
+    delays = hop_entry_delays(6, 0.003, 0.01, 0.0005)
+    assert np.all(np.diag(delays) == 0) and delays[0, 5] == 1 and delays[0, 3] == 0
+    assert np.array_equal(delays, delays.T)
+    # the row-wise model takes each row's oldest entry: never less delayed than this
+    assert np.array_equal(delays.max(axis=1), hop_delays(6, 0.003, 0.01, 0.0005))

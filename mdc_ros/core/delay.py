@@ -469,3 +469,66 @@ def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_st
         goal=goal,
         locked=(),
     )
+
+
+# the hop model: each joint's information has its own age --------------------------------------
+def hop_entry_delays(n, hop_latency, dt, command_latency=0.0):
+    """``d_ij`` (n, n) int: periods by which module i's information about joint j is late when
+    it travels ``|i - j|`` hops of ``hop_latency`` s (its own joint: none), plus
+    ``command_latency``. The row-wise ``hop_delays`` takes the oldest entry of each row instead,
+    which is conservative: it delays the module's fresh own angle and near neighbours too.
+
+    >>> hop_entry_delays(4, 0.004, 0.01).tolist()
+    [[0, 0, 0, 1], [0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0]]
+    """
+    n = int(n)
+    if n < 1:
+        raise ValueError(f'n must be >= 1, got {n}')
+    hop_latency = _nonnegative('hop_latency', hop_latency)
+    command_latency = _nonnegative('command_latency', command_latency)
+    dt = positive_scalar('dt', dt)
+    i = np.arange(n)
+    hops = np.abs(i[:, None] - i[None, :])
+    return np.floor((hops * hop_latency + command_latency) / dt + 1e-9).astype(int)
+
+
+def entry_delayed_matrix(a, delays, dt):
+    """The augmented matrix of ``x_i(k+1) = x_i(k) + dt sum_j A_ij x_j(k - d_ij)`` on the state
+    ``[x(k), ..., x(k-D)]``; ``delays`` (n, n) int, or (n,) for row-wise (``delayed_matrix``)."""
+    a = _check_matrix(a)
+    if a.ndim != 2:
+        raise ValueError(f'A must have shape (n, n), got {a.shape}')
+    n = a.shape[0]
+    delays = np.asarray(delays)
+    if delays.shape == (n,):
+        delays = np.repeat(delays[:, None], n, axis=1)
+    if delays.shape != (n, n) or np.any(delays < 0) or np.any(np.round(delays) != delays):
+        raise ValueError(f'delays must be ({n},) or ({n}, {n}) integers >= 0, got shape '
+                         f'{delays.shape}')
+    delays = delays.astype(int)
+    dt = positive_scalar('dt', dt)
+    depth = int(delays.max()) + 1
+    matrix = np.zeros((n * depth, n * depth))
+    matrix[:n, :n] = np.eye(n)
+    for d in range(depth):
+        matrix[:n, n * d:n * (d + 1)] += dt * a * (delays == d)
+    matrix[n:, :-n] = np.eye(n * (depth - 1))
+    return matrix
+
+
+def entry_delayed_radius(a, delays, dt, marginal=0):
+    """Largest multiplier modulus of the per-entry delayed loop, without the ``marginal``
+    multipliers at 1 of the self-motions (a self-motion ``v``, ``A v = 0``, is a fixed point
+    whatever the delays, so ``[v, ..., v]`` keeps multiplier 1). Here the self-motions do not
+    decouple from the rest as in ``delayed_radius``, so the ``marginal`` eigenvalues nearest 1
+    are the ones left out.
+
+    >>> a = -np.ones((3, 3))
+    >>> round(float(entry_delayed_radius(a, [[1, 1, 1]] * 3, 0.25, marginal=2)), 4)
+    0.866
+    """
+    values = np.linalg.eigvals(entry_delayed_matrix(a, delays, dt))
+    if marginal:
+        nearest = np.argsort(np.abs(values - 1.0))[:int(marginal)]
+        values = np.delete(values, nearest)
+    return float(np.max(np.abs(values))) if values.size else 0.0

@@ -15,13 +15,16 @@ heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` a
 It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
 
 Relay delay (neighbour topology, realtime). Each module reports on ``/diagnostics`` how old its
-information is when it commands (p50, ms). The monitor turns those ages into per-module delays
-of ``d_i = floor(age_i / dt)`` periods and analyses the delayed sampled loop as well
-(``core.delay.delayed_radius`` of the live modules' A, the marginal modes removed): the summary
-gives ``delays`` and ``delayed_multiplier``, and when the delays alone take the loop out of the
-unit circle (the undelayed multiplier is below 1) it warns once and marks the summary WARN:
-the run would oscillate, not converge, because information crosses the chain too slowly for
-this gain.
+information is when it commands (p50, ms): the age of the oldest part of its view, which
+crossed ``m_i = max(i - 1, n - i)`` hops. The monitor turns that into a hop latency per module,
+``h_i = age_i / m_i``, and into the per-entry delays of the hop model, ``d_ij = floor(|i - j|
+h_i / dt)`` periods (its own angle is fresh), and analyses the delayed sampled loop as well
+(``core.delay.entry_delayed_radius`` of the live modules' A, the marginal modes left out). The
+summary gives ``delays`` (each module's oldest, ``floor(age_i / dt)``) and
+``delayed_multiplier``; when the delays alone take the loop out of the unit circle (the
+undelayed multiplier is below 1) it warns once and marks the summary WARN: the run may
+oscillate instead of converging, because information crosses the chain too slowly for this
+gain (docs/topology.md compares the models with runs).
 
 Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
 with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. In
@@ -49,7 +52,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..core import Chain, delayed_radius, goal_reached, mdc_error, modes, settled
+from ..core import Chain, entry_delayed_radius, goal_reached, mdc_error, modes, settled
 from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
 from . import params, qos
@@ -119,7 +122,7 @@ class MonitorNode(Node):
                                  qos.state_reader(self.config.mode, observer=True))
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
-        self.delays = np.zeros(self.chain.n, dtype=int)  # periods, from the modules' ages
+        self.ages = np.zeros(self.chain.n)  # s, the modules' reported information ages
         self.delay_warned = False
         self.delay_stable = 0
         if self.config.mode == 'realtime':
@@ -139,7 +142,7 @@ class MonitorNode(Node):
             except (KeyError, ValueError):
                 continue
             if math.isfinite(age) and age >= 0.0:
-                self.delays[int(match[1]) - 1] = math.floor(age / self.config.dt)
+                self.ages[int(match[1]) - 1] = age
 
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.chain)
@@ -205,7 +208,7 @@ class MonitorNode(Node):
                 f'sampled loop: max |1 + gain dt lambda| = {worst:.9g} >= 1: {cause}'
             )
         self.sampled_warned = worst >= 1.0
-        if self.delays.any():
+        if np.any(self.ages >= self.config.dt):
             level_delay = self.delayed(theta, m, worst, summary)
         else:
             level_delay = DiagnosticStatus.OK
@@ -241,11 +244,16 @@ class MonitorNode(Node):
     def delayed(self, theta, m, worst, summary):
         """The delayed sampled loop with the modules' measured delays: into ``summary``; WARN
         (and a warning, once per episode) when the delays alone make it unstable."""
-        c = self.config
+        c, n = self.config, self.chain.n
         a, live = reduced_matrix(self.chain, theta, self.goal, c.gain, self.locked)
-        delays = self.delays[live]
-        radius = float(delayed_radius(a, delays, c.dt, marginal=m.count('marginal')))
-        summary.update(delays=','.join(map(str, self.delays.tolist())),
+        index = np.arange(1, n + 1)
+        hop = self.ages / np.maximum(np.maximum(index - 1, n - index), 1)  # s per hop
+        entries = np.floor(np.abs(index[:, None] - index[None, :]) * hop[:, None] / c.dt
+                           + 1e-9).astype(int)
+        radius = entry_delayed_radius(a, entries[np.ix_(live, live)], c.dt,
+                                      marginal=m.count('marginal'))
+        delays = np.floor(self.ages / c.dt + 1e-9).astype(int)
+        summary.update(delays=','.join(map(str, delays.tolist())),
                        delayed_multiplier=f'{radius:.9g}')
         unstable = radius >= 1.0 and worst < 1.0
         # once per episode: an episode ends after DELAY_CLEAR stable analyses in a row (near the
@@ -253,9 +261,9 @@ class MonitorNode(Node):
         self.delay_stable = 0 if unstable else self.delay_stable + 1
         if unstable and not self.delay_warned:
             self.get_logger().warn(
-                f"relay delay: with the modules' information ages (delays {delays.tolist()} "
+                f"relay delay: with the modules' information ages (up to {delays.tolist()} "
                 f"periods of {c.dt:g} s) the sampled loop's multiplier is {radius:.6g} >= 1 "
-                f'(without delay {worst:.6g}): the arm will oscillate here; lower the gain '
+                f'(without delay {worst:.6g}): the arm may oscillate here; lower the gain '
                 '(docs/topology.md) or run --topology global')
         self.delay_warned = unstable or (self.delay_warned and self.delay_stable < DELAY_CLEAR)
         return DiagnosticStatus.WARN if unstable else DiagnosticStatus.OK
