@@ -83,6 +83,8 @@ def test_dead_modules_are_routed_around_and_the_rest_reach_the_goal(dead, tmp_pa
     events = brakes(launch.log_dir / 'physics.log')
     held = {k for _, k, _ in events}
     assert set(dead) <= held
+    spurious = sorted(joint for _, joint, _ in events if joint not in dead)
+    print(f'dead {dead}: live joints braked for a while (then released): {spurious}')
     for epoch, joint, _ in events:  # a live module braked for a while was released again
         if joint not in dead:
             assert any(k == joint and e > epoch for e, k, _ in releases(

@@ -156,9 +156,13 @@ def test_silence_routes_and_keep_alives_prevent_it():
     # heard again: routed through again; silent for `silence` after being heard: lost again
     assert Back(1) in module.on_value(GOAL, 1, 0, (0.0, 100.0), 26.0)
     assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3), (JOINT, 3)}
-    assert [d for d in module.check(26.09) if isinstance(d, Lost)] == []
-    assert [d for d in module.check(26.11) if isinstance(d, Lost)] == [
-        Lost(1, pytest.approx(0.11), False)]
+    # a module routed around and heard again was a false alarm: the next time it needs twice
+    # the silence (a descheduled module, on a saturated machine, is late again)
+    assert [d for d in module.check(26.19) if isinstance(d, Lost)] == []
+    assert [d for d in module.check(26.21) if isinstance(d, Lost)] == [
+        Lost(1, pytest.approx(0.21), False)]
+    # what a module no longer reads (its reader lingers a while) is ignored
+    assert module.on_value(GOAL, 2, 0, (1.0, 1.0), 27.0) == []
 
 
 def test_a_restarted_physics_clock_starts_the_relay_afresh():

@@ -62,6 +62,10 @@ class Launcher:
             if self.args.domain_id is not None:
                 env['ROS_DOMAIN_ID'] = str(self.args.domain_id)
             env['PYTHONUNBUFFERED'] = '1'
+            # one BLAS thread per process: the nodes' matrices are small, and OpenBLAS' threads
+            # made a 48 x 48 SVD take 48 ms here instead of 0.3 ms, against the control loop
+            for name in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS'):
+                env.setdefault(name, '1')
             env[params.PARENT_ENV] = str(os.getpid())  # children die with the launcher
             self.env = env
         return self.env

@@ -87,6 +87,11 @@ DIAGNOSTICS_PERIOD = 1.0
 """s between two reports of a neighbour module on /diagnostics."""
 AGES_KEPT = 2000
 """How many commands' information ages a module keeps for its p50 / p99."""
+RETIRE_AFTER = 5.0
+"""s a subscription the relay no longer reads is kept (its messages ignored) before it is
+destroyed: routing around a module again soon after it came back then needs no new endpoint.
+Each new endpoint is announced to every participant; a saturated 24-module run that created and
+destroyed them 25 times a second spent its CPU on discovery and fell to 1 Hz."""
 
 
 def time_of(stamp_ns):
@@ -194,8 +199,9 @@ class ModuleNode(Node):
             c.lengths, i, strict=c.mode == 'lockstep', silence=ROUTE_AFTER * c.command_timeout,
             join_silence=0.5 * c.join_timeout, limit=DEGENERATE_DISTANCE * self.chain.reach,
             now=now)
-        # the routing check runs twice per keep-alive period: see protocol.neighbour
-        self.watch_period = min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * c.command_timeout / 6.0)
+        # the routing check: four per silence limit, so a keep-alive (due after a third of it)
+        # goes out within 7/12 of it
+        self.watch_period = min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * c.command_timeout / 4.0)
         frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
         self.relay_pubs = {kind: self.create_publisher(PointStamped, qos.relay_topic(i, kind),
                                                        qos.RELAY)
@@ -203,6 +209,7 @@ class ModuleNode(Node):
         self.relay_msgs = {kind: PointStamped(header=Header(frame_id=frames[kind]))
                            for kind in self.hood.topics}
         self.reading = {}  # (kind, module) -> subscription
+        self.retired = {}  # (kind, module) -> (subscription, monotonic time it was retired)
         self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), s
         self.next_report = now + DIAGNOSTICS_PERIOD
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
@@ -212,11 +219,16 @@ class ModuleNode(Node):
         self.update_reading()
 
     def update_reading(self):
-        """Read exactly the topics the relay wants (called under ``self.lock``)."""
+        """Read exactly the topics the relay wants (called under ``self.lock``); a reader no
+        longer wanted is retired first (``RETIRE_AFTER``), and revived if wanted again."""
         wanted = self.hood.wanted()
+        now = time.monotonic()
         for key in [key for key in self.reading if key not in wanted]:
-            self.destroy_subscription(self.reading.pop(key))
+            self.retired[key] = (self.reading.pop(key), now)
         for key in sorted(wanted - set(self.reading)):
+            if key in self.retired:
+                self.reading[key] = self.retired.pop(key)[0]
+                continue
             kind, j = key
             if kind == JOINT:
                 self.reading[key] = self.create_subscription(
@@ -226,6 +238,13 @@ class ModuleNode(Node):
                 self.reading[key] = self.create_subscription(
                     PointStamped, qos.relay_topic(j, kind),
                     lambda m, kind=kind, j=j: self.on_relay(kind, j, m), qos.RELAY)
+
+    def drop_retired(self, now):
+        """Destroy the readers retired ``RETIRE_AFTER`` s ago (called under ``self.lock``)."""
+        for key, (subscription, since) in list(self.retired.items()):
+            if now - since >= RETIRE_AFTER:
+                del self.retired[key]
+                self.destroy_subscription(subscription)
 
     def one_joint(self, msg, name):
         """The finite position of a one-joint state for ``name``, or None (named once)."""
@@ -425,6 +444,7 @@ class ModuleNode(Node):
             if self.closed:
                 return
             self.carry_out(self.hood.check(now))
+            self.drop_retired(now)
             if now >= self.next_report:
                 self.next_report = now + DIAGNOSTICS_PERIOD
                 self.report()

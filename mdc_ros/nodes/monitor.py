@@ -15,16 +15,16 @@ heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` a
 It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
 
 Relay delay (neighbour topology, realtime). Each module reports on ``/diagnostics`` how old its
-information is when it commands (p50, ms): the age of the oldest part of its view, which
-crossed ``m_i = max(i - 1, n - i)`` hops. The monitor turns that into a hop latency per module,
-``h_i = age_i / m_i``, and into the per-entry delays of the hop model, ``d_ij = floor(|i - j|
-h_i / dt)`` periods (its own angle is fresh), and analyses the delayed sampled loop as well
+information is when it commands (p50, ms): the age of the oldest part of its view, which crossed
+``m_i = max(i - 1, n - i)`` hops. The monitor turns that into a hop latency per module, ``h_i =
+age_i / m_i``, and into the per-entry delays of the hop model, ``d_ij = floor(|i - j| h_i /
+dt)`` periods (its own angle is fresh), and analyses the delayed sampled loop as well
 (``core.delay.entry_delayed_radius`` of the live modules' A, the marginal modes left out). The
 summary gives ``delays`` (each module's oldest, ``floor(age_i / dt)``) and
-``delayed_multiplier``; when the delays alone take the loop out of the unit circle (the
-undelayed multiplier is below 1) it warns once and marks the summary WARN: the run may
-oscillate instead of converging, because information crosses the chain too slowly for this
-gain (docs/topology.md compares the models with runs).
+``delayed_multiplier``; when the delays alone take the loop out of the unit circle (by more than
+``DELAY_MARGIN``, while the undelayed multiplier is below 1) it warns once and marks the summary
+WARN: the run may oscillate instead of converging, because information crosses the chain too
+slowly for this gain (docs/topology.md compares the models with runs).
 
 Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
 with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. In
@@ -59,8 +59,13 @@ from . import params, qos
 from .common import goal_of, theta_by_name
 from .executors import ends_quietly_at_shutdown, run_nodes
 
-DELAY_CLEAR = 20
-"""Stable analyses in a row that end a relay-delay warning episode (1 s at 20 Hz)."""
+DELAY_CLEAR = 4
+"""Stable delayed analyses in a row that end a relay-delay warning episode (2 s)."""
+DELAY_MARGIN = 1e-3
+"""The delayed multiplier must exceed 1 by this much for a relay-delay warning."""
+DELAY_PERIOD = 0.5
+"""s between two analyses of the delayed loop (the ages change slowly; an analysis at n = 24
+with delays of a few periods is an eigenproblem of size 100 or more)."""
 SETTLED_SPEED = 0.01
 """rad/s (0.6 deg/s): when no live joint is commanded faster, the arm has settled."""
 
@@ -125,6 +130,8 @@ class MonitorNode(Node):
         self.ages = np.zeros(self.chain.n)  # s, the modules' reported information ages
         self.delay_warned = False
         self.delay_stable = 0
+        self.delay_analysed = -math.inf  # monotonic time of the last delayed analysis
+        self.delay_level = DiagnosticStatus.OK
         if self.config.mode == 'realtime':
             self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
                                      qos.DIAGNOSTICS)
@@ -208,10 +215,13 @@ class MonitorNode(Node):
                 f'sampled loop: max |1 + gain dt lambda| = {worst:.9g} >= 1: {cause}'
             )
         self.sampled_warned = worst >= 1.0
-        if np.any(self.ages >= self.config.dt):
-            level_delay = self.delayed(theta, m, worst, summary)
-        else:
-            level_delay = DiagnosticStatus.OK
+        now = time.monotonic()
+        if np.any(self.ages >= self.config.dt) and now - self.delay_analysed >= DELAY_PERIOD:
+            self.delay_analysed = now
+            self.delay_level = self.delayed(theta, m, worst, summary)
+        elif not np.any(self.ages >= self.config.dt):
+            self.delay_level = DiagnosticStatus.OK
+        level_delay = self.delay_level
         counts = ', '.join(f'{m.count(s)} {s}' for s in ('stable', 'marginal', 'unstable'))
         level = DiagnosticStatus.WARN if worst >= 1.0 else level_delay
         # per mode: numbers as Python lists and text made once (at n = 24 this loop was most of
@@ -255,7 +265,9 @@ class MonitorNode(Node):
         delays = np.floor(self.ages / c.dt + 1e-9).astype(int)
         summary.update(delays=','.join(map(str, delays.tolist())),
                        delayed_multiplier=f'{radius:.9g}')
-        unstable = radius >= 1.0 and worst < 1.0
+        # DELAY_MARGIN: off the goal the self-motions are not exactly marginal, and one left in
+        # reads 1 + 1e-6 or so; a delay-driven oscillation measured 1.2 and more
+        unstable = radius >= 1.0 + DELAY_MARGIN and worst < 1.0
         # once per episode: an episode ends after DELAY_CLEAR stable analyses in a row (near the
         # boundary the radius flickers around 1 from one analysis to the next)
         self.delay_stable = 0 if unstable else self.delay_stable + 1

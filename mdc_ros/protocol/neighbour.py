@@ -26,15 +26,17 @@ Whom it listens to (``wanted``): its own joint's state and the goal always; the 
 module i - 1 and the effector relay of module i + 1. A neighbour silent for ``silence`` s after
 it was heard (``ROUTE_AFTER`` of command_timeout: the chain behind a dead module is blocked, so
 routing must be in place before the physics' watchdog brakes the blocked modules at
-command_timeout), or never heard within ``join_silence`` s of this module's first state (it
-may still be starting), or never heard within ``DISCOVERY`` s of being listened to, is routed
-around: module i then also listens to that module's joint state (its braked joint's angle,
-which the physics keeps publishing) and to the next module beyond, composes through the held
-joint with its angle and length, and keeps listening to the silent module so that it hears it
-return. A module heard again is routed through again. Any set of dead modules is routed around
-this way, the first and the last included (the base's goal and the tip's zero effector stand in
-for a missing source). Routing is never wrong, only slower: the values composed around a module
-are the values that module would have sent, bit for bit.
+command_timeout), or never heard within ``join_silence`` s of this module's first state (it may
+still be starting), or never heard within ``DISCOVERY`` s of being listened to, is routed
+around: module i then also listens to that module's joint state (its braked joint's angle, which
+the physics keeps publishing) and to the next module beyond, composes through the held joint
+with its angle and length, and keeps listening to the silent module so that it hears it return.
+A module heard again is routed through again (and needs ``FLAP_LIMIT`` times the silence to be
+routed around once more: a false alarm is a module that was descheduled, which happens again on
+a saturated machine). Any set of dead modules is routed around this way, the first and the last
+included (the base's goal and the tip's zero effector stand in for a missing source). Routing is
+never wrong, only slower: the values composed around a module are the values that module would
+have sent, bit for bit.
 
 Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
 value again (same stamp), or, before it had any, a sign of life without a value. So a module
@@ -56,6 +58,10 @@ KEEPALIVE = 1.0 / 3.0
 DISCOVERY = 1.0
 """s a module just listened to (a routed source) may take to be heard: the match of a new
 subscription and the delivery of its last value (transient local)."""
+FLAP_LIMIT = 2.0
+"""A neighbour heard again after it was routed around (a false alarm: it was descheduled, not
+dead) must be silent for twice the limit the next time. On a saturated machine (24 module
+processes on 2 cores) live modules were routed around and back 25 times a second."""
 
 GOAL, EFFECTOR, JOINT = 'goal', 'effector', 'joint'
 """The kinds of topic a module reads of another: its goal relay, its effector relay, and its
@@ -132,12 +138,14 @@ class Neighbourhood:
         self.heard = {}  # module j -> monotonic time last heard on any topic read
         self.since = {}  # module j -> when this module began listening to it
         self.dead = set()
+        self.flaps = set()  # modules routed around and heard again: a longer limit
         self.started = None  # when this module's first own state arrived
         self.sent = {GOAL: -math.inf, EFFECTOR: -math.inf, 'command': -math.inf}
         self.topics = [t for t, on in ((GOAL, self.i < self.n), (EFFECTOR, self.i > 1)) if on]
         self.last = {topic: (None, None, now) for topic in self.topics}  # (stamp, vector, sent)
         for module in self.neighbours():
             self.since[module] = now
+        self.reads = self.wanted()
 
     # who is read --------------------------------------------------------------------------
     def _walk(self, step):
@@ -188,6 +196,8 @@ class Neighbourhood:
         """A message of module ``module`` on its ``kind`` topic: a relay vector (x, y) or, for
         ``JOINT``, a joint angle (rad); ``value`` None for a sign of life without a value.
         Returns the decisions it leads to."""
+        if (kind, module) not in self.reads:  # a topic read no more (its reader lingers)
+            return []
         if value is not None:
             self.values[(kind, module)] = (int(stamp), value)
         decisions = []
@@ -196,6 +206,7 @@ class Neighbourhood:
             if module in self.dead:
                 before = set(self.neighbours())
                 self.dead.discard(module)
+                self.flaps.add(module)
                 self._relisten(before, now)
                 decisions.append(Back(module))
         return decisions + self._compute(now)
@@ -232,7 +243,7 @@ class Neighbourhood:
         for j in before - after:
             self.since.pop(j, None)
             self.heard.pop(j, None)
-        wanted = self.wanted()
+        self.reads = wanted = self.wanted()
         for key in [key for key in self.values if key not in wanted]:
             del self.values[key]
 
@@ -247,7 +258,8 @@ class Neighbourhood:
         heard = self.heard.get(j)
         if heard is not None and heard >= self.since.get(j, -math.inf):
             silence = now - heard
-            return Lost(j, silence, False) if silence > self.silence else None
+            limit = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
+            return Lost(j, silence, False) if silence > limit else None
         since = max(self.since.get(j, self.created), self.started)
         initial = self.since.get(j, self.created) == self.created
         limit = self.join_silence if initial else max(self.silence, DISCOVERY)
