@@ -143,12 +143,12 @@ def test_silence_routes_and_keep_alives_prevent_it():
     module = Neighbourhood([100.0] * 3, 2, strict=True, silence=0.1, join_silence=5.0,
                            limit=limit, now=0.0)
     assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3)}
-    # a sign of life goes out before any value, and nothing is judged before the first state
-    assert module.check(0.04) == [Send(GOAL, None, None, again=True),
-                                  Send(EFFECTOR, None, None, again=True)]
-    assert module.check(20.0) == [Send(GOAL, None, None, again=True),
-                                  Send(EFFECTOR, None, None, again=True)]
+    # before its first state a module neither judges nor is blocked (nothing to send)
+    assert module.check(20.0) == []
     module.on_own(0, 0.1, 20.0)
+    # from then on it is blocked on both relays: a sign of life every third of the silence
+    assert module.check(20.04) == [Send(GOAL, None, None, again=True),
+                                   Send(EFFECTOR, None, None, again=True)]
     assert [d for d in module.check(24.9) if not isinstance(d, Send)] == []
     lost = [d for d in module.check(25.1) if isinstance(d, Lost)]
     assert lost == [Lost(1, pytest.approx(5.1), True), Lost(3, pytest.approx(5.1), True)]
@@ -156,11 +156,17 @@ def test_silence_routes_and_keep_alives_prevent_it():
     # heard again: routed through again; silent for `silence` after being heard: lost again
     assert Back(1) in module.on_value(GOAL, 1, 0, (0.0, 100.0), 26.0)
     assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3), (JOINT, 3)}
+    # told all it needs for this state (module 3 is heard again too), it judges no one however
+    # long the silence
+    assert Back(3) in module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), 26.0)
+    assert [d for d in module.check(30.0) if isinstance(d, Lost)] == []
+    assert [d for d in module.check(30.0) if isinstance(d, Send)] == []  # nor is it blocked
+    module.on_own(1, 0.1, 26.0)  # the next state: it waits for both again
     # a module routed around and heard again was a false alarm: the next time it needs twice
     # the silence (a descheduled module, on a saturated machine, is late again)
     assert [d for d in module.check(26.19) if isinstance(d, Lost)] == []
     assert [d for d in module.check(26.21) if isinstance(d, Lost)] == [
-        Lost(1, pytest.approx(0.21), False)]
+        Lost(1, pytest.approx(0.21), False), Lost(3, pytest.approx(0.21), False)]
     # what a module no longer reads (its reader lingers a while) is ignored
     assert module.on_value(GOAL, 2, 0, (1.0, 1.0), 27.0) == []
 
@@ -183,3 +189,22 @@ def test_a_restarted_physics_clock_starts_the_relay_afresh():
 def test_frames_name_the_joint_a_value_is_relative_to():
     assert frame_before(1) == 'base_link' and frame_before(4) == 'link_3_tip'
     assert FRESH == math.inf and NS == 10**9
+
+
+def test_realtime_routes_around_a_dead_module_and_judges_no_one_when_the_states_stop():
+    lengths = [50.0] * 6
+    net = Network(lengths, np.radians([5.0, -5.0, 10.0, 0.0, 3.0, 2.0]), (50.0, 250.0),
+                  gain=1.0, dt=0.01, strict=False, hop=3e-4)
+    net.run_realtime(0.3)
+    net.kill(3)
+    net.run_realtime(0.7)
+    lost = sorted((m, d.module) for _, m, d in net.decisions if isinstance(d, Lost))
+    assert lost == [(2, 3), (4, 3)]  # module 5 is blocked too, but its keep-alives say so
+    late = [d.stamp for t, m, d in net.decisions if m == 6 and isinstance(d, Command)
+            and t > net.now - 0.3]
+    assert len(late) >= 25 and late == sorted(late)  # module 6 commands again, every state
+    # the states stop (the physics is gone): silence all round, and nobody is routed around
+    module = net.modules[4]
+    count = len(module.dead)
+    assert [d for d in module.check(net.now + 5.0) if isinstance(d, Lost)] == []
+    assert len(module.dead) == count

@@ -35,13 +35,17 @@ A module heard again is routed through again (and needs ``FLAP_LIMIT`` times the
 routed around once more: a false alarm is a module that was descheduled, which happens again on
 a saturated machine). Any set of dead modules is routed around this way, the first and the last
 included (the base's goal and the tip's zero effector stand in for a missing source). Routing is
-never wrong, only slower: the values composed around a module are the values that module would
-have sent, bit for bit.
+never wrong: the values composed around a module are the values that module would have sent,
+bit for bit, so a false alarm changes no command (it costs messages).
 
 Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
 value again (same stamp), or, before it had any, a sign of life without a value. So a module
-blocked behind a dead one, waiting for the physics, or not yet given its first state, is never
-taken for dead itself. A value with a stamp already held counts as a sign of life only.
+blocked behind a dead one is never taken for dead itself. Both sides count only while it
+matters: a module judges a source only while it waits for it (the value it reads from it is
+older than its own current state), and sends keep-alives only on a relay it is blocked on (not
+yet sent for its current state). A module that has said all it can for the current state, or
+one waiting for the physics' next state, is silent and judged by no one: with keep-alives on
+every idle relay a 48-module lockstep run spent more messages on them than on the relay.
 """
 
 import math
@@ -55,9 +59,11 @@ ROUTE_AFTER = 0.4
 """A neighbour silent for this share of command_timeout is routed around (see the docstring)."""
 KEEPALIVE = 1.0 / 3.0
 """A relay silent for this share of the silence limit sends its last value again."""
-DISCOVERY = 1.0
+DISCOVERY = 0.1
 """s a module just listened to (a routed source) may take to be heard: the match of a new
-subscription and the delivery of its last value (transient local)."""
+subscription and the delivery of its last value (transient local), measured 12-26 ms here. A
+false alarm only routes one module further (and back); 1 s made two adjacent dead modules brake
+the live ones blocked behind them for a while in lockstep."""
 FLAP_LIMIT = 2.0
 """A neighbour heard again after it was routed around (a false alarm: it was descheduled, not
 dead) must be silent for twice the limit the next time. On a saturated machine (24 module
@@ -140,6 +146,7 @@ class Neighbourhood:
         self.dead = set()
         self.flaps = set()  # modules routed around and heard again: a longer limit
         self.started = None  # when this module's first own state arrived
+        self.waiting = {}  # source module -> since when this module waits for its value
         self.sent = {GOAL: -math.inf, EFFECTOR: -math.inf, 'command': -math.inf}
         self.topics = [t for t, on in ((GOAL, self.i < self.n), (EFFECTOR, self.i > 1)) if on]
         self.last = {topic: (None, None, now) for topic in self.topics}  # (stamp, vector, sent)
@@ -187,10 +194,12 @@ class Neighbourhood:
         if self.own is not None and stamp < self.own[0]:  # a restarted physics: a new clock,
             self.sent = dict.fromkeys(self.sent, -math.inf)  # and nothing heard is of it yet
             self.values.clear()
+            self.last = {topic: (None, None, now) for topic in self.topics}
         self.own = (int(stamp), float(theta))
         if self.started is None:
             self.started = now
-        return self._compute(now)
+        self._update_waiting(now)
+        return self._compute(now) + self._keepalives(now)
 
     def on_value(self, kind, module, stamp, value, now):
         """A message of module ``module`` on its ``kind`` topic: a relay vector (x, y) or, for
@@ -200,6 +209,7 @@ class Neighbourhood:
             return []
         if value is not None:
             self.values[(kind, module)] = (int(stamp), value)
+            self._update_waiting(now)
         decisions = []
         if kind != JOINT:
             self.heard[module] = now
@@ -228,8 +238,17 @@ class Neighbourhood:
                     break
         if decisions:
             decisions += self._compute(now)
+        return decisions + self._keepalives(now)
+
+    def _keepalives(self, now):
+        """The last value again (or a sign of life) on each blocked relay (one not yet sent for
+        this module's current state: its reader waits for it) silent for
+        ``KEEPALIVE * silence``."""
+        decisions = []
+        if self.own is None:
+            return decisions
         for topic, (stamp, vector, sent) in list(self.last.items()):
-            if now - sent >= KEEPALIVE * self.silence:
+            if self.sent[topic] < self.own[0] and now - sent >= KEEPALIVE * self.silence:
                 self.last[topic] = (stamp, vector, now)
                 decisions.append(Send(topic, stamp, vector, again=True))
         return decisions
@@ -246,6 +265,22 @@ class Neighbourhood:
         self.reads = wanted = self.wanted()
         for key in [key for key in self.values if key not in wanted]:
             del self.values[key]
+        self.waiting = {j: t for j, t in self.waiting.items() if j in self._sources()}
+        if self.own is not None:
+            self._update_waiting(now)
+
+    def _update_waiting(self, now):
+        """Start or end the wait on each source: waiting while the value read from it is older
+        than this module's current state (or missing)."""
+        if self.own is None:
+            return
+        for j in self._sources():
+            key = (GOAL, j) if j < self.i else (EFFECTOR, j)
+            value = self.values.get(key)
+            if value is None or value[0] < self.own[0]:
+                self.waiting.setdefault(j, now)
+            else:
+                self.waiting.pop(j, None)
 
     def _sources(self):
         _, below = self._walk(-1)
@@ -255,9 +290,12 @@ class Neighbourhood:
     def _silent(self, j, now):
         if self.started is None:  # nothing to wait for yet
             return None
+        waiting = self.waiting.get(j)
+        if waiting is None:  # it has told this module all it needs for its current state
+            return None
         heard = self.heard.get(j)
         if heard is not None and heard >= self.since.get(j, -math.inf):
-            silence = now - heard
+            silence = now - max(heard, waiting)
             limit = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
             return Lost(j, silence, False) if silence > limit else None
         since = max(self.since.get(j, self.created), self.started)
