@@ -320,7 +320,8 @@ class ModuleNode(Node):
                 heard = 'never heard' if decision.never else 'silent'
                 self.get_logger().warn(
                     f'module_{decision.module} {heard} for {decision.silence:.2f} s: routed '
-                    f'around (its joint held); now reading {self.reading_text()}')
+                    f"around (through joint_{decision.module}'s own state); now reading "
+                    f'{self.reading_text()}')
                 self.update_reading()
             elif isinstance(decision, Back):
                 self.get_logger().info(f'module_{decision.module} heard again: routed through '
