@@ -29,7 +29,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -43,7 +42,7 @@ import matplotlib  # noqa: E402
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
+from _listener import Listener  # noqa: E402
 
 from mdc_ros.core import (  # noqa: E402
     Chain,
@@ -68,21 +67,16 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-class Listener:
+class Probe(Listener):
     """The modules' information ages (from /diagnostics) and the monitor's relay-delay
     verdicts (from /mdc/stability); it also sends the goal step."""
 
     def __init__(self):
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PointStamped
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
 
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('delay_check', namespace='/tools', context=self.context)
-        self.lock = threading.Lock()
+        super().__init__('delay_check', '/tools')
         self.delays, self.multipliers = [], []
         self.ages = {}  # module -> newest p50 age, s (the larger of its two halves)
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -92,17 +86,7 @@ class Listener:
         self.goal_pub = self.node.create_publisher(PointStamped, '/mdc/goal', QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.spin, daemon=True)
-        self.thread.start()
-
-    def spin(self):
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
-        except Exception:  # shut down under the executor
-            pass
+        self.start()
 
     def on_stability(self, msg):
         summary = next((s for s in msg.status if s.name == 'mdc: stability'), None)
@@ -135,11 +119,6 @@ class Listener:
             self.delays, self.multipliers, self.ages = [], [], {}
             return found
 
-    def close(self):
-        rclpy.try_shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=2.0)
-        self.node.destroy_node()
 
 
 def read_record(path):
@@ -265,7 +244,7 @@ def main(argv=None):
                       ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     with tempfile.TemporaryDirectory(prefix='mdc-delay-') as work:
         work = Path(work)
-        listener = Listener()
+        listener = Probe()
         try:
             runs = [run(topology, gain, args, listener, env, work)
                     for gain in args.gains for topology in ('global', 'neighbour')]

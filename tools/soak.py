@@ -26,7 +26,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -37,7 +36,7 @@ ROOT = _bootstrap.ROOT
 
 import numpy as np  # noqa: E402
 import psutil  # noqa: E402
-import rclpy  # noqa: E402
+from _listener import Listener  # noqa: E402
 
 from mdc_ros.launch.supervisor import stop_processes, transport_env  # noqa: E402
 
@@ -58,20 +57,15 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-class Ear:
+class Ear(Listener):
     """An rclpy node of this process: the arrival (monotonic) of every joint state and of every
     module's command, with the stamps they carry."""
 
     def __init__(self, n):
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('soak_ear', namespace='/soak', context=self.context)
-        self.lock = threading.Lock()
+        super().__init__('soak_ear', '/soak')
         self.state = None  # (arrival, stamp_s) of the last joint state
         self.states_since = {}  # monotonic since -> first stamp after it (see mark)
         self.commands = {i: (None, None) for i in range(1, n + 1)}  # last (arrival, stamp_s)
@@ -80,17 +74,7 @@ class Ear:
         for i in range(1, n + 1):
             self.node.create_subscription(JointState, f'/mdc/module_{i}/command',
                                           lambda m, i=i: self.on_command(i, m), qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.spin, daemon=True)
-        self.thread.start()
-
-    def spin(self):
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
-        except Exception:  # shut down under the executor
-            pass
+        self.start()
 
     @staticmethod
     def seconds(stamp):
@@ -104,11 +88,6 @@ class Ear:
         with self.lock:
             self.commands[i] = (time.monotonic(), self.seconds(msg.header.stamp))
 
-    def close(self):
-        rclpy.try_shutdown(context=self.context)
-        self.thread.join(timeout=2.0)
-        self.executor.shutdown(timeout_sec=2.0)
-        self.node.destroy_node()
 
 
 def child_pid(launcher_pid, name):

@@ -454,21 +454,7 @@ def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_st
         theta = theta + dt * velocity
         thetas.append(theta.copy())
 
-    thetas = np.array(thetas)
-    effector = chain.effector(thetas)
-    return Trajectory(
-        t=dt * np.arange(thetas.shape[0]),
-        theta=thetas,
-        effector=effector,
-        distance=np.linalg.norm(effector - goal, axis=-1),
-        eigenvalues=None,
-        max_multiplier=None,
-        reason=reason,
-        dt=dt,
-        gain=gain,
-        goal=goal,
-        locked=(),
-    )
+    return Trajectory.of(chain, np.array(thetas), goal, dt=dt, gain=gain, reason=reason)
 
 
 # the hop model: each joint's information has its own age --------------------------------------

@@ -78,6 +78,17 @@ class Trajectory:
     goal: np.ndarray
     locked: tuple
 
+    @classmethod
+    def of(cls, chain, thetas, goal, *, dt, gain, reason, eigenvalues=None,
+           max_multiplier=None, locked=()):
+        """The run of angles ``thetas`` (T, n) at period ``dt``: times, effector and distance
+        to ``goal`` computed here."""
+        effector = chain.effector(thetas)
+        return cls(t=dt * np.arange(thetas.shape[0]), theta=thetas, effector=effector,
+                   distance=np.linalg.norm(effector - goal, axis=-1), eigenvalues=eigenvalues,
+                   max_multiplier=max_multiplier, reason=reason, dt=dt, gain=gain, goal=goal,
+                   locked=locked)
+
     @property
     def converged(self):
         return self.reason == 'converged'
@@ -162,7 +173,6 @@ def simulate(
             progress(step, distance)
 
     thetas = np.array(thetas)
-    effector = chain.effector(thetas)
     values = multipliers = None
     if record_eigs:
         values = eigenvalues(chain, thetas, goal, gain, locked=tuple(int(k) for k in locked))
@@ -182,16 +192,6 @@ def simulate(
                 SampledInstabilityWarning,
                 stacklevel=2,
             )
-    return Trajectory(
-        t=dt * np.arange(thetas.shape[0]),
-        theta=thetas,
-        effector=effector,
-        distance=np.linalg.norm(effector - goal, axis=-1),
-        eigenvalues=values,
-        max_multiplier=multipliers,
-        reason=reason,
-        dt=dt,
-        gain=gain,
-        goal=goal,
-        locked=tuple(sorted(set(range(chain.n)) - set(live.tolist()))),
-    )
+    return Trajectory.of(chain, thetas, goal, dt=dt, gain=gain, reason=reason,
+                         eigenvalues=values, max_multiplier=multipliers,
+                         locked=tuple(sorted(set(range(chain.n)) - set(live.tolist()))))
