@@ -164,25 +164,32 @@ def lockstep_table(results):
     return '\n'.join(lines)
 
 
+def paired_runs(results, suffix, labels):
+    """The runs of ``process`` / ``lockstep`` next to their ``<system>-<suffix>`` twins of the
+    same n, in the order run: ``(system, record, label)`` with ``labels`` (the default's, the
+    twin's), and the latency that counts for the system (lockstep: the module turnaround)."""
+    for twin in results['scenarios']:
+        if twin['system'] not in (f'process-{suffix}', f'lockstep-{suffix}'):
+            continue
+        system = twin['system'].removesuffix(f'-{suffix}')
+        pair = [r for r in results['scenarios'] if r['system'] == system and r['n'] == twin['n']]
+        for rec, label in zip((pair[-1] if pair else None, twin), labels, strict=True):
+            if rec is not None and 'rate_hz' in rec:
+                latency = rec['latency_ms']['turnaround' if system == 'lockstep' else 'publish']
+                yield system, rec, label, latency
+
+
 def transport_table(results):
     """The runtime on loopback UDP (its default) and on shared memory, run after each other."""
     lines = ['| system | n | transport | rate Hz (slowest) or steps/s | p50 ms | p99 ms | '
              'CPU %/module | CPU % all processes |', '|---|---|---|---|---|---|---|---|']
-    runs = [r for r in results['scenarios']
-            if r['system'] in ('process-shm', 'lockstep-shm')]
-    for shm in runs:
-        system = shm['system'].removesuffix('-shm')
-        pair = [r for r in results['scenarios'] if r['system'] == system and r['n'] == shm['n']]
-        for rec, transport in ((pair[-1] if pair else None, 'udp'), (shm, 'shm')):
-            if rec is None or 'rate_hz' not in rec:
-                continue
-            latency = rec['latency_ms']['turnaround' if system == 'lockstep' else 'publish']
-            cpu = rec['cpu_percent']
-            total = sum(v for k, v in cpu.items() if k not in ('per_module', 'per_process')
-                        and v is not None)
-            lines.append(f"| {system} | {rec['n']} | {transport} | {_cell(figure(rec, 'rate'))} | "
-                         f"{_cell(latency.get('p50'), 2)} | {_cell(latency.get('p99'), 2)} | "
-                         f"{_cell(cpu.get('per_module'))} | {_cell(total, 0)} |")
+    for system, rec, transport, latency in paired_runs(results, 'shm', ('udp', 'shm')):
+        cpu = rec['cpu_percent']
+        total = sum(v for k, v in cpu.items() if k not in ('per_module', 'per_process')
+                    and v is not None)
+        lines.append(f"| {system} | {rec['n']} | {transport} | {_cell(figure(rec, 'rate'))} | "
+                     f"{_cell(latency.get('p50'), 2)} | {_cell(latency.get('p99'), 2)} | "
+                     f"{_cell(cpu.get('per_module'))} | {_cell(total, 0)} |")
     return '\n'.join(lines)
 
 
@@ -191,30 +198,22 @@ def topology_table(results):
     lines = ['| mode | n | topology | rate Hz (slowest) or steps/s | p50 ms | p99 ms | '
              'CPU %/module | USS MB/module | effector age at module 1 p50 / p99 ms | '
              'goal age at module n p50 / p99 ms |', '|---|---|---|---|---|---|---|---|---|---|']
-    runs = [r for r in results['scenarios']
-            if r['system'] in ('process-global', 'lockstep-global')]
-    for glob in runs:
-        system = glob['system'].removesuffix('-global')
-        pair = [r for r in results['scenarios'] if r['system'] == system and r['n'] == glob['n']]
-        for rec, topology in ((pair[-1] if pair else None, 'neighbour'), (glob, 'global')):
-            if rec is None or 'rate_hz' not in rec:
-                continue
-            latency = rec['latency_ms']['turnaround' if system == 'lockstep' else 'publish']
-            ages = rec.get('ages_ms', {})
+    for system, rec, topology, latency in paired_runs(results, 'global',
+                                                      ('neighbour', 'global')):
+        mode = 'lockstep' if system == 'lockstep' else 'realtime'
+        shown = topology == 'neighbour' and mode == 'realtime'
+        ages = rec.get('ages_ms', {}) if shown else {}
 
-            mode = 'lockstep' if system == 'lockstep' else 'realtime'
-            shown = topology == 'neighbour' and mode == 'realtime'
+        def age(name, ages=ages):
+            found = ages.get(name)
+            return '-' if not found else f"{found['p50']:.2f} / {found['p99']:.2f}"
 
-            def age(name, ages=ages, shown=shown):
-                found = ages.get(name) if shown else None
-                return '-' if not found else f"{found['p50']:.2f} / {found['p99']:.2f}"
-
-            lines.append(
-                f"| {mode} | {rec['n']} | {topology} | {_cell(figure(rec, 'rate'))} | "
-                f"{_cell(latency.get('p50'), 2)} | {_cell(latency.get('p99'), 2)} | "
-                f"{_cell(rec['cpu_percent'].get('per_module'))} | "
-                f"{_cell(rec['rss_mb'].get('uss_per_process'))} | "
-                f"{age('effector_at_1')} | {age('goal_at_n')} |")
+        lines.append(
+            f"| {mode} | {rec['n']} | {topology} | {_cell(figure(rec, 'rate'))} | "
+            f"{_cell(latency.get('p50'), 2)} | {_cell(latency.get('p99'), 2)} | "
+            f"{_cell(rec['cpu_percent'].get('per_module'))} | "
+            f"{_cell(rec['rss_mb'].get('uss_per_process'))} | "
+            f"{age('effector_at_1')} | {age('goal_at_n')} |")
     return '\n'.join(lines)
 
 
