@@ -36,8 +36,22 @@ def global_endpoints(i, n):
     return {'/mdc/goal', '/joint_states'}, {f'/mdc/module_{i}/command'}
 
 
-def run_system(tmp_path, n, goal, topology, steps):
-    """Run ``mdc-launch`` (lockstep) until the probe has seen state ``steps``; return the
+def graph(probe, n):
+    """Every module's and the physics' endpoints as the probe's graph shows them, or None
+    while a node is not in it yet (the graph learns node names from a topic of its own, which
+    can lag the endpoints' discovery)."""
+    try:
+        modules = {i: probe.endpoints(f'module_{i}') for i in range(1, n + 1)}
+        return modules, probe.endpoints('physics')
+    except Exception as error:  # rclpy's NodeNameNonExistentError
+        if 'nonexistent node' not in str(error):
+            raise
+        return None
+
+
+def run_system(tmp_path, n, goal, topology, steps, expected):
+    """Run ``mdc-launch`` (lockstep) until the probe has seen state ``steps`` and its graph
+    shows each module with ``expected(i, n)`` endpoints (or 30 s have passed); return the
     states by step and the graph's endpoints of every module and of the physics."""
     domain = free_domain_id()
     probe = Probe(domain)
@@ -51,9 +65,19 @@ def run_system(tmp_path, n, goal, topology, steps):
             return {round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / DT):
                     np.array(m.position) for m in probe.received('/joint_states')}
         wait_until(lambda: max(seen(), default=-1) >= steps, 150, f'state {steps}')
-        modules = {i: probe.endpoints(f'module_{i}') for i in range(1, n + 1)}
-        physics = probe.endpoints('physics')
-        return seen(), modules, physics, Chain(lengths)
+
+        def settled():
+            found = graph(probe, n)
+            return found is not None and all(
+                found[0][i] == expected(i, n) for i in range(1, n + 1))
+
+        try:
+            wait_until(settled, 30, 'the graph')
+        except AssertionError:
+            pass  # the assertions below name what differs
+        found = graph(probe, n)
+        assert found is not None, 'a node never appeared in the graph'
+        return seen(), *found, Chain(lengths)
     finally:
         launch.stop()
         probe.close()
@@ -74,7 +98,8 @@ def assert_lockstep_is_eq_1(states, chain, goal, steps):
 @pytest.mark.parametrize('n, goal, steps', [(3, (100.0, 150.0), 600), (12, (60.0, 200.0), 400)])
 def test_neighbour_modules_read_only_their_neighbours_and_lockstep_is_eq_1(n, goal, steps,
                                                                           tmp_path):
-    states, modules, physics, chain = run_system(tmp_path, n, goal, 'neighbour', steps)
+    states, modules, physics, chain = run_system(tmp_path, n, goal, 'neighbour', steps,
+                                                 neighbour_endpoints)
     for i, (subs, pubs) in modules.items():
         assert '/joint_states' not in subs
         assert (subs, pubs) == neighbour_endpoints(i, n), f'module_{i}'
@@ -84,7 +109,8 @@ def test_neighbour_modules_read_only_their_neighbours_and_lockstep_is_eq_1(n, go
 
 def test_global_modules_read_joint_states_and_lockstep_is_eq_1(tmp_path):
     n, goal, steps = 3, (100.0, 150.0), 600
-    states, modules, physics, chain = run_system(tmp_path, n, goal, 'global', steps)
+    states, modules, physics, chain = run_system(tmp_path, n, goal, 'global', steps,
+                                                 global_endpoints)
     for i, endpoints in modules.items():
         assert endpoints == global_endpoints(i, n), f'module_{i}'
     assert not any('/joint_state' in topic and topic != '/joint_states' for topic in physics[1])
