@@ -40,9 +40,9 @@ import numpy as np
 
 from ._checks import positive_scalar
 from .equilibria import goal_configurations
-from .goal import goal_reached, settled
+from .goal import settled
 from .law import check_goal, mdc_error, system_matrix
-from .simulate import Trajectory, run_settings
+from .simulate import Trajectory, euler, run_settings
 
 MARGINAL_RTOL = 1e-8
 """A direction of A is marginal (self-motion) when its singular value is at most this times A's
@@ -435,26 +435,17 @@ def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_st
     history = np.empty((depth, chain.n))  # view errors of the last ``depth`` states
     modules = np.arange(chain.n)
 
-    thetas = [theta.copy()]
-    reason = 'horizon'
-    for step in range(max_steps + 1):
-        distance = np.linalg.norm(chain.effector(theta) - goal)
-        if goal_reached(distance, tol):
-            reason = 'converged'
-            break
-        if step == max_steps:
-            break
+    def velocity(step, theta):
         history[step % depth] = mdc_error(chain, theta, goal)
         seen = np.maximum(step - delays, 0) % depth
-        velocity = gain * history[seen, modules]
-        if settled(velocity, settle_speed) and settled(gain * history[step % depth],
-                                                        settle_speed):
-            reason = 'settled'
-            break
-        theta = theta + dt * velocity
-        thetas.append(theta.copy())
+        speeds = gain * history[seen, modules]
+        if settled(speeds, settle_speed) and settled(gain * history[step % depth],
+                                                     settle_speed):
+            return None
+        return speeds
 
-    return Trajectory.of(chain, np.array(thetas), goal, dt=dt, gain=gain, reason=reason)
+    thetas, reason = euler(chain, theta, goal, dt, tol, max_steps, velocity)
+    return Trajectory.of(chain, thetas, goal, dt=dt, gain=gain, reason=reason)
 
 
 # the hop model: each joint's information has its own age --------------------------------------

@@ -103,6 +103,31 @@ class Trajectory:
         return self.theta[-1]
 
 
+def euler(chain, theta, goal, dt, tol, max_steps, velocity, progress=None):
+    """Eq. 1's loop, ``theta += dt * velocity(step, theta)``, from ``theta`` until the effector
+    is within ``tol`` of ``goal`` ('converged'), ``velocity`` returns None (the arm has settled:
+    'settled') or ``max_steps`` steps are done ('horizon'); ``progress(step, distance)`` every
+    1000 steps. Returns ``(thetas (T, n), reason)``."""
+    thetas = [theta.copy()]
+    reason = 'horizon'
+    for step in range(max_steps + 1):
+        distance = np.linalg.norm(chain.effector(theta) - goal)
+        if goal_reached(distance, tol):
+            reason = 'converged'
+            break
+        if step == max_steps:
+            break
+        speeds = velocity(step, theta)
+        if speeds is None:
+            reason = 'settled'
+            break
+        theta = theta + dt * speeds
+        thetas.append(theta.copy())
+        if progress is not None and step % 1000 == 0:
+            progress(step, distance)
+    return np.array(thetas), reason
+
+
 def simulate(
     chain,
     theta0,
@@ -154,25 +179,11 @@ def simulate(
     moving = np.zeros(chain.n)
     moving[live] = 1.0
 
-    thetas = [theta.copy()]
-    reason = 'horizon'
-    for step in range(max_steps + 1):
-        distance = np.linalg.norm(chain.effector(theta) - goal)
-        if goal_reached(distance, tol):
-            reason = 'converged'
-            break
-        if step == max_steps:
-            break
-        velocity = moving * mdc_field(chain, theta, goal, gain)
-        if settled(velocity, settle_speed):
-            reason = 'settled'
-            break
-        theta = theta + dt * velocity
-        thetas.append(theta.copy())
-        if progress is not None and step % 1000 == 0:
-            progress(step, distance)
+    def velocity(step, theta):
+        speeds = moving * mdc_field(chain, theta, goal, gain)
+        return None if settled(speeds, settle_speed) else speeds
 
-    thetas = np.array(thetas)
+    thetas, reason = euler(chain, theta, goal, dt, tol, max_steps, velocity, progress)
     values = multipliers = None
     if record_eigs:
         values = eigenvalues(chain, thetas, goal, gain, locked=tuple(int(k) for k in locked))
