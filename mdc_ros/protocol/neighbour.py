@@ -308,42 +308,29 @@ class Neighbourhood:
     def _part(self, key):
         return self.values.get(key)
 
-    def _goal_view(self):
-        """``(stamp, G_i)`` or None: the goal relative to this joint, through dead modules."""
-        below, source = self._walk(-1)
-        if source == 0:
+    def _view(self, step):
+        """``(stamp, vector)`` or None: what reaches this module from one side, composed
+        through the dead modules passed there. ``step`` -1: ``G_i``, the goal relative to this
+        joint (the goal itself when no live module is below); +1: ``E_{i+1}``, the effector
+        relative to the next joint (zero beyond the tip)."""
+        passed, source = self._walk(step)
+        kind, compose = (GOAL, goal_downstream) if step < 0 else (EFFECTOR, effector_upstream)
+        if 1 <= source <= self.n:
+            part = self._part((kind, source))
+            if part is None:
+                return None
+            stamp, vector = part
+        elif step < 0:
             if self.goal is None:
                 return None
             stamp, vector = FRESH, self.goal
         else:
-            part = self._part((GOAL, source))
-            if part is None:
-                return None
-            stamp, vector = part
-        for j in reversed(below):  # from the source up: joints source + 1 .. i - 1
-            joint = self._part((JOINT, j))
-            if joint is None:
-                return None
-            stamp, vector = min(stamp, joint[0]), goal_downstream(vector, joint[1],
-                                                                  self.lengths[j - 1])
-        return stamp, vector
-
-    def _effector_view(self):
-        """``(stamp, E_{i+1})`` or None: the effector relative to the next joint."""
-        above, source = self._walk(+1)
-        if source == self.n + 1:
             stamp, vector = FRESH, (0.0, 0.0)
-        else:
-            part = self._part((EFFECTOR, source))
-            if part is None:
-                return None
-            stamp, vector = part
-        for j in reversed(above):  # from the source down: joints source - 1 .. i + 1
+        for j in reversed(passed):  # from the source towards this module
             joint = self._part((JOINT, j))
             if joint is None:
                 return None
-            stamp, vector = min(stamp, joint[0]), effector_upstream(vector, joint[1],
-                                                                    self.lengths[j - 1])
+            stamp, vector = min(stamp, joint[0]), compose(vector, joint[1], self.lengths[j - 1])
         return stamp, vector
 
     def _usable(self, stamps):
@@ -360,7 +347,7 @@ class Neighbourhood:
         own_stamp, theta = self.own
         length = self.lengths[self.i - 1]
         decisions = []
-        goal, effector = self._goal_view(), self._effector_view()
+        goal, effector = self._view(-1), self._view(+1)
         if goal is not None and self.i < self.n:
             stamp = self._usable([goal[0]])
             if stamp is not None and stamp > self.sent[GOAL]:
