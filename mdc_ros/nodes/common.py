@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+from builtin_interfaces.msg import Time
 
 from ..core.reach import at_base
 
@@ -65,6 +66,16 @@ def goal_of(msg, chain=None):
 def stamp_seconds(stamp):
     """builtin_interfaces/Time to float seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def ns_of(stamp):
+    """builtin_interfaces/Time to integer ns (exact)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def time_of(stamp_ns):
+    """Integer ns to builtin_interfaces/Time."""
+    return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
 
 
 def stamp_key(stamp):

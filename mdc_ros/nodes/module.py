@@ -53,7 +53,6 @@ import time
 import weakref
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
@@ -78,7 +77,7 @@ from ..protocol.neighbour import (
     frame_before,
 )
 from . import params, qos
-from .common import goal_of, stamp_seconds, theta_by_name
+from .common import goal_of, ns_of, stamp_seconds, theta_by_name, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 
 PHYSICS_CHECK_PERIOD = 0.1
@@ -93,15 +92,6 @@ destroyed: routing around a module again soon after it came back then needs no n
 Each new endpoint is announced to every participant; a saturated 24-module run that created and
 destroyed them 25 times a second spent its CPU on discovery and fell to 1 Hz."""
 
-
-def time_of(stamp_ns):
-    """Integer ns to builtin_interfaces/Time."""
-    return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
-
-
-def ns_of(stamp):
-    """builtin_interfaces/Time to integer ns (exact)."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class SilenceWatch:

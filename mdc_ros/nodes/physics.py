@@ -58,7 +58,6 @@ import threading
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -69,7 +68,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..protocol import Advance, Brake, Lockstep, Publish, Realtime, Refused, Release, Stalled
 from ..sim import ChainWorld
 from . import params, qos
-from .common import command_of, goal_of, stamp_key, stamp_seconds
+from .common import command_of, goal_of, stamp_key, stamp_seconds, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 
 ROGUE_CHECK_PERIOD = 1.0
@@ -110,8 +109,7 @@ class ThreadClock:
 
 def sim_stamp(step, dt):
     """The lockstep stamp of step ``step``: ``step * dt`` s as builtin_interfaces/Time."""
-    nanoseconds = round(step * dt * 1e9)
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+    return time_of(round(step * dt * 1e9))
 
 
 class PhysicsNode(Node):
