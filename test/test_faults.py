@@ -133,13 +133,16 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
 def test_an_unreachable_goal_with_a_braked_joint_settles_and_says_so(tmp_path):
     # the arm folded back past the base toward the goal (0, -250), reachable with every joint;
     # module 1 sees almost no error at the start, so it dies with the base near 0 deg, where the
-    # other three links reach 300 mm around joint 2 (0, 100), 350 mm from the goal
+    # other three links reach 300 mm around joint 2 (0, 100), 350 mm from the goal. It dies at
+    # state 1, so it has answered state 0 and the physics brakes it command_timeout after its
+    # last answer; killed before its first answer, it would get join_timeout (a CI run had it
+    # restarted before that, so never braked, and the goal never unreachable)
     goal, initial = (0.0, -250.0), (0.0, 170.0, 0.0, 0.0)
     start = np.radians(initial)
     assert not reachable_with_locked(CHAIN, start, goal, [0])
     assert simulate(CHAIN, start, goal, 4.0, 0.05, tol=TOL, record_eigs=False).converged
     launch, code = launch_and_wait(tmp_path, '--goal', *goal, '--initial', *initial,
-                                   '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.0,
+                                   '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.05,
                                    '--duration', 100)
     out = launch.stdout()
     assert code == 1, launch.stderr()[-3000:]
@@ -167,7 +170,7 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
     # restart was launched was the bug a CI run hit in the fault campaign.
     goal, initial = (0.0, -250.0), (0.0, 170.0, 0.0, 0.0)
     launch, code = launch_and_wait(tmp_path, '--goal', *goal, '--initial', *initial,
-                                   '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.0,
+                                   '--gain', 4.0, '--dt', 0.05, '--kill-module', 1, '--at', 0.05,
                                    '--respawn', '--respawn-delay', 4.0, '--duration', 100)
     out, err = launch.stdout(), launch.stderr()
     assert code == 0, out[-3000:] + err[-3000:]
@@ -181,6 +184,24 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
     t, theta, _ = read_record(tmp_path / 'run.csv', N)
     assert np.all(np.isfinite(theta))
     assert np.linalg.norm(CHAIN.effector(theta[-1]) - goal) <= TOL
+
+
+def test_a_module_restarted_before_it_was_braked_rejoins_on_its_answers(tmp_path):
+    # command_timeout 30 s: the lockstep barrier waits for the killed module_1 until its new
+    # process answers, so the physics never brakes (nor releases) joint_1. The launcher must
+    # see the rejoin in module_1's answers; it used to wait for a release on /mdc/braked that
+    # never came, REJOIN_WAIT (15 s), and then say the module had not rejoined.
+    launch, code = launch_and_wait(tmp_path, '--kill-module', 1, '--at', DT, '--respawn',
+                                   '--respawn-delay', 0.5, '--command-timeout', 30.0,
+                                   '--duration', 100)
+    out, err = launch.stdout(), launch.stderr()
+    assert code == 0, out[-3000:] + err[-3000:]
+    assert 'mdc-launch: goal reached' in out
+    assert [name for name, *_ in restarts(err)] == ['module_1']
+    assert brakes(launch.log_dir / 'physics.log') == []
+    assert 'has not (re)joined' not in err, err[-3000:]
+    t, theta, _ = read_record(tmp_path / 'run.csv', N)
+    assert np.linalg.norm(CHAIN.effector(theta[-1]) - GOAL) <= TOL
 
 
 def test_every_module_killed_is_the_all_braked_fault_state_not_settled(tmp_path):

@@ -27,8 +27,9 @@ signal, run time) and the others carry on, the physics braking a dead module's j
 state, a physics node starts from the last angles the launcher saw (its sim clock continues).
 ``--kill-module K --at T`` (repeatable) SIGKILLs module K at run time T (sim time in lockstep, so a
 run replays exactly; time since the first state in realtime); the goal then counts as reached only
-once every scripted fault is done and every restarted module has rejoined (the physics released
-its joint; at most ``REJOIN_WAIT`` s after its restart), and so do the other verdicts
+once every scripted fault is done and every restarted module has rejoined (its joint is not
+braked and the physics released it or the module answered; at most ``REJOIN_WAIT`` s after its
+restart), and so do the other verdicts
 (``protocol.verdict``: never "unreachable" or "every joint braked" while anything is pending, or
 from an analysis older than the last restart). The summary lists every child's exit and counts
 the faults the system survived (the goal was reached after them). Only a child refusing its

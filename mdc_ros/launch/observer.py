@@ -132,6 +132,7 @@ class Observer:
 
         self._rclpy, self._stamp_key, self._seconds = rclpy, stamp_key, stamp_seconds
         self._theta_by_name, self._goal_of = theta_by_name, goal_of
+        self._JointState, self._qos = JointState, qos
         self.config = config
         self.lockstep = config.mode == 'lockstep'
         self.names = qos.joint_names(config.n_modules)
@@ -154,6 +155,8 @@ class Observer:
         self.state_rate = Rate()
         self.braked = frozenset()  # joint names the physics holds (/mdc/braked)
         self.braked_at = -math.inf  # monotonic arrival of the last /mdc/braked
+        self.rejoin_readers = {}  # k -> reader of a restarted module's commands (watch_rejoin)
+        self.answered_at = {}  # k -> monotonic arrival of module k's last command seen
         self.offset = 0  # ns added to lockstep stamps: a respawned physics restarts at 0
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -249,6 +252,10 @@ class Observer:
             self.answer_rates[i].add(time.monotonic())
             self.latencies.append(latency)
 
+    def on_rejoin_answer(self, k, _msg):
+        with self.lock:
+            self.answered_at[k] = time.monotonic()
+
     def on_braked(self, msg):
         with self.lock:
             self.braked = frozenset(msg.name) & frozenset(self.names)
@@ -304,11 +311,31 @@ class Observer:
         with self.lock:
             return Snapshot(self.state, self.analysis, dict(self.summary), self.goal.copy())
 
-    def rejoined(self, k, since):
-        """Whether the physics said after monotonic ``since`` that joint k (1-based) is driven
-        by its module (``/mdc/braked`` without it)."""
+    def watch_rejoin(self, k):
+        """Read module k's commands until ``forget_rejoin(k)``: a module restarted before the
+        physics braked it (lockstep: killed before its first answer, so the barrier gave it
+        ``join_timeout``; or a ``command_timeout`` longer than the restart) is never released
+        on ``/mdc/braked``, and only its answers tell that it drives its joint again."""
         with self.lock:
-            return self.braked_at > since and self.names[k - 1] not in self.braked
+            if k not in self.rejoin_readers:
+                self.rejoin_readers[k] = self.node.create_subscription(
+                    self._JointState, self._qos.command_topic(k),
+                    lambda m, k=k: self.on_rejoin_answer(k, m), self._qos.BACKLOG)
+
+    def forget_rejoin(self, k):
+        with self.lock:
+            reader = self.rejoin_readers.pop(k, None)
+            self.answered_at.pop(k, None)
+        if reader is not None:
+            self.node.destroy_subscription(reader)
+
+    def rejoined(self, k, since):
+        """Whether joint k (1-based) is driven by its module again after monotonic ``since``:
+        the physics does not hold it (``/mdc/braked``), and either released it after ``since``
+        or its module answered after ``since`` (``watch_rejoin``)."""
+        with self.lock:
+            heard = max(self.braked_at, self.answered_at.get(k, -math.inf))
+            return heard > since and self.names[k - 1] not in self.braked
 
     def t0(self):
         """Origin of the recorded time: 0 in lockstep (sim time), the first stamp in realtime."""

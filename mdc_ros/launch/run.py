@@ -104,6 +104,7 @@ class Launcher:
         for name in self.running_modules():
             if name not in self.rejoining:
                 self.rejoining[name] = since
+                observer.watch_rejoin(int(name.split('_')[1]))
                 observer.tell('hold', name, why)
 
     # faults ---------------------------------------------------------------------------------
@@ -148,6 +149,8 @@ class Launcher:
         self.children.append(new)
         child.exit['respawned'] = (new.pid, self.run_time(observer))
         self.rejoining[child.name] = now
+        if child.index is not None:
+            observer.watch_rejoin(child.index)
         observer.tell('hold', child.name, 'restarted, not rejoined')
         print(f'mdc-launch: {child.name} restarted (pid {new.pid}) (epoch {time.time():.6f})',
               file=sys.stderr, flush=True)
@@ -166,15 +169,22 @@ class Launcher:
         # modules then join one by one)
         return True
 
+    @staticmethod
+    def forget_rejoin(name, observer):
+        if name.startswith('module_'):
+            observer.forget_rejoin(int(name.split('_')[1]))
+
     def check_rejoins(self, observer, now):
         for name, since in list(self.rejoining.items()):
             if self.rejoined(name, since, observer):
                 del self.rejoining[name]
+                self.forget_rejoin(name, observer)
                 observer.tell('resolve', name, now)
                 if name in ('physics', 'modules'):  # now each module (re)joins
                     self.hold_joining(observer, since, f'joining the restarted {name}')
             elif now - since > REJOIN_WAIT:
                 del self.rejoining[name]
+                self.forget_rejoin(name, observer)
                 observer.tell('resolve', name, now)
                 print(f'mdc-launch: {name} has not (re)joined {REJOIN_WAIT:g} s after its '
                       '(re)start; the run no longer waits for it', file=sys.stderr, flush=True)
