@@ -2,7 +2,10 @@
 goals, joint states and commands from a rogue publisher. Each is asserted on the log line that
 names it and on behaviour: nothing crashes, nothing non-finite reaches a joint, no joint moves
 faster than max_joint_speed, and the valid input that follows is served (the arm reaches the
-next goal).
+next goal). Goals go where a person sends them, with the standard tools' QoS (reliable,
+volatile): ``/mdc/goal`` (PointStamped, as ``ros2 topic pub`` or ``mdc-goal``) and ``/goal_pose``
+(PoseStamped, as RViz's "2D Goal Pose"); a rogue keeper on ``/mdc/current_goal`` tests the
+modules' and the monitor's own checks.
 
 One system serves the whole file (started once, reaped by the fixture); the tests run in order.
 """
@@ -13,7 +16,7 @@ import time
 import numpy as np
 import pytest
 from fault_helpers import log_events
-from geometry_msgs.msg import Point, PointStamped
+from geometry_msgs.msg import Point, PointStamped, Pose, PoseStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, alive, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
@@ -30,6 +33,7 @@ RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DEFAULT = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # ros2 topic pub, RViz
 NAMES = [f'joint_{i}' for i in range(1, N + 1)]
 
 
@@ -48,7 +52,11 @@ class System:
         self.launch = Launch(tmp_path, self.domain, '--modules', N, '--gain', 2.0, '--tolerance',
                              TOL, '--keep-running', '--duration', 280, '--wait-for', 'probe',
                              '--topology', 'global', '--quiet')
-        self.goal_pub = self.probe.publisher(PointStamped, '/mdc/goal', LATCHED)
+        self.goal_pubs = {  # what a person types, what RViz sends, a rogue keeper
+            'goal': self.probe.publisher(PointStamped, '/mdc/goal', DEFAULT),
+            'pose': self.probe.publisher(PoseStamped, '/goal_pose', DEFAULT),
+            'current': self.probe.publisher(PointStamped, '/mdc/current_goal', LATCHED),
+        }
         self.state_pub = self.probe.publisher(JointState, '/joint_states', STATE)
         self.command_pubs = {}
         self.goal = (0.0, 100.0)
@@ -73,16 +81,25 @@ class System:
         wait_until(lambda: self.states() and math.dist(self.effector(), goal) <= TOL, timeout,
                    f'the effector at {goal}')
 
-    def send_goal(self, x, y, frame='base_link'):
-        wait_until(lambda: self.goal_pub.get_subscription_count() >= N + 2, 20,
-                   'every goal reader')
-        self.goal_pub.publish(PointStamped(header=Header(frame_id=frame),
-                                           point=Point(x=float(x), y=float(y))))
+    def send_goal(self, x, y, frame='base_link', to='goal'):
+        """Publish a goal on /mdc/goal (``to='goal'``), /goal_pose ('pose') or, as a rogue
+        keeper, /mdc/current_goal ('current', read by the modules, the monitor, the launcher)."""
+        publisher = self.goal_pubs[to]
+        readers = N + 2 if to == 'current' else 1
+        wait_until(lambda: publisher.get_subscription_count() >= readers, 20,
+                   f'the readers of {publisher.topic_name}')
+        header = Header(frame_id=frame)
+        if to == 'pose':
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.orientation.w = float(x), float(y), 1.0
+            publisher.publish(PoseStamped(header=header, pose=pose))
+        else:
+            publisher.publish(PointStamped(header=header, point=Point(x=float(x), y=float(y))))
         return time.time()
 
-    def serve(self, goal):
+    def serve(self, goal, to='goal'):
         """A valid goal after bad input: it is taken and reached."""
-        sent = self.send_goal(*goal)
+        sent = self.send_goal(*goal, to=to)
         self.at_goal(goal)
         self.goal = goal
         return sent
@@ -132,11 +149,12 @@ def system(tmp_path_factory):
 )
 def test_a_bad_goal_is_refused_by_name_and_the_current_one_kept(system, goal, frame, reason):
     kept = system.goal
-    sent = system.send_goal(*goal, frame=frame)
-    for node in ('physics', 'module_1', f'module_{N}', 'monitor'):
-        system.logged(node, 'goal refused: ' + reason, sent)
+    sent = system.send_goal(*goal, frame=frame)  # to the keeper, as a person would
     [(_, level, text)] = system.logged('physics', 'goal refused: ' + reason, sent)[-1:]
     assert level == 'ERROR' and f'keeping goal ({kept[0]:g}, {kept[1]:g})' in text
+    sent = system.send_goal(*goal, frame=frame, to='current')  # past the keeper
+    for node in ('module_1', f'module_{N}', 'monitor'):
+        system.logged(node, 'goal refused: ' + reason, sent)
     time.sleep(0.5)
     assert math.dist(system.effector(), kept) <= TOL  # still holding the previous goal
     system.assert_healthy()
@@ -156,6 +174,25 @@ def test_an_out_of_reach_goal_is_taken_the_arm_stretches_and_says_so(system):
     assert np.all(np.diff(distance) <= 1e-9) and distance[-1] < 200.0
     system.assert_healthy()
     system.serve((100.0, 150.0))
+
+
+def test_a_goal_pose_from_rviz_is_taken_and_reached(system):
+    # RViz's "2D Goal Pose" publishes a PoseStamped on /goal_pose in the fixed frame, reliable
+    # and volatile; only the position counts (the law places the effector, not its heading)
+    goal = (100.0, 150.0) if system.goal == (0.0, 100.0) else (0.0, 100.0)
+    sent = system.serve(goal, to='pose')
+    system.logged('physics', rf'new goal \({goal[0]:g}, {goal[1]:g}\)', sent)
+    system.assert_healthy()
+
+
+def test_a_goal_pose_in_another_frame_is_refused(system):
+    kept = system.goal
+    sent = system.send_goal(50.0, 50.0, frame='map', to='pose')
+    system.logged('physics', r"goal refused: goal in frame 'map', expected 'base_link'; "
+                  rf'keeping goal \({kept[0]:g}, {kept[1]:g}\)', sent)
+    time.sleep(0.3)
+    assert math.dist(system.effector(), kept) <= TOL
+    system.assert_healthy()
 
 
 def joint_state(names, positions, stamp_sec=None):

@@ -181,14 +181,14 @@ def test_mdc_goal_moves_the_goal_and_a_late_joiner_gets_it(system, tmp_path):
         cwd=ROOT, env=ros_env(launch.domain), capture_output=True, text=True, timeout=30,
     )
     assert result.returncode == 0, result.stderr
-    assert 'goal (100, 150) mm published' in result.stdout
+    assert 'goal (100, 150) mm taken: /mdc/current_goal says so' in result.stdout
 
     def reached():
         msg = probe.received('/mdc/effector')[-1]
         return math.dist((msg.point.x, msg.point.y), new_goal) < 1.0
 
     wait_until(reached, 60, 'the effector at the new goal')
-    late = probe.subscribe(PointStamped, '/mdc/goal', LATCHED, key='late goal')
+    late = probe.subscribe(PointStamped, '/mdc/current_goal', LATCHED, key='late goal')
     msg = wait_until(lambda: probe.received(late)[-1:], 10, 'the latched goal')[0]
     assert (msg.point.x, msg.point.y) == new_goal and msg.header.frame_id == 'base_link'
 
@@ -196,9 +196,12 @@ def test_mdc_goal_moves_the_goal_and_a_late_joiner_gets_it(system, tmp_path):
 def test_non_finite_inputs_never_reach_a_joint(system):
     probe, launch = system
     command = probe.publisher(JointState, '/mdc/module_1/command', 10)
+    # a NaN goal sent to the keeper, and one from a rogue keeper on the modules' own topic
     goal = probe.publisher(PointStamped, '/mdc/goal', LATCHED)
-    wait_until(lambda: command.get_subscription_count() and goal.get_subscription_count() >= 3,
-               10, 'the physics and the modules to match the intruders')
+    current = probe.publisher(PointStamped, '/mdc/current_goal', LATCHED)
+    wait_until(lambda: command.get_subscription_count() and goal.get_subscription_count() >= 1
+               and current.get_subscription_count() >= 3, 10,
+               'the physics and the modules to match the intruders')
     before = len(probe.received('/joint_states'))
     command.publish(JointState(name=['joint_1'], velocity=[math.nan]))
     command.publish(JointState(name=['joint_1'], velocity=[1e6]))
@@ -206,6 +209,7 @@ def test_non_finite_inputs_never_reach_a_joint(system):
     nan_goal.header.frame_id = 'base_link'
     nan_goal.point.x = math.nan
     goal.publish(nan_goal)
+    current.publish(nan_goal)
     wait_until(lambda: 'command refused: non-finite command nan' in launch.log('physics'), 10,
                'the NaN command refused')
     wait_until(lambda: 'clamped to +-10' in launch.log('physics'), 10, 'the command clamped')
@@ -219,6 +223,7 @@ def test_non_finite_inputs_never_reach_a_joint(system):
         assert np.all(np.abs(msg.velocity) <= 10.0)
     probe.destroy(command)
     probe.destroy(goal)
+    probe.destroy(current)
 
 
 def test_watchdog_brakes_a_stopped_module_and_releases_it(system):

@@ -21,7 +21,7 @@ DT = 0.01
 
 
 def neighbour_endpoints(i, n):
-    subs = {'/mdc/goal', f'/mdc/module_{i}/joint_state'}
+    subs = {'/mdc/current_goal', f'/mdc/module_{i}/joint_state'}
     pubs = {f'/mdc/module_{i}/command', '/diagnostics'}
     if i > 1:
         subs.add(f'/mdc/module_{i - 1}/relay/goal')
@@ -33,7 +33,7 @@ def neighbour_endpoints(i, n):
 
 
 def global_endpoints(i, n):
-    return {'/mdc/goal', '/joint_states'}, {f'/mdc/module_{i}/command'}
+    return {'/mdc/current_goal', '/joint_states'}, {f'/mdc/module_{i}/command'}
 
 
 def graph(probe, n):

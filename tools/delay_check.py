@@ -74,7 +74,7 @@ class Probe(Listener):
     def __init__(self):
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PointStamped
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
 
         super().__init__('delay_check', '/tools')
         self.delays, self.multipliers = [], []
@@ -83,9 +83,9 @@ class Probe(Listener):
         self.node.create_subscription(DiagnosticArray, '/mdc/stability', self.on_stability, qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, qos)
         self.point = PointStamped
+        # the default QoS of `ros2 topic pub` (reliable, volatile): the physics reads /mdc/goal so
         self.goal_pub = self.node.create_publisher(PointStamped, '/mdc/goal', QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.start()
 
     def on_stability(self, msg):

@@ -5,7 +5,8 @@
 - lockstep: it publishes the next state as soon as every module's command has answered the
   current one (the ceiling of the runtime's lockstep).
 
-It also latches a goal on ``/mdc/goal`` so that module nodes driven by it compute their law.
+It also latches a goal on ``/mdc/current_goal`` so that module nodes driven by it compute their
+law.
 """
 
 import argparse
@@ -26,7 +27,7 @@ class StateSource(Node):
         self.n = n
         self.state = JointState(name=qos.joint_names(n), position=[0.1] * n)
         self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
-        goal_pub = self.create_publisher(PointStamped, qos.GOAL_TOPIC, qos.GOAL)
+        goal_pub = self.create_publisher(PointStamped, qos.CURRENT_GOAL_TOPIC, qos.GOAL)
         goal = PointStamped()
         goal.header.frame_id = qos.BASE_FRAME
         goal.point.x, goal.point.y = 0.0, 100.0

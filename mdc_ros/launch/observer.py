@@ -165,7 +165,8 @@ class Observer:
         self.inputs = [
             self.node.create_subscription(DiagnosticArray, qos.STABILITY_TOPIC,
                                           self.on_stability, deep),
-            self.node.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL),
+            self.node.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal,
+                                          qos.GOAL),
         ] + [
             self.node.create_subscription(
                 JointState, qos.command_topic(i), lambda m, i=i: self.on_answer(i, m), deep

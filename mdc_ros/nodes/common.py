@@ -49,11 +49,14 @@ def command_of(msg, joint):
 
 
 def goal_of(msg, chain=None):
-    """(x, y) of a geometry_msgs/PointStamped goal, or None with a reason when unusable.
+    """(x, y) of a geometry_msgs/PointStamped or PoseStamped goal, or None with a reason when
+    unusable. A pose's z and orientation are not used: the chain is planar and the law places
+    the effector, not its heading.
 
     With ``chain``, a goal at the base is refused too: module 1 could never see it.
     """
-    goal = (msg.point.x, msg.point.y)
+    point = msg.pose.position if hasattr(msg, 'pose') else msg.point
+    goal = (point.x, point.y)
     if not all(math.isfinite(v) for v in goal):
         return None, f'non-finite goal {goal}'
     if msg.header.frame_id not in ('', 'base_link'):

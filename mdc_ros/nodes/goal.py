@@ -1,9 +1,11 @@
-"""``mdc-goal X Y``: publish one goal on ``/mdc/goal`` (PointStamped in base_link, mm).
+"""``mdc-goal X Y``: send one goal to ``/mdc/goal`` (PointStamped in base_link, mm).
 
-The goal is reliable + transient local. This CLI waits until every subscriber in the graph is
-matched, the physics node among them (it keeps the current goal and re-publishes it for late
-joiners), publishes, waits for the acknowledgements and exits: 0 when delivered, 1 when the
-physics node was not found, 2 on a bad goal.
+It does what ``ros2 topic pub --once /mdc/goal geometry_msgs/msg/PointStamped ...`` does, with
+the same QoS (reliable, volatile), and then checks the answer: it waits until the physics node,
+the goal keeper, reads ``/mdc/goal``, publishes, and waits until the keeper republishes the goal
+on ``/mdc/current_goal``. Exit codes: 0 when the keeper took it, 1 when there is no keeper or it
+did not take the goal in time (it logs why it refused one: a goal at the base, say), 2 on a goal
+that is not finite.
 """
 
 import argparse
@@ -18,7 +20,7 @@ from std_msgs.msg import Header
 
 from . import qos
 
-EXIT_DELIVERED, EXIT_NO_SUBSCRIBER, EXIT_BAD_GOAL = 0, 1, 2
+EXIT_TAKEN, EXIT_NOT_TAKEN, EXIT_BAD_GOAL = 0, 1, 2
 
 
 def parse_args(argv=None):
@@ -27,15 +29,15 @@ def parse_args(argv=None):
     parser.add_argument('y', type=float, help='goal y in base_link, mm')
     parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID')
     parser.add_argument('--timeout', type=float, default=10.0,
-                        help='wait this long for a subscriber, s (default 10)')
+                        help='wait this long for the keeper, and for its answer, s (default 10)')
     return parser.parse_known_args(argv)
 
 
-def matched(node, publisher):
-    """True when every reader of the goal in the graph, the physics among them, is matched."""
+def keeper_matched(node, publisher):
+    """True when the physics node (the goal keeper) reads the goal and is matched."""
     readers = node.get_subscriptions_info_by_topic(publisher.topic_name)
-    keeper = any(info.node_name == 'physics' for info in readers)
-    return keeper and publisher.get_subscription_count() >= len(readers)
+    return any(info.node_name == 'physics' for info in readers) and \
+        publisher.get_subscription_count() > 0
 
 
 def main(argv=None):
@@ -48,25 +50,34 @@ def main(argv=None):
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init(args=ros_args)
     node = rclpy.create_node('_mdc_goal')  # hidden (leading _), like the ros2 CLI's nodes
+    current = []
     try:
-        topic = f'{qos.NAMESPACE}/{qos.GOAL_TOPIC}'
-        publisher = node.create_publisher(PointStamped, topic, qos.GOAL)
+        publisher = node.create_publisher(PointStamped, f'{qos.NAMESPACE}/{qos.GOAL_TOPIC}',
+                                          qos.GOAL_IN)
+        node.create_subscription(PointStamped, f'{qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC}',
+                                 lambda m: current.append((m.point.x, m.point.y)), qos.GOAL)
+        goal = (args.x, args.y)
         deadline = time.monotonic() + args.timeout
-        while not matched(node, publisher) and time.monotonic() < deadline:
+        while not keeper_matched(node, publisher) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
-        if not matched(node, publisher):
+        if not keeper_matched(node, publisher):
             print(f'mdc-goal: the physics node (the goal keeper) is not subscribed to '
                   f'{publisher.topic_name} within {args.timeout:g} s', file=sys.stderr)
-            return EXIT_NO_SUBSCRIBER
+            return EXIT_NOT_TAKEN
         publisher.publish(PointStamped(
             header=Header(stamp=node.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
             point=Point(x=args.x, y=args.y),
         ))
-        acked = publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=args.timeout))
-        count = publisher.get_subscription_count()
-        print(f'goal ({args.x:g}, {args.y:g}) mm published on {publisher.topic_name} to '
-              f'{count} subscriber(s){"" if acked else " (not all acknowledged)"}')
-        return EXIT_DELIVERED
+        deadline = time.monotonic() + args.timeout
+        while (not current or current[-1] != goal) and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if not current or current[-1] != goal:
+            print(f'mdc-goal: the keeper did not take the goal ({args.x:g}, {args.y:g}) within '
+                  f'{args.timeout:g} s: see the physics log for why', file=sys.stderr)
+            return EXIT_NOT_TAKEN
+        print(f'goal ({args.x:g}, {args.y:g}) mm taken: {qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC} '
+              'says so')
+        return EXIT_TAKEN
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

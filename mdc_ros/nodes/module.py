@@ -173,7 +173,7 @@ class ModuleNode(Node):
         self.command_pub = self.create_publisher(
             JointState, qos.command_topic(self.index), qos.COMMAND
         )
-        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
+        self.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal, qos.GOAL)
         if self.config.topology == 'neighbour':
             self.setup_neighbour()
         else:

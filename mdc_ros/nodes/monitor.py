@@ -125,7 +125,7 @@ class MonitorNode(Node):
         )
         self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
                                  qos.state_reader(self.config.mode, observer=True))
-        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
+        self.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
         self.ages = np.zeros(self.chain.n)  # s, the modules' reported information ages
         self.delay_warned = False

@@ -7,8 +7,10 @@ and velocity; for observers, and for the modules in the ``global`` topology), in
 of that joint alone, braked joints included: a neighbour routing around a dead module reads
 its held angle there), ``/mdc/effector`` (from the engine's link frames), ``/mdc/markers``,
 the braked joints on ``/mdc/braked`` and, in lockstep, ``/clock``. It also keeps the goal: it
-publishes the ``goal`` parameter on ``/mdc/goal`` (transient local) and re-publishes any valid
-new goal it hears there, so a late joiner always gets the current one.
+reads goals from ``/mdc/goal`` (PointStamped) and ``/goal_pose`` (PoseStamped, RViz's "2D Goal
+Pose"), both with the standard tools' default QoS (reliable, volatile), refuses a bad one by
+name, and publishes the ``goal`` parameter and every goal it accepted on ``/mdc/current_goal``
+(transient local), so a late joiner always gets the current one.
 
 Each module answers a state with one command: a one-joint sensor_msgs/JointState on
 ``/mdc/module_<i>/command`` (``velocity`` rad/s) stamped with the state it answers. The decisions
@@ -58,7 +60,7 @@ import threading
 import time
 
 import numpy as np
-from geometry_msgs.msg import Point, PointStamped
+from geometry_msgs.msg import Point, PointStamped, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -129,7 +131,6 @@ class PhysicsNode(Node):
         except ValueError as error:  # e.g. more links than the engine builds
             raise params.ConfigError(f'n_modules: {error}') from None
         self.goal = np.array(c.goal, dtype=float)
-        self.goal_stamp = 0.0
         self.clock = ThreadClock()  # the ticking thread's: see log_stall()
         self.sched = None
         self.warned = set()
@@ -148,7 +149,7 @@ class PhysicsNode(Node):
         self.effector_pub = self.create_publisher(PointStamped, qos.EFFECTOR_TOPIC, qos.ANALYSIS)
         self.marker_pub = self.create_publisher(MarkerArray, qos.MARKERS_TOPIC, qos.ANALYSIS)
         self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
-        self.goal_pub = self.create_publisher(PointStamped, qos.GOAL_TOPIC, qos.GOAL)
+        self.goal_pub = self.create_publisher(PointStamped, qos.CURRENT_GOAL_TOPIC, qos.GOAL)
         self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
         self.lockstep = c.mode == 'lockstep'
         now = time.monotonic()
@@ -170,7 +171,8 @@ class PhysicsNode(Node):
             )
             for i in range(self.n)
         ]
-        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL)
+        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL_IN)
+        self.create_subscription(PoseStamped, qos.GOAL_POSE_TOPIC, self.on_goal, qos.GOAL_IN)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.publish_goal()
         self.publish_braked()
@@ -217,14 +219,11 @@ class PhysicsNode(Node):
     @ends_quietly_at_shutdown
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.world.chain)
-        stamp = stamp_seconds(msg.header.stamp)
         if goal is None:
             self.get_logger().error(f'goal refused: {reason}; keeping goal '
                                     f'({self.goal[0]:g}, {self.goal[1]:g})')
-        elif stamp and stamp < self.goal_stamp:
-            pass  # an older goal delivered late (e.g. our own first one): the newer one stands
         elif not np.array_equal(goal, self.goal):
-            self.goal, self.goal_stamp = goal, stamp
+            self.goal = goal
             distance, reach = float(np.hypot(*goal)), self.world.chain.reach
             if distance > reach:
                 self.get_logger().warn(
@@ -384,10 +383,8 @@ class PhysicsNode(Node):
             self.protocol.published(stamp_key(stamp), time.monotonic())
 
     def publish_goal(self):
-        stamp = self.get_clock().now().to_msg()
-        self.goal_stamp = max(self.goal_stamp, stamp_seconds(stamp))
         self.goal_pub.publish(PointStamped(
-            header=Header(stamp=stamp, frame_id=qos.BASE_FRAME),
+            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
             point=Point(x=float(self.goal[0]), y=float(self.goal[1])),
         ))
 

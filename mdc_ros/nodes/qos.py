@@ -7,7 +7,13 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
 - commands: reliable, keep last 10. A command is a one-joint sensor_msgs/JointState (the
   module's joint name, ``velocity`` = the command in rad/s) stamped with the state it answers:
   one message is the answer and the proof of life (no separate heartbeat).
-- goal: reliable + transient local, depth 1, so a late joiner gets the current goal.
+- goal, in: ``/mdc/goal`` (geometry_msgs/PointStamped) and ``/goal_pose`` (PoseStamped, RViz's
+  "2D Goal Pose" tool) are read reliable + volatile, depth 10 (``GOAL_IN``): the default QoS of
+  ``ros2 topic pub`` and of RViz's tools, and a transient-local publisher matches it too. Only
+  the physics, the goal keeper, reads them.
+- goal, current: the keeper republishes each goal it accepted on ``/mdc/current_goal``,
+  reliable + transient local, depth 1 (``GOAL``), so a late joiner (a module restarted, the
+  monitor, the launcher) gets the current goal at once. A person never has to type that QoS.
 - analysis (eigs, stability, effector, markers): reliable, keep last 10.
 - braked joints: reliable + transient local, depth 1 (a state, published on change).
 - neighbour topology: each joint's own state (``module_<i>/joint_state``) and each module's two
@@ -40,6 +46,9 @@ LATCHED = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 GOAL = LATCHED
+GOAL_IN = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
 BRAKED = LATCHED
 ANALYSIS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
@@ -59,6 +68,8 @@ NAMESPACE = '/mdc'
 JOINT_STATES = '/joint_states'
 CLOCK_TOPIC = '/clock'
 GOAL_TOPIC = 'goal'
+GOAL_POSE_TOPIC = '/goal_pose'
+CURRENT_GOAL_TOPIC = 'current_goal'
 EFFECTOR_TOPIC = 'effector'
 EIGS_TOPIC = 'eigs'
 STABILITY_TOPIC = 'stability'
