@@ -148,7 +148,7 @@ class ModuleNode(Node):
 
     def __init__(self, **node_options):
         super().__init__('module', **node_options)
-        self.config = params.declare(self, params.MODULE)
+        self.config = params.declare(self, params.MODULE, params.MODULE_DYNAMIC)
         self.index = self.config.index
         self.chain = Chain(self.config.lengths)
         self.names = qos.joint_names(self.chain.n)
@@ -179,7 +179,19 @@ class ModuleNode(Node):
         else:
             self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
                                      qos.state_reader(self.config.mode))
+        params.follow(self, self.config, self.on_parameters)
         SilenceWatch.add(self)
+
+    def on_parameters(self, changed):
+        """``ros2 param set``: the gain is read at each command; a new command_timeout goes to
+        the state gate, the relay's silence limit and the routing check's period."""
+        if 'command_timeout' in changed:
+            timeout = self.config.command_timeout
+            with self.lock:
+                self.gate.timeout = timeout
+                if self.hood is not None:
+                    self.hood.silence = ROUTE_AFTER * timeout
+                    self.watch_period = min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * timeout / 4.0)
 
     # neighbour topology ---------------------------------------------------------------------
     def setup_neighbour(self):

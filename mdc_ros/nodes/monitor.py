@@ -109,15 +109,14 @@ class MonitorNode(Node):
 
     def __init__(self):
         super().__init__('monitor')
-        self.config = params.declare(self, params.MONITOR)
+        self.config = params.declare(self, params.MONITOR, params.MONITOR_DYNAMIC)
         self.chain = Chain(self.config.lengths)
         self.names = qos.joint_names(self.chain.n)
         self.goal = None
         self.locked = ()
         self.sampled_warned = False
         self.skipped = set()
-        rate = self.config.analysis_rate
-        self.period = 1.0 / rate if rate > 0.0 and self.config.mode == 'realtime' else 0.0
+        self.period = self.analysis_period()
         self.analysed = None  # monotonic time of the last analysis (realtime)
         self.eigs_pub = self.create_publisher(Float64MultiArray, qos.EIGS_TOPIC, qos.ANALYSIS)
         self.stability_pub = self.create_publisher(
@@ -135,6 +134,18 @@ class MonitorNode(Node):
         if self.config.mode == 'realtime':
             self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
                                      qos.DIAGNOSTICS)
+
+        params.follow(self, self.config, self.on_parameters)
+
+    def analysis_period(self):
+        rate = self.config.analysis_rate
+        return 1.0 / rate if rate > 0.0 and self.config.mode == 'realtime' else 0.0
+
+    def on_parameters(self, changed):
+        """``ros2 param set``: gain, goal_tolerance and the tolerances are read at each analysis
+        (set the gain here when you set it on the modules: it is the monitor's model of them)."""
+        if 'analysis_rate' in changed:
+            self.period = self.analysis_period()
 
     def on_diagnostics(self, msg):
         """A module's information age (neighbour topology) as its delay in periods."""

@@ -7,6 +7,10 @@ element ranges, choices, agreement between parameters). The launcher runs the sa
 before starting anything. A bad value raises ``ConfigError`` naming the parameter, the value and
 what was expected; ``run`` turns it into a message on stderr and exit code 2.
 
+At run time a node's parameters tell the truth: those in its ``*_DYNAMIC`` set take effect at
+once (``follow``: validated by the same ``check``, applied by the node, logged), every other one
+is declared read-only, so ``ros2 param set`` refuses it ("Trying to set a read-only parameter").
+
 Units: lengths and positions in the chain unit (mm for the paper's arm; the PyBullet world scales
 them by ``length_scale`` to metres), angles in rad, rates in Hz, times in s.
 """
@@ -19,7 +23,12 @@ import sys
 from dataclasses import dataclass
 from types import SimpleNamespace
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -67,9 +76,11 @@ class Param:
         each = 'entries ' if self.is_array else ''
         return f'{each}in [{self.low:g}, {self.high:g}]'
 
-    def descriptor(self):
+    def descriptor(self, dynamic=False):
+        when = 'changes take effect at once' if dynamic else 'read-only: fixed at start-up'
         descriptor = ParameterDescriptor(
-            name=self.name, description=self.description, additional_constraints=self.range_text()
+            name=self.name, description=f'{self.description} ({when})',
+            additional_constraints=self.range_text(), read_only=not dynamic,
         )
         if self.low is not None and not self.is_array:
             if self.is_float:
@@ -134,6 +145,9 @@ TABLE = {
               0.0, 1.0),
         Param('analysis_rate', 20.0, 'realtime: analyse the newest state at most this often, Hz '
               '(0: every state; lockstep analyses every state)', 0.0, 1000.0),
+        # recorder
+        Param('bag', '', 'output directory of the rosbag2 recording (MCAP storage); it must '
+              'not exist or be empty'),
     )
 }
 
@@ -145,6 +159,11 @@ PHYSICS = SHARED + ('topology',
     'marker_rate', 'wait_for',
 )
 MONITOR = SHARED + ('classify_tol', 'motion_tol', 'analysis_rate')
+RECORDER = SHARED + ('bag',)
+MODULE_DYNAMIC = ('gain', 'command_timeout')
+PHYSICS_DYNAMIC = ('command_timeout', 'join_timeout', 'max_joint_speed', 'state_rate',
+                   'marker_rate')
+MONITOR_DYNAMIC = ('gain', 'goal_tolerance', 'classify_tol', 'motion_tol', 'analysis_rate')
 
 
 def defaults():
@@ -209,13 +228,15 @@ def check(values):
     return SimpleNamespace(**checked)
 
 
-def declare(node, names):
-    """Declare ``names`` on ``node`` from the table and return their checked values."""
+def declare(node, names, dynamic=()):
+    """Declare ``names`` on ``node`` from the table and return their checked values; those not
+    in ``dynamic`` are read-only (see ``follow`` for the others)."""
     values = {}
     for name in names:
         param = TABLE[name]
         try:
-            parameter = node.declare_parameter(name, param.default, param.descriptor())
+            parameter = node.declare_parameter(name, param.default,
+                                               param.descriptor(name in dynamic))
         except InvalidParameterTypeException as error:
             raise ConfigError(
                 f'{name} must be a {_type_name(param)} (write 1.0, not 1, for a double): {error}'
@@ -228,6 +249,43 @@ def declare(node, names):
             raise ConfigError(f'{name}: {error}') from None
         values[name] = parameter.value
     return check(values)
+
+
+def follow(node, config, apply=None, refuse=None):
+    """Keep ``config`` (from ``declare``) in step with the node's writable parameters.
+
+    A change is checked as at start-up (``check``, with every other value as it is), then
+    ``refuse(name, value)`` may still refuse it with a reason (a change this node cannot make in
+    its mode, say); a refused change leaves everything as it was and the caller gets the reason.
+    An accepted one is written into ``config``, logged, and ``apply(names)`` is called with the
+    names changed, for what the node derived from them (a period, a timeout in a protocol).
+    """
+    def validate(parameters):
+        values = {p.name: p.value for p in parameters}
+        try:
+            check({**vars(config), **values})
+        except ConfigError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        for name, value in values.items():
+            reason = refuse(name, value) if refuse is not None else None
+            if reason:
+                return SetParametersResult(successful=False, reason=f'{name}: {reason}')
+        return SetParametersResult(successful=True)
+
+    def update(parameters):
+        checked = check({p.name: p.value for p in parameters if p.name in TABLE})
+        changed = []
+        for name, value in vars(checked).items():
+            old = getattr(config, name)
+            if value != old:
+                setattr(config, name, value)
+                changed.append(name)
+                node.get_logger().info(f'parameter {name}: {old!r} -> {value!r}, in effect now')
+        if changed and apply is not None:
+            apply(changed)
+
+    node.add_on_set_parameters_callback(validate)
+    node.add_post_set_parameters_callback(update)
 
 
 def _override(node, name):

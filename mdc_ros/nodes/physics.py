@@ -119,7 +119,7 @@ class PhysicsNode(Node):
 
     def __init__(self):
         super().__init__('physics')
-        self.config = c = params.declare(self, params.PHYSICS)
+        self.config = c = params.declare(self, params.PHYSICS, params.PHYSICS_DYNAMIC)
         self.n = c.n_modules
         self.names = qos.joint_names(self.n)
         try:
@@ -156,12 +156,11 @@ class PhysicsNode(Node):
         if self.lockstep:
             self.protocol = Lockstep(self.n, c.command_timeout, c.join_timeout,
                                      c.startup_timeout, WATCHDOG_PERIOD, now, self.state_label)
-            self.marker_every = max(1, round(1.0 / (c.marker_rate * c.dt)))
         else:
             self.period = 1.0 / c.state_rate
             self.protocol = Realtime(self.n, c.command_timeout, self.period)
             self.last_tick = None
-            self.marker_every = max(1, round(c.state_rate / c.marker_rate))
+        self.marker_every = self.markers_every()
         self.held = self.protocol_held()
         self.world.brake(np.flatnonzero(self.held))  # realtime: held until first answered
         self.command_subs = [
@@ -179,7 +178,8 @@ class PhysicsNode(Node):
         if self.lockstep:
             self.create_timer(WATCHDOG_PERIOD, self.lockstep_tick)
         else:
-            self.create_timer(self.period, self.realtime_tick)
+            self.tick_timer = self.create_timer(self.period, self.realtime_tick)
+        params.follow(self, self.config, self.on_parameters, self.refuse_parameter)
         self.get_logger().info(
             f'{self.n} links {c.lengths} (x {c.length_scale} m), {c.mode}, dt {c.dt} s, '
             f'goal ({self.goal[0]:g}, {self.goal[1]:g})'
@@ -215,6 +215,34 @@ class PhysicsNode(Node):
             stamp = stamp_seconds(msg.header.stamp)
             age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
             self.carry_out(self.protocol.on_answer(i, stamp, value, now, age))
+
+    def markers_every(self):
+        """States per /mdc/markers message (marker_rate is in Hz of sim time)."""
+        c = self.config
+        return max(1, round(1.0 / (c.marker_rate * c.dt) if self.lockstep
+                            else c.state_rate / c.marker_rate))
+
+    def refuse_parameter(self, name, _value):
+        if name == 'state_rate' and self.lockstep:
+            return 'only a realtime physics has a state rate (lockstep steps when every module ' \
+                'answered)'
+        if name == 'join_timeout' and not self.lockstep:
+            return 'only the lockstep barrier waits for a joining module'
+        return None
+
+    def on_parameters(self, changed):
+        """``ros2 param set``: max_joint_speed is read at each command; the watchdog's timeouts,
+        the realtime period and the marker rate are set where they were derived."""
+        c = self.config
+        if 'command_timeout' in changed:
+            self.protocol.timeout = c.command_timeout
+        if 'join_timeout' in changed:
+            self.protocol.join_timeout = c.join_timeout
+        if 'state_rate' in changed:
+            self.period = self.protocol.period = 1.0 / c.state_rate
+            self.tick_timer.timer_period_ns = round(self.period * 1e9)
+        if {'state_rate', 'marker_rate'} & set(changed):
+            self.marker_every = self.markers_every()
 
     @ends_quietly_at_shutdown
     def on_goal(self, msg):
