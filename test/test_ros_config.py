@@ -12,6 +12,7 @@ import yaml
 from ros_helpers import ROOT, Launch, alive, free_domain_id, ros_env, wait_until
 
 from mdc_ros.launch import parse_args, resolve, ros_value
+from mdc_ros.launch.config import read_params_file, section_matches
 from mdc_ros.nodes import params
 
 
@@ -67,6 +68,25 @@ def test_launcher_resolves_defaults_file_and_command_line(tmp_path):
     assert config.initial == [math.radians(-1.0)] + [0.0] * 5
     assert 'gain' not in overrides  # the file's own value reaches the nodes through the file
     assert ros_value([math.radians(-1.0), 0.0]) == '[-0.017453292519943295,0.0]'
+
+
+def test_params_file_sections_apply_as_rcl_matches_them(tmp_path):
+    assert section_matches('/**', '/mdc/physics') and section_matches('**', '/mdc/physics')
+    assert section_matches('/**/physics', '/mdc/physics')
+    assert section_matches('/*/monitor', '/mdc/monitor')
+    assert not section_matches('/other/physics', '/mdc/physics')
+    assert not section_matches('/mdc/module_2', '/mdc/physics')
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    gain: 2.0\n    dt: 0.02\n'
+                    '/**/physics:\n  ros__parameters:\n    substeps: 8\n'
+                    '/mdc/monitor:\n  ros__parameters:\n    motion_tol: 0.01\n'
+                    '/mdc/module_2:\n  ros__parameters:\n    gain: 9.0\n'
+                    '/elsewhere/physics:\n  ros__parameters:\n    substeps: 1\n')
+    assert read_params_file(path) == {'gain': 2.0, 'dt': 0.02, 'substeps': 8,
+                                      'motion_tol': 0.01}
+    path.write_text('/**:\n  gain: 2.0\n')  # no ros__parameters
+    with pytest.raises(params.ConfigError, match='not a valid ROS parameter file'):
+        read_params_file(path)
 
 
 def run(command, domain, timeout=60):

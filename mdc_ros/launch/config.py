@@ -8,6 +8,7 @@ line are passed as ``-p`` overrides, so per-node sections of the file keep their
 
 import argparse
 import math
+import re
 from pathlib import Path
 
 import yaml
@@ -53,6 +54,9 @@ def parse_args(argv=None):
     parser.add_argument('--params-file', type=Path, help='ROS parameter file (config/mdc.yaml)')
     parser.add_argument('--record', type=Path, help='write t, theta, effector, eigs to a CSV')
     parser.add_argument('--plot', type=Path, help='write a PNG of the run')
+    parser.add_argument('--bag', type=Path, metavar='DIR',
+                        help='record the run as a rosbag2 directory (MCAP storage); DIR must '
+                        'not exist or be empty (docs/recording.md)')
     parser.add_argument('--log-dir', type=Path, help="children's logs (default a temp dir)")
     parser.add_argument('--quiet', action='store_true', help='no status line')
     parser.add_argument('--kill-module', type=int, action='append', default=[], metavar='K',
@@ -74,22 +78,41 @@ def parse_args(argv=None):
 
 
 # configuration ------------------------------------------------------------------------------
+NODES_READ = ('/mdc/physics', '/mdc/monitor')
+"""Whose sections of a params file the launcher's own configuration takes (the modules get the
+file too, and rcl gives each its sections)."""
+
+
+def section_matches(key, node):
+    """Whether params-file section ``key`` applies to the node ``node`` (a fully qualified
+    name), as rcl matches them: ``**`` stands for any number of name tokens, ``*`` for one."""
+    tokens = key.strip('/').split('/')
+    pattern = ''.join('(/[^/]+)*' if t == '**' else '/[^/]+' if t == '*' else '/' + re.escape(t)
+                      for t in tokens)
+    return re.fullmatch(pattern, node) is not None
+
+
 def read_params_file(path):
-    """Shared (``/**``) and physics/monitor values of a ROS parameter file, ``{name: value}``."""
+    """The values of a ROS parameter file that apply to the physics and the monitor (its
+    ``/**`` section and theirs, as rcl matches sections), ``{name: value}``; read with rclpy's
+    own ``parameter_dict_from_yaml_file``."""
+    from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
+
     try:
-        document = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as error:
+        keys = list(yaml.safe_load(Path(path).read_text()) or {})
+    except (OSError, yaml.YAMLError, TypeError) as error:
         raise params.ConfigError(f'cannot read params file {path}: {error}') from None
-    if not isinstance(document, dict):
-        raise params.ConfigError(f'params file {path} is not a mapping of node sections')
     values = {}
-    for section in ('/**', '**', '/mdc/physics', '/**/physics', '/mdc/monitor', '/**/monitor'):
-        entry = document.get(section) or {}
-        found = entry.get('ros__parameters') if isinstance(entry, dict) else None
-        if entry and not isinstance(found, dict):
-            raise params.ConfigError(f"params file {path}: section '{section}' has no "
-                                     'ros__parameters mapping')
-        values.update({k: v for k, v in (found or {}).items() if k in params.TABLE})
+    for node in NODES_READ:
+        sections = [k for k in keys if isinstance(k, str) and section_matches(k, node)]
+        if not sections:
+            continue
+        try:
+            found = parameter_dict_from_yaml_file(str(path), target_nodes=sections)
+        except (RuntimeError, AttributeError, TypeError) as error:  # not a ROS params file
+            raise params.ConfigError(f'params file {path}: {error}') from None
+        values.update({name: parameter_value_to_python(msg.value)
+                       for name, msg in found.items() if name in params.TABLE})
     return values
 
 
@@ -148,3 +171,7 @@ def check_args(args, config):
         raise params.ConfigError(f'--respawn-delay must be >= 0 s, got {args.respawn_delay}')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise params.ConfigError(f'--domain-id must be in 0..232, got {args.domain_id}')
+    if args.bag is not None:
+        from ..nodes.recorder import check_output  # rosbags is loaded only for a recording
+
+        check_output(args.bag)
