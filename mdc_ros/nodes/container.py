@@ -17,8 +17,10 @@ The executor is chosen with ``--executor`` (see ``executors``).
 """
 
 import argparse
+import sys
 
 from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
 from std_msgs.msg import UInt32
 
 from .executors import EXECUTORS, run_nodes
@@ -68,7 +70,9 @@ def main(args=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('indices', type=int, nargs='+', help='host these modules, 1-based')
     parser.add_argument('--executor', choices=EXECUTORS, default='events')
-    options, ros_args = parser.parse_known_args(args)
+    args = sys.argv[1:] if args is None else list(args)
+    options = parser.parse_args(remove_ros_args(['container', *args])[1:])
+    ros_args = args  # rcl takes what follows --ros-args
     indices = options.indices
     if len(set(indices)) != len(indices) or min(indices) < 1:
         parser.error(f'module indices must be distinct and >= 1, got {indices}')

@@ -16,6 +16,7 @@ import time
 
 import rclpy
 from geometry_msgs.msg import Point, PointStamped
+from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Header
 
 from . import qos
@@ -30,7 +31,8 @@ def parse_args(argv=None):
     parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID')
     parser.add_argument('--timeout', type=float, default=10.0,
                         help='wait this long for the keeper, and for its answer, s (default 10)')
-    return parser.parse_known_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return parser.parse_args(remove_ros_args(['mdc-goal', *argv])[1:]), argv
 
 
 def keeper_matched(node, publisher):
@@ -41,14 +43,14 @@ def keeper_matched(node, publisher):
 
 
 def main(argv=None):
-    args, ros_args = parse_args(argv)
+    args, argv = parse_args(argv)
     if not (math.isfinite(args.x) and math.isfinite(args.y)):
         print(f'mdc-goal: the goal must be finite, got ({args.x}, {args.y})', file=sys.stderr)
         return EXIT_BAD_GOAL
     if args.domain_id is not None:
         os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    rclpy.init(args=ros_args)
+    rclpy.init(args=['mdc-goal', *argv])  # rcl takes what follows --ros-args
     node = rclpy.create_node('_mdc_goal')  # hidden (leading _), like the ros2 CLI's nodes
     current = []
     try:
