@@ -53,6 +53,29 @@ def test_targets_of_an_empty_run_are_not_measured():
 
 @pytest.mark.ros
 @pytest.mark.timeout(150)
+def test_a_plan_is_cut_to_the_systems_and_n_asked_for():
+    full = cli.PLANS['full']
+    both = cli.select(full, ['process', 'process-global'], [12, 24], window=4.0)
+    assert both['realtime'] == [('process', 12), ('process-global', 12), ('process', 24),
+                                ('process-global', 24)]
+    assert both['settings'].window == 4.0 and both['core'] == [] and both['extend'] == {}
+    only = cli.select(full, modules=[48])
+    assert only['realtime'] and {n for _, n in only['realtime']} == {48}
+    assert {s for s, _ in cli.select(full, ['threads'])['realtime']} == {'threads'}
+    assert cli.select(full, window=3.0)['realtime'] == full['realtime']  # only the window
+    for bad, match in (((['warp-drive'], None), 'unknown system'), ((None, [0]), 'positive'),
+                       ((['threads'], [7]), None), ((None, [7]), 'nothing to run')):
+        if match is None:  # a pair never planned is still run when both are given
+            assert cli.select(full, *bad)['realtime'] == [('threads', 7)]
+            continue
+        with pytest.raises(ValueError, match=match):
+            cli.select(full, *bad)
+    result = subprocess.run([sys.executable, '-m', 'mdc_ros.bench.cli', '--systems', 'nope'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'unknown system(s) nope' in result.stderr
+    assert 'pybullet' not in result.stdout + result.stderr  # no engine banner for a usage error
+
+
 def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
     results = cli.run(TINY, tmp_path)
     document = json.loads((tmp_path / 'bench.json').read_text())

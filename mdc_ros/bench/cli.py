@@ -2,6 +2,8 @@
 
     mdc-bench --quick            # under two minutes: a few n of each part
     mdc-bench --out bench-out    # the full run; also writes docs/benchmarks.md
+    mdc-bench --systems process,process-global --modules 12,24 --window 4
+                                 # those systems at those n only (docs untouched)
 
 Writes OUT/bench.json (every figure, the machine, what else ran), OUT/bench.md (tables with
 ratios to the baseline) and OUT/bench.png; progress goes to stderr. Timing targets are checked
@@ -20,10 +22,11 @@ from importlib import metadata
 from pathlib import Path
 
 import psutil
+from tqdm import tqdm
 
 from . import core_bench, report
 from .harness import memory_floor
-from .scenarios import Settings, measure
+from .scenarios import SYSTEMS, Settings, measure
 
 PROCESS_TRIO = ('baseline', 'modules-process', 'process')
 THREADS_TRIO = ('baseline-threads', 'modules-threads', 'threads')
@@ -79,8 +82,40 @@ PLANS = {
 DOCS = Path(__file__).resolve().parents[2] / 'docs'
 
 
-def progress(text):
-    print(f'[mdc-bench {time.strftime("%H:%M:%S")}] {text}', file=sys.stderr, flush=True)
+def progress(text, bar=None):
+    line = f'[mdc-bench {time.strftime("%H:%M:%S")}] {text}'
+    if bar is not None:
+        bar.write(line, file=sys.stderr)  # above the bar, which stays at the bottom
+    else:
+        print(line, file=sys.stderr, flush=True)
+
+
+def select(plan, systems=None, modules=None, window=None):
+    """``plan`` cut down to ``systems`` and/or ``modules`` (each a list, or None: all) and with
+    a measuring ``window`` of that many s. With ``systems`` and ``modules`` both given it is
+    every system at every n, in that order; a cut plan runs no core or engine part."""
+    unknown = sorted(set(systems or ()) - set(SYSTEMS))
+    if unknown:
+        raise ValueError(f"unknown system(s) {', '.join(unknown)}; known: "
+                         + ', '.join(SYSTEMS))
+    if modules is not None and any(n < 1 for n in modules):
+        raise ValueError(f'--modules must be positive, got {modules}')
+    if window is not None and not window > 0.0:
+        raise ValueError(f'--window must be > 0 s, got {window}')
+    cut = dict(plan)
+    if systems is not None and modules is not None:
+        cut['realtime'] = [(s, n) for n in modules for s in systems]
+    elif systems is not None or modules is not None:
+        cut['realtime'] = [(s, n) for s, n in plan['realtime']
+                           if (systems is None or s in systems)
+                           and (modules is None or n in modules)]
+    if systems is not None or modules is not None:
+        cut.update(extend={}, core=[], engine=[])
+    if window is not None:
+        cut['settings'] = replace(plan['settings'], window=window)
+    if not cut['realtime'] and not cut['core']:
+        raise ValueError('the selection leaves nothing to run')
+    return cut
 
 
 def machine():
@@ -152,20 +187,29 @@ def run(plan, out, settings=None, docs=None):
         'core': [],
     }
     queue = list(plan['realtime'])
+    bar = tqdm(total=len(queue) + len(plan['core']), desc='mdc-bench', unit='part',
+               file=sys.stderr, disable=None)  # no bar when stderr is no terminal
     while queue:
         system, n = queue.pop(0)
-        progress(f'{system} n={n} ...')
+        bar.set_postfix_str(f'{system} n={n}')
+        progress(f'{system} n={n} ...', bar)
         record = measure(system, n, settings)
         results['scenarios'].append(record)
-        progress(log_line(record))
+        progress(log_line(record), bar)
+        bar.update()
         if (report.figure(record, 'rate') or 0.0) >= HOLD_HZ:
-            queue[:0] = plan.get('extend', {}).get((system, n), [])
+            more = plan.get('extend', {}).get((system, n), [])
+            queue[:0] = more
+            bar.total += len(more)
     for n in plan['core']:
+        bar.set_postfix_str(f'core n={n}')
         record = core_bench.measure(n, plan['core_seconds'])
         results['core'].append(record)
         f = record['per_s']
         progress(f"core n={n}: {f['single']:,.0f}/s single, {f['vectorised']:,.0f}/s "
-                 'vectorised')
+                 'vectorised', bar)
+        bar.update()
+    bar.close()
     results['engine'] = [core_bench.engine_step(n) for n in plan.get('engine', [])]
     progress('physics engine step: ' + ', '.join(
         f"n={e['n']} {e['step_ms']:.2f} ms" for e in results['engine']))
@@ -186,6 +230,17 @@ def run(plan, out, settings=None, docs=None):
     return results
 
 
+def names(text):
+    return [t.strip() for t in text.split(',') if t.strip()]
+
+
+def numbers(text):
+    try:
+        return [int(t) for t in names(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'a comma-separated list of n, got {text!r}') from None
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog='mdc-bench', description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='a short run (under two minutes)')
@@ -193,9 +248,19 @@ def main(argv=None):
     parser.add_argument('--docs', type=Path, default=DOCS,
                         help='full run: write DOCS/benchmarks.md and DOCS/figures/bench.png')
     parser.add_argument('--no-docs', action='store_true', help='full run: do not touch docs')
+    parser.add_argument('--systems', type=names, metavar='A,B',
+                        help='only these systems (' + ', '.join(SYSTEMS) + ')')
+    parser.add_argument('--modules', type=numbers, metavar='N,M',
+                        help='only these n (with --systems: each system at each n)')
+    parser.add_argument('--window', type=float, metavar='S', help='measuring window, s')
     args = parser.parse_args(argv)
-    plan = PLANS['quick' if args.quick else 'full']
-    docs = None if args.quick or args.no_docs else args.docs
+    try:
+        plan = select(PLANS['quick' if args.quick else 'full'], args.systems, args.modules,
+                      args.window)
+    except ValueError as error:
+        parser.error(str(error))
+    cut = args.systems is not None or args.modules is not None
+    docs = None if args.quick or args.no_docs or cut else args.docs
     results = run(plan, args.out, docs=docs)
     for row in results['targets']:
         state = {True: 'holds', False: 'MISSED', None: 'not measured'}[row['holds']]
