@@ -8,7 +8,6 @@ and the report read results without parsing files.
 import csv
 import json
 import sys
-import time
 from pathlib import Path
 
 import matplotlib
@@ -17,6 +16,7 @@ matplotlib.use('Agg')
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
 
 LINKS = (100.0, 100.0)
 """The paper's two-module arm: two 100 mm modules."""
@@ -41,24 +41,27 @@ plt.rcParams.update(
 
 
 class Progress:
-    """A one-line progress report on stderr: ``label: done/total (elapsed s)``."""
+    """A tqdm progress bar on stderr, ``label: done/total``, with a note after it."""
 
     def __init__(self, label, total, stream=None):
-        self.label, self.total = label, int(total)
-        self.stream = sys.stderr if stream is None else stream
-        self.start = time.perf_counter()
-        self.done = 0
+        self.bar = tqdm(total=int(total), desc=label, unit='part', leave=True, mininterval=0.5,
+                        file=sys.stderr if stream is None else stream)
+
+    @property
+    def total(self):
+        return self.bar.total
+
+    @property
+    def done(self):
+        return self.bar.n
 
     def step(self, count=1, note=''):
-        """Advance by ``count`` and rewrite the line."""
-        self.done += count
-        elapsed = time.perf_counter() - self.start
-        self.stream.write(
-            f'\r{self.label}: {self.done}/{self.total} ({elapsed:.1f} s) {note}'.ljust(79)
-        )
-        if self.done >= self.total:
-            self.stream.write('\n')
-        self.stream.flush()
+        """Advance by ``count``, show ``note``; the bar closes when it is full."""
+        if note:
+            self.bar.set_postfix_str(note, refresh=False)
+        self.bar.update(count)
+        if self.bar.n >= self.bar.total:
+            self.bar.close()
 
 
 def to_plain(value):

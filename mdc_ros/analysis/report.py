@@ -6,10 +6,12 @@ decided by the thresholds below.
 """
 
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from . import compare, eigen_structure, equilibria, profile, solution_curve, trajectories
 from .common import write_json
@@ -513,7 +515,10 @@ def run(out, quick=False, results=None):
     timing = {'load_average_at_start': os.getloadavg()[0]}
     if results is None:
         results = {}
-        for name, function in SUBCOMMANDS.items():
+        bar = tqdm(SUBCOMMANDS.items(), desc='mdc-analysis report', unit='part',
+                   file=sys.stderr, disable=None)  # no bar when stderr is no terminal
+        for name, function in bar:
+            bar.set_postfix_str(name)
             wall, cpu = time.perf_counter(), time.process_time()
             results[name] = function(figures, quick=quick)
             timing[name] = {'wall_s': time.perf_counter() - wall,
