@@ -19,12 +19,13 @@ from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import ROOT, Launch, Probe, alive, free_domain_id, ros_env, wait_until
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from mdc_ros.core import Chain, modes, simulate
 from mdc_ros.launch.supervisor import shm_mappings
 from mdc_ros.nodes.monitor import eigs_from_message
+from mdc_ros.urdf import chain_urdf
 
 pytestmark = pytest.mark.ros
 
@@ -171,6 +172,22 @@ def test_markers_show_links_joints_and_goal(system):
     assert links.header.frame_id == 'base_link'
     assert len(links.points) == N + 1 and len(joints.points) == N
     assert (goal.pose.position.x, goal.pose.position.y) == tuple(GOAL)
+
+
+def test_the_robot_description_is_the_urdf_the_physics_loaded(system, tmp_path):
+    # what robot_state_publisher and RViz read: latched, so a late reader gets it too; the
+    # PyBullet body was loaded from the same text (sim.world), and a parser other than ours
+    # reads the chain from it
+    import yourdfpy
+
+    probe, _ = system
+    key = probe.subscribe(String, '/robot_description', LATCHED)
+    [msg] = wait_until(lambda: probe.received(key)[-1:], 10, '/robot_description')
+    assert msg.data == chain_urdf([100.0] * N, 0.1, 0.001, 10.0, 10.0)
+    path = tmp_path / 'chain.urdf'
+    path.write_text(msg.data)
+    robot = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
+    assert list(robot.actuated_joint_names) == [f'joint_{i}' for i in range(1, N + 1)]
 
 
 def test_mdc_goal_moves_the_goal_and_a_late_joiner_gets_it(system, tmp_path):

@@ -6,7 +6,9 @@ and velocity; for observers, and for the modules in the ``global`` topology), in
 ``neighbour`` topology each joint's own state on ``/mdc/module_<i>/joint_state`` (the encoder
 of that joint alone, braked joints included: a neighbour routing around a dead module reads
 its held angle there), ``/mdc/effector`` (from the engine's link frames), ``/mdc/markers``,
-the braked joints on ``/mdc/braked`` and, in lockstep, ``/clock``. It also keeps the goal: it
+the braked joints on ``/mdc/braked``, in lockstep ``/clock``, and the chain's URDF on
+``/robot_description`` (latched; the PyBullet body is loaded from the same text, see
+``mdc_ros.urdf``), for robot_state_publisher and RViz. It also keeps the goal: it
 reads goals from ``/mdc/goal`` (PointStamped) and ``/goal_pose`` (PoseStamped, RViz's "2D Goal
 Pose"), both with the standard tools' default QoS (reliable, volatile), refuses a bad one by
 name, and publishes the ``goal`` parameter and every goal it accepted on ``/mdc/current_goal``
@@ -64,11 +66,12 @@ from geometry_msgs.msg import Point, PointStamped, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Header
+from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..protocol import Advance, Brake, Lockstep, Publish, Realtime, Refused, Release, Stalled
 from ..sim import ChainWorld
+from ..urdf import chain_urdf
 from . import params, qos
 from .common import command_of, goal_of, stamp_key, stamp_seconds, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
@@ -126,7 +129,7 @@ class PhysicsNode(Node):
             self.world = ChainWorld(
                 c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
                 substeps=c.substeps, max_force=c.max_joint_force, gravity=c.gravity,
-                initial=c.initial,
+                initial=c.initial, max_speed=c.max_joint_speed,
             )
         except ValueError as error:  # e.g. more links than the engine builds
             raise params.ConfigError(f'n_modules: {error}') from None
@@ -151,6 +154,9 @@ class PhysicsNode(Node):
         self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
         self.goal_pub = self.create_publisher(PointStamped, qos.CURRENT_GOAL_TOPIC, qos.GOAL)
         self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
+        self.description_pub = self.create_publisher(String, qos.DESCRIPTION_TOPIC,
+                                                     qos.DESCRIPTION)
+        self.description_pub.publish(String(data=self.world.urdf))  # latched; again on change
         self.lockstep = c.mode == 'lockstep'
         now = time.monotonic()
         if self.lockstep:
@@ -234,6 +240,9 @@ class PhysicsNode(Node):
         """``ros2 param set``: max_joint_speed is read at each command; the watchdog's timeouts,
         the realtime period and the marker rate are set where they were derived."""
         c = self.config
+        if 'max_joint_speed' in changed:  # the URDF's velocity limit says it too
+            self.description_pub.publish(String(data=chain_urdf(
+                c.lengths, c.link_mass, c.length_scale, c.max_joint_speed, c.max_joint_force)))
         if 'command_timeout' in changed:
             self.protocol.timeout = c.command_timeout
         if 'join_timeout' in changed:

@@ -21,6 +21,9 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
   depth 1 (``LATCHED``), so a module that starts reading one (a restart, or routing around a dead
   neighbour) gets its last value at once. One value per state is outstanding per topic.
 - diagnostics (``/diagnostics``): reliable, keep last 10, as diagnostic_aggregator reads it.
+- ``/robot_description`` (std_msgs/String, the chain's URDF, ``mdc_ros.urdf``): reliable +
+  transient local, depth 1 (``DESCRIPTION``), published once at the physics' start, as
+  robot_state_publisher publishes it, so RViz and any late joiner get it.
 - ``/clock``: reliable, depth 1 (matches rclpy's best-effort time-source subscription too).
 - realtime readers of states (modules, monitor) and commands (physics): reliable, keep last 1
   (``LATEST``, via ``state_reader``). Only the newest sample counts there, so a reader that falls
@@ -80,6 +83,8 @@ JOINT_STATE = LATCHED
 RELAY = LATCHED
 DIAGNOSTICS = ANALYSIS
 DIAGNOSTICS_TOPIC = '/diagnostics'
+DESCRIPTION = LATCHED
+DESCRIPTION_TOPIC = '/robot_description'
 
 
 def state_reader(mode, observer=False):

@@ -20,20 +20,88 @@ Two ways to move the joints:
 A braked joint (``brake``) is held by its motor at zero speed with ``max_force`` in both modes.
 
 Size. PyBullet 3.2.7 handles at most ``MAX_LINKS`` = 121 revolute links in one body, silently:
-``createMultiBody`` drops every link past 127, and the joints past 121 are neither reset nor
-read (with 122 links, ``resetJointState`` leaves the 122nd at 0 and ``getJointState`` says 0:
-128 state values, 7 of them the base's pose). A longer chain is refused here with a ValueError
-instead of running with dead joints.
+the joints past 121 are neither reset nor read (with 122 links, ``resetJointState`` leaves the
+122nd at 0 and ``getJointState`` says 0: 128 state values, 7 of them the base's pose), and from
+128 links on ``getJointState`` fails. ``loadURDF`` and ``createMultiBody`` (which built this body
+before) share the limit. A longer chain is refused here with a ValueError instead of running with
+dead joints.
+
+The body. It is loaded from ``mdc_ros.urdf.chain_urdf`` (``self.urdf``, the text the physics node
+also publishes on ``/robot_description``) with ``URDF_USE_INERTIA_FROM_FILE`` and
+``URDF_MERGE_FIXED_LINKS``: the massless ``link_<i>_tip`` frames are merged into their links, so
+the body has the n joints ``joint_1`` .. ``joint_n`` in that order and nothing else (unmerged,
+each tip would be a link of its own and take half of the 121). The URDF states the body that
+``createMultiBody`` built before (continuous joints about -z, each link's mass at its joint with
+its box's inertia), and the engine moves it exactly as before: the same angles and the same gap
+to eq. 1, bit for bit.
+
+Output. PyBullet prints from C: its build time on stderr when imported, ``argv[0]=`` on stdout
+when it connects, and a line per link when it loads a URDF. Those are held back (``_quiet``),
+and shown on stderr only if the call fails, as its explanation. The GUI's own messages stay.
 """
 
+import contextlib
+import ctypes
+import os
+import sys
+import tempfile
+from pathlib import Path
+
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from ..core import Chain
+from ..urdf import chain_urdf, joint_names
+
+
+def _flush_c_stdio():
+    try:
+        ctypes.CDLL(None).fflush(None)  # what C code buffered, before its fd is switched
+    except (AttributeError, OSError, TypeError):
+        pass  # no C library to ask (not Linux or macOS): nothing of ours is buffered there
+
+
+@contextlib.contextmanager
+def _quiet(fd):
+    """Hold back what is written on file descriptor ``fd`` (1 stdout, 2 stderr), C code
+    included, during the block; if the block raises, write it on stderr after all.
+
+    It switches the descriptor itself, for the whole process: use it only around short calls
+    made before other threads write (connecting and loading the world)."""
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()
+    _flush_c_stdio()
+    try:
+        saved = os.dup(fd)
+    except OSError:  # the descriptor is closed: nothing to hide
+        yield
+        return
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), fd)
+        failed = False
+        try:
+            yield
+        except BaseException:
+            failed = True
+            raise
+        finally:
+            _flush_c_stdio()
+            os.dup2(saved, fd)
+            os.close(saved)
+            if failed and sys.stderr is not None:
+                held.seek(0)
+                sys.stderr.write(held.read().decode(errors='replace'))
+                sys.stderr.flush()
+
+
+with _quiet(2):  # its build time, on stderr
+    import pybullet
+    from pybullet_utils.bullet_client import BulletClient
 
 MAX_LINKS = 121
 """The most links one PyBullet 3.2.7 multibody moves correctly (see Size above)."""
+URDF_FLAGS = pybullet.URDF_USE_INERTIA_FROM_FILE | pybullet.URDF_MERGE_FIXED_LINKS
+"""How the body is loaded (see The body above)."""
 
 
 class ChainWorld:
@@ -53,10 +121,18 @@ class ChainWorld:
         Engine steps per ``step_*`` call.
     max_force : float
         Motor torque limit, N m (also the brake torque).
+    max_speed : float
+        The joints' velocity limit in the URDF, rad/s (the engine does not clamp by it: the
+        caller clamps its commands).
     gravity : float
         Gravity along -z (the joint axes), m/s^2.
     initial : array_like, shape (n,), optional
         Initial angles, rad.
+
+    Attributes
+    ----------
+    urdf : str
+        The URDF the body was loaded from (``mdc_ros.urdf.chain_urdf``), lengths in metres.
 
     Examples
     --------
@@ -75,6 +151,7 @@ class ChainWorld:
         gui=False,
         substeps=1,
         max_force=10.0,
+        max_speed=10.0,
         gravity=9.81,
         initial=None,
     ):
@@ -83,19 +160,24 @@ class ChainWorld:
         if n > MAX_LINKS:
             raise ValueError(f'the PyBullet chain holds at most {MAX_LINKS} links (pybullet '
                              f'3.2.7 reads and resets no joint past that), got {n}')
-        masses = np.broadcast_to(np.asarray(masses, dtype=float), (n,))
-        if not np.all(np.isfinite(masses)) or np.any(masses <= 0.0):
-            raise ValueError(f'link masses must be finite and > 0 kg, got {masses.tolist()}')
-        if not np.isfinite(length_scale) or length_scale <= 0.0:
-            raise ValueError(f'length_scale must be > 0 m per unit, got {length_scale!r}')
         if int(substeps) < 1:
             raise ValueError(f'substeps must be >= 1, got {substeps!r}')
+        self.urdf = chain_urdf(self.chain.lengths, masses, length_scale, max_speed, max_force)
         self.length_scale = float(length_scale)
         self.substeps = int(substeps)
         self.max_force = float(max_force)
-        self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
-        self.client.setGravity(0.0, 0.0, -float(gravity))
-        self.body = self._build(masses)
+        self.client = None
+        if gui:
+            self.client = BulletClient(connection_mode=pybullet.GUI)
+        else:
+            with _quiet(1):  # argv[0]=
+                self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        try:
+            self.client.setGravity(0.0, 0.0, -float(gravity))
+            self.body = self._load()
+        except BaseException:
+            self.close()
+            raise
         self.braked = np.zeros(n, dtype=bool)
         self.theta = np.zeros(n)
         self.reset(np.zeros(n) if initial is None else initial)
@@ -104,43 +186,18 @@ class ChainWorld:
     def n(self):
         return self.chain.n
 
-    def _build(self, masses):
+    def _load(self):
         c = self.client
-        metres = self.chain.lengths * self.length_scale
-        width = 0.08 * float(metres.min())
-        shapes, visuals = [], []
-        for i, length in enumerate(metres):
-            half = [width, length / 2.0, width]
-            centre = [0.0, length / 2.0, 0.0]
-            shapes.append(
-                c.createCollisionShape(
-                    pybullet.GEOM_BOX, halfExtents=half, collisionFramePosition=centre
-                )
-            )
-            colour = [0.2, 0.4 + 0.5 * (i % 2), 0.8, 1.0]
-            visuals.append(
-                c.createVisualShape(
-                    pybullet.GEOM_BOX, halfExtents=half, visualFramePosition=centre,
-                    rgbaColor=colour,
-                )
-            )
-        n = self.chain.n
-        body = c.createMultiBody(
-            baseMass=0.0,
-            basePosition=[0.0, 0.0, 0.0],
-            linkMasses=masses.tolist(),
-            linkCollisionShapeIndices=shapes,
-            linkVisualShapeIndices=visuals,
-            # joint i sits at the tip of link i-1 (the base for joint 1)
-            linkPositions=[[0.0, 0.0, 0.0]] + [[0.0, float(m), 0.0] for m in metres[:-1]],
-            linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
-            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * n,
-            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
-            linkParentIndices=list(range(n)),
-            linkJointTypes=[pybullet.JOINT_REVOLUTE] * n,
-            linkJointAxis=[[0.0, 0.0, -1.0]] * n,  # clockwise seen from +z is positive
-        )
-        for j in range(n):
+        with tempfile.TemporaryDirectory(prefix='mdc_chain_') as folder:
+            path = Path(folder) / 'chain.urdf'  # loadURDF reads files only
+            path.write_text(self.urdf)
+            with _quiet(1):  # a line per link
+                body = c.loadURDF(str(path), useFixedBase=True, flags=URDF_FLAGS)
+        loaded = [c.getJointInfo(body, j)[1].decode() for j in range(c.getNumJoints(body))]
+        if loaded != joint_names(self.n):  # joint j is joint_{j+1} from here on
+            raise RuntimeError(f'PyBullet loaded the joints {loaded}, expected '
+                               f'{joint_names(self.n)}')
+        for j in range(self.n):
             c.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
         return body
 
