@@ -2,9 +2,15 @@
 
 Topic names are relative to the node's namespace (``/mdc`` as launched) unless absolute.
 
-- state (``/joint_states``): reliable, keep last 10. Lockstep must not lose a step, and a
-  best-effort subscriber (RViz, a sensor-data reader) still matches a reliable publisher.
-- commands: reliable, keep last 10. A command is a one-joint sensor_msgs/JointState (the
+- state (``/joint_states``): reliable, keep last ``HISTORY`` (1000). Lockstep must not lose a
+  step, and a best-effort subscriber (RViz, a sensor-data reader) still matches a reliable
+  publisher. The deep writer history is for the readers outside the loop (the monitor, the
+  launcher's record, the bag recorder): one descheduled for a while on a loaded machine
+  overflows its UDP receive buffer, and a reliable writer can resend only what it still keeps;
+  keeping the last 10 lost a few states, commands and analyses in about one bag of ten (at 400
+  states/s that is 25 ms of slack; 1000 is 2.5 s). A reader that wants only the newest
+  (``LATEST``) still gets only the newest.
+- commands: reliable, keep last ``HISTORY``. A command is a one-joint sensor_msgs/JointState (the
   module's joint name, ``velocity`` = the command in rad/s) stamped with the state it answers:
   one message is the answer and the proof of life (no separate heartbeat).
 - goal, in: ``/mdc/goal`` (geometry_msgs/PointStamped) and ``/goal_pose`` (PoseStamped, RViz's
@@ -14,7 +20,7 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
 - goal, current: the keeper republishes each goal it accepted on ``/mdc/current_goal``,
   reliable + transient local, depth 1 (``GOAL``), so a late joiner (a module restarted, the
   monitor, the launcher) gets the current goal at once. A person never has to type that QoS.
-- analysis (eigs, stability, effector, markers): reliable, keep last 10.
+- analysis (eigs, stability, effector, markers): reliable, keep last ``HISTORY``.
 - braked joints: reliable + transient local, depth 1 (a state, published on change).
 - neighbour topology: each joint's own state (``module_<i>/joint_state``) and each module's two
   relays (``module_<i>/relay/goal``, ``module_<i>/relay/effector``): reliable + transient local,
@@ -36,11 +42,12 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+HISTORY = 1000
 STATE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+    history=HistoryPolicy.KEEP_LAST, depth=HISTORY, reliability=ReliabilityPolicy.RELIABLE
 )
 COMMAND = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+    history=HistoryPolicy.KEEP_LAST, depth=HISTORY, reliability=ReliabilityPolicy.RELIABLE
 )
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -54,7 +61,7 @@ GOAL_IN = QoSProfile(
 )
 BRAKED = LATCHED
 ANALYSIS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+    history=HistoryPolicy.KEEP_LAST, depth=HISTORY, reliability=ReliabilityPolicy.RELIABLE
 )
 LATEST = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
@@ -81,7 +88,9 @@ BRAKED_TOPIC = 'braked'
 BASE_FRAME = 'base_link'
 JOINT_STATE = LATCHED
 RELAY = LATCHED
-DIAGNOSTICS = ANALYSIS
+DIAGNOSTICS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
 DIAGNOSTICS_TOPIC = '/diagnostics'
 DESCRIPTION = LATCHED
 DESCRIPTION_TOPIC = '/robot_description'
