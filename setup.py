@@ -26,6 +26,7 @@ setup(
             'module_node = mdc_ros.nodes.module:main',
             'physics_node = mdc_ros.nodes.physics:main',
             'monitor_node = mdc_ros.nodes.monitor:main',
+            'recorder_node = mdc_ros.nodes.recorder:main',
             # user commands
             'mdc-launch = mdc_ros.launch:main',
             'mdc-goal = mdc_ros.nodes.goal:main',
@@ -33,6 +34,8 @@ setup(
             'mdc-analysis = mdc_ros.analysis.cli:main',
             'mdc-bench = mdc_ros.bench:main',
             'mdc-sim = mdc_ros.core.cli:main',
+            'mdc-urdf = mdc_ros.urdf:main',
+            'mdc-plot = mdc_ros.launch.bag:main',
         ],
     },
 )

@@ -23,6 +23,7 @@ def test_config_file_holds_the_table_defaults():
         values.update(document[section]['ros__parameters'])
     expected = params.defaults()
     del expected['index']  # one per module node, given by the launcher (-p index:=i)
+    del expected['bag']  # the recorder's output directory, one per run (mdc-launch --bag)
     assert values == expected
     # /** holds what more than one node reads: the shared table, and what the modules share with
     # the physics (topology, join_timeout)
@@ -68,6 +69,7 @@ def test_launcher_resolves_defaults_file_and_command_line(tmp_path):
     assert config.initial == [math.radians(-1.0)] + [0.0] * 5
     assert 'gain' not in overrides  # the file's own value reaches the nodes through the file
     assert ros_value([math.radians(-1.0), 0.0]) == '[-0.017453292519943295,0.0]'
+    assert ros_value("/tmp/a: b#c'd") == "'/tmp/a: b#c''d'"  # a YAML string, whatever it holds
 
 
 def test_params_file_sections_apply_as_rcl_matches_them(tmp_path):

@@ -146,11 +146,15 @@ def resolve(args):
 
 
 def ros_value(value):
-    """A parameter value as ``-p name:=value`` text (floats exact, via repr)."""
+    """A parameter value as ``-p name:=value`` text (floats exact, via repr; strings single
+    quoted, as YAML, so that a path with ``: `` or ``#`` in it, or one like ``true``, stays a
+    string)."""
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, list):
         return '[' + ','.join(ros_value(v) for v in value) + ']'
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
     return repr(value) if isinstance(value, float) else str(value)
 
 

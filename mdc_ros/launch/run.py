@@ -77,8 +77,15 @@ class Launcher:
             ros_args += ['--params-file', str(self.args.params_file.resolve())]
         for name, value in self.overrides.items():
             ros_args += ['-p', f'{name}:={ros_value(value)}']
-        wait_for = ','.join(filter(None, ['monitor', 'launcher', self.args.wait_for]))
+        # lockstep: state 0 goes out once these nodes read /joint_states (the recorder's bag
+        # then holds the run from state 0)
+        recorder = 'recorder' if self.args.bag is not None else ''
+        wait_for = ','.join(filter(None, ['monitor', 'launcher', recorder, self.args.wait_for]))
         physics_args = [*ros_args, '-p', f'wait_for:={wait_for}']
+        if recorder:
+            bag = ros_value(str(self.args.bag.resolve()))
+            self.children.append(Child(recorder, recorder, [*ros_args, '-p', f'bag:={bag}'],
+                                       self.log_dir, env))
         self.children.append(Child('physics', 'physics', physics_args, self.log_dir, env))
         self.children.append(Child('monitor', 'monitor', ros_args, self.log_dir, env))
         indices = range(1, self.config.n_modules + 1)
@@ -115,6 +122,10 @@ class Launcher:
 
     def note_exit(self, child, code, observer):
         """Record and report a child that ended during the run; queue its restart."""
+        if child.module == 'recorder':  # outside the loop: no fault, and its directory is taken
+            print(f'mdc-launch: recorder (pid {child.pid}) {child.cause(code)}; the run goes on '
+                  f'unrecorded (see {child.log_path})', file=sys.stderr, flush=True)
+            return
         t = self.run_time(observer)
         cause = child.cause(code) + (' (scripted)' if child.scripted_kill else '')
         child.exit = dict(name=child.name, pid=child.pid, code=code, cause=cause, t=t,
@@ -244,13 +255,20 @@ class Launcher:
             removed = self.shm.clean()
             if removed:
                 lines.append(f'  removed {removed} stale shared-memory file(s) of our processes')
+            if self.args.bag is not None:
+                from ..nodes.recorder import describe  # rosbags only for a recording
+
+                lines.append(f'  recorded bag {self.args.bag} ({describe(self.args.bag)})')
             lines.append(f'  logs: {self.log_dir}')
             print('\n'.join(lines), flush=True)
         return code
 
     def stop(self):
         self.shm.note(c.pid for c in self.children if c.process.poll() is None)
-        stop_processes([c.process for c in self.children])
+        # the recorder last: the bag then holds everything the others published
+        last = [c.process for c in self.children if c.module == 'recorder']
+        stop_processes([c.process for c in self.children if c.module != 'recorder'])
+        stop_processes(last)
 
     def watch(self, observer):
         started = time.monotonic()
