@@ -187,12 +187,16 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
 
 
 def test_a_module_restarted_before_it_was_braked_rejoins_on_its_answers(tmp_path):
-    # command_timeout 30 s: the lockstep barrier waits for the killed module_1 until its new
-    # process answers, so the physics never brakes (nor releases) joint_1. The launcher must
-    # see the rejoin in module_1's answers; it used to wait for a release on /mdc/braked that
-    # never came, REJOIN_WAIT (15 s), and then say the module had not rejoined.
+    # command_timeout 15 s: the lockstep barrier waits for the killed module_1 until its new
+    # process answers (1-4 s here), so the physics never brakes (nor releases) joint_1. The
+    # launcher must see the rejoin in module_1's answers; it used to wait for a release on
+    # /mdc/braked that never came, REJOIN_WAIT (15 s), and then say the module had not
+    # rejoined. The new module_1 hears its state, module_2's relay and the goal in no set
+    # order, and answers when it has all three (a run where the goal came last waited for
+    # the brake: the goal did not bring the answer). The verdict waits out the watchdog's
+    # grace of 2 command_timeout after the fault, so the run takes about 30 s.
     launch, code = launch_and_wait(tmp_path, '--kill-module', 1, '--at', DT, '--respawn',
-                                   '--respawn-delay', 0.5, '--command-timeout', 30.0,
+                                   '--respawn-delay', 0.5, '--command-timeout', 15.0,
                                    '--duration', 100)
     out, err = launch.stdout(), launch.stderr()
     assert code == 0, out[-3000:] + err[-3000:]

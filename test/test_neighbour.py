@@ -208,3 +208,20 @@ def test_realtime_routes_around_a_dead_module_and_judges_no_one_when_the_states_
     count = len(module.dead)
     assert [d for d in module.check(net.now + 5.0) if isinstance(d, Lost)] == []
     assert len(module.dead) == count
+
+
+def test_a_goal_heard_after_the_state_is_answered_at_once():
+    # a (re)started module 1 may hear its joint state and module 2's effector relay before the
+    # goal (three latched topics, in no set order); in lockstep no next state comes until it
+    # answers this one, so the goal must bring the answer (a CI run waited command_timeout)
+    hood = Neighbourhood([100.0] * 3, 1, strict=True, silence=0.1, join_silence=5.0,
+                         limit=1e-6)
+    assert hood.on_own(10, 0.2, 0.0) == []
+    assert hood.on_value(EFFECTOR, 2, 10, (0.0, 150.0), 0.0) == []  # no goal: nothing yet
+    decisions = hood.on_goal((0.0, 100.0), 0.0)
+    [command] = [d for d in decisions if isinstance(d, Command)]
+    [send] = [d for d in decisions if isinstance(d, Send)]
+    assert command.stamp == 10 and send.topic == GOAL and send.stamp == 10
+    assert hood.on_goal((0.0, 100.0), 0.0) == []  # answered: a goal again sends nothing twice
+    later = hood.on_goal((50.0, 100.0), 0.0)  # a new goal for an answered state: the next one
+    assert later == []

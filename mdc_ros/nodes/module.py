@@ -158,6 +158,7 @@ class ModuleNode(Node):
                 f'run with -r __node:=module_{self.index}'
             )
         self.goal = None
+        self.unanswered = None  # global topology: (theta, stamp) of a state heard before a goal
         self.view = ScalarView(self.chain, self.index)
         self.layout = None  # the joint names of the last usable state, as sent
         self.order = None  # where joint_1 .. joint_n sit in that layout
@@ -392,10 +393,16 @@ class ModuleNode(Node):
             self.get_logger().error(f'goal refused: {reason}; keeping goal {kept}')
             return
         self.goal = (float(goal[0]), float(goal[1]))  # floats: the law runs on plain floats
+        self.get_logger().info(f'goal ({goal[0]:g}, {goal[1]:g})')
+        # a state heard before the goal (a module starting while the physics waits for it in
+        # lockstep) is answered now: no next state comes until it is
         if self.hood is not None:
             with self.lock:
-                self.hood.on_goal(self.goal)
-        self.get_logger().info(f'goal ({goal[0]:g}, {goal[1]:g})')
+                self.carry_out(self.hood.on_goal(self.goal, time.monotonic()))
+        elif self.unanswered is not None:
+            theta, stamp = self.unanswered
+            self.unanswered = None
+            self.answer(theta, stamp)
 
     def skip(self, reason):
         self.warn_once(('state', reason), f'joint state skipped: {reason}')
@@ -486,7 +493,8 @@ class ModuleNode(Node):
 
     def answer(self, theta, stamp):
         command = self.command(theta)
-        if command is None:
+        if command is None:  # no goal yet: answered when it comes (on_goal)
+            self.unanswered = (theta, stamp)
             return
         if not math.isfinite(command):  # cannot happen with validated inputs; never send it
             self.warn_once('nan', f'non-finite command {command} not sent')

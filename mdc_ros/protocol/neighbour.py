@@ -185,9 +185,13 @@ class Neighbourhood:
         return topics
 
     # events -------------------------------------------------------------------------------
-    def on_goal(self, goal):
-        """The goal (x, y) in base_link changed; it takes effect with the next state."""
+    def on_goal(self, goal, now=0.0):
+        """The goal (x, y) in base_link changed. It takes effect with the next state, or at once
+        for the current one if this module has not answered it yet: a module that starts
+        (or restarts) may hear its state and its neighbour's relay before the goal, and in
+        lockstep no next state comes until it answers this one. Returns the decisions."""
         self.goal = (float(goal[0]), float(goal[1]))
+        return self._compute(now)
 
     def on_own(self, stamp, theta, now):
         """This module's joint state: its angle ``theta`` rad, stamped ``stamp`` ns."""

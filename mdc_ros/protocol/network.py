@@ -53,7 +53,7 @@ class Network:
             for i in range(1, self.n + 1)
         }
         for module in self.modules.values():
-            module.on_goal(goal)
+            module.on_goal(goal)  # before any state: nothing to decide yet
         self.now = 0.0
         self.queue = []
         self.order = itertools.count()
@@ -108,14 +108,16 @@ class Network:
         local), its own joint's included, and the goal."""
         self.dead.discard(module)
         old = self.modules[module]
-        self.modules[module] = fresh = Neighbourhood(
+        self.modules[module] = Neighbourhood(
             old.lengths, module, strict=self.strict, silence=old.silence,
             join_silence=old.join_silence, limit=old.limit, now=self.now)
-        fresh.on_goal(goal)
         self.reading[module] = set()
         self._latch(module)
         stamp, theta = self.latched[(JOINT, module)]
         self._at(self.now + self.hop, ('own', module, stamp, theta))
+        # the goal last, after the state and the relays it reads: the order a restarted
+        # module node may hear them in (its decisions then come from on_goal)
+        self._at(self.now + 2.0 * self.hop, ('goal', module, goal))
 
     def _publish_state(self, stamp):
         for j in range(1, self.n + 1):
@@ -138,6 +140,9 @@ class Network:
             _, reader, topic, module, stamp, value = event
             self._deliver(reader, self.modules[reader].on_value(topic, module, stamp, value,
                                                                 self.now))
+        elif kind == 'goal':
+            _, reader, goal = event
+            self._deliver(reader, self.modules[reader].on_goal(goal, self.now))
         elif kind == 'command':
             _, module, stamp, value = event
             if self.strict:
