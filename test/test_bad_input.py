@@ -89,9 +89,10 @@ class System:
         wait_until(lambda: publisher.get_subscription_count() >= readers, 20,
                    f'the readers of {publisher.topic_name}')
         header = Header(frame_id=frame)
-        if to == 'pose':
+        if to == 'pose':  # RViz clicks in metres (REP 103); the chain is in mm
             pose = Pose()
-            pose.position.x, pose.position.y, pose.orientation.w = float(x), float(y), 1.0
+            pose.position.x, pose.position.y = float(x) / 1000.0, float(y) / 1000.0
+            pose.orientation.w = 1.0
             publisher.publish(PoseStamped(header=header, pose=pose))
         else:
             publisher.publish(PointStamped(header=header, point=Point(x=float(x), y=float(y))))
@@ -177,8 +178,9 @@ def test_an_out_of_reach_goal_is_taken_the_arm_stretches_and_says_so(system):
 
 
 def test_a_goal_pose_from_rviz_is_taken_and_reached(system):
-    # RViz's "2D Goal Pose" publishes a PoseStamped on /goal_pose in the fixed frame, reliable
-    # and volatile; only the position counts (the law places the effector, not its heading)
+    # RViz's "2D Goal Pose" publishes a PoseStamped on /goal_pose in the fixed frame, in metres
+    # (send_goal divides by 1000), reliable and volatile; only the position counts (the law
+    # places the effector, not its heading)
     goal = (100.0, 150.0) if system.goal == (0.0, 100.0) else (0.0, 100.0)
     sent = system.serve(goal, to='pose')
     system.logged('physics', rf'new goal \({goal[0]:g}, {goal[1]:g}\)', sent)

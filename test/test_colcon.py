@@ -65,6 +65,7 @@ def test_the_install_space_has_the_executables_the_index_marker_and_the_config(w
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'mdc_ros').is_file()
     assert (share / 'mdc_ros' / 'package.xml').is_file()
     assert (share / 'mdc_ros' / 'config' / 'mdc.yaml').is_file()
+    assert (share / 'mdc_ros' / 'config' / 'mdc.rviz').is_file()  # rviz2 -d <it>
     assert not (workspace / 'src' / 'mdc_ros' / 'build').exists()  # built out of the source
 
 

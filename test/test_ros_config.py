@@ -72,6 +72,24 @@ def test_launcher_resolves_defaults_file_and_command_line(tmp_path):
     assert ros_value("/tmp/a: b#c'd") == "'/tmp/a: b#c''d'"  # a YAML string, whatever it holds
 
 
+def test_the_rviz_config_reads_what_the_system_publishes():
+    # the robot model from the latched URDF (a volatile reader would never get it), the
+    # markers, base_link fixed, and the goal tool on the topic the physics reads
+    from mdc_ros.nodes import qos
+
+    manager = yaml.safe_load((ROOT / 'config' / 'mdc.rviz').read_text())['Visualization Manager']
+    displays = {d['Class'].split('/')[-1]: d for d in manager['Displays']}
+    model = displays['RobotModel']
+    assert model['Description Source'] == 'Topic'
+    assert model['Description Topic']['Value'] == qos.DESCRIPTION_TOPIC
+    assert model['Description Topic']['Durability Policy'] == 'Transient Local'
+    assert displays['MarkerArray']['Topic']['Value'] == f'{qos.NAMESPACE}/{qos.MARKERS_TOPIC}'
+    assert manager['Global Options']['Fixed Frame'] == qos.BASE_FRAME
+    [goal_tool] = [t for t in manager['Tools'] if t['Class'].endswith('/SetGoal')]
+    assert goal_tool['Topic']['Value'] == qos.GOAL_POSE_TOPIC
+    assert goal_tool['Topic']['Durability Policy'] == 'Volatile'  # as the physics reads it
+
+
 def test_params_file_sections_apply_as_rcl_matches_them(tmp_path):
     assert section_matches('/**', '/mdc/physics') and section_matches('**', '/mdc/physics')
     assert section_matches('/**/physics', '/mdc/physics')

@@ -171,7 +171,12 @@ def test_markers_show_links_joints_and_goal(system):
     links, joints, goal = markers.markers
     assert links.header.frame_id == 'base_link'
     assert len(links.points) == N + 1 and len(joints.points) == N
-    assert (goal.pose.position.x, goal.pose.position.y) == tuple(GOAL)
+    # in metres (REP 103), drawn over the URDF's robot model: the goal (0, 100) mm at 0.1 m,
+    # the links' end at the effector of the state they are stamped with
+    assert (goal.pose.position.x, goal.pose.position.y) == (0.0, 0.1)
+    states = {stamp(m): theta_of(m) for m in probe.received('/joint_states')}
+    tip = CHAIN.effector(states[stamp(links)]) * 0.001
+    assert np.allclose((links.points[-1].x, links.points[-1].y), tip, rtol=0, atol=1e-12)
 
 
 def test_the_robot_description_is_the_urdf_the_physics_loaded(system, tmp_path):

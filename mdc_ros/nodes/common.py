@@ -48,15 +48,16 @@ def command_of(msg, joint):
     return float(value), None
 
 
-def goal_of(msg, chain=None):
-    """(x, y) of a geometry_msgs/PointStamped or PoseStamped goal, or None with a reason when
-    unusable. A pose's z and orientation are not used: the chain is planar and the law places
-    the effector, not its heading.
+def goal_of(msg, chain=None, scale=1.0):
+    """(x, y) of a geometry_msgs/PointStamped or PoseStamped goal, times ``scale`` (chain units
+    per unit of the message: 1000 for a pose in metres and a chain in mm), or None with a reason
+    when unusable. A pose's z and orientation are not used: the chain is planar and the law
+    places the effector, not its heading.
 
     With ``chain``, a goal at the base is refused too: module 1 could never see it.
     """
     point = msg.pose.position if hasattr(msg, 'pose') else msg.point
-    goal = (point.x, point.y)
+    goal = (point.x * scale, point.y * scale)
     if not all(math.isfinite(v) for v in goal):
         return None, f'non-finite goal {goal}'
     if msg.header.frame_id not in ('', 'base_link'):

@@ -10,7 +10,8 @@ the braked joints on ``/mdc/braked``, in lockstep ``/clock``, and the chain's UR
 ``/robot_description`` (latched; the PyBullet body is loaded from the same text, see
 ``mdc_ros.urdf``), for robot_state_publisher and RViz. It also keeps the goal: it
 reads goals from ``/mdc/goal`` (PointStamped) and ``/goal_pose`` (PoseStamped, RViz's "2D Goal
-Pose"), both with the standard tools' default QoS (reliable, volatile), refuses a bad one by
+Pose", in metres as RViz clicks it), both with the standard tools' default QoS (reliable,
+volatile), refuses a bad one by
 name, and publishes the ``goal`` parameter and every goal it accepted on ``/mdc/current_goal``
 (transient local), so a late joiner always gets the current one.
 
@@ -177,7 +178,8 @@ class PhysicsNode(Node):
             for i in range(self.n)
         ]
         self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL_IN)
-        self.create_subscription(PoseStamped, qos.GOAL_POSE_TOPIC, self.on_goal, qos.GOAL_IN)
+        self.create_subscription(PoseStamped, qos.GOAL_POSE_TOPIC, self.on_goal_pose,
+                                 qos.GOAL_IN)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.publish_goal()
         self.publish_braked()
@@ -254,8 +256,14 @@ class PhysicsNode(Node):
             self.marker_every = self.markers_every()
 
     @ends_quietly_at_shutdown
-    def on_goal(self, msg):
-        goal, reason = goal_of(msg, self.world.chain)
+    def on_goal_pose(self, msg):
+        """RViz's "2D Goal Pose": a PoseStamped in metres (REP 103), as the tool clicks it in
+        the frame the URDF draws the arm in; taken in the chain unit."""
+        self.on_goal(msg, 1.0 / self.config.length_scale)
+
+    @ends_quietly_at_shutdown
+    def on_goal(self, msg, scale=1.0):
+        goal, reason = goal_of(msg, self.world.chain, scale)
         if goal is None:
             self.get_logger().error(f'goal refused: {reason}; keeping goal '
                                     f'({self.goal[0]:g}, {self.goal[1]:g})')
@@ -434,8 +442,12 @@ class PhysicsNode(Node):
         ))
 
     def markers(self, header, theta):
-        points = [Point(x=float(x), y=float(y)) for x, y in self.world.chain.points(theta)]
-        width = 0.03 * self.world.chain.reach
+        """Links, joints (red: braked) and goal, in metres (REP 103), as RViz draws them over
+        the URDF's robot model; the /mdc topics are in the chain unit."""
+        m = self.config.length_scale
+        points = [Point(x=float(x) * m, y=float(y) * m)
+                  for x, y in self.world.chain.points(theta)]
+        width = 0.03 * self.world.chain.reach * m
         blue = ColorRGBA(r=0.2, g=0.5, b=0.9, a=1.0)
         red = ColorRGBA(r=0.9, g=0.2, b=0.2, a=1.0)
         links = Marker(header=header, ns='mdc', id=0, type=Marker.LINE_STRIP, points=points,
@@ -446,7 +458,7 @@ class PhysicsNode(Node):
         joints.scale.x = joints.scale.y = joints.scale.z = 2.0 * width
         goal = Marker(header=header, ns='mdc', id=2, type=Marker.SPHERE,
                       color=ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8))
-        goal.pose.position = Point(x=float(self.goal[0]), y=float(self.goal[1]))
+        goal.pose.position = Point(x=float(self.goal[0]) * m, y=float(self.goal[1]) * m)
         goal.pose.orientation.w = 1.0
         goal.scale.x = goal.scale.y = goal.scale.z = 2.0 * width
         for marker in (links, joints):
