@@ -87,9 +87,9 @@ def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0):
     for _, k, step in brakes(physics_log):
         held.setdefault(k - 1, []).append([step, math.inf])
     for _, k, step in releases(physics_log):
-        open_intervals = [iv for iv in held.get(k - 1, []) if iv[0] <= step and iv[1] == math.inf]
-        if open_intervals:
-            open_intervals[0][1] = step
+        for interval in held.get(k - 1, []):  # a release ends every brake open before it
+            if interval[0] <= step and interval[1] == math.inf:
+                interval[1] = step
     theta = np.array(theta0, dtype=float)
     out = {first_step: theta.copy()}
     for s in range(first_step, first_step + steps):

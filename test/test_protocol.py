@@ -165,6 +165,26 @@ def test_a_restarted_module_is_waited_for_again_and_released_by_its_answer():
     assert barrier.lockstep.status[1] == LIVE
 
 
+def test_a_braked_module_heard_again_then_silent_stays_braked_without_a_second_brake():
+    # a campaign run: a restarted module's first answer was stale, so the next state waited for
+    # it; it did not answer that within command_timeout. The joint was braked all along: the
+    # barrier stops waiting and says no new brake (the log's second "braked" for the same
+    # joint left the fault tests' replay holding it after its release)
+    barrier = Barrier()
+    barrier.start()
+    barrier.run(0.5, answers=every(range(N)))
+    barrier.run(1.5, answers=every([0, 2, 3]))  # module 2 (index 1) dies
+    assert barrier.brakes() == [(barrier.brakes()[0][0], 1)]
+    barrier.answer(1, barrier.step - 3)  # stale: waited for again
+    step = barrier.step
+    barrier.run(barrier.now + TIMEOUT + 3 * PERIOD, answers=every([0, 2, 3]))
+    assert [index for _, index in barrier.brakes()] == [1]  # no second brake
+    assert barrier.lockstep.status[1] == BRAKED and not barrier.lockstep.returning[1]
+    assert barrier.step > step  # the others carry on without it
+    decisions = barrier.answer(1, barrier.step)
+    assert kinds(decisions)[0] == 'Release' and barrier.lockstep.status[1] == LIVE
+
+
 def test_an_answer_to_an_older_state_is_never_applied_to_a_newer_one():
     barrier = Barrier()
     barrier.start()

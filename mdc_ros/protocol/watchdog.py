@@ -159,6 +159,9 @@ class Lockstep:
                     decisions.append(self._brake(i, f'module_{i + 1} never answered within '
                                                  f'join_timeout {self.join_timeout:g} s'))
             elif now - since > self.timeout:
+                if self.status[i] == BRAKED:  # heard again (a stale answer), then silent: it
+                    self.returning[i] = False  # stays braked, and no new brake is said
+                    continue
                 decisions.append(self._brake(i, f'module_{i + 1} did not answer '
                                              f'{self.label(self.current)} within '
                                              f'command_timeout {self.timeout:g} s'))
