@@ -23,6 +23,7 @@ from .supervisor import (
     Child,
     ShmSegments,
     check_no_shared_memory,
+    module_index,
     stop_processes,
     transport_env,
 )
@@ -111,7 +112,7 @@ class Launcher:
         for name in self.running_modules():
             if name not in self.rejoining:
                 self.rejoining[name] = since
-                observer.watch_rejoin(int(name.split('_')[1]))
+                observer.watch_rejoin(module_index(name))
                 observer.tell('hold', name, why)
 
     # faults ---------------------------------------------------------------------------------
@@ -174,16 +175,16 @@ class Launcher:
         if name == 'physics':
             state = observer.latest().state
             return state is not None and state.key > self.physics_first_key
-        if name.startswith('module_'):
-            return observer.rejoined(int(name.split('_')[1]), since)
+        if module_index(name) is not None:
+            return observer.rejoined(module_index(name), since)
         # the monitor (the verdict checks its summaries' age) or the modules' container (its
         # modules then join one by one)
         return True
 
     @staticmethod
     def forget_rejoin(name, observer):
-        if name.startswith('module_'):
-            observer.forget_rejoin(int(name.split('_')[1]))
+        if module_index(name) is not None:
+            observer.forget_rejoin(module_index(name))
 
     def check_rejoins(self, observer, now):
         for name, since in list(self.rejoining.items()):

@@ -184,6 +184,12 @@ class ShmSegments:
 
 
 # one node process ----------------------------------------------------------------------------
+def module_index(name):
+    """K of the child name ``module_K``, or None for any other name."""
+    prefix, _, k = name.partition('_')
+    return int(k) if prefix == 'module' and k.isdigit() else None
+
+
 class Child:
     """One node process the launcher started (it stops only these, by pid)."""
 
@@ -211,7 +217,7 @@ class Child:
     @property
     def index(self):
         """The module index K of a ``module_K`` process, else None."""
-        return int(self.name.split('_')[1]) if self.module == 'module' else None
+        return module_index(self.name) if self.module == 'module' else None
 
     @staticmethod
     def cause(code):

@@ -94,6 +94,13 @@ destroyed them 25 times a second spent its CPU on discovery and fell to 1 Hz."""
 
 
 
+def routing_period(command_timeout):
+    """s between the relay's routing checks: four per silence limit (``ROUTE_AFTER`` of
+    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 7/12 of it;
+    at most ``PHYSICS_CHECK_PERIOD``."""
+    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 4.0)
+
+
 class SilenceWatch:
     """One daemon thread per process that runs every live module node's ``watch`` (its physics
     silence check each ``PHYSICS_CHECK_PERIOD`` s; in the neighbour topology also its routing
@@ -192,7 +199,7 @@ class ModuleNode(Node):
                 self.gate.timeout = timeout
                 if self.hood is not None:
                     self.hood.silence = ROUTE_AFTER * timeout
-                    self.watch_period = min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * timeout / 4.0)
+                    self.watch_period = routing_period(timeout)
 
     # neighbour topology ---------------------------------------------------------------------
     def setup_neighbour(self):
@@ -202,9 +209,7 @@ class ModuleNode(Node):
             c.lengths, i, strict=c.mode == 'lockstep', silence=ROUTE_AFTER * c.command_timeout,
             join_silence=0.5 * c.join_timeout, limit=DEGENERATE_DISTANCE * self.chain.reach,
             now=now)
-        # the routing check: four per silence limit, so a keep-alive (due after a third of it)
-        # goes out within 7/12 of it
-        self.watch_period = min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * c.command_timeout / 4.0)
+        self.watch_period = routing_period(c.command_timeout)
         frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
         self.relay_pubs = {kind: self.create_publisher(PointStamped, qos.relay_topic(i, kind),
                                                        qos.RELAY)
