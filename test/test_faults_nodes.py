@@ -203,19 +203,24 @@ def test_a_stopped_physics_logs_its_stall_and_brakes_no_module(tmp_path, mode):
     launch = Launch(tmp_path, free_domain_id(), '--modules', N, '--mode', mode, '--quiet',
                     '--gain', 0.25, '--keep-running', '--duration', 60)
     try:
-        wait_until(lambda: launch.child_pid('physics') and ' links [' in launch.log('physics'),
-                   30, 'the physics node')
-        time.sleep(3.0)  # the run under way
+        # the run under way: in lockstep every module joined and state 0 published (on a loaded
+        # machine that can take seconds after the physics node is up; realtime streams at once)
+        started = 'state 0 after' if mode == 'lockstep' else ' links ['
+        wait_until(lambda: launch.child_pid('physics') and started in launch.log('physics'),
+                   30, 'the run under way')
+        time.sleep(3.0)
         pid = launch.child_pid('physics')
         stopped = time.time()
         os.kill(pid, signal.SIGSTOP)
         time.sleep(0.6)
         os.kill(pid, signal.SIGCONT)
         resumed = time.time()
-        # the stall logged on SIGCONT (a start-up stall, e.g. 0.33 s blocked while a module
-        # joined, may have been logged before it)
+        # the stall logged on SIGCONT, stamped after the stop: the physics may log it before this
+        # process reads the clock after SIGCONT, so the stamp is compared with the stop, not the
+        # resume (a start-up stall, e.g. 0.33 s blocked while a module joined, is stamped before
+        # the stop: the physics cannot log while stopped)
         stall = wait_until(lambda: [e for e in log_events(launch.log_dir / 'physics.log',
-                                                          r'^physics stalled') if e[0] >= resumed],
+                                                          r'^physics stalled') if e[0] >= stopped],
                            10, 'the stall logged')[0][2]
         time.sleep(1.0)
     finally:
