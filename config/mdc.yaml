@@ -27,7 +27,7 @@
     initial: [-0.017453292519943295, 0.0, 0.0]   # initial angles, rad: the paper's (-1, 0, 0) deg
     goal: [0.0, 100.0]               # initial goal (x, y) in base_link, mm
     state_rate: 100.0                # realtime: engine step and /joint_states rate, Hz
-    substeps: 4                      # engine steps per physics step
+    substeps: 1                      # engine steps per physics step (docs/benchmarks.md)
     max_joint_speed: 10.0            # commands clamped to +- this, rad/s
     max_joint_force: 10.0            # motor and brake torque limit, N m
     link_mass: 0.1                   # mass of each link, kg

@@ -55,3 +55,30 @@ def test_horizon_and_bad_input():
         simulate_batch(CHAIN, np.zeros((2, 3)), GOAL, locked=np.zeros((3, 3), bool))
     with pytest.raises(ValueError, match='max_steps'):
         simulate_batch(CHAIN, np.zeros((2, 3)), GOAL, max_steps=-1)
+
+
+@pytest.mark.parametrize('locked', [(), (1,), (0, 3)])
+def test_modes_batch_is_modes_configuration_by_configuration(locked):
+    # what the monitor analyses in lockstep as one batch: every entry the single call's modes,
+    # bit for bit, and None where A does not exist (the goal on a joint)
+    from mdc_ros.core import modes, modes_batch
+
+    rng = np.random.default_rng(7)
+    chain = Chain([100.0, 80.0, 120.0, 60.0, 90.0])
+    goal = np.array([40.0, 210.0])
+    thetas = rng.uniform(-1.5, 1.5, (40, chain.n))
+    thetas[-1] = 0.0  # joint 3 sits at (0, 180) (not braked in any case): the last check
+    batch = modes_batch(chain, thetas, goal, 2.0, dt=0.01,
+                        locked=locked, tol=1e-3)
+    assert len(batch) == len(thetas)
+    for theta, found in zip(thetas[:-1], batch[:-1], strict=True):
+        single = modes(chain, theta, goal, 2.0, dt=0.01, locked=locked, tol=1e-3)
+        for field in ('eigenvalues', 'eigenvectors', 'effector_motion', 'moves_effector',
+                      'stability', 'oscillatory', 'multipliers', 'live'):
+            np.testing.assert_array_equal(getattr(found, field), getattr(single, field), field)
+    on_joint = modes_batch(chain, thetas[-1:], [0.0, 180.0], locked=locked)
+    assert on_joint == [None]
+    with pytest.raises(ValueError, match='A does not exist'):
+        modes(chain, thetas[-1], [0.0, 180.0], locked=locked)
+    with pytest.raises(ValueError, match=r'shape \(K, 5\)'):
+        modes_batch(chain, thetas[0], goal)

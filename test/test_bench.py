@@ -111,8 +111,14 @@ def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
         # was already finishing (the observer ends by itself after its result, and Python's
         # finalisation restores SIGINT's default action)
         assert set(record['exit_codes']) <= {0, 130, -2}, (where, record['exit_codes'])
-    [engine] = document['engine']
-    assert engine['n'] == 2 and finite(engine['step_ms']) and engine['step_ms'] > 0
+    engine = document['engine']
+    assert [(e['n'], e['substeps']) for e in engine] == [(2, 1), (2, 4)], engine
+    assert all(finite(e['step_ms']) and e['step_ms'] > 0 for e in engine)
+    tracking = document['engine_tracking']
+    assert [(t['n'], t['substeps']) for t in tracking] == [(2, 1), (2, 4)], tracking
+    for t in tracking:  # two links of 100 mm tracking eq. 1 closely: the arm reaches (0, 100)
+        assert 0.0 <= t['gap_p50'] <= t['gap_p99'] < 1.0, t
+        assert abs(t['distance_mm'] - t['eq1_distance_mm']) < 0.5, t
     [core] = document['core']
     assert core['n'] == 3 and all(finite(v) and v > 0 for v in core['per_s'].values())
     assert [row['target'] for row in document['targets']] == [t[0] for t in report.TARGETS]

@@ -8,11 +8,14 @@ run is eq. 1 exactly (``core.simulate``), n = 3 and n = 12. ``global``: every mo
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
 
 from mdc_ros.core import Chain, simulate
+from mdc_ros.core.relay import goal_downstream
+from mdc_ros.nodes import qos
 
 pytestmark = pytest.mark.ros
 
@@ -49,17 +52,27 @@ def graph(probe, n):
         return None
 
 
-def run_system(tmp_path, n, goal, topology, steps, expected):
+def threads_endpoints(i, n):
+    """In one container a module reads its neighbours' relays in-process (``LocalBus``): no
+    DDS reader for them; it still publishes its own."""
+    subs, pubs = neighbour_endpoints(i, n)
+    return {topic for topic in subs if '/relay/' not in topic}, pubs
+
+
+def run_system(tmp_path, n, goal, topology, steps, expected, *extra, probe_topics=()):
     """Run ``mdc-launch`` (lockstep) until the probe has seen state ``steps`` and its graph
     shows each module with ``expected(i, n)`` endpoints (or 30 s have passed); return the
-    states by step and the graph's endpoints of every module and of the physics."""
+    states by step, the graph's endpoints of every module and of the physics, the chain and
+    the probe's messages on ``probe_topics`` ((type, topic) pairs, read with ``qos.RELAY``)."""
     domain = free_domain_id()
     probe = Probe(domain)
     probe.subscribe(JointState, '/joint_states', RELIABLE)
+    for msg_type, topic in probe_topics:
+        probe.subscribe(msg_type, topic, qos.RELAY)
     lengths = [300.0 / n] * n
     launch = Launch(tmp_path, domain, '--modules', n, '--lengths', *lengths, '--goal', *goal,
                     '--topology', topology, '--keep-running', '--duration', 200,
-                    '--wait-for', 'probe', '--command-timeout', 2.0)
+                    '--wait-for', 'probe', '--command-timeout', 2.0, *extra)
     try:
         def seen():
             return {round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / DT):
@@ -77,7 +90,8 @@ def run_system(tmp_path, n, goal, topology, steps, expected):
             pass  # the assertions below name what differs
         found = graph(probe, n)
         assert found is not None, 'a node never appeared in the graph'
-        return seen(), *found, Chain(lengths)
+        probed = {topic: probe.received(topic) for _, topic in probe_topics}
+        return seen(), *found, Chain(lengths), probed
     finally:
         launch.stop()
         probe.close()
@@ -98,8 +112,8 @@ def assert_lockstep_is_eq_1(states, chain, goal, steps):
 @pytest.mark.parametrize('n, goal, steps', [(3, (100.0, 150.0), 600), (12, (60.0, 200.0), 400)])
 def test_neighbour_modules_read_only_their_neighbours_and_lockstep_is_eq_1(n, goal, steps,
                                                                           tmp_path):
-    states, modules, physics, chain = run_system(tmp_path, n, goal, 'neighbour', steps,
-                                                 neighbour_endpoints)
+    states, modules, physics, chain, _ = run_system(tmp_path, n, goal, 'neighbour', steps,
+                                                    neighbour_endpoints)
     for i, (subs, pubs) in modules.items():
         assert '/joint_states' not in subs
         assert (subs, pubs) == neighbour_endpoints(i, n), f'module_{i}'
@@ -109,9 +123,34 @@ def test_neighbour_modules_read_only_their_neighbours_and_lockstep_is_eq_1(n, go
 
 def test_global_modules_read_joint_states_and_lockstep_is_eq_1(tmp_path):
     n, goal, steps = 3, (100.0, 150.0), 600
-    states, modules, physics, chain = run_system(tmp_path, n, goal, 'global', steps,
-                                                 global_endpoints)
+    states, modules, physics, chain, _ = run_system(tmp_path, n, goal, 'global', steps,
+                                                    global_endpoints)
     for i, endpoints in modules.items():
         assert endpoints == global_endpoints(i, n), f'module_{i}'
     assert not any('/joint_state' in topic and topic != '/joint_states' for topic in physics[1])
     assert_lockstep_is_eq_1(states, chain, goal, steps)
+
+
+def test_modules_of_one_container_relay_in_process_and_lockstep_is_eq_1(tmp_path):
+    # --isolation threads: the relays between the container's modules go through its LocalBus,
+    # not DDS (no relay reader in the graph), and the run is still eq. 1; a reader outside the
+    # container (this probe) gets module_1's goal relay on DDS, one value per state, in its frame
+    n, goal, steps = 6, (60.0, 200.0), 400
+    topic = '/mdc/module_1/relay/goal'
+    states, modules, physics, chain, probed = run_system(
+        tmp_path, n, goal, 'neighbour', steps, threads_endpoints, '--isolation', 'threads',
+        probe_topics=[(PointStamped, topic)])
+    for i, (subs, pubs) in modules.items():
+        assert (subs, pubs) == threads_endpoints(i, n), f'module_{i}'
+    assert_lockstep_is_eq_1(states, chain, goal, steps)
+    relays = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m for m in probed[topic]
+              if m.header.frame_id}
+    assert {m.header.frame_id for m in relays.values()} == {'link_1_tip'}
+    checked = 0
+    for stamp, msg in relays.items():
+        k = round(1e-9 * stamp / DT)
+        if k in states:  # G_2 = R(-theta_1) G_1 - (0, l_1): the goal seen from joint 2
+            expected = goal_downstream(goal, states[k][0], chain.lengths[0])
+            assert np.allclose([msg.point.x, msg.point.y], expected, atol=1e-9), k
+            checked += 1
+    assert checked >= 0.9 * steps, checked

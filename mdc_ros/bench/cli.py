@@ -210,9 +210,13 @@ def run(plan, out, settings=None, docs=None):
                  'vectorised', bar)
         bar.update()
     bar.close()
-    results['engine'] = [core_bench.engine_step(n) for n in plan.get('engine', [])]
+    engine = [(n, s) for n in plan.get('engine', []) for s in core_bench.ENGINE_SUBSTEPS]
+    results['engine'] = [core_bench.engine_step(n, substeps=s) for n, s in engine]
     progress('physics engine step: ' + ', '.join(
-        f"n={e['n']} {e['step_ms']:.2f} ms" for e in results['engine']))
+        f"n={e['n']} x{e['substeps']} {e['step_ms']:.2f} ms" for e in results['engine']))
+    results['engine_tracking'] = [core_bench.engine_tracking(n, s) for n, s in engine]
+    progress('engine tracking, gap/step p50: ' + ', '.join(
+        f"n={t['n']} x{t['substeps']} {t['gap_p50']:.3f}" for t in results['engine_tracking']))
     results['memory_floor'] = memory_floor()
     results['wall_s'] = time.monotonic() - started
     results['targets'] = report.evaluate_targets(results)

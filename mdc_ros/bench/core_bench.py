@@ -62,7 +62,11 @@ def measure(n, seconds=0.5, batch=BATCH, seed=0):
     return {'n': n, 'batch': batch, 'per_s': figures}
 
 
-def engine_step(n, steps=50, substeps=4, repeats=3):
+ENGINE_SUBSTEPS = (1, 4)
+"""Engine steps per physics step compared: the default (1) and the previous default (4)."""
+
+
+def engine_step(n, steps=50, substeps=1, repeats=3):
     """Wall ms of one realtime physics step of the PyBullet chain (``step_velocity``, 10 ms).
 
     The physics node does this once per joint state, so at 100 Hz it is a floor under the
@@ -79,3 +83,34 @@ def engine_step(n, steps=50, substeps=4, repeats=3):
                 world.step_velocity(commands, 0.01)
             best = min(best, (time.perf_counter() - started) / steps)
     return {'n': n, 'substeps': substeps, 'step_ms': 1e3 * best}
+
+
+def engine_tracking(n, substeps, steps=300, dt=0.01, gain=1.0):
+    """How closely the realtime engine follows eq. 1 (``step_velocity``, the law in the loop).
+
+    From the bent arm (0.1 rad per joint) towards the goal (0, 50 n), each step commands
+    ``gain * mdc_error`` at the engine's angles, as the modules do. The gap of a step is
+    ``max |theta_engine - (theta + dt * command)|`` over the joints, relative to the largest
+    commanded step ``dt * max |command|``; p50 and p99 over the steps, and the effector's
+    distance to the goal at the end, against eq. 1's own (``core.simulate``'s step).
+    """
+    from ..core import mdc_error
+    from ..sim import ChainWorld
+
+    chain = Chain([100.0] * n)
+    goal = np.array([0.0, 50.0 * n])
+    reference = np.full(n, 0.1)
+    gaps = []
+    with ChainWorld(chain.lengths, substeps=substeps, initial=reference) as world:
+        theta = world.theta.copy()
+        for _ in range(steps):
+            command = gain * mdc_error(chain, theta, goal)
+            moved = world.step_velocity(command, dt)
+            step = dt * float(np.max(np.abs(command)))
+            gaps.append(float(np.max(np.abs(moved - (theta + dt * command)))) / max(step, 1e-12))
+            theta = moved
+            reference = reference + dt * gain * mdc_error(chain, reference, goal)
+    return {'n': n, 'substeps': substeps, 'steps': steps,
+            'gap_p50': float(np.percentile(gaps, 50)), 'gap_p99': float(np.percentile(gaps, 99)),
+            'distance_mm': float(np.linalg.norm(chain.effector(theta) - goal)),
+            'eq1_distance_mm': float(np.linalg.norm(chain.effector(reference) - goal))}

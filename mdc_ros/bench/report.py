@@ -244,9 +244,24 @@ def engine_text(results):
     steps = results.get('engine') or []
     if not steps:
         return 'not measured'
-    cells = ', '.join(f"n = {e['n']}: {e['step_ms']:.2f} ms" for e in steps)
-    return (f'{cells} of wall time per step (best of 3 x 50). At 100 Hz the physics node spends '
-            'that share of a core in the engine alone, before any ROS work.')
+    tracking = {(t['n'], t['substeps']): t for t in results.get('engine_tracking') or []}
+    lines = ['Wall time of one realtime physics step (`step_velocity`, 10 ms; best of 3 x 50): '
+             'at 100 Hz the physics node spends that share of a core in the engine alone, '
+             'before any ROS work. Tracking: the law in the loop on the engine for 3 s from the '
+             "bent arm to (0, 50 n), each step's gap to eq. 1 relative to the largest "
+             "commanded step (p50 / p99), and the distance left against eq. 1's own "
+             '(`core_bench.engine_tracking`).',
+             '',
+             '| n | substeps | step ms | gap / step p50 | p99 | distance after 3 s mm | '
+             'eq. 1 mm |',
+             '|---|---|---|---|---|---|---|']
+    for e in steps:
+        t = tracking.get((e['n'], e['substeps']))
+        track = ('- | - | - | -' if t is None else
+                 f"{t['gap_p50']:.3f} | {t['gap_p99']:.3f} | {t['distance_mm']:.2f} | "
+                 f"{t['eq1_distance_mm']:.2f}")
+        lines.append(f"| {e['n']} | {e['substeps']} | {e['step_ms']:.2f} | {track} |")
+    return '\n'.join(lines)
 
 
 def memory_text(results):
@@ -316,7 +331,7 @@ def markdown(results):
         '',
         core_table(results),
         '',
-        '## Physics engine step (PyBullet, 4 substeps, one realtime state)',
+        '## Physics engine step and tracking (PyBullet, one realtime state)',
         '',
         engine_text(results),
         '',

@@ -39,7 +39,7 @@ from .law import (
     system_matrix,
     wrap_angle,
 )
-from .modes import Modes, classify, eigenvalues, modes, reduced_matrix, sort_order
+from .modes import Modes, classify, eigenvalues, modes, modes_batch, reduced_matrix, sort_order
 from .relay import relay_errors
 from .simulate import (
     SampledInstabilityWarning,
@@ -79,6 +79,7 @@ __all__ = [
     'mdc_field',
     'mdc_step',
     'modes',
+    'modes_batch',
     'perp',
     'reduced_matrix',
     'relay_errors',

@@ -160,24 +160,49 @@ def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_
     >>> m.count('stable'), m.count('marginal'), int(m.moves_effector.sum())
     (2, 1, 2)
     """
-    gain = positive_scalar('gain', gain)
     theta = chain.check_theta(theta)
     if theta.ndim != 1:
         raise ValueError(f'modes takes one configuration of shape ({chain.n},), got {theta.shape}')
-    a, live = reduced_matrix(chain, theta, goal, gain, locked)
-    if not np.all(np.isfinite(a)):
+    [found] = modes_batch(chain, theta[None], goal, gain, dt=dt, locked=locked, tol=tol,
+                          motion_tol=motion_tol)
+    if found is None:
         raise ValueError(
             f'A does not exist at theta={theta.tolist()}: the goal or the effector lies on a joint'
         )
-    values, vectors = np.linalg.eig(a)
+    return found
+
+
+def modes_batch(chain, thetas, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6,
+                motion_tol=None):
+    """``modes`` of K configurations at once: a list of K ``Modes``, None where A does not exist.
+
+    ``thetas`` has shape (K, n). A, its eigenpairs, the Jacobians and the effector motions are
+    each one vectorised numpy call over the batch (``numpy.linalg.eig`` on the stacked
+    matrices), which is what the monitor does with the states it has queued in lockstep; every
+    entry is the ``modes`` of its configuration (``modes`` is this with K = 1).
+    """
+    gain = positive_scalar('gain', gain)
+    thetas = chain.check_theta(thetas, 'thetas')
+    if thetas.ndim != 2:
+        raise ValueError(f'modes_batch takes configurations of shape (K, {chain.n}), got '
+                         f'{thetas.shape}')
+    multiplier_dt = None if dt is None else positive_scalar('dt', dt)
+    a, live = reduced_matrix(chain, thetas, goal, gain, locked)
+    finite = np.all(np.isfinite(a), axis=(-2, -1))
+    values, vectors = np.linalg.eig(np.where(finite[:, None, None], a, 0.0))
     order = sort_order(values)
-    values, vectors = values[order], vectors[:, order]
-    full = np.zeros((chain.n, live.size), dtype=complex)
-    full[live] = vectors
-    jac = chain.jacobian(theta)
-    scale = max(np.linalg.norm(jac, 2), np.finfo(float).tiny)
-    motion = np.linalg.norm(jac @ full, axis=0) / scale
+    values = np.take_along_axis(values, order, axis=-1)
+    vectors = np.take_along_axis(vectors, order[:, None, :], axis=-1)
+    full = np.zeros((len(thetas), chain.n, live.size), dtype=complex)
+    full[:, live] = vectors
+    jac = chain.jacobian(thetas)
+    scale = np.maximum(np.linalg.norm(jac, 2, axis=(-2, -1)), np.finfo(float).tiny)
+    motion = np.linalg.norm(jac @ full, axis=-2) / scale[:, None]
     stability, oscillatory = classify(values, gain, tol)
-    multipliers = None if dt is None else 1.0 + positive_scalar('dt', dt) * values
+    multipliers = None if multiplier_dt is None else 1.0 + multiplier_dt * values
     moves = motion > (tol if motion_tol is None else motion_tol)
-    return Modes(values, full, motion, moves, stability, oscillatory, multipliers, live)
+    return [
+        Modes(values[k], full[k], motion[k], moves[k], stability[k], oscillatory[k],
+              None if multipliers is None else multipliers[k], live) if finite[k] else None
+        for k in range(len(thetas))
+    ]

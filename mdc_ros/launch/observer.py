@@ -6,10 +6,18 @@ as typed snapshots, updated in O(1) on arrival (``latest``); rates are counts an
 arrival times; latencies a bounded sample; the record of every state and analysis (for
 ``--record`` and ``--plot``) is kept only when asked for, in a ``Record`` that halves its
 resolution when it is full. Every callback and every reader takes the one lock.
+
+The monitor's ``/mdc/stability`` arrives once per state (every step in lockstep), a
+DiagnosticArray of n + 1 statuses that costs about 160 us to turn into Python objects. Without a
+record the observer needs only the newest one (the verdict's summary, the latest modes) and the
+first at or after the state that reached the goal, so it reads the topic raw, takes the stamp
+from the serialized header (``header_stamp``), and deserializes only those, when it is asked
+(``latest``, ``tell``, ``reached_analysis``).
 """
 
 import collections
 import math
+import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -97,6 +105,21 @@ class Record:
         return [(self.states[k], self.analyses.get(k)) for k in sorted(self.states)]
 
 
+CDR_LE = (b'\x00\x01', b'\x00\x03')  # plain and parameter-list CDR, little-endian
+
+
+def header_stamp(raw):
+    """``(sec, nanosec)`` of the serialized message ``raw`` whose first field is a
+    std_msgs/Header (its first field the stamp), or None when ``raw`` is not little-endian CDR.
+
+    CDR: a 4-byte encapsulation header, then the fields in order, aligned to their size from
+    there; the stamp's int32 sec and uint32 nanosec come first, at offsets 4 and 8.
+    """
+    if len(raw) < 12 or bytes(raw[:2]) not in CDR_LE:
+        return None
+    return struct.unpack_from('<iI', raw, 4)
+
+
 def summary_of(msg):
     """``(summary dict, eigenvalues, classes)`` of a /mdc/stability DiagnosticArray."""
     values, classes, summary = [], [], {}
@@ -118,6 +141,7 @@ class Observer:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PointStamped
         from rclpy.experimental import EventsExecutor
+        from rclpy.serialization import deserialize_message
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
@@ -133,6 +157,7 @@ class Observer:
         self._rclpy, self._stamp_key, self._seconds = rclpy, stamp_key, stamp_seconds
         self._theta_by_name, self._goal_of = theta_by_name, goal_of
         self._JointState, self._qos = JointState, qos
+        self._deserialize, self._DiagnosticArray = deserialize_message, DiagnosticArray
         self.config = config
         self.lockstep = config.mode == 'lockstep'
         self.names = qos.joint_names(config.n_modules)
@@ -146,8 +171,9 @@ class Observer:
         self.first_t = None  # t of the first state (realtime's time origin)
         self.states_seen = 0
         self.reached = None  # (StateSample, states seen until it) of the state that reached it
-        self.reached_analysis = None  # the monitor's analysis of it, or of a later state
+        self._reached_analysis = None  # the monitor's analysis of it, or of a later state
         self.recent = collections.deque(maxlen=RECENT_ANALYSES)
+        self.unparsed = collections.deque()  # (key, raw, arrived) of /mdc/stability, in order
         # a few modules' answers tell the answer rates; all n would cost 35-50 % of a core
         self.watched = watched_modules(config.n_modules)
         self.answer_rates = {i: Rate() for i in self.watched}
@@ -164,7 +190,7 @@ class Observer:
         deep = qos.BACKLOG
         self.inputs = [
             self.node.create_subscription(DiagnosticArray, qos.STABILITY_TOPIC,
-                                          self.on_stability, deep),
+                                          self.on_stability_raw, deep, raw=True),
             self.node.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal,
                                           qos.GOAL),
         ] + [
@@ -204,9 +230,12 @@ class Observer:
     # callbacks ------------------------------------------------------------------------------
     def key(self, stamp):
         """The record's key of a stamp (lockstep: shifted past a physics restart)."""
+        return self.key_of(stamp.sec, stamp.nanosec)
+
+    def key_of(self, sec, nanosec):
         if not self.lockstep:
-            return self._stamp_key(stamp)
-        return (stamp.sec * 1_000_000_000 + stamp.nanosec + self.offset, 0)
+            return (sec, nanosec)
+        return (sec * 1_000_000_000 + nanosec + self.offset, 0)
 
     def on_state(self, msg):
         theta, _ = self._theta_by_name(msg, self.names)
@@ -230,12 +259,19 @@ class Observer:
                                                              self.config.goal_tolerance)))
             if self.reached is None and self.verdict.reached == key:
                 self.reached = (sample, self.states_seen)
-                self.reached_analysis = next(
+                self._reached_analysis = next(
                     (a for a in sorted(self.recent, key=lambda a: a.key) if a.key >= key), None)
+
+    @property
+    def reached_analysis(self):
+        """The monitor's analysis of the state that reached the goal, or of a later state."""
+        with self.lock:
+            self._catch_up()
+            return self._reached_analysis
 
     def _sync_reached(self):
         if self.verdict.reached is None:
-            self.reached = self.reached_analysis = None
+            self.reached = self._reached_analysis = None
 
     def on_goal(self, msg):
         goal, _ = self._goal_of(msg, self.chain)
@@ -262,31 +298,63 @@ class Observer:
             self.braked = frozenset(msg.name) & frozenset(self.names)
             self.braked_at = time.monotonic()
 
-    def on_stability(self, msg):
-        summary, values, classes = summary_of(msg)
+    def on_stability_raw(self, raw):
+        """A serialized /mdc/stability: kept as it came, deserialized when needed (``_catch_up``),
+        or at once when every analysis is recorded or the stamp cannot be read."""
         now = time.monotonic()
+        stamp = None if self.record is not None else header_stamp(raw)
+        if stamp is None:
+            self.on_stability(self._deserialize(raw, self._DiagnosticArray), now)
+            return
         with self.lock:
-            key = self.key(msg.header.stamp)
-            self.summary = summary
-            if summary:
-                self.verdict.on_summary(Summary(
-                    key, live=int(summary.get('live', -1)),
-                    reachable=summary.get('reachable') == 'True',
-                    settled=summary.get('settled') == 'True', arrived=now))
-            if values.size:
-                analysis = Analysis(key, values, classes)
-                self.analysis = analysis
-                self.recent.append(analysis)
-                if self.record is not None:
-                    self.record.add_analysis(analysis)
-                if (self.reached is not None and self.reached_analysis is None
-                        and key >= self.reached[0].key):
-                    self.reached_analysis = analysis
+            self.unparsed.append((self.key_of(*stamp), raw, now))
+            if len(self.unparsed) > RECENT_ANALYSES:  # bounded: parse the oldest now
+                self._catch_up(keep=RECENT_ANALYSES // 2)
+
+    def _catch_up(self, keep=0):
+        """Deserialize what is needed of the stability messages kept raw, all but the newest
+        ``keep``: the first at or after the state that reached the goal, and the newest (called
+        under the lock)."""
+        if len(self.unparsed) <= keep:
+            return
+        items = [self.unparsed.popleft() for _ in range(len(self.unparsed) - keep)]
+        if self.reached is not None and self._reached_analysis is None:
+            first = next((item for item in items if item[0] >= self.reached[0].key), None)
+            if first is not None and first is not items[-1]:
+                self._take(self._deserialize(first[1], self._DiagnosticArray), first[2],
+                           first[0])
+        key, raw, arrived = items[-1]
+        self._take(self._deserialize(raw, self._DiagnosticArray), arrived, key)
+
+    def on_stability(self, msg, now):
+        with self.lock:
+            self._catch_up()
+            self._take(msg, now, self.key(msg.header.stamp))
+
+    def _take(self, msg, now, key):
+        """One deserialized /mdc/stability, in arrival order (called under the lock)."""
+        summary, values, classes = summary_of(msg)
+        self.summary = summary
+        if summary:
+            self.verdict.on_summary(Summary(
+                key, live=int(summary.get('live', -1)),
+                reachable=summary.get('reachable') == 'True',
+                settled=summary.get('settled') == 'True', arrived=now))
+        if values.size:
+            analysis = Analysis(key, values, classes)
+            self.analysis = analysis
+            self.recent.append(analysis)
+            if self.record is not None:
+                self.record.add_analysis(analysis)
+            if (self.reached is not None and self._reached_analysis is None
+                    and key >= self.reached[0].key):
+                self._reached_analysis = analysis
 
     # the launcher's thread ----------------------------------------------------------------------
     def tell(self, event, *args):
         """Call ``verdict.<event>(*args)`` under the lock (``on_fault`` gets the latest key)."""
         with self.lock:
+            self._catch_up()
             if event == 'on_fault':
                 args = (*args, None if self.state is None else self.state.key)
             result = getattr(self.verdict, event)(*args)
@@ -310,6 +378,7 @@ class Observer:
 
     def latest(self):
         with self.lock:
+            self._catch_up()
             return Snapshot(self.state, self.analysis, dict(self.summary), self.goal.copy())
 
     def watch_rejoin(self, k):

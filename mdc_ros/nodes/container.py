@@ -7,6 +7,11 @@ callbacks. A module can be killed alone: ``/mdc/container/kill_module`` (std_msg
 module index) destroys that node and leaves the others running, which is how degradation is
 tested in this mode (in process mode the launcher kills the module's process instead).
 
+In the neighbour topology the hosted modules' relays to each other do not go through DDS:
+``local_bus.LocalBus`` hands each one to its reader's callback in-process (with DDS's
+transient-local depth-1 semantics), as rclcpp's intra-process communication does; a relay is
+also published on DDS while something outside the container reads it.
+
     python -m mdc_ros.nodes.container 1 2 3 --executor events --ros-args --params-file run.yaml
 
 Arguments after ``--ros-args`` apply to every hosted module (the shared parameters); each module
@@ -24,6 +29,7 @@ from rclpy.utilities import remove_ros_args
 from std_msgs.msg import UInt32
 
 from .executors import EXECUTORS, run_nodes
+from .local_bus import LocalBus
 from .module import ModuleNode
 
 KILL_TOPIC = 'container/kill_module'
@@ -60,8 +66,10 @@ class ContainerControl(Node):
 
 
 def build(indices):
-    """The hosted module nodes and the control node, as one list."""
-    nodes = [ModuleNode(cli_args=module_args(i)) for i in indices]
+    """The hosted module nodes and the control node, as one list; the modules' relays to
+    each other travel in-process (``LocalBus``)."""
+    bus = LocalBus(indices)
+    nodes = [ModuleNode(bus=bus, cli_args=module_args(i)) for i in indices]
     nodes.append(ContainerControl(nodes))
     return nodes
 

@@ -79,6 +79,7 @@ from ..protocol.neighbour import (
 from . import params, qos
 from .common import goal_of, ns_of, stamp_seconds, theta_by_name, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
+from .local_bus import LocalReader
 
 PHYSICS_CHECK_PERIOD = 0.1
 """s between two checks that joint states still arrive (the physics is alive)."""
@@ -150,11 +151,12 @@ class ModuleNode(Node):
     """One MDC module (run with ``-r __node:=module_<i> -p index:=<i>``).
 
     ``node_options`` go to ``rclpy.node.Node`` (the container passes each module its own
-    ``cli_args``).
+    ``cli_args``, and the ``LocalBus`` its modules' relays travel on: ``bus``).
     """
 
-    def __init__(self, **node_options):
+    def __init__(self, bus=None, **node_options):
         super().__init__('module', **node_options)
+        self.bus = bus
         self.config = params.declare(self, params.MODULE, params.MODULE_DYNAMIC)
         self.index = self.config.index
         self.chain = Chain(self.config.lengths)
@@ -242,6 +244,10 @@ class ModuleNode(Node):
                 self.reading[key] = self.create_subscription(
                     JointState, qos.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
                     qos.JOINT_STATE)
+            elif self.bus is not None and self.bus.carries(j):  # in this process
+                self.reading[key] = self.bus.subscribe(
+                    qos.relay_topic(j, kind),
+                    lambda *value, kind=kind, j=j: self.relay_value(kind, j, *value))
             else:
                 self.reading[key] = self.create_subscription(
                     PointStamped, qos.relay_topic(j, kind),
@@ -252,7 +258,10 @@ class ModuleNode(Node):
         for key, (subscription, since) in list(self.retired.items()):
             if now - since >= RETIRE_AFTER:
                 del self.retired[key]
-                self.destroy_subscription(subscription)
+                if isinstance(subscription, LocalReader):
+                    subscription.destroy()
+                else:
+                    self.destroy_subscription(subscription)
 
     def one_joint(self, msg, name):
         """The finite position of a one-joint state for ``name``, or None (named once)."""
@@ -274,10 +283,13 @@ class ModuleNode(Node):
             age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
         now = time.monotonic()
         with self.lock:
+            if self.closed:
+                return
             gate = self.gate.on_state(stamp, now, age)
             if gate.answer:
                 decisions = self.hood.on_own(ns_of(msg.header.stamp), theta, now)
                 self.carry_out(decisions)
+        self.deliver()
         if not gate.answer:
             self.warn_once(gate.key, f'joint state skipped: {gate.skipped}')
         elif gate.resumed_after is not None:
@@ -286,42 +298,53 @@ class ModuleNode(Node):
 
     @ends_quietly_at_shutdown
     def on_relay(self, kind, j, msg):
+        self.relay_value(kind, j, msg.header.frame_id, ns_of(msg.header.stamp), msg.point.x,
+                         msg.point.y)
+
+    def relay_value(self, kind, j, frame_id, stamp, x, y):
+        """Module ``j``'s relay of ``kind``: ``frame_id``, stamp (ns) and point, from DDS
+        (``on_relay``) or from this container's ``LocalBus``."""
         expected = frame_before(j + 1) if kind == GOAL else frame_before(j)
-        value = (msg.point.x, msg.point.y)
-        if msg.header.frame_id == '':
+        value = (x, y)
+        if frame_id == '':
             value = None  # a sign of life, no value yet
-        elif msg.header.frame_id != expected:
+        elif frame_id != expected:
             self.warn_once(('frame', kind, j), f'module_{j} {kind} relay in frame '
-                           f"'{msg.header.frame_id}', expected '{expected}': ignored")
+                           f"'{frame_id}', expected '{expected}': ignored")
             return
         elif not all(map(math.isfinite, value)):
             self.warn_once(('relay nan', kind, j), f'module_{j} {kind} relay {value} is not '
                            'finite: ignored')
             return
-        with self.lock:
-            self.carry_out(self.hood.on_value(kind, j, ns_of(msg.header.stamp), value,
-                                              time.monotonic()))
+        self.act(lambda: self.hood.on_value(kind, j, stamp, value, time.monotonic()))
 
     @ends_quietly_at_shutdown
     def on_joint(self, j, msg):
         theta = self.one_joint(msg, self.names[j - 1])
         if theta is not None:
-            with self.lock:
-                self.carry_out(self.hood.on_value(JOINT, j, ns_of(msg.header.stamp), theta,
-                                                  time.monotonic()))
+            stamp = ns_of(msg.header.stamp)
+            self.act(lambda: self.hood.on_value(JOINT, j, stamp, theta, time.monotonic()))
+
+    def act(self, decide):
+        """Carry out ``decide()``'s decisions under the node lock, then hand what went to
+        modules of this process to them (``deliver``)."""
+        with self.lock:
+            if self.closed:
+                return
+            self.carry_out(decide())
+        self.deliver()
+
+    def deliver(self):
+        """Hand the relays posted on the ``LocalBus`` to their readers (never under the node
+        lock: a reader takes its own)."""
+        if self.bus is not None:
+            self.bus.deliver()
 
     def carry_out(self, decisions):
         """Publish what the relay decided (called under ``self.lock``)."""
         for decision in decisions:
             if isinstance(decision, Send):
-                msg = self.relay_msgs[decision.topic]
-                if decision.vector is None:  # a sign of life: no frame, no value
-                    alive = PointStamped(header=Header(stamp=self.get_clock().now().to_msg()))
-                    self.relay_pubs[decision.topic].publish(alive)
-                    continue
-                msg.header.stamp = time_of(decision.stamp)
-                msg.point.x, msg.point.y = decision.vector
-                self.relay_pubs[decision.topic].publish(msg)
+                self.send(decision)
             elif isinstance(decision, Command):
                 self.answer_neighbour(decision)
             elif isinstance(decision, Lost):
@@ -335,6 +358,30 @@ class ModuleNode(Node):
                 self.get_logger().info(f'module_{decision.module} heard again: routed through '
                                        f'it again; now reading {self.reading_text()}')
                 self.update_reading()
+
+    def send(self, decision):
+        """One relay value, or a sign of life (no frame, no value), on its topic: to the
+        modules of this process through the ``LocalBus`` and on DDS, where the DDS publish is
+        skipped when the bus carries it and no one else reads it (called under ``self.lock``)."""
+        publisher = self.relay_pubs[decision.topic]
+        local = self.bus is not None and self.bus.carries(self.index)
+        if decision.vector is None:
+            stamp = self.get_clock().now().to_msg()
+            value = ('', ns_of(stamp), 0.0, 0.0)
+        else:
+            value = (self.relay_msgs[decision.topic].header.frame_id, decision.stamp,
+                     *decision.vector)
+        if local:
+            self.bus.post(qos.relay_topic(self.index, decision.topic), value)
+            if publisher.get_subscription_count() == 0:
+                return
+        if decision.vector is None:
+            publisher.publish(PointStamped(header=Header(stamp=stamp)))
+            return
+        msg = self.relay_msgs[decision.topic]
+        msg.header.stamp = time_of(decision.stamp)
+        msg.point.x, msg.point.y = decision.vector
+        publisher.publish(msg)
 
     def reading_text(self):
         names = {GOAL: 'relay/goal', EFFECTOR: 'relay/effector', JOINT: 'joint_state'}
@@ -402,8 +449,7 @@ class ModuleNode(Node):
         # a state heard before the goal (a module starting while the physics waits for it in
         # lockstep) is answered now: no next state comes until it is
         if self.hood is not None:
-            with self.lock:
-                self.carry_out(self.hood.on_goal(self.goal, time.monotonic()))
+            self.act(lambda: self.hood.on_goal(self.goal, time.monotonic()))
         elif self.unanswered is not None:
             theta, stamp = self.unanswered
             self.unanswered = None
@@ -463,6 +509,7 @@ class ModuleNode(Node):
             if now >= self.next_report:
                 self.next_report = now + DIAGNOSTICS_PERIOD
                 self.report()
+        self.deliver()
 
     def check_physics(self):
         # under the lock: a state arriving meanwhile either comes first (no silence) or sees the
@@ -481,6 +528,11 @@ class ModuleNode(Node):
         SilenceWatch.remove(self)
         with self.lock:  # SilenceWatch's thread may be publishing: it stops before this
             self.closed = True
+            if self.hood is not None:  # this process's relays: nothing more comes to this node
+                readers = [*self.reading.values(), *(r for r, _ in self.retired.values())]
+                for reader in readers:
+                    if isinstance(reader, LocalReader):
+                        reader.destroy()
             super().destroy_node()
 
     def command(self, theta):

@@ -27,7 +27,12 @@ WARN: the run may oscillate instead of converging, because information crosses t
 slowly for this gain (docs/topology.md compares the models with runs).
 
 Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
-with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. In
+with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. The
+state callback only queues the state (with the goal and braked joints it arrived under); a thread
+of the monitor's own analyses what has queued as one batch (``core.modes_batch``: A, eig and J
+for the whole batch in one numpy call each, the same modes bit for bit) and publishes each
+state's messages in order. One state alone is analysed at once; a batch forms only while the
+monitor is busy, so it costs no latency when the monitor keeps up. In
 realtime the monitor analyses the newest state at most ``analysis_rate`` times a second (20 Hz
 by default; 0 analyses every state) and reads the states keep-last-1: the analysis and its
 messages cost far more than a module's answer (a DiagnosticArray of n + 1 statuses), and on two
@@ -41,8 +46,10 @@ goal turns the summary WARN with a message starting ``unreachable``, logged once
 of braked joints; so is the moment the arm settles short of it.
 """
 
+import collections
 import math
 import re
+import threading
 import time
 
 import numpy as np
@@ -52,7 +59,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..core import Chain, entry_delayed_radius, goal_reached, mdc_error, modes, settled
+from ..core import Chain, entry_delayed_radius, goal_reached, mdc_error, modes_batch, settled
 from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
 from . import params, qos
@@ -134,6 +141,15 @@ class MonitorNode(Node):
         if self.config.mode == 'realtime':
             self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
                                      qos.DIAGNOSTICS)
+        self.workspaces = {}  # (locked, their angles) -> Workspace
+        self.queued = collections.deque()  # lockstep: states waiting for the analysis thread
+        self.wake = threading.Condition()
+        self.closed = False
+        self.analyser = None
+        if self.config.mode == 'lockstep':
+            self.analyser = threading.Thread(target=self.analyse_queued, name='analysis',
+                                             daemon=True)
+            self.analyser.start()
 
         params.follow(self, self.config, self.on_parameters)
 
@@ -186,30 +202,89 @@ class MonitorNode(Node):
                 self.skipped.add(reason)
                 self.get_logger().warn(f'no analysis: {reason}')
             return
-        header = msg.header
+        item = (msg.header, theta, self.goal, self.locked)
+        if self.analyser is None:
+            self.analyse([item])
+            return
+        with self.wake:
+            self.queued.append(item)
+            self.wake.notify()
+
+    def analyse_queued(self):
+        """The lockstep analysis thread: every state queued since its last batch, as one."""
+        while True:
+            with self.wake:
+                self.wake.wait_for(lambda: self.queued or self.closed)
+                if self.closed:
+                    return
+                batch = list(self.queued)
+                self.queued.clear()
+            try:
+                self.analyse(batch)
+            except Exception as error:  # the context shut down under a publish: the end
+                if self.context.ok():
+                    self.get_logger().error(f'analysis failed: {error!r}')
+                    raise
+                return
+
+    def destroy_node(self):
+        with self.wake:
+            self.closed = True
+            self.wake.notify()
+        if self.analyser is not None:
+            self.analyser.join(timeout=2.0)
+        super().destroy_node()
+
+    def analyse(self, items):
+        """Analyse ``[(header, theta, goal, locked)]`` in order, batched by goal and braked
+        joints, and publish each state's messages."""
+        k = 0
+        while k < len(items):
+            goal, locked = items[k][2], items[k][3]
+            end = k + 1
+            while end < len(items) and items[end][3] == locked and np.array_equal(
+                    items[end][2], goal):
+                end += 1
+            group = items[k:end]
+            thetas = np.array([item[1] for item in group])
+            c = self.config
+            distances = np.linalg.norm(self.chain.effector(thetas) - goal, axis=-1)
+            live = [j for j in range(self.chain.n) if j not in locked]
+            speeds = c.gain * mdc_error(self.chain, thetas, goal)[:, live]
+            found = [None] * len(group)
+            if live:
+                found = modes_batch(self.chain, thetas, goal, c.gain, dt=c.dt, locked=locked,
+                                    tol=c.classify_tol, motion_tol=c.motion_tol)
+            for (header, theta, _, _), distance, speed, m in zip(
+                    group, distances.tolist(), speeds, found, strict=True):
+                self.report(header, theta, goal, locked, distance,
+                            bool(settled(speed, SETTLED_SPEED)), m)
+            k = end
+
+    def report(self, header, theta, goal, locked, distance, is_settled, m):
+        """Publish the analysis of one state: ``m`` its Modes (None where A does not exist)."""
         header.frame_id = qos.BASE_FRAME
-        distance = float(np.linalg.norm(self.chain.effector(theta) - self.goal))
         c = self.config
         summary = dict(
             distance=f'{distance:.6g}',
             goal_reached=bool(goal_reached(distance, c.goal_tolerance)),
-            locked=','.join(self.names[k] for k in self.locked) or 'none',
-            live=self.chain.n - len(self.locked),
+            locked=','.join(self.names[k] for k in locked) or 'none',
+            live=self.chain.n - len(locked),
             gain_dt=f'{c.gain * c.dt:.6g}',
         )
-        reach = self.reach_status(theta, distance)
-        summary.update(reachable=reach is None, settled=self.is_settled(theta))
-        if len(self.locked) == self.chain.n:
+        reach = self.reach_status(theta, goal, locked, distance, is_settled)
+        summary.update(reachable=reach is None, settled=is_settled)
+        if len(locked) == self.chain.n:
             self.publish_status(header, DiagnosticStatus.WARN, 'every joint braked', summary)
             return
-        try:
-            m = modes(self.chain, theta, self.goal, c.gain, dt=c.dt, locked=self.locked,
-                      tol=c.classify_tol, motion_tol=c.motion_tol)
-        except ValueError as error:
-            reason, on_joint = str(error), joints_at(self.chain, theta, self.goal)
+        if m is None:
+            reason, on_joint = 'A does not exist here', joints_at(self.chain, theta, goal)
             if on_joint:
                 reason = (f'goal on joint_{on_joint[0]}: module_{on_joint[0]} has no view and '
                           'holds; A does not exist here')
+            else:
+                reason = (f'A does not exist at theta={theta.tolist()}: the goal or the effector '
+                          'lies on a joint')
             self.publish_status(header, DiagnosticStatus.ERROR, reason, summary)
             return
         self.eigs_pub.publish(eigs_message(m.eigenvalues))
@@ -229,7 +304,7 @@ class MonitorNode(Node):
         now = time.monotonic()
         if np.any(self.ages >= self.config.dt) and now - self.delay_analysed >= DELAY_PERIOD:
             self.delay_analysed = now
-            self.delay_level = self.delayed(theta, m, worst, summary)
+            self.delay_level = self.delayed(theta, goal, locked, m, worst, summary)
         elif not np.any(self.ages >= self.config.dt):
             self.delay_level = DiagnosticStatus.OK
         level_delay = self.delay_level
@@ -262,11 +337,11 @@ class MonitorNode(Node):
             level, message = DiagnosticStatus.WARN, f'{reach}; {message}'
         self.publish_status(header, level, message, summary, per_mode)
 
-    def delayed(self, theta, m, worst, summary):
+    def delayed(self, theta, goal, locked, m, worst, summary):
         """The delayed sampled loop with the modules' measured delays: into ``summary``; WARN
         (and a warning, once per episode) when the delays alone make it unstable."""
         c, n = self.config, self.chain.n
-        a, live = reduced_matrix(self.chain, theta, self.goal, c.gain, self.locked)
+        a, live = reduced_matrix(self.chain, theta, goal, c.gain, locked)
         index = np.arange(1, n + 1)
         hop = self.ages / np.maximum(np.maximum(index - 1, n - index), 1)  # s per hop
         entries = np.floor(np.abs(index[:, None] - index[None, :]) * hop[:, None] / c.dt
@@ -291,32 +366,30 @@ class MonitorNode(Node):
         self.delay_warned = unstable or (self.delay_warned and self.delay_stable < DELAY_CLEAR)
         return DiagnosticStatus.WARN if unstable else DiagnosticStatus.OK
 
-    def reach_status(self, theta, distance):
-        """None when the goal is reachable with the braked joints held, else why not."""
+    def reach_status(self, theta, goal, locked, distance, is_settled):
+        """None when ``goal`` is reachable with the ``locked`` joints held, else why not."""
         c = self.config
-        space = workspace(self.chain, theta, self.locked)
-        if space.contains(self.goal, c.goal_tolerance):
+        key = (locked, tuple(theta[list(locked)].tolist()))  # all the workspace depends on
+        space = self.workspaces.get(key)
+        if space is None:
+            if len(self.workspaces) > 64:
+                self.workspaces.clear()
+            space = self.workspaces[key] = workspace(self.chain, theta, locked)
+        if space.contains(goal, c.goal_tolerance):
             return None
-        locked = ','.join(self.names[k] for k in self.locked) or 'no joint'
-        x, y = self.goal
-        text = (f'unreachable with {locked} locked: goal ({x:g}, {y:g}) outside the '
+        names = ','.join(self.names[k] for k in locked) or 'no joint'
+        x, y = goal
+        text = (f'unreachable with {names} locked: goal ({x:g}, {y:g}) outside the '
                 f'{space.describe()}')
-        key = ('unreachable', x, y, self.locked)
+        key = ('unreachable', x, y, locked)
         if key not in self.skipped:
             self.skipped.add(key)
             self.get_logger().warn(text)
-        if self.is_settled(theta) and key + ('settled',) not in self.skipped:
+        if is_settled and key + ('settled',) not in self.skipped:
             self.skipped.add(key + ('settled',))
             self.get_logger().warn(f'settled {distance:.4g} from the unreachable goal ({x:g}, '
-                                   f'{y:g}) with {locked} locked')
+                                   f'{y:g}) with {names} locked')
         return text
-
-    def is_settled(self, theta):
-        """True when no live joint's law speed ``gain * |error|`` reaches ``SETTLED_SPEED``
-        (``core.settled``: never with no live joint)."""
-        live = [k for k in range(self.chain.n) if k not in self.locked]
-        speeds = self.config.gain * mdc_error(self.chain, theta, self.goal)[live]
-        return bool(settled(speeds, SETTLED_SPEED))
 
     def publish_status(self, header, level, message, summary, per_mode=()):
         status = DiagnosticStatus(level=level, name='mdc: stability', hardware_id='mdc',

@@ -1,0 +1,93 @@
+"""In-process relays between the module nodes of one container (``--isolation threads``).
+
+In the neighbour topology every module sends two relays per state to its neighbours. When both
+neighbours live in the same container process, sending them through DDS means serialising,
+looping through the UDP stack and deserialising a PointStamped inside one process, and one
+executor then dispatches every relay of the chain: at n = 64 that took the container from 52 Hz
+(global topology) down to 0.5 Hz. ``LocalBus`` hands such a relay straight to its reader's
+callback instead, as rclcpp's intra-process communication does for components.
+
+What a reader sees is what DDS would deliver under ``qos.RELAY`` (reliable, transient local,
+depth 1): every value in order, and on subscribing, the last value already sent on that topic.
+The relay topics are still DDS publishers of the module nodes (``ros2 topic list`` and
+``ros2 node info`` show them), and a module publishes on DDS whenever something outside the
+container reads them (``ros2 topic echo``, a bag), so nothing is hidden from the ROS graph's
+readers; only the container's own readers are not DDS subscriptions.
+
+Threads. A module posts under its node lock and the bus delivers after the lock is released
+(``deliver``), never inside it: a reader's callback takes its own node's lock, and two modules
+posting to each other from two threads (the executor's and ``SilenceWatch``'s) would otherwise
+take the two locks in opposite orders. One thread delivers at a time, in posting order; a post
+made while another thread delivers is delivered by that thread.
+"""
+
+import collections
+import threading
+
+
+class LocalBus:
+    """Relays between the modules ``hosted`` in this process (a set of 1-based indices)."""
+
+    def __init__(self, hosted):
+        self.hosted = frozenset(int(i) for i in hosted)
+        self.readers = collections.defaultdict(list)  # topic -> [callback]
+        self.last = {}  # topic -> the last value posted on it (transient local)
+        self.queue = collections.deque()  # (callback, value)
+        self.lock = threading.Lock()
+        self.delivering = False
+
+    def carries(self, module):
+        """True when module ``module``'s relays travel on this bus (it is hosted here)."""
+        return module in self.hosted
+
+    def post(self, topic, value):
+        """Queue ``value`` (a tuple) for every reader of ``topic``; delivered by ``deliver``."""
+        with self.lock:
+            self.last[topic] = value
+            self.queue.extend((callback, value) for callback in self.readers[topic])
+
+    def subscribe(self, topic, callback):
+        """A reader of ``topic`` (``callback(*value)``); it is handed the last value at once (on
+        the next ``deliver``), as a transient-local DDS reader would be."""
+        reader = LocalReader(self, topic, callback)
+        with self.lock:
+            self.readers[topic].append(callback)
+            if topic in self.last:
+                self.queue.append((callback, self.last[topic]))
+        return reader
+
+    def unsubscribe(self, topic, callback):
+        with self.lock:
+            if callback in self.readers[topic]:
+                self.readers[topic].remove(callback)
+            self.queue = collections.deque(item for item in self.queue if item[0] != callback)
+
+    def deliver(self):
+        """Run every queued delivery, in order, unless another thread is at it already."""
+        with self.lock:
+            if self.delivering:
+                return
+            self.delivering = True
+        try:
+            while True:
+                with self.lock:
+                    if not self.queue:
+                        self.delivering = False
+                        return
+                    callback, value = self.queue.popleft()
+                callback(*value)
+        except BaseException:
+            with self.lock:
+                self.delivering = False
+            raise
+
+
+class LocalReader:
+    """A subscription on a ``LocalBus``; ``destroy`` ends it (as a node's
+    ``destroy_subscription`` does for a DDS one)."""
+
+    def __init__(self, bus, topic, callback):
+        self.bus, self.topic, self.callback = bus, topic, callback
+
+    def destroy(self):
+        self.bus.unsubscribe(self.topic, self.callback)
