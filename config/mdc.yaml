@@ -37,6 +37,8 @@
     startup_timeout: 30.0            # lockstep: wait this long for every module, s
     marker_rate: 10.0                # /mdc/markers rate, Hz of (sim) time
     wait_for: ''                     # lockstep: extra /joint_states readers to wait for
+    joint_state_topics: true         # neighbour: module_<i>/joint_state per joint (mdc-launch
+                                     # --isolation threads: false, the container hands them out)
 
 # /mdc/module_<i>: index (1..n) is set per module by the launcher (-p index:=<i>); a section
 # such as /mdc/module_2: ros__parameters: {gain: 0.5} would give that module its own values.

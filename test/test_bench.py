@@ -24,6 +24,7 @@ TINY = {
                  ('baseline-lockstep', 2), ('lockstep', 2), ('modules-physics-lockstep', 2)],
     'core': [3],
     'engine': [2],
+    'startup': [2],
     'settings': Settings(warmup=0.5, window=1.5, ready_timeout=30.0),
     'core_seconds': 0.05,
 }
@@ -119,6 +120,15 @@ def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
     for t in tracking:  # two links of 100 mm tracking eq. 1 closely: the arm reaches (0, 100)
         assert 0.0 <= t['gap_p50'] <= t['gap_p99'] < 1.0, t
         assert abs(t['distance_mm'] - t['eq1_distance_mm']) < 0.5, t
+    # start and restart: every system came up, and module 2 (n // 2 + 1) was killed and
+    # answered again, later than it was killed
+    starts = document['startup']
+    assert [r['system'] for r in starts] == ['baseline', 'process', 'threads'], starts
+    for r in starts:
+        assert 'error' not in r, r
+        assert r['restarted'] == 2 and all(finite(r[k]) and r[k] > 0 for k in
+                                           ('first_state_s', 'answered_s', 'restart_s')), r
+        assert set(r['exit_codes']) <= {0, 130, -2, -9}, r  # -9: the baseline's killed echo
     [core] = document['core']
     assert core['n'] == 3 and all(finite(v) and v > 0 for v in core['per_s'].values())
     assert [row['target'] for row in document['targets']] == [t[0] for t in report.TARGETS]

@@ -53,10 +53,11 @@ def graph(probe, n):
 
 
 def threads_endpoints(i, n):
-    """In one container a module reads its neighbours' relays in-process (``LocalBus``): no
-    DDS reader for them; it still publishes its own."""
-    subs, pubs = neighbour_endpoints(i, n)
-    return {topic for topic in subs if '/relay/' not in topic}, pubs
+    """In one container a module reads its own joint and its neighbours' relays in-process
+    (``LocalBus``; the container reads ``/joint_states``): no DDS reader for them; it still
+    publishes its own relays."""
+    _, pubs = neighbour_endpoints(i, n)
+    return {'/mdc/current_goal'}, pubs
 
 
 def run_system(tmp_path, n, goal, topology, steps, expected, *extra, probe_topics=()):
@@ -132,9 +133,10 @@ def test_global_modules_read_joint_states_and_lockstep_is_eq_1(tmp_path):
 
 
 def test_modules_of_one_container_relay_in_process_and_lockstep_is_eq_1(tmp_path):
-    # --isolation threads: the relays between the container's modules go through its LocalBus,
-    # not DDS (no relay reader in the graph), and the run is still eq. 1; a reader outside the
-    # container (this probe) gets module_1's goal relay on DDS, one value per state, in its frame
+    # --isolation threads: the joint states and the relays between the container's modules go
+    # through its LocalBus, not DDS (no reader in the graph), and the run is still eq. 1; a
+    # reader outside the container (this probe) gets module_1's goal relay on DDS, one value
+    # per state, in its frame
     n, goal, steps = 6, (60.0, 200.0), 400
     topic = '/mdc/module_1/relay/goal'
     states, modules, physics, chain, probed = run_system(
@@ -142,6 +144,8 @@ def test_modules_of_one_container_relay_in_process_and_lockstep_is_eq_1(tmp_path
         probe_topics=[(PointStamped, topic)])
     for i, (subs, pubs) in modules.items():
         assert (subs, pubs) == threads_endpoints(i, n), f'module_{i}'
+    # the physics sends /joint_states alone: the container hands out the joints
+    assert not any('/joint_state' in topic and topic != '/joint_states' for topic in physics[1])
     assert_lockstep_is_eq_1(states, chain, goal, steps)
     relays = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m for m in probed[topic]
               if m.header.frame_id}

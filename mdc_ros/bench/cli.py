@@ -24,7 +24,7 @@ from pathlib import Path
 import psutil
 from tqdm import tqdm
 
-from . import core_bench, report
+from . import core_bench, report, startup
 from .harness import memory_floor
 from .scenarios import SYSTEMS, Settings, measure
 
@@ -58,22 +58,23 @@ PLANS = {
         'extend': {},
         'core': [3, 6, 24],
         'engine': [3, 24],
+        'startup': [3],
         'settings': Settings(warmup=1.0, window=2.5, ready_timeout=40.0),
         'core_seconds': 0.3,
     },
     'full': {
         'realtime': [
-            *[(s, n) for n in (3, 6, 12, 24) for s in PROCESS_TRIO],
+            *[(s, n) for n in (3, 6, 12, 24, 48) for s in PROCESS_TRIO],
             *[('modules-physics', n) for n in (12, 24)],
-            *[(s, n) for n in (6, 24, 64, 128) for s in THREADS_TRIO],
+            *[(s, n) for n in (6, 24, 64, 121) for s in THREADS_TRIO],
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
             *transport_pairs(6, 3), *transport_pairs(24, 12),
             *topology_pairs([3, 6, 12, 24, 48], [3, 6, 12, 24, 48]),
         ],
-        'extend': {('process', 24): [(s, 48) for s in PROCESS_TRIO],
-                   ('modules-physics', 24): [('modules-physics', 48)]},
+        'extend': {('modules-physics', 24): [('modules-physics', 48)]},
         'core': [3, 6, 24],
-        'engine': [3, 6, 12, 24, 64],
+        'engine': [3, 6, 12, 24, 64, 121],
+        'startup': [3, 24, 48],
         'settings': Settings(warmup=2.0, window=6.0, ready_timeout=60.0),
         'core_seconds': 1.5,
     },
@@ -110,7 +111,7 @@ def select(plan, systems=None, modules=None, window=None):
                            if (systems is None or s in systems)
                            and (modules is None or n in modules)]
     if systems is not None or modules is not None:
-        cut.update(extend={}, core=[], engine=[])
+        cut.update(extend={}, core=[], engine=[], startup=[])
     if window is not None:
         cut['settings'] = replace(plan['settings'], window=window)
     if not cut['realtime'] and not cut['core']:
@@ -187,7 +188,8 @@ def run(plan, out, settings=None, docs=None):
         'core': [],
     }
     queue = list(plan['realtime'])
-    bar = tqdm(total=len(queue) + len(plan['core']), desc='mdc-bench', unit='part',
+    starts = [(s, n) for n in plan.get('startup', []) for s in startup.SYSTEMS]
+    bar = tqdm(total=len(queue) + len(plan['core']) + len(starts), desc='mdc-bench', unit='part',
                file=sys.stderr, disable=None)  # no bar when stderr is no terminal
     while queue:
         system, n = queue.pop(0)
@@ -201,6 +203,15 @@ def run(plan, out, settings=None, docs=None):
             more = plan.get('extend', {}).get((system, n), [])
             queue[:0] = more
             bar.total += len(more)
+    results['startup'] = []
+    for system, n in starts:
+        bar.set_postfix_str(f'start {system} n={n}')
+        record = startup.measure(system, n, settings)
+        results['startup'].append(record)
+        progress(f'start {system} n={n}: ' + (record['error'] if 'error' in record else
+                 f"first state {record['first_state_s']:.2f} s, all answered "
+                 f"{record['answered_s']:.2f} s, restart {record['restart_s']:.3f} s"), bar)
+        bar.update()
     for n in plan['core']:
         bar.set_postfix_str(f'core n={n}')
         record = core_bench.measure(n, plan['core_seconds'])

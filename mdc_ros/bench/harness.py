@@ -76,9 +76,9 @@ class ProcessGroup:
         self.log = open(log_path, 'ab')  # closed in stop()
         self.procs = []
 
-    def start(self, cmd, stdout=None):
+    def start(self, cmd, stdout=None, stdin=subprocess.DEVNULL):
         proc = subprocess.Popen(
-            cmd, env=self.env, stdin=subprocess.DEVNULL,
+            cmd, env=self.env, stdin=stdin,
             stdout=self.log if stdout is None else stdout, stderr=self.log,
         )
         self.procs.append(proc)

@@ -3,14 +3,26 @@
 import math
 
 TARGETS = (
-    # (name, system, n, figure, comparison, value, unit)
+    # (name, system, n, figure, comparison, value, unit); unit 'x <baseline>': a ratio to that
+    # baseline system's figure at the same n in the same run
     ('process mode n = 12 holds the rate', 'process', 12, 'rate', '>=', 95.0, 'Hz'),
     ('process mode n = 24 holds the rate', 'process', 24, 'rate', '>=', 95.0, 'Hz'),
-    ('process mode p99 latency at n = 6', 'process', 6, 'p99', '<=', 5.0, 'ms'),
+    ('process mode n = 48 rate against bare rclpy', 'process', 48, 'rate', '>=', 0.9,
+     'x baseline'),
+    ('process mode p99 latency at n = 6 against bare rclpy', 'process', 6, 'p99', '<=', 1.25,
+     'x baseline'),
     ('process mode RSS per module process (largest n)', 'process', None, 'rss', '<=', 60.0,
      'MB'),
-    ('threads mode n = 64 holds the rate', 'threads', 64, 'rate', '>=', 95.0, 'Hz'),
-    ('lockstep at n = 3', 'lockstep', 3, 'rate', '>=', 500.0, 'steps/s'),
+    ('threads mode n = 64 rate against bare rclpy', 'threads', 64, 'rate', '>=', 0.95,
+     'x baseline-threads'),
+    ('threads mode n = 121 rate against bare rclpy', 'threads', 121, 'rate', '>=', 0.9,
+     'x baseline-threads'),
+    ('lockstep n = 3 against the bare lockstep loop', 'lockstep', 3, 'rate', '>=', 0.8,
+     'x baseline-lockstep'),
+    ('lockstep n = 12 against the bare lockstep loop', 'lockstep', 12, 'rate', '>=', 0.7,
+     'x baseline-lockstep'),
+    ('threads mode: a killed module node recreated in-process (largest n)', 'startup-threads',
+     None, 'restart', '<=', 0.3, 's'),
     ('core A + eig at n = 6, vectorised', 'core', 6, 'vectorised', '>=', 50000.0, '/s'),
 )
 
@@ -55,6 +67,14 @@ def evaluate_targets(results):
         if system == 'core':
             core = next((c for c in results.get('core', []) if c['n'] == n), None)
             value = core['per_s'][fig] if core else None
+        elif system.startswith('startup-'):
+            runs = [r for r in results.get('startup', []) if r['system'] == system[8:]
+                    and r.get(f'{fig}_s') is not None]
+            n = max((r['n'] for r in runs), default=None)
+            value = next((r[f'{fig}_s'] for r in runs if r['n'] == n), None)
+        elif unit.startswith('x '):
+            value = ratio(figure(find(results, system, n), fig),
+                          figure(find(results, unit[2:], n), fig))
         else:
             if n is None:
                 ns = [r['n'] for r in results.get('scenarios', []) if r['system'] == system]
@@ -235,8 +255,9 @@ def targets_table(results):
     lines = ['| target | n | limit | measured | holds |', '|---|---|---|---|---|']
     for row in results.get('targets', []):
         holds = {True: 'yes', False: '**no**', None: 'not measured'}[row['holds']]
+        digits = 3 if row['unit'].startswith('x ') or row['unit'] == 's' else 2
         lines.append(f"| {row['target']} | {row['n'] if row['n'] is not None else '-'} | "
-                     f"{row['limit']} | {_cell(row['value'], 2)} | {holds} |")
+                     f"{row['limit']} | {_cell(row['value'], digits)} | {holds} |")
     return '\n'.join(lines)
 
 
@@ -261,6 +282,30 @@ def engine_text(results):
                  f"{t['gap_p50']:.3f} | {t['gap_p99']:.3f} | {t['distance_mm']:.2f} | "
                  f"{t['eq1_distance_mm']:.2f}")
         lines.append(f"| {e['n']} | {e['substeps']} | {e['step_ms']:.2f} | {track} |")
+    return '\n'.join(lines)
+
+
+def startup_table(results):
+    """Start and restart times of each system at each n, with the ratio to the baseline."""
+    runs = results.get('startup') or []
+    if not runs:
+        return 'not measured'
+    base = {r['n']: r for r in runs if r['system'] == 'baseline'}
+    names = {'baseline': 'bare rclpy (source + n echo processes)',
+             'process': 'MDC, process mode (mdc-launch --respawn)',
+             'threads': 'MDC, threads mode (node recreated in-process)'}
+    lines = ['| n | system | first joint state s | every module answered s | ratio | '
+             'restart: kill -> first answer s | ratio |',
+             '|---|---|---|---|---|---|---|']
+    for r in sorted(runs, key=lambda r: (r['n'], list(names).index(r['system']))):
+        if 'error' in r:
+            lines.append(f"| {r['n']} | {names[r['system']]} | {r['error']} |||||")
+            continue
+        b = base.get(r['n'], {})
+        lines.append(
+            f"| {r['n']} | {names[r['system']]} | {r['first_state_s']:.2f} | "
+            f"{r['answered_s']:.2f} | {_ratio_cell(r['answered_s'], b.get('answered_s'))} | "
+            f"{r['restart_s']:.3f} | {_ratio_cell(r['restart_s'], b.get('restart_s'))} |")
     return '\n'.join(lines)
 
 
@@ -304,6 +349,15 @@ def markdown(results):
         '## Threads mode (every module a node in one process, one executor)',
         '',
         realtime_table(results, 'threads'),
+        '',
+        '## Start and restart (realtime, module k = n // 2 + 1 killed)',
+        '',
+        'From the start of the processes (`mdc-launch`, or the source and n echo processes '
+        'at once) to the first `/joint_states` and to the first answer of every module, seen '
+        'by a probe that was up before (`bench.probe`); then from the kill of module k to its '
+        "successor's first answer (`bench.startup`).",
+        '',
+        startup_table(results),
         '',
         '## Transport: loopback UDP (the default) against shared memory',
         '',

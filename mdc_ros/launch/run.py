@@ -81,8 +81,15 @@ class Launcher:
         # lockstep: state 0 goes out once these nodes read /joint_states (the recorder's bag
         # then holds the run from state 0)
         recorder = 'recorder' if self.args.bag is not None else ''
-        wait_for = ','.join(filter(None, ['monitor', 'launcher', recorder, self.args.wait_for]))
+        # threads, neighbour: the container reads /joint_states and hands each module its own
+        # joint (nodes.container), so the physics sends one message per state, not n + 1
+        container = self.args.isolation == 'threads' and self.config.topology == 'neighbour'
+        wait_for = ','.join(filter(None, ['monitor', 'launcher', recorder,
+                                          'container' if container else '',
+                                          self.args.wait_for]))
         physics_args = [*ros_args, '-p', f'wait_for:={wait_for}']
+        if container:
+            physics_args += ['-p', 'joint_state_topics:=false']
         if recorder:
             bag = ros_value(str(self.args.bag.resolve()))
             self.children.append(Child(recorder, recorder, [*ros_args, '-p', f'bag:={bag}'],

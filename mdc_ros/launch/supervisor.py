@@ -87,6 +87,17 @@ UDP_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
       <rtps>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports><transport_id>mdc_udp</transport_id></userTransports>
+        <builtin>
+          <discovery_config>
+            <!-- 30 announcements 0.1 s apart (Fast DDS: 5): processes started together are
+                 still importing rclpy during the first five, and then met only at the periodic
+                 announcement 3 s later (docs/benchmarks.md, "Start and restart") -->
+            <initialAnnouncements>
+              <count>30</count>
+              <period><sec>0</sec><nanosec>100000000</nanosec></period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
       </rtps>
     </participant>
   </profiles>

@@ -5,7 +5,9 @@ The Python analogue of a ROS 2 component container. Every module is still its ow
 nothing of the others; they only share the process and the executor that dispatches their
 callbacks. A module can be killed alone: ``/mdc/container/kill_module`` (std_msgs/UInt32, the
 module index) destroys that node and leaves the others running, which is how degradation is
-tested in this mode (in process mode the launcher kills the module's process instead).
+tested in this mode (in process mode the launcher kills the module's process instead), and
+``/mdc/container/start_module`` creates a killed one again, in-process (a restart without a
+new process, DDS participant or discovery).
 
 In the neighbour topology the hosted modules' relays to each other do not go through DDS:
 ``local_bus.LocalBus`` hands each one to its reader's callback in-process (with DDS's
@@ -22,17 +24,21 @@ The executor is chosen with ``--executor`` (see ``executors``).
 """
 
 import argparse
+import math
 import sys
 
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
+from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 
-from .executors import EXECUTORS, run_nodes
+from . import qos
+from .executors import EXECUTORS, ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalBus
 from .module import ModuleNode
 
 KILL_TOPIC = 'container/kill_module'
+START_TOPIC = 'container/start_module'
 
 
 def module_args(index):
@@ -41,15 +47,70 @@ def module_args(index):
 
 
 class ContainerControl(Node):
-    """``/mdc/container``: destroys a hosted module's node on request, the others run on."""
+    """``/mdc/container``: destroys a hosted module's node on request, the others run on; in
+    the neighbour topology it also reads ``/joint_states`` and hands each joint's state to the
+    ``bus`` (``module_<i>/joint_state``), where its module (and a neighbour routing around it)
+    reads it."""
 
-    def __init__(self, nodes):
+    def __init__(self, nodes, bus=None):
         super().__init__('container', namespace='/mdc')
         self.nodes = nodes  # every node of the process, this one included
+        self.bus = bus
         self.create_subscription(UInt32, KILL_TOPIC, self.on_kill, 10)
+        self.create_subscription(UInt32, START_TOPIC, self.on_start, 10)
+        self.hosted = frozenset(node.index for node in nodes)
+        self.layout, self.topics, self.warned = None, [], set()
+        if bus is not None and bus.joints:
+            config = nodes[0].config
+            self.names = qos.joint_names(config.n_modules)
+            self.create_subscription(JointState, qos.JOINT_STATES, self.on_states,
+                                     qos.state_reader(config.mode))
+
+    @ends_quietly_at_shutdown
+    def on_states(self, msg):
+        """Post each joint of the chain on the bus, then deliver (the modules answer here)."""
+        if msg.name != self.layout:  # look the names up once per layout
+            index = {name: k for k, name in enumerate(msg.name)}
+            self.layout = list(msg.name)
+            self.topics = [(index[name], qos.joint_state_topic(j + 1))
+                           for j, name in enumerate(self.names) if name in index]
+        positions = msg.position
+        if len(positions) != len(self.layout):
+            self.warn_once('layout', f'/joint_states with {len(self.layout)} names and '
+                           f'{len(positions)} positions: skipped')
+            return
+        for k, topic in self.topics:
+            position = positions[k]
+            if math.isfinite(position):
+                self.bus.post(topic, (msg.header.stamp, position))
+            else:
+                self.warn_once(topic, f'non-finite position {position} of {self.layout[k]}: '
+                               'not handed to its module')
+        self.bus.deliver()
+
+    def warn_once(self, key, text):
+        if key not in self.warned:
+            self.warned.add(key)
+            self.get_logger().warn(text)
 
     def on_kill(self, msg):
         self.kill(msg.data)
+
+    def on_start(self, msg):
+        self.start(msg.data)
+
+    def start(self, index):
+        """Create module ``index`` again (one this container hosted and that was killed) and
+        add it to the executor; False if it runs or was never hosted here."""
+        name = f'module_{index}'
+        if index not in self.hosted or any(n.get_name() == name for n in self.nodes):
+            self.get_logger().warn(f'start: {name} is not a killed module of this container')
+            return False
+        node = ModuleNode(bus=self.bus, cli_args=module_args(index))
+        self.nodes.insert(len(self.nodes) - 1, node)  # this node stays last
+        self.executor.add_node(node)
+        self.get_logger().info(f'{name} started again ({len(self.nodes) - 1} modules)')
+        return True
 
     def kill(self, index):
         """Destroy module ``index`` (its topics go silent); False if it is not hosted."""
@@ -68,9 +129,11 @@ class ContainerControl(Node):
 def build(indices):
     """The hosted module nodes and the control node, as one list; the modules' relays to
     each other travel in-process (``LocalBus``)."""
-    bus = LocalBus(indices)
+    bus = LocalBus(indices, joints=True)
     nodes = [ModuleNode(bus=bus, cli_args=module_args(i)) for i in indices]
-    nodes.append(ContainerControl(nodes))
+    if nodes[0].config.topology != 'neighbour':
+        bus.joints = False  # global: every module reads /joint_states itself
+    nodes.append(ContainerControl(nodes, bus))
     return nodes
 
 

@@ -7,6 +7,10 @@ executor then dispatches every relay of the chain: at n = 64 that took the conta
 (global topology) down to 0.5 Hz. ``LocalBus`` hands such a relay straight to its reader's
 callback instead, as rclcpp's intra-process communication does for components.
 
+Joint states too: the container reads ``/joint_states`` once and posts each joint's state on
+the bus, so the physics sends one message per state instead of n (``joint_state_topics``
+false) and each module still gets its own joint's state alone, as its encoder would give it.
+
 What a reader sees is what DDS would deliver under ``qos.RELAY`` (reliable, transient local,
 depth 1): every value in order, and on subscribing, the last value already sent on that topic.
 The relay topics are still DDS publishers of the module nodes (``ros2 topic list`` and
@@ -26,10 +30,13 @@ import threading
 
 
 class LocalBus:
-    """Relays between the modules ``hosted`` in this process (a set of 1-based indices)."""
+    """Relays between the modules ``hosted`` in this process (a set of 1-based indices); with
+    ``joints``, also each joint's state (``module_<i>/joint_state``), posted by the container
+    from ``/joint_states``."""
 
-    def __init__(self, hosted):
+    def __init__(self, hosted, joints=False):
         self.hosted = frozenset(int(i) for i in hosted)
+        self.joints = bool(joints)
         self.readers = collections.defaultdict(list)  # topic -> [callback]
         self.last = {}  # topic -> the last value posted on it (transient local)
         self.queue = collections.deque()  # (callback, value)

@@ -224,8 +224,11 @@ class ModuleNode(Node):
         self.next_report = now + DIAGNOSTICS_PERIOD
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
                                                      qos.DIAGNOSTICS)
-        self.create_subscription(JointState, qos.joint_state_topic(i), self.on_own_state,
-                                 qos.JOINT_STATE)
+        if self.bus is not None and self.bus.joints:  # the container hands it its joint
+            self.own_reader = self.bus.subscribe(qos.joint_state_topic(i), self.own_state)
+        else:
+            self.create_subscription(JointState, qos.joint_state_topic(i), self.on_own_state,
+                                     qos.JOINT_STATE)
         self.update_reading()
 
     def update_reading(self):
@@ -240,7 +243,11 @@ class ModuleNode(Node):
                 self.reading[key] = self.retired.pop(key)[0]
                 continue
             kind, j = key
-            if kind == JOINT:
+            if kind == JOINT and self.bus is not None and self.bus.joints:
+                self.reading[key] = self.bus.subscribe(
+                    qos.joint_state_topic(j), lambda stamp, theta, j=j: self.joint_value(
+                        j, stamp, theta))
+            elif kind == JOINT:
                 self.reading[key] = self.create_subscription(
                     JointState, qos.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
                     qos.JOINT_STATE)
@@ -275,9 +282,13 @@ class ModuleNode(Node):
     @ends_quietly_at_shutdown
     def on_own_state(self, msg):
         theta = self.one_joint(msg, self.names[self.index - 1])
-        if theta is None:
-            return
-        stamp = stamp_seconds(msg.header.stamp)
+        if theta is not None:
+            self.own_state(msg.header.stamp, theta)
+
+    def own_state(self, header_stamp, theta):
+        """This module's joint at ``header_stamp`` (builtin_interfaces/Time): ``theta`` rad,
+        finite, from DDS (``on_own_state``) or from the container's ``LocalBus``."""
+        stamp = stamp_seconds(header_stamp)
         age = 0.0
         if self.gate.realtime:
             age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
@@ -287,7 +298,7 @@ class ModuleNode(Node):
                 return
             gate = self.gate.on_state(stamp, now, age)
             if gate.answer:
-                decisions = self.hood.on_own(ns_of(msg.header.stamp), theta, now)
+                decisions = self.hood.on_own(ns_of(header_stamp), theta, now)
                 self.carry_out(decisions)
         self.deliver()
         if not gate.answer:
@@ -322,8 +333,12 @@ class ModuleNode(Node):
     def on_joint(self, j, msg):
         theta = self.one_joint(msg, self.names[j - 1])
         if theta is not None:
-            stamp = ns_of(msg.header.stamp)
-            self.act(lambda: self.hood.on_value(JOINT, j, stamp, theta, time.monotonic()))
+            self.joint_value(j, msg.header.stamp, theta)
+
+    def joint_value(self, j, header_stamp, theta):
+        """Joint ``j``'s state (a neighbour's held joint, while routing around it)."""
+        stamp = ns_of(header_stamp)
+        self.act(lambda: self.hood.on_value(JOINT, j, stamp, theta, time.monotonic()))
 
     def act(self, decide):
         """Carry out ``decide()``'s decisions under the node lock, then hand what went to
@@ -529,7 +544,8 @@ class ModuleNode(Node):
         with self.lock:  # SilenceWatch's thread may be publishing: it stops before this
             self.closed = True
             if self.hood is not None:  # this process's relays: nothing more comes to this node
-                readers = [*self.reading.values(), *(r for r, _ in self.retired.values())]
+                readers = [*self.reading.values(), *(r for r, _ in self.retired.values()),
+                           getattr(self, 'own_reader', None)]
                 for reader in readers:
                     if isinstance(reader, LocalReader):
                         reader.destroy()

@@ -34,7 +34,8 @@ for the whole batch in one numpy call each, the same modes bit for bit) and publ
 state's messages in order. One state alone is analysed at once; a batch forms only while the
 monitor is busy, so it costs no latency when the monitor keeps up. In
 realtime the monitor analyses the newest state at most ``analysis_rate`` times a second (20 Hz
-by default; 0 analyses every state) and reads the states keep-last-1: the analysis and its
+by default; 0 analyses every state), less often when one analysis costs more than ``BUDGET``
+(a tenth of a core) allows, and reads the states keep-last-1: the analysis and its
 messages cost far more than a module's answer (a DiagnosticArray of n + 1 statuses), and on two
 cores an analysis of every state at 100 Hz took the CPU the modules needed at n = 24.
 
@@ -72,7 +73,12 @@ DELAY_MARGIN = 1e-3
 """The delayed multiplier must exceed 1 by this much for a relay-delay warning."""
 DELAY_PERIOD = 0.5
 """s between two analyses of the delayed loop (the ages change slowly; an analysis at n = 24
-with delays of a few periods is an eigenproblem of size 100 or more)."""
+with delays of a few periods is an eigenproblem of size 100 or more), at least."""
+BUDGET = 0.1
+"""Realtime: the share of a core the monitor's analyses may take, each kind (the analysis of a
+state, the delayed loop's): after one that took c s of CPU, the next waits at least c / BUDGET.
+At n = 64 one analysis takes 4.4 ms and at n = 121 15 ms (in-process), so 20 a second would be
+9 % and 30 % of a core, taken from the modules on a small machine."""
 SETTLED_SPEED = 0.01
 """rad/s (0.6 deg/s): when no live joint is commanded faster, the arm has settled."""
 
@@ -125,6 +131,8 @@ class MonitorNode(Node):
         self.skipped = set()
         self.period = self.analysis_period()
         self.analysed = None  # monotonic time of the last analysis (realtime)
+        self.cost = 0.0  # CPU s of the last analysis (realtime: BUDGET)
+        self.delay_cost = 0.0  # CPU s of the last delayed-loop analysis
         self.eigs_pub = self.create_publisher(Float64MultiArray, qos.EIGS_TOPIC, qos.ANALYSIS)
         self.stability_pub = self.create_publisher(
             DiagnosticArray, qos.STABILITY_TOPIC, qos.ANALYSIS
@@ -192,7 +200,8 @@ class MonitorNode(Node):
     def on_state(self, msg):
         if self.period:  # realtime: at most analysis_rate analyses per second, of the newest
             now = time.monotonic()
-            if self.analysed is not None and now - self.analysed < self.period:
+            wait = max(self.period, self.cost / BUDGET)
+            if self.analysed is not None and now - self.analysed < wait:
                 return
             self.analysed = now
         theta, reason = theta_by_name(msg, self.names)
@@ -204,7 +213,9 @@ class MonitorNode(Node):
             return
         item = (msg.header, theta, self.goal, self.locked)
         if self.analyser is None:
+            started = time.thread_time()
             self.analyse([item])
+            self.cost = time.thread_time() - started
             return
         with self.wake:
             self.queued.append(item)
@@ -302,9 +313,12 @@ class MonitorNode(Node):
             )
         self.sampled_warned = worst >= 1.0
         now = time.monotonic()
-        if np.any(self.ages >= self.config.dt) and now - self.delay_analysed >= DELAY_PERIOD:
+        if np.any(self.ages >= self.config.dt) and now - self.delay_analysed >= max(
+                DELAY_PERIOD, self.delay_cost / BUDGET):
             self.delay_analysed = now
+            started = time.thread_time()
             self.delay_level = self.delayed(theta, goal, locked, m, worst, summary)
+            self.delay_cost = time.thread_time() - started
         elif not np.any(self.ages >= self.config.dt):
             self.delay_level = DiagnosticStatus.OK
         level_delay = self.delay_level

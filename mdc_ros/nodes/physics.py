@@ -145,7 +145,7 @@ class PhysicsNode(Node):
         self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
         self.neighbour = c.topology == 'neighbour'
         self.joint_pubs, self.joint_msgs = [], []
-        if self.neighbour:
+        if self.neighbour and self.config.joint_state_topics:
             self.joint_pubs = [self.create_publisher(JointState, qos.joint_state_topic(i + 1),
                                                      qos.JOINT_STATE) for i in range(self.n)]
             self.joint_msgs = [JointState(name=[name], position=[0.0], velocity=[0.0])
@@ -358,8 +358,10 @@ class PhysicsNode(Node):
             info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
         }
         others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
-        if self.neighbour:
+        if self.neighbour and self.joint_pubs:
             reads = [pub.get_subscription_count() > 0 for pub in self.joint_pubs]
+        elif self.neighbour:  # one container reads /joint_states for them all (in wait_for)
+            reads = [True] * self.n
         else:
             reads = [f'module_{i + 1}' in readers for i in range(self.n)]
         present = [reads[i] and self.command_subs[i].get_publisher_count() > 0
