@@ -70,6 +70,7 @@ PLANS = {
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
             *transport_pairs(6, 3), *transport_pairs(24, 12),
             *topology_pairs([3, 6, 12, 24, 48], [3, 6, 12, 24, 48]),
+            *[(s, n) for n in (6, 24) for s in ('hosts-1', 'hosts-2')],
         ],
         'extend': {('modules-physics', 24): [('modules-physics', 48)]},
         'core': [3, 6, 24],
@@ -165,8 +166,15 @@ def log_line(record):
     lat = record['latency_ms']['publish']
     p99 = '-' if lat['p99'] is None else f"{lat['p99']:.2f}"
     cpu, rss = record['cpu_percent']['per_module'], record['rss_mb']['per_module']
-    return (f"{record['system']} n={record['n']}: slowest {record['rate_hz']['min']:.1f} Hz, "
-            f"states {record['state_rate_hz']:.1f} Hz, p99 {p99} ms, "
+
+    def hz(value):
+        return '-' if value is None else f'{value:.1f}'
+
+    unheard = record.get('unheard')
+    slowest = (f'modules {unheard} not heard' if unheard
+               else f"slowest {hz(record['rate_hz']['min'])} Hz")
+    return (f"{record['system']} n={record['n']}: {slowest}, "
+            f"states {hz(record['state_rate_hz'])} Hz, p99 {p99} ms, "
             f"CPU/module {cpu or 0:.1f} %, RSS/module {rss or 0:.1f} MB "
             f"({record['wall_s']:.0f} s)")
 

@@ -74,7 +74,9 @@ class Stream:
         if self.window_seq is not None:  # heard from late: the part of the window it was heard
             seconds = min(seconds, time.monotonic() - self.window_start)
         return {
-            'rate_hz': (0.0 if self.window_seq is None or seconds <= 0.0
+            # None: never heard, which a rate of 0.0 would hide (a 48-process baseline whose
+            # watched echo was not matched within the ready timeout once read 0.0 Hz)
+            'rate_hz': (None if self.window_seq is None else 0.0 if seconds <= 0.0
                         else (self.last_seq - self.window_seq) / seconds),
             'samples': len(self.latency_publish),
             'publish_ns': self.latency_publish,

@@ -213,6 +213,31 @@ def transport_table(results):
     return '\n'.join(lines)
 
 
+def hosts_table(results):
+    """Physics and monitor on one host, the modules on another (two network namespaces), next
+    to the same processes on one host."""
+    rows = [r for r in results.get('scenarios', []) if r['system'] in ('hosts-1', 'hosts-2')]
+    if not rows:
+        return 'not measured'
+    lines = ['| n | modules on | rate Hz (slowest) | states Hz | p50 ms | p99 ms | '
+             'CPU %/module | CPU % all processes |', '|---|---|---|---|---|---|---|---|']
+    where = {'hosts-1': 'the same host', 'hosts-2': 'the other host (veth)'}
+    for rec in sorted(rows, key=lambda r: (r['n'], r['system'])):
+        if 'rate_hz' not in rec:
+            lines.append(f"| {rec['n']} | {where[rec['system']]} | {rec.get('error', '-')} "
+                         '||||||')
+            continue
+        cpu = rec['cpu_percent']
+        total = sum(v for k, v in cpu.items() if k not in ('per_module', 'per_process')
+                    and v is not None)
+        latency = rec['latency_ms']['publish']
+        lines.append(f"| {rec['n']} | {where[rec['system']]} | {_cell(figure(rec, 'rate'))} | "
+                     f"{_cell(rec.get('state_rate_hz'))} | {_cell(latency.get('p50'), 2)} | "
+                     f"{_cell(latency.get('p99'), 2)} | {_cell(cpu.get('per_module'))} | "
+                     f"{_cell(total, 0)} |")
+    return '\n'.join(lines)
+
+
 def topology_table(results):
     """Neighbour (the default) against global, each pair run one after the other."""
     lines = ['| mode | n | topology | rate Hz (slowest) or steps/s | p50 ms | p99 ms | '
@@ -359,6 +384,15 @@ def markdown(results):
         '',
         startup_table(results),
         '',
+        '## Across hosts (realtime, neighbour topology)',
+        '',
+        'Physics, monitor and the bench observer on one host, the n module processes on '
+        'another: two network namespaces joined by a veth pair (`bench.netns`, the two-host '
+        "fault test's setup: UDPv4, unicast discovery), against the same processes on one "
+        'host with the same DDS setup. No launcher: the nodes are started directly.',
+        '',
+        hosts_table(results),
+        '',
         '## Transport: loopback UDP (the default) against shared memory',
         '',
         'Each pair ran one after the other on the same machine. Lockstep latencies are the '
@@ -405,10 +439,13 @@ def markdown(results):
               for b in busy[:CONCURRENT_SHOWN]] or ['- none']
     if len(busy) > CONCURRENT_SHOWN:
         lines.append(f'- and {len(busy) - CONCURRENT_SHOWN} more (bench.json)')
-    errors = [r for r in results['scenarios'] if 'error' in r]
+    errors = [(r, r['error']) for r in results['scenarios'] if 'error' in r]
+    errors += [(r, f"watched module(s) {r['unheard']} never heard: no slowest rate")
+               for r in results['scenarios'] if r.get('unheard')]
+    errors += [(r, r['error']) for r in results.get('startup', []) if 'error' in r]
     if errors:
         lines += ['', '## Errors', '']
-        lines += [f"- {r['system']} n = {r['n']}: {r['error']}" for r in errors]
+        lines += [f"- {r['system']} n = {r['n']}: {text}" for r, text in errors]
     return '\n'.join(lines) + '\n'
 
 

@@ -21,7 +21,11 @@ measured too.
   from the physics node's (global topology: the source publishes ``/joint_states`` only);
 - ``modules-physics``: one process per module fed by the runtime's physics node, with no monitor
   and no launcher: the modules and the physics together, without the observers;
-  ``modules-physics-lockstep`` the same in lockstep (the control loop alone).
+  ``modules-physics-lockstep`` the same in lockstep (the control loop alone);
+- ``hosts-2``: physics, monitor and the bench observer on one host, the n modules (one process
+  each, realtime, neighbour topology) on another: two network namespaces and a veth pair
+  (``bench.netns``, the fault tests' setup; needs root); ``hosts-1`` the same processes all on
+  the first host, with the same DDS setup, next to it.
 """
 
 import subprocess
@@ -47,6 +51,7 @@ from .harness import (
     ros_env,
     rss_mb,
 )
+from .netns import Netns, NetnsUnavailable
 
 STATE_RATE = 100.0
 """Target rate of ``/joint_states`` and so of every module's commands, Hz."""
@@ -138,6 +143,46 @@ def start_runtime(group, n, settings, mode='realtime', isolation='process', doma
     ))
 
 
+class NetnsGroup(ProcessGroup):
+    """A ``ProcessGroup`` on two hosts (``bench.netns``): ``start(..., side=)`` runs a
+    command inside host ``a`` (the default) or ``b``; ``stop`` also deletes the namespaces."""
+
+    def __init__(self, domain_id, log_dir, log_path):
+        self.netns = Netns(log_dir)
+        try:
+            self.netns.wait_ready()
+        except BaseException:
+            self.netns.close()
+            raise
+        self.domain_id = domain_id
+        super().__init__(None, log_path)
+
+    def start(self, cmd, stdout=None, stdin=subprocess.DEVNULL, side='a'):
+        self.env = self.netns.env(side, self.domain_id)
+        return super().start([*self.netns.exec_prefix(side), *cmd], stdout, stdin)
+
+    def stop(self):
+        try:
+            return super().stop()
+        finally:
+            self.netns.close()
+
+
+def start_hosts(group, n, settings, modules_side):
+    """Physics and monitor on host a, the n module processes on ``modules_side``."""
+    initial = ','.join(['0.1'] * n)
+    shared = module_params(n, 'realtime', 'neighbour')
+    group.start(python_module('mdc_ros.nodes.physics', '--ros-args', '-r', '__node:=physics',
+                              *shared, '-p', f'initial:=[{initial}]',
+                              '-p', f'state_rate:={STATE_RATE}'))
+    group.start(python_module('mdc_ros.nodes.monitor', '--ros-args', '-r', '__node:=monitor',
+                              *shared))
+    for i in range(1, n + 1):
+        group.start(python_module('mdc_ros.nodes.module', '--ros-args', '-r',
+                                  f'__node:=module_{i}', '-p', f'index:={i}', *shared),
+                    side=modules_side)
+
+
 SYSTEMS = {
     'baseline': lambda g, n, s, d: start_baseline(g, n, s),
     'baseline-threads': lambda g, n, s, d: start_baseline(g, n, s, threads=True),
@@ -156,11 +201,15 @@ SYSTEMS = {
     'process-global': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d, topology='global'),
     'lockstep-global': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
                                                         topology='global'),
+    'hosts-1': lambda g, n, s, d: start_hosts(g, n, s, 'a'),
+    'hosts-2': lambda g, n, s, d: start_hosts(g, n, s, 'b'),
 }
+HOSTS_SYSTEMS = ('hosts-1', 'hosts-2')
 
 
 PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
-                   'lockstep', 'process-shm', 'lockstep-shm', 'process-global', 'lockstep-global')
+                   'lockstep', 'process-shm', 'lockstep-shm', 'process-global', 'lockstep-global',
+                   *HOSTS_SYSTEMS)
 """The systems that run the PyBullet physics node (and so its size limit)."""
 SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep', 'lockstep-shm', 'lockstep-global')
 """The systems whose states are stamped with sim time: no wall-clock latency from the stamps."""
@@ -181,11 +230,19 @@ def measure(system, n, settings, progress=print):
     """Run ``system`` with ``n`` modules, measure one window, stop it; return one record."""
     domain_id = random_domain()
     settings.log_dir.mkdir(parents=True, exist_ok=True)
-    group = ProcessGroup(ros_env(domain_id, settings.log_dir),
-                         settings.log_dir / f'{system}-{n}.log')
     watched = watched_modules(n)
     record = {'system': system, 'n': n, 'domain_id': domain_id, 'observed': watched}
     started = time.monotonic()
+    log_path = settings.log_dir / f'{system}-{n}.log'
+    if system in HOSTS_SYSTEMS:
+        try:
+            group = NetnsGroup(domain_id, settings.log_dir, log_path)
+        except (NetnsUnavailable, RuntimeError, subprocess.SubprocessError) as error:
+            record.update(error=f'needs two network namespaces: {error}', exit_codes=[],
+                          wall_s=0.0)
+            return record
+    else:
+        group = ProcessGroup(ros_env(domain_id, settings.log_dir), log_path)
     refusal = None
     if not system.startswith('baseline') and n > params.MAX_MODULES:
         refusal = (f'refused by the runtime: n_modules must be in [1, {params.MAX_MODULES}] '
@@ -242,7 +299,8 @@ def measure(system, n, settings, progress=print):
 def summarize(event, processes, cpu, n):
     """The record's figures from the observer's result and the processes' CPU and memory."""
     modules = event['modules']
-    rates = {int(i): m['rate_hz'] for i, m in modules.items()}
+    unheard = sorted(int(i) for i, m in modules.items() if m['rate_hz'] is None)
+    rates = {int(i): m['rate_hz'] for i, m in modules.items() if m['rate_hz'] is not None}
     publish = [v for m in modules.values() for v in m['publish_ns']]
     receive = [v for m in modules.values() for v in m['receive_ns']]
     turnaround = [v for m in modules.values() for v in m['turnaround_ns']]
@@ -263,9 +321,11 @@ def summarize(event, processes, cpu, n):
         'module_processes': len(module_procs),
         'rate_hz': {
             'mean': _mean(rates.values()),
-            'min': min(rates.values()) if rates else None,
+            # the slowest is unknown while a watched module was never heard
+            'min': min(rates.values()) if rates and not unheard else None,
             'per_module': rates,
         },
+        'unheard': unheard,
         'state_rate_hz': event['states']['rate_hz'],
         'latency_ms': {
             'publish': percentiles_ms(publish),
