@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mdc_ros.core import Chain, mdc_error, relay
@@ -29,14 +29,25 @@ def test_the_relay_is_the_core_law_for_random_chains(n):
     st.just(lengths),
     st.lists(st.floats(-math.pi, math.pi), min_size=len(lengths), max_size=len(lengths)),
     st.tuples(st.floats(-300.0, 300.0), st.floats(-300.0, 300.0)))))
+# the goal 6.3e-8 from joint 2: the two ways round off the vector to the goal differently by
+# 1e-16, which turns its bearing by 3.5e-9 rad (found by hypothesis in a make test)
+@example(([1.0625, 1.0], [5.960464477539063e-08, 0.0], (0.0, 1.0625)))
 def test_the_relay_equals_mdc_error_for_any_chain(case):
     lengths, theta, goal = case
     chain = Chain(lengths)
     expected = mdc_error(chain, theta, goal)
     got = np.array(relay_errors(chain, theta, goal))
     # compare as angles: a view error at +-pi may round to either end
-    difference = np.angle(np.exp(1j * (got - expected)))
-    assert np.max(np.abs(difference)) <= 1e-10
+    difference = np.abs(np.angle(np.exp(1j * (got - expected))))
+    # the relay composes each view through the frames of the joints before it, mdc_error in
+    # base coordinates: both round each vector to about n * eps * reach, so a bearing agrees to
+    # that over the view's length, which is ill-conditioned when goal or effector nearly sits
+    # on the joint (views under DEGENERATE_DISTANCE * reach are no view: 0 in both)
+    points = chain.points(theta)
+    nearest = np.minimum(np.linalg.norm(np.asarray(goal) - points[:-1], axis=-1),
+                         np.linalg.norm(points[-1] - points[:-1], axis=-1))
+    rounding = 64 * chain.n * np.finfo(float).eps * chain.reach / np.maximum(nearest, 1e-300)
+    assert np.all(difference <= 1e-10 + rounding), (difference, rounding)
 
 
 def test_each_message_is_two_floats_whatever_the_chain():

@@ -63,6 +63,12 @@ class LocalBus:
                 self.queue.append((callback, self.last[topic]))
         return reader
 
+    def forget(self, topic):
+        """Drop the last value of ``topic``: its writer is gone (a destroyed module node), and
+        a DDS reader matched after that would get nothing from it either."""
+        with self.lock:
+            self.last.pop(topic, None)
+
     def unsubscribe(self, topic, callback):
         with self.lock:
             if callback in self.readers[topic]:

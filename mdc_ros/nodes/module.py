@@ -549,6 +549,9 @@ class ModuleNode(Node):
                 for reader in readers:
                     if isinstance(reader, LocalReader):
                         reader.destroy()
+                if self.bus is not None and self.bus.carries(self.index):
+                    for kind in self.hood.topics:
+                        self.bus.forget(qos.relay_topic(self.index, kind))
             super().destroy_node()
 
     def command(self, theta):

@@ -232,11 +232,12 @@ class MonitorNode(Node):
                 self.queued.clear()
             try:
                 self.analyse(batch)
-            except Exception as error:  # the context shut down under a publish: the end
-                if self.context.ok():
-                    self.get_logger().error(f'analysis failed: {error!r}')
-                    raise
-                return
+            except Exception as error:
+                if not self.context.ok():  # shut down under a publish: the end
+                    return
+                # a bug: said, and the next states are analysed (a dead thread would leave the
+                # launcher without summaries)
+                self.get_logger().error(f'analysis of {len(batch)} states failed: {error!r}')
 
     def destroy_node(self):
         with self.wake:
@@ -289,7 +290,7 @@ class MonitorNode(Node):
             self.publish_status(header, DiagnosticStatus.WARN, 'every joint braked', summary)
             return
         if m is None:
-            reason, on_joint = 'A does not exist here', joints_at(self.chain, theta, goal)
+            on_joint = joints_at(self.chain, theta, goal)
             if on_joint:
                 reason = (f'goal on joint_{on_joint[0]}: module_{on_joint[0]} has no view and '
                           'holds; A does not exist here')
