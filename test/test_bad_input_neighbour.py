@@ -1,21 +1,24 @@
 """Bad input in the neighbour topology (the default), on a running 4-module arm in lockstep:
 relays in the wrong frame or with non-finite values, and malformed joint states on a module's
 own joint topic. Each is named once in the reading module's log and ignored; the run stays
-eq. 1 exactly (nothing it ignored reached a joint) and the next goal is reached.
+eq. 1 exactly, with the brakes the physics logged (nothing it ignored reached a joint; a bad
+sample that displaced a genuine one costs its reader that state: braked, then released), and
+the next goal is reached.
 """
 
 import math
+import time
 
 import numpy as np
 import pytest
-from fault_helpers import log_events
+from fault_helpers import log_events, replay
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, alive, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from mdc_ros.core import Chain, simulate
+from mdc_ros.core import Chain
 
 pytestmark = pytest.mark.ros
 
@@ -43,9 +46,25 @@ def system(tmp_path_factory):
         probe.close()
 
 
-def logged(launch, node, pattern, timeout=15):
-    return wait_until(lambda: log_events(launch.log_dir / f'{node}.log', pattern), timeout,
-                      f'{node} logging {pattern!r}')
+def named_once(launch, publisher, msg, node, pattern, timeout=15):
+    """Send ``msg`` every 0.2 s until ``node`` names it in its log; it must name it once.
+
+    The readers under test read keep-last-1 a topic that the runtime itself writes 250 times a
+    second in lockstep (the physics a module's joint, a module its relay): a sample of ours that
+    one of those replaces before the reader takes it is never seen (1 suite run in 3 here), so
+    one copy may be lost, not every one.
+    """
+    log = launch.log_dir / f'{node}.log'
+
+    def named():
+        if log_events(log, pattern):
+            return True
+        publisher.publish(msg)
+        time.sleep(0.2)
+        return False
+
+    wait_until(named, timeout, f'{node} logging {pattern!r}')
+    assert len(log_events(log, pattern)) == 1, f'{node} named it more than once'
 
 
 @pytest.mark.parametrize(('topic', 'frame', 'point', 'reader', 'pattern'), [
@@ -58,9 +77,9 @@ def test_a_bad_relay_is_named_and_ignored(system, topic, frame, point, reader, p
     probe, launch = system
     publisher = probe.publisher(PointStamped, topic, LATCHED)
     wait_until(lambda: publisher.get_subscription_count() >= 1, 20, f'a reader of {topic}')
-    publisher.publish(PointStamped(header=Header(frame_id=frame),
-                                   point=Point(x=point[0], y=point[1])))
-    logged(launch, reader, pattern)
+    named_once(launch, publisher, PointStamped(header=Header(frame_id=frame),
+                                               point=Point(x=point[0], y=point[1])),
+               reader, pattern)
     probe.destroy(publisher)
 
 
@@ -68,15 +87,14 @@ def test_a_malformed_own_joint_state_is_named_and_ignored(system):
     probe, launch = system
     publisher = probe.publisher(JointState, '/mdc/module_3/joint_state', LATCHED)
     wait_until(lambda: publisher.get_subscription_count() >= 1, 20, 'module_3 reading')
-    # one at a time: the topic keeps one sample (a second one sent at once replaces the first)
-    publisher.publish(JointState(header=Header(frame_id='base_link'),
-                                 name=['joint_3', 'joint_4'], position=[0.0, 0.0]))
-    logged(launch, 'module_3', r"expected one finite position of joint_3, got names "
-                               r"\['joint_3', 'joint_4'\]")
-    publisher.publish(JointState(header=Header(frame_id='base_link'), name=['joint_3'],
-                                 position=[math.inf]))
-    logged(launch, 'module_3', r"expected one finite position of joint_3, got names "
-                               r"\['joint_3'\] and positions \[inf\]")
+    named_once(launch, publisher, JointState(header=Header(frame_id='base_link'),
+                                             name=['joint_3', 'joint_4'], position=[0.0, 0.0]),
+               'module_3', r"expected one finite position of joint_3, got names "
+                           r"\['joint_3', 'joint_4'\]")
+    named_once(launch, publisher, JointState(header=Header(frame_id='base_link'),
+                                             name=['joint_3'], position=[math.inf]),
+               'module_3', r"expected one finite position of joint_3, got names "
+                           r"\['joint_3'\] and positions \[inf\]")
     probe.destroy(publisher)
 
 
@@ -94,9 +112,13 @@ def test_after_it_all_the_run_is_eq_1_and_reaches_the_goal(system):
     wait_until(reached, 60, 'the goal')
     seen = states()
     theta0 = np.radians([-1.0] + [0.0] * (N - 1))
-    core = simulate(CHAIN, theta0, GOAL, GAIN, DT, tol=-1.0, max_steps=max(seen),
-                    settle_speed=-1.0, record_eigs=False)
-    deviation = max(np.max(np.abs(theta - core.theta[k])) for k, theta in seen.items())
+    # eq. 1 with the joints the physics logged as braked held: a bad sample can take the place
+    # of a genuine one in a keep-last-1 reader, and the module that so missed a state is braked
+    # until it answers the next (seen: joint_3 braked at state 190, released at 191). Nothing
+    # the modules ignored reached a joint: the run is this replay exactly
+    expected = replay(CHAIN, GOAL, GAIN, DT, theta0, max(seen),
+                      launch.log_dir / 'physics.log')
+    deviation = max(np.max(np.abs(theta - expected[k])) for k, theta in seen.items())
     assert deviation <= 1e-6
     for name in ['physics', 'monitor'] + [f'module_{i}' for i in range(1, N + 1)]:
         assert alive(launch.child_pid(name)), name
