@@ -199,17 +199,21 @@ def paired_runs(results, suffix, labels):
                 yield system, rec, label, latency
 
 
+def _cpu_total(record):
+    """% of one core used by every process of a run."""
+    return sum(v for k, v in record['cpu_percent'].items()
+               if k not in ('per_module', 'per_process') and v is not None)
+
+
 def transport_table(results):
     """The runtime on loopback UDP (its default) and on shared memory, run after each other."""
     lines = ['| system | n | transport | rate Hz (slowest) or steps/s | p50 ms | p99 ms | '
              'CPU %/module | CPU % all processes |', '|---|---|---|---|---|---|---|---|']
     for system, rec, transport, latency in paired_runs(results, 'shm', ('udp', 'shm')):
-        cpu = rec['cpu_percent']
-        total = sum(v for k, v in cpu.items() if k not in ('per_module', 'per_process')
-                    and v is not None)
         lines.append(f"| {system} | {rec['n']} | {transport} | {_cell(figure(rec, 'rate'))} | "
                      f"{_cell(latency.get('p50'), 2)} | {_cell(latency.get('p99'), 2)} | "
-                     f"{_cell(cpu.get('per_module'))} | {_cell(total, 0)} |")
+                     f"{_cell(rec['cpu_percent'].get('per_module'))} | "
+                     f"{_cell(_cpu_total(rec), 0)} |")
     return '\n'.join(lines)
 
 
@@ -227,14 +231,12 @@ def hosts_table(results):
             lines.append(f"| {rec['n']} | {where[rec['system']]} | {rec.get('error', '-')} "
                          '||||||')
             continue
-        cpu = rec['cpu_percent']
-        total = sum(v for k, v in cpu.items() if k not in ('per_module', 'per_process')
-                    and v is not None)
         latency = rec['latency_ms']['publish']
         lines.append(f"| {rec['n']} | {where[rec['system']]} | {_cell(figure(rec, 'rate'))} | "
                      f"{_cell(rec.get('state_rate_hz'))} | {_cell(latency.get('p50'), 2)} | "
-                     f"{_cell(latency.get('p99'), 2)} | {_cell(cpu.get('per_module'))} | "
-                     f"{_cell(total, 0)} |")
+                     f"{_cell(latency.get('p99'), 2)} | "
+                     f"{_cell(rec['cpu_percent'].get('per_module'))} | "
+                     f"{_cell(_cpu_total(rec), 0)} |")
     return '\n'.join(lines)
 
 

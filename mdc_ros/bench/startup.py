@@ -21,7 +21,6 @@ Fast DDS discovery: every new participant is announced to every other, so a star
 the number of processes (eProsima/Fast-DDS#3286); the baseline shows what of that is DDS's.
 """
 
-import json
 import os
 import select
 import signal
@@ -30,7 +29,7 @@ import time
 
 import psutil
 
-from .harness import ProcessGroup, python_module, random_domain, ros_env
+from .harness import ProcessGroup, _event, python_module, random_domain, ros_env
 from .scenarios import STATE_RATE
 
 SYSTEMS = ('baseline', 'process', 'threads')
@@ -53,8 +52,9 @@ class ProbeLines:
             self.buffer += chunk
             while b'\n' in self.buffer:
                 line, self.buffer = self.buffer.split(b'\n', 1)
-                if line.startswith(b'{'):
-                    self.events.append(json.loads(line))
+                event = _event(line)  # a Fast DDS warning on stdout is no event
+                if event is not None:
+                    self.events.append(event)
 
     def wait(self, predicate, timeout, what):
         """The first event (in arrival order) for which ``predicate`` holds."""
