@@ -74,28 +74,33 @@ class ProbeLines:
 
 
 def module_pid(group, k):
-    """pid of module k's process among the group's descendants (its command line names it)."""
+    """pid of module k's process among the group's descendants (the launcher names its node on
+    its command line: ``-r __node:=module_<k>``)."""
     for proc in group.descendants():
         try:
-            if f'__node:=module_{k}' in proc.cmdline() or f'index:={k}' in proc.cmdline():
+            if f'__node:=module_{k}' in proc.cmdline():
                 return proc.pid
         except psutil.Error:
             continue
     return None
 
 
+def start_echo(group, i):
+    return group.start(python_module('mdc_ros.bench.echo', i, '--executor', 'events'))
+
+
 def start_system(group, system, n, domain_id, log_dir):
+    """Start ``system``; the baseline's echo processes by index ({} for the runtime)."""
     if system == 'baseline':
         group.start(python_module('mdc_ros.bench.source', n, '--rate', STATE_RATE))
-        for i in range(1, n + 1):
-            group.start(python_module('mdc_ros.bench.echo', i, '--executor', 'events'))
-        return
+        return {i: start_echo(group, i) for i in range(1, n + 1)}
     isolation = ['--isolation', 'threads'] if system == 'threads' else []
     group.start(python_module(
         'mdc_ros.launch', '--modules', n, '--mode', 'realtime', *isolation, '--respawn',
         '--respawn-delay', 0, '--state-rate', STATE_RATE, '--domain-id', domain_id,
         '--keep-running', '--quiet', '--duration', 3600,
         '--log-dir', log_dir / f'startup-{system}-{n}'))
+    return {}
 
 
 def measure(system, n, settings, timeout=None):
@@ -113,7 +118,7 @@ def measure(system, n, settings, timeout=None):
         lines = ProbeLines(probe)
         lines.wait(lambda e: e['event'] == 'up', 30, 'probe')
         started = time.time()
-        start_system(group, system, n, domain_id, settings.log_dir)
+        echoes = start_system(group, system, n, domain_id, settings.log_dir)
         state = lines.wait(lambda e: e['event'] == 'state', timeout, 'joint state')
         record['first_state_s'] = round(state['t'] - started, 3)
         firsts = [lines.wait(lambda e, i=i: e['event'] == 'answer' and e['module'] == i,
@@ -128,17 +133,18 @@ def measure(system, n, settings, timeout=None):
             killed = lines.wait(lambda e: e['event'] == 'sent' and e['what'] == 'start', 10,
                                 'the start')['t']
         else:
-            pid = module_pid(group, k) if system == 'process' else next(
-                p.pid for p in group.procs if f'echo {k} ' in ' '.join(map(str, p.args)) + ' ')
+            pid = module_pid(group, k) if system == 'process' else echoes[k].pid
+            if pid is None:
+                raise RuntimeError(f"no module_{k} process among the launcher's children")
             killed = time.time()
             os.kill(pid, signal.SIGKILL)
             if system == 'baseline':
-                group.start(python_module('mdc_ros.bench.echo', k, '--executor', 'events'))
+                start_echo(group, k)
         answer = lines.wait(lambda e: e['event'] == 'answer' and e['module'] == k
                             and e['t'] > killed, timeout, f'the restarted module {k}')
         record['restart_s'] = round(answer['t'] - killed, 3)
         record['restarted'] = k
-    except (TimeoutError, RuntimeError, StopIteration) as error:
+    except (TimeoutError, RuntimeError) as error:
         record['error'] = str(error) or type(error).__name__
     finally:
         record['exit_codes'] = group.stop()
