@@ -31,6 +31,7 @@ bench: $(STAMP)
 
 analysis: $(STAMP)
 	$(BIN)/mdc-analysis report --out docs
+	$(BIN)/mdc-analysis laws --out docs
 
 clean:
 	rm -rf $(VENV) build *.egg-info demo-out

@@ -76,12 +76,21 @@ def brakes(physics_log):
     return found
 
 
-def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0):
+def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0, law=None):
     """Eq. 1 from ``theta0`` at ``first_step`` for ``steps`` steps with every joint held that
     the physics' log says was braked (lockstep: held from the state of its brake up to the state
     of its release): ``{step: theta}``. What a lockstep run must equal exactly, spurious brakes
-    of slow live modules included."""
+    of slow live modules included.
+
+    Under a ``law`` with state (``core.laws``) every module's state advances at every step, held
+    or not: a module whose joint the physics holds still answers each state, late, and its law
+    runs on it (a killed module's state is never used again: its joint stays held).
+    """
     from mdc_ros.core import mdc_field
+    from mdc_ros.core.laws import law_field, law_of
+
+    law = law_of(law)
+    state = np.zeros((chain.n, law.states))
 
     held = {}
     for _, k, step in brakes(physics_log):
@@ -93,7 +102,11 @@ def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0):
     theta = np.array(theta0, dtype=float)
     out = {first_step: theta.copy()}
     for s in range(first_step, first_step + steps):
-        velocity = mdc_field(chain, theta, goal, gain)
+        if law.name == 'p':
+            velocity = mdc_field(chain, theta, goal, gain)
+        else:
+            velocity, rates = law_field(chain, theta, goal, gain, law, state)
+            state = law.advance(state, rates, dt)
         for j, intervals in held.items():
             if any(a <= s < b for a, b in intervals):
                 velocity[j] = 0.0

@@ -165,3 +165,38 @@ def test_cli_runs_a_subcommand(tmp_path, capsys):
     assert 'profile' in capsys.readouterr().out
     with pytest.raises(SystemExit):
         cli.main(['no-such-subcommand', '--out', str(tmp_path)])
+
+
+def test_laws_tunes_compares_and_judges_every_law(tmp_path):
+    from mdc_ros.analysis import laws
+
+    r = laws.run(tmp_path, quick=True)
+    figures = tmp_path / 'figures'
+    for figure in r['figures'].values():
+        assert (figures / figure).stat().st_size > 10_000, figure
+    assert json.loads((figures / 'laws.json').read_text())['settings']['quick'] is True
+    text = (tmp_path / 'laws.md').read_text()
+    assert 'quick settings: not the real numbers' in text and '![trajectory]' in text
+    # one pick per law, by the stated rule: the demo kept first, then success
+    picked = [t for t in r['tuning'] if t['picked']]
+    assert [t['law'] for t in picked] == list(laws.LAWS)
+    for t in picked:
+        rivals = [u for u in r['tuning'] if u['law'] == t['law']]
+        if any(u['keeps_demo'] for u in rivals):
+            assert t['keeps_demo']
+            assert t['success'] == max(u['success'] for u in rivals if u['keeps_demo'])
+    # every method on every n and variant, on the same problems
+    methods = {(row['n'], row['variant']): set() for row in r['rows']}
+    for row in r['rows']:
+        methods[(row['n'], row['variant'])].add(row['method'])
+    assert all(m == set(laws.LAWS) | set(laws.SOLVERS) for m in methods.values())
+    # the structure at the goal: p and boost keep "2 effector modes, n - 2 marginal"
+    for row in r['structure']:
+        if row['law'] in ('p', 'boost'):
+            assert row['moving'] == [2] and row['marginal'] == [row['n'] - 2]
+            assert row['defective'] == [0]
+        else:
+            assert row['marginal'] == [2 * (row['n'] - 2)]
+            assert row['defective'] == [row['n'] - 2]
+    verdicts = {v['claim'].split(' ')[0]: v['verdict'] for v in r['verdicts']}
+    assert verdicts['p:'] == 'survives' and verdicts['pi:'] == 'changes'

@@ -79,4 +79,4 @@ def test_the_installed_mdc_launch_reaches_the_goal(workspace):
     run = in_workspace(workspace, 'exec install/mdc_ros/lib/mdc_ros/mdc-launch --quiet '
                        '--duration 60', env, 120)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    assert 'mdc-launch: goal reached (lockstep, 3 modules, exit code 0)' in run.stdout
+    assert 'mdc-launch: goal reached (lockstep, 3 modules, law p, exit code 0)' in run.stdout

@@ -25,9 +25,10 @@ def test_config_file_holds_the_table_defaults():
     del expected['index']  # one per module node, given by the launcher (-p index:=i)
     del expected['bag']  # the recorder's output directory, one per run (mdc-launch --bag)
     assert values == expected
-    # /** holds what more than one node reads: the shared table, and what the modules share with
-    # the physics (topology, join_timeout)
-    shared = set(params.SHARED) | (set(params.MODULE) & set(params.PHYSICS))
+    # /** holds what more than one node reads: the shared table, what the modules share with
+    # the physics (topology, join_timeout) and with the monitor (the law and its parameters)
+    shared = set(params.SHARED) | (set(params.MODULE) & (set(params.PHYSICS)
+                                                         | set(params.MONITOR)))
     assert set(document['/**']['ros__parameters']) == shared
 
 
@@ -114,6 +115,15 @@ def run(command, domain, timeout=60):
                           text=True, timeout=timeout)
 
 
+def test_the_launcher_refuses_boost_in_the_neighbour_topology(tmp_path):
+    result = run([sys.executable, '-m', 'mdc_ros.launch', '--law', 'boost'], 0, 20)
+    assert result.returncode == 2
+    assert "law boost needs the chain's alignment matrix" in result.stderr
+    config, overrides = resolve(parse_args(['--law', 'boost', '--topology', 'global']))
+    assert config.law == 'boost' and overrides == {'law': 'boost', 'topology': 'global'}
+    assert params.law_of(config) == params.Law('boost')
+
+
 def test_launcher_refuses_a_bad_parameter_file_before_starting_anything(tmp_path):
     path = tmp_path / 'bad.yaml'
     path.write_text('/**:\n  ros__parameters:\n    gain: -1.0\n')
@@ -149,6 +159,9 @@ def test_a_node_refuses_a_bad_value_and_the_launcher_fails_fast(tmp_path):
         ('module', ['-p', 'gain:=-2.0'], 'gain must be in [1e-06, 1000], got -2.0'),
         ('monitor', ['-p', 'n_modules:=0'], 'n_modules must be in [1, 128], got 0'),
         ('physics', ['-p', 'lengths:=[100.0,-1.0,100.0]'], 'lengths must have entries in'),
+        ('module', ['-p', 'law:=pd'], "law must be one of p, pi, pid, boost, got 'pd'"),
+        ('module', ['-p', 'law:=boost'], "law boost needs the chain's alignment matrix"),
+        ('monitor', ['-p', 'ki:=-1.0'], 'ki must be in [0, 1000], got -1.0'),
     ],
 )
 def test_nodes_refuse_bad_parameters_with_exit_code_2(node, args, message):

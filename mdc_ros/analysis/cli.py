@@ -9,11 +9,11 @@ import argparse
 import sys
 import time
 
-from . import delay
+from . import delay, laws
 from .report import SUBCOMMANDS
 from .report import run as run_report
 
-EXTRA = {'delay': delay.run}
+EXTRA = {'delay': delay.run, 'laws': laws.run}
 """Subcommands outside the report (``report`` runs only ``report.SUBCOMMANDS``)."""
 
 HELP = {
@@ -24,7 +24,10 @@ HELP = {
     'eigen-structure': 'modes at the goal and on the way, n = 2..24',
     'compare': 'MDC against CCD, Jacobian transpose, DLS and FABRIK, n = 2..24',
     'delay': 'the neighbour topology: delays, largest stable gain*dt, n = 2..48',
-    'report': 'all of the above but delay, then DIR/paper-reproduction.md (use --out docs)',
+    'laws': 'the module laws p, pi, pid, boost: tuned, compared, judged; DIR/laws.md '
+            '(use --out docs)',
+    'report': 'all of the above but delay and laws, then DIR/paper-reproduction.md (use --out '
+              'docs)',
 }
 
 
@@ -48,6 +51,10 @@ def main(argv=None):
         verdicts = [claim['verdict'] for claim in result['claims']]
         summary = ', '.join(f'{verdicts.count(v)} {v}' for v in sorted(set(verdicts)))
         print(f'wrote {result["report"]}: {len(verdicts)} claims ({summary})')
+    elif args.command == 'laws':
+        result = laws.run(args.out, quick=args.quick)
+        print(f'wrote {result["report"]}: ' + '; '.join(
+            f'{v["verdict"]}' for v in result['verdicts'][:len(result['laws'])]))
     else:
         {**SUBCOMMANDS, **EXTRA}[args.command](args.out, quick=args.quick)
         print(f'wrote {args.command} results into {args.out}')

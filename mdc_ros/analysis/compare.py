@@ -89,12 +89,18 @@ def solve_baseline(method, chain, starts, goals, locks):
             np.array(distance))
 
 
-def compare_n(n, trials, rng):
-    """All methods on ``trials`` seeded problems with n modules; rows per method and variant."""
+def problems(n, trials, rng):
+    """``trials`` seeded problems with n modules: ``(chain, goals, starts, locked_joint)``, the
+    goals (trials, 2) mm, starts (trials, n) rad and the joint locked in the locked variant."""
     chain = Chain([LINK_MM] * n)
     goals = random_goals(rng, chain, trials)
     starts = rng.uniform(-np.pi, np.pi, (trials, n))
-    locked_joint = rng.integers(0, n, trials)
+    return chain, goals, starts, rng.integers(0, n, trials)
+
+
+def compare_n(n, trials, rng):
+    """All methods on ``trials`` seeded problems with n modules; rows per method and variant."""
+    chain, goals, starts, locked_joint = problems(n, trials, rng)
     rows = []
     for variant, locks in (('free', np.full(trials, -1)), ('locked', locked_joint)):
         reference = None

@@ -39,6 +39,7 @@ from .law import (
     system_matrix,
     wrap_angle,
 )
+from .laws import LAWS, Law, ModuleLaw, law_field, law_matrix
 from .modes import Modes, classify, eigenvalues, modes, modes_batch, reduced_matrix, sort_order
 from .relay import relay_errors
 from .simulate import (
@@ -53,6 +54,9 @@ __all__ = [
     'Chain',
     'DEGENERATE_DISTANCE',
     'Equilibrium',
+    'LAWS',
+    'Law',
+    'ModuleLaw',
     'Modes',
     'SampledInstabilityWarning',
     'Trajectory',
@@ -75,6 +79,8 @@ __all__ = [
     'hop_delays',
     'hop_entry_delays',
     'largest_stable_gain_dt',
+    'law_field',
+    'law_matrix',
     'mdc_error',
     'mdc_field',
     'mdc_step',

@@ -12,12 +12,14 @@ rules as ``simulate`` (converged within ``tol``, settled below ``settle_speed``,
 (['converged'], [807])
 """
 
+import collections
 from dataclasses import dataclass
 
 import numpy as np
 
 from .goal import goal_reached, settled
-from .law import check_goal, mdc_field
+from .law import _undefined, _views, check_goal, mdc_field
+from .laws import initial_state, law_of, view_velocity
 from .modes import _live_joints
 from .simulate import run_settings
 
@@ -35,6 +37,8 @@ class BatchRun:
     path : (S, B, n) rad or None, the angles every ``record_every`` steps (frozen after a stop)
     path_steps : (S,) int or None, the step index of each recorded sample
     dt, gain, tol : float, the period (s), gain (1/s) and stop distance used
+    state : (B, n, m), the law's final state (m = 0 for ``p`` and ``boost``)
+    law : str, the law's name
     """
 
     theta: np.ndarray
@@ -46,6 +50,8 @@ class BatchRun:
     dt: float
     gain: float
     tol: float
+    state: np.ndarray | None = None
+    law: str = 'p'
 
     @property
     def converged(self):
@@ -68,6 +74,29 @@ def _moving_mask(chain, locked, batch):
     return moving
 
 
+def _seen(chain, theta, goal, noise, faulty, rng):
+    """Every module's views ``(to_goal, to_effector, undefined)`` of every run; the views of
+    the ``faulty`` modules turned by normal angles of standard deviation ``noise``, rad."""
+    _, to_goal, to_effector = _views(chain, theta, goal)
+    undefined = _undefined(chain, to_goal, to_effector)
+    if noise:
+        to_goal, to_effector = (_turn(v, faulty * rng.normal(0.0, noise, v.shape[:-1]))
+                                for v in (to_goal, to_effector))
+    return to_goal, to_effector, undefined
+
+
+def _along(mask, like):
+    """``mask`` (B, n) shaped to broadcast against ``like`` (B, n) or (B, n, 2)."""
+    return mask if like.ndim == 2 else mask[..., None]
+
+
+def _turn(vectors, angles):
+    """``vectors`` (..., 2) turned clockwise by ``angles`` (...), rad."""
+    c, s = np.cos(angles), np.sin(angles)
+    x, y = vectors[..., 0], vectors[..., 1]
+    return np.stack([x * c + y * s, y * c - x * s], axis=-1)
+
+
 def simulate_batch(
     chain,
     theta0,
@@ -81,6 +110,11 @@ def simulate_batch(
     settle_speed=1e-9,
     record_every=0,
     progress=None,
+    law=None,
+    delay=0,
+    view_noise=0.0,
+    faulty=None,
+    seed=0,
 ):
     """Run eq. 1 from every row of ``theta0`` until each effector is within ``tol`` of its goal.
 
@@ -107,6 +141,17 @@ def simulate_batch(
         Record the angles of every run every this many steps (0: do not record).
     progress : callable, optional
         Called as ``progress(step, running)`` every 200 steps.
+    law : Law or str, optional
+        The module law (``core.laws``), default ``p`` (eq. 1); its state is kept per run.
+    delay : int
+        The faulty modules act on their view of ``delay`` steps before (a module that answers
+        late); before the run has that much history, on the first view.
+    view_noise : float
+        The faulty modules' views of the goal and of the effector are each turned by an
+        independent normal angle of this standard deviation, rad, every step (seeded by
+        ``seed``).
+    faulty : array_like of bool, shape (B, n), optional
+        The modules ``delay`` and ``view_noise`` apply to; default every module.
 
     Returns
     -------
@@ -117,6 +162,21 @@ def simulate_batch(
     goal = np.broadcast_to(check_goal(goal), (batch, 2)).copy()
     record_every = int(record_every)
     moving = _moving_mask(chain, locked, batch)
+    law = law_of(law)
+    plain = law.name == 'p' and not delay and not view_noise
+    delay = int(delay)
+    if delay < 0:
+        raise ValueError(f'delay must be >= 0 steps, got {delay}')
+    view_noise = float(view_noise)
+    if not np.isfinite(view_noise) or view_noise < 0.0:
+        raise ValueError(f'view_noise must be a finite angle >= 0, got {view_noise!r}')
+    state = initial_state(law, theta.shape)
+    history = collections.deque(maxlen=delay + 1)
+    rng = np.random.default_rng(seed)
+    faulty = np.ones((batch, chain.n), dtype=bool) if faulty is None else np.asarray(faulty)
+    if faulty.shape != (batch, chain.n) or faulty.dtype != bool:
+        raise ValueError(f'faulty must be bool of shape ({batch}, {chain.n}), got '
+                         f'{faulty.dtype} {faulty.shape}')
 
     steps = np.zeros(batch, dtype=int)
     reason = np.full(batch, 'horizon', dtype=object)
@@ -132,13 +192,26 @@ def simulate_batch(
         distance = np.linalg.norm(chain.effector(current) - goal[running], axis=-1)
         arrived = goal_reached(distance, tol)
         mask = moving[running] if moving.ndim == 2 else moving
-        velocity = mask * mdc_field(chain, current, goal[running], gain)
-        still = ~arrived & settled(velocity, settle_speed)
+        if plain:
+            velocity = mask * mdc_field(chain, current, goal[running], gain)
+            still = ~arrived & settled(velocity, settle_speed)
+        else:
+            history.append(_seen(chain, theta, goal, view_noise, faulty, rng))
+            to_goal, to_effector, undefined = (
+                np.where(_along(faulty, late), late, now)[running]
+                for late, now in zip(history[0], history[-1], strict=True))
+            velocity, rates = view_velocity(law, gain, to_goal, to_effector, undefined,
+                                            state[running], chain.reach)
+            velocity, rates = mask * velocity, mask[..., None] * rates
+            still = ~arrived & settled(np.concatenate(
+                [velocity, rates.reshape(len(running), -1)], axis=-1), settle_speed)
         reason[running[arrived]] = 'converged'
         reason[running[still]] = 'settled'
         going = ~(arrived | still)
         if step == max_steps:
             break
+        if not plain:
+            state[running[going]] = law.advance(state[running[going]], rates[going], dt)
         running, velocity = running[going], velocity[going]
         theta[running] += dt * velocity
         steps[running] += 1
@@ -155,4 +228,6 @@ def simulate_batch(
         dt=dt,
         gain=gain,
         tol=float(tol),
+        state=state,
+        law=law.name,
     )

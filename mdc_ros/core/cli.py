@@ -2,6 +2,7 @@
 
 mdc-sim                                  # the paper's three-module arm to (0, 100)
 mdc-sim --modules 6 --goal 120 250 --initial 10 -20 0 0 0 0
+mdc-sim --modules 24 --goal 100 150 --law boost    # a module law of core.laws (docs/laws.md)
 """
 
 import argparse
@@ -11,6 +12,7 @@ import warnings
 import numpy as np
 
 from . import Chain, modes, simulate
+from .laws import LAWS, Law, law_of
 
 
 def build_parser():
@@ -27,6 +29,11 @@ def build_parser():
     )
     parser.add_argument('--tol', type=float, default=1e-3, help='goal tolerance, length units')
     parser.add_argument('--max-steps', type=int, default=100000)
+    parser.add_argument('--law', choices=LAWS, default='p',
+                        help="the modules' law (default p, the paper's)")
+    for name in ('ki', 'windup', 'kd', 'tau', 'floor', 'near'):
+        parser.add_argument(f'--{name}', type=float,
+                            help=f'law parameter {name} (default {getattr(Law(), name):g})')
     return parser
 
 
@@ -41,19 +48,22 @@ def main(argv=None):
         initial = args.initial or [-1.0] + [0.0] * (chain.n - 1)
         if len(initial) != chain.n:
             raise ValueError(f'--initial needs {chain.n} angles, got {len(initial)}')
+        law = law_of(args.law, **{name: getattr(args, name) for name in (
+            'ki', 'windup', 'kd', 'tau', 'floor', 'near') if getattr(args, name) is not None})
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter('always')
             run = simulate(
                 chain, np.radians(initial), args.goal, args.gain, args.dt,
-                tol=args.tol, max_steps=args.max_steps,
+                tol=args.tol, max_steps=args.max_steps, law=law,
             )  # fmt: skip
     except ValueError as error:
         print(f'mdc-sim: {error}', file=sys.stderr)
         return 2
     for warning in caught:
         print(f'warning: {warning.message}', file=sys.stderr)
-    final = modes(chain, run.final, args.goal, args.gain, dt=run.dt, tol=1e-3)
+    final = modes(chain, run.final, args.goal, args.gain, dt=run.dt, tol=1e-3, law=law)
     print(f'chain: {chain.n} modules, lengths {chain.lengths.tolist()}, goal {args.goal}')
+    print(f'law: {law.describe()}')
     print(f'gain {run.gain:g} 1/s, dt {run.dt:g} s (gain*dt = {run.gain * run.dt:.4g})')
     print(
         f'result: {run.reason} after {run.steps} steps ({run.t[-1]:.2f} s), '

@@ -25,6 +25,7 @@ import numpy as np
 
 from ._checks import positive_scalar
 from .law import system_matrix
+from .laws import law_matrix, law_of, live_indices
 
 STABILITY = ('stable', 'marginal', 'unstable')
 
@@ -36,14 +37,21 @@ def _live_joints(chain, locked):
     return np.array([k for k in range(chain.n) if k not in locked], dtype=int)
 
 
-def reduced_matrix(chain, theta, goal, gain=1.0, locked=()):
+def reduced_matrix(chain, theta, goal, gain=1.0, locked=(), law=None):
     """A of the live modules only, with the ``locked`` (0-based) joints held fixed.
 
-    Returns ``(A_live, live)``: the (..., m, m) matrix and the m live joint indices.
+    Returns ``(A_live, live)``: the (..., m, m) matrix and the m live joint indices. Under a
+    ``law`` other than ``p`` (``core.laws``) it is the law's augmented matrix, of the live
+    modules' angles and states: (..., m (1 + states), m (1 + states)).
     """
     live = _live_joints(chain, locked)
-    a = system_matrix(chain, theta, goal, gain)
-    return a[..., live[:, None], live[None, :]], live
+    law = law_of(law)
+    if law.name == 'p':
+        a = system_matrix(chain, theta, goal, gain)
+        return a[..., live[:, None], live[None, :]], live
+    rows = live_indices(chain.n, law.states, live)
+    a = law_matrix(chain, theta, goal, gain, law)
+    return a[..., rows[:, None], rows[None, :]], live
 
 
 def sort_order(eigenvalues):
@@ -52,13 +60,14 @@ def sort_order(eigenvalues):
     return np.lexsort((-eigenvalues.imag, -eigenvalues.real), axis=-1)
 
 
-def eigenvalues(chain, theta, goal, gain=1.0, locked=()):
+def eigenvalues(chain, theta, goal, gain=1.0, locked=(), law=None):
     """Eigenvalues of A for one or many configurations, (..., m) complex, sorted.
 
     Vectorised over the leading axes of ``theta``: this is what figures and benchmarks call
-    over grids of configurations. Configurations where A does not exist give NaN rows.
+    over grids of configurations. Configurations where A does not exist give NaN rows. With a
+    ``law`` (``core.laws``) they are those of its augmented matrix.
     """
-    a, _ = reduced_matrix(chain, theta, goal, gain, locked)
+    a, _ = reduced_matrix(chain, theta, goal, gain, locked, law)
     finite = np.all(np.isfinite(a), axis=(-2, -1))
     safe = np.where(finite[..., None, None], a, 0.0)
     values = np.linalg.eigvals(safe)
@@ -83,7 +92,8 @@ class Modes:
     Attributes
     ----------
     eigenvalues : (m,) complex, 1/s
-    eigenvectors : (n, m) complex, unit columns over all n joints (zero on locked joints)
+    eigenvectors : (N, m) complex, unit columns over all n joints (zero on locked joints) and,
+        under a law with state (``core.laws``), the modules' states after them: N = n (1 + states)
     effector_motion : (m,) float in [0, 1], ``|J v| / ||J||_2``
     moves_effector : (m,) bool
     stability : (m,) str, 'stable' | 'marginal' | 'unstable'
@@ -131,7 +141,8 @@ class Modes:
         return None if self.multipliers is None else self.max_multiplier < 1.0
 
 
-def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
+def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None,
+          law=None):
     """Eigenvalues, eigenvectors and effector motion of every mode of A at ``theta``.
 
     Parameters
@@ -144,6 +155,9 @@ def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_
         0-based joints held fixed (braked); the modes are those of the reduced system.
     tol, motion_tol : float
         Classification tolerances, see the module docstring; ``motion_tol`` defaults to ``tol``.
+    law : Law or str, optional
+        The module law (``core.laws``, default ``p``): the modes of its augmented matrix, the
+        effector motion of each from its joint-angle part.
 
     Raises
     ------
@@ -164,7 +178,7 @@ def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_
     if theta.ndim != 1:
         raise ValueError(f'modes takes one configuration of shape ({chain.n},), got {theta.shape}')
     [found] = modes_batch(chain, theta[None], goal, gain, dt=dt, locked=locked, tol=tol,
-                          motion_tol=motion_tol)
+                          motion_tol=motion_tol, law=law)
     if found is None:
         raise ValueError(
             f'A does not exist at theta={theta.tolist()}: the goal or the effector lies on a joint'
@@ -173,7 +187,7 @@ def modes(chain, theta, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_
 
 
 def modes_batch(chain, thetas, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6,
-                motion_tol=None):
+                motion_tol=None, law=None):
     """``modes`` of K configurations at once: a list of K ``Modes``, None where A does not exist.
 
     ``thetas`` has shape (K, n). A, its eigenpairs, the Jacobians and the effector motions are
@@ -187,17 +201,19 @@ def modes_batch(chain, thetas, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6,
         raise ValueError(f'modes_batch takes configurations of shape (K, {chain.n}), got '
                          f'{thetas.shape}')
     multiplier_dt = None if dt is None else positive_scalar('dt', dt)
-    a, live = reduced_matrix(chain, thetas, goal, gain, locked)
+    law = law_of(law)
+    a, live = reduced_matrix(chain, thetas, goal, gain, locked, law)
     finite = np.all(np.isfinite(a), axis=(-2, -1))
     values, vectors = np.linalg.eig(np.where(finite[:, None, None], a, 0.0))
     order = sort_order(values)
     values = np.take_along_axis(values, order, axis=-1)
     vectors = np.take_along_axis(vectors, order[:, None, :], axis=-1)
-    full = np.zeros((len(thetas), chain.n, live.size), dtype=complex)
-    full[:, live] = vectors
+    rows = live_indices(chain.n, law.states, live)
+    full = np.zeros((len(thetas), chain.n * (1 + law.states), rows.size), dtype=complex)
+    full[:, rows] = vectors
     jac = chain.jacobian(thetas)
     scale = np.maximum(np.linalg.norm(jac, 2, axis=(-2, -1)), np.finfo(float).tiny)
-    motion = np.linalg.norm(jac @ full, axis=-2) / scale[:, None]
+    motion = np.linalg.norm(jac @ full[:, :chain.n], axis=-2) / scale[:, None]
     stability, oscillatory = classify(values, gain, tol)
     multipliers = None if multiplier_dt is None else 1.0 + multiplier_dt * values
     moves = motion > (tol if motion_tol is None else motion_tol)

@@ -81,3 +81,55 @@ def relay_errors(chain, theta, goal):
         effectors[i] = effector_upstream(effectors[i + 1], theta[i], lengths[i])
     limit = DEGENERATE_DISTANCE * chain.reach
     return [view_error(g, e, limit) for g, e in zip(goals, effectors[:-1], strict=True)]
+
+
+# The alignment relay (law ``boost``, ``core.laws``) ------------------------------------------
+#
+# ``boost`` needs, besides a module's own view, the chain's alignment matrix
+# ``S = (1/n) sum_k u_k u_k^T`` (u_k the unit vector perpendicular to module k's view of the
+# effector). For a unit vector at bearing b, ``u u^T = I/2 + [[-cos 2b, sin 2b], [sin 2b,
+# cos 2b]] / 2``, so S is fixed by the count of modules with a view and the complex sum
+# ``Z = sum_k exp(2j b_k)``. A bearing in link i's frame is ``theta_i`` more in link i - 1's, so
+# a sum turns by ``exp(2j theta_i)`` across module i. Two passes carry it:
+#
+#   upstream, with the effector relay: ``T_i = exp(2j theta_i) T_{i+1} + own_i`` (module i's
+#   own term in the frame of link i - 1; T_{n+1} = 0), so module 1 holds the total in the base
+#   frame; downstream, with the goal relay: ``Z_{i+1} = exp(-2j theta_i) Z_i``, Z_1 = T_1.
+#
+# Each message is a complex number and a count, whatever n.
+
+
+def alignment_term(effector, limit):
+    """``(exp(2j b), 1)`` of a module whose view of the effector is ``effector`` (its frame):
+    ``b`` the bearing of ``perp(effector)``; ``(0, 0)`` without a view."""
+    if math.hypot(*effector) <= limit:
+        return 0j, 0
+    x, y = effector[1], -effector[0]  # perp: the effector's velocity for a unit turn
+    return complex(math.cos(2.0 * math.atan2(x, y)), math.sin(2.0 * math.atan2(x, y))), 1
+
+
+def alignment_matrix(total, count, n):
+    """S (2x2 nested lists) from the complex sum ``total`` of ``count`` terms, for n modules."""
+    c, s = total.real, total.imag
+    return [[(count - c) / (2.0 * n), s / (2.0 * n)], [s / (2.0 * n), (count + c) / (2.0 * n)]]
+
+
+def alignment_relay(chain, theta):
+    """Every module's S in its own frame (the frame of link i - 1), through the two passes:
+    a list of n ``(total, count)`` (see ``alignment_matrix``)."""
+    lengths = [float(length) for length in chain.lengths]
+    theta = [float(t) for t in chain.check_theta(theta).reshape(-1)]
+    limit = DEGENERATE_DISTANCE * chain.reach
+    effectors = [(0.0, 0.0)] * (chain.n + 1)
+    suffix = [(0j, 0)] * (chain.n + 1)
+    for i in reversed(range(chain.n)):
+        effectors[i] = effector_upstream(effectors[i + 1], theta[i], lengths[i])
+        term, count = alignment_term(effectors[i], limit)
+        turned = suffix[i + 1][0] * complex(math.cos(2.0 * theta[i]), math.sin(2.0 * theta[i]))
+        suffix[i] = (turned + term, suffix[i + 1][1] + count)
+    totals = [suffix[0]]
+    for i in range(chain.n - 1):
+        total, count = totals[-1]
+        totals.append((total * complex(math.cos(2.0 * theta[i]), -math.sin(2.0 * theta[i])),
+                       count))
+    return totals

@@ -19,6 +19,7 @@ import numpy as np
 from ._checks import positive_scalar
 from .goal import goal_reached, settled
 from .law import check_goal, mdc_field
+from .laws import initial_state, law_field, law_of
 from .modes import _live_joints, classify, eigenvalues
 
 DEFAULT_PERIOD = 0.01
@@ -77,17 +78,18 @@ class Trajectory:
     gain: float
     goal: np.ndarray
     locked: tuple
+    law: str = 'p'
 
     @classmethod
     def of(cls, chain, thetas, goal, *, dt, gain, reason, eigenvalues=None,
-           max_multiplier=None, locked=()):
+           max_multiplier=None, locked=(), law='p'):
         """The run of angles ``thetas`` (T, n) at period ``dt``: times, effector and distance
         to ``goal`` computed here."""
         effector = chain.effector(thetas)
         return cls(t=dt * np.arange(thetas.shape[0]), theta=thetas, effector=effector,
                    distance=np.linalg.norm(effector - goal, axis=-1), eigenvalues=eigenvalues,
                    max_multiplier=max_multiplier, reason=reason, dt=dt, gain=gain, goal=goal,
-                   locked=locked)
+                   locked=locked, law=law)
 
     @property
     def converged(self):
@@ -141,6 +143,7 @@ def simulate(
     record_eigs=True,
     settle_speed=1e-9,
     progress=None,
+    law=None,
 ):
     """Run eq. 1 from ``theta0`` until the effector is within ``tol`` of the goal.
 
@@ -166,6 +169,10 @@ def simulate(
         Stop as 'settled' when every joint moves slower than this (rad/s) away from the goal.
     progress : callable, optional
         Called as ``progress(step, distance)`` every 1000 steps.
+    law : Law or str, optional
+        The module law (``core.laws``): ``p`` (default, eq. 1), ``pi``, ``pid`` or ``boost``. Every
+        module's angle and law state take one Euler step at once; the eigenvalues are those of
+        the law's augmented matrix, and 'settled' needs the states at rest too.
 
     Returns
     -------
@@ -179,14 +186,26 @@ def simulate(
     moving = np.zeros(chain.n)
     moving[live] = 1.0
 
+    law = law_of(law)
+    state = initial_state(law, theta.shape)
+
     def velocity(step, theta):
-        speeds = moving * mdc_field(chain, theta, goal, gain)
-        return None if settled(speeds, settle_speed) else speeds
+        nonlocal state
+        if law.name == 'p':
+            speeds = moving * mdc_field(chain, theta, goal, gain)
+            return None if settled(speeds, settle_speed) else speeds
+        speeds, rates = law_field(chain, theta, goal, gain, law, state)
+        speeds, rates = moving * speeds, moving[:, None] * rates
+        if settled(np.concatenate([speeds, rates.ravel()]), settle_speed):
+            return None
+        state = law.advance(state, rates, dt)
+        return speeds
 
     thetas, reason = euler(chain, theta, goal, dt, tol, max_steps, velocity, progress)
     values = multipliers = None
     if record_eigs:
-        values = eigenvalues(chain, thetas, goal, gain, locked=tuple(int(k) for k in locked))
+        values = eigenvalues(chain, thetas, goal, gain, locked=tuple(int(k) for k in locked),
+                             law=law)
         # Near the goal the self-motion modes are perturbed by about distance / reach.
         stability, _ = classify(values, gain, max(1e-6, 10.0 * tol / chain.reach))
         sampled = np.abs(1.0 + dt * values)
@@ -194,7 +213,12 @@ def simulate(
         # Only modes the continuous loop calls stable can be lost to sampling alone.
         lost = np.any((stability == 'stable') & (sampled >= 1.0), axis=-1)
         unstable = np.flatnonzero(lost)
-        if unstable.size:
+        if unstable.size and law.name != 'p':
+            warnings.warn(
+                f'sampled loop unstable: law {law.describe()} at gain*dt = {gain * dt:.4g} puts '
+                f'a stable mode at |1 + dt*lambda| = {multipliers[unstable[0]]:.4g} >= 1 at step '
+                f'{unstable[0]} (n = {chain.n})', SampledInstabilityWarning, stacklevel=2)
+        elif unstable.size:
             warnings.warn(
                 f'sampled loop unstable: gain*dt = {gain * dt:.4g} puts a stable mode at '
                 f'|1 + dt*lambda| = {multipliers[unstable[0]]:.4g} >= 1 at step {unstable[0]} '
@@ -205,4 +229,5 @@ def simulate(
             )
     return Trajectory.of(chain, thetas, goal, dt=dt, gain=gain, reason=reason,
                          eigenvalues=values, max_multiplier=multipliers,
-                         locked=tuple(sorted(set(range(chain.n)) - set(live.tolist()))))
+                         locked=tuple(sorted(set(range(chain.n)) - set(live.tolist()))),
+                         law=law.name)

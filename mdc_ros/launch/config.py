@@ -13,6 +13,7 @@ from pathlib import Path
 
 import yaml
 
+from ..core.laws import LAWS
 from ..nodes import params
 from .supervisor import TRANSPORTS
 
@@ -37,6 +38,9 @@ def parse_args(argv=None):
     parser.add_argument('--topology', choices=params.TOPOLOGIES,
                         help="neighbour: a module reads its own joint and its neighbours' "
                         'relays (default); global: every module reads /joint_states')
+    parser.add_argument('--law', choices=LAWS,
+                        help="the modules' law: p (the paper's, default), pi, pid, boost "
+                        '(global topology); its parameters from --params-file (docs/laws.md)')
     parser.add_argument('--isolation', choices=ISOLATIONS, default='process',
                         help='process: one process per module (default); threads: every module '
                         'a node of one container process, on one executor')
@@ -134,7 +138,7 @@ def resolve(args):
         cli['initial'] = [math.radians(v) for v in args.initial]
     for name, value in (('goal', args.goal), ('gain', args.gain), ('dt', args.dt),
                         ('mode', args.mode), ('goal_tolerance', args.tolerance),
-                        ('topology', args.topology),
+                        ('topology', args.topology), ('law', args.law),
                         ('state_rate', args.state_rate),
                         ('command_timeout', args.command_timeout)):
         if value is not None:

@@ -4,6 +4,8 @@ import sys
 
 import numpy as np
 
+from ..nodes import params
+
 
 def format_eigs(values, classes):
     return ', '.join(f'{v.real:+.4f}{v.imag:+.4f}j ({c})' for v, c in zip(values, classes,
@@ -41,7 +43,9 @@ def summary_lines(launcher, observer, code, result):
     """The summary printed at the end of a run."""
     c, chain = launcher.config, launcher.chain
     snapshot = observer.latest()
-    lines = [f'mdc-launch: {result} ({c.mode}, {c.n_modules} modules, exit code {code})']
+    law = params.law_of(c)
+    lines = [f'mdc-launch: {result} ({c.mode}, {c.n_modules} modules, law {law.describe()}, '
+             f'exit code {code})']
     headline = result
     if snapshot.state is not None:
         state, analysis = snapshot.state, snapshot.analysis

@@ -16,7 +16,10 @@ What it reads depends on ``topology``:
 
 Either way it computes its own error with the core's per-module law (neighbour:
 ``core.relay.view_error`` of the relayed values; global: ``core.scalar_view.ScalarView``)
-and publishes ``command = gain * error`` (rad/s) on ``/mdc/module_<i>/command``: a one-joint
+and publishes the command of its ``law`` (``core.laws.ModuleLaw``; the paper's ``p``:
+``command = gain * error``; ``pi`` and ``pid`` keep their integral and filter in the module,
+advanced once per joint state it answers; ``boost`` needs the chain's alignment matrix and runs
+in the global topology only, docs/laws.md) (rad/s) on ``/mdc/module_<i>/command``: a one-joint
 sensor_msgs/JointState (``name = [joint_<i>]``, ``velocity = [command]``) whose ``header.stamp``
 is the stamp of the joint state it answers (neighbour, realtime: the oldest state its view was
 composed from). That one message is the answer and its proof: the
@@ -61,6 +64,7 @@ from std_msgs.msg import Header
 
 from ..core import Chain
 from ..core.law import DEGENERATE_DISTANCE
+from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at
 from ..core.scalar_view import ScalarView
 from ..protocol import StateGate
@@ -167,6 +171,9 @@ class ModuleNode(Node):
                 f'run with -r __node:=module_{self.index}'
             )
         self.goal = None
+        self.law = params.law_of(self.config)
+        self.controller = ModuleLaw(self.law, self.config.dt if self.config.mode == 'lockstep'
+                                    else None, max_step=self.config.command_timeout)
         self.unanswered = None  # global topology: (theta, stamp) of a state heard before a goal
         self.view = ScalarView(self.chain, self.index)
         self.layout = None  # the joint names of the last usable state, as sent
@@ -412,7 +419,8 @@ class ModuleNode(Node):
             self.warn_once(('no view', decision.no_view), f'the {decision.no_view} lies on '
                            f'joint_{self.index}: module_{self.index} has no view of it and holds '
                            '(command 0)')
-        command = self.config.gain * decision.error
+        command = self.controller.command(decision.error, 1e-9 * decision.stamp,
+                                          self.config.gain, hold=bool(decision.no_view))
         if not math.isfinite(command):  # cannot happen with validated inputs; never send it
             self.warn_once('nan', f'non-finite command {command} not sent')
             return
@@ -554,21 +562,24 @@ class ModuleNode(Node):
                         self.bus.forget(qos.relay_topic(self.index, kind))
             super().destroy_node()
 
-    def command(self, theta):
-        """gain * this module's view error at ``theta`` (n floats, rad), rad/s (0 = hold), or
-        None without a goal (no answer)."""
+    def command(self, theta, stamp):
+        """This module's law at ``theta`` (n floats, rad) for the state at ``stamp`` (s),
+        rad/s (0 = hold), or None without a goal (no answer)."""
         if self.goal is None:
             self.warn_once('goal', 'no goal yet: not answering (the joint stays held)')
             return None
         error = self.view.error(theta, self.goal[0], self.goal[1])
-        if error == 0.0 and self.index in joints_at(self.chain, theta, self.goal):
+        hold = error == 0.0 and self.index in joints_at(self.chain, theta, self.goal)
+        if hold:
             x, y = self.goal
             self.warn_once(('on joint', x, y), f'goal ({x:g}, {y:g}) lies on joint_{self.index}: '
                            f'module_{self.index} has no view of it and holds (command 0)')
-        return self.config.gain * error
+        extra = boost_term(self.chain, theta, self.goal, self.law, self.index) if (
+            self.law.name == 'boost' and not hold) else 0.0
+        return self.controller.command(error, stamp, self.config.gain, extra, hold)
 
     def answer(self, theta, stamp):
-        command = self.command(theta)
+        command = self.command(theta, stamp_seconds(stamp))
         if command is None:  # no goal yet: answered when it comes (on_goal)
             self.unanswered = (theta, stamp)
             return

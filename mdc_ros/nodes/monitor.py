@@ -2,6 +2,9 @@
 
 For every joint state it computes the modes of the live modules' system matrix (braked joints,
 heard on ``/mdc/braked``, are removed: the reduced system) with ``core.modes`` and publishes
+(under a ``law`` other than the paper's ``p``, the modes of that law's augmented matrix,
+``core.laws.law_matrix``: for ``pi`` and ``pid`` one row per mode of the angles and the modules'
+states, 2n and 3n rows, eigenvectors over the angles then the states; the summary names the law)
 
 - ``/mdc/eigs`` (std_msgs/Float64MultiArray): one row per mode, columns ``re, im`` (1/s), layout
   dims labelled ``mode`` and ``re_im``. Rows are sorted by real part descending (least stable
@@ -24,7 +27,8 @@ summary gives ``delays`` (each module's oldest, ``floor(age_i / dt)``) and
 ``delayed_multiplier``; when the delays alone take the loop out of the unit circle (by more than
 ``DELAY_MARGIN``, while the undelayed multiplier is below 1) it warns once and marks the summary
 WARN: the run may oscillate instead of converging, because information crosses the chain too
-slowly for this gain (docs/topology.md compares the models with runs).
+slowly for this gain (docs/topology.md compares the models with runs). That model is the
+proportional law's; under another law the delayed loop is not analysed.
 
 Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
 with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. The
@@ -61,6 +65,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from ..core import Chain, entry_delayed_radius, goal_reached, mdc_error, modes_batch, settled
+from ..core.laws import law_field
 from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
 from . import params, qos
@@ -124,6 +129,7 @@ class MonitorNode(Node):
         super().__init__('monitor')
         self.config = params.declare(self, params.MONITOR, params.MONITOR_DYNAMIC)
         self.chain = Chain(self.config.lengths)
+        self.law = params.law_of(self.config)  # the modules' law: its augmented matrix
         self.names = qos.joint_names(self.chain.n)
         self.goal = None
         self.locked = ()
@@ -262,11 +268,14 @@ class MonitorNode(Node):
             c = self.config
             distances = np.linalg.norm(self.chain.effector(thetas) - goal, axis=-1)
             live = [j for j in range(self.chain.n) if j not in locked]
-            speeds = c.gain * mdc_error(self.chain, thetas, goal)[:, live]
+            if self.law.name == 'p':
+                speeds = c.gain * mdc_error(self.chain, thetas, goal)[:, live]
+            else:  # the modules' states are theirs: the law's speed with them at zero
+                speeds = law_field(self.chain, thetas, goal, c.gain, self.law)[0][:, live]
             found = [None] * len(group)
             if live:
                 found = modes_batch(self.chain, thetas, goal, c.gain, dt=c.dt, locked=locked,
-                                    tol=c.classify_tol, motion_tol=c.motion_tol)
+                                    tol=c.classify_tol, motion_tol=c.motion_tol, law=self.law)
             for (header, theta, _, _), distance, speed, m in zip(
                     group, distances.tolist(), speeds, found, strict=True):
                 self.report(header, theta, goal, locked, distance,
@@ -283,6 +292,7 @@ class MonitorNode(Node):
             locked=','.join(self.names[k] for k in locked) or 'none',
             live=self.chain.n - len(locked),
             gain_dt=f'{c.gain * c.dt:.6g}',
+            law=self.law.describe(),
         )
         reach = self.reach_status(theta, goal, locked, distance, is_settled)
         summary.update(reachable=reach is None, settled=is_settled)
@@ -314,13 +324,14 @@ class MonitorNode(Node):
             )
         self.sampled_warned = worst >= 1.0
         now = time.monotonic()
-        if np.any(self.ages >= self.config.dt) and now - self.delay_analysed >= max(
-                DELAY_PERIOD, self.delay_cost / BUDGET):
+        # the delayed model (core.delay) is the proportional law's: other laws are not analysed
+        delayed = self.law.name == 'p' and bool(np.any(self.ages >= self.config.dt))
+        if delayed and now - self.delay_analysed >= max(DELAY_PERIOD, self.delay_cost / BUDGET):
             self.delay_analysed = now
             started = time.thread_time()
             self.delay_level = self.delayed(theta, goal, locked, m, worst, summary)
             self.delay_cost = time.thread_time() - started
-        elif not np.any(self.ages >= self.config.dt):
+        elif not delayed:
             self.delay_level = DiagnosticStatus.OK
         level_delay = self.delay_level
         counts = ', '.join(f'{m.count(s)} {s}' for s in ('stable', 'marginal', 'unstable'))

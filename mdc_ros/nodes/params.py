@@ -35,6 +35,8 @@ from rclpy.exceptions import (
     ParameterException,
 )
 
+from ..core.laws import LAWS, Law
+
 EXIT_BAD_CONFIG = 2
 PARENT_ENV = 'MDC_LAUNCHER_PID'
 """Set by the launcher: the child dies with that process (``PR_SET_PDEATHSIG``)."""
@@ -95,6 +97,7 @@ class Param:
 
 
 _PAPER_START = [math.radians(-1.0), 0.0, 0.0]
+_LAW = Law()  # the laws' tuned defaults
 
 TABLE = {
     p.name: p
@@ -114,6 +117,18 @@ TABLE = {
         Param('topology', 'neighbour', 'neighbour: a module reads its own joint and its '
               "neighbours' relays; global: every module reads /joint_states",
               choices=TOPOLOGIES),
+        # the module law (modules and monitor; docs/laws.md)
+        Param('law', 'p', "the module's law: p (the paper's proportional law), pi, pid, or "
+              'boost (p with the alignment boost near the goal)', choices=LAWS),
+        Param('ki', _LAW.ki, 'pi, pid: integral gain, 1/s (relative to gain)', 0.0, 1e3),
+        Param('windup', _LAW.windup, 'pi, pid: the integral term ki z is kept within +- this, '
+              'rad/s (anti-windup)', 1e-9, 1e9),
+        Param('kd', _LAW.kd, 'pid: derivative gain, s', 0.0, 1e3),
+        Param('tau', _LAW.tau, "pid: time constant of the derivative's filter, s", 1e-4, 1e3),
+        Param('boost_floor', _LAW.floor, 'boost: the smallest eigenvalue of the alignment '
+              'matrix S the loop is let to see', 1e-6, 0.5),
+        Param('boost_near', _LAW.near, 'boost: the gate, distance to the goal as a share of the '
+              'reach (full boost within it, none beyond twice it)', 1e-6, 1e3),
         # module
         Param('index', 1, 'which module this node is, 1-based from the base', 1, MAX_MODULES),
         # physics
@@ -156,13 +171,14 @@ TABLE = {
 }
 
 SHARED = ('n_modules', 'lengths', 'gain', 'dt', 'mode', 'command_timeout', 'goal_tolerance')
-MODULE = SHARED + ('index', 'topology', 'join_timeout')
+LAW = ('law', 'ki', 'windup', 'kd', 'tau', 'boost_floor', 'boost_near')
+MODULE = SHARED + LAW + ('index', 'topology', 'join_timeout')
 PHYSICS = SHARED + ('topology',
     'initial', 'goal', 'state_rate', 'substeps', 'max_joint_speed', 'max_joint_force',
     'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout', 'join_timeout',
     'marker_rate', 'wait_for', 'joint_state_topics',
 )
-MONITOR = SHARED + ('classify_tol', 'motion_tol', 'analysis_rate')
+MONITOR = SHARED + LAW + ('classify_tol', 'motion_tol', 'analysis_rate')
 RECORDER = SHARED + ('bag',)
 MODULE_DYNAMIC = ('gain', 'command_timeout')
 PHYSICS_DYNAMIC = ('command_timeout', 'join_timeout', 'max_joint_speed', 'state_rate',
@@ -229,7 +245,17 @@ def check(values):
             raise ConfigError(f'index must be in 1..n_modules = {n}, got {checked["index"]}')
     if 'goal' in checked and len(checked['goal']) != 2:
         raise ConfigError(f'goal must be (x, y), 2 entries, got {checked["goal"]}')
+    if checked.get('law') == 'boost' and checked.get('topology') == 'neighbour':
+        raise ConfigError("law boost needs the chain's alignment matrix, which the neighbour "
+                          'relay does not carry yet (core.relay.alignment_relay is its design): '
+                          'run it with topology global (docs/laws.md)')
     return SimpleNamespace(**checked)
+
+
+def law_of(config):
+    """The ``core.laws.Law`` a checked config names, with its parameters."""
+    return Law(config.law, ki=config.ki, windup=config.windup, kd=config.kd, tau=config.tau,
+               floor=config.boost_floor, near=config.boost_near)
 
 
 def declare(node, names, dynamic=()):

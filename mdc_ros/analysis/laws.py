@@ -1,0 +1,652 @@
+"""``mdc-analysis laws``: the module laws (``core.laws``) tuned, compared and judged.
+
+1. **Tuning.** Every law's parameters are picked from a stated grid (``GRIDS``) on training
+   problems of their own (seed ``TRAIN_SEED``, ``TRAIN_NS``, ``TRAIN_TRIALS`` each; never the
+   problems of the comparison). The rule, in this order: keep the candidates whose three-module
+   demo (the paper's start (-1, 0, 0) deg to (0, 100) mm) ends within ``DEMO_DEG`` of the
+   proportional law's answer, if any does; then the highest success; then the shortest median
+   time to the goal; then the smallest median final distance. ``pid`` starts from ``pi``'s pick
+   and adds the derivative (its grid is kd and tau).
+2. **Comparison.** Every tuned law and the classical solvers of ``compare`` on the same seeded
+   problems (``compare.problems``, seed ``SEED``, ``TRIALS`` per n, n = 2..24), free and with one
+   seeded joint locked, with ``compare``'s budget and tolerance (100 s, 0.001 mm): success,
+   within 1 mm, median time to the goal (simulated s; the solvers are not controllers and have
+   none, their iterations are given), joint travel, overshoot, the worst sampled multiplier
+   ``|1 + dt lambda|`` of the law's augmented matrix along the way, and the joint speed left at
+   the stop.
+3. **Robustness.** At n = 12 and 24, one seeded module per run answers ``LATE_STEPS`` steps
+   late, or sees its views with normal noise of ``NOISE_RAD`` (``core.batch.simulate_batch``'s
+   ``delay``, ``view_noise``, ``faulty``).
+4. **Structure at the goal.** The eigenvalues of each law's augmented matrix on exact goal
+   configurations (``core.equilibria.goal_configurations``): how many move the effector, how
+   many are marginal, how many of those are defective (a Jordan block: a drift, not a rest).
+
+``run`` writes ``OUT/laws.md`` and its figures and data into ``OUT/figures``.
+"""
+
+from dataclasses import replace
+from itertools import product
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.ticker import MaxNLocator
+
+from ..core import Chain, classify, eigenvalues, simulate
+from ..core.batch import simulate_batch
+from ..core.equilibria import goal_configurations
+from ..core.laws import LAWS, Law, law_field, law_matrix
+from ..core.simulate import default_dt
+from .baselines import SOLVERS
+from .common import (
+    Progress,
+    degrees,
+    draw_arm,
+    save_figure,
+    wrapped_distance,
+    write_csv,
+    write_json,
+)
+from .compare import NEAR_MM, STOP, problems, solve_baseline
+
+SEED, TRIALS, NS = 7, 40, (2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24)
+TRAIN_SEED, TRAIN_TRIALS, TRAIN_NS = 1507, 20, (6, 12, 24)
+ROBUST_NS, LATE_STEPS, NOISE_RAD = (12, 24), 5, 0.01
+DEMO = {'lengths': (100.0, 100.0, 100.0), 'start_deg': (-1.0, 0.0, 0.0), 'goal': (0.0, 100.0)}
+DEMO_DEG = 0.1
+"""A law keeps MDC's behaviour at n = 3 when the demo ends within this of ``p``'s answer."""
+
+TARGET = {'n': 24, 'success': 0.95, 'travel_vs_dls': 1.2}
+"""Issue 15's target: success at n = 24 (free) and median joint travel against DLS's."""
+
+GRIDS = {
+    'p': {},
+    'pi': {'ki': (0.3, 1.0, 3.0), 'windup': (1e-4, 1e-3, 1e-2, np.inf)},
+    'pid': {'kd': (0.002, 0.01, 0.05), 'tau': (0.02, 0.1)},
+    'boost': {'floor': (0.1, 0.25, 0.5), 'near': (0.02, 0.05, 0.1)},
+}
+SAMPLES = 400
+"""Recorded path samples per run (overshoot and multipliers are read off them)."""
+
+MULTIPLIER_SAMPLES = 100
+"""Of those, this many (evenly spaced) get the eigenvalues of the augmented matrix."""
+
+STYLE = {'p': 'ko-', 'pi': 'o-', 'pid': 's-', 'boost': 'r^-', 'CCD': 'x--',
+         'Jacobian transpose': '+--', 'DLS': 'v--', 'FABRIK': 'd--'}
+
+
+QUICK_SECONDS = 10.0
+"""The budget of ``--quick`` (the tests), s of simulated time; the real runs use compare's."""
+
+
+def budget(quick):
+    """Simulated seconds a run may take."""
+    return QUICK_SECONDS if quick else STOP['mdc_horizon_s']
+
+
+def horizon(n, seconds):
+    """``(dt, max_steps)`` of a budget of ``seconds`` for n modules."""
+    dt = default_dt(n, STOP['gain'])
+    return dt, int(round(seconds / dt))
+
+
+def run_law(law, chain, starts, goals, locks=None, record=True, seconds=None, **faults):
+    """``simulate_batch`` under ``law`` with compare's budget (or ``seconds``); ``locks`` (B,)
+    joint or -1."""
+    dt, steps = horizon(chain.n, STOP['mdc_horizon_s'] if seconds is None else seconds)
+    locked = () if locks is None else (
+        np.arange(chain.n)[None, :] == np.asarray(locks)[:, None])
+    return simulate_batch(chain, starts, goals, STOP['gain'], dt, tol=STOP['tol_mm'],
+                          max_steps=steps, locked=locked, law=law,
+                          record_every=max(1, steps // SAMPLES) if record else 0, **faults)
+
+
+def demo_answer(law, seconds):
+    """Final angles of the three-module demo under ``law``, deg, and whether it converged
+    within ``seconds``."""
+    chain = Chain(DEMO['lengths'])
+    dt, steps = horizon(chain.n, seconds)
+    run = simulate(chain, np.radians(DEMO['start_deg']), DEMO['goal'], STOP['gain'], dt,
+                   tol=STOP['tol_mm'], max_steps=steps, record_eigs=False, law=law)
+    return np.degrees(run.final), run.converged
+
+
+def _median(values):
+    values = np.asarray(values, dtype=float)
+    return float(np.median(values)) if values.size else None
+
+
+def score(law, sets, seconds):
+    """Success, median time and median final distance of ``law`` on training ``sets``."""
+    ok, times, distances = [], [], []
+    for chain, goals, starts, _ in sets:
+        run = run_law(law, chain, starts, goals, record=False, seconds=seconds)
+        ok.append(run.converged)
+        times.append(run.steps[run.converged] * run.dt)
+        distances.append(run.distance)
+    ok = np.concatenate(ok)
+    return {'success': float(ok.mean()), 'median_time_s': _median(np.concatenate(times)),
+            'median_distance_mm': _median(np.concatenate(distances))}
+
+
+def _better(row):
+    """Sort key of the tuning rule (smaller is better)."""
+    time = row['median_time_s']
+    return (not row['keeps_demo'], -row['success'], np.inf if time is None else time,
+            row['median_distance_mm'])
+
+
+def tune(quick, progress):
+    """Every law's pick from its grid: ``(laws {name: Law}, rows of every candidate)``."""
+    rng = np.random.default_rng(TRAIN_SEED)
+    ns, trials = ((4,), 3) if quick else (TRAIN_NS, TRAIN_TRIALS)
+    sets = [problems(n, trials, rng) for n in ns]
+    seconds = budget(quick)
+    reference, _ = demo_answer(Law('p'), seconds)
+    picked, rows = {}, []
+    for name in LAWS:
+        base = picked.get('pi', Law('pi')) if name == 'pid' else Law(name)
+        grid = GRIDS[name]
+        values = [v[:2] if quick else v for v in grid.values()]
+        candidates = []
+        for combo in product(*values):
+            law = replace(base, name=name, **dict(zip(grid, combo, strict=True)))
+            answer, converged = demo_answer(law, seconds)
+            row = {'law': name, 'parameters': law.describe(), **score(law, sets, seconds),
+                   'demo_deg': np.round(answer, 3).tolist(), 'demo_converged': bool(converged),
+                   'demo_off_deg': float(np.max(np.abs(answer - reference))),
+                   'keeps_demo': bool(converged and np.max(np.abs(answer - reference))
+                                      <= DEMO_DEG)}
+            candidates.append((row, law))
+            progress.step(note=f'tuning {law.describe()}')
+        best_row, best = min(candidates, key=lambda c: _better(c[0]))
+        picked[name] = best
+        for row, law in candidates:
+            rows.append({**row, 'picked': law == best})
+    return picked, rows
+
+
+def overshoot(chain, path, starts, goals):
+    """How far past the goal each effector went along its start-to-goal line, mm (>= 0).
+
+    ``path`` (S, B, n) is the recorded run; samples after a run's stop repeat its final angles.
+    """
+    effector = chain.effector(path)  # (S, B, 2)
+    start = chain.effector(starts)
+    line = goals - start
+    unit = line / np.maximum(np.linalg.norm(line, axis=-1, keepdims=True), 1e-300)
+    beyond = np.einsum('sbi,bi->sb', effector - goals[None], unit)
+    return np.maximum(beyond.max(axis=0), 0.0)
+
+
+def worst_multiplier(law, chain, run, goals, locks):
+    """Per run, the largest ``|1 + dt lambda|`` of the non-marginal modes of the law's
+    augmented matrix on ``MULTIPLIER_SAMPLES`` samples of its recorded path up to its stop."""
+    taken = np.unique(np.linspace(0, run.path.shape[0] - 1, MULTIPLIER_SAMPLES).astype(int))
+    worst = np.zeros(run.theta.shape[0])
+    tol = max(1e-6, 10.0 * STOP['tol_mm'] / chain.reach)
+    for b in range(run.theta.shape[0]):
+        reached = taken[run.path_steps[taken] <= run.steps[b]]
+        locked = () if locks is None or locks[b] < 0 else (int(locks[b]),)
+        values = eigenvalues(chain, run.path[reached, b], goals[b], STOP['gain'], locked,
+                             law=law)
+        stability, _ = classify(values, STOP['gain'], tol)
+        sampled = np.where(stability == 'marginal', 0.0, np.abs(1.0 + run.dt * values))
+        worst[b] = np.nanmax(sampled) if sampled.size else 0.0
+    return worst
+
+
+def law_rows(law, chain, goals, starts, locks, variant, dls_travel, seconds):
+    """The comparison row of one law on one problem set."""
+    run = run_law(law, chain, starts, goals, None if variant == 'free' else locks,
+                  seconds=seconds)
+    ok = run.converged
+    travel = degrees(wrapped_distance(run.theta, starts))
+    speed, _ = law_field(chain, run.theta, goals, STOP['gain'], law, run.state)
+    if variant != 'free':
+        speed[np.arange(len(locks)), locks] = 0.0
+    both = ok & np.isfinite(dls_travel)
+    return {
+        'success_rate': float(ok.mean()),
+        'within_1mm_rate': float(np.mean(run.distance <= NEAR_MM)),
+        'median_time_s': _median(run.steps[ok] * run.dt),
+        'median_iterations': _median(run.steps[ok]),
+        'median_joint_travel_deg': _median(travel[ok]),
+        'travel_vs_dls': _median(travel[both] / dls_travel[both]) if both.any() else None,
+        'median_overshoot_mm': _median(overshoot(chain, run.path, starts, goals)),
+        'worst_multiplier': float(np.max(worst_multiplier(
+            law, chain, run, goals, None if variant == 'free' else locks))),
+        'max_speed_at_stop_deg_s': float(np.degrees(np.abs(speed[ok]).max())) if ok.any()
+        else None,
+    }
+
+
+def compare_laws(laws, quick, progress):
+    """Rows per n, variant and method: the laws and the classical solvers."""
+    rng = np.random.default_rng(SEED)
+    ns, trials = ((2, 4), 3) if quick else (NS, TRIALS)
+    rows = []
+    for n in ns:
+        chain, goals, starts, locked_joint = problems(n, trials, rng)
+        for variant, locks in (('free', np.full(trials, -1)), ('locked', locked_joint)):
+            base = {'n': n, 'variant': variant, 'trials': trials}
+            dls_travel = None
+            for method in SOLVERS:
+                theta, iterations, ok, _, distance = solve_baseline(method, chain, starts,
+                                                                    goals, locks)
+                travel = degrees(wrapped_distance(theta, starts))
+                if method == 'DLS':
+                    dls_travel = np.where(ok, travel, np.nan)
+                rows.append({**base, 'method': method, 'success_rate': float(ok.mean()),
+                             'within_1mm_rate': float(np.mean(distance <= NEAR_MM)),
+                             'median_time_s': None, 'median_iterations': _median(iterations[ok]),
+                             'median_joint_travel_deg': _median(travel[ok]),
+                             'travel_vs_dls': None, 'median_overshoot_mm': None,
+                             'worst_multiplier': None, 'max_speed_at_stop_deg_s': None})
+            for name, law in laws.items():
+                rows.append({**base, 'method': name, **law_rows(
+                    law, chain, goals, starts, locks, variant, dls_travel, budget(quick))})
+            progress.step(note=f'n = {n} {variant}')
+    return rows
+
+
+def robustness(laws, quick, progress):
+    """Success with one late or one noisy module per run, free chains."""
+    rng = np.random.default_rng(SEED + 1)
+    ns, trials = ((4,), 3) if quick else (ROBUST_NS, TRIALS)
+    rows = []
+    for n in ns:
+        chain, goals, starts, _ = problems(n, trials, rng)
+        faulty = np.zeros((trials, n), dtype=bool)
+        faulty[np.arange(trials), rng.integers(0, n, trials)] = True
+        for fault, options in (('none', {}), ('late', {'delay': LATE_STEPS}),
+                               ('noisy', {'view_noise': NOISE_RAD})):
+            for name, law in laws.items():
+                run = run_law(law, chain, starts, goals, record=False, faulty=faulty, seed=n,
+                              seconds=budget(quick), **options)
+                rows.append({'n': n, 'fault': fault, 'law': name,
+                             'success_rate': float(run.converged.mean()),
+                             'within_1mm_rate': float(np.mean(run.distance <= NEAR_MM)),
+                             'median_distance_mm': float(np.median(run.distance))})
+            progress.step(note=f'robustness n = {n} {fault}')
+    return rows
+
+
+def structure(laws, quick):
+    """Mode counts of each law's augmented matrix at exact goal configurations."""
+    ns = (3, 5) if quick else (3, 4, 6, 8, 12, 16, 24)
+    rows = []
+    for name, law in laws.items():
+        for n in ns:
+            chain = Chain([100.0] * n)
+            # half the reach, or less for long chains: random distal angles seldom reach far
+            goal = np.array([0.0, min(0.5 * chain.reach, 150.0 * np.sqrt(n))])
+            thetas = goal_configurations(chain, goal, samples=4 if quick else 12, seed=n)
+            if not len(thetas):
+                raise RuntimeError(f'no goal configuration drawn for n = {n}, goal {goal}')
+            counts = {'moving': [], 'stable': [], 'marginal': [], 'unstable': [],
+                      'defective': [], 'slowest_moving': []}
+            for theta in thetas:
+                a = law_matrix(chain, theta, goal, STOP['gain'], law)
+                values, vectors = np.linalg.eig(a)
+                stability, _ = classify(values, STOP['gain'], 1e-6)
+                jac = chain.jacobian(theta)
+                motion = np.linalg.norm(jac @ vectors[:n], axis=0) / np.linalg.norm(jac, 2)
+                moving = (motion > 1e-6) & (stability == 'stable')
+                marginal = int(np.sum(stability == 'marginal'))
+                rank = np.linalg.matrix_rank(a, tol=1e-8 * max(1.0, np.abs(a).max()))
+                nullity = a.shape[0] - rank
+                counts['moving'].append(int(moving.sum()))
+                counts['stable'].append(int(np.sum(stability == 'stable')))
+                counts['marginal'].append(marginal)
+                counts['unstable'].append(int(np.sum(stability == 'unstable')))
+                counts['defective'].append(int(marginal - nullity))
+                counts['slowest_moving'].append(float(-np.max(values.real[moving])))
+            rows.append({'law': name, 'n': n, 'size': int(a.shape[0]),
+                         'configurations': len(thetas),
+                         **{k: sorted(set(v)) for k, v in counts.items()
+                            if k != 'slowest_moving'},
+                         'slowest_moving_rate': float(min(counts['slowest_moving']))})
+    return rows
+
+
+def trajectory_problem(quick):
+    """The long-chain problem the trajectory figure shows: the first comparison problem at the
+    largest n that ``p`` misses (the first one if it misses none)."""
+    n = 4 if quick else max(NS)
+    rng = np.random.default_rng(SEED)
+    for m in ((2, 4) if quick else NS):
+        chain, goals, starts, _ = problems(m, 3 if quick else TRIALS, rng)
+        if m == n:
+            break
+    run = run_law(Law('p'), chain, starts, goals, record=False, seconds=budget(quick))
+    missed = np.flatnonzero(~run.converged)
+    k = int(missed[0]) if missed.size else 0
+    return chain, starts[k], goals[k], k
+
+
+def _trajectory_figure(laws, quick, out):
+    chain, start, goal, k = trajectory_problem(quick)
+    fig, axes = plt.subplots(1, len(laws) + 1, figsize=(5.0 * (len(laws) + 1), 5.2),
+                             layout='constrained')
+    summary = {}
+    for ax, (name, law) in zip(axes, laws.items(), strict=False):
+        run = run_law(law, chain, start[None], goal[None], seconds=budget(quick))
+        path = chain.effector(run.path[:, 0])
+        draw_arm(ax, chain, start, color='0.7', lw=1.0)
+        draw_arm(ax, chain, run.theta[0], goal, color='tab:blue', lw=1.5)
+        ax.plot(path[:, 0], path[:, 1], 'r-', lw=1.0, label='effector')
+        result = (f'reached in {run.steps[0] * run.dt:.1f} s' if run.converged[0]
+                  else f'{run.distance[0]:.3g} mm away at 100 s')
+        ax.set(title=f'{law.describe()}\n{result}', aspect='equal')
+        distance = np.linalg.norm(path - goal, axis=-1)
+        axes[-1].semilogy(run.path_steps * run.dt, np.maximum(distance, 1e-6),
+                          STYLE[name][:-1], label=name)
+        summary[name] = {'converged': bool(run.converged[0]),
+                         'time_s': float(run.steps[0] * run.dt),
+                         'distance_mm': float(run.distance[0])}
+    axes[-1].axhline(STOP['tol_mm'], color='0.5', lw=0.8, ls=':')
+    axes[-1].set(xlabel='t (s)', ylabel='effector to goal (mm)', title='Distance to the goal')
+    axes[-1].legend()
+    fig.suptitle(f'n = {chain.n}, comparison problem {k} (grey: start, blue: end)')
+    return save_figure(fig, out, 'laws_trajectory'), {'n': chain.n, 'problem': k, **summary}
+
+
+def _against_n(rows, panels, title, out, name):
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.8),
+                             layout='constrained')
+    for ax, (variant, key, label, log) in zip(np.atleast_1d(axes), panels, strict=True):
+        for method in (*LAWS, *SOLVERS):
+            chosen = [r for r in rows if r['method'] == method and r['variant'] == variant
+                      and r[key] is not None]
+            if chosen:
+                ax.plot([r['n'] for r in chosen], [r[key] for r in chosen], STYLE[method],
+                        ms=4, label=method)
+        ax.set(xlabel='modules n', ylabel=label, title=f'{label} ({variant})')
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        if log:
+            ax.set_yscale('log')
+    if np.atleast_1d(axes)[0].get_legend_handles_labels()[0]:
+        np.atleast_1d(axes)[0].legend(fontsize=8)
+    fig.suptitle(title)
+    return save_figure(fig, out, name)
+
+
+def verdicts(laws, rows, tuning, robust, shape):
+    """Each finding as ``{claim, number, verdict}``, computed from the results."""
+    def row(n, variant, method):
+        return next((r for r in rows if r['n'] == n and r['variant'] == variant
+                     and r['method'] == method), None)
+
+    n = max(r['n'] for r in rows)
+    found = []
+    dls = row(n, 'free', 'DLS')
+    best = max(LAWS, key=lambda m: (row(n, 'free', m)['success_rate'],
+                                    -(row(n, 'free', m)['median_time_s'] or np.inf)))
+    for name in LAWS:
+        r = row(n, 'free', name)
+        picked = next(t for t in tuning if t['law'] == name and t['picked'])
+        ratio = r['travel_vs_dls']
+        holds = (r['success_rate'] >= TARGET['success'] and ratio is not None
+                 and ratio <= TARGET['travel_vs_dls'] and picked['keeps_demo'])
+        found.append({
+            'claim': f'{laws[name].describe()} reaches the goal in >= '
+                     f'{TARGET["success"]:.0%} of the free runs at n = {n}, with joint travel '
+                     f'within {TARGET["travel_vs_dls"]:g} of DLS and the demo kept',
+            'number': f'{r["success_rate"]:.0%} reached (DLS {dls["success_rate"]:.0%}); '
+                      f"travel {_fmt(ratio)} of DLS's (paired median); demo ends "
+                      f'{picked["demo_off_deg"]:.3g} deg from p\'s answer',
+            'verdict': 'meets the target' if holds else 'misses the target'})
+    for name in LAWS:
+        mine = [s for s in shape if s['law'] == name]
+        moving = sorted({m for s in mine for m in s['moving']})
+        marginal = [(s['n'], s['marginal']) for s in mine]
+        defective = sorted({d for s in mine for d in s['defective']})
+        found.append({
+            'claim': f'{name}: "two effector modes, n - 2 marginal" at the goal',
+            'number': f'stable effector-moving modes {moving}; marginal (n: count) '
+                      f'{", ".join(f"{k}: {v}" for k, v in marginal)}; defective marginal '
+                      f'{defective}; slowest effector mode '
+                      f'{min(s["slowest_moving_rate"] for s in mine):.3g} /s',
+            'verdict': 'survives' if moving == [2] and all(
+                v == [k - 2] for k, v in marginal) and defective == [0] else 'changes'})
+    windup = [t for t in tuning if t['law'] == 'pi' and 'windup inf' in t['parameters']]
+    if windup:
+        found.append({
+            'claim': 'pi without anti-windup (integral unclamped)',
+            'number': ', '.join(f'{t["parameters"]}: {t["success"]:.0%} of the training runs, '
+                                f'demo ends at {t["demo_deg"]} deg' for t in windup),
+            'verdict': 'fails'})
+    for fault in ('late', 'noisy'):
+        mine = [r for r in robust if r['fault'] == fault]
+        found.append({
+            'claim': f'one {fault} module per run ({LATE_STEPS} steps late' if fault == 'late'
+                     else f'one {fault} module per run ({NOISE_RAD:g} rad view noise',
+            'number': '; '.join(f'n = {r["n"]} {r["law"]}: {r["success_rate"]:.0%} reached, '
+                                f'{r["within_1mm_rate"]:.0%} within 1 mm' for r in mine),
+            'verdict': 'measured'})
+    found[-1]['claim'] += ')'
+    found[-2]['claim'] += ')'
+    found.append({'claim': 'the law that reaches the goal most often at the largest n',
+                  'number': best, 'verdict': 'measured'})
+    return found
+
+
+def _fmt(value, digits=3):
+    if value is None:
+        return '-'
+    if isinstance(value, list) and all(isinstance(v, int) for v in value):
+        return ', '.join(map(str, value))
+    if isinstance(value, float):
+        return f'{value:.{digits}g}'
+    return str(value)
+
+
+def _table(head, rows):
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines += ['| ' + ' | '.join(_fmt(v) for v in row) + ' |' for row in rows]
+    return '\n'.join(lines)
+
+
+def _trajectory_text(t):
+    outcomes = '; '.join(
+        f'`{name}` ' + (f'reached it in {v["time_s"]:.3g} s' if v['converged']
+                        else f'ended {v["distance_mm"]:.3g} mm away')
+        for name, v in t.items() if isinstance(v, dict))
+    return (f'Comparison problem {t["problem"]} at n = {t["n"]} (the first one `p` misses): '
+            f'{outcomes}.')
+
+
+def percent(value):
+    return '-' if value is None else f'{value:.0%}'
+
+
+def write_markdown(out, results):
+    """``OUT/laws.md`` from the results (the equations are those of ``core.laws``)."""
+    r = results
+    show_ns = sorted({2, 3, 6, 12, 24} & {row['n'] for row in r['rows']}) or sorted(
+        {row['n'] for row in r['rows']})
+    table = _table(
+        ['n', 'variant', 'method', 'success', 'within 1 mm', 'time to goal (s)', 'iterations',
+         'joint travel (deg)', 'travel / DLS', 'overshoot (mm)', 'worst multiplier',
+         'speed at stop (deg/s)'],
+        [[x['n'], x['variant'], x['method'], percent(x['success_rate']),
+          percent(x['within_1mm_rate']), x['median_time_s'], x['median_iterations'],
+          x['median_joint_travel_deg'], x['travel_vs_dls'], x['median_overshoot_mm'],
+          x['worst_multiplier'], x['max_speed_at_stop_deg_s']]
+         for x in r['rows'] if x['n'] in show_ns])
+    tuning = _table(['law', 'parameters', 'success', 'median time (s)', 'demo ends (deg)',
+                     'demo off p (deg)', 'picked'],
+                    [[t['law'], t['parameters'], percent(t['success']), t['median_time_s'],
+                      t['demo_deg'], t['demo_off_deg'], 'yes' if t['picked'] else '']
+                     for t in r['tuning']])
+    robust = _table(['n', 'fault', 'law', 'success', 'within 1 mm', 'median distance (mm)'],
+                    [[x['n'], x['fault'], x['law'], percent(x['success_rate']),
+                      percent(x['within_1mm_rate']), x['median_distance_mm']]
+                     for x in r['robustness']])
+    shape = _table(['law', 'n', 'matrix size', 'stable effector modes', 'marginal',
+                    'of them defective', 'unstable', 'slowest effector mode (1/s)'],
+                   [[x['law'], x['n'], x['size'], x['moving'], x['marginal'], x['defective'],
+                     x['unstable'], x['slowest_moving_rate']] for x in r['structure']])
+    found = _table(['finding', 'our number', 'verdict'],
+                   [[v['claim'], v['number'], f'**{v["verdict"]}**'] for v in r['verdicts']])
+    settings = r['settings']
+    text = TEMPLATE.format(
+        laws='\n'.join(f'- `{name}`: ' + (law if law != name else 'no parameters')
+                       for name, law in r['laws'].items()),
+        found=found, tuning=tuning, table=table, robust=robust, shape=shape,
+        train=f'seed {settings["train_seed"]}, n = {settings["train_ns"]}, '
+              f'{settings["train_trials"]} problems each',
+        compare=f'seed {settings["seed"]}, n = {settings["ns"]}, {settings["trials"]} problems '
+                'each', quick=' (quick settings: not the real numbers)' if settings['quick']
+        else '', late=LATE_STEPS, noise=NOISE_RAD, demo=DEMO_DEG,
+        trajectory=_trajectory_text(r['trajectory']))
+    path = Path(out) / 'laws.md'
+    path.write_text(text)
+    return str(path)
+
+
+TEMPLATE = r"""# Module laws: beyond proportional{quick}
+
+Generated by `mdc-analysis laws --out docs` (`mdc_ros/analysis/laws.py`); every number below
+comes from that run. The laws are `mdc_ros/core/laws.py`; a module runs one with the parameter
+`law` (`mdc-launch --law pid`, `mdc-sim --law boost`).
+
+## The laws
+
+Module i knows its view error e_i (the angle from the effector to the goal, seen from its
+joint), its views v_i (goal) and w_i (effector) as vectors from its joint, its own history, and
+what its neighbours pass it. r is the gain.
+
+| law | module i | state per module |
+|---|---|---|
+| `p` (the paper's, default) | θ̇_i = r e_i | none |
+| `pi` | θ̇_i = r (e_i + ki z_i), ż_i = e_i, with \|ki z_i\| <= windup | 1 |
+| `pid` | θ̇_i = r (e_i + ki z_i + kd (e_i - f_i) / τ), ż_i = e_i, ḟ_i = (e_i - f_i) / τ | 2 |
+| `boost` (ours) | θ̇_i = r (e_i + g(d) J_iᵀ (Q - I)(v_i - w_i) / \|w_i\|²) | none |
+
+`boost` is aimed at the slow creep of long chains. Near the goal the proportional law moves the
+effector as ė = r n S (g - e) with S = (1/n) Σ u_i u_iᵀ, u_i = perp(w_i) / |w_i|: S's two
+eigenvalues are σ = (1 ± |Σ exp(2jα_i)| / n) / 2 (α_i: the bearing of the effector from joint i).
+When every joint sees the effector in nearly one direction the small σ vanishes, and so does
+the effector's speed along that direction. `boost` lifts every σ below `floor` to `floor`
+(Q = U diag(max(1, floor / σ_k)) Uᵀ, J_i = perp(w_i)) and leaves the rest alone: where S is well
+conditioned, `boost` is `p`. The gate g(d) is 1 within `near` of the reach of the goal and 0
+beyond twice that, so far from the goal a module runs the paper's law. The one thing a module
+cannot see itself is S: it is a sum over the modules, and `core.relay.alignment_relay`
+computes it with one pass each way along the chain, three numbers per message, O(1) per module.
+The runtime does not carry that relay yet, so `boost` runs with `--topology global` (every
+module reads `/joint_states` and sums S itself); the neighbour topology refuses it at start-up.
+
+Tuned parameters:
+
+{laws}
+
+## Linearisation
+
+A linear law is one filter per module from error to speed, ṡ = a s + b e, θ̇ = c·s + d e. With
+M the Jacobian of the errors (the paper's A at gain 1), the chain's augmented matrix is
+
+    [[d M,    c_1 I, ..., c_m I],
+     [b_1 M,  a_11 I, ...     ],
+     ...                        ]
+
+(`core.laws.law_matrix`; tested against central differences of the law's field for every
+law, `test/test_laws.py`). `boost`'s matrix is the numerical Jacobian of its field; at the goal
+it is -r W⁻¹ Jᵀ Q J (W = diag |w_i|²), whose non-zero eigenvalues are -r n max(σ_k, floor). The
+monitor publishes the eigenvalues of the running law's matrix on `/mdc/eigs`.
+
+At exact goal configurations ("defective": marginal eigenvalues without their own eigenvector,
+a Jordan block: the linear loop drifts there at constant speed instead of resting):
+
+{shape}
+
+## Findings
+
+{found}
+
+## Tuning
+
+Each law's parameters come from a grid on training problems that the comparison never uses
+({train}). The rule, in order: keep the candidates whose three-module demo ends within {demo} deg
+of `p`'s answer, if any does; then the highest success; then the shortest median time to the
+goal; then the smallest median final distance. `pid` starts from `pi`'s pick.
+
+{tuning}
+
+## Comparison
+
+The same seeded problems for every method ({compare}), `compare`'s budget (100 s of simulated
+time at `default_dt`, 0.001 mm). Time to goal is the simulated time of the controller; the
+classical solvers are not controllers and are given by their iterations. Travel / DLS is the
+median, over the runs both solved, of the law's joint travel over DLS's. Overshoot: how far the
+effector went past the goal along its start-to-goal line (path sampled 400 times per run). The
+worst multiplier is the largest |1 + dt λ| of a non-marginal mode of the law's augmented matrix
+on 100 samples of each path. Speed at stop: the largest joint speed the law still commands when
+the run reaches the goal (a law that keeps turning its joints in self-motion shows here).
+The full table (every n) is `docs/figures/laws.csv`.
+
+![success](figures/laws_success.png)
+
+![time](figures/laws_time.png)
+
+{table}
+
+## A long chain, law by law
+
+{trajectory}
+
+![trajectory](figures/laws_trajectory.png)
+
+## Robustness
+
+One seeded module per run answers {late} steps late (it acts on its view of {late} steps
+before), or sees the goal and the effector with normal angle noise of {noise} rad (each view
+turned independently every step). Free chains, the same budget.
+
+{robust}
+"""
+
+
+def run(out, quick=False):
+    """Tune, compare, test robustness and structure; write ``OUT/laws.md`` and its figures."""
+    out = Path(out)
+    figures = out / 'figures'
+    grid_size = sum(len(list(product(*[v[:2] if quick else v for v in g.values()])))
+                    for g in GRIDS.values())
+    ns = (2, 4) if quick else NS
+    progress = Progress('laws', grid_size + 2 * len(ns) + 3 * len(
+        (4,) if quick else ROBUST_NS))
+    laws, tuning = tune(quick, progress)
+    rows = compare_laws(laws, quick, progress)
+    robust = robustness(laws, quick, progress)
+    shape = structure(laws, quick)
+    write_csv(figures, 'laws', rows)
+    trajectory_png, trajectory = _trajectory_figure(laws, quick, figures)
+    results = {
+        'settings': {'quick': quick, 'seed': SEED, 'ns': list(ns),
+                     'trials': 3 if quick else TRIALS, 'train_seed': TRAIN_SEED,
+                     'train_ns': [4] if quick else list(TRAIN_NS),
+                     'train_trials': 3 if quick else TRAIN_TRIALS, **STOP,
+                     'late_steps': LATE_STEPS, 'noise_rad': NOISE_RAD, 'grids': GRIDS},
+        'laws': {name: law.describe() for name, law in laws.items()},
+        'law_parameters': {name: law.parameters() for name, law in laws.items()},
+        'tuning': tuning, 'rows': rows, 'robustness': robust, 'structure': shape,
+        'trajectory': trajectory,
+        'figures': {
+            'success': _against_n(rows, [('free', 'success_rate', 'success', False),
+                                         ('locked', 'success_rate', 'success', False)],
+                                  'Goal reached within 0.001 mm in 100 s', figures,
+                                  'laws_success'),
+            'time': _against_n(rows, [('free', 'median_time_s', 'time to goal (s)', True),
+                                      ('free', 'median_joint_travel_deg', 'joint travel (deg)',
+                                       False)],
+                               'Time to the goal and joint travel (median, solved runs)',
+                               figures, 'laws_time'),
+            'trajectory': trajectory_png,
+        },
+    }
+    results['verdicts'] = verdicts(laws, rows, tuning, robust, shape)
+    write_json(figures, 'laws', results)
+    results['report'] = write_markdown(out, results)
+    return results
