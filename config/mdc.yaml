@@ -23,12 +23,12 @@
                                      # waits half of it for a neighbour never heard)
     law: p                           # the modules' law (docs/laws.md): p (the paper's) | pi |
                                      # pid | boost (topology global); the monitor analyses it
-    ki: 0.1                          # pi, pid: integral gain, 1/s (relative to gain)
-    windup: 0.001                    # pi, pid: |ki * integral| kept within this, rad/s
-    kd: 0.02                         # pid: derivative gain, s
-    tau: 0.05                        # pid: time constant of the derivative's filter, s
-    boost_floor: 0.25                # boost: smallest eigenvalue of S the loop is let to see
-    boost_near: 0.05                 # boost: full lift within this share of the reach of the
+    ki: 3.0                          # pi, pid: integral gain, 1/s (relative to gain)
+    windup: 0.0001                   # pi, pid: |ki * integral| kept within this, rad/s
+    kd: 0.002                        # pid: derivative gain, s
+    tau: 0.1                         # pid: time constant of the derivative's filter, s
+    boost_floor: 0.5                 # boost: smallest eigenvalue of S the loop is let to see
+    boost_near: 0.1                  # boost: full lift within this share of the reach of the
                                      # goal, none beyond twice it
 
 /mdc/physics:

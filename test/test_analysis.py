@@ -200,3 +200,15 @@ def test_laws_tunes_compares_and_judges_every_law(tmp_path):
             assert row['defective'] == [row['n'] - 2]
     verdicts = {v['claim'].split(' ')[0]: v['verdict'] for v in r['verdicts']}
     assert verdicts['p:'] == 'survives' and verdicts['pi:'] == 'changes'
+
+
+def test_the_runtime_defaults_are_the_laws_the_published_tuning_picked():
+    # docs/laws.md comes from `mdc-analysis laws --out docs`; what it tuned is what runs
+    from pathlib import Path
+
+    from mdc_ros.core.laws import LAWS, Law
+
+    saved = json.loads((Path(__file__).parents[1] / 'docs' / 'figures' / 'laws.json')
+                       .read_text())
+    assert saved['settings']['quick'] is False
+    assert saved['law_parameters'] == {name: Law(name).parameters() for name in LAWS}

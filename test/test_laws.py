@@ -11,6 +11,7 @@ from mdc_ros.core.batch import simulate_batch
 from mdc_ros.core.equilibria import goal_configurations
 from mdc_ros.core.law import _views
 from mdc_ros.core.laws import (
+    BOOST_CAP_SIGMA,
     LAWS,
     Law,
     ModuleLaw,
@@ -100,7 +101,8 @@ def test_boost_lifts_the_slow_effector_mode_to_the_floor_at_the_goal():
         _, _, to_effector = _views(chain, theta, goal)
         sigma = np.linalg.eigvalsh(alignment(to_effector))
         values = np.sort(np.linalg.eigvals(a).real)[:2]
-        expected = np.sort(-2.0 * chain.n * np.maximum(sigma, 0.25))
+        lift = np.maximum(1.0, 0.25 / np.maximum(sigma, BOOST_CAP_SIGMA))
+        expected = np.sort(-2.0 * chain.n * sigma * lift)
         assert np.allclose(values, expected, atol=1e-6)
 
 

@@ -95,3 +95,16 @@ def test_a_killed_module_under_each_law_is_handled_as_under_p(law, tmp_path):
     assert analysed.size and analysed[-1] == rows
     for name in ['physics', 'monitor'] + [f'module_{i}' for i in range(1, n + 1) if i != k]:
         assert not re.search(rf'mdc-launch: {name} \(pid \d+\)', err), err[-3000:]
+
+
+def test_realtime_pi_advances_its_integral_by_the_stamps_and_reaches_the_goal(tmp_path):
+    # realtime: a module's integral steps by the time between the states it answers (at most
+    # command_timeout), not by dt; the run must still reach the goal and stay finite
+    launch, code = launch_and_wait(tmp_path, '--law', 'pi', '--mode', 'realtime',
+                                   '--tolerance', 0.5, '--duration', 60)
+    assert code == 0, launch.stderr()[-3000:]
+    assert 'mdc-launch: goal reached' in launch.stdout()
+    _, theta, eigs = read_record(tmp_path / 'run.csv', 3)
+    assert np.all(np.isfinite(theta)) and eigs.max() == 6  # angles and integrals: 2 n modes
+    for i in (1, 2, 3):
+        assert 'non-finite' not in (launch.log_dir / f'module_{i}.log').read_text()

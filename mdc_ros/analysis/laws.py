@@ -71,8 +71,9 @@ SAMPLES = 400
 MULTIPLIER_SAMPLES = 100
 """Of those, this many (evenly spaced) get the eigenvalues of the augmented matrix."""
 
-STYLE = {'p': 'ko-', 'pi': 'o-', 'pid': 's-', 'boost': 'r^-', 'CCD': 'x--',
-         'Jacobian transpose': '+--', 'DLS': 'v--', 'FABRIK': 'd--'}
+STYLE = {'p': 'ko-', 'pi': 'C0o-', 'pid': 'C1s--', 'boost': 'r^-', 'CCD': 'C2x:',
+         'Jacobian transpose': 'C3+:', 'DLS': 'C4v:', 'FABRIK': 'C5d:'}
+LINE = {'p': 'k-', 'pi': 'C0-', 'pid': 'C1--', 'boost': 'r-'}
 
 
 QUICK_SECONDS = 10.0
@@ -90,15 +91,17 @@ def horizon(n, seconds):
     return dt, int(round(seconds / dt))
 
 
-def run_law(law, chain, starts, goals, locks=None, record=True, seconds=None, **faults):
+def run_law(law, chain, starts, goals, locks=None, record=True, seconds=None, every=None,
+            **faults):
     """``simulate_batch`` under ``law`` with compare's budget (or ``seconds``); ``locks`` (B,)
-    joint or -1."""
+    joint or -1; the path recorded ``SAMPLES`` times (or every ``every`` steps)."""
     dt, steps = horizon(chain.n, STOP['mdc_horizon_s'] if seconds is None else seconds)
     locked = () if locks is None else (
         np.arange(chain.n)[None, :] == np.asarray(locks)[:, None])
     return simulate_batch(chain, starts, goals, STOP['gain'], dt, tol=STOP['tol_mm'],
                           max_steps=steps, locked=locked, law=law,
-                          record_every=max(1, steps // SAMPLES) if record else 0, **faults)
+                          record_every=(every or max(1, steps // SAMPLES)) if record else 0,
+                          **faults)
 
 
 def demo_answer(law, seconds):
@@ -327,21 +330,22 @@ def trajectory_problem(quick):
 
 def _trajectory_figure(laws, quick, out):
     chain, start, goal, k = trajectory_problem(quick)
-    fig, axes = plt.subplots(1, len(laws) + 1, figsize=(5.0 * (len(laws) + 1), 5.2),
+    fig, axes = plt.subplots(1, len(laws) + 1, figsize=(4.2 * (len(laws) + 1), 5.0),
                              layout='constrained')
     summary = {}
     for ax, (name, law) in zip(axes, laws.items(), strict=False):
-        run = run_law(law, chain, start[None], goal[None], seconds=budget(quick))
+        run = run_law(law, chain, start[None], goal[None], seconds=budget(quick), every=1)
         path = chain.effector(run.path[:, 0])
         draw_arm(ax, chain, start, color='0.7', lw=1.0)
         draw_arm(ax, chain, run.theta[0], goal, color='tab:blue', lw=1.5)
         ax.plot(path[:, 0], path[:, 1], 'r-', lw=1.0, label='effector')
         result = (f'reached in {run.steps[0] * run.dt:.1f} s' if run.converged[0]
-                  else f'{run.distance[0]:.3g} mm away at 100 s')
+                  else f'{run.distance[0]:.3g} mm away at {budget(quick):g} s')
         ax.set(title=f'{law.describe()}\n{result}', aspect='equal')
         distance = np.linalg.norm(path - goal, axis=-1)
-        axes[-1].semilogy(run.path_steps * run.dt, np.maximum(distance, 1e-6),
-                          STYLE[name][:-1], label=name)
+        end = run.steps[0] + 1
+        axes[-1].semilogy(run.path_steps[:end] * run.dt, np.maximum(distance[:end], 1e-6),
+                          LINE[name], label=name)
         summary[name] = {'converged': bool(run.converged[0]),
                          'time_s': float(run.steps[0] * run.dt),
                          'distance_mm': float(run.distance[0])}
@@ -356,18 +360,21 @@ def _against_n(rows, panels, title, out, name):
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.8),
                              layout='constrained')
     for ax, (variant, key, label, log) in zip(np.atleast_1d(axes), panels, strict=True):
-        for method in (*LAWS, *SOLVERS):
+        for method in (*SOLVERS, *LAWS):  # the laws drawn last, on top
             chosen = [r for r in rows if r['method'] == method and r['variant'] == variant
                       and r[key] is not None]
             if chosen:
+                law = method in LAWS
                 ax.plot([r['n'] for r in chosen], [r[key] for r in chosen], STYLE[method],
-                        ms=4, label=method)
+                        ms=6 if law else 4, lw=1.8 if law else 1.0, alpha=1.0 if law else 0.7,
+                        label=method)
         ax.set(xlabel='modules n', ylabel=label, title=f'{label} ({variant})')
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         if log:
             ax.set_yscale('log')
-    if np.atleast_1d(axes)[0].get_legend_handles_labels()[0]:
-        np.atleast_1d(axes)[0].legend(fontsize=8)
+    for ax in np.atleast_1d(axes):  # each panel names what it shows
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.suptitle(title)
     return save_figure(fig, out, name)
 
@@ -429,6 +436,18 @@ def verdicts(laws, rows, tuning, robust, shape):
     found[-2]['claim'] += ')'
     found.append({'claim': 'the law that reaches the goal most often at the largest n',
                   'number': best, 'verdict': 'measured'})
+    found.append({
+        'claim': f'the worst sampled multiplier on the way, n = {n}, free chains',
+        'number': '; '.join(f'{name} {_fmt(row(n, "free", name)["worst_multiplier"])}'
+                            for name in LAWS),
+        'verdict': 'measured'})
+    stale = [name for name in LAWS if laws[name] != Law(name)]
+    found.append({
+        'claim': 'the runtime runs the tuned laws (the defaults of core.laws.Law and of the '
+                 'law parameters are the picks)',
+        'number': 'every pick is the default' if not stale else
+                  f'picks differ from the defaults for {", ".join(stale)}',
+        'verdict': 'holds' if not stale else 'does not hold'})
     return found
 
 
@@ -530,11 +549,12 @@ effector as ė = r n S (g - e) with S = (1/n) Σ u_i u_iᵀ, u_i = perp(w_i) / |
 eigenvalues are σ = (1 ± |Σ exp(2jα_i)| / n) / 2 (α_i: the bearing of the effector from joint i).
 When every joint sees the effector in nearly one direction the small σ vanishes, and so does
 the effector's speed along that direction. `boost` lifts every σ below `floor` to `floor`
-(Q = U diag(max(1, floor / σ_k)) Uᵀ, J_i = perp(w_i)) and leaves the rest alone: where S is well
-conditioned, `boost` is `p`. The gate g(d) is 1 within `near` of the reach of the goal and 0
-beyond twice that, so far from the goal a module runs the paper's law. The one thing a module
-cannot see itself is S: it is a sum over the modules, and `core.relay.alignment_relay`
-computes it with one pass each way along the chain, three numbers per message, O(1) per module.
+(Q = U diag(max(1, floor / max(σ_k, 0.01))) Uᵀ, J_i = perp(w_i)) and leaves the rest alone:
+where S is well conditioned, `boost` is `p`. The gate g(d) is 1 within `near` of the reach of
+the goal and 0 beyond twice that, so far from the goal a module runs the paper's law. The one
+thing a module cannot see itself is S: it is a sum over the modules, and
+`core.relay.alignment_relay` computes it with one pass each way along the chain, three numbers
+per message, O(1) per module.
 The runtime does not carry that relay yet, so `boost` runs with `--topology global` (every
 module reads `/joint_states` and sums S itself); the neighbour topology refuses it at start-up.
 
@@ -553,8 +573,11 @@ M the Jacobian of the errors (the paper's A at gain 1), the chain's augmented ma
 
 (`core.laws.law_matrix`; tested against central differences of the law's field for every
 law, `test/test_laws.py`). `boost`'s matrix is the numerical Jacobian of its field; at the goal
-it is -r W⁻¹ Jᵀ Q J (W = diag |w_i|²), whose non-zero eigenvalues are -r n max(σ_k, floor). The
-monitor publishes the eigenvalues of the running law's matrix on `/mdc/eigs`.
+it is -r W⁻¹ Jᵀ Q J (W = diag |w_i|²), whose non-zero eigenvalues are -r n max(σ_k, floor)
+(a σ below the cap `BOOST_CAP_SIGMA` = 0.01 is lifted by floor / 0.01 only: a larger lift made
+the lift's own derivative, which grows as 1 / σ², take the sampled loop far out of the unit
+circle on the way, see the constant's docstring). The monitor publishes the eigenvalues of the
+running law's matrix on `/mdc/eigs`.
 
 At exact goal configurations ("defective": marginal eigenvalues without their own eigenvector,
 a Jordan block: the linear loop drifts there at constant speed instead of resting):

@@ -21,11 +21,12 @@ With the view error ``e_i`` of ``mdc_error`` and the gain ``r``:
   ``e_dot = r n S (g - e)``, ``S = (1/n) sum_i u_i u_i^T`` with the unit vectors
   ``u_i = perp(w_i) / |w_i|``: S has the eigenvalues ``(1 +- |sum_i exp(2j alpha_i)| / n) / 2``,
   and where every joint sees the effector in nearly one direction the small one vanishes and the
-  effector creeps (issue 15's misses). ``Q = U diag(max(1, floor / sigma_k)) U^T`` (capped at
-  ``1 / BOOST_CAP_SIGMA``) lifts every eigenvalue of S below ``floor`` to ``floor`` and leaves the
-  others alone, so where S is well conditioned ``boost`` *is* ``p``. The gate ``g(d)`` is 1 within
-  ``near`` of the reach of the goal, falls linearly to 0 at twice that, and is 0 beyond: far from
-  the goal the linear picture does not hold and the module runs the paper's law.
+  effector creeps (issue 15's misses). ``Q = U diag(max(1, floor / max(sigma_k, cap))) U^T``
+  (``cap = BOOST_CAP_SIGMA``) lifts every eigenvalue of S below ``floor`` to ``floor`` (those
+  below the cap by ``floor / cap``) and leaves the others alone, so where S is well
+  conditioned ``boost`` *is* ``p``. The gate ``g(d)`` is 1 within ``near`` of the reach of the
+  goal, falls linearly to 0 at twice that, and is 0 beyond: far from the goal the linear picture
+  does not hold and the module runs the paper's law.
 
 The linear laws are one per-module state-space filter from error to speed,
 ``s_dot = a s + b e``, ``theta_dot = c . s + d e`` (``Law.blocks``), so the closed loop of the
@@ -48,8 +49,11 @@ from .law import _undefined, _views, check_goal, mdc_error, system_matrix, wrap_
 LAWS = ('p', 'pi', 'pid', 'boost')
 """The laws a module can run; ``p`` (the paper's) is the default."""
 
-BOOST_CAP_SIGMA = 1e-3
-"""``boost`` treats an eigenvalue of S below this as this (the largest lift is floor / 1e-3)."""
+BOOST_CAP_SIGMA = 1e-2
+"""``boost`` treats an eigenvalue of S below this as this: the largest lift is floor / 1e-2. On
+the training problems of ``mdc-analysis laws`` (floor 0.5, near 0.1) a cap of 1e-3 let the
+lift's own derivative (1 / sigma^2) put the sampled loop's worst multiplier at 7.0 on the way
+(n = 24), 1e-2 at 1.19 with every run still reaching the goal, 5e-2 at 1.10 but 85 % reaching."""
 
 JACOBIAN_STEP = 1e-6
 """Central-difference step of ``boost``'s numerical Jacobian, rad."""
@@ -72,12 +76,12 @@ class Law:
     """
 
     name: str = 'p'
-    ki: float = field(default=0.1, metadata={'laws': ('pi', 'pid'), 'unit': '1/s'})
-    windup: float = field(default=1e-3, metadata={'laws': ('pi', 'pid'), 'unit': 'rad/s'})
-    kd: float = field(default=0.02, metadata={'laws': ('pid',), 'unit': 's'})
-    tau: float = field(default=0.05, metadata={'laws': ('pid',), 'unit': 's'})
-    floor: float = field(default=0.25, metadata={'laws': ('boost',), 'unit': ''})
-    near: float = field(default=0.05, metadata={'laws': ('boost',), 'unit': 'reach'})
+    ki: float = field(default=3.0, metadata={'laws': ('pi', 'pid'), 'unit': '1/s'})
+    windup: float = field(default=1e-4, metadata={'laws': ('pi', 'pid'), 'unit': 'rad/s'})
+    kd: float = field(default=0.002, metadata={'laws': ('pid',), 'unit': 's'})
+    tau: float = field(default=0.1, metadata={'laws': ('pid',), 'unit': 's'})
+    floor: float = field(default=0.5, metadata={'laws': ('boost',), 'unit': ''})
+    near: float = field(default=0.1, metadata={'laws': ('boost',), 'unit': 'reach'})
 
     def __post_init__(self):
         if self.name not in LAWS:
@@ -100,18 +104,13 @@ class Law:
         """Numbers of state each module keeps: 0, 1 (pi) or 2 (pid)."""
         return {'pi': 1, 'pid': 2}.get(self.name, 0)
 
-    @property
-    def linear(self):
-        """True for the laws that are a linear filter of the error (all but ``boost``)."""
-        return self.name != 'boost'
-
     def parameters(self):
         """``{name: value}`` of the parameters this law uses."""
         return {f.name: getattr(self, f.name) for f in fields(self)
                 if self.name in f.metadata.get('laws', ())}
 
     def describe(self):
-        """'pid (ki 0.1 1/s, kd 0.02 s, tau 0.05 s)' and the like."""
+        """'pid (ki 3 1/s, windup 0.0001 rad/s, kd 0.002 s, tau 0.1 s)' and the like."""
         units = {f.name: f.metadata['unit'] for f in fields(self) if 'unit' in f.metadata}
         shown = ', '.join(f'{k} {v:g}{" " + units[k] if units[k] else ""}'
                           for k, v in self.parameters().items())
@@ -289,8 +288,9 @@ def boost_goal_matrix(chain, theta, goal, gain=1.0, law='boost'):
 
     At the goal ``v_i = w_i`` and the lift term's own derivatives multiply ``g - e = 0``, so
     only ``Q`` acting on the effector's motion is left; W = diag(|w_i|^2). Its non-zero
-    eigenvalues are those of ``-r n S Q``, ``-r n max(sigma_k, floor)``: the small effector mode
-    is lifted to ``-r n floor``, the other n - 2 stay marginal.
+    eigenvalues are those of ``-r n S Q``, ``-r n max(sigma_k, floor)`` (``-r n sigma_k floor /
+    BOOST_CAP_SIGMA`` below the cap): the small effector mode is lifted to ``-r n floor``, the
+    other n - 2 stay marginal.
     """
     law = law_of(law)
     _, _, to_effector = _views(chain, chain.check_theta(theta), check_goal(goal))

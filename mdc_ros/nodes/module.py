@@ -201,11 +201,13 @@ class ModuleNode(Node):
 
     def on_parameters(self, changed):
         """``ros2 param set``: the gain is read at each command; a new command_timeout goes to
-        the state gate, the relay's silence limit and the routing check's period."""
+        the state gate, the law's longest step, the relay's silence limit and the routing
+        check's period."""
         if 'command_timeout' in changed:
             timeout = self.config.command_timeout
             with self.lock:
                 self.gate.timeout = timeout
+                self.controller.max_step = timeout  # realtime: the longest integration step
                 if self.hood is not None:
                     self.hood.silence = ROUTE_AFTER * timeout
                     self.watch_period = routing_period(timeout)

@@ -45,7 +45,8 @@ cores an analysis of every state at 100 Hz took the CPU the modules needed at n 
 
 Degradation. The summary also says whether the goal is still reachable with the braked joints
 held (``reachable``, from ``core.reach``: the annulus the live joints can still cover) and whether
-the arm has ``settled`` (no live joint's law speed above ``SETTLED_SPEED``; never with every
+the arm has ``settled`` (no live joint's law speed above ``SETTLED_SPEED``, under ``pi`` and
+``pid`` the speed with the modules' states at zero: the monitor does not see them; never with every
 joint braked, which is a fault state and says so: ``every joint braked``). An unreachable
 goal turns the summary WARN with a message starting ``unreachable``, logged once per goal and set
 of braked joints; so is the moment the arm settles short of it.
