@@ -147,6 +147,17 @@ class Launch:
         self.process.wait(5)
 
 
+def launch_to_end(tmp_path, *args, timeout=150):
+    """``mdc-launch *args`` on a free domain, waited for: ``(launch, exit code)``; the launcher
+    and its children are reaped either way."""
+    launch = Launch(tmp_path, free_domain_id(), *args)
+    try:
+        code = launch.wait(timeout)
+    finally:
+        launch.stop()
+    return launch, code
+
+
 class Probe:
     """An independent rclpy node in the test process, with its own context and spin thread."""
 

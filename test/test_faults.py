@@ -21,7 +21,7 @@ from fault_helpers import (
     replay,
     restarts,
 )
-from ros_helpers import Launch, free_domain_id
+from ros_helpers import launch_to_end
 
 from mdc_ros.core import Chain, simulate
 from mdc_ros.core.reach import reachable_with_locked
@@ -42,12 +42,8 @@ THETA0 = np.radians([-1.0, 0.0, 0.0, 0.0])
 
 
 def launch_and_wait(tmp_path, *args, timeout=150):
-    launch = Launch(tmp_path, free_domain_id(), *ARM, '--record', tmp_path / 'run.csv', *args)
-    try:
-        code = launch.wait(timeout)
-    finally:
-        launch.stop()
-    return launch, code
+    return launch_to_end(tmp_path, *ARM, '--record', tmp_path / 'run.csv', *args,
+                         timeout=timeout)
 
 
 def steps_of(t):

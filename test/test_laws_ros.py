@@ -12,7 +12,7 @@ import re
 import numpy as np
 import pytest
 from fault_helpers import brakes, kills, read_record, replay
-from ros_helpers import Launch, free_domain_id
+from ros_helpers import launch_to_end
 
 from mdc_ros.core import Chain, simulate
 from mdc_ros.core.laws import Law
@@ -24,13 +24,8 @@ DT = 0.01
 
 
 def launch_and_wait(tmp_path, *args, timeout=150):
-    launch = Launch(tmp_path, free_domain_id(), '--record', tmp_path / 'run.csv', '--quiet',
-                    *args)
-    try:
-        code = launch.wait(timeout)
-    finally:
-        launch.stop()
-    return launch, code
+    return launch_to_end(tmp_path, '--record', tmp_path / 'run.csv', '--quiet', *args,
+                         timeout=timeout)
 
 
 def test_lockstep_pid_equals_the_cores_pid(tmp_path):
