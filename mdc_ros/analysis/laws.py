@@ -424,16 +424,14 @@ def verdicts(laws, rows, tuning, robust, shape):
             'number': ', '.join(f'{t["parameters"]}: {t["success"]:.0%} of the training runs, '
                                 f'demo ends at {t["demo_deg"]} deg' for t in windup),
             'verdict': 'fails'})
-    for fault in ('late', 'noisy'):
+    for fault, what in (('late', f'{LATE_STEPS} steps late'),
+                        ('noisy', f'{NOISE_RAD:g} rad view noise')):
         mine = [r for r in robust if r['fault'] == fault]
         found.append({
-            'claim': f'one {fault} module per run ({LATE_STEPS} steps late' if fault == 'late'
-                     else f'one {fault} module per run ({NOISE_RAD:g} rad view noise',
+            'claim': f'one {fault} module per run ({what})',
             'number': '; '.join(f'n = {r["n"]} {r["law"]}: {r["success_rate"]:.0%} reached, '
                                 f'{r["within_1mm_rate"]:.0%} within 1 mm' for r in mine),
             'verdict': 'measured'})
-    found[-1]['claim'] += ')'
-    found[-2]['claim'] += ')'
     found.append({'claim': 'the law that reaches the goal most often at the largest n',
                   'number': best, 'verdict': 'measured'})
     found.append({

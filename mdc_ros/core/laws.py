@@ -44,7 +44,7 @@ import numpy as np
 
 from ._checks import positive_scalar
 from .kinematics import bearing, perp
-from .law import _undefined, _views, check_goal, mdc_error, system_matrix, wrap_angle
+from .law import _undefined, _views, check_goal, system_matrix, wrap_angle
 
 LAWS = ('p', 'pi', 'pid', 'boost')
 """The laws a module can run; ``p`` (the paper's) is the default."""
@@ -218,8 +218,7 @@ def law_field(chain, theta, goal, gain=1.0, law=None, state=None):
         state = initial_state(law, theta.shape)
     _, to_goal, to_effector = _views(chain, theta, goal)
     undefined = _undefined(chain, to_goal, to_effector)
-    return view_velocity(law, gain, to_goal, to_effector, undefined, state, chain.reach,
-                         error=mdc_error(chain, theta, goal))
+    return view_velocity(law, gain, to_goal, to_effector, undefined, state, chain.reach)
 
 
 def _augment(a_theta, law, gain):
@@ -278,7 +277,8 @@ def law_matrix(chain, theta, goal, gain=1.0, law=None):
     law = law_of(law)
     if law.name == 'boost':
         jac = numerical_matrix(chain, theta, goal, gain, law)
-        undefined = np.isnan(system_matrix(chain, theta, goal, 1.0)).any(axis=-1)
+        _, to_goal, to_effector = _views(chain, chain.check_theta(theta), check_goal(goal))
+        undefined = _undefined(chain, to_goal, to_effector)
         return np.where(undefined[..., :, None], np.nan, jac)
     return _augment(system_matrix(chain, theta, goal, 1.0), law, gain)
 
