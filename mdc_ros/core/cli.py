@@ -8,11 +8,15 @@ mdc-sim --modules 24 --goal 100 150 --law boost    # a module law of core.laws (
 import argparse
 import sys
 import warnings
+from dataclasses import fields
 
 import numpy as np
 
 from . import Chain, modes, simulate
 from .laws import LAWS, Law, law_of
+
+LAW_OPTIONS = tuple(f.name for f in fields(Law) if 'laws' in f.metadata)
+"""The law parameters, one ``--name`` option each (ki, windup, kd, tau, floor, near)."""
 
 
 def build_parser():
@@ -31,7 +35,7 @@ def build_parser():
     parser.add_argument('--max-steps', type=int, default=100000)
     parser.add_argument('--law', choices=LAWS, default='p',
                         help="the modules' law (default p, the paper's)")
-    for name in ('ki', 'windup', 'kd', 'tau', 'floor', 'near'):
+    for name in LAW_OPTIONS:
         parser.add_argument(f'--{name}', type=float,
                             help=f'law parameter {name} (default {getattr(Law(), name):g})')
     return parser
@@ -48,8 +52,8 @@ def main(argv=None):
         initial = args.initial or [-1.0] + [0.0] * (chain.n - 1)
         if len(initial) != chain.n:
             raise ValueError(f'--initial needs {chain.n} angles, got {len(initial)}')
-        law = law_of(args.law, **{name: getattr(args, name) for name in (
-            'ki', 'windup', 'kd', 'tau', 'floor', 'near') if getattr(args, name) is not None})
+        law = law_of(args.law, **{name: getattr(args, name) for name in LAW_OPTIONS
+                                  if getattr(args, name) is not None})
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter('always')
             run = simulate(
