@@ -49,6 +49,7 @@ from .simulate import (
     simulate,
     stable_gain_dt,
 )
+from .spatial import SpatialChain
 
 __all__ = [
     'Chain',
@@ -59,6 +60,7 @@ __all__ = [
     'ModuleLaw',
     'Modes',
     'SampledInstabilityWarning',
+    'SpatialChain',
     'Trajectory',
     'aligned_gain_dt',
     'bearing',

@@ -1,7 +1,9 @@
 """The two run-ending predicates, defined once for the core, the monitor and the launcher.
 
->>> goal_reached(0.0009, 1e-3), settled([0.001, -0.002], 0.01), settled([], 0.01)
-(True, True, False)
+>>> bool(goal_reached(0.0009, 1e-3)), bool(settled([0.001, -0.002], 0.01))
+(True, True)
+>>> bool(settled([], 0.01))
+False
 """
 
 import numpy as np

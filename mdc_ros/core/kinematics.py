@@ -68,6 +68,11 @@ class Chain:
         return self.lengths.size
 
     @property
+    def joints(self):
+        """Number of joints: n, one per module (``core.spatial.SpatialChain`` has 2n)."""
+        return self.lengths.size
+
+    @property
     def reach(self):
         """Sum of link lengths: the radius of the workspace."""
         return float(self.lengths.sum())
@@ -83,7 +88,7 @@ class Chain:
         """Base, every joint and the end effector, shape (..., n+1, 2).
 
         >>> Chain([1.0, 1.0]).points(np.array([np.pi / 2, 0.0]))[-1].round(12)
-        array([ 2., 0.])
+        array([2., 0.])
         """
         theta = self.check_theta(theta)
         phi = np.cumsum(theta, axis=-1)

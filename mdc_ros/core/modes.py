@@ -200,25 +200,38 @@ def modes_batch(chain, thetas, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6,
     if thetas.ndim != 2:
         raise ValueError(f'modes_batch takes configurations of shape (K, {chain.n}), got '
                          f'{thetas.shape}')
-    multiplier_dt = None if dt is None else positive_scalar('dt', dt)
     law = law_of(law)
     a, live = reduced_matrix(chain, thetas, goal, gain, locked, law)
+    return modes_from_matrices(a, live, live_indices(chain.n, law.states, live),
+                               chain.n * (1 + law.states), chain.jacobian(thetas), gain, dt=dt,
+                               tol=tol, motion_tol=motion_tol)
+
+
+def modes_from_matrices(a, live, rows, size, jac, gain=1.0, *, dt=None, tol=1e-6,
+                        motion_tol=None):
+    """The ``Modes`` of K stacked system matrices ``a`` (K, m, m), None where ``a`` is not
+    finite: the body of ``modes_batch``, shared with the spatial arm (``core.spatial``).
+
+    ``rows`` (m,) are the indices of ``a``'s rows in the full state of ``size`` entries, whose
+    first ``jac.shape[-1]`` are the joints; ``jac`` (K, d, joints) is the effector Jacobian,
+    ``live`` the live joints reported in each ``Modes``.
+    """
+    gain = positive_scalar('gain', gain)
+    multiplier_dt = None if dt is None else positive_scalar('dt', dt)
     finite = np.all(np.isfinite(a), axis=(-2, -1))
     values, vectors = np.linalg.eig(np.where(finite[:, None, None], a, 0.0))
     order = sort_order(values)
     values = np.take_along_axis(values, order, axis=-1)
     vectors = np.take_along_axis(vectors, order[:, None, :], axis=-1)
-    rows = live_indices(chain.n, law.states, live)
-    full = np.zeros((len(thetas), chain.n * (1 + law.states), rows.size), dtype=complex)
+    full = np.zeros((len(a), size, len(rows)), dtype=complex)
     full[:, rows] = vectors
-    jac = chain.jacobian(thetas)
     scale = np.maximum(np.linalg.norm(jac, 2, axis=(-2, -1)), np.finfo(float).tiny)
-    motion = np.linalg.norm(jac @ full[:, :chain.n], axis=-2) / scale[:, None]
+    motion = np.linalg.norm(jac @ full[:, :jac.shape[-1]], axis=-2) / scale[:, None]
     stability, oscillatory = classify(values, gain, tol)
     multipliers = None if multiplier_dt is None else 1.0 + multiplier_dt * values
     moves = motion > (tol if motion_tol is None else motion_tol)
     return [
         Modes(values[k], full[k], motion[k], moves[k], stability[k], oscillatory[k],
               None if multipliers is None else multipliers[k], live) if finite[k] else None
-        for k in range(len(thetas))
+        for k in range(len(a))
     ]

@@ -25,8 +25,8 @@ class ScalarView:
     --------
     >>> from mdc_ros.core import Chain
     >>> view = ScalarView(Chain([1.0, 1.0]), 2)
-    >>> round(view.error([0.0, 0.0], 1.0, 1.0), 6)   # 45 deg clockwise, as module_error
-    0.785398
+    >>> round(view.error([0.0, 0.0], 1.0, 1.0), 6)   # 90 deg clockwise, as module_error
+    1.570796
     """
 
     def __init__(self, chain, index):

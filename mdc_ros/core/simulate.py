@@ -46,7 +46,7 @@ def run_settings(chain, gain, dt, theta0, max_steps, batched):
     dt = default_dt(chain.n, gain) if dt is None else positive_scalar('dt', dt)
     theta = chain.check_theta(theta0, 'theta0').copy()
     if theta.ndim != (2 if batched else 1):
-        expected = f'(B, {chain.n})' if batched else f'({chain.n},)'
+        expected = f'(B, {chain.joints})' if batched else f'({chain.joints},)'
         raise ValueError(f'theta0 must have shape {expected}, got {theta.shape}')
     max_steps = int(max_steps)
     if max_steps < 0:

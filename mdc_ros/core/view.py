@@ -34,8 +34,8 @@ def module_error(chain, theta, goal, index):
     Examples
     --------
     >>> from mdc_ros.core import Chain
-    >>> round(module_error(Chain([1.0, 1.0]), [0.0, 0.0], [1.0, 1.0], 2), 6)   # 45 deg clockwise
-    0.785398
+    >>> round(module_error(Chain([1.0, 1.0]), [0.0, 0.0], [1.0, 1.0], 2), 6)   # 90 deg clockwise
+    1.570796
     """
     index = int(index)
     if not 1 <= index <= chain.n:

@@ -1,0 +1,438 @@
+"""The spatial MDC arm: two revolute joints per module, in 3-D (the paper's section 6).
+
+Kinematics. Module i has a yaw and a pitch joint at its base and then its link. With
+``R_0 = I`` its frame is ``R_i = R_{i-1} Rz(-yaw_i) Rx(pitch_i)`` and its tip
+``p_i = p_{i-1} + l_i R_i y`` (the link along the module's local +y). The yaw axis is therefore
+the parent frame's -z (a positive yaw turns clockwise seen from +z, the planar chain's joint),
+the pitch axis the local +x after the yaw (a positive pitch lifts the link towards the local
++z). The joint vector ``q`` has 2n entries ``[yaw_1, pitch_1, ..., yaw_n, pitch_n]``; with every
+pitch 0 the arm is the planar chain of ``core.kinematics`` in the plane z = 0.
+
+The law, generalised. Module i sees the goal, ``v_i = g - p_{i-1}``, and the effector,
+``w_i = e - p_{i-1}``, from its joint. The rotation that closes the angle between them is the
+rotation vector ``rho_i = alpha_i n_i``: ``alpha_i`` the angle from ``w_i`` to ``v_i`` (in
+[0, pi]), ``n_i = w_i x v_i / |w_i x v_i|`` its axis. The module can turn about its own two axes
+only, which are orthonormal (the pitch axis is horizontal in the yawed frame), so it takes the
+part of ``rho_i`` it can realise: its joints' errors are the components of ``rho_i`` along them,
+
+    error_(i, yaw) = a_(i, yaw) . rho_i,   error_(i, pitch) = a_(i, pitch) . rho_i,
+
+and ``q_dot = gain * error`` (eq. 6; eq. 1 is its Euler step). This is the least-squares joint
+rate for the rotation ``gain * rho_i`` and, for the module's own motion, the gradient descent
+of ``alpha_i^2 / 2``: turning about an axis ``a`` changes ``alpha_i`` at ``-(a . n_i)`` per rad.
+Everything a module needs is in its own frame (its two views and its two axes); the frame's
+rotation cancels in the dot products.
+
+Planar reduction. With every pitch 0 and the goal at z = 0 every view lies in the plane, so
+``n_i = -+z``: the pitch errors are 0 (the motion stays planar) and the yaw error is the signed
+clockwise angle from the effector to the goal, the paper's ``mdc_error``. One exception of
+measure zero: a goal exactly behind the effector (``alpha = pi``) has no axis in space; the law
+then turns about the yaw axis (its component across ``w_i``), as the planar law's wrap to +pi
+does.
+
+Linearisation. ``spatial_matrix`` is the analytic 2n x 2n ``A = d(gain * error)/dq``
+(derivation in its docstring), checked against central differences in the tests. At the goal
+``rho_i ~ w_i x (g - e) / |w_i|^2``, so ``A = -gain D J^T J`` with ``D`` = diag(1/|w_i|^2), each
+twice, and J the 3 x 2n effector Jacobian: real eigenvalues, rank J (3 for a point goal in
+space, against 2 in the plane) stable modes that move the effector, and 2n - rank J marginal
+ones whose eigenvectors span null(J): self-motion. The stable ones lie in [-gain n, 0), so the
+sampled-loop limit ``gain * dt < 2 / n`` and the default period are the planar ones
+(``core.simulate``); the bound is reached at the straight arm.
+
+Singular sets (docs/spatial.md): a module whose closing axis ``n_i`` is its own roll axis
+(perpendicular to both its joint axes) cannot turn towards the goal and commands 0 (no planar
+counterpart); at ``alpha_i = pi`` the law is discontinuous and A is undefined (NaN rows), as
+where a module has no view (goal or effector on its joint, ``DEGENERATE_DISTANCE``); J loses
+rank where the modules' effector velocities lie in one plane, e.g. the straight arm.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import finite_array, positive_scalar
+from .goal import settled
+from .kinematics import Chain
+from .law import DEGENERATE_DISTANCE
+from .modes import modes_from_matrices, sort_order
+from .simulate import Trajectory, default_dt, euler, run_settings, stable_gain_dt
+
+SMALL_ANGLE = 1e-3
+"""rad below which the rotation vector's coefficients use their Taylor series (error < 1e-13)."""
+BEHIND = 1e-12
+"""|w x v| (unit vectors) below which a goal with w . v < 0 counts as exactly behind."""
+JACOBIAN_STEP = 1e-6
+"""rad, the central-difference step of ``numerical_matrix``."""
+
+
+def _rot_z(angle):
+    """Rz(-angle): a clockwise turn seen from +z, (..., 3, 3)."""
+    c, s = np.cos(angle), np.sin(angle)
+    zero, one = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([c, s, zero], -1), np.stack([-s, c, zero], -1),
+                     np.stack([zero, zero, one], -1)], -2)
+
+
+def _rot_x(angle):
+    """Rx(angle), (..., 3, 3)."""
+    c, s = np.cos(angle), np.sin(angle)
+    zero, one = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([one, zero, zero], -1), np.stack([zero, c, -s], -1),
+                     np.stack([zero, s, c], -1)], -2)
+
+
+@dataclass(frozen=True, eq=False)
+class SpatialChain:
+    """An n-module spatial chain, a yaw and a pitch joint per module (2n joints).
+
+    Parameters
+    ----------
+    lengths : sequence of float, shape (n,)
+        Link lengths (any length unit), each finite and > 0, n >= 1.
+
+    Examples
+    --------
+    >>> chain = SpatialChain([100.0, 100.0])
+    >>> chain.effector(np.zeros(4))
+    array([  0., 200.,   0.])
+    >>> chain.effector([0.0, np.pi / 2, 0.0, 0.0]).round(9)   # pitch 1 up: the arm along +z
+    array([  0.,   0., 200.])
+    """
+
+    lengths: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, 'lengths', Chain(self.lengths).lengths)
+
+    @property
+    def n(self):
+        """Number of modules."""
+        return self.lengths.size
+
+    @property
+    def joints(self):
+        """Number of joints, 2n."""
+        return 2 * self.lengths.size
+
+    @property
+    def reach(self):
+        return float(self.lengths.sum())
+
+    @property
+    def planar(self):
+        """The planar chain with the same links (every pitch 0)."""
+        return Chain(self.lengths)
+
+    def __repr__(self):
+        return f'SpatialChain(lengths={self.lengths.tolist()})'
+
+    def check_q(self, q, name='q'):
+        """Return ``q`` as a finite float array of shape (..., 2n), or raise ValueError."""
+        return finite_array(name, q, self.joints)
+
+    check_theta = check_q  # the name core.simulate's loop calls
+
+    def frames(self, q):
+        """Points and joint axes: ``(points (..., n+1, 3), axes (..., 2n, 3))``.
+
+        ``points[..., 0]`` is the base and ``points[..., -1]`` the effector; ``axes[..., 2i]``
+        and ``axes[..., 2i + 1]`` are module i+1's yaw and pitch axes (unit vectors through
+        ``points[..., i]``).
+        """
+        q = self.check_q(q)
+        rotation = np.broadcast_to(np.eye(3), q.shape[:-1] + (3, 3))
+        points = [np.zeros(q.shape[:-1] + (3,))]
+        axes = []
+        for i, length in enumerate(self.lengths):
+            axes.append(-rotation[..., :, 2])
+            yawed = rotation @ _rot_z(q[..., 2 * i])
+            axes.append(yawed[..., :, 0])
+            rotation = yawed @ _rot_x(q[..., 2 * i + 1])
+            points.append(points[-1] + length * rotation[..., :, 1])
+        return np.stack(points, axis=-2), np.stack(axes, axis=-2)
+
+    def points(self, q):
+        """Base, every module's base and the effector, (..., n+1, 3)."""
+        return self.frames(q)[0]
+
+    def effector(self, q):
+        """End-effector position, (..., 3)."""
+        return self.points(q)[..., -1, :]
+
+    def jacobian(self, q):
+        """d(effector)/dq, (..., 3, 2n): column j is ``axis_j x (e - base of joint j)``."""
+        points, axes = self.frames(q)
+        bases = np.repeat(points[..., :-1, :], 2, axis=-2)
+        return np.cross(axes, points[..., -1:, :] - bases).swapaxes(-1, -2)
+
+
+def check_goal3(goal):
+    """Return ``goal`` as a finite float array of shape (3,) or (..., 3), or raise ValueError."""
+    return finite_array('goal', goal, 3)
+
+
+def _views(chain, q, goal):
+    points, axes = chain.frames(q)
+    joints = points[..., :-1, :]
+    to_goal = check_goal3(goal)[..., None, :] - joints
+    to_effector = points[..., -1:, :] - joints
+    return points, axes, to_goal, to_effector
+
+
+def _coefficients(alpha, sine):
+    """``f = alpha / sin alpha`` and ``h = (1 - alpha cot alpha) / sin^2 alpha``, series near 0."""
+    small = alpha < SMALL_ANGLE
+    sine = np.where(sine > BEHIND, sine, 1.0)  # small angles take the series, pi is singular
+    f = np.where(small, 1.0 + alpha**2 / 6.0, alpha / sine)
+    h = np.where(small, 1.0 / 3.0 + 2.0 * alpha**2 / 15.0,
+                 (1.0 - alpha * np.cos(alpha) / sine) / sine**2)
+    return f, h
+
+
+def _rotation(to_effector, to_goal, axes):
+    """Each module's closing rotation vector and the pieces its derivative needs."""
+    # a view of length 0 (no view: its module's rows are NaN) is given length 1 here, so that
+    # no NaN spreads through the arithmetic of the other modules
+    w_norm = np.linalg.norm(to_effector, axis=-1, keepdims=True)
+    v_norm = np.linalg.norm(to_goal, axis=-1, keepdims=True)
+    w_norm, v_norm = np.where(w_norm > 0.0, w_norm, 1.0), np.where(v_norm > 0.0, v_norm, 1.0)
+    u, t = to_effector / w_norm, to_goal / v_norm
+    s = np.cross(u, t)
+    c = np.sum(u * t, axis=-1)
+    sine = np.linalg.norm(s, axis=-1)
+    alpha = np.arctan2(sine, c)
+    f, h = _coefficients(alpha, sine)
+    behind = (sine <= BEHIND) & (c < 0.0)
+    # exactly behind: pi about the yaw axis's part across the effector view (the planar +pi),
+    # or the pitch axis's where the yaw axis is along the view
+    across = [axis - np.sum(axis * u, axis=-1, keepdims=True) * u
+              for axis in (axes[..., 0::2, :], axes[..., 1::2, :])]
+    across = np.where(np.linalg.norm(across[0], axis=-1, keepdims=True) > 0.5, *across)
+    fallback = np.pi * across / np.maximum(np.linalg.norm(across, axis=-1, keepdims=True), 0.5)
+    rho = np.where(behind[..., None], fallback, f[..., None] * s)
+    return rho, u, t, s, c, sine, f, h, w_norm[..., 0], v_norm[..., 0], behind
+
+
+def _undefined(chain, to_goal, to_effector):
+    limit = DEGENERATE_DISTANCE * chain.reach
+    return (np.linalg.norm(to_goal, axis=-1) <= limit) | (
+        np.linalg.norm(to_effector, axis=-1) <= limit)
+
+
+def closing_rotation(chain, q, goal):
+    """Each module's rotation vector ``rho_i`` from its effector view to its goal view, rad;
+    (..., n, 3) in the base frame, 0 for a module without a view."""
+    _, axes, to_goal, to_effector = _views(chain, q, goal)
+    rho = _rotation(to_effector, to_goal, axes)[0]
+    return np.where(_undefined(chain, to_goal, to_effector)[..., None], 0.0, rho)
+
+
+def spatial_error(chain, q, goal):
+    """Every joint's error, rad: ``axis_j . rho_(module of j)``, (..., 2n).
+
+    Examples
+    --------
+    >>> chain = SpatialChain([1.0])
+    >>> spatial_error(chain, [0.0, 0.0], [1.0, 0.0, 0.0]).round(6)   # 90 deg clockwise: yaw
+    array([1.570796, 0.      ])
+    >>> spatial_error(chain, [0.0, 0.0], [0.0, 0.0, 1.0]).round(6)   # 90 deg up: pitch
+    array([0.      , 1.570796])
+    """
+    _, axes = chain.frames(q)
+    rho = np.repeat(closing_rotation(chain, q, goal), 2, axis=-2)
+    return np.sum(axes * rho, axis=-1)
+
+
+def spatial_field(chain, q, goal, gain=1.0):
+    """The continuous law, ``q_dot = gain * spatial_error`` (rad/s), (..., 2n)."""
+    return positive_scalar('gain', gain) * spatial_error(chain, q, goal)
+
+
+def spatial_step(chain, q, goal, gain=1.0, dt=0.01):
+    """Eq. 1 in space: one Euler step ``q + dt * gain * error``."""
+    dt = positive_scalar('dt', dt)
+    q = chain.check_q(q)
+    return q + dt * spatial_field(chain, q, goal, gain)
+
+
+def spatial_matrix(chain, q, goal, gain=1.0):
+    """The analytic system matrix ``A = d(spatial_field)/dq``, (..., 2n, 2n).
+
+    Row J (joint J of module m, axis ``a_J``), column j (axis ``c_j`` through ``b_j``):
+    ``A_Jj / gain = (c_j x a_J) . rho_m [j < J] + a_J . d rho_m``. The views move as
+    ``d w_m = c_j x w_m`` and ``d v_m = -c_j x (p_m - b_j)`` for a joint upstream of module m
+    (j < 2m: the module itself moves), ``d w_m = c_j x (e - b_j)`` and ``d v_m = 0`` otherwise.
+    With unit views u, t, ``s = u x t``, ``c = u . t``, ``sigma = |s|``, ``alpha = atan2(sigma,
+    c)``, ``rho = f s`` with ``f = alpha / sigma``:
+    ``d rho = f ds + h s (c (s . ds) - sigma^2 dc)``, ``h = (1 - alpha cot alpha) / sigma^2``
+    (both by their series near alpha = 0; at the goal ``d rho = w x (dv - dw) / |w|^2``).
+    Rows of a module without a view, or with the goal exactly behind its effector view
+    (``alpha = pi``, where the law is discontinuous), are NaN.
+    """
+    gain = positive_scalar('gain', gain)
+    points, axes, to_goal, to_effector = _views(chain, q, goal)
+    n, joints = chain.n, chain.joints
+    rho, u, t, s, c, sine, f, h, w_norm, v_norm, behind = _rotation(
+        to_effector, to_goal, axes)
+    bases = np.repeat(points[..., :-1, :], 2, axis=-2)  # (..., 2n, 3), b_j
+    effector = points[..., -1, :]
+    module_of = np.arange(joints) // 2
+    upstream = module_of[None, :] < np.arange(n)[:, None]  # (n, 2n): joint j before module m
+    # d w_m / d q_j and d v_m / d q_j, (..., n, 2n, 3)
+    c_j = axes[..., None, :, :]
+    effector_velocity = np.cross(axes, effector[..., None, :] - bases)[..., None, :, :]
+    d_w = np.where(upstream[..., None], np.cross(c_j, to_effector[..., :, None, :]),
+                   effector_velocity)
+    offsets = points[..., :-1, None, :] - bases[..., None, :, :]  # p_m - b_j
+    d_v = np.where(upstream[..., None], -np.cross(c_j, offsets), 0.0)
+    d_u = (d_w - u[..., None, :] * np.sum(u[..., None, :] * d_w, -1, keepdims=True)) \
+        / w_norm[..., None, None]
+    d_t = (d_v - t[..., None, :] * np.sum(t[..., None, :] * d_v, -1, keepdims=True)) \
+        / v_norm[..., None, None]
+    d_s = np.cross(d_u, t[..., None, :]) + np.cross(u[..., None, :], d_t)
+    d_c = np.sum(d_u * t[..., None, :], -1) + np.sum(u[..., None, :] * d_t, -1)
+    s_ = s[..., None, :]
+    d_rho = f[..., None, None] * d_s + (h[..., None] * (
+        c[..., None] * np.sum(s_ * d_s, -1) - sine[..., None] ** 2 * d_c))[..., None] * s_
+    # rows: joint J reads module m(J)'s rotation
+    d_rho_rows = d_rho[..., module_of, :, :]  # (..., 2n, 2n, 3)
+    a = np.sum(axes[..., :, None, :] * d_rho_rows, -1)
+    before = np.arange(joints)[None, :] < np.arange(joints)[:, None]  # j < J: axis J turns
+    axis_turn = np.sum(np.cross(axes[..., None, :, :], axes[..., :, None, :])
+                       * rho[..., module_of, None, :], -1)
+    a = gain * (a + np.where(before, axis_turn, 0.0))
+    bad = np.repeat(_undefined(chain, to_goal, to_effector) | behind, 2, axis=-1)
+    return np.where(bad[..., :, None], np.nan, a)
+
+
+def numerical_matrix(chain, q, goal, gain=1.0, step=JACOBIAN_STEP):
+    """Central-difference Jacobian of ``spatial_field``, (..., 2n, 2n): the check of
+    ``spatial_matrix``."""
+    q = chain.check_q(q)
+    columns = []
+    for j in range(chain.joints):
+        push = np.zeros(chain.joints)
+        push[j] = step
+        columns.append((spatial_field(chain, q + push, goal, gain)
+                        - spatial_field(chain, q - push, goal, gain)) / (2.0 * step))
+    return np.stack(columns, axis=-1)
+
+
+def _live(chain, locked):
+    """Live joints when the modules ``locked`` (0-based) are braked: both joints of each."""
+    locked = sorted({int(k) for k in np.atleast_1d(np.asarray(locked, dtype=int))})
+    if any(k < 0 or k >= chain.n for k in locked):
+        raise ValueError(f'locked modules must be indices in 0..{chain.n - 1}, got {locked}')
+    return np.array([j for j in range(chain.joints) if j // 2 not in locked], dtype=int)
+
+
+def reduced_matrix(chain, q, goal, gain=1.0, locked=()):
+    """A of the live joints, with the ``locked`` modules' two joints held: ``(A_live, live)``."""
+    live = _live(chain, locked)
+    a = spatial_matrix(chain, q, goal, gain)
+    return a[..., live[:, None], live[None, :]], live
+
+
+def eigenvalues(chain, q, goal, gain=1.0, locked=()):
+    """Eigenvalues of A, (..., m) complex, sorted as ``core.modes`` (NaN where A is undefined)."""
+    a, _ = reduced_matrix(chain, q, goal, gain, locked)
+    finite = np.all(np.isfinite(a), axis=(-2, -1))
+    values = np.linalg.eigvals(np.where(finite[..., None, None], a, 0.0))
+    values = np.take_along_axis(values, sort_order(values), axis=-1)
+    return np.where(finite[..., None], values, np.nan + 0j)
+
+
+def modes_batch(chain, qs, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
+    """``core.modes.Modes`` of K configurations (K, 2n), None where A is undefined.
+
+    Effector motion is ``|J v| / ||J||_2`` with the 3 x 2n Jacobian; ``live`` lists joints.
+    """
+    qs = chain.check_q(qs, 'qs')
+    if qs.ndim != 2:
+        raise ValueError(f'modes_batch takes configurations of shape (K, {chain.joints}), got '
+                         f'{qs.shape}')
+    a, live = reduced_matrix(chain, qs, goal, positive_scalar('gain', gain), locked)
+    return modes_from_matrices(a, live, live, chain.joints, chain.jacobian(qs), gain, dt=dt,
+                               tol=tol, motion_tol=motion_tol)
+
+
+def modes(chain, q, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
+    """The modes of A at one configuration ``q`` (2n,); ValueError where A is undefined.
+
+    Examples
+    --------
+    >>> chain = SpatialChain([100.0, 100.0, 100.0])
+    >>> q = np.array([0.3, 0.2, -0.5, 0.4, 0.7, -0.3])
+    >>> m = modes(chain, q, chain.effector(q))   # on the goal
+    >>> m.count('stable'), m.count('marginal'), int(m.moves_effector.sum())
+    (3, 3, 3)
+    """
+    q = chain.check_q(q)
+    if q.ndim != 1:
+        raise ValueError(f'modes takes one configuration of shape ({chain.joints},), got '
+                         f'{q.shape}')
+    [found] = modes_batch(chain, q[None], goal, gain, dt=dt, locked=locked, tol=tol,
+                          motion_tol=motion_tol)
+    if found is None:
+        raise ValueError(f'A does not exist at q={q.tolist()}: a module has no view of the goal '
+                         'or the effector, or sees the goal exactly behind the effector')
+    return found
+
+
+def goal_configurations(chain, samples, seed=None, pitch_limit=np.pi / 2):
+    """Random configurations (samples, 2n): yaw uniform in [-pi, pi), pitch in
+    [-pitch_limit, pitch_limit]. Each is on the goal ``chain.effector(q)`` by construction."""
+    rng = np.random.default_rng(seed)
+    q = np.empty((int(samples), chain.joints))
+    q[:, 0::2] = rng.uniform(-np.pi, np.pi, (int(samples), chain.n))
+    q[:, 1::2] = rng.uniform(-pitch_limit, pitch_limit, (int(samples), chain.n))
+    return q
+
+
+def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, locked=(),
+             record_eigs=True, settle_speed=1e-9, progress=None):
+    """Run the spatial eq. 1 from ``q0`` (2n,) until the effector is within ``tol`` of ``goal``
+    (3,): ``core.simulate.simulate`` for the spatial arm, the same stops and the same
+    ``Trajectory`` (effector (T, 3), theta (T, 2n); ``locked`` lists modules, both joints
+    held, and the trajectory's ``locked`` their joints). ``dt`` defaults to
+    ``default_dt(n, gain)``, which keeps the goal's sampled loop stable (module docstring).
+
+    Examples
+    --------
+    >>> chain = SpatialChain([100.0, 100.0, 100.0])
+    >>> run = simulate(chain, np.radians([5.0, 5.0, 0.0, 0.0, 0.0, 0.0]), [0.0, 100.0, 50.0])
+    >>> run.converged, run.effector.shape[1]
+    (True, 3)
+    """
+    gain, dt, q, max_steps = run_settings(chain, gain, dt, q0, max_steps, batched=False)
+    goal = check_goal3(goal)
+    if goal.shape != (3,):
+        raise ValueError(f'goal must have shape (3,), got {goal.shape}')
+    if np.linalg.norm(goal) <= DEGENERATE_DISTANCE * chain.reach:
+        raise ValueError('the goal lies on the base: module 1 has no view of it')
+    live = _live(chain, locked)
+    moving = np.zeros(chain.joints)
+    moving[live] = 1.0
+
+    def velocity(_step, q):
+        speeds = moving * spatial_field(chain, q, goal, gain)
+        return None if settled(speeds, settle_speed) else speeds
+
+    qs, reason = euler(chain, q, goal, dt, tol, max_steps, velocity, progress)
+    values = multipliers = None
+    if record_eigs:
+        values = eigenvalues(chain, qs, goal, gain, locked)
+        margin = gain * max(1e-6, 10.0 * tol / chain.reach)
+        sampled = np.abs(1.0 + dt * values)
+        multipliers = np.max(np.where(np.abs(values.real) <= margin, 0.0, sampled), axis=-1)
+    return Trajectory.of(chain, qs, goal, dt=dt, gain=gain, reason=reason, eigenvalues=values,
+                         max_multiplier=multipliers,
+                         locked=tuple(sorted(set(range(chain.joints)) - set(live.tolist()))))
+
+
+__all__ = [
+    'SpatialChain', 'check_goal3', 'closing_rotation', 'default_dt', 'eigenvalues',
+    'goal_configurations', 'modes', 'modes_batch', 'numerical_matrix', 'reduced_matrix',
+    'simulate', 'spatial_error', 'spatial_field', 'spatial_matrix', 'spatial_step',
+    'stable_gain_dt',
+]
