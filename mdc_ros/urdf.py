@@ -1,9 +1,11 @@
-"""The planar chain as a URDF: the one description the PyBullet world loads and RViz shows.
+"""The chain as a URDF: the one description the PyBullet world loads and RViz shows.
 
-``chain_urdf(lengths)`` returns the URDF text. The command ``mdc-urdf`` writes it for the
-chain a run would have (the parameter table's defaults, then ``--params-file``, then
-``--modules``, ``--lengths``, ``--link-mass``, ``--length-scale``) on stdout or ``-o FILE``;
-exit code 2 on a bad value, 1 when the file cannot be written (``docs/urdf.md``).
+``chain_urdf(lengths)`` returns the URDF text of the planar chain, ``chain_urdf(lengths,
+dof_per_module=2)`` that of the spatial one (see Spatial below). The command ``mdc-urdf`` writes
+it for the chain a run would have (the parameter table's defaults, then ``--params-file``, then
+``--modules``, ``--lengths``, ``--link-mass``, ``--length-scale``, ``--dof-per-module``) on
+stdout or ``-o FILE``; exit code 2 on a bad value, 1 when the file cannot be written
+(``docs/urdf.md``).
 
 Frames. ``base_link`` is the base; link ``i`` (``link_1`` .. ``link_n``) turns about joint
 ``joint_i``, which sits at the tip of link ``i - 1`` (at the base for ``joint_1``): its origin is
@@ -39,9 +41,27 @@ eq. 1 far more (max gap 2.8e-3 instead of 3.4e-5 rad, paper's arm, one substep),
 (``mdc_ros.sim.world``), drops a link's inertial origin anyway. The tip frames carry an explicit
 zero ``<inertial>``: PyBullet gives a link without one 1 kg, which the merge would add to the
 link's mass.
+
+Spatial (``dof_per_module=2``). Every module has two joints at its base, then its link:
+``joint_<i>_yaw`` (axis ``0 0 -1``, where the planar ``joint_i`` is) turns a small body
+``link_<i>_gimbal``, and ``joint_<i>_pitch`` (axis ``1 0 0``, origin ``0 0 0`` in the gimbal)
+turns ``link_<i>`` (the planar link, box, mass and tip frame alike). The joint vector is ``[yaw_1,
+pitch_1, ..., yaw_n, pitch_n]`` and module ``i``'s frame is ``R_i = R_{i-1} Rz(-yaw_i)
+Rx(pitch_i)``, ``p_i = p_{i-1} + l_i R_i y`` (``core.spatial``): a positive yaw turns clockwise
+seen from +z, as the planar joint does, and a positive pitch lifts the link from its module's x-y
+plane toward its local +z. With every pitch 0 it is the planar chain. The gimbal is a real link
+(it sits between two moving joints, so the merge keeps it): the body has 2n links. It has no
+shape, and ``GIMBAL_SHARE`` (1 %) of its module's link mass at the joint, with the inertia of a
+uniform cube as wide as the links. A massless body between two moving joints is degenerate (only
+the link beyond it gives the yaw joint inertia) and not every engine or tool takes one, so it gets
+a small share: small enough to leave the module's mass budget and the motion as they were
+(PyBullet 3.2.7 happens to take a massless gimbal too, and with 0, 0.1, 1 or 10 % the gaps to
+eq. 1 and the tracking of the velocity motors agree to a few per cent). The link masses stay as
+given, so a spatial module weighs ``1 + GIMBAL_SHARE`` times its link mass.
 """
 
 import argparse
+import operator
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -54,6 +74,10 @@ WIDTH_SHARE = 0.08
 """A link's half width, as a share of the shortest link."""
 COLOURS = (('mdc_blue', (0.2, 0.4, 0.8, 1.0)), ('mdc_teal', (0.2, 0.9, 0.8, 1.0)))
 """The two materials the links alternate between, (name, rgba), link_1 the first."""
+GIMBAL_SHARE = 0.01
+"""A spatial module's gimbal mass, as a share of its link mass (see Spatial above)."""
+DOF_PER_MODULE = (1, 2)
+"""The joints a module may have: 1 (planar: a yaw) or 2 (spatial: a yaw, then a pitch)."""
 
 
 def _positive(name, value, unit, n=None):
@@ -71,9 +95,49 @@ def _positive(name, value, unit, n=None):
     return float(array) if n is None else np.broadcast_to(array, (n,)).copy()
 
 
-def joint_names(n):
-    """``joint_1`` .. ``joint_n``, base first: the chain's joints, as every node reads them."""
-    return [f'joint_{i}' for i in range(1, int(n) + 1)]
+def check_dof_per_module(value):
+    """``value`` as an int in ``DOF_PER_MODULE``, or a ValueError naming it."""
+    try:
+        dof = operator.index(value)
+    except TypeError:
+        dof = None
+    if isinstance(value, bool | np.bool_) or dof not in DOF_PER_MODULE:
+        raise ValueError('dof_per_module must be 1 (planar: a yaw joint) or 2 (spatial: a yaw, '
+                         f'then a pitch joint), got {value!r}')
+    return dof
+
+
+def joint_names(n, dof_per_module=1):
+    """The chain's joints, base first, as every node reads them.
+
+    Parameters
+    ----------
+    n : int
+        Number of modules.
+    dof_per_module : {1, 2}
+        Joints per module.
+
+    Returns
+    -------
+    list of str, n * dof_per_module entries
+        ``joint_1`` .. ``joint_n`` (1); ``joint_1_yaw``, ``joint_1_pitch``, ..,
+        ``joint_n_yaw``, ``joint_n_pitch`` (2), the order of the spatial joint vector.
+
+    Raises
+    ------
+    ValueError
+        If ``dof_per_module`` is neither 1 nor 2.
+
+    Examples
+    --------
+    >>> joint_names(2)
+    ['joint_1', 'joint_2']
+    >>> joint_names(2, dof_per_module=2)
+    ['joint_1_yaw', 'joint_1_pitch', 'joint_2_yaw', 'joint_2_pitch']
+    """
+    if check_dof_per_module(dof_per_module) == 1:
+        return [f'joint_{i}' for i in range(1, int(n) + 1)]
+    return [f'joint_{i}_{turn}' for i in range(1, int(n) + 1) for turn in ('yaw', 'pitch')]
 
 
 def _text(*values):
@@ -108,9 +172,17 @@ def _joint(robot, name, kind, parent, child, y):
     return joint
 
 
+def _turning(robot, name, parent, child, y, axis, force, speed):
+    """A continuous joint about ``axis`` with the chain's limits and no damping or friction."""
+    joint = _joint(robot, name, 'continuous', parent, child, y)
+    ET.SubElement(joint, 'axis', xyz=_text(*axis))
+    ET.SubElement(joint, 'limit', effort=_text(force), velocity=_text(speed))
+    ET.SubElement(joint, 'dynamics', damping='0', friction='0')
+
+
 def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
-               max_joint_force=10.0, name='mdc_chain'):
-    """The URDF of the planar chain, as text.
+               max_joint_force=10.0, name='mdc_chain', dof_per_module=1):
+    """The URDF of the planar (or the spatial) chain, as text.
 
     Parameters
     ----------
@@ -126,18 +198,26 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
         Every joint's effort limit, N m.
     name : str
         The robot's name.
+    dof_per_module : {1, 2}
+        Joints per module: 1, the planar chain (one yaw joint); 2, the spatial chain (a yaw,
+        then a pitch joint; see Spatial in the module's docstring).
 
     Returns
     -------
     str
-        The URDF document (links ``base_link``, ``link_1`` .. ``link_n`` and ``link_<i>_tip``;
-        joints ``joint_1`` .. ``joint_n`` and ``link_<i>_tip_joint``), lengths in metres.
+        The URDF document, lengths in metres. Planar: links ``base_link``, ``link_1`` ..
+        ``link_n`` and ``link_<i>_tip``; joints ``joint_1`` .. ``joint_n`` (continuous, axis
+        ``0 0 -1``) and ``link_<i>_tip_joint`` (fixed). Spatial: the same, and per module a link
+        ``link_<i>_gimbal``; the joint ``joint_i`` is replaced by ``joint_<i>_yaw`` (continuous,
+        axis ``0 0 -1``, its parent ``link_<i-1>`` or ``base_link``, its child
+        ``link_<i>_gimbal``) and ``joint_<i>_pitch`` (continuous, axis ``1 0 0``, origin
+        ``0 0 0``, its parent the gimbal, its child ``link_<i>``).
 
     Raises
     ------
     ValueError
         Naming the bad value: lengths or masses not finite and > 0, a wrong number of masses,
-        a scale or limit not > 0, an empty name.
+        a scale or limit not > 0, an empty name, ``dof_per_module`` neither 1 nor 2.
 
     Examples
     --------
@@ -148,6 +228,19 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
     '0.0 0.1 0.0'
     >>> robot.find("joint[@name='link_2_tip_joint']/origin").get('xyz')
     '0.0 0.05 0.0'
+
+    The spatial chain: two joints a module, the gimbal between them.
+
+    >>> robot = ET.fromstring(chain_urdf([100.0, 50.0], dof_per_module=2))
+    >>> [(j.get('name'), j.find('axis').get('xyz')) for j in robot.iter('joint')
+    ...  if j.get('type') == 'continuous']  # doctest: +NORMALIZE_WHITESPACE
+    [('joint_1_yaw', '0.0 0.0 -1.0'), ('joint_1_pitch', '1.0 0.0 0.0'),
+     ('joint_2_yaw', '0.0 0.0 -1.0'), ('joint_2_pitch', '1.0 0.0 0.0')]
+    >>> parts = (('parent', 'link'), ('child', 'link'), ('origin', 'xyz'))
+    >>> [robot.find(f"joint[@name='joint_2_yaw']/{tag}").get(key) for tag, key in parts]
+    ['link_1', 'link_2_gimbal', '0.0 0.1 0.0']
+    >>> [robot.find(f"joint[@name='joint_2_pitch']/{tag}").get(key) for tag, key in parts]
+    ['link_2_gimbal', 'link_2', '0.0 0.0 0.0']
     """
     chain = Chain(lengths)
     masses = _positive('link masses', masses, 'kg', chain.n)
@@ -156,6 +249,7 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
     force = _positive('max_joint_force', max_joint_force, 'N m')
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f'the robot name must be a non-empty string, got {name!r}')
+    dof = check_dof_per_module(dof_per_module)
     metres = chain.lengths * scale
     if not np.all(np.isfinite(metres)) or np.any(metres <= 0.0):
         raise ValueError(f'link lengths times length_scale must be finite and > 0 m, got '
@@ -168,9 +262,16 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
                       rgba=_text(*rgba))
     ET.SubElement(robot, 'link', name='base_link')
     parent, before = 'base_link', 0.0
-    for i, (joint_name, length, mass) in enumerate(
-        zip(joint_names(chain.n), metres, masses, strict=True), start=1
-    ):
+    names = iter(joint_names(chain.n, dof))
+    for i, (length, mass) in enumerate(zip(metres, masses, strict=True), start=1):
+        axis = (0.0, 0.0, -1.0)  # clockwise from +z positive
+        if dof == 2:  # the yaw joint turns the gimbal; the pitch joint, the link
+            gimbal, share = f'link_{i}_gimbal', GIMBAL_SHARE * mass
+            _inertial(ET.SubElement(robot, 'link', name=gimbal),
+                      share, _box_inertia(share, (width, width, width)))
+            _turning(robot, next(names), parent, gimbal, before, axis, force, speed)
+            parent, before = gimbal, 0.0
+            axis = (1.0, 0.0, 0.0)  # positive lifts the link toward its local +z
         link = ET.SubElement(robot, 'link', name=f'link_{i}')
         size = (width, length, width)
         _inertial(link, mass, _box_inertia(mass, size))
@@ -180,10 +281,7 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
             ET.SubElement(ET.SubElement(shape, 'geometry'), 'box', size=_text(*size))
             if kind == 'visual':
                 ET.SubElement(shape, 'material', name=COLOURS[(i - 1) % len(COLOURS)][0])
-        joint = _joint(robot, joint_name, 'continuous', parent, f'link_{i}', before)
-        ET.SubElement(joint, 'axis', xyz=_text(0.0, 0.0, -1.0))  # clockwise from +z positive
-        ET.SubElement(joint, 'limit', effort=_text(force), velocity=_text(speed))
-        ET.SubElement(joint, 'dynamics', damping='0', friction='0')
+        _turning(robot, next(names), parent, f'link_{i}', before, axis, force, speed)
         _inertial(ET.SubElement(robot, 'link', name=f'link_{i}_tip'), 0.0, (0.0, 0.0, 0.0))
         _joint(robot, f'link_{i}_tip_joint', 'fixed', f'link_{i}', f'link_{i}_tip', length)
         parent, before = f'link_{i}', length
@@ -206,6 +304,9 @@ def build_parser():
     parser.add_argument('--params-file', type=Path,
                         help='ROS parameter file (config/mdc.yaml), read as mdc-launch reads it')
     parser.add_argument('--name', default='mdc_chain', help='robot name (default mdc_chain)')
+    parser.add_argument('--dof-per-module', type=int, choices=DOF_PER_MODULE, default=1,
+                        help='joints per module: 1 planar (yaw), 2 spatial (yaw, pitch); '
+                             'default 1')
     parser.add_argument('-o', '--output', type=Path, help='write here (default stdout)')
     return parser
 
@@ -234,7 +335,8 @@ def main(argv=None):
                   'max_joint_force')
         config = params.check({name: values[name] for name in wanted})
         text = chain_urdf(config.lengths, config.link_mass, config.length_scale,
-                          config.max_joint_speed, config.max_joint_force, args.name)
+                          config.max_joint_speed, config.max_joint_force, args.name,
+                          args.dof_per_module)
     except ValueError as error:  # params.ConfigError is one
         print(f'mdc-urdf: {error}', file=sys.stderr)
         return 2

@@ -2,10 +2,14 @@
 
 import numpy as np
 import pytest
+from test_urdf import spatial_frames  # the spatial convention, written out
 
 from mdc_ros.core import Chain, mdc_field, simulate
 from mdc_ros.sim import ChainWorld
 from mdc_ros.sim.world import MAX_LINKS
+
+ENGINE_PRECISION = 8 * float(np.finfo(np.float32).eps)
+"""Of the reach: PyBullet reports link frames in single precision (seen: up to 3 eps)."""
 
 
 @pytest.fixture
@@ -68,6 +72,11 @@ def test_world_refuses_bad_input():
         ChainWorld([100.0], masses=0.0)
     with ChainWorld([100.0]) as w, pytest.raises(ValueError, match='finite'):
         w.step_velocity([np.nan], 0.01)
+    with ChainWorld([100.0, 100.0]) as w:
+        w.brake([0])
+        for commands in ([np.nan, 0.0], 0.5, [0.5]):  # checked before the brakes, not broadcast
+            with pytest.raises(ValueError, match=r'commands must be 2 finite rad/s'):
+                w.step_exact(commands, 0.01)
 
 
 def test_close_is_idempotent():
@@ -108,3 +117,119 @@ def test_pybullet_itself_loses_the_joints_past_max_links():
         client.disconnect()
     assert angles[:MAX_LINKS] == pytest.approx([0.3] * MAX_LINKS)
     assert angles[MAX_LINKS] == 0.0
+
+
+# the spatial chain: a yaw and a pitch joint per module ---------------------------------------
+@pytest.fixture
+def spatial():
+    w = ChainWorld([100.0, 60.0, 30.0], dof_per_module=2)
+    yield w
+    w.close()
+
+
+@pytest.mark.parametrize('n', [1, 3, 7])
+def test_spatial_effector_matches_the_convention(n):
+    rng = np.random.default_rng(n)
+    lengths = rng.uniform(10.0, 200.0, n)
+    with ChainWorld(lengths, dof_per_module=2) as world:
+        assert (world.n, world.joints) == (n, 2 * n)
+        for _ in range(10):
+            q = rng.uniform(-2 * np.pi, 2 * np.pi, 2 * n)
+            world.reset(q)
+            assert np.array_equal(world.measured()[0], q)
+            np.testing.assert_allclose(world.effector(), spatial_frames(lengths, q)[0][-1],
+                                       rtol=0, atol=ENGINE_PRECISION * lengths.sum())
+
+
+def test_spatial_arm_with_every_pitch_zero_is_the_planar_one():
+    rng = np.random.default_rng(7)
+    lengths = [100.0, 60.0, 30.0, 80.0]
+    with ChainWorld(lengths) as planar, ChainWorld(lengths, dof_per_module=2) as world:
+        for _ in range(10):
+            yaw = rng.uniform(-np.pi, np.pi, 4)
+            planar.reset(yaw)
+            world.reset(np.ravel(np.column_stack([yaw, np.zeros(4)])))
+            effector = world.effector()
+            assert effector.shape == (3,) and effector[2] == 0.0
+            np.testing.assert_allclose(effector[:2], planar.effector(), rtol=0,
+                                       atol=ENGINE_PRECISION * 270.0)
+            np.testing.assert_allclose(effector[:2], Chain(lengths).effector(yaw), rtol=0,
+                                       atol=ENGINE_PRECISION * 270.0)
+
+
+def test_spatial_gravity_is_off_unless_asked_for(spatial):
+    def gravity(world):
+        return world.client.getPhysicsEngineParameters()['gravityAccelerationZ']
+
+    assert gravity(spatial) == 0.0  # about the pitch axes it would be a torque
+    with ChainWorld([100.0]) as planar, ChainWorld([100.0], gravity=3.0,
+                                                    dof_per_module=2) as asked:
+        assert gravity(planar) == -9.81 and gravity(asked) == -3.0
+
+
+def test_spatial_exact_stepping_pins_to_eq1(spatial):
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-1.0, 1.0, 6)
+    spatial.reset(q)
+    gaps = []
+    for _ in range(20):
+        commands = rng.uniform(-1.0, 1.0, 6)
+        gaps.append(spatial.step_exact(commands, 0.01))
+        q = q + 0.01 * commands
+        assert np.array_equal(spatial.theta, q)
+        assert np.array_equal(spatial.measured()[0], q)
+    assert 0.0 < max(gaps) < 1e-4  # what the motors alone would have drifted
+
+
+def test_spatial_velocity_motors_track_a_constant_command(spatial):
+    commands = [0.5, -0.2, 0.1, 0.3, -0.4, 0.2]
+    for _ in range(100):
+        spatial.step_velocity(commands, 0.01)
+    np.testing.assert_allclose(spatial.theta, commands, atol=2e-3)
+
+
+def test_spatial_brake_holds_a_yaw_and_a_pitch_joint(spatial):
+    spatial.brake([1, 4])  # pitch_1, yaw_3
+    for _ in range(50):
+        spatial.step_velocity(np.ones(6), 0.01)
+    assert np.all(np.abs(spatial.theta[[1, 4]]) < 1e-3)
+    np.testing.assert_allclose(spatial.theta[[0, 2, 3, 5]], 0.5, atol=5e-3)
+    before = spatial.theta.copy()
+    spatial.step_exact(np.ones(6), 0.01)
+    assert np.array_equal(spatial.theta[[1, 4]], before[[1, 4]])
+    np.testing.assert_array_equal(spatial.theta[[0, 2, 3, 5]], before[[0, 2, 3, 5]] + 0.01)
+    spatial.brake([])
+    spatial.step_exact(np.ones(6), 0.01)
+    np.testing.assert_array_equal(spatial.theta[[1, 4]], before[[1, 4]] + 0.01)
+
+
+@pytest.mark.parametrize('call, message', [
+    (lambda w: w.reset(np.zeros(3)), r'theta must have shape \(6,\), got shape \(3,\)'),
+    (lambda w: w.reset(np.zeros((2, 6))), r'theta must have shape \(6,\), got shape \(2, 6\)'),
+    (lambda w: w.reset([0.0, 0.0, np.nan, 0.0, 0.0, 0.0]), r'theta must be finite'),
+    (lambda w: w.reset(['a'] * 6), r'theta must be numeric'),
+    (lambda w: w.step_exact(np.zeros(3), 0.01), r'commands must be 6 finite rad/s'),
+    (lambda w: w.step_exact(0.1, 0.01), r'commands must be 6 finite rad/s, got 0.1'),
+    (lambda w: w.step_velocity([0.0] * 5 + [np.inf], 0.01), r'commands must be 6 finite'),
+])
+def test_spatial_world_refuses_bad_joint_vectors(spatial, call, message):
+    with pytest.raises(ValueError, match=message):
+        call(spatial)
+
+
+def test_spatial_world_refuses_bad_initial_angles_and_joint_counts():
+    with pytest.raises(ValueError, match=r'theta must have shape \(4,\)'):
+        ChainWorld([100.0, 100.0], initial=[0.0, 0.0], dof_per_module=2)
+    with pytest.raises(ValueError, match=r'dof_per_module must be 1 .* got 3'):
+        ChainWorld([100.0], dof_per_module=3)
+
+
+def test_the_longest_spatial_chain_pybullet_moves_and_one_module_more_is_refused_by_name():
+    modules = MAX_LINKS // 2  # 60: a gimbal and a link each
+    with ChainWorld([10.0] * modules, dof_per_module=2) as world:
+        world.reset(np.full(2 * modules, 0.3))
+        world.step_exact(np.full(2 * modules, 0.1), 0.01)
+        np.testing.assert_allclose(world.measured()[0], 0.301, atol=1e-12)
+    message = rf'at most {MAX_LINKS} links .*got {2 * modules + 2} \({modules + 1} modules of 2'
+    with pytest.raises(ValueError, match=message):
+        ChainWorld([10.0] * (modules + 1), dof_per_module=2)

@@ -2,6 +2,7 @@
 chain; the mdc-urdf command writes it; the PyBullet world is loaded from it."""
 
 import io
+import re
 import subprocess
 import sys
 
@@ -14,7 +15,7 @@ from hypothesis import strategies as st
 from mdc_ros.core import Chain
 from mdc_ros.protocol.neighbour import frame_before
 from mdc_ros.sim import ChainWorld
-from mdc_ros.urdf import WIDTH_SHARE, chain_urdf, joint_names, main
+from mdc_ros.urdf import GIMBAL_SHARE, WIDTH_SHARE, chain_urdf, joint_names, main
 
 
 def parse(text):
@@ -37,6 +38,28 @@ def _translation(x, y):
     return transform
 
 
+def spatial_frames(lengths, q):
+    """The spatial chain's convention written out: with ``R_0 = I``, module i's frame is
+    ``R_i = R_{i-1} Rz(-yaw_i) Rx(pitch_i)`` and its tip ``p_i = p_{i-1} + l_i R_i y``, ``q =
+    [yaw_1, pitch_1, ..]``. Returns the points ``p_0`` (the base) .. ``p_n`` (the effector),
+    (n+1, 3), and the rotations ``R_1`` .. ``R_n``, (n, 3, 3)."""
+    def rz(angle):
+        c, s = np.cos(angle), np.sin(angle)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def rx(angle):
+        c, s = np.cos(angle), np.sin(angle)
+        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+    q = np.asarray(q, dtype=float)
+    rotation, points, rotations = np.eye(3), [np.zeros(3)], []
+    for length, yaw, pitch in zip(lengths, q[0::2], q[1::2], strict=True):
+        rotation = rotation @ rz(-yaw) @ rx(pitch)
+        rotations.append(rotation)
+        points.append(points[-1] + length * rotation @ [0.0, 1.0, 0.0])
+    return np.array(points), np.array(rotations)
+
+
 def test_straight_arm_along_plus_y_and_positive_angles_clockwise_seen_from_above():
     robot = parse(chain_urdf([1.0, 2.0, 3.0], length_scale=1.0))
     np.testing.assert_allclose(frame_points(robot, 3, np.zeros(3), 1.0),
@@ -45,9 +68,26 @@ def test_straight_arm_along_plus_y_and_positive_angles_clockwise_seen_from_above
                                [[0, 0], [1, 0], [3, 0], [6, 0]], atol=1e-12)  # +y turned to +x
 
 
+def test_spatial_convention_yaw_clockwise_from_above_and_pitch_lifts_to_plus_z():
+    robot = parse(chain_urdf([1.0, 2.0], length_scale=1.0, dof_per_module=2))
+    for q, effector in (([0.0, 0.0, 0.0, 0.0], [0, 3, 0]),
+                        ([np.pi / 2, 0.0, 0.0, 0.0], [3, 0, 0]),  # +y turned to +x
+                        ([0.0, np.pi / 2, 0.0, 0.0], [0, 0, 3]),  # lifted to +z
+                        ([0.0, 0.0, 0.0, -np.pi / 2], [0, 1, -2]),
+                        # link 1 up; yaw 2 is about link 1's local -z, now world +x
+                        ([np.pi / 2, np.pi / 2, np.pi / 2, 0.0], [0, -2, 1])):
+        robot.update_cfg(np.array(q))
+        np.testing.assert_allclose(robot.get_transform('link_2_tip', 'base_link')[:3, 3],
+                                   effector, atol=1e-12)
+        np.testing.assert_allclose(spatial_frames([1.0, 2.0], q)[0][-1], effector, atol=1e-12)
+
+
+# yourdfpy's scene graph (trimesh) stores a joint transform within 1e-8 of the identity as the
+# identity, so angles of 0 < |q| < 1e-6 would test trimesh, not the URDF
+angles = st.floats(-4 * np.pi, 4 * np.pi).filter(lambda a: a == 0.0 or abs(a) >= 1e-6)
 chains = st.integers(1, 12).flatmap(lambda n: st.tuples(
     st.lists(st.floats(1e-2, 1e3), min_size=n, max_size=n),
-    st.lists(st.floats(-4 * np.pi, 4 * np.pi), min_size=n, max_size=n),
+    st.lists(angles, min_size=n, max_size=n),
     st.sampled_from([0.001, 0.01, 1.0]),
 ))
 
@@ -66,6 +106,32 @@ def test_parsed_urdf_kinematics_equal_the_core_chain(case):
     for i in range(1, chain.n + 1):
         tip = robot.get_transform(f'link_{i}_tip', 'base_link')[:2, 3] / scale
         np.testing.assert_allclose(tip, expected[i], rtol=1e-9, atol=1e-9 * chain.reach)
+
+
+spatial_chains = st.integers(1, 12).flatmap(lambda n: st.tuples(
+    st.lists(st.floats(1e-2, 1e3), min_size=n, max_size=n),
+    st.lists(angles, min_size=2 * n, max_size=2 * n),
+    st.sampled_from([0.001, 0.01, 1.0]),
+))
+
+
+@settings(max_examples=60, deadline=None)
+@given(spatial_chains)
+def test_parsed_spatial_urdf_kinematics_equal_the_convention(case):
+    lengths, q, scale = case
+    n, reach = len(lengths), float(np.sum(lengths))
+    robot = parse(chain_urdf(lengths, length_scale=scale, dof_per_module=2))
+    assert robot.actuated_joint_names == joint_names(n, 2)
+    robot.update_cfg(q)
+    points, rotations = spatial_frames(lengths, q)
+    for i in range(1, n + 1):
+        for frame, point in ((f'link_{i}_gimbal', points[i - 1]), (f'link_{i}', points[i - 1]),
+                             (f'link_{i}_tip', points[i])):
+            transform = robot.get_transform(frame, 'base_link')
+            np.testing.assert_allclose(transform[:3, 3] / scale, point, rtol=1e-9,
+                                       atol=1e-9 * reach)
+            if frame != f'link_{i}_gimbal':  # the gimbal has yawed, not yet pitched
+                np.testing.assert_allclose(transform[:3, :3], rotations[i - 1], atol=1e-9)
 
 
 def test_joints_links_and_frames_are_the_chain():
@@ -92,6 +158,79 @@ def test_joints_links_and_frames_are_the_chain():
     # the frames the neighbour relays are expressed in are all in the description
     for index in range(1, 5):
         assert frame_before(index) in robot.link_map
+
+
+def test_spatial_joints_links_and_frames_are_the_chain():
+    lengths = [100.0, 50.0, 25.0, 80.0]
+    robot = parse(chain_urdf(lengths, 0.2, 0.001, max_joint_speed=3.5, max_joint_force=7.0,
+                             dof_per_module=2))
+    assert robot.validate()
+    joints = {j.name: j for j in robot.robot.joints}
+    moving = [j for j in robot.robot.joints if j.type != 'fixed']
+    assert [j.name for j in moving] == joint_names(4, 2) == robot.actuated_joint_names
+    assert joint_names(4, 2)[:4] == ['joint_1_yaw', 'joint_1_pitch', 'joint_2_yaw',
+                                     'joint_2_pitch']
+    for i in range(1, 5):
+        yaw, pitch = joints[f'joint_{i}_yaw'], joints[f'joint_{i}_pitch']
+        parent = 'base_link' if i == 1 else f'link_{i - 1}'
+        assert (yaw.parent, yaw.child) == (parent, f'link_{i}_gimbal')
+        assert (pitch.parent, pitch.child) == (f'link_{i}_gimbal', f'link_{i}')
+        np.testing.assert_array_equal(yaw.axis, [0.0, 0.0, -1.0])  # the planar joint's
+        np.testing.assert_array_equal(pitch.axis, [1.0, 0.0, 0.0])
+        before = 0.0 if i == 1 else lengths[i - 2] * 0.001
+        np.testing.assert_array_equal(yaw.origin, _translation(0.0, before))
+        np.testing.assert_array_equal(pitch.origin, np.eye(4))
+        for joint in (yaw, pitch):
+            assert joint.type == 'continuous'
+            assert (joint.limit.effort, joint.limit.velocity) == (7.0, 3.5)
+            assert joint.limit.lower is None and joint.limit.upper is None
+            assert float(joint.dynamics.damping) == float(joint.dynamics.friction) == 0.0
+        tip = joints[f'link_{i}_tip_joint']
+        assert (tip.type, tip.parent, tip.child) == ('fixed', f'link_{i}', f'link_{i}_tip')
+        np.testing.assert_array_equal(tip.origin, _translation(0.0, lengths[i - 1] * 0.001))
+    assert len(robot.link_map) == 1 + 3 * 4  # base, and per module a gimbal, a link, a tip
+    for index in range(1, 5):
+        assert frame_before(index) in robot.link_map
+
+
+def test_spatial_links_are_the_planar_ones_and_the_gimbals_weigh_a_small_share():
+    lengths, masses = [100.0, 50.0, 20.0], [0.1, 0.2, 0.3]
+    planar, spatial = parse(chain_urdf(lengths, masses)), parse(
+        chain_urdf(lengths, masses, dof_per_module=2))
+    width = 2 * WIDTH_SHARE * 0.020
+    for i, mass in enumerate(masses, start=1):
+        link, same = spatial.link_map[f'link_{i}'], planar.link_map[f'link_{i}']
+        assert link.inertial.mass == mass  # the link masses as given
+        np.testing.assert_array_equal(link.inertial.inertia, same.inertial.inertia)
+        for shape, planar_shape in ((link.visuals[0], same.visuals[0]),
+                                    (link.collisions[0], same.collisions[0])):
+            np.testing.assert_array_equal(shape.geometry.box.size, planar_shape.geometry.box.size)
+            np.testing.assert_array_equal(shape.origin, planar_shape.origin)
+        gimbal = spatial.link_map[f'link_{i}_gimbal']
+        assert not gimbal.visuals and not gimbal.collisions
+        assert gimbal.inertial.mass == pytest.approx(GIMBAL_SHARE * mass)
+        np.testing.assert_array_equal(gimbal.inertial.origin, np.eye(4))  # at the joints
+        cube = GIMBAL_SHARE * mass * width**2 / 6  # a uniform cube as wide as the links
+        np.testing.assert_allclose(gimbal.inertial.inertia, cube * np.eye(3), rtol=1e-12)
+    total = sum(link.inertial.mass for link in spatial.link_map.values() if link.inertial)
+    assert total == pytest.approx((1 + GIMBAL_SHARE) * sum(masses))
+
+
+def test_the_planar_urdf_is_unchanged_by_the_spatial_option():
+    for lengths in ([100.0] * 3, [100.0, 50.0, 25.0, 80.0]):
+        planar = chain_urdf(lengths, 0.2)
+        assert chain_urdf(lengths, 0.2, dof_per_module=1) == planar
+        assert 'gimbal' not in planar and 'yaw' not in planar and 'pitch' not in planar
+    assert joint_names(3, 1) == joint_names(3) == ['joint_1', 'joint_2', 'joint_3']
+
+
+@pytest.mark.parametrize('dof', [0, 3, -1, 2.5, '2', True, None])
+def test_other_joint_counts_per_module_are_refused_by_value(dof):
+    message = rf'dof_per_module must be 1 .* or 2 .*, got {re.escape(repr(dof))}'
+    with pytest.raises(ValueError, match=message):
+        joint_names(3, dof)
+    with pytest.raises(ValueError, match=message):
+        chain_urdf([1.0], dof_per_module=dof)
 
 
 def test_links_are_boxes_with_their_mass_at_the_joint():
@@ -148,6 +287,19 @@ def test_the_command_writes_a_file_the_parser_reads(tmp_path, capsys):
     assert 'mdc-urdf: lengths' in capsys.readouterr().err
 
 
+def test_the_command_writes_the_spatial_chain(capsys):
+    assert main(['--modules', '3', '--dof-per-module', '2']) == 0
+    robot = parse(capsys.readouterr().out)
+    continuous = [j.name for j in robot.robot.joints if j.type == 'continuous']
+    assert continuous == joint_names(3, 2) == robot.actuated_joint_names  # 2n of them
+    assert main(['--modules', '3', '--dof-per-module', '1']) == 0
+    assert capsys.readouterr().out == chain_urdf([100.0] * 3)
+    with pytest.raises(SystemExit) as refused:
+        main(['--dof-per-module', '3'])
+    assert refused.value.code == 2
+    assert '--dof-per-module: invalid choice: 3' in capsys.readouterr().err
+
+
 def test_the_command_reads_a_ros_params_file(tmp_path):
     params = tmp_path / 'run.yaml'
     params.write_text('/**:\n  ros__parameters:\n    n_modules: 2\n    lengths: [30.0, 20.0]\n'
@@ -197,6 +349,25 @@ def test_the_world_is_loaded_from_the_urdf():
                       for j in range(4)]
             np.testing.assert_allclose(np.array(joints) / 0.001,
                                        chain.points(np.array(theta))[:4], atol=1e-4)
+
+
+def test_the_spatial_world_is_loaded_from_the_urdf():
+    lengths, masses = [100.0, 60.0, 30.0], [0.1, 0.2, 0.3]
+    with ChainWorld(lengths, masses, max_force=4.0, max_speed=2.5, dof_per_module=2) as world:
+        assert world.urdf == chain_urdf(lengths, masses, 0.001, 2.5, 4.0, dof_per_module=2)
+        c, body = world.client, world.body
+        info = [c.getJointInfo(body, j) for j in range(c.getNumJoints(body))]
+        assert [i[1].decode() for i in info] == joint_names(3, 2)  # the gimbals stay links
+        assert all(i[2] == c.JOINT_REVOLUTE for i in info)
+        assert [i[13] for i in info] == [(0.0, 0.0, -1.0), (1.0, 0.0, 0.0)] * 3
+        assert [i[12].decode() for i in info] == [
+            name for i in range(1, 4) for name in (f'link_{i}_gimbal', f'link_{i}')]
+        robot = parse(world.urdf)
+        for j, joint in enumerate(info):
+            mass, _, inertia = c.getDynamicsInfo(body, j)[:3]
+            urdf_inertial = robot.link_map[joint[12].decode()].inertial
+            assert mass == urdf_inertial.mass
+            np.testing.assert_allclose(inertia, np.diag(urdf_inertial.inertia), rtol=1e-12)
 
 
 def test_the_module_loads_neither_ros_nor_pybullet():

@@ -9,11 +9,11 @@ import argparse
 import sys
 import time
 
-from . import delay, laws
+from . import delay, laws, spatial
 from .report import SUBCOMMANDS
 from .report import run as run_report
 
-EXTRA = {'delay': delay.run, 'laws': laws.run}
+EXTRA = {'delay': delay.run, 'laws': laws.run, 'spatial': spatial.run}
 """Subcommands outside the report (``report`` runs only ``report.SUBCOMMANDS``)."""
 
 HELP = {
@@ -26,8 +26,10 @@ HELP = {
     'delay': 'the neighbour topology: delays, largest stable gain*dt, n = 2..48',
     'laws': 'the module laws p, pi, pid, boost: tuned, compared, judged; DIR/laws.md '
             '(use --out docs)',
-    'report': 'all of the above but delay and laws, then DIR/paper-reproduction.md (use --out '
-              'docs)',
+    'spatial': 'the 2-DOF-per-module spatial arm: modes at the goal, singular sets, runs '
+               'against DLS, n = 1..12; DIR/spatial-results.md (use --out docs)',
+    'report': 'all of the above but delay, laws and spatial, then DIR/paper-reproduction.md '
+              '(use --out docs)',
 }
 
 
@@ -55,6 +57,11 @@ def main(argv=None):
         result = laws.run(args.out, quick=args.quick)
         print(f'wrote {result["report"]}: ' + '; '.join(
             f'{v["verdict"]}' for v in result['verdicts'][:len(result['laws'])]))
+    elif args.command == 'spatial':
+        result = spatial.run(args.out, quick=args.quick)
+        verdicts = [v['verdict'] for v in result['verdicts']]
+        print(f'wrote {result["report"]}: {len(verdicts)} verdicts (' + ', '.join(
+            f'{verdicts.count(v)} {v}' for v in sorted(set(verdicts))) + ')')
     else:
         {**SUBCOMMANDS, **EXTRA}[args.command](args.out, quick=args.quick)
         print(f'wrote {args.command} results into {args.out}')

@@ -67,6 +67,9 @@ class Chain:
         """Number of modules (joints)."""
         return self.lengths.size
 
+    dim = 2
+    """The space the chain moves in (``core.spatial.SpatialChain``: 3)."""
+
     @property
     def joints(self):
         """Number of joints: n, one per module (``core.spatial.SpatialChain`` has 2n)."""

@@ -138,4 +138,5 @@ def joints_at(chain, theta, point):
 
 def at_base(chain, goal):
     """True when ``goal`` is the base, where module 1 can never see it."""
-    return bool(np.linalg.norm(check_goal(goal)) <= DEGENERATE_DISTANCE * chain.reach)
+    return bool(np.linalg.norm(finite_array('goal', goal, chain.dim))
+                <= DEGENERATE_DISTANCE * chain.reach)

@@ -100,6 +100,7 @@ class SpatialChain:
     """
 
     lengths: np.ndarray
+    dim = 3
 
     def __post_init__(self):
         object.__setattr__(self, 'lengths', Chain(self.lengths).lengths)
@@ -241,6 +242,15 @@ def spatial_error(chain, q, goal):
     _, axes = chain.frames(q)
     rho = np.repeat(closing_rotation(chain, q, goal), 2, axis=-2)
     return np.sum(axes * rho, axis=-1)
+
+
+def module_errors(chain, q, goal, index):
+    """Module ``index``'s (1-based) yaw and pitch errors, rad, (..., 2): what a module node
+    computes from the joint states and the goal (``spatial_error`` of its own joints)."""
+    index = int(index)
+    if not 1 <= index <= chain.n:
+        raise ValueError(f'module index must be in 1..{chain.n}, got {index}')
+    return spatial_error(chain, q, goal)[..., 2 * index - 2:2 * index]
 
 
 def spatial_field(chain, q, goal, gain=1.0):
@@ -432,7 +442,7 @@ def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, l
 
 __all__ = [
     'SpatialChain', 'check_goal3', 'closing_rotation', 'default_dt', 'eigenvalues',
-    'goal_configurations', 'modes', 'modes_batch', 'numerical_matrix', 'reduced_matrix',
-    'simulate', 'spatial_error', 'spatial_field', 'spatial_matrix', 'spatial_step',
-    'stable_gain_dt',
+    'goal_configurations', 'module_errors', 'modes', 'modes_batch', 'numerical_matrix',
+    'reduced_matrix', 'simulate', 'spatial_error', 'spatial_field', 'spatial_matrix',
+    'spatial_step', 'stable_gain_dt',
 ]

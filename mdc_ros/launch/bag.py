@@ -28,9 +28,9 @@ import numpy as np
 import yaml
 from rosbags.rosbag2 import Reader, ReaderError
 
-from ..core import Chain, goal_reached
+from ..core import Chain, SpatialChain, goal_reached
 from ..nodes import qos
-from ..nodes.common import ns_of, stamp_seconds, theta_by_name
+from ..nodes.common import ns_of, point_text, stamp_seconds, theta_by_name
 from ..nodes.recorder import CUSTOM_DATA_KEY, TYPESTORE, describe
 from .observer import Analysis, Record, Snapshot, StateSample, summary_of
 from .report import write_plot
@@ -47,12 +47,13 @@ class BagRun:
 
     config: dict  # the run's shared parameters: n_modules, lengths, gain, dt, mode, ...
     record: Record
-    goal: np.ndarray  # (2,) the goal in effect at the end, chain unit
+    goal: np.ndarray  # (2,) or the spatial arm's (3,): the goal in effect at the end, chain unit
     origin: float  # s, t of the run's start
 
     @property
     def chain(self):
-        return Chain(self.config['lengths'])
+        return (Chain if self.config.get('dof_per_module', 1) == 1 else SpatialChain)(
+            self.config['lengths'])
 
     def t0(self):
         return self.origin
@@ -88,7 +89,7 @@ def read_run(path):
     path = Path(path)
     config = run_config(path)
     lockstep = config['mode'] == 'lockstep'
-    names = qos.joint_names(config['n_modules'])
+    names = qos.joint_names(config['n_modules'], config.get('dof_per_module', 1))
     dt_ns = round(config['dt'] * 1e9)
     states, analyses, goal = [], [], None
     offset = 0  # ns added to lockstep stamps after a physics restart
@@ -98,7 +99,8 @@ def read_run(path):
         for connection, _, raw in reader.messages(connections=wanted):
             msg = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
             if connection.topic == GOAL:
-                goal = np.array([msg.point.x, msg.point.y], dtype=float)
+                point = (msg.point.x, msg.point.y, msg.point.z)
+                goal = np.array(point[:2 if config.get('dof_per_module', 1) == 1 else 3])
                 continue
             stamp = msg.header.stamp
             if connection.topic == STABILITY:
@@ -142,7 +144,7 @@ def headline(run):
 def title(run):
     c, goal = run.config, run.goal
     return (f'MDC, {c["n_modules"]} modules ({c["mode"]}), gain {c["gain"]:g}, dt {c["dt"]:g} '
-            f's, goal ({goal[0]:g}, {goal[1]:g}) mm: {headline(run)} (from the bag)')
+            f's, goal {point_text(goal)} mm: {headline(run)} (from the bag)')
 
 
 def main(argv=None):

@@ -29,9 +29,14 @@ def parse_args(argv=None):
     )
     parser.add_argument('--modules', type=int, help='number of modules n (default 3)')
     parser.add_argument('--lengths', type=float, nargs='+', help='link lengths, mm (chain unit)')
-    parser.add_argument('--goal', type=float, nargs=2, metavar=('X', 'Y'), help='goal, mm')
+    parser.add_argument('--goal', type=float, nargs='+', metavar='X Y [Z]',
+                        help='goal, mm: x y (the spatial arm: x y z)')
     parser.add_argument('--initial', type=float, nargs='+', metavar='DEG',
-                        help='initial angles, degrees (default -1 0 ... 0)')
+                        help='initial angles, degrees (default -1 0 ... 0; the spatial arm: '
+                        'yaw_1 pitch_1 yaw_2 ..., default -1 0 0 ... 0)')
+    parser.add_argument('--dof-per-module', type=int, choices=(1, 2),
+                        help='joints per module: 1 (the planar arm, default) or 2 (a yaw and a '
+                        'pitch: the spatial arm, docs/spatial.md; topology global)')
     parser.add_argument('--gain', type=float, help="the paper's gain r, 1/s (default 1.0)")
     parser.add_argument('--dt', type=float, help='control period, s (default 0.01)')
     parser.add_argument('--mode', choices=params.MODES, help='time (default lockstep)')
@@ -123,15 +128,21 @@ def read_params_file(path):
 def resolve(args):
     """``(config, overrides)``: every value the run uses, and those the command line set."""
     values = params.defaults()
-    if args.params_file is not None:
-        values.update(read_params_file(args.params_file))
+    from_file = {} if args.params_file is None else read_params_file(args.params_file)
+    values.update(from_file)
     cli = {}
+    if args.dof_per_module is not None:
+        cli['dof_per_module'] = args.dof_per_module
+    dof = cli.get('dof_per_module', values['dof_per_module'])
+    if dof == 2 and args.topology is None and 'topology' not in from_file:
+        cli['topology'] = 'global'  # the spatial arm's only topology (params.spatial_refusals)
+    n = values['n_modules'] if args.modules is None else args.modules
     if args.modules is not None:
         cli['n_modules'] = args.modules
         if args.lengths is None and len(values['lengths']) != args.modules:
             cli['lengths'] = [float(values['lengths'][0])] * max(args.modules, 0)
-        if args.initial is None and len(values['initial']) != args.modules:
-            cli['initial'] = [math.radians(-1.0)] + [0.0] * max(args.modules - 1, 0)
+    if args.initial is None and len(values['initial']) != n * dof:
+        cli['initial'] = [math.radians(-1.0)] + [0.0] * max(n * dof - 1, 0)
     if args.lengths is not None:
         cli['lengths'] = args.lengths
     if args.initial is not None:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import Chain, goal_reached
+from ..core import goal_reached
 from ..protocol import RunVerdict, Summary
 
 STARTUP_WAIT = 20.0
@@ -145,7 +145,7 @@ class Observer:
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
-        from ..nodes import qos
+        from ..nodes import params, qos
         from ..nodes.common import (
             goal_of,
             stamp_key,
@@ -160,14 +160,14 @@ class Observer:
         self._deserialize, self._DiagnosticArray = deserialize_message, DiagnosticArray
         self.config = config
         self.lockstep = config.mode == 'lockstep'
-        self.names = qos.joint_names(config.n_modules)
-        self.chain = Chain(config.lengths)
+        self.names = qos.joint_names(config.n_modules, config.dof_per_module)
+        self.chain = params.chain_of(config)
         self.lock = threading.Lock()
         self.verdict = RunVerdict(config.command_timeout)
         self.record = Record() if record else None
         self.state = self.analysis = None
         self.summary = {}
-        self.goal = np.array(config.goal, dtype=float)
+        self.goal = np.array(params.goal_vector(config), dtype=float)
         self.first_t = None  # t of the first state (realtime's time origin)
         self.states_seen = 0
         self.reached = None  # (StateSample, states seen until it) of the state that reached it
@@ -405,7 +405,8 @@ class Observer:
         or its module answered after ``since`` (``watch_rejoin``)."""
         with self.lock:
             heard = max(self.braked_at, self.answered_at.get(k, -math.inf))
-            return heard > since and self.names[k - 1] not in self.braked
+            first = self.names[self.config.dof_per_module * (k - 1)]  # its joints brake at once
+            return heard > since and first not in self.braked
 
     def t0(self):
         """Origin of the recorded time: 0 in lockstep (sim time), the first stamp in realtime."""

@@ -5,6 +5,7 @@ import sys
 import numpy as np
 
 from ..nodes import params
+from ..nodes.common import point_text
 
 
 def format_eigs(values, classes):
@@ -44,7 +45,8 @@ def summary_lines(launcher, observer, code, result):
     c, chain = launcher.config, launcher.chain
     snapshot = observer.latest()
     law = params.law_of(c)
-    lines = [f'mdc-launch: {result} ({c.mode}, {c.n_modules} modules, law {law.describe()}, '
+    arm = 'modules' if c.dof_per_module == 1 else 'spatial modules'
+    lines = [f'mdc-launch: {result} ({c.mode}, {c.n_modules} {arm}, law {law.describe()}, '
              f'exit code {code})']
     headline = result
     if snapshot.state is not None:
@@ -61,7 +63,7 @@ def summary_lines(launcher, observer, code, result):
         clock = 'sim time' if lockstep else 'wall time since the first state'
         headline = f'{result} at t = {t:.2f} s ({steps} steps)'
         lines += [
-            f'  goal ({goal[0]:g}, {goal[1]:g}) mm, distance {distance:.6g} mm '
+            f'  goal {point_text(goal)} mm, distance {distance:.6g} mm '
             f'(tolerance {c.goal_tolerance:g})',
             f'  steps {steps}, t = {t:.3f} s ({clock}); {observer.states_seen} states seen',
             '  final angles (deg): ' + ', '.join(f'{v:.4f}' for v in np.degrees(state.theta)),
@@ -91,14 +93,15 @@ def summary_lines(launcher, observer, code, result):
         lines.append(f'  recorded {rows} samples to {args.record}')
     if args.plot is not None:
         title = (f'MDC, {c.n_modules} modules ({c.mode}), gain {c.gain:g}, dt {c.dt:g} s, '
-                 f'goal ({snapshot.goal[0]:g}, {snapshot.goal[1]:g}) mm: {headline}')
+                 f'goal {point_text(snapshot.goal)} mm: {headline}')
         write_plot(args.plot, observer, chain, title)
         lines.append(f'  plot: {args.plot}')
     return lines
 
 
 def write_csv(path, observer, chain):
-    """t, theta_1..n, x, y and the eigenvalues of every recorded state; returns the row count."""
+    """t, theta_1..n, x, y and the eigenvalues of every recorded state; returns the row count.
+    The spatial arm's columns are theta_1_yaw, theta_1_pitch, .., and x, y, z."""
     import csv
 
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -106,16 +109,16 @@ def write_csv(path, observer, chain):
     m = max((len(a.eigenvalues) for _, a in rows if a is not None), default=0)
     with open(path, 'w', newline='') as stream:
         writer = csv.writer(stream)
-        writer.writerow(['t', *(f'theta_{i}' for i in range(1, chain.n + 1)), 'x', 'y',
+        joints = [name.replace('joint_', 'theta_', 1) for name in observer.names]
+        writer.writerow(['t', *joints, *'xyz'[:chain.dim],
                          *(f'eig_{part}_{k}' for k in range(1, m + 1) for part in ('re', 'im'))])
         for state, analysis in rows:
-            x, y = chain.effector(state.theta)
             eigs = analysis.eigenvalues if analysis is not None else ()
             cells = [repr(float(v)) for e in eigs for v in (e.real, e.imag)]
             cells += [''] * (2 * m - len(cells))
             writer.writerow([repr(state.t - observer.t0()),
-                             *(repr(float(v)) for v in state.theta), repr(float(x)),
-                             repr(float(y)), *cells])
+                             *(repr(float(v)) for v in state.theta),
+                             *(repr(float(v)) for v in chain.effector(state.theta)), *cells])
     return len(rows)
 
 
@@ -133,17 +136,25 @@ def write_plot(path, observer, chain, title):
     effector = chain.effector(theta)
     goal = observer.latest().goal
     fig, (ax_path, ax_angle, ax_eig) = plt.subplots(1, 3, figsize=(16, 5.2))
+    if chain.dim == 3:  # the spatial arm: the path in 3-D
+        ax_path.remove()
+        ax_path = fig.add_subplot(1, 3, 1, projection='3d')
     for row, style, label in ((0, ':', 'arm at start'), (-1, '-', 'arm at end')):
         pts = chain.points(theta[row])
-        ax_path.plot(pts[:, 0], pts[:, 1], style, color='grey', marker='o', ms=4, label=label)
-    ax_path.plot(effector[:, 0], effector[:, 1], color='tab:blue', lw=2, label='effector path')
-    ax_path.plot(*goal, marker='*', ms=16, color='tab:green', ls='none', label='goal')
+        ax_path.plot(*pts.T, style, color='grey', marker='o', ms=4, label=label)
+    ax_path.plot(*effector.T, color='tab:blue', lw=2, label='effector path')
+    ax_path.plot(*np.reshape(goal, (-1, 1)), marker='*', ms=16, color='tab:green', ls='none',
+                 label='goal')
     ax_path.set(xlabel='x (mm)', ylabel='y (mm)', title='End-effector path')
+    if chain.dim == 3:
+        ax_path.set(zlabel='z (mm)')
     ax_path.set_aspect('equal', adjustable='datalim')
     ax_path.grid(alpha=0.3)
     ax_path.legend(loc='best', fontsize=8)
-    for i in range(chain.n):
-        ax_angle.plot(t, np.degrees(theta[:, i]), label=rf'$\theta_{{{i + 1}}}$')
+    for i in range(chain.joints):
+        label = (rf'$\theta_{{{i + 1}}}$' if chain.dim == 2 else
+                 rf'$\theta_{{{i // 2 + 1}}}$ {("yaw", "pitch")[i % 2]}')
+        ax_angle.plot(t, np.degrees(theta[:, i]), label=label)
     ax_angle.set(xlabel='t (s)', ylabel='joint angle (deg)', title='Joint angles')
     ax_angle.grid(alpha=0.3)
     ax_angle.legend(loc='best', fontsize=8)

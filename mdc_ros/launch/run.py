@@ -13,7 +13,6 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..core import Chain
 from ..nodes import params
 from ..protocol import ALL_BRAKED, REACHED, UNREACHABLE
 from . import report
@@ -44,7 +43,7 @@ SHM_NOTE_PERIOD = 2.0
 class Launcher:
     def __init__(self, args, config, overrides):
         self.args, self.config, self.overrides = args, config, overrides
-        self.chain = Chain(config.lengths)
+        self.chain = params.chain_of(config)
         self.children = []
         self.exits = []  # every child that ended during the run, see note_exit
         self.faults = sorted(zip(args.at, args.kill_module, strict=True))  # pending (T, K)

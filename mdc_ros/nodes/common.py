@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
 
 from ..core.reach import at_base
 
@@ -36,28 +37,34 @@ def theta_by_name(msg, names):
     return theta, None
 
 
-def command_of(msg, joint):
-    """The command (rad/s) of a one-joint sensor_msgs/JointState for ``joint``, or a reason it
-    is unusable: ``(value, None)`` or ``(None, reason)``."""
-    if list(msg.name) != [joint] or len(msg.velocity) != 1:
-        return None, (f'expected one joint {joint!r} with one velocity, got names '
-                      f'{list(msg.name)} and {len(msg.velocity)} velocities')
-    value = msg.velocity[0]
-    if not math.isfinite(value):
-        return None, f'non-finite command {value}'
-    return float(value), None
+def command_of(msg, joints):
+    """The commands (rad/s) of a module's sensor_msgs/JointState for its ``joints`` (a list of
+    names, in order: one joint, or the spatial arm's yaw and pitch), or a reason they are
+    unusable: ``(values, None)`` or ``(None, reason)``."""
+    if list(msg.name) != list(joints) or len(msg.velocity) != len(joints):
+        what = f'one joint {joints[0]!r} with one velocity' if len(joints) == 1 else (
+            f'the joints {list(joints)} with {len(joints)} velocities')
+        return None, (f'expected {what}, got names {list(msg.name)} and {len(msg.velocity)} '
+                      'velocities')
+    values = [float(v) for v in msg.velocity]
+    if not all(map(math.isfinite, values)):
+        return None, f'non-finite command {values[0] if len(values) == 1 else values}'
+    return values, None
 
 
 def goal_of(msg, chain=None, scale=1.0):
     """(x, y) of a geometry_msgs/PointStamped or PoseStamped goal, times ``scale`` (chain units
     per unit of the message: 1000 for a pose in metres and a chain in mm), or None with a reason
     when unusable. A pose's z and orientation are not used: the chain is planar and the law
-    places the effector, not its heading.
+    places the effector, not its heading. With a spatial ``chain`` (``chain.dim`` 3) the goal is
+    (x, y, z).
 
     With ``chain``, a goal at the base is refused too: module 1 could never see it.
     """
     point = msg.pose.position if hasattr(msg, 'pose') else msg.point
     goal = (point.x * scale, point.y * scale)
+    if chain is not None and chain.dim == 3:  # the spatial arm places the effector in 3-D
+        goal += (point.z * scale,)
     if not all(math.isfinite(v) for v in goal):
         return None, f'non-finite goal {goal}'
     if msg.header.frame_id not in ('', 'base_link'):
@@ -65,6 +72,17 @@ def goal_of(msg, chain=None, scale=1.0):
     if chain is not None and at_base(chain, goal):
         return None, f'goal {goal} is at the base: module 1 has no view of it'
     return np.array(goal, dtype=float), None
+
+
+def point_msg(values, scale=1.0):
+    """A geometry_msgs/Point of (x, y) or (x, y, z) times ``scale`` (z = 0 for a planar one)."""
+    x, y, *z = (float(v) * scale for v in values)
+    return Point(x=x, y=y, z=z[0] if z else 0.0)
+
+
+def point_text(point):
+    """``(x, y)`` or ``(x, y, z)`` for a log line."""
+    return '(' + ', '.join(f'{float(v):g}' for v in point) + ')'
 
 
 def stamp_seconds(stamp):

@@ -25,6 +25,11 @@ is the stamp of the joint state it answers (neighbour, realtime: the oldest stat
 composed from). That one message is the answer and its proof: the
 physics' lockstep waits for it, and it tells anyone how fresh a module's answer is.
 
+The spatial arm (``dof_per_module`` 2, docs/spatial.md; global topology, law p): the module reads
+the 2n joints ``joint_<k>_yaw``, ``joint_<k>_pitch`` from ``/joint_states``, computes its two
+joint errors with ``core.spatial.module_errors`` and answers with one message that names its two
+joints, ``velocity = [gain * yaw error, gain * pitch error]``.
+
 The loop is event-driven in both modes: every joint state is answered inside its callback (no
 timer, no polling), so in realtime the command rate is the physics node's state rate and the
 state->command latency is one callback. The callback is lean, because at 100 Hz and tens of
@@ -62,11 +67,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from ..core import Chain
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at
 from ..core.scalar_view import ScalarView
+from ..core.spatial import module_errors
 from ..protocol import StateGate
 from ..protocol.neighbour import (
     EFFECTOR,
@@ -81,7 +86,7 @@ from ..protocol.neighbour import (
     frame_before,
 )
 from . import params, qos
-from .common import goal_of, ns_of, stamp_seconds, theta_by_name, time_of
+from .common import goal_of, ns_of, point_text, stamp_seconds, theta_by_name, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
 
@@ -163,8 +168,10 @@ class ModuleNode(Node):
         self.bus = bus
         self.config = params.declare(self, params.MODULE, params.MODULE_DYNAMIC)
         self.index = self.config.index
-        self.chain = Chain(self.config.lengths)
-        self.names = qos.joint_names(self.chain.n)
+        self.chain = params.chain_of(self.config)
+        self.dof = self.config.dof_per_module
+        self.names = qos.joint_names(self.chain.n, self.dof)
+        self.own = qos.module_joints(self.names, self.index, self.dof)
         if self.get_name() != f'module_{self.index}':
             self.get_logger().warn(
                 f'node name {self.get_name()} does not match index {self.index}; '
@@ -175,11 +182,12 @@ class ModuleNode(Node):
         self.controller = ModuleLaw(self.law, self.config.dt if self.config.mode == 'lockstep'
                                     else None, max_step=self.config.command_timeout)
         self.unanswered = None  # global topology: (theta, stamp) of a state heard before a goal
-        self.view = ScalarView(self.chain, self.index)
+        # the planar law as scalar arithmetic; the spatial arm's through core.spatial
+        self.view = ScalarView(self.chain, self.index) if self.dof == 1 else None
         self.layout = None  # the joint names of the last usable state, as sent
         self.order = None  # where joint_1 .. joint_n sit in that layout
         self.command_msg = JointState(header=Header(frame_id=qos.BASE_FRAME),
-                                      name=[self.names[self.index - 1]], velocity=[0.0])
+                                      name=list(self.own), velocity=[0.0] * self.dof)
         self.warned = set()
         self.gate = StateGate(self.config.command_timeout, self.config.mode == 'realtime')
         self.lock = threading.Lock()  # the gate and the relay, against SilenceWatch's thread
@@ -466,11 +474,11 @@ class ModuleNode(Node):
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.chain)
         if goal is None:
-            kept = 'none' if self.goal is None else f'({self.goal[0]:g}, {self.goal[1]:g})'
+            kept = 'none' if self.goal is None else point_text(self.goal)
             self.get_logger().error(f'goal refused: {reason}; keeping goal {kept}')
             return
-        self.goal = (float(goal[0]), float(goal[1]))  # floats: the law runs on plain floats
-        self.get_logger().info(f'goal ({goal[0]:g}, {goal[1]:g})')
+        self.goal = tuple(map(float, goal))  # floats: the law runs on plain floats
+        self.get_logger().info(f'goal {point_text(goal)}')
         # a state heard before the goal (a module starting while the physics waits for it in
         # lockstep) is answered now: no next state comes until it is
         if self.hood is not None:
@@ -565,11 +573,15 @@ class ModuleNode(Node):
             super().destroy_node()
 
     def command(self, theta, stamp):
-        """This module's law at ``theta`` (n floats, rad) for the state at ``stamp`` (s),
-        rad/s (0 = hold), or None without a goal (no answer)."""
+        """This module's law at ``theta`` (n floats, rad; the spatial arm's 2n) for the state at
+        ``stamp`` (s), rad/s (0 = hold; the spatial arm's yaw and pitch commands, a list), or
+        None without a goal (no answer)."""
         if self.goal is None:
             self.warn_once('goal', 'no goal yet: not answering (the joint stays held)')
             return None
+        if self.dof == 2:  # law p (params.spatial_refusals); 0 where the module has no view
+            errors = module_errors(self.chain, theta, self.goal, self.index)
+            return [self.config.gain * float(error) for error in errors]
         error = self.view.error(theta, self.goal[0], self.goal[1])
         hold = error == 0.0 and self.index in joints_at(self.chain, theta, self.goal)
         if hold:
@@ -585,11 +597,13 @@ class ModuleNode(Node):
         if command is None:  # no goal yet: answered when it comes (on_goal)
             self.unanswered = (theta, stamp)
             return
-        if not math.isfinite(command):  # cannot happen with validated inputs; never send it
+        commands = command if self.dof == 2 else (command,)
+        if not all(map(math.isfinite, commands)):  # cannot happen with validated inputs
             self.warn_once('nan', f'non-finite command {command} not sent')
             return
         self.command_msg.header.stamp = stamp
-        self.command_msg.velocity[0] = command
+        for k, value in enumerate(commands):  # the message is allocated once
+            self.command_msg.velocity[k] = value
         self.command_pub.publish(self.command_msg)
 
 

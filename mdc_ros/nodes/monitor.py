@@ -17,6 +17,10 @@ states, 2n and 3n rows, eigenvectors over the angles then the states; the summar
 
 It warns once each time the sampled-loop multiplier reaches 1, and marks the summary WARN then.
 
+The spatial arm (``dof_per_module`` 2, docs/spatial.md): the modes of ``core.spatial``'s 2n x 2n
+A, 2n rows on ``/mdc/eigs`` and eigenvectors over ``joint_1_yaw, joint_1_pitch, ..``; a braked
+module removes both of its joints; ``reachable`` is the reach sphere.
+
 Relay delay (neighbour topology, realtime). Each module reports on ``/diagnostics`` how old its
 information is when it commands (p50, ms): the age of the oldest part of its view, which crossed
 ``m_i = max(i - 1, n - i)`` hops. The monitor turns that into a hop latency per module, ``h_i =
@@ -65,12 +69,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from ..core import Chain, entry_delayed_radius, goal_reached, mdc_error, modes_batch, settled
+from ..core import entry_delayed_radius, goal_reached, mdc_error, modes_batch, settled, spatial
 from ..core.laws import law_field
 from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
+from ..core.spatial import spatial_error
 from . import params, qos
-from .common import goal_of, theta_by_name
+from .common import goal_of, point_text, theta_by_name
 from .executors import ends_quietly_at_shutdown, run_nodes
 
 DELAY_CLEAR = 4
@@ -129,9 +134,10 @@ class MonitorNode(Node):
     def __init__(self):
         super().__init__('monitor')
         self.config = params.declare(self, params.MONITOR, params.MONITOR_DYNAMIC)
-        self.chain = Chain(self.config.lengths)
+        self.chain = params.chain_of(self.config)
+        self.spatial = self.config.dof_per_module == 2  # core.spatial's A, 2n joints
         self.law = params.law_of(self.config)  # the modules' law: its augmented matrix
-        self.names = qos.joint_names(self.chain.n)
+        self.names = qos.joint_names(self.chain.n, self.config.dof_per_module)
         self.goal = None
         self.locked = ()
         self.sampled_warned = False
@@ -201,7 +207,10 @@ class MonitorNode(Node):
             self.goal = goal
 
     def on_braked(self, msg):
-        self.locked = tuple(self.names.index(name) for name in msg.name if name in self.names)
+        """The braked modules (0-based; a spatial module is braked with both joints)."""
+        dof = self.config.dof_per_module
+        self.locked = tuple(sorted({self.names.index(name) // dof for name in msg.name
+                                    if name in self.names}))
 
     @ends_quietly_at_shutdown
     def on_state(self, msg):
@@ -268,15 +277,24 @@ class MonitorNode(Node):
             thetas = np.array([item[1] for item in group])
             c = self.config
             distances = np.linalg.norm(self.chain.effector(thetas) - goal, axis=-1)
-            live = [j for j in range(self.chain.n) if j not in locked]
-            if self.law.name == 'p':
-                speeds = c.gain * mdc_error(self.chain, thetas, goal)[:, live]
-            else:  # the modules' states are theirs: the law's speed with them at zero
-                speeds = law_field(self.chain, thetas, goal, c.gain, self.law)[0][:, live]
+            live = [j for j in range(self.chain.joints)
+                    if j // c.dof_per_module not in locked]
             found = [None] * len(group)
-            if live:
-                found = modes_batch(self.chain, thetas, goal, c.gain, dt=c.dt, locked=locked,
-                                    tol=c.classify_tol, motion_tol=c.motion_tol, law=self.law)
+            if self.spatial:
+                speeds = c.gain * spatial_error(self.chain, thetas, goal)[:, live]
+                if live:
+                    found = spatial.modes_batch(self.chain, thetas, goal, c.gain, dt=c.dt,
+                                                locked=locked, tol=c.classify_tol,
+                                                motion_tol=c.motion_tol)
+            else:
+                if self.law.name == 'p':
+                    speeds = c.gain * mdc_error(self.chain, thetas, goal)[:, live]
+                else:  # the modules' states are theirs: the law's speed with them at zero
+                    speeds = law_field(self.chain, thetas, goal, c.gain, self.law)[0][:, live]
+                if live:
+                    found = modes_batch(self.chain, thetas, goal, c.gain, dt=c.dt,
+                                        locked=locked, tol=c.classify_tol,
+                                        motion_tol=c.motion_tol, law=self.law)
             for (header, theta, _, _), distance, speed, m in zip(
                     group, distances.tolist(), speeds, found, strict=True):
                 self.report(header, theta, goal, locked, distance,
@@ -290,7 +308,7 @@ class MonitorNode(Node):
         summary = dict(
             distance=f'{distance:.6g}',
             goal_reached=bool(goal_reached(distance, c.goal_tolerance)),
-            locked=','.join(self.names[k] for k in locked) or 'none',
+            locked=self.locked_names(locked) or 'none',
             live=self.chain.n - len(locked),
             gain_dt=f'{c.gain * c.dt:.6g}',
             law=self.law.describe(),
@@ -299,6 +317,11 @@ class MonitorNode(Node):
         summary.update(reachable=reach is None, settled=is_settled)
         if len(locked) == self.chain.n:
             self.publish_status(header, DiagnosticStatus.WARN, 'every joint braked', summary)
+            return
+        if m is None and self.spatial:
+            reason = (f'A does not exist at q={theta.tolist()}: a module has no view (the goal '
+                      'or the effector on its joint) or sees the goal exactly behind the effector')
+            self.publish_status(header, DiagnosticStatus.ERROR, reason, summary)
             return
         if m is None:
             on_joint = joints_at(self.chain, theta, goal)
@@ -393,29 +416,42 @@ class MonitorNode(Node):
         self.delay_warned = unstable or (self.delay_warned and self.delay_stable < DELAY_CLEAR)
         return DiagnosticStatus.WARN if unstable else DiagnosticStatus.OK
 
+    def locked_names(self, locked):
+        """The joints of the ``locked`` modules, comma-separated."""
+        dof = self.config.dof_per_module
+        return ','.join(self.names[dof * k + d] for k in locked for d in range(dof))
+
     def reach_status(self, theta, goal, locked, distance, is_settled):
-        """None when ``goal`` is reachable with the ``locked`` joints held, else why not."""
+        """None when ``goal`` is reachable with the ``locked`` joints held, else why not.
+
+        The spatial arm's test is the reach sphere, |goal| <= reach: its workspace with braked
+        modules is not computed (docs/spatial.md)."""
         c = self.config
-        key = (locked, tuple(theta[list(locked)].tolist()))  # all the workspace depends on
-        space = self.workspaces.get(key)
-        if space is None:
-            if len(self.workspaces) > 64:
-                self.workspaces.clear()
-            space = self.workspaces[key] = workspace(self.chain, theta, locked)
-        if space.contains(goal, c.goal_tolerance):
-            return None
-        names = ','.join(self.names[k] for k in locked) or 'no joint'
-        x, y = goal
-        text = (f'unreachable with {names} locked: goal ({x:g}, {y:g}) outside the '
-                f'{space.describe()}')
-        key = ('unreachable', x, y, locked)
+        names = self.locked_names(locked) or 'no joint'
+        if self.spatial:
+            if np.linalg.norm(goal) <= self.chain.reach + c.goal_tolerance:
+                return None
+            text = (f'unreachable: goal {point_text(goal)} outside the reach sphere '
+                    f'(radius {self.chain.reach:g})')
+        else:
+            key = (locked, tuple(theta[list(locked)].tolist()))  # all the workspace depends on
+            space = self.workspaces.get(key)
+            if space is None:
+                if len(self.workspaces) > 64:
+                    self.workspaces.clear()
+                space = self.workspaces[key] = workspace(self.chain, theta, locked)
+            if space.contains(goal, c.goal_tolerance):
+                return None
+            text = (f'unreachable with {names} locked: goal {point_text(goal)} outside the '
+                    f'{space.describe()}')
+        key = ('unreachable', *goal, locked)
         if key not in self.skipped:
             self.skipped.add(key)
             self.get_logger().warn(text)
         if is_settled and key + ('settled',) not in self.skipped:
             self.skipped.add(key + ('settled',))
-            self.get_logger().warn(f'settled {distance:.4g} from the unreachable goal ({x:g}, '
-                                   f'{y:g}) with {names} locked')
+            self.get_logger().warn(f'settled {distance:.4g} from the unreachable goal '
+                                   f'{point_text(goal)} with {names} locked')
         return text
 
     def publish_status(self, header, level, message, summary, per_mode=()):

@@ -35,6 +35,7 @@ from rclpy.exceptions import (
     ParameterException,
 )
 
+from ..core import Chain, SpatialChain
 from ..core.laws import LAWS, Law
 
 EXIT_BAD_CONFIG = 2
@@ -114,6 +115,9 @@ TABLE = {
               1e-3, 60.0),
         Param('goal_tolerance', 1e-3, 'goal reached when the effector is this close, chain unit',
               0.0, 1e9),
+        Param('dof_per_module', 1, 'joints per module: 1 (the planar arm, joint_<i>) or 2 (a '
+              'yaw and a pitch, joint_<i>_yaw and joint_<i>_pitch: the spatial arm, '
+              'docs/spatial.md; topology global, law p, gravity off)', 1, 2),
         Param('topology', 'neighbour', 'neighbour: a module reads its own joint and its '
               "neighbours' relays; global: every module reads /joint_states",
               choices=TOPOLOGIES),
@@ -132,9 +136,11 @@ TABLE = {
         # module
         Param('index', 1, 'which module this node is, 1-based from the base', 1, MAX_MODULES),
         # physics
-        Param('initial', list(_PAPER_START), 'initial joint angles, rad, n entries',
+        Param('initial', list(_PAPER_START), 'initial joint angles, rad, n * dof_per_module '
+              'entries (spatial: yaw_1, pitch_1, yaw_2, ...)',
               -1e3, 1e3),
-        Param('goal', [0.0, 100.0], 'initial goal (x, y) in base_link, chain unit', -1e9, 1e9),
+        Param('goal', [0.0, 100.0], 'initial goal (x, y) in base_link, chain unit; the spatial '
+              'arm also takes (x, y, z)', -1e9, 1e9),
         Param('state_rate', 100.0, 'realtime: physics step and /joint_states rate, Hz',
               1.0, 2000.0),
         Param('substeps', 1, 'engine steps per physics step (docs/benchmarks.md, "engine")',
@@ -144,7 +150,8 @@ TABLE = {
         Param('link_mass', 0.1, 'mass of every link, kg', 1e-6, 1e3),
         Param('length_scale', 0.001, 'metres per chain unit in the PyBullet world, m',
               1e-9, 1e3),
-        Param('gravity', 9.81, 'gravity along -z (the joint axes), m/s^2', 0.0, 100.0),
+        Param('gravity', 9.81, 'gravity along -z (the joint axes), m/s^2; the spatial arm '
+              '(dof_per_module 2) runs with gravity off, without reading it', 0.0, 100.0),
         Param('gui', False, 'open the PyBullet GUI instead of the headless engine'),
         Param('startup_timeout', 30.0, 'lockstep: wait this long for every module, s',
               0.0, 3600.0),
@@ -170,7 +177,8 @@ TABLE = {
     )
 }
 
-SHARED = ('n_modules', 'lengths', 'gain', 'dt', 'mode', 'command_timeout', 'goal_tolerance')
+SHARED = ('n_modules', 'dof_per_module', 'lengths', 'gain', 'dt', 'mode', 'command_timeout',
+          'goal_tolerance')
 LAW = ('law', 'ki', 'windup', 'kd', 'tau', 'boost_floor', 'boost_near')
 MODULE = SHARED + LAW + ('index', 'topology', 'join_timeout')
 PHYSICS = SHARED + ('topology',
@@ -234,22 +242,52 @@ def check(values):
     """
     checked = {name: _check_one(TABLE[name], value) for name, value in values.items()}
     n = checked.get('n_modules')
+    dof = checked.get('dof_per_module', 1)
     if n is not None:
-        for name in ('lengths', 'initial'):
-            if name in checked and len(checked[name]) != n:
-                raise ConfigError(
-                    f'{name} must have n_modules = {n} entries, got {len(checked[name])}: '
-                    f'{checked[name]}'
-                )
+        if 'lengths' in checked and len(checked['lengths']) != n:
+            raise ConfigError(f'lengths must have n_modules = {n} entries, got '
+                              f'{len(checked["lengths"])}: {checked["lengths"]}')
+        if 'initial' in checked and len(checked['initial']) != n * dof:
+            joints = f'n_modules = {n}' if dof == 1 else f'2 n_modules = {2 * n} (yaw, pitch)'
+            raise ConfigError(f'initial must have {joints} entries, got '
+                              f'{len(checked["initial"])}: {checked["initial"]}')
         if 'index' in checked and checked['index'] > n:
             raise ConfigError(f'index must be in 1..n_modules = {n}, got {checked["index"]}')
-    if 'goal' in checked and len(checked['goal']) != 2:
-        raise ConfigError(f'goal must be (x, y), 2 entries, got {checked["goal"]}')
+    if 'goal' in checked and len(checked['goal']) not in ((2,) if dof == 1 else (2, 3)):
+        raise ConfigError(f'goal must be (x, y), 2 entries, got {checked["goal"]}' if dof == 1
+                          else f'goal must be (x, y) or (x, y, z), got {checked["goal"]}')
+    if dof == 2:
+        spatial_refusals(checked)
     if checked.get('law') == 'boost' and checked.get('topology') == 'neighbour':
         raise ConfigError("law boost needs the chain's alignment matrix, which the neighbour "
                           'relay does not carry yet (core.relay.alignment_relay is its design): '
                           'run it with topology global (docs/laws.md)')
     return SimpleNamespace(**checked)
+
+
+def spatial_refusals(checked):
+    """What the spatial arm (dof_per_module 2) does not run yet, refused by name."""
+    if checked.get('topology') == 'neighbour':
+        raise ConfigError('dof_per_module 2 (the spatial arm) runs in topology global: the '
+                          'neighbour relay carries planar points and angles (docs/spatial.md)')
+    if checked.get('law', 'p') != 'p':
+        raise ConfigError(f'dof_per_module 2 (the spatial arm) runs law p, got law '
+                          f'{checked["law"]} (the laws of docs/laws.md are planar)')
+
+
+def chain_of(config):
+    """The core chain a checked config describes: ``core.Chain`` (planar) or
+    ``core.SpatialChain`` (dof_per_module 2)."""
+    return (Chain if getattr(config, 'dof_per_module', 1) == 1 else SpatialChain)(config.lengths)
+
+
+def goal_vector(config, goal=None):
+    """``goal`` (default the config's) as the chain's point: (x, y) planar, (x, y, z) spatial
+    (a 2-entry goal at z = 0)."""
+    goal = list(config.goal if goal is None else goal)
+    if getattr(config, 'dof_per_module', 1) == 2 and len(goal) == 2:
+        goal.append(0.0)
+    return goal
 
 
 def law_of(config):

@@ -1,8 +1,9 @@
 """Physics node ``/mdc/physics``: the PyBullet chain, the clock of the run, and the watchdog.
 
 It applies each module's latest command (clamped to ``max_joint_speed``, non-finite refused),
-steps the world, and publishes ``/joint_states`` (names ``joint_1``..``joint_n``, measured angle
-and velocity; for observers, and for the modules in the ``global`` topology), in the
+steps the world, and publishes ``/joint_states`` (names ``joint_1``..``joint_n``, or for the
+spatial arm, ``dof_per_module`` 2, ``joint_<i>_yaw`` and ``joint_<i>_pitch`` per module; measured
+angle and velocity; for observers, and for the modules in the ``global`` topology), in the
 ``neighbour`` topology each joint's own state on ``/mdc/module_<i>/joint_state`` (the encoder
 of that joint alone, braked joints included: a neighbour routing around a dead module reads
 its held angle there), ``/mdc/effector`` (from the engine's link frames), ``/mdc/markers``,
@@ -16,7 +17,9 @@ name, and publishes the ``goal`` parameter and every goal it accepted on ``/mdc/
 (transient local), so a late joiner always gets the current one.
 
 Each module answers a state with one command: a one-joint sensor_msgs/JointState on
-``/mdc/module_<i>/command`` (``velocity`` rad/s) stamped with the state it answers. The decisions
+``/mdc/module_<i>/command`` (``velocity`` rad/s; the spatial arm's names its two joints) stamped
+with the state it answers. A braked module holds all of its joints. The spatial world runs
+with gravity off (docs/spatial.md), whatever ``gravity`` says. The decisions
 are the protocol's (``mdc_ros.protocol.watchdog``): this node feeds it the answers and its
 timer's ticks, and carries out what it returns (brake, release, step, publish).
 
@@ -63,7 +66,7 @@ import threading
 import time
 
 import numpy as np
-from geometry_msgs.msg import Point, PointStamped, PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -74,7 +77,7 @@ from ..protocol import Advance, Brake, Lockstep, Publish, Realtime, Refused, Rel
 from ..sim import ChainWorld
 from ..urdf import chain_urdf
 from . import params, qos
-from .common import command_of, goal_of, stamp_key, stamp_seconds, time_of
+from .common import command_of, goal_of, point_msg, point_text, stamp_key, stamp_seconds, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 
 ROGUE_CHECK_PERIOD = 1.0
@@ -124,17 +127,20 @@ class PhysicsNode(Node):
     def __init__(self):
         super().__init__('physics')
         self.config = c = params.declare(self, params.PHYSICS, params.PHYSICS_DYNAMIC)
-        self.n = c.n_modules
-        self.names = qos.joint_names(self.n)
+        self.n, self.dof = c.n_modules, c.dof_per_module
+        self.chain = params.chain_of(c)
+        self.names = qos.joint_names(self.n, self.dof)
+        self.own = [qos.module_joints(self.names, i + 1, self.dof) for i in range(self.n)]
         try:
             self.world = ChainWorld(
                 c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
-                substeps=c.substeps, max_force=c.max_joint_force, gravity=c.gravity,
-                initial=c.initial, max_speed=c.max_joint_speed,
+                substeps=c.substeps, max_force=c.max_joint_force,
+                gravity=c.gravity if self.dof == 1 else 0.0,  # spatial: off (docs/spatial.md)
+                initial=c.initial, max_speed=c.max_joint_speed, dof_per_module=self.dof,
             )
         except ValueError as error:  # e.g. more links than the engine builds
             raise params.ConfigError(f'n_modules: {error}') from None
-        self.goal = np.array(c.goal, dtype=float)
+        self.goal = np.array(params.goal_vector(c), dtype=float)
         self.clock = ThreadClock()  # the ticking thread's: see log_stall()
         self.sched = None
         self.warned = set()
@@ -162,14 +168,15 @@ class PhysicsNode(Node):
         now = time.monotonic()
         if self.lockstep:
             self.protocol = Lockstep(self.n, c.command_timeout, c.join_timeout,
-                                     c.startup_timeout, WATCHDOG_PERIOD, now, self.state_label)
+                                     c.startup_timeout, WATCHDOG_PERIOD, now, self.state_label,
+                                     self.dof)
         else:
             self.period = 1.0 / c.state_rate
-            self.protocol = Realtime(self.n, c.command_timeout, self.period)
+            self.protocol = Realtime(self.n, c.command_timeout, self.period, self.dof)
             self.last_tick = None
         self.marker_every = self.markers_every()
         self.held = self.protocol_held()
-        self.world.brake(np.flatnonzero(self.held))  # realtime: held until first answered
+        self.world.brake(self.held_joints())  # realtime: held until first answered
         self.command_subs = [
             self.create_subscription(
                 JointState, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
@@ -188,9 +195,10 @@ class PhysicsNode(Node):
         else:
             self.tick_timer = self.create_timer(self.period, self.realtime_tick)
         params.follow(self, self.config, self.on_parameters, self.refuse_parameter)
+        arm = '' if self.dof == 1 else ', spatial (yaw and pitch per module, gravity off)'
         self.get_logger().info(
-            f'{self.n} links {c.lengths} (x {c.length_scale} m), {c.mode}, dt {c.dt} s, '
-            f'goal ({self.goal[0]:g}, {self.goal[1]:g})'
+            f'{self.n} links {c.lengths} (x {c.length_scale} m){arm}, {c.mode}, dt {c.dt} s, '
+            f'goal {point_text(self.goal)}'
         )
 
     # inputs ---------------------------------------------------------------------------------
@@ -206,16 +214,18 @@ class PhysicsNode(Node):
 
     @ends_quietly_at_shutdown
     def on_command(self, i, msg):
-        value, reason = command_of(msg, self.names[i])
+        values, reason = command_of(msg, self.own[i])
         if reason:
             self.log_once(('bad', i, reason[:10]), f'module_{i + 1} command refused: {reason}',
                           'error')
             return
         limit = self.config.max_joint_speed
-        if abs(value) > limit:
-            self.log_once(('clamp', i), f'module_{i + 1} command {value:.4g} rad/s clamped to '
+        if max(map(abs, values)) > limit:
+            shown = f'{values[0]:.4g}' if self.dof == 1 else f'{[f"{v:.4g}" for v in values]}'
+            self.log_once(('clamp', i), f'module_{i + 1} command {shown} rad/s clamped to '
                           f'+-{limit:g}')
-            value = float(np.clip(value, -limit, limit))
+            values = [float(np.clip(v, -limit, limit)) for v in values]
+        value = values[0] if self.dof == 1 else values
         now = time.monotonic()
         if self.lockstep:
             self.carry_out(self.protocol.on_answer(i, stamp_key(msg.header.stamp), value, now))
@@ -263,19 +273,19 @@ class PhysicsNode(Node):
 
     @ends_quietly_at_shutdown
     def on_goal(self, msg, scale=1.0):
-        goal, reason = goal_of(msg, self.world.chain, scale)
+        goal, reason = goal_of(msg, self.chain, scale)
         if goal is None:
             self.get_logger().error(f'goal refused: {reason}; keeping goal '
-                                    f'({self.goal[0]:g}, {self.goal[1]:g})')
+                                    f'{point_text(self.goal)}')
         elif not np.array_equal(goal, self.goal):
             self.goal = goal
-            distance, reach = float(np.hypot(*goal)), self.world.chain.reach
+            distance, reach = float(np.linalg.norm(goal)), self.chain.reach
             if distance > reach:
                 self.get_logger().warn(
-                    f'new goal ({goal[0]:g}, {goal[1]:g}) is out of reach ({distance:.4g} from '
+                    f'new goal {point_text(goal)} is out of reach ({distance:.4g} from '
                     f'the base, reach {reach:g}): the arm will stretch toward it and settle')
             else:
-                self.get_logger().info(f'new goal ({goal[0]:g}, {goal[1]:g})')
+                self.get_logger().info(f'new goal {point_text(goal)}')
             self.publish_goal()
 
     def check_command_topics(self):
@@ -302,11 +312,11 @@ class PhysicsNode(Node):
         """Do what the protocol decided, in order."""
         for decision in decisions:
             if isinstance(decision, Brake):
-                self.get_logger().warn(f'joint_{decision.index + 1} braked at state {self.step}: '
-                                       f'{decision.reason}')
+                self.get_logger().warn(f'{", ".join(self.own[decision.index])} braked at state '
+                                       f'{self.step}: {decision.reason}')
             elif isinstance(decision, Release):
-                self.get_logger().info(f'joint_{decision.index + 1} released at state '
-                                       f'{self.step}: module_{decision.index + 1} answers')
+                self.get_logger().info(f'{", ".join(self.own[decision.index])} released at '
+                                       f'state {self.step}: module_{decision.index + 1} answers')
             elif isinstance(decision, Refused):
                 self.log_once(('refused', decision.index),
                               f'module_{decision.index + 1} answer refused (said once): '
@@ -331,8 +341,12 @@ class PhysicsNode(Node):
         held = self.protocol_held()
         if not np.array_equal(held, self.held):
             self.held = held
-            self.world.brake(np.flatnonzero(held))
+            self.world.brake(self.held_joints())
             self.publish_braked()
+
+    def held_joints(self):
+        """0-based joints of the held modules (both of a spatial module)."""
+        return np.flatnonzero(np.repeat(self.held, self.dof))
 
     def log_stall(self, gap):
         """A stall longer than ``command_timeout`` (one that can delay a detection or brake a
@@ -422,8 +436,8 @@ class PhysicsNode(Node):
             msg.header = header
             msg.position[0], msg.velocity[0] = position, speed
             pub.publish(msg)
-        x, y = self.world.effector()
-        self.effector_pub.publish(PointStamped(header=header, point=Point(x=x, y=y)))
+        self.effector_pub.publish(PointStamped(header=header,
+                                               point=point_msg(self.world.effector())))
         if self.step % self.marker_every == 0:
             self.marker_pub.publish(self.markers(header, theta))
         if self.lockstep:
@@ -432,24 +446,23 @@ class PhysicsNode(Node):
     def publish_goal(self):
         self.goal_pub.publish(PointStamped(
             header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
-            point=Point(x=float(self.goal[0]), y=float(self.goal[1])),
+            point=point_msg(self.goal),
         ))
 
     def publish_braked(self):
-        held = np.flatnonzero(self.held)
+        held = self.held_joints()
         self.braked_pub.publish(JointState(
             header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
-            name=[self.names[i] for i in held],
-            position=[float(self.world.theta[i]) for i in held],
+            name=[self.names[j] for j in held],
+            position=[float(self.world.theta[j]) for j in held],
         ))
 
     def markers(self, header, theta):
         """Links, joints (red: braked) and goal, in metres (REP 103), as RViz draws them over
         the URDF's robot model; the /mdc topics are in the chain unit."""
         m = self.config.length_scale
-        points = [Point(x=float(x) * m, y=float(y) * m)
-                  for x, y in self.world.chain.points(theta)]
-        width = 0.03 * self.world.chain.reach * m
+        points = [point_msg(point, m) for point in self.chain.points(theta)]
+        width = 0.03 * self.chain.reach * m
         blue = ColorRGBA(r=0.2, g=0.5, b=0.9, a=1.0)
         red = ColorRGBA(r=0.9, g=0.2, b=0.2, a=1.0)
         links = Marker(header=header, ns='mdc', id=0, type=Marker.LINE_STRIP, points=points,
@@ -460,7 +473,7 @@ class PhysicsNode(Node):
         joints.scale.x = joints.scale.y = joints.scale.z = 2.0 * width
         goal = Marker(header=header, ns='mdc', id=2, type=Marker.SPHERE,
                       color=ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8))
-        goal.pose.position = Point(x=float(self.goal[0]) * m, y=float(self.goal[1]) * m)
+        goal.pose.position = point_msg(self.goal, m)
         goal.pose.orientation.w = 1.0
         goal.scale.x = goal.scale.y = goal.scale.z = 2.0 * width
         for marker in (links, joints):

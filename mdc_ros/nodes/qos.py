@@ -42,6 +42,8 @@ Topic names are relative to the node's namespace (``/mdc`` as launched) unless a
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ..urdf import joint_names as urdf_joint_names
+
 HISTORY = 1000
 STATE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=HISTORY, reliability=ReliabilityPolicy.RELIABLE
@@ -110,9 +112,15 @@ def command_topic(index):
     return f'module_{int(index)}/command'
 
 
-def joint_names(n):
-    """``joint_1`` .. ``joint_n``: the names every node reads joint states by."""
-    return [f'joint_{i}' for i in range(1, int(n) + 1)]
+def joint_names(n, dof_per_module=1):
+    """The names every node reads joint states by: ``joint_1`` .. ``joint_n``, or with two
+    joints per module ``joint_1_yaw``, ``joint_1_pitch``, .. (``mdc_ros.urdf.joint_names``)."""
+    return urdf_joint_names(n, dof_per_module)
+
+
+def module_joints(names, index, dof_per_module=1):
+    """Module ``index``'s (1-based) own joint names out of ``names``."""
+    return names[dof_per_module * (index - 1):dof_per_module * index]
 
 
 def joint_state_topic(index):

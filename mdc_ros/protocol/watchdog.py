@@ -55,7 +55,8 @@ class Release:
 
 @dataclass(frozen=True)
 class Advance:
-    """Step the world by one period with ``commands`` (n,) rad/s (0 on held joints), then
+    """Step the world by one period with ``commands`` (n * joints_per_module,) rad/s, module by
+    module (0 on held modules' joints), then
     publish the next state and tell the barrier with ``published``."""
 
     commands: np.ndarray
@@ -126,7 +127,7 @@ class Lockstep:
     """
 
     def __init__(self, n, command_timeout, join_timeout, startup_timeout, period, now,
-                 label=str):
+                 label=str, joints_per_module=1):
         self.label = label
         self.n, self.timeout, self.join_timeout = n, command_timeout, join_timeout
         self.startup_timeout, self.period = startup_timeout, period
@@ -134,7 +135,7 @@ class Lockstep:
         self.status = [JOINING] * n
         self.returning = [False] * n  # braked, but heard from again: waited for once more
         self.answered = [None] * n  # key of the state each module last answered
-        self.commands = np.zeros(n)
+        self.commands = np.zeros((n, joints_per_module))
         self.current = None  # key of the state out
         self.published_at = self.sent_at = None
         self.clock = StallClock()
@@ -177,7 +178,8 @@ class Lockstep:
         return decisions
 
     def on_answer(self, i, key, command, now):
-        """Module ``i`` (0-based) answered the state stamped ``key`` with ``command`` rad/s."""
+        """Module ``i`` (0-based) answered the state stamped ``key`` with ``command`` rad/s (one
+        per joint of the module: a number, or a sequence of ``joints_per_module``)."""
         if self.started_at is None:
             return []
         if self.status[i] == BRAKED:
@@ -238,7 +240,7 @@ class Lockstep:
         return Brake(i, reason)
 
     def _advance(self):
-        return Advance(np.where(self.braked(), 0.0, self.commands))
+        return Advance(np.where(self.braked()[:, None], 0.0, self.commands).ravel())
 
 
 class Realtime:
@@ -246,10 +248,10 @@ class Realtime:
     older than ``command_timeout`` is braked. Every joint starts held (``JOINING``) until its
     module's first fresh command."""
 
-    def __init__(self, n, command_timeout, period):
+    def __init__(self, n, command_timeout, period, joints_per_module=1):
         self.n, self.timeout, self.period = n, command_timeout, period
         self.status = [JOINING] * n
-        self.commands = np.zeros(n)
+        self.commands = np.zeros((n, joints_per_module))
         self.command_time = [None] * n  # monotonic arrival of the last applied command
         self.command_stamp = [None] * n  # stamp (s) of the state it answered
         self.clock = StallClock()
@@ -272,7 +274,7 @@ class Realtime:
 
     def tick(self, now):
         """``(decisions, commands)`` for the step that follows: brakes and releases, and the
-        (n,) rad/s to drive the world with (0 on held joints)."""
+        (n * joints_per_module,) rad/s to drive the world with (0 on held joints)."""
         gap = self.clock.tick(now, self.period)
         decisions = [] if gap is None else [Stalled(gap)]
         judge = now - self.clock.resumed_at > self.timeout
@@ -288,7 +290,7 @@ class Realtime:
             elif self.status[i] != LIVE:  # a fresh command: a held joint is driven again
                 self.status[i] = LIVE
                 decisions.append(Release(i))
-        return decisions, np.where(self.held(), 0.0, self.commands)
+        return decisions, np.where(self.held()[:, None], 0.0, self.commands).ravel()
 
     def held(self):
         """(n,) bool: joints not driven by their module (braked or still joining)."""

@@ -1,9 +1,19 @@
-"""An n-link planar chain in PyBullet, in the paper's convention, with velocity-controlled joints.
+"""An n-link chain in PyBullet, in the paper's convention, with velocity-controlled joints.
 
 The chain lies in the horizontal x-y plane; every joint axis is -z, so a positive joint angle turns
 the arm clockwise seen from above (+z), the paper's convention: the straight arm points along +y,
 ``x = sum l sin(phi)``, ``y = sum l cos(phi)``. Gravity acts along -z, i.e. along the joint axes,
 so it exerts no torque about them and the paper's kinematics hold exactly.
+
+Spatial. With ``dof_per_module=2`` every module has two joints, a yaw then a pitch
+(``mdc_ros.urdf``: the joint vector is ``[yaw_1, pitch_1, ..., yaw_n, pitch_n]``, module ``i``'s
+frame ``R_i = R_{i-1} Rz(-yaw_i) Rx(pitch_i)``, its link along the frame's +y; ``core.spatial``).
+Every joint-indexed thing (``reset``, ``brake``, the commands, ``measured``, ``theta``,
+``braked``) then has ``joints`` = 2n entries while ``n`` stays the number of modules, and
+``effector`` returns (x, y, z). Gravity is off by default there: about a pitch joint it exerts a
+torque, which the velocity motors would have to fight (the realtime angles would sag away from
+the commands), while in lockstep the pose is pinned to eq. 1 anyway. A world without gravity
+keeps the kinematics the law assumes; an explicit ``gravity`` still applies.
 
 Units. The world is in SI units (m, kg, s); the chain's lengths are given in the chain unit of the
 core and the ROS topics (mm for the paper's arm) and scaled by ``length_scale`` (m per chain unit,
@@ -24,16 +34,18 @@ the joints past 121 are neither reset nor read (with 122 links, ``resetJointStat
 122nd at 0 and ``getJointState`` says 0: 128 state values, 7 of them the base's pose), and from
 128 links on ``getJointState`` fails. ``loadURDF`` and ``createMultiBody`` (which built this body
 before) share the limit. A longer chain is refused here with a ValueError instead of running with
-dead joints.
+dead joints. The limit counts links: a spatial module is two (its gimbal and its link), so a
+spatial chain holds at most 60 modules.
 
 The body. It is loaded from ``mdc_ros.urdf.chain_urdf`` (``self.urdf``, the text the physics node
 also publishes on ``/robot_description``) with ``URDF_USE_INERTIA_FROM_FILE`` and
 ``URDF_MERGE_FIXED_LINKS``: the massless ``link_<i>_tip`` frames are merged into their links, so
-the body has the n joints ``joint_1`` .. ``joint_n`` in that order and nothing else (unmerged,
-each tip would be a link of its own and take half of the 121). The URDF states the body that
-``createMultiBody`` built before (continuous joints about -z, each link's mass at its joint with
-its box's inertia), and the engine moves it exactly as before: the same angles and the same gap
-to eq. 1, bit for bit.
+the body has the n joints ``joint_1`` .. ``joint_n`` in that order and nothing else (unmerged, each
+tip would be a link of its own and take half of the 121); spatial, the 2n joints ``joint_1_yaw``,
+``joint_1_pitch``, .. (``urdf.joint_names(n, 2)``), the gimbals being real links. The URDF states
+the body that ``createMultiBody`` built before (continuous joints about -z, each link's mass at its
+joint with its box's inertia), and the engine moves it exactly as before: the same angles and the
+same gap to eq. 1, bit for bit.
 
 Output. PyBullet prints from C: its build time on stderr when imported, ``argv[0]=`` on stdout
 when it connects, and a line per link when it loads a URDF. Those are held back (``_quiet``),
@@ -50,7 +62,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core import Chain
-from ..urdf import chain_urdf, joint_names
+from ..core._checks import finite_array
+from ..urdf import chain_urdf, check_dof_per_module, joint_names
 
 
 def _flush_c_stdio():
@@ -124,22 +137,33 @@ class ChainWorld:
     max_speed : float
         The joints' velocity limit in the URDF, rad/s (the engine does not clamp by it: the
         caller clamps its commands).
-    gravity : float
-        Gravity along -z (the joint axes), m/s^2.
-    initial : array_like, shape (n,), optional
-        Initial angles, rad.
+    gravity : float, optional
+        Gravity along -z (the planar joint axes), m/s^2; None: 9.81 for the planar chain, 0.0
+        for the spatial one (see Spatial in the module's docstring).
+    initial : array_like, shape (joints,), optional
+        Initial angles, rad (default all 0).
+    dof_per_module : {1, 2}
+        Joints per module: 1 the planar chain, 2 the spatial one (a yaw, then a pitch).
 
     Attributes
     ----------
     urdf : str
         The URDF the body was loaded from (``mdc_ros.urdf.chain_urdf``), lengths in metres.
+    theta : numpy.ndarray, shape (joints,)
+        The joint angles, rad, as last set or stepped.
+    braked : numpy.ndarray of bool, shape (joints,)
+        The joints ``brake`` holds.
 
     Examples
     --------
     >>> world = ChainWorld([100.0, 100.0])
-    >>> world.effector().round(9).tolist()
+    >>> world.effector().round(4).tolist()  # link frames in single precision: see effector
     [0.0, 200.0]
     >>> world.close()
+    >>> with ChainWorld([100.0, 100.0], dof_per_module=2) as world:
+    ...     world.reset([0.0, np.pi / 2, 0.0, 0.0])  # module 1 pitched straight up
+    ...     world.n, world.joints, world.effector().round(4).tolist()
+    (2, 4, [0.0, 0.0, 200.0])
     """
 
     def __init__(
@@ -152,17 +176,24 @@ class ChainWorld:
         substeps=1,
         max_force=10.0,
         max_speed=10.0,
-        gravity=9.81,
+        gravity=None,
         initial=None,
+        dof_per_module=1,
     ):
         self.chain = Chain(lengths)
-        n = self.chain.n
-        if n > MAX_LINKS:
+        self.dof_per_module = check_dof_per_module(dof_per_module)
+        links = self.joints  # one link per joint: the tips merge, the gimbals do not
+        if links > MAX_LINKS:
+            modules = '' if self.dof_per_module == 1 else (
+                f' ({self.n} modules of 2 links each, a gimbal and a link)')
             raise ValueError(f'the PyBullet chain holds at most {MAX_LINKS} links (pybullet '
-                             f'3.2.7 reads and resets no joint past that), got {n}')
+                             f'3.2.7 reads and resets no joint past that), got {links}{modules}')
         if int(substeps) < 1:
             raise ValueError(f'substeps must be >= 1, got {substeps!r}')
-        self.urdf = chain_urdf(self.chain.lengths, masses, length_scale, max_speed, max_force)
+        if gravity is None:
+            gravity = 9.81 if self.dof_per_module == 1 else 0.0  # see Spatial above
+        self.urdf = chain_urdf(self.chain.lengths, masses, length_scale, max_speed, max_force,
+                               dof_per_module=self.dof_per_module)
         self.length_scale = float(length_scale)
         self.substeps = int(substeps)
         self.max_force = float(max_force)
@@ -178,13 +209,19 @@ class ChainWorld:
         except BaseException:
             self.close()
             raise
-        self.braked = np.zeros(n, dtype=bool)
-        self.theta = np.zeros(n)
-        self.reset(np.zeros(n) if initial is None else initial)
+        self.braked = np.zeros(self.joints, dtype=bool)
+        self.theta = np.zeros(self.joints)
+        self.reset(np.zeros(self.joints) if initial is None else initial)
 
     @property
     def n(self):
+        """The number of modules."""
         return self.chain.n
+
+    @property
+    def joints(self):
+        """The number of joints, ``n * dof_per_module``: the length of every joint vector."""
+        return self.chain.n * self.dof_per_module
 
     def _load(self):
         c = self.client
@@ -194,18 +231,23 @@ class ChainWorld:
             with _quiet(1):  # a line per link
                 body = c.loadURDF(str(path), useFixedBase=True, flags=URDF_FLAGS)
         loaded = [c.getJointInfo(body, j)[1].decode() for j in range(c.getNumJoints(body))]
-        if loaded != joint_names(self.n):  # joint j is joint_{j+1} from here on
-            raise RuntimeError(f'PyBullet loaded the joints {loaded}, expected '
-                               f'{joint_names(self.n)}')
-        for j in range(self.n):
+        expected = joint_names(self.n, self.dof_per_module)
+        if loaded != expected:  # engine joint j is entry j of every joint vector from here on
+            raise RuntimeError(f'PyBullet loaded the joints {loaded}, expected {expected}')
+        for j in range(self.joints):
             c.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
         return body
 
     def reset(self, theta, velocity=None):
-        """Put the joints at ``theta`` (rad) with ``velocity`` (rad/s, default 0)."""
-        theta = self.chain.check_theta(theta).astype(float)
-        velocity = np.zeros(self.n) if velocity is None else np.asarray(velocity, dtype=float)
-        for j in range(self.n):
+        """Put the joints at ``theta`` (rad, shape (joints,)) with ``velocity`` (rad/s, default
+        0)."""
+        if self.dof_per_module == 1:
+            theta = self.chain.check_theta(theta).astype(float)
+        else:
+            theta = finite_array('theta', theta, self.joints, allow_batch=False)
+        velocity = np.zeros(self.joints) if velocity is None else np.asarray(velocity,
+                                                                              dtype=float)
+        for j in range(self.joints):
             self.client.resetJointState(self.body, j, float(theta[j]), float(velocity[j]))
         self.theta = theta.copy()
 
@@ -215,15 +257,17 @@ class ChainWorld:
         self.braked[list(joints)] = True
 
     def _drive(self, commands):
-        commands = np.where(self.braked, 0.0, np.asarray(commands, dtype=float))
-        if commands.shape != (self.n,) or not np.all(np.isfinite(commands)):
-            raise ValueError(f'commands must be {self.n} finite rad/s, got {commands.tolist()}')
+        commands = np.asarray(commands, dtype=float)
+        if commands.shape != (self.joints,) or not np.all(np.isfinite(commands)):
+            raise ValueError(f'commands must be {self.joints} finite rad/s, got '
+                             f'{commands.tolist()}')
+        commands = np.where(self.braked, 0.0, commands)
         self.client.setJointMotorControlArray(
             self.body,
-            list(range(self.n)),
+            list(range(self.joints)),
             pybullet.VELOCITY_CONTROL,
             targetVelocities=commands.tolist(),
-            forces=[self.max_force] * self.n,
+            forces=[self.max_force] * self.joints,
         )
         return commands
 
@@ -252,22 +296,27 @@ class ChainWorld:
         return gap
 
     def measured(self):
-        """Measured joint angles (rad) and velocities (rad/s), each (n,)."""
-        states = self.client.getJointStates(self.body, list(range(self.n)))
+        """Measured joint angles (rad) and velocities (rad/s), each (joints,)."""
+        states = self.client.getJointStates(self.body, list(range(self.joints)))
         return (
             np.array([s[0] for s in states], dtype=float),
             np.array([s[1] for s in states], dtype=float),
         )
 
     def effector(self):
-        """End-effector position in the base frame, chain unit, from the engine's link frames."""
-        last = self.n - 1
-        state = self.client.getLinkState(self.body, last, computeForwardKinematics=True)
+        """End-effector position in the base frame, chain unit, from the engine's link frames:
+        (x, y) planar, (x, y, z) spatial.
+
+        PyBullet reports link frames in single precision, so this is good to a few 1e-7 of the
+        reach (the joint angles, ``measured``, are exact).
+        """
+        state = self.client.getLinkState(self.body, self.joints - 1,
+                                         computeForwardKinematics=True)
         origin, orientation = np.array(state[4]), state[5]
         rotation = np.array(self.client.getMatrixFromQuaternion(orientation)).reshape(3, 3)
-        link = np.array([0.0, self.chain.lengths[last] * self.length_scale, 0.0])
+        link = np.array([0.0, self.chain.lengths[-1] * self.length_scale, 0.0])
         tip = origin + rotation @ link
-        return tip[:2] / self.length_scale
+        return tip[:2 if self.dof_per_module == 1 else 3] / self.length_scale
 
     def close(self):
         """Disconnect the engine (idempotent)."""

@@ -1,0 +1,918 @@
+"""``mdc-analysis spatial``: the spatial arm (``core.spatial``) at the goal, on its singular sets
+and from random starts, against damped least squares.
+
+1. **At the goal**, n = 1..12: the modes of A on seeded random exact goal configurations
+   (``core.spatial.goal_configurations``, the goal the effector of each): how many are stable,
+   marginal, unstable and oscillatory, which move the effector, the most negative eigenvalue
+   against the planar bound ``-gain n`` and the largest stable ``gain * dt = 2 / |lambda_min|``;
+   the straight arm (every joint 0) beside them.
+2. **Singular sets**, one constructed configuration each: the straight arm (rank J = 2), a
+   module whose closing axis is its own roll axis, and a goal exactly behind the effector.
+3. **Runs**, n in ``RUN_NS``: seeded random starts (yaw and pitch uniform in
+   +-``START_LIMIT_DEG``) to seeded reachable goals (the effector of a random configuration, at
+   least ``GOAL_CLEARANCE`` of the reach from the base), eq. 1 at ``default_dt`` until the
+   effector is within ``STOP['tol_mm']``, the arm settles or ``STOP['horizon_s']`` passes. The
+   runs of one n are stepped together (``simulate_batch``: ``core.simulate``'s stop rules on
+   ``spatial_field``); the n = ``TRAJECTORY_N`` figure run is ``core.spatial.simulate`` itself.
+4. **DLS** on the same problems: ``dq = J^T (J J^T + lambda^2 I)^-1 e`` with the 3 x 2n
+   Jacobian and the planar baseline's ``DAMPING``, ``CLAMP`` and ``STALL``.
+
+``run`` writes ``OUT/spatial-results.md`` and its figures and data into ``OUT/figures``; the
+verdicts are computed from the numbers by the ``verdict_*`` functions.
+"""
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.ticker import MaxNLocator
+
+from ..core.goal import goal_reached, settled
+from ..core.simulate import default_dt
+from ..core.spatial import (
+    SpatialChain,
+    closing_rotation,
+    eigenvalues,
+    goal_configurations,
+    modes_batch,
+    simulate,
+    spatial_error,
+    spatial_field,
+    spatial_matrix,
+)
+from .baselines import CLAMP, DAMPING, STALL
+from .common import Progress, degrees, save_figure, wrapped_distance, write_csv, write_json
+from .compare import NEAR_MM
+from .eigen_structure import GOAL_TOL, LINK_MM
+
+SEED = 2024
+STRUCTURE_NS, STRUCTURE_SAMPLES = tuple(range(1, 13)), 40
+RUN_NS, TRIALS = (2, 3, 4, 6, 8, 12), 30
+QUICK = {'structure_ns': (1, 2, 3, 5), 'structure_samples': 8, 'run_ns': (2, 4), 'trials': 4,
+         'horizon_s': 10.0}
+"""The settings of ``--quick`` (the tests): not the published numbers."""
+
+STOP = {'gain': 1.0, 'tol_mm': 1e-3, 'horizon_s': 100.0, 'settle_speed_rad_s': 1e-9,
+        'dls_max_iterations': 1000}
+START_LIMIT_DEG = 60.0
+"""Random starts: every yaw and pitch uniform in +- this."""
+
+GOAL_CLEARANCE = 0.05
+"""Random goals nearer the base than this share of the reach are drawn again."""
+
+TRAJECTORY_N = 6
+"""The figure trajectory is the first run problem at this n."""
+
+ALIGNED_RAD = 1e-3
+"""A module whose closing angle alpha is below this sees the goal on its effector ray."""
+
+IDLE_RAD = 1e-6
+"""A module whose two joint errors are below this (rad) commands nothing."""
+
+FAR_TOL = 1e-3
+"""Classification tolerance (1/s, gain 1) of A away from exact goal configurations (the
+monitor's): the self-motion modes drift by about distance / reach."""
+
+
+def expected_modes(n):
+    """``(stable effector modes, marginal self-motions)`` at a generic goal configuration:
+    ``rank J = min(2n, 3)`` and ``2n - rank J``."""
+    rank = min(2 * n, 3)
+    return rank, 2 * n - rank
+
+
+def straight_arm(n, gain=STOP['gain']):
+    """The modes of the straight arm (every joint 0) on its own effector."""
+    chain = SpatialChain([LINK_MM] * n)
+    q = np.zeros((1, chain.joints))
+    [found] = modes_batch(chain, q, chain.effector(q), gain, tol=GOAL_TOL)
+    stable = found.eigenvalues.real[found.stability == 'stable']
+    return {'rank_j': int(np.linalg.matrix_rank(chain.jacobian(q[0]))),
+            'stable': found.count('stable'), 'marginal': found.count('marginal'),
+            'stable_over_gain_n': np.sort(stable / (gain * n)).tolist()}
+
+
+def at_goal(n, samples, seed, gain=STOP['gain']):
+    """Mode counts and eigenvalue spread on ``samples`` random exact goal configurations."""
+    chain = SpatialChain([LINK_MM] * n)
+    qs = goal_configurations(chain, samples, seed=seed)
+    dt = default_dt(n, gain)
+    found = modes_batch(chain, qs, chain.effector(qs), gain, dt=dt, tol=GOAL_TOL)
+    if any(m is None for m in found):
+        raise RuntimeError(f'A undefined at a sampled goal configuration, n = {n}')
+    stable = [m.stability == 'stable' for m in found]
+    marginal = [m.stability == 'marginal' for m in found]
+    counts = {
+        'stable': [int(s.sum()) for s in stable],
+        'marginal': [int(s.sum()) for s in marginal],
+        'unstable': [m.count('unstable') for m in found],
+        'stable_moving': [int(np.sum(m.moves_effector & s)) for m, s in zip(found, stable,
+                                                                              strict=True)],
+        'marginal_moving': [int(np.sum(m.moves_effector & s)) for m, s in zip(found, marginal,
+                                                                                strict=True)],
+        'oscillatory': [int(m.oscillatory.sum()) for m in found],
+    }
+    lowest = np.array([m.eigenvalues.real.min() for m in found])
+    slowest = np.array([-m.eigenvalues.real[s].max() for m, s in zip(found, stable,
+                                                                       strict=True)])
+    limit = 2.0 * gain / np.abs(lowest)  # largest stable gain * dt at each configuration
+    stable_modes, self_motions = expected_modes(n)
+    straight = straight_arm(n, gain)
+    return {
+        'n': n,
+        'joints': chain.joints,
+        'configurations': samples,
+        **{f'{name}_{end}': f(v) for name, v in counts.items()
+           for end, f in (('min', min), ('max', max))},
+        'expected_stable_moving': stable_modes,
+        'expected_marginal': self_motions,
+        'share_expected': float(np.mean([
+            s == t == stable_modes and m == self_motions
+            for s, t, m in zip(counts['stable_moving'], counts['stable'], counts['marginal'],
+                               strict=True)])),
+        'max_effector_motion_of_marginal': max(
+            (float(m.effector_motion[s].max()) for m, s in zip(found, marginal, strict=True)
+             if s.any()), default=0.0),
+        'max_abs_imag': float(max(np.abs(m.eigenvalues.imag).max() for m in found)),
+        'lambda_min': float(lowest.min()),
+        'lambda_min_over_gain_n_min': float(lowest.min() / (gain * n)),
+        'lambda_min_over_gain_n_median': float(np.median(lowest) / (gain * n)),
+        'slowest_stable_median': float(np.median(slowest)),
+        'slowest_stable_min': float(slowest.min()),
+        'stable_gain_dt_median': float(np.median(limit)),
+        'stable_gain_dt_min': float(limit.min()),
+        'planar_gain_dt_limit': 2.0 / n,
+        'default_gain_dt': gain * dt,
+        'max_multiplier_at_default_dt': float(max(m.max_multiplier for m in found)),
+        'straight_rank_j': straight['rank_j'],
+        'straight_stable': straight['stable'],
+        'straight_marginal': straight['marginal'],
+        'straight_stable_over_gain_n': straight['stable_over_gain_n'],
+        'lambda_min_over_gain_n_all': (lowest / (gain * n)).tolist(),
+        'slowest_stable_over_gain_n_all': (-slowest / (gain * n)).tolist(),
+    }
+
+
+def _turned(vector, axis, angle):
+    """``vector`` turned by ``angle`` about the unit ``axis`` (Rodrigues)."""
+    return (vector * np.cos(angle) + np.cross(axis, vector) * np.sin(angle)
+            + axis * np.dot(axis, vector) * (1.0 - np.cos(angle)))
+
+
+def roll_axis_goal(chain, q, module, angle):
+    """A goal that module ``module`` (0-based) cannot turn towards: its effector view turned by
+    ``angle`` about the module's roll axis (normal to its yaw and pitch axes) through its
+    joint. The link lies along its yaw axis (pitch +-90 deg) so that the turn moves the
+    effector."""
+    points, axes = chain.frames(q)
+    roll = np.cross(axes[2 * module], axes[2 * module + 1])
+    joint = points[module]
+    return joint + _turned(points[-1] - joint, roll / np.linalg.norm(roll), angle)
+
+
+def singular_case(name, chain, q, goal, gain=STOP['gain'], horizon_s=STOP['horizon_s']):
+    """One singular configuration: rank J, each module's closing angle and errors, A there
+    and the run of eq. 1 from it (and from it nudged by 1e-3 rad per joint)."""
+    q, goal = np.asarray(q, float), np.asarray(goal, float)
+    errors = spatial_error(chain, q, goal).reshape(chain.n, 2)
+    a = spatial_matrix(chain, q, goal, gain)
+    finite_rows = np.all(np.isfinite(a), axis=-1)
+    values = eigenvalues(chain, q, goal, gain)
+    dt = default_dt(chain.n, gain)
+    steps = int(round(horizon_s / dt))
+    runs = {}
+    for label, start in (('from it', q), ('nudged 1e-3 rad', q + 1e-3)):
+        run = simulate(chain, start, goal, gain, dt, tol=STOP['tol_mm'], max_steps=steps,
+                       record_eigs=False, settle_speed=STOP['settle_speed_rad_s'])
+        runs[label] = {'reason': run.reason, 'time_s': float(run.t[-1]),
+                       'distance_mm': float(run.distance[-1])}
+    return {
+        'case': name, 'n': chain.n, 'q_deg': np.round(degrees(q), 3).tolist(),
+        'goal_mm': np.round(goal, 3).tolist(),
+        'distance_mm': float(np.linalg.norm(chain.effector(q) - goal)),
+        'rank_j': int(np.linalg.matrix_rank(chain.jacobian(q))),
+        'alpha_deg': degrees(np.linalg.norm(closing_rotation(chain, q, goal), axis=-1)).tolist(),
+        'errors_deg': (np.round(degrees(errors), 6) + 0.0).tolist(),
+        'field_finite': bool(np.all(np.isfinite(spatial_field(chain, q, goal, gain)))),
+        'nan_rows_of_a': int(np.sum(~finite_rows)),
+        'eigenvalues': None if not np.all(finite_rows) else values.real.tolist(),
+        'max_abs_imag': None if not np.all(finite_rows) else float(np.abs(values.imag).max()),
+        'runs': runs,
+    }
+
+
+def singular_sets(horizon_s):
+    """The three singular sets, each constructed, as rows of ``singular_case``."""
+    three, one = SpatialChain([LINK_MM] * 3), SpatialChain([LINK_MM])
+    straight = np.zeros(6)
+    upright = np.radians([0.0, 90.0])  # pitch 90 deg: the link along the yaw axis
+    bent = np.radians([20.0, 10.0, -25.0, 5.0, 0.0, 90.0])
+    angle = np.radians(30.0)
+    two = SpatialChain([LINK_MM] * 2)
+    return [
+        singular_case('straight arm on its effector', three, straight,
+                      three.effector(straight), horizon_s=horizon_s),
+        singular_case('closing axis = roll axis (one module, pitch 90 deg, goal turned 30 deg '
+                      'about the roll axis)', one, upright,
+                      roll_axis_goal(one, upright, 0, angle), horizon_s=horizon_s),
+        singular_case('closing axis = roll axis of module 3 only', three, bent,
+                      roll_axis_goal(three, bent, 2, angle), horizon_s=horizon_s),
+        singular_case('goal exactly behind (straight arm, goal at -50 mm on its line)', two,
+                      np.zeros(4), [0.0, -50.0, 0.0], horizon_s=horizon_s),
+    ]
+
+
+def problems(n, trials, rng):
+    """``trials`` seeded problems: ``(chain, starts (trials, 2n) rad, goals (trials, 3) mm)``."""
+    chain = SpatialChain([LINK_MM] * n)
+    limit = np.radians(START_LIMIT_DEG)
+    starts = rng.uniform(-limit, limit, (trials, chain.joints))
+    goals = np.empty((0, 3))
+    while len(goals) < trials:
+        drawn = chain.effector(goal_configurations(chain, 2 * trials,
+                                                   seed=int(rng.integers(2**31))))
+        far = np.linalg.norm(drawn, axis=-1) >= GOAL_CLEARANCE * chain.reach
+        goals = np.concatenate([goals, drawn[far]])
+    return chain, starts, goals[:trials]
+
+
+@dataclass(frozen=True, eq=False)
+class SpatialBatch:
+    """Runs of the spatial eq. 1 from B starts, one row per run.
+
+    Attributes
+    ----------
+    theta : (B, 2n) rad, final joints;  steps : (B,) int, Euler steps taken
+    reason : (B,) str, 'converged' | 'settled' | 'horizon';  distance : (B,) mm at the stop
+    path_deg : (B,) the joint path length, sum of |dq| over the steps, deg
+    dt : float, s
+    """
+
+    theta: np.ndarray
+    steps: np.ndarray
+    reason: np.ndarray
+    distance: np.ndarray
+    path_deg: np.ndarray
+    dt: float
+
+    @property
+    def converged(self):
+        return self.reason == 'converged'
+
+
+def simulate_batch(chain, starts, goals, gain, dt, *, tol, max_steps, settle_speed,
+                   progress=None):
+    """``core.spatial.simulate`` for B runs at once: every step one ``spatial_field`` call on
+    the runs still going, with its stop rules (converged, settled, horizon) per run."""
+    q = chain.check_q(starts).copy()
+    batch = len(q)
+    reason = np.full(batch, 'horizon', dtype=object)
+    steps = np.full(batch, int(max_steps))
+    path = np.zeros(batch)
+    going = np.arange(batch)
+    for step in range(int(max_steps) + 1):
+        reached = goal_reached(np.linalg.norm(chain.effector(q[going]) - goals[going],
+                                              axis=-1), tol)
+        reason[going[reached]], steps[going[reached]] = 'converged', step
+        going = going[~reached]
+        if not going.size or step == max_steps:
+            break
+        speeds = spatial_field(chain, q[going], goals[going], gain)
+        still = settled(speeds, settle_speed)
+        reason[going[still]], steps[going[still]] = 'settled', step
+        going, speeds = going[~still], speeds[~still]
+        q[going] += dt * speeds
+        path[going] += dt * np.linalg.norm(speeds, axis=-1)
+        if progress is not None and step % 1000 == 0:
+            progress(step, going.size)
+    distance = np.linalg.norm(chain.effector(q) - goals, axis=-1)
+    return SpatialBatch(q, steps, reason.astype(str), distance, degrees(path), dt)
+
+
+def damped_least_squares(chain, starts, goals, *, tol, max_iterations):
+    """The planar baseline's DLS (``baselines.damped_least_squares``) in space, for B problems:
+    ``dq = J^T (J J^T + DAMPING^2 I_3)^-1 e``, e clamped to ``CLAMP`` of the reach, a stop when
+    an iteration moves the effector less than ``STALL`` of the reach.
+
+    Returns ``(theta (B, 2n), iterations (B,), converged (B,), distance (B,), path_deg (B,))``.
+    """
+    q = chain.check_q(starts).copy()
+    batch = len(q)
+    iterations = np.full(batch, int(max_iterations))
+    path = np.zeros(batch)
+    going = np.arange(batch)
+    limit = CLAMP * chain.reach
+    damping = DAMPING**2 * np.eye(3)
+    for iteration in range(int(max_iterations) + 1):
+        before = chain.effector(q[going])
+        error = goals[going] - before
+        norm = np.linalg.norm(error, axis=-1)
+        done = goal_reached(norm, tol)
+        iterations[going[done]] = iteration
+        going, before, error, norm = going[~done], before[~done], error[~done], norm[~done]
+        if not going.size or iteration == max_iterations:
+            break
+        error *= np.minimum(1.0, limit / norm)[:, None]
+        jac = chain.jacobian(q[going])
+        step = (jac.swapaxes(-1, -2) @ np.linalg.solve(jac @ jac.swapaxes(-1, -2) + damping,
+                                                       error[..., None]))[..., 0]
+        q[going] += step
+        path[going] += np.linalg.norm(step, axis=-1)
+        stalled = np.linalg.norm(chain.effector(q[going]) - before, axis=-1) \
+            < STALL * chain.reach
+        iterations[going[stalled]] = iteration
+        going = going[~stalled]
+    distance = np.linalg.norm(chain.effector(q) - goals, axis=-1)
+    return q, iterations, goal_reached(distance, tol), distance, degrees(path)
+
+
+def diagnose(chain, q, goal, reason, gain=STOP['gain']):
+    """Why a run that did not converge stopped where it did (``q`` its final joints)."""
+    alpha = np.linalg.norm(closing_rotation(chain, q, goal), axis=-1)
+    idle = np.all(np.abs(spatial_error(chain, q, goal).reshape(chain.n, 2)) < IDLE_RAD,
+                  axis=-1)
+    values = eigenvalues(chain, q, goal, gain)
+    stable = values.real[values.real < -FAR_TOL * gain]
+    distance = float(np.linalg.norm(chain.effector(q) - goal))
+    rate = float(-stable.max()) if stable.size else None
+    return {
+        'reason': reason,
+        'distance_mm': distance,
+        'modules_aligned': int(np.sum(alpha < ALIGNED_RAD)),
+        'modules_roll_stalled': int(np.sum(idle & (alpha >= ALIGNED_RAD)
+                                           & (alpha < np.pi - ALIGNED_RAD))),
+        'modules_behind': int(np.sum(alpha >= np.pi - ALIGNED_RAD)),
+        'unstable_modes': int(np.sum(values.real > FAR_TOL * gain)),
+        'slowest_stable_rate': rate,
+        # the time the slowest mode alone would still need from here to the tolerance
+        'more_time_needed_s': float(np.log(distance / STOP['tol_mm']) / rate)
+        if rate and distance > STOP['tol_mm'] else None,
+    }
+
+
+def _median(values):
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else None
+
+
+def runs_n(chain, starts, goals, horizon_s, progress=None):
+    """MDC and DLS on one problem set: ``(row, per-run records)``."""
+    gain = STOP['gain']
+    dt = default_dt(chain.n, gain)
+    began = time.perf_counter()
+    mdc = simulate_batch(chain, starts, goals, gain, dt, tol=STOP['tol_mm'],
+                         max_steps=int(round(horizon_s / dt)),
+                         settle_speed=STOP['settle_speed_rad_s'], progress=progress)
+    mdc_seconds = time.perf_counter() - began
+    began = time.perf_counter()
+    dls_q, dls_iterations, dls_ok, dls_distance, dls_path = damped_least_squares(
+        chain, starts, goals, tol=STOP['tol_mm'], max_iterations=STOP['dls_max_iterations'])
+    dls_seconds = time.perf_counter() - began
+    ok = mdc.converged
+    travel = degrees(wrapped_distance(mdc.theta, starts))
+    dls_travel = degrees(wrapped_distance(dls_q, starts))
+    both = ok & dls_ok
+    failures = [{'problem': int(k), **diagnose(chain, mdc.theta[k], goals[k], mdc.reason[k])}
+                for k in np.flatnonzero(~ok)]
+    horizon = [f for f in failures if f['reason'] == 'horizon']
+    row = {
+        'n': chain.n,
+        'trials': len(starts),
+        'dt_s': dt,
+        'mdc_success': float(ok.mean()),
+        'mdc_within_1mm': float(np.mean(mdc.distance <= NEAR_MM)),
+        'mdc_converged': int(ok.sum()),
+        'mdc_settled': int(np.sum(mdc.reason == 'settled')),
+        'mdc_horizon': int(np.sum(mdc.reason == 'horizon')),
+        'mdc_median_time_s': _median(mdc.steps[ok] * dt),
+        'mdc_max_time_s': float(np.max(mdc.steps[ok] * dt)) if ok.any() else None,
+        'mdc_median_travel_deg': _median(travel[ok]),
+        'mdc_median_path_deg': _median(mdc.path_deg[ok]),
+        'mdc_median_distance_at_horizon_mm': _median([f['distance_mm'] for f in horizon]),
+        'mdc_median_slowest_rate_at_horizon': _median(
+            [f['slowest_stable_rate'] or np.nan for f in horizon]),
+        'mdc_wall_s': mdc_seconds,
+        'dls_success': float(dls_ok.mean()),
+        'dls_within_1mm': float(np.mean(dls_distance <= NEAR_MM)),
+        'dls_median_iterations': _median(dls_iterations[dls_ok]),
+        'dls_median_travel_deg': _median(dls_travel[dls_ok]),
+        'dls_median_path_deg': _median(dls_path[dls_ok]),
+        'dls_wall_s': dls_seconds,
+        'both_solved': int(both.sum()),
+        'only_mdc_solved': int(np.sum(ok & ~dls_ok)),
+        'only_dls_solved': int(np.sum(~ok & dls_ok)),
+        'travel_mdc_over_dls_median': _median(travel[both] / dls_travel[both]),
+        'path_mdc_over_dls_median': _median(mdc.path_deg[both] / dls_path[both]),
+    }
+    records = {'reason': mdc.reason.tolist(), 'mdc_time_s': (mdc.steps * dt).tolist(),
+               'mdc_distance_mm': mdc.distance.tolist(), 'mdc_travel_deg': travel.tolist(),
+               'dls_converged': dls_ok.tolist(), 'dls_iterations': dls_iterations.tolist(),
+               'dls_travel_deg': dls_travel.tolist(), 'failures': failures}
+    return row, records
+
+
+# Verdicts: each takes the result rows and returns {claim, number, verdict}.
+
+def _verdict(claim, number, holds):
+    return {'claim': claim, 'number': number, 'verdict': 'holds' if holds else 'does not hold'}
+
+
+def verdict_effector_modes(rows):
+    """Exactly 3 stable modes, all moving the effector, at every goal configuration, n >= 2
+    (2 for n = 1)."""
+    spread = {r['n']: sorted({r['stable_min'], r['stable_max'], r['stable_moving_min'],
+                              r['stable_moving_max']}) for r in rows}
+    holds = all(values == [r['expected_stable_moving']] for r, values in
+                zip(rows, spread.values(), strict=True))
+    return _verdict('3 stable effector modes at the goal for n >= 2 (2 for n = 1)',
+                    'stable / stable effector-moving modes per configuration: ' + ', '.join(
+                        f'n = {n}: {"-".join(map(str, v))}' for n, v in spread.items()), holds)
+
+
+def verdict_self_motions(rows, motion_tol=GOAL_TOL):
+    """2n - 3 marginal modes (0 for n = 1), none of which moves the effector."""
+    holds = all(r['marginal_min'] == r['marginal_max'] == r['expected_marginal']
+                and r['marginal_moving_max'] == 0
+                and r['max_effector_motion_of_marginal'] <= motion_tol for r in rows)
+    worst = max(r['max_effector_motion_of_marginal'] for r in rows)
+    return _verdict(
+        '2n - 3 marginal self-motions that do not move the effector',
+        'marginal modes per configuration: ' + ', '.join(
+            f'n = {r["n"]}: {r["marginal_min"]}' + (f'-{r["marginal_max"]}'
+                                                    if r['marginal_max'] != r['marginal_min']
+                                                    else '') for r in rows)
+        + f'; largest |J v| / ||J|| of a marginal eigenvector {worst:.2g} (tolerance '
+          f'{motion_tol:g})', holds)
+
+
+def verdict_real(rows, tol=GOAL_TOL):
+    """Every eigenvalue real (|Im| <= tol * gain) at every goal configuration."""
+    worst = max(r['max_abs_imag'] for r in rows)
+    holds = worst <= tol * STOP['gain'] and all(r['oscillatory_max'] == 0 for r in rows)
+    return _verdict('eigenvalues real at the goal',
+                    f'largest |Im lambda| {worst:.2g} /s over '
+                    f'{sum(r["configurations"] for r in rows)} configurations (tolerance '
+                    f'{tol:g} /s)', holds)
+
+
+def verdict_sampled_limit(rows, slack=1e-9):
+    """``lambda_min >= -gain n`` everywhere: then ``gain * dt < 2 / n`` keeps every goal
+    configuration stable as sampled."""
+    lowest = min(rows, key=lambda r: r['lambda_min_over_gain_n_min'])
+    straight = [r['straight_stable_over_gain_n'][0] for r in rows]
+    holds = all(r['lambda_min_over_gain_n_min'] >= -1.0 - slack
+                and r['stable_gain_dt_min'] >= r['planar_gain_dt_limit'] * (1.0 - slack)
+                for r in rows)
+    return _verdict(
+        'sampled limit: gain*dt < 2/n suffices at every goal configuration',
+        f'min lambda_min / (gain n) = {lowest["lambda_min_over_gain_n_min"]:.6f} (n = '
+        f'{lowest["n"]}); smallest 2 / |lambda_min| over 2 / n: '
+        f'{min(r["stable_gain_dt_min"] / r["planar_gain_dt_limit"] for r in rows):.4f}; the '
+        f'straight arm reaches the bound: lambda / (gain n) = {min(straight):.6f} to '
+        f'{max(straight):.6f}', holds)
+
+
+def verdict_success(rows):
+    """MDC reaches the goal in every run."""
+    converged = sum(r['mdc_converged'] for r in rows)
+    total = sum(r['trials'] for r in rows)
+    return _verdict(
+        'MDC reaches the goal from the random starts',
+        f'{converged} of {total} runs ({converged / total:.0%}); ' + ', '.join(
+            f'n = {r["n"]}: {r["mdc_success"]:.0%}' for r in rows)
+        + f'; failures: {sum(r["mdc_settled"] for r in rows)} settled away from the goal, '
+          f'{sum(r["mdc_horizon"] for r in rows)} at the horizon', converged == total)
+
+
+def verdict_dls_success(rows):
+    """MDC reaches the goal at least as often as DLS at every n."""
+    return _verdict(
+        'MDC succeeds at least as often as DLS at every n',
+        ', '.join(f'n = {r["n"]}: MDC {r["mdc_success"]:.0%} / DLS {r["dls_success"]:.0%}'
+                  for r in rows),
+        all(r['mdc_success'] >= r['dls_success'] for r in rows))
+
+
+def verdict_dls_travel(rows):
+    """MDC's joint travel is no more than DLS's (paired median over runs both solve)."""
+    ratios = [r['travel_mdc_over_dls_median'] for r in rows]
+    return _verdict(
+        "MDC's joint travel is no more than DLS's (paired median, runs both solve)",
+        'MDC / DLS travel: ' + ', '.join(
+            f'n = {r["n"]}: {_fmt(v)}' for r, v in zip(rows, ratios, strict=True)),
+        all(v is not None and v <= 1.0 for v in ratios))
+
+
+def verdicts(structure, run_rows):
+    """Every verdict of the report, computed from the rows."""
+    return [verdict_effector_modes(structure), verdict_self_motions(structure),
+            verdict_real(structure), verdict_sampled_limit(structure),
+            verdict_success(run_rows), verdict_dls_success(run_rows),
+            verdict_dls_travel(run_rows)]
+
+
+def csv_rows(structure, rows):
+    """One flat row per n: the at-goal numbers and the run numbers (blank where not run)."""
+    def flat(row):
+        return {k: v for k, v in (row or {}).items() if not isinstance(v, list)}
+
+    by_n = {r['n']: r for r in rows}
+    at = {r['n']: r for r in structure}
+    keys = {**dict.fromkeys(flat(structure[0])), **dict.fromkeys(flat(rows[0]))}
+    return [{**keys, **flat(at.get(n)), **flat(by_n.get(n))} for n in sorted({*at, *by_n})]
+
+
+# Figures
+
+def _draw_arm3(ax, chain, q, **style):
+    points = chain.points(q)
+    ax.plot(points[:, 0], points[:, 1], points[:, 2], '-o', ms=2.5, **style)
+
+
+def trajectory_run(chain, start, goal, horizon_s):
+    """The figure run: ``core.spatial.simulate`` with the eigenvalues recorded."""
+    dt = default_dt(chain.n, STOP['gain'])
+    return simulate(chain, start, goal, STOP['gain'], dt, tol=STOP['tol_mm'],
+                    max_steps=int(round(horizon_s / dt)),
+                    settle_speed=STOP['settle_speed_rad_s'])
+
+
+def _trajectory_figures(chain, run, out):
+    start_distance = run.distance[0]
+    instants = sorted({0, run.t.size - 1, *(
+        int(np.argmax(run.distance <= share * start_distance)) for share in (0.5, 0.2, 0.05)
+        if np.any(run.distance <= share * start_distance))})
+    fig = plt.figure(figsize=(7.0, 6.5), layout='constrained')
+    ax = fig.add_subplot(projection='3d')
+    colours = plt.cm.viridis(np.linspace(0.0, 0.85, len(instants)))
+    for index, colour in zip(instants, colours, strict=True):
+        _draw_arm3(ax, chain, run.theta[index], color=colour, lw=1.5,
+                   label=f't = {run.t[index]:.2f} s')
+    ax.plot(*run.effector.T, 'r-', lw=1.0, label='effector path')
+    ax.plot(*run.goal, '*', ms=14, color='gold', mec='k', label='goal')
+    ax.plot(0.0, 0.0, 0.0, 'ks', ms=5)
+    drawn = np.concatenate([chain.points(run.theta[instants]).reshape(-1, 3), run.effector,
+                            run.goal[None]])
+    half = 1.05 * np.abs(drawn).max()
+    ax.set(xlim=(-half, half), ylim=(-half, half), zlim=(-half, half), xlabel='x (mm)',
+           ylabel='y (mm)', zlabel='z (mm)')
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+    ax.legend(loc='upper left')
+    ax.set_title(f'n = {chain.n} spatial arm, eq. 1 at dt = {run.dt:g} s: {run.reason} after '
+                 f'{run.t[-1]:.2f} s')
+    trajectory = save_figure(fig, out, 'spatial_trajectory')
+
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 9.0), sharex=True, layout='constrained')
+    theta = degrees(run.theta)
+    for j in range(chain.joints):
+        axes[0].plot(run.t, theta[:, j], '-' if j % 2 == 0 else '--', lw=1.0,
+                     color=f'C{j // 2}', label=f'{"yaw" if j % 2 == 0 else "pitch"} {j // 2 + 1}')
+    axes[0].set(ylabel='joint angle (deg)', title='Joint angles (solid: yaw, dashed: pitch)')
+    axes[0].legend(ncol=chain.n, fontsize=7)
+    axes[1].plot(run.t, run.eigenvalues.real, lw=1.0)
+    axes[1].set(ylabel='Re lambda (1/s)',
+                title=f'Real parts of the {chain.joints} eigenvalues of A along the run')
+    axes[2].semilogy(run.t, np.maximum(run.distance, 1e-6), 'k-')
+    axes[2].axhline(STOP['tol_mm'], color='0.5', ls=':', lw=0.8)
+    axes[2].set(xlabel='t (s)', ylabel='effector to goal (mm)', title='Distance to the goal')
+    fig.suptitle(f"Motion profile of the n = {chain.n} spatial arm (cf. the paper's Fig. 15)")
+    return trajectory, save_figure(fig, out, 'spatial_eigenvalues')
+
+
+def _runs_figure(rows, out):
+    fig, axes = plt.subplots(1, 3, figsize=(16.0, 4.6), layout='constrained')
+    ns = [r['n'] for r in rows]
+    ax = axes[0]
+    ax.plot(ns, [r['mdc_success'] for r in rows], 'ko-', label='MDC')
+    ax.plot(ns, [r['mdc_within_1mm'] for r in rows], 'k^:', mfc='none',
+            label=f'MDC within {NEAR_MM:g} mm at the stop')
+    ax.plot(ns, [r['dls_success'] for r in rows], 'C4v-', label='DLS')
+    ax.set(xlabel='modules n', ylabel='share of runs', ylim=(-0.02, 1.05),
+           title=f'Goal reached within {STOP["tol_mm"]:g} mm')
+    ax.legend()
+    ax = axes[1]
+    ax.plot(ns, [r['mdc_median_time_s'] for r in rows], 'ko-', label='MDC median time (s)')
+    ax.plot(ns, [r['mdc_max_time_s'] for r in rows], 'k^:', mfc='none',
+            label='MDC longest solved run (s)')
+    ax.set(xlabel='modules n', ylabel='simulated time to the goal (s)', yscale='log',
+           title='Time to the goal (solved runs)')
+    twin = ax.twinx()
+    twin.plot(ns, [r['dls_median_iterations'] for r in rows], 'C4v-',
+              label='DLS median iterations')
+    twin.set(ylabel='DLS iterations', yscale='log')
+    twin.grid(False)
+    handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+    ax.legend(handles, [h.get_label() for h in handles])
+    ax = axes[2]
+    ax.plot(ns, [r['mdc_median_travel_deg'] for r in rows], 'ko-', label='MDC')
+    ax.plot(ns, [r['dls_median_travel_deg'] for r in rows], 'C4v-', label='DLS')
+    ax.set(xlabel='modules n', ylabel='joint travel, start to end (deg)',
+           title='Joint travel (median, solved runs)')
+    ax.legend()
+    for ax in axes:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    fig.suptitle('Spatial arm from random starts: MDC (eq. 1, default dt) against DLS')
+    return save_figure(fig, out, 'spatial_success')
+
+
+def _structure_figure(rows, out):
+    fig, axes = plt.subplots(1, 2, figsize=(13.0, 4.8), layout='constrained')
+    ns = [r['n'] for r in rows]
+    ax = axes[0]
+    ax.boxplot([r['lambda_min_over_gain_n_all'] for r in rows], positions=ns, widths=0.5,
+               patch_artist=True, boxprops={'facecolor': 'C0', 'alpha': 0.4})
+    ax.boxplot([r['slowest_stable_over_gain_n_all'] for r in rows], positions=ns, widths=0.5,
+               patch_artist=True, boxprops={'facecolor': 'C1', 'alpha': 0.4})
+    ax.plot(ns, [r['straight_stable_over_gain_n'][0] for r in rows], 'kx', ms=8,
+            label='straight arm')
+    ax.axhline(-1.0, color='r', lw=1.0, ls='--', label='bound -gain n')
+    ax.plot([], [], 's', color='C0', alpha=0.4, label='most negative eigenvalue')
+    ax.plot([], [], 's', color='C1', alpha=0.4, label='slowest stable eigenvalue')
+    ax.set(xlabel='modules n', ylabel='lambda / (gain n)', ylim=(-1.1, 0.05),
+           title='At the goal: stable eigenvalues over gain n')
+    ax.legend(loc='lower right')
+    ax = axes[1]
+    ax.plot(ns, [r['stable_max'] for r in rows], 'o-', ms=9, mfc='none', label='stable (max)')
+    ax.plot(ns, [r['stable_moving_min'] for r in rows], 's--', ms=4,
+            label='stable, move the effector (min)')
+    ax.plot(ns, [r['marginal_min'] for r in rows], '^-', label='marginal (min)')
+    ax.plot(ns, [r['unstable_max'] for r in rows], 'x:', label='unstable (max)')
+    ax.plot(ns, [r['expected_marginal'] for r in rows], color='0.6', lw=4, alpha=0.4,
+            zorder=0, label='2n - 3')
+    ax.set(xlabel='modules n', ylabel='modes of A per goal configuration',
+           title='At the goal: modes of A')
+    ax.legend()
+    for ax in axes:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    return save_figure(fig, out, 'spatial_structure')
+
+
+# Report
+
+def _fmt(value, digits=3):
+    if value is None:
+        return '-'
+    if isinstance(value, bool | np.bool_):
+        return 'yes' if value else 'no'
+    if isinstance(value, float):
+        return f'{value:.{digits}g}'
+    if isinstance(value, list) and value and isinstance(value[0], list):
+        return '; '.join(f'({_fmt(v, digits)})' for v in value)
+    if isinstance(value, list):
+        return ', '.join(_fmt(v, digits) for v in value)
+    return str(value)
+
+
+def _table(head, rows):
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines += ['| ' + ' | '.join(_fmt(v) for v in row) + ' |' for row in rows]
+    return '\n'.join(lines)
+
+
+def _failures_text(records):
+    lines = []
+    for n, record in records.items():
+        for f in record['failures']:
+            rate = f['slowest_stable_rate']
+            lines.append(
+                f'- n = {n}, problem {f["problem"]}: {f["reason"]} at {f["distance_mm"]:.3g} mm; '
+                f'modules aligned / roll-stalled / behind: {f["modules_aligned"]} / '
+                f'{f["modules_roll_stalled"]} / {f["modules_behind"]}; unstable modes of A '
+                f'there {f["unstable_modes"]}; slowest stable mode '
+                + (f'{rate:.3g} /s, which alone would need {f["more_time_needed_s"]:.3g} s more'
+                   if rate and f['more_time_needed_s'] else '-'))
+    return '\n'.join(lines) if lines else 'Every run reached the goal.'
+
+
+def write_markdown(out, results):
+    """``OUT/spatial-results.md`` from the results."""
+    r, s = results, results['settings']
+    structure = _table(
+        ['n', 'joints', 'configs', 'stable', 'of them move the effector', 'marginal',
+         'unstable', 'max marginal \\|Jv\\|/‖J‖', 'max \\|Im λ\\|', 'min λ_min/(gain n)',
+         'median λ_min/(gain n)', 'slowest stable (median, min) 1/s',
+         'stable gain·dt = 2/\\|λ_min\\| (median, min)', '2/n',
+         'straight arm: rank J, λ/(gain n)'],
+        [[x['n'], x['joints'], x['configurations'], _span(x, 'stable'),
+          _span(x, 'stable_moving'), _span(x, 'marginal'), x['unstable_max'],
+          f'{x["max_effector_motion_of_marginal"]:.1e}', f'{x["max_abs_imag"]:.1e}',
+          f'{x["lambda_min_over_gain_n_min"]:.4f}', f'{x["lambda_min_over_gain_n_median"]:.3f}',
+          f'{x["slowest_stable_median"]:.3g}, {x["slowest_stable_min"]:.3g}',
+          f'{x["stable_gain_dt_median"]:.3g}, {x["stable_gain_dt_min"]:.4g}',
+          x['planar_gain_dt_limit'],
+          f'{x["straight_rank_j"]}; ' + ', '.join(f'{v:.6f}'
+                                                  for v in x['straight_stable_over_gain_n'])]
+         for x in r['structure']])
+    singular = _table(
+        ['case', 'n', 'q (deg)', 'goal (mm)', 'distance (mm)', 'rank J', 'α per module (deg)',
+         'joint errors (deg)', 'NaN rows of A', 'Re λ of A', 'eq. 1 from it', 'nudged 1e-3 rad'],
+        [[c['case'], c['n'], _fmt(c['q_deg']), _fmt(c['goal_mm'], 4), c['distance_mm'],
+          c['rank_j'], _fmt(c['alpha_deg']), _fmt(c['errors_deg']),
+          c['nan_rows_of_a'], _fmt(c['eigenvalues']), _run_text(c['runs']['from it']),
+          _run_text(c['runs']['nudged 1e-3 rad'])] for c in r['singular']])
+    runs = _table(
+        ['n', 'runs', 'MDC reached', 'settled off goal', 'horizon', 'within 1 mm',
+         'median time (s)', 'longest (s)', 'median travel (deg)', 'median path (deg)',
+         'horizon: median distance (mm)', 'horizon: slowest mode (1/s)'],
+        [[x['n'], x['trials'], f'{x["mdc_success"]:.0%}', x['mdc_settled'], x['mdc_horizon'],
+          f'{x["mdc_within_1mm"]:.0%}', x['mdc_median_time_s'], x['mdc_max_time_s'],
+          x['mdc_median_travel_deg'], x['mdc_median_path_deg'],
+          x['mdc_median_distance_at_horizon_mm'], x['mdc_median_slowest_rate_at_horizon']]
+         for x in r['runs']])
+    dls = _table(
+        ['n', 'MDC reached', 'DLS reached', 'both', 'only MDC', 'only DLS',
+         'DLS median iterations', 'MDC median travel (deg)', 'DLS median travel (deg)',
+         'travel MDC/DLS (paired median)', 'path MDC/DLS (paired median)'],
+        [[x['n'], f'{x["mdc_success"]:.0%}', f'{x["dls_success"]:.0%}', x['both_solved'],
+          x['only_mdc_solved'], x['only_dls_solved'], x['dls_median_iterations'],
+          x['mdc_median_travel_deg'], x['dls_median_travel_deg'],
+          x['travel_mdc_over_dls_median'], x['path_mdc_over_dls_median']] for x in r['runs']])
+    found = _table(['claim', 'our number', 'verdict'],
+                   [[v['claim'], v['number'], f'**{v["verdict"]}**'] for v in r['verdicts']])
+    t = r['trajectory']
+    text = TEMPLATE.format(
+        quick=' (quick settings: not the published numbers)' if s['quick'] else '',
+        command='mdc-analysis spatial --out docs' + (' --quick' if s['quick'] else ''),
+        structure_ns=f'{s["structure_ns"][0]}..{s["structure_ns"][-1]}',
+        samples=s['structure_samples'], seed=s['seed'], run_ns=', '.join(map(str, s['run_ns'])),
+        trials=s['trials'], limit=START_LIMIT_DEG, clearance=GOAL_CLEARANCE,
+        tol=s['tol_mm'], horizon=s['horizon_s'], gain=s['gain'], goal_tol=GOAL_TOL,
+        damping=DAMPING, clamp=CLAMP, stall=STALL, iterations=s['dls_max_iterations'],
+        near=NEAR_MM, found=found, structure=structure, singular=singular, runs=runs, dls=dls,
+        failures=_failures_text(r['records']), far_tol=FAR_TOL,
+        trajectory=f'n = {t["n"]}, run problem 0: {t["reason"]} after {t["time_s"]:.3g} s '
+                   f'({t["steps"]} steps); the batch loop gave {t["batch_reason"]} after '
+                   f'{t["batch_steps"]} steps. Along the way the largest |Im λ| was '
+                   f'{t["max_abs_imag"]:.2g} /s and the largest Re λ {t["max_real"]:.3g} /s; '
+                   f'the largest sampled multiplier |1 + dt λ| of a non-marginal mode '
+                   f'{t["max_multiplier"]:.4f}.',
+        wall=', '.join(f'{k} {v:.1f} s' for k, v in r['timings_s'].items()),
+        **{k: v for k, v in r['figures'].items()})
+    path = Path(out) / 'spatial-results.md'
+    path.write_text(text)
+    return str(path)
+
+
+def _span(row, name):
+    low, high = row[f'{name}_min'], row[f'{name}_max']
+    return str(low) if low == high else f'{low}-{high}'
+
+
+def _run_text(run):
+    return f'{run["reason"]}, {run["time_s"]:.3g} s, {run["distance_mm"]:.3g} mm'
+
+
+TEMPLATE = r"""# The spatial arm: structure, singular sets, runs against DLS{quick}
+
+Generated by `{command}` (`mdc_ros/analysis/spatial.py`); every number and every verdict below
+is computed by that run. The arm and its law are `mdc_ros/core/spatial.py` (its module
+docstring states the law and the linearisation): module i has a yaw and a pitch joint,
+q = [yaw_1, pitch_1, ..., yaw_n, pitch_n], 100 mm links, and each joint's error is the component
+along its axis of the rotation vector that turns the module's view of the effector onto its
+view of the goal; q̇ = gain · error, run as eq. 1 (Euler) at `default_dt` = min(0.01, 1/(gain n)) s.
+
+Settings: gain {gain} /s; seed {seed}. At the goal: n = {structure_ns}, {samples} random
+exact goal configurations per n (yaw uniform in [-180, 180) deg, pitch in [-90, 90] deg, the
+goal the effector), classification tolerance {goal_tol:g} /s. Runs: n = {run_ns}, {trials}
+problems per n, start joints uniform in ±{limit:g} deg, goal the effector of another random
+configuration at least {clearance:.0%} of the reach from the base; stop within {tol:g} mm,
+when every joint is slower than 1e-9 rad/s ("settled"), or after {horizon:g} s ("horizon").
+DLS: dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e with λ = {damping:g} mm, e clamped to {clamp:g} of the reach,
+at most {iterations} iterations, a stop when an iteration moves the effector less than
+{stall:g} of the reach. Wall time of this run: {wall}.
+
+## Verdicts
+
+{found}
+
+## At the goal
+
+Near the goal A = -gain D Jᵀ J with D = diag(1/|w_i|²) (each module's entry twice) and J the
+3 × 2n effector Jacobian: rank J stable modes that move the effector and 2n - rank J marginal
+self-motions. The stable eigenvalues are those of gain · J D Jᵀ, a sum over the modules of
+matrices each below the identity, so they lie in [-gain n, 0): the sampled loop is stable at
+every goal configuration when gain·dt < 2/n, the planar limit. "Stable gain·dt" is
+2/|λ_min| per configuration, the largest gain·dt that keeps that configuration stable as
+sampled. The straight arm has rank J = 2 (every joint's effector velocity lies in the plane
+normal to the arm), so it has only two stable modes, both at -gain n: it attains the bound.
+
+{structure}
+
+![structure](figures/{structure_png})
+
+## Singular sets
+
+Each a constructed configuration. The roll-axis case: with pitch 90 deg the module's link lies
+along its yaw axis, and a goal reached from the effector by a turn about the module's roll axis
+(normal to both its joint axes) needs a rotation the module cannot make; both its joint errors
+are 0 while its closing angle α is 30 deg. For one module that is an equilibrium of eq. 1 off
+the goal (a saddle: one eigenvalue of A is positive), and the nudged start leaves it. In a
+longer chain only that module is idle and the others carry the arm on. The goal exactly behind:
+A does not exist there (NaN rows), while the law stays finite (it turns by π about the yaw axis,
+the planar wrap) and reaches the goal.
+
+{singular}
+
+## Runs from random starts
+
+Time to the goal is the simulated time (steps × dt) of the runs that reach it; travel is the
+joint-space distance from the start to the end (wrapped per joint), path the length of the
+joint path (the sum of |dq| over the steps), both in deg. For runs that stop away from the goal,
+the slowest mode is the least negative eigenvalue of A at the final configuration below
+-{far_tol:g} /s (the self-motions near the goal drift by about distance/reach).
+
+{runs}
+
+![success](figures/{success_png})
+
+Why the runs that did not reach the goal stopped (at the final configuration: modules whose
+views are aligned (α < 0.06 deg), modules idle with α > 0 (closing axis on the roll axis),
+modules with the goal behind; "more time" is ln(distance / tol) over the slowest rate):
+
+{failures}
+
+## MDC against DLS, the same problems
+
+{dls}
+
+## One run, n = 6
+
+{trajectory}
+
+![trajectory](figures/{trajectory_png})
+
+![eigenvalues](figures/{eigenvalues_png})
+"""
+
+
+def run(out, quick=False):
+    """At-goal structure, singular sets, runs and DLS; write ``OUT/spatial-results.md`` and
+    ``OUT/figures/spatial*``; return the results."""
+    out = Path(out)
+    figures = out / 'figures'
+    structure_ns = QUICK['structure_ns'] if quick else STRUCTURE_NS
+    samples = QUICK['structure_samples'] if quick else STRUCTURE_SAMPLES
+    run_ns = QUICK['run_ns'] if quick else RUN_NS
+    trials = QUICK['trials'] if quick else TRIALS
+    horizon_s = QUICK['horizon_s'] if quick else STOP['horizon_s']
+    timings = {}
+    progress = Progress('spatial: at the goal', len(structure_ns))
+    began = time.perf_counter()
+    structure = []
+    for n in structure_ns:
+        structure.append(at_goal(n, samples, seed=SEED + n))
+        progress.step(note=f'n = {n}')
+    timings['at the goal'] = time.perf_counter() - began
+    began = time.perf_counter()
+    singular = singular_sets(horizon_s)
+    timings['singular sets'] = time.perf_counter() - began
+    rng = np.random.default_rng(SEED)
+    progress = Progress('spatial: runs', len(run_ns))
+    began = time.perf_counter()
+    rows, records, sets = [], {}, {}
+    for n in run_ns:
+        sets[n] = problems(n, trials, rng)
+
+        def note(step, going, n=n):
+            progress.bar.set_postfix_str(f'n = {n}, step {step}, {going} runs going')
+
+        row, records[n] = runs_n(*sets[n], horizon_s, progress=note)
+        rows.append(row)
+        progress.step(note=f'n = {n}: {row["mdc_success"]:.0%} reached')
+    timings['runs and DLS'] = time.perf_counter() - began
+    began = time.perf_counter()
+    chain, starts, goals = sets[TRAJECTORY_N if TRAJECTORY_N in sets else max(sets)]
+    shown = trajectory_run(chain, starts[0], goals[0], horizon_s)
+    timings['figure run'] = time.perf_counter() - began
+    batch = records[chain.n]
+    trajectory_png, eigenvalues_png = _trajectory_figures(chain, shown, figures)
+    trajectory = {
+        'n': chain.n, 'reason': shown.reason, 'time_s': float(shown.t[-1]),
+        'steps': int(shown.steps), 'batch_reason': batch['reason'][0],
+        'batch_steps': int(round(batch['mdc_time_s'][0] / shown.dt)),
+        'max_abs_imag': float(np.nanmax(np.abs(shown.eigenvalues.imag))),
+        'max_real': float(np.nanmax(shown.eigenvalues.real)),
+        'max_multiplier': float(np.nanmax(shown.max_multiplier)),
+        'start_deg': degrees(starts[0]).tolist(), 'goal_mm': goals[0].tolist()}
+    results = {
+        'settings': {'quick': quick, 'seed': SEED, 'link_mm': LINK_MM,
+                     'structure_ns': list(structure_ns), 'structure_samples': samples,
+                     'run_ns': list(run_ns), 'trials': trials, **STOP, 'horizon_s': horizon_s,
+                     'start_limit_deg': START_LIMIT_DEG, 'goal_clearance': GOAL_CLEARANCE,
+                     'goal_tol': GOAL_TOL, 'far_tol': FAR_TOL, 'dls_damping_mm': DAMPING,
+                     'dls_clamp_share_of_reach': CLAMP, 'stall_share_of_reach': STALL,
+                     'dt': 'default_dt(n) = min(0.01, 1/(gain n)) s'},
+        'structure': structure, 'singular': singular, 'runs': rows, 'records': records,
+        'trajectory': trajectory, 'timings_s': timings,
+        'figures': {'trajectory_png': trajectory_png, 'eigenvalues_png': eigenvalues_png,
+                    'success_png': _runs_figure(rows, figures),
+                    'structure_png': _structure_figure(structure, figures)},
+    }
+    results['verdicts'] = verdicts(structure, rows)
+    write_csv(figures, 'spatial', csv_rows(structure, rows))
+    write_json(figures, 'spatial', results)
+    results['report'] = write_markdown(out, results)
+    return results
