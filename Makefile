@@ -32,6 +32,7 @@ bench: $(STAMP)
 analysis: $(STAMP)
 	$(BIN)/mdc-analysis report --out docs
 	$(BIN)/mdc-analysis laws --out docs
+	$(BIN)/mdc-analysis spatial --out docs
 
 clean:
 	rm -rf $(VENV) build *.egg-info demo-out

@@ -10,6 +10,9 @@
   ros__parameters:
     n_modules: 3                     # number of modules n (one module node each), 1..128
                                      # (the PyBullet physics stand-in moves at most 121)
+    dof_per_module: 1                # joints per module: 1 (the planar arm) | 2 (a yaw and a
+                                     # pitch: the spatial arm, topology global, law p;
+                                     # docs/spatial.md)
     lengths: [100.0, 100.0, 100.0]   # link lengths, mm, n entries, each > 0
     gain: 1.0                        # the paper's gain r, 1/s: command = gain * view error
     dt: 0.01                         # control period, s (100 Hz; the lockstep step of eq. 1)
@@ -34,14 +37,16 @@
 /mdc/physics:
   ros__parameters:
     initial: [-0.017453292519943295, 0.0, 0.0]   # initial angles, rad: the paper's (-1, 0, 0) deg
-    goal: [0.0, 100.0]               # initial goal (x, y) in base_link, mm
+                                     # (spatial: 2n, yaw_1, pitch_1, yaw_2, ...)
+    goal: [0.0, 100.0]               # initial goal (x, y) in base_link, mm (spatial: or x, y, z)
     state_rate: 100.0                # realtime: engine step and /joint_states rate, Hz
     substeps: 1                      # engine steps per physics step (docs/benchmarks.md)
     max_joint_speed: 10.0            # commands clamped to +- this, rad/s
     max_joint_force: 10.0            # motor and brake torque limit, N m
     link_mass: 0.1                   # mass of each link, kg
     length_scale: 0.001              # metres per mm in the PyBullet world, m
-    gravity: 9.81                    # along -z, the joint axes (horizontal arm), m/s^2
+    gravity: 9.81                    # along -z, the joint axes (horizontal arm), m/s^2; the
+                                     # spatial arm runs with gravity off
     gui: false                       # true opens the PyBullet GUI
     startup_timeout: 30.0            # lockstep: wait this long for every module, s
     marker_rate: 10.0                # /mdc/markers rate, Hz of (sim) time

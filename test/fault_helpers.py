@@ -29,7 +29,8 @@ LOG_LINE = re.compile(r'^\[(?P<level>[A-Z]+)\] \[(?P<time>\d+\.\d+)\] \[(?P<node
                       r'(?P<text>.*)$')
 KILL_LINE = re.compile(r'fault: SIGKILL module_(?P<k>\d+) \(pid (?P<pid>\d+)\) at '
                        r't=(?P<t>[\d.]+) s \(epoch (?P<epoch>[\d.]+)\)')
-BRAKE_TEXT = re.compile(r'joint_(?P<k>\d+) braked at state (?P<step>\d+): module_\d+ ')
+# the spatial arm's line names both joints: 'joint_2_yaw, joint_2_pitch braked at state ...'
+BRAKE_TEXT = re.compile(r'joint_(?P<k>\d+)(?:_pitch)? braked at state (?P<step>\d+): module_\d+ ')
 
 
 def fault_rng(name):
@@ -88,6 +89,10 @@ def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0, law=
     """
     from mdc_ros.core import mdc_field
     from mdc_ros.core.laws import law_field, law_of
+    from mdc_ros.core.spatial import spatial_field
+
+    field = mdc_field if chain.dim == 2 else spatial_field  # the spatial arm: law p
+    joints = chain.joints // chain.n  # a held module holds each of its joints
 
     law = law_of(law)
     state = np.zeros((chain.n, law.states))
@@ -103,13 +108,13 @@ def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0, law=
     out = {first_step: theta.copy()}
     for s in range(first_step, first_step + steps):
         if law.name == 'p':
-            velocity = mdc_field(chain, theta, goal, gain)
+            velocity = field(chain, theta, goal, gain)
         else:
             velocity, rates = law_field(chain, theta, goal, gain, law, state)
             state = law.advance(state, rates, dt)
         for j, intervals in held.items():
             if any(a <= s < b for a, b in intervals):
-                velocity[j] = 0.0
+                velocity[joints * j:joints * (j + 1)] = 0.0
         theta = theta + dt * velocity
         out[s + 1] = theta.copy()
     return out
@@ -134,13 +139,16 @@ def detection_time(physics_log, fault_epoch, brake_epoch):
 
 
 def read_record(path, n):
-    """The launcher's ``--record`` CSV: t (T,), theta (T, n) and the eigenvalue count per row."""
+    """The launcher's ``--record`` CSV: t (T,), theta (T, n) and the eigenvalue count per row
+    (the spatial arm's record: theta (T, 2n), yaw and pitch of each module in turn)."""
     import csv
 
     with open(path) as stream:
         rows = list(csv.DictReader(stream))
     t = np.array([float(r['t']) for r in rows])
-    theta = np.array([[float(r[f'theta_{i}']) for i in range(1, n + 1)] for r in rows])
+    columns = [key for key in rows[0] if key.startswith('theta_')]
+    assert len(columns) in (n, 2 * n), columns
+    theta = np.array([[float(r[key]) for key in columns] for r in rows])
     eigs = np.array([sum(1 for key, v in r.items() if key.startswith('eig_re_') and v)
                      for r in rows])
     return t, theta, eigs
@@ -186,7 +194,7 @@ def releases(physics_log):
     """The physics' releases: ``[(epoch_s, k, step)]``."""
     found = []
     for t, _, text in log_events(physics_log, r'released at state'):
-        match = re.match(r'joint_(\d+) released at state (\d+)', text)
+        match = re.match(r'joint_(\d+)(?:_yaw, joint_\d+_pitch)? released at state (\d+)', text)
         found.append((t, int(match[1]), int(match[2])))
     return found
 

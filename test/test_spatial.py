@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 import mdc_ros.core
 from mdc_ros.core import Chain, mdc_error, simulate, system_matrix
 from mdc_ros.core import spatial as sp
+from mdc_ros.core.scalar_view import SpatialView
 
 
 def chains_and_configurations():
@@ -174,6 +175,26 @@ def test_a_module_without_a_view_holds_and_has_no_row():
     assert np.allclose(error[2:], 0.0)
     a = sp.spatial_matrix(chain, q, goal)
     assert np.isnan(a[2:]).all() and np.isfinite(a[:2]).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(chains_and_configurations(), st.booleans())
+def test_the_scalar_view_a_module_node_runs_equals_the_core(case, on_goal):
+    chain, q, goal = case
+    if on_goal:
+        goal = chain.effector(q)
+    for index in range(1, chain.n + 1):
+        scalar = SpatialView(chain, index).errors(q.tolist(), tuple(goal.tolist()))
+        assert np.allclose(scalar, sp.module_errors(chain, q, goal, index), atol=1e-12)
+
+
+def test_the_scalar_view_breaks_the_tie_behind_as_the_core_does():
+    for q, goal in (([0.0, 0.0], (0.0, -1.0, 0.0)), ([0.0, np.pi / 2], (0.0, 0.0, -1.0))):
+        chain = sp.SpatialChain([1.0])
+        assert np.allclose(SpatialView(chain, 1).errors(q, goal),
+                           sp.module_errors(chain, q, goal, 1))
+    with pytest.raises(ValueError, match='module index'):
+        SpatialView(sp.SpatialChain([1.0]), 2)
 
 
 def test_spatial_runs_converge_and_planar_ones_equal_the_papers():

@@ -16,6 +16,7 @@ import math
 
 from .law import DEGENERATE_DISTANCE
 from .relay import view_error
+from .spatial import BEHIND, SMALL_ANGLE
 
 
 class ScalarView:
@@ -50,3 +51,81 @@ class ScalarView:
             y += length * math.cos(phi)
         return view_error((goal_x - joint_x, goal_y - joint_y), (x - joint_x, y - joint_y),
                           self.limit)
+
+
+class SpatialView:
+    """Module ``index``'s (1-based) yaw and pitch errors on a ``core.spatial.SpatialChain``, as
+    plain scalar arithmetic: the per-message form of ``spatial.module_errors`` (the numpy form
+    took 0.67 ms per call at n = 3 and 3.8 ms at n = 24, for one module's two numbers).
+
+    One pass along the chain composes each module's frame from its two angles (a 3 x 3 rotation
+    as three column vectors), notes this module's base and axes on the way, and ends at the
+    effector; then the closing rotation (``spatial.closing_rotation``: its angle, its axis, the
+    series near 0 and the tie-break behind) is projected on the two axes. Agreement with
+    ``module_errors`` to rounding is tested.
+
+    Examples
+    --------
+    >>> from mdc_ros.core import SpatialChain
+    >>> view = SpatialView(SpatialChain([1.0]), 1)
+    >>> [round(e, 6) for e in view.errors([0.0, 0.0], (0.0, 0.0, 1.0))]   # 90 deg up: pitch
+    [0.0, 1.570796]
+    """
+
+    def __init__(self, chain, index):
+        index = int(index)
+        if not 1 <= index <= chain.n:
+            raise ValueError(f'module index must be in 1..{chain.n}, got {index}')
+        self.module = index - 1
+        self.lengths = [float(length) for length in chain.lengths]
+        self.limit = DEGENERATE_DISTANCE * chain.reach
+
+    def errors(self, q, goal):
+        """``[yaw error, pitch error]``, rad, for the 2n angles ``q`` (rad) and ``goal``
+        (x, y, z); ``[0.0, 0.0]`` where the module has no view."""
+        x_axis, y_axis, z_axis = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+        point = (0.0, 0.0, 0.0)
+        base = yaw_axis = pitch_axis = None
+        for k, length in enumerate(self.lengths):
+            c, s = math.cos(q[2 * k]), math.sin(q[2 * k])  # R Rz(-yaw): columns 0 and 1 mix
+            x_axis, y_axis = _mix(x_axis, y_axis, c, -s), _mix(x_axis, y_axis, s, c)
+            if k == self.module:
+                base, yaw_axis, pitch_axis = point, tuple(-v for v in z_axis), x_axis
+            c, s = math.cos(q[2 * k + 1]), math.sin(q[2 * k + 1])  # R Rx(pitch): 1 and 2
+            y_axis, z_axis = _mix(y_axis, z_axis, c, s), _mix(y_axis, z_axis, -s, c)
+            point = tuple(p + length * a for p, a in zip(point, y_axis, strict=True))
+        w = [e - b for e, b in zip(point, base, strict=True)]
+        v = [g - b for g, b in zip(goal, base, strict=True)]
+        w_norm, v_norm = math.hypot(*w), math.hypot(*v)
+        if w_norm <= self.limit or v_norm <= self.limit:
+            return [0.0, 0.0]
+        u = [a / w_norm for a in w]
+        t = [a / v_norm for a in v]
+        s = _cross(u, t)
+        cosine = sum(a * b for a, b in zip(u, t, strict=True))
+        sine = math.hypot(*s)
+        angle = math.atan2(sine, cosine)
+        if sine <= BEHIND and cosine < 0.0:  # exactly behind: pi about the yaw axis's part
+            rho = None
+            for axis in (yaw_axis, pitch_axis):  # across the view (or the pitch axis's)
+                along = sum(a * b for a, b in zip(axis, u, strict=True))
+                across = [a - along * b for a, b in zip(axis, u, strict=True)]
+                size = math.hypot(*across)
+                if size > 0.5 or axis is pitch_axis:
+                    rho = [math.pi * a / max(size, 0.5) for a in across]
+                    break
+        else:
+            f = 1.0 + angle * angle / 6.0 if angle < SMALL_ANGLE else angle / sine
+            rho = [f * a for a in s]
+        return [sum(a * b for a, b in zip(yaw_axis, rho, strict=True)),
+                sum(a * b for a, b in zip(pitch_axis, rho, strict=True))]
+
+
+def _mix(first, second, a, b):
+    """``a first + b second`` for two 3-vectors (tuples)."""
+    return (a * first[0] + b * second[0], a * first[1] + b * second[1],
+            a * first[2] + b * second[2])
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]

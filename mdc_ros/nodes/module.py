@@ -27,8 +27,9 @@ physics' lockstep waits for it, and it tells anyone how fresh a module's answer 
 
 The spatial arm (``dof_per_module`` 2, docs/spatial.md; global topology, law p): the module reads
 the 2n joints ``joint_<k>_yaw``, ``joint_<k>_pitch`` from ``/joint_states``, computes its two
-joint errors with ``core.spatial.module_errors`` and answers with one message that names its two
-joints, ``velocity = [gain * yaw error, gain * pitch error]``.
+joint errors with ``core.scalar_view.SpatialView`` (``core.spatial.module_errors`` as scalar
+arithmetic: 16 us at n = 3, against 0.67 ms through numpy) and answers with one message that
+names its two joints, ``velocity = [gain * yaw error, gain * pitch error]``.
 
 The loop is event-driven in both modes: every joint state is answered inside its callback (no
 timer, no polling), so in realtime the command rate is the physics node's state rate and the
@@ -70,8 +71,7 @@ from std_msgs.msg import Header
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at
-from ..core.scalar_view import ScalarView
-from ..core.spatial import module_errors
+from ..core.scalar_view import ScalarView, SpatialView
 from ..protocol import StateGate
 from ..protocol.neighbour import (
     EFFECTOR,
@@ -182,8 +182,8 @@ class ModuleNode(Node):
         self.controller = ModuleLaw(self.law, self.config.dt if self.config.mode == 'lockstep'
                                     else None, max_step=self.config.command_timeout)
         self.unanswered = None  # global topology: (theta, stamp) of a state heard before a goal
-        # the planar law as scalar arithmetic; the spatial arm's through core.spatial
-        self.view = ScalarView(self.chain, self.index) if self.dof == 1 else None
+        # the law as scalar arithmetic (core.scalar_view): a few microseconds per state
+        self.view = (ScalarView if self.dof == 1 else SpatialView)(self.chain, self.index)
         self.layout = None  # the joint names of the last usable state, as sent
         self.order = None  # where joint_1 .. joint_n sit in that layout
         self.command_msg = JointState(header=Header(frame_id=qos.BASE_FRAME),
@@ -580,8 +580,7 @@ class ModuleNode(Node):
             self.warn_once('goal', 'no goal yet: not answering (the joint stays held)')
             return None
         if self.dof == 2:  # law p (params.spatial_refusals); 0 where the module has no view
-            errors = module_errors(self.chain, theta, self.goal, self.index)
-            return [self.config.gain * float(error) for error in errors]
+            return [self.config.gain * error for error in self.view.errors(theta, self.goal)]
         error = self.view.error(theta, self.goal[0], self.goal[1])
         hold = error == 0.0 and self.index in joints_at(self.chain, theta, self.goal)
         if hold:
