@@ -8,11 +8,18 @@ does not run yet is refused at start-up, by name.
 """
 
 import re
+import time
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from fault_helpers import brakes, kills, read_record, replay
-from ros_helpers import launch_to_end
+from fault_helpers import brakes, kills, log_events, read_record, replay
+from geometry_msgs.msg import Point, PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import Launch, Probe, alive, free_domain_id, launch_to_end, wait_until
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header, String
+from visualization_msgs.msg import MarkerArray
 
 from mdc_ros.core.spatial import SpatialChain
 from mdc_ros.nodes import params
@@ -93,3 +100,107 @@ def test_the_launcher_picks_the_global_topology_and_says_why_it_refuses(tmp_path
                                  timeout=30)
     assert code == params.EXIT_BAD_CONFIG
     assert 'runs in topology global' in launch.stderr()
+
+
+class SpatialSystem:
+    """A running spatial arm (lockstep, keep running) and a probe that listens and sends."""
+
+    def __init__(self, tmp_path):
+        reliable = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.domain = free_domain_id()
+        self.probe = Probe(self.domain)
+        self.probe.subscribe(JointState, '/joint_states', reliable)
+        self.probe.subscribe(String, '/robot_description', latched)
+        self.probe.subscribe(MarkerArray, '/mdc/markers', reliable)
+        self.probe.subscribe(PointStamped, '/mdc/effector', reliable)
+        self.launch = Launch(tmp_path, self.domain, '--dof-per-module', 2, '--gain', 2.0,
+                             '--tolerance', TOL, '--keep-running', '--duration', 200,
+                             '--wait-for', 'probe', '--quiet')
+        self.goal_pub = self.probe.publisher(PointStamped, '/mdc/goal', 10)
+        self.command_pub = self.probe.publisher(JointState, '/mdc/module_2/command', 10)
+        self.names = [f'joint_{i}_{axis}' for i in range(1, 4) for axis in ('yaw', 'pitch')]
+
+    def states(self):
+        return [m for m in self.probe.received('/joint_states')
+                if m.header.frame_id == 'base_link']
+
+    def q(self, msg):
+        index = {name: k for k, name in enumerate(msg.name)}
+        return np.array([msg.position[index[name]] for name in self.names])
+
+    def effector(self):
+        return CHAIN.effector(self.q(self.states()[-1]))
+
+    def send_goal(self, goal):
+        wait_until(lambda: self.goal_pub.get_subscription_count() >= 1, 20, 'the goal reader')
+        x, y, z = map(float, goal)
+        self.goal_pub.publish(PointStamped(header=Header(frame_id='base_link'),
+                                           point=Point(x=x, y=y, z=z)))
+
+    def at_goal(self, goal, timeout=60):
+        wait_until(lambda: self.states() and np.linalg.norm(self.effector() - goal) <= TOL,
+                   timeout, f'the effector at {goal}')
+
+    def close(self):
+        self.launch.stop()
+        self.probe.close()
+
+
+TOL = 0.05
+CHAIN = SpatialChain([100.0] * 3)
+
+
+@pytest.fixture(scope='module')
+def spatial_system(tmp_path_factory):
+    system = SpatialSystem(tmp_path_factory.mktemp('spatial'))
+    try:
+        system.at_goal(np.array([0.0, 100.0, 0.0]))  # the default goal, in the plane z = 0
+        yield system
+    finally:
+        system.close()
+
+
+def test_the_published_urdf_and_markers_are_the_spatial_arm(spatial_system):
+    s = spatial_system
+    [description] = wait_until(lambda: s.probe.received('/robot_description'), 10, 'the URDF')
+    robot = ET.fromstring(description.data)
+    joints = [j for j in robot.iter('joint') if j.get('type') == 'continuous']
+    assert [j.get('name') for j in joints] == s.names
+    assert [j.find('axis').get('xyz') for j in joints[:2]] == ['0.0 0.0 -1.0', '1.0 0.0 0.0']
+    goal = np.array([50.0, 100.0, 100.0])
+    s.send_goal(goal)
+    s.at_goal(goal)
+    # the markers and the effector topic leave the plane with the arm (markers in metres)
+    markers = s.probe.received('/mdc/markers')[-1].markers
+    links = [m for m in markers if m.ns == 'mdc' and m.id == 0][0]
+    tip = np.array([links.points[-1].x, links.points[-1].y, links.points[-1].z]) * 1000.0
+    assert np.linalg.norm(tip - goal) < 1.0
+    effector = s.probe.received('/mdc/effector')[-1].point
+    assert np.linalg.norm(np.array([effector.x, effector.y, effector.z]) - goal) < 1.0
+
+
+def test_bad_goals_and_commands_are_refused_and_the_arm_goes_on(spatial_system):
+    s = spatial_system
+    log = s.launch.log_dir / 'physics.log'
+    s.send_goal([0.0, 50.0, float('nan')])
+    wait_until(lambda: log_events(log, r'goal refused: non-finite goal'), 10, 'the refusal')
+    # a planar command to a spatial module, and one with a NaN pitch
+    for name, velocity in ((['joint_2'], [1.0]),
+                           (['joint_2_yaw', 'joint_2_pitch'], [0.0, float('nan')])):
+        s.command_pub.publish(JointState(header=Header(frame_id='base_link'), name=name,
+                                         velocity=velocity))
+    wait_until(lambda: log_events(log, r"module_2 command refused: expected the joints "
+                                       r"\['joint_2_yaw', 'joint_2_pitch'\]"), 10, 'refusal 1')
+    wait_until(lambda: log_events(log, r'module_2 command refused: non-finite'), 10,
+               'refusal 2')
+    time.sleep(0.5)
+    goal = np.array([-80.0, 120.0, -90.0])
+    s.send_goal(goal)
+    s.at_goal(goal)
+    for name in ['physics', 'monitor', 'module_1', 'module_2', 'module_3']:
+        assert alive(s.launch.child_pid(name)), name
+    q = np.array([s.q(m) for m in s.states()])
+    assert np.all(np.isfinite(q))
+    assert np.max(np.abs(np.diff(q, axis=0))) <= 10.0 * DT + 1e-9  # max_joint_speed * dt
