@@ -237,3 +237,19 @@ def test_bad_input_is_refused_by_name(bad, match):
         sp.SpatialChain([1.0, -1.0])
     with pytest.raises(ValueError, match='on the base'):
         sp.simulate(chain, np.zeros(4), [0.0, 0.0, 0.0])
+
+
+def test_mdc_sim_runs_either_arm_and_refuses_what_does_not_fit(capsys):
+    from mdc_ros.core import cli
+
+    assert cli.main(['--dof-per-module', '2', '--goal', '0', '100', '100']) == 0
+    out = capsys.readouterr().out
+    assert 'converged after 1354 steps' in out and out.count('moves the effector') == 3
+    assert out.count('self-motion') == 3
+    assert cli.main([]) == 0
+    assert 'converged after 807 steps' in capsys.readouterr().out  # the paper's demo
+    for argv, message in ((['--goal', '1', '2', '3'], '--goal needs x y, got'),
+                          (['--dof-per-module', '2', '--law', 'pi'], 'runs law p'),
+                          (['--dof-per-module', '2', '--initial', '0', '0'], 'needs 6 angles')):
+        assert cli.main(argv) == 2
+        assert message in capsys.readouterr().err

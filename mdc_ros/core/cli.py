@@ -3,6 +3,7 @@
 mdc-sim                                  # the paper's three-module arm to (0, 100)
 mdc-sim --modules 6 --goal 120 250 --initial 10 -20 0 0 0 0
 mdc-sim --modules 24 --goal 100 150 --law boost    # a module law of core.laws (docs/laws.md)
+mdc-sim --dof-per-module 2 --goal 0 100 100        # the spatial arm (core.spatial)
 """
 
 import argparse
@@ -12,7 +13,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from . import Chain, modes, simulate
+from . import Chain, modes, simulate, spatial
 from .laws import LAWS, Law, law_of
 
 LAW_OPTIONS = tuple(f.name for f in fields(Law) if 'laws' in f.metadata)
@@ -23,10 +24,15 @@ def build_parser():
     parser = argparse.ArgumentParser(prog='mdc-sim', description=__doc__.splitlines()[0])
     parser.add_argument('--modules', type=int, help='number of modules n (default 3)')
     parser.add_argument('--lengths', type=float, nargs='+', help='link lengths (default 100 each)')
-    parser.add_argument('--goal', type=float, nargs=2, default=[0.0, 100.0], metavar=('X', 'Y'))
+    parser.add_argument('--goal', type=float, nargs='+', default=[0.0, 100.0],
+                        metavar='X Y [Z]', help='goal (the spatial arm: x y z; default 0 100)')
     parser.add_argument(
-        '--initial', type=float, nargs='+', help='initial angles, degrees (default -1, 0, ..., 0)'
+        '--initial', type=float, nargs='+', help='initial angles, degrees (default -1, 0, ..., 0;'
+        ' the spatial arm: yaw_1 pitch_1 yaw_2 ...)'
     )
+    parser.add_argument('--dof-per-module', type=int, choices=(1, 2), default=1,
+                        help='1: the planar arm (default); 2: a yaw and a pitch per module, '
+                        'the spatial arm (docs/spatial.md; law p)')
     parser.add_argument('--gain', type=float, default=1.0, help="the paper's r, 1/s")
     parser.add_argument(
         '--dt', type=float, help='control period, s (default min(0.01, 1/(gain n)))'
@@ -48,25 +54,38 @@ def main(argv=None):
         lengths = args.lengths or [100.0] * max(modules, 0)
         if args.modules is not None and len(lengths) != args.modules:
             raise ValueError(f'--lengths has {len(lengths)} values for {args.modules} modules')
-        chain = Chain(lengths)
-        initial = args.initial or [-1.0] + [0.0] * (chain.n - 1)
-        if len(initial) != chain.n:
-            raise ValueError(f'--initial needs {chain.n} angles, got {len(initial)}')
+        spatial_arm = args.dof_per_module == 2
+        chain = (spatial.SpatialChain if spatial_arm else Chain)(lengths)
+        goal = list(args.goal)
+        if len(goal) != chain.dim and not (spatial_arm and len(goal) == 2):
+            raise ValueError(f'--goal needs {"x y [z]" if spatial_arm else "x y"}, got {goal}')
+        goal += [0.0] * (chain.dim - len(goal))
+        initial = args.initial or [-1.0] + [0.0] * (chain.joints - 1)
+        if len(initial) != chain.joints:
+            raise ValueError(f'--initial needs {chain.joints} angles, got {len(initial)}')
         law = law_of(args.law, **{name: getattr(args, name) for name in LAW_OPTIONS
                                   if getattr(args, name) is not None})
+        if spatial_arm and law.name != 'p':
+            raise ValueError(f'the spatial arm runs law p, got {law.name} (docs/spatial.md)')
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter('always')
-            run = simulate(
-                chain, np.radians(initial), args.goal, args.gain, args.dt,
-                tol=args.tol, max_steps=args.max_steps, law=law,
-            )  # fmt: skip
+            if spatial_arm:
+                run = spatial.simulate(chain, np.radians(initial), goal, args.gain, args.dt,
+                                       tol=args.tol, max_steps=args.max_steps)
+            else:
+                run = simulate(chain, np.radians(initial), goal, args.gain, args.dt,
+                               tol=args.tol, max_steps=args.max_steps, law=law)
     except ValueError as error:
         print(f'mdc-sim: {error}', file=sys.stderr)
         return 2
     for warning in caught:
         print(f'warning: {warning.message}', file=sys.stderr)
-    final = modes(chain, run.final, args.goal, args.gain, dt=run.dt, tol=1e-3, law=law)
-    print(f'chain: {chain.n} modules, lengths {chain.lengths.tolist()}, goal {args.goal}')
+    if spatial_arm:
+        final = spatial.modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3)
+    else:
+        final = modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3, law=law)
+    arm = 'modules' if chain.dim == 2 else 'spatial modules (yaw, pitch)'
+    print(f'chain: {chain.n} {arm}, lengths {chain.lengths.tolist()}, goal {goal}')
     print(f'law: {law.describe()}')
     print(f'gain {run.gain:g} 1/s, dt {run.dt:g} s (gain*dt = {run.gain * run.dt:.4g})')
     print(
