@@ -151,7 +151,7 @@ def at_goal(n, samples, seed, gain=STOP['gain']):
         'straight_marginal': straight['marginal'],
         'straight_stable_over_gain_n': straight['stable_over_gain_n'],
         'lambda_min_over_gain_n_all': (lowest / (gain * n)).tolist(),
-        'slowest_stable_over_gain_n_all': (-slowest / (gain * n)).tolist(),
+        'slowest_stable_all': slowest.tolist(),
     }
 
 
@@ -164,8 +164,8 @@ def _turned(vector, axis, angle):
 def roll_axis_goal(chain, q, module, angle):
     """A goal that module ``module`` (0-based) cannot turn towards: its effector view turned by
     ``angle`` about the module's roll axis (normal to its yaw and pitch axes) through its
-    joint. The link lies along its yaw axis (pitch +-90 deg) so that the turn moves the
-    effector."""
+    joint. For the last module the roll axis is its own link unless the link lies along its
+    yaw axis (pitch +-90 deg): pass such a ``q``, or the turn does not move the effector."""
     points, axes = chain.frames(q)
     roll = np.cross(axes[2 * module], axes[2 * module + 1])
     joint = points[module]
@@ -197,7 +197,8 @@ def singular_case(name, chain, q, goal, gain=STOP['gain'], horizon_s=STOP['horiz
         'errors_deg': (np.round(degrees(errors), 6) + 0.0).tolist(),
         'field_finite': bool(np.all(np.isfinite(spatial_field(chain, q, goal, gain)))),
         'nan_rows_of_a': int(np.sum(~finite_rows)),
-        'eigenvalues': None if not np.all(finite_rows) else values.real.tolist(),
+        'eigenvalues': None if not np.all(finite_rows) else (
+            np.round(values.real, 6) + 0.0).tolist(),
         'max_abs_imag': None if not np.all(finite_rows) else float(np.abs(values.imag).max()),
         'runs': runs,
     }
@@ -333,19 +334,31 @@ def diagnose(chain, q, goal, reason, gain=STOP['gain']):
     alpha = np.linalg.norm(closing_rotation(chain, q, goal), axis=-1)
     idle = np.all(np.abs(spatial_error(chain, q, goal).reshape(chain.n, 2)) < IDLE_RAD,
                   axis=-1)
-    values = eigenvalues(chain, q, goal, gain)
-    stable = values.real[values.real < -FAR_TOL * gain]
+    [found] = modes_batch(chain, q[None], goal, gain, tol=FAR_TOL)
     distance = float(np.linalg.norm(chain.effector(q) - goal))
-    rate = float(-stable.max()) if stable.size else None
+    rate = unstable = None
+    if found is not None:  # A exists (no module sees the goal exactly behind)
+        # near the goal the effector modes are the rank J ones that move the effector most
+        effector = np.argsort(found.effector_motion)[-expected_modes(chain.n)[0]:]
+        slowest = -found.eigenvalues.real[effector].max()
+        rate = float(slowest) if slowest > FAR_TOL * gain else None
+        unstable = found.count('unstable')
+    if reason == 'settled':
+        kind = 'settled off the goal (a spurious equilibrium)'
+    elif distance <= NEAR_MM:
+        kind = f'horizon within {NEAR_MM:g} mm (slow final approach)'
+    else:
+        kind = f'horizon farther than {NEAR_MM:g} mm (still on the way)'
     return {
         'reason': reason,
+        'kind': kind,
         'distance_mm': distance,
         'modules_aligned': int(np.sum(alpha < ALIGNED_RAD)),
         'modules_roll_stalled': int(np.sum(idle & (alpha >= ALIGNED_RAD)
                                            & (alpha < np.pi - ALIGNED_RAD))),
         'modules_behind': int(np.sum(alpha >= np.pi - ALIGNED_RAD)),
-        'unstable_modes': int(np.sum(values.real > FAR_TOL * gain)),
-        'slowest_stable_rate': rate,
+        'unstable_modes': unstable,
+        'slowest_effector_rate': rate,
         # the time the slowest mode alone would still need from here to the tolerance
         'more_time_needed_s': float(np.log(distance / STOP['tol_mm']) / rate)
         if rate and distance > STOP['tol_mm'] else None,
@@ -392,8 +405,8 @@ def runs_n(chain, starts, goals, horizon_s, progress=None):
         'mdc_median_travel_deg': _median(travel[ok]),
         'mdc_median_path_deg': _median(mdc.path_deg[ok]),
         'mdc_median_distance_at_horizon_mm': _median([f['distance_mm'] for f in horizon]),
-        'mdc_median_slowest_rate_at_horizon': _median(
-            [f['slowest_stable_rate'] or np.nan for f in horizon]),
+        'mdc_median_slowest_effector_rate_at_horizon': _median(
+            [f['slowest_effector_rate'] or np.nan for f in horizon]),
         'mdc_wall_s': mdc_seconds,
         'dls_success': float(dls_ok.mean()),
         'dls_within_1mm': float(np.mean(dls_distance <= NEAR_MM)),
@@ -461,15 +474,15 @@ def verdict_real(rows, tol=GOAL_TOL):
 def verdict_sampled_limit(rows, slack=1e-9):
     """``lambda_min >= -gain n`` everywhere: then ``gain * dt < 2 / n`` keeps every goal
     configuration stable as sampled."""
-    lowest = min(rows, key=lambda r: r['lambda_min_over_gain_n_min'])
     straight = [r['straight_stable_over_gain_n'][0] for r in rows]
     holds = all(r['lambda_min_over_gain_n_min'] >= -1.0 - slack
                 and r['stable_gain_dt_min'] >= r['planar_gain_dt_limit'] * (1.0 - slack)
                 for r in rows)
     return _verdict(
         'sampled limit: gain*dt < 2/n suffices at every goal configuration',
-        f'min lambda_min / (gain n) = {lowest["lambda_min_over_gain_n_min"]:.6f} (n = '
-        f'{lowest["n"]}); smallest 2 / |lambda_min| over 2 / n: '
+        'min over configurations of lambda_min / (gain n): ' + ', '.join(
+            f'n = {r["n"]}: {r["lambda_min_over_gain_n_min"]:.3f}' for r in rows)
+        + '; smallest 2 / |lambda_min| over 2 / n: '
         f'{min(r["stable_gain_dt_min"] / r["planar_gain_dt_limit"] for r in rows):.4f}; the '
         f'straight arm reaches the bound: lambda / (gain n) = {min(straight):.6f} to '
         f'{max(straight):.6f}', holds)
@@ -483,8 +496,10 @@ def verdict_success(rows):
         'MDC reaches the goal from the random starts',
         f'{converged} of {total} runs ({converged / total:.0%}); ' + ', '.join(
             f'n = {r["n"]}: {r["mdc_success"]:.0%}' for r in rows)
-        + f'; failures: {sum(r["mdc_settled"] for r in rows)} settled away from the goal, '
-          f'{sum(r["mdc_horizon"] for r in rows)} at the horizon', converged == total)
+        + f'; the others: {sum(r["mdc_settled"] for r in rows)} settled away from the goal, '
+          f'{sum(r["mdc_horizon"] for r in rows)} at the horizon, of them '
+          f'{sum(round(r["mdc_within_1mm"] * r["trials"]) - r["mdc_converged"] for r in rows)}'
+          f' within {NEAR_MM:g} mm', converged == total)
 
 
 def verdict_dls_success(rows):
@@ -499,11 +514,13 @@ def verdict_dls_success(rows):
 def verdict_dls_travel(rows):
     """MDC's joint travel is no more than DLS's (paired median over runs both solve)."""
     ratios = [r['travel_mdc_over_dls_median'] for r in rows]
+    known = [v for v in ratios if v is not None]
     return _verdict(
         "MDC's joint travel is no more than DLS's (paired median, runs both solve)",
         'MDC / DLS travel: ' + ', '.join(
-            f'n = {r["n"]}: {_fmt(v)}' for r, v in zip(rows, ratios, strict=True)),
-        all(v is not None and v <= 1.0 for v in ratios))
+            f'n = {r["n"]}: {_fmt(v)}' for r, v in zip(rows, ratios, strict=True))
+        + ('' if len(known) == len(ratios) else ' (-: no run both solve)'),
+        bool(known) and all(v <= 1.0 for v in known))
 
 
 def verdicts(structure, run_rows):
@@ -556,9 +573,10 @@ def _trajectory_figures(chain, run, out):
     ax.plot(0.0, 0.0, 0.0, 'ks', ms=5)
     drawn = np.concatenate([chain.points(run.theta[instants]).reshape(-1, 3), run.effector,
                             run.goal[None]])
-    half = 1.05 * np.abs(drawn).max()
-    ax.set(xlim=(-half, half), ylim=(-half, half), zlim=(-half, half), xlabel='x (mm)',
-           ylabel='y (mm)', zlabel='z (mm)')
+    middle = (drawn.max(axis=0) + drawn.min(axis=0)) / 2.0
+    half = 0.55 * np.max(drawn.max(axis=0) - drawn.min(axis=0))
+    ax.set(xlim=middle[0] + (-half, half), ylim=middle[1] + (-half, half),
+           zlim=middle[2] + (-half, half), xlabel='x (mm)', ylabel='y (mm)', zlabel='z (mm)')
     ax.set_box_aspect((1.0, 1.0, 1.0))
     ax.legend(loc='upper left')
     ax.set_title(f'n = {chain.n} spatial arm, eq. 1 at dt = {run.dt:g} s: {run.reason} after '
@@ -571,7 +589,7 @@ def _trajectory_figures(chain, run, out):
         axes[0].plot(run.t, theta[:, j], '-' if j % 2 == 0 else '--', lw=1.0,
                      color=f'C{j // 2}', label=f'{"yaw" if j % 2 == 0 else "pitch"} {j // 2 + 1}')
     axes[0].set(ylabel='joint angle (deg)', title='Joint angles (solid: yaw, dashed: pitch)')
-    axes[0].legend(ncol=chain.n, fontsize=7)
+    axes[0].legend(ncol=2, fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     axes[1].plot(run.t, run.eigenvalues.real, lw=1.0)
     axes[1].set(ylabel='Re lambda (1/s)',
                 title=f'Real parts of the {chain.joints} eigenvalues of A along the run')
@@ -602,7 +620,7 @@ def _runs_figure(rows, out):
     twin = ax.twinx()
     twin.plot(ns, [r['dls_median_iterations'] for r in rows], 'C4v-',
               label='DLS median iterations')
-    twin.set(ylabel='DLS iterations', yscale='log')
+    twin.set(ylabel='DLS iterations', ylim=(0.0, None))
     twin.grid(False)
     handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
     ax.legend(handles, [h.get_label() for h in handles])
@@ -619,22 +637,24 @@ def _runs_figure(rows, out):
 
 
 def _structure_figure(rows, out):
-    fig, axes = plt.subplots(1, 2, figsize=(13.0, 4.8), layout='constrained')
+    fig, axes = plt.subplots(1, 3, figsize=(18.0, 4.8), layout='constrained')
     ns = [r['n'] for r in rows]
     ax = axes[0]
     ax.boxplot([r['lambda_min_over_gain_n_all'] for r in rows], positions=ns, widths=0.5,
                patch_artist=True, boxprops={'facecolor': 'C0', 'alpha': 0.4})
-    ax.boxplot([r['slowest_stable_over_gain_n_all'] for r in rows], positions=ns, widths=0.5,
-               patch_artist=True, boxprops={'facecolor': 'C1', 'alpha': 0.4})
     ax.plot(ns, [r['straight_stable_over_gain_n'][0] for r in rows], 'kx', ms=8,
-            label='straight arm')
-    ax.axhline(-1.0, color='r', lw=1.0, ls='--', label='bound -gain n')
-    ax.plot([], [], 's', color='C0', alpha=0.4, label='most negative eigenvalue')
-    ax.plot([], [], 's', color='C1', alpha=0.4, label='slowest stable eigenvalue')
-    ax.set(xlabel='modules n', ylabel='lambda / (gain n)', ylim=(-1.1, 0.05),
-           title='At the goal: stable eigenvalues over gain n')
-    ax.legend(loc='lower right')
+            label='straight arm (double)')
+    ax.axhline(-1.0, color='r', lw=1.0, ls='--', label='bound -gain n (sampled: 2/n)')
+    ax.set(xlabel='modules n', ylabel='lambda_min / (gain n)', ylim=(-1.05, 0.0),
+           title='At the goal: the most negative eigenvalue over gain n')
+    ax.legend(loc='upper right')
     ax = axes[1]
+    ax.boxplot([r['slowest_stable_all'] for r in rows],
+               positions=ns, widths=0.5, patch_artist=True,
+               boxprops={'facecolor': 'C1', 'alpha': 0.4})
+    ax.set(xlabel='modules n', ylabel='rate (1/s, gain 1)', yscale='log',
+           title='At the goal: the slowest stable (effector) mode')
+    ax = axes[2]
     ax.plot(ns, [r['stable_max'] for r in rows], 'o-', ms=9, mfc='none', label='stable (max)')
     ax.plot(ns, [r['stable_moving_min'] for r in rows], 's--', ms=4,
             label='stable, move the effector (min)')
@@ -646,7 +666,8 @@ def _structure_figure(rows, out):
            title='At the goal: modes of A')
     ax.legend()
     for ax in axes:
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set(xticks=ns, xticklabels=[str(n) for n in ns], xlim=(min(ns) - 0.6,
+                                                                  max(ns) + 0.6))
     return save_figure(fig, out, 'spatial_structure')
 
 
@@ -672,19 +693,31 @@ def _table(head, rows):
     return '\n'.join(lines)
 
 
+def failure_kinds(records):
+    """How many MDC runs failed in each way, over every n: ``{kind: count}``."""
+    kinds = [f['kind'] for record in records.values() for f in record['failures']]
+    return {kind: kinds.count(kind) for kind in sorted(set(kinds))}
+
+
 def _failures_text(records):
     lines = []
     for n, record in records.items():
         for f in record['failures']:
-            rate = f['slowest_stable_rate']
+            rate = f['slowest_effector_rate']
+            modules = (f'; modules aligned / roll-stalled / behind: {f["modules_aligned"]} / '
+                       f'{f["modules_roll_stalled"]} / {f["modules_behind"]}'
+                       if f['reason'] == 'settled' else '')
             lines.append(
-                f'- n = {n}, problem {f["problem"]}: {f["reason"]} at {f["distance_mm"]:.3g} mm; '
-                f'modules aligned / roll-stalled / behind: {f["modules_aligned"]} / '
-                f'{f["modules_roll_stalled"]} / {f["modules_behind"]}; unstable modes of A '
-                f'there {f["unstable_modes"]}; slowest stable mode '
-                + (f'{rate:.3g} /s, which alone would need {f["more_time_needed_s"]:.3g} s more'
-                   if rate and f['more_time_needed_s'] else '-'))
-    return '\n'.join(lines) if lines else 'Every run reached the goal.'
+                f'- n = {n}, problem {f["problem"]}: {f["kind"]}, {f["distance_mm"]:.3g} mm '
+                f'from the goal{modules}; unstable modes of A there: {f["unstable_modes"]}; '
+                'slowest effector mode ' + (
+                    f'{rate:.3g} /s, which alone would need {f["more_time_needed_s"]:.3g} s more'
+                    if rate and f['more_time_needed_s'] else '-'))
+    if not lines:
+        return 'Every run reached the goal.'
+    kinds = failure_kinds(records)
+    return ('In all: ' + '; '.join(f'{count} {kind}' for kind, count in kinds.items())
+            + '.\n\n' + '\n'.join(lines))
 
 
 def write_markdown(out, results):
@@ -716,11 +749,11 @@ def write_markdown(out, results):
     runs = _table(
         ['n', 'runs', 'MDC reached', 'settled off goal', 'horizon', 'within 1 mm',
          'median time (s)', 'longest (s)', 'median travel (deg)', 'median path (deg)',
-         'horizon: median distance (mm)', 'horizon: slowest mode (1/s)'],
+         'horizon: median distance (mm)', 'horizon: slowest effector mode (1/s)'],
         [[x['n'], x['trials'], f'{x["mdc_success"]:.0%}', x['mdc_settled'], x['mdc_horizon'],
           f'{x["mdc_within_1mm"]:.0%}', x['mdc_median_time_s'], x['mdc_max_time_s'],
           x['mdc_median_travel_deg'], x['mdc_median_path_deg'],
-          x['mdc_median_distance_at_horizon_mm'], x['mdc_median_slowest_rate_at_horizon']]
+          x['mdc_median_distance_at_horizon_mm'], x['mdc_median_slowest_effector_rate_at_horizon']]
          for x in r['runs']])
     dls = _table(
         ['n', 'MDC reached', 'DLS reached', 'both', 'only MDC', 'only DLS',
@@ -741,19 +774,33 @@ def write_markdown(out, results):
         trials=s['trials'], limit=START_LIMIT_DEG, clearance=GOAL_CLEARANCE,
         tol=s['tol_mm'], horizon=s['horizon_s'], gain=s['gain'], goal_tol=GOAL_TOL,
         damping=DAMPING, clamp=CLAMP, stall=STALL, iterations=s['dls_max_iterations'],
-        near=NEAR_MM, found=found, structure=structure, singular=singular, runs=runs, dls=dls,
-        failures=_failures_text(r['records']), far_tol=FAR_TOL,
-        trajectory=f'n = {t["n"]}, run problem 0: {t["reason"]} after {t["time_s"]:.3g} s '
-                   f'({t["steps"]} steps); the batch loop gave {t["batch_reason"]} after '
-                   f'{t["batch_steps"]} steps. Along the way the largest |Im λ| was '
-                   f'{t["max_abs_imag"]:.2g} /s and the largest Re λ {t["max_real"]:.3g} /s; '
-                   f'the largest sampled multiplier |1 + dt λ| of a non-marginal mode '
-                   f'{t["max_multiplier"]:.4f}.',
+        found=found, **_slow_modes(r['structure'], s['run_ns']),
+        structure=structure, singular=singular, runs=runs, dls=dls,
+        failures=_failures_text(r['records']),
+        trajectory_n=t['n'], trajectory=_trajectory_text(t),
         wall=', '.join(f'{k} {v:.1f} s' for k, v in r['timings_s'].items()),
         **{k: v for k, v in r['figures'].items()})
     path = Path(out) / 'spatial-results.md'
     path.write_text(text)
     return str(path)
+
+
+def _trajectory_text(t):
+    return (
+        f'Run problem 0 at n = {t["n"]} through `core.spatial.simulate` (eigenvalues recorded): '
+        f'{t["reason"]} after {t["time_s"]:.3g} s ({t["steps"]} steps); the batch loop of the '
+        f'table gave {t["batch_reason"]} after {t["batch_steps"]} steps. Along the way the '
+        f'largest |Im λ| was {t["max_abs_imag"]:.2g} /s and the largest Re λ '
+        f'{t["max_real"]:.3g} /s ({t["samples_with_positive_real"]} of {t["steps"] + 1} samples '
+        f'have Re λ > {FAR_TOL:g} /s: unstable in the classical sense on the way, as in the '
+        f'planar arm); the most negative Re λ was {t["min_real"]:.3g} /s, against the '
+        f'sampled limit -2/dt = {-2.0 / t["dt_s"]:.3g} /s.')
+
+
+def _slow_modes(structure, run_ns):
+    shown = [x for x in structure if x['n'] in run_ns] or structure
+    return {'n_small': shown[0]['n'], 'slow_small': shown[0]['slowest_stable_median'],
+            'n_large': shown[-1]['n'], 'slow_large': shown[-1]['slowest_stable_median']}
 
 
 def _span(row, name):
@@ -767,22 +814,28 @@ def _run_text(run):
 
 TEMPLATE = r"""# The spatial arm: structure, singular sets, runs against DLS{quick}
 
-Generated by `{command}` (`mdc_ros/analysis/spatial.py`); every number and every verdict below
-is computed by that run. The arm and its law are `mdc_ros/core/spatial.py` (its module
-docstring states the law and the linearisation): module i has a yaw and a pitch joint,
-q = [yaw_1, pitch_1, ..., yaw_n, pitch_n], 100 mm links, and each joint's error is the component
-along its axis of the rotation vector that turns the module's view of the effector onto its
-view of the goal; q̇ = gain · error, run as eq. 1 (Euler) at `default_dt` = min(0.01, 1/(gain n)) s.
+Generated by `{command}` (`mdc_ros/analysis/spatial.py`); every number
+and every verdict below is computed by that run. The arm and its law are
+`mdc_ros/core/spatial.py` (its module docstring states the law and the linearisation): module i
+has a yaw and a pitch joint, q = [yaw_1, pitch_1, ..., yaw_n, pitch_n], 100 mm links, and each
+joint's error is the component along its axis of the rotation vector that turns the module's
+view of the effector onto its view of the goal; q̇ = gain · error, run as eq. 1 (Euler) at
+`default_dt` = min(0.01, 1/(gain n)) s.
 
-Settings: gain {gain} /s; seed {seed}. At the goal: n = {structure_ns}, {samples} random
-exact goal configurations per n (yaw uniform in [-180, 180) deg, pitch in [-90, 90] deg, the
-goal the effector), classification tolerance {goal_tol:g} /s. Runs: n = {run_ns}, {trials}
-problems per n, start joints uniform in ±{limit:g} deg, goal the effector of another random
-configuration at least {clearance:.0%} of the reach from the base; stop within {tol:g} mm,
-when every joint is slower than 1e-9 rad/s ("settled"), or after {horizon:g} s ("horizon").
-DLS: dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e with λ = {damping:g} mm, e clamped to {clamp:g} of the reach,
-at most {iterations} iterations, a stop when an iteration moves the effector less than
-{stall:g} of the reach. Wall time of this run: {wall}.
+Settings:
+
+- gain {gain} /s, seed {seed};
+- at the goal: n = {structure_ns}, {samples} random exact goal configurations per n (yaw
+  uniform in [-180, 180) deg, pitch in [-90, 90] deg, the goal the effector), classification
+  tolerance {goal_tol:g} /s;
+- runs: n = {run_ns}; {trials} problems per n; start joints uniform in ±{limit:g} deg; goal the
+  effector of another random configuration, at least {clearance:.0%} of the reach from the
+  base; stop within {tol:g} mm, when every joint is slower than 1e-9 rad/s ("settled"), or after
+  {horizon:g} s ("horizon");
+- DLS: dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e with λ = {damping:g} mm, e clamped to {clamp:g} of the reach,
+  at most {iterations} iterations, a stop when an iteration moves the effector less than
+  {stall:g} of the reach;
+- wall time of this run: {wall}.
 
 ## Verdicts
 
@@ -821,16 +874,22 @@ the planar wrap) and reaches the goal.
 Time to the goal is the simulated time (steps × dt) of the runs that reach it; travel is the
 joint-space distance from the start to the end (wrapped per joint), path the length of the
 joint path (the sum of |dq| over the steps), both in deg. For runs that stop away from the goal,
-the slowest mode is the least negative eigenvalue of A at the final configuration below
--{far_tol:g} /s (the self-motions near the goal drift by about distance/reach).
+the slowest effector mode is the least negative of the 3 eigenvalues of A at the final
+configuration whose eigenvectors move the effector most (the self-motions there drift by about
+distance/reach). The last approach to the goal runs at the slowest effector mode of A at the
+goal: its median over the sampled goal configurations (the table above) is {slow_small:.3g} /s at
+n = {n_small} against {slow_large:.3g} /s at n = {n_large}, and it tends to 0 near the singular
+sets (the straight arm and the workspace boundary, a link along its own yaw axis), so short
+chains need far longer than the horizon on some goals.
 
 {runs}
 
 ![success](figures/{success_png})
 
-Why the runs that did not reach the goal stopped (at the final configuration: modules whose
-views are aligned (α < 0.06 deg), modules idle with α > 0 (closing axis on the roll axis),
-modules with the goal behind; "more time" is ln(distance / tol) over the slowest rate):
+Why the runs that did not reach the goal stopped, read off A at the final configuration
+("more time" is ln(distance / tol) over the slowest effector rate; for a run that settled off
+the goal, how many modules see the goal on their effector ray (α < 0.06 deg), are idle with
+α > 0 (closing axis on the roll axis) or see it behind):
 
 {failures}
 
@@ -838,7 +897,7 @@ modules with the goal behind; "more time" is ln(distance / tol) over the slowest
 
 {dls}
 
-## One run, n = 6
+## One run, n = {trajectory_n}
 
 {trajectory}
 
@@ -890,12 +949,14 @@ def run(out, quick=False):
     batch = records[chain.n]
     trajectory_png, eigenvalues_png = _trajectory_figures(chain, shown, figures)
     trajectory = {
-        'n': chain.n, 'reason': shown.reason, 'time_s': float(shown.t[-1]),
+        'n': chain.n, 'dt_s': shown.dt, 'reason': shown.reason, 'time_s': float(shown.t[-1]),
         'steps': int(shown.steps), 'batch_reason': batch['reason'][0],
         'batch_steps': int(round(batch['mdc_time_s'][0] / shown.dt)),
         'max_abs_imag': float(np.nanmax(np.abs(shown.eigenvalues.imag))),
         'max_real': float(np.nanmax(shown.eigenvalues.real)),
-        'max_multiplier': float(np.nanmax(shown.max_multiplier)),
+        'min_real': float(np.nanmin(shown.eigenvalues.real)),
+        'samples_with_positive_real': int(np.sum(np.nanmax(shown.eigenvalues.real, axis=-1)
+                                                 > FAR_TOL * shown.gain)),
         'start_deg': degrees(starts[0]).tolist(), 'goal_mm': goals[0].tolist()}
     results = {
         'settings': {'quick': quick, 'seed': SEED, 'link_mm': LINK_MM,
@@ -906,12 +967,14 @@ def run(out, quick=False):
                      'dls_clamp_share_of_reach': CLAMP, 'stall_share_of_reach': STALL,
                      'dt': 'default_dt(n) = min(0.01, 1/(gain n)) s'},
         'structure': structure, 'singular': singular, 'runs': rows, 'records': records,
-        'trajectory': trajectory, 'timings_s': timings,
+        'failure_kinds': failure_kinds(records), 'trajectory': trajectory,
+        'timings_s': timings,
         'figures': {'trajectory_png': trajectory_png, 'eigenvalues_png': eigenvalues_png,
                     'success_png': _runs_figure(rows, figures),
                     'structure_png': _structure_figure(structure, figures)},
     }
     results['verdicts'] = verdicts(structure, rows)
+    timings['total'] = sum(timings.values())
     write_csv(figures, 'spatial', csv_rows(structure, rows))
     write_json(figures, 'spatial', results)
     results['report'] = write_markdown(out, results)

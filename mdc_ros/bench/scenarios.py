@@ -25,7 +25,10 @@ measured too.
 - ``hosts-2``: physics, monitor and the bench observer on one host, the n modules (one process
   each, realtime, neighbour topology) on another: two network namespaces and a veth pair
   (``bench.netns``, the fault tests' setup; needs root); ``hosts-1`` the same processes all on
-  the first host, with the same DDS setup, next to it.
+  the first host, with the same DDS setup, next to it;
+- ``process-spatial`` / ``lockstep-spatial``: ``process-global`` and ``lockstep-global`` with the
+  spatial arm (``--dof-per-module 2``, docs/spatial.md); not in the full plan (run them with
+  ``--systems``), its body holds 60 modules.
 """
 
 import subprocess
@@ -133,13 +136,15 @@ def start_modules(group, n, settings, threads=False, physics=None, mode='realtim
 
 
 def start_runtime(group, n, settings, mode='realtime', isolation='process', domain_id=0,
-                  transport='udp', topology='neighbour'):
+                  transport='udp', topology='neighbour', dof=1):
     isolation_args = [] if isolation == 'process' else ['--isolation', isolation]
+    arm = f'-dof{dof}' if dof != 1 else ''
     group.start(python_module(
         'mdc_ros.launch', '--modules', n, '--mode', mode, *isolation_args,
         '--state-rate', STATE_RATE, '--domain-id', domain_id, '--keep-running', '--quiet',
         '--duration', 3600, '--transport', transport, '--topology', topology,
-        '--log-dir', settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{topology}-{n}',
+        '--dof-per-module', dof, '--log-dir',
+        settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{topology}{arm}-{n}',
     ))
 
 
@@ -201,6 +206,10 @@ SYSTEMS = {
     'process-global': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d, topology='global'),
     'lockstep-global': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
                                                         topology='global'),
+    'process-spatial': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d,
+                                                        topology='global', dof=2),
+    'lockstep-spatial': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
+                                                         topology='global', dof=2),
     'hosts-1': lambda g, n, s, d: start_hosts(g, n, s, 'a'),
     'hosts-2': lambda g, n, s, d: start_hosts(g, n, s, 'b'),
 }
@@ -209,9 +218,10 @@ HOSTS_SYSTEMS = ('hosts-1', 'hosts-2')
 
 PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
                    'lockstep', 'process-shm', 'lockstep-shm', 'process-global', 'lockstep-global',
-                   *HOSTS_SYSTEMS)
+                   *HOSTS_SYSTEMS, 'process-spatial', 'lockstep-spatial')
 """The systems that run the PyBullet physics node (and so its size limit)."""
-SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep', 'lockstep-shm', 'lockstep-global')
+SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep', 'lockstep-shm', 'lockstep-global',
+                    'lockstep-spatial')
 """The systems whose states are stamped with sim time: no wall-clock latency from the stamps."""
 
 
@@ -247,9 +257,9 @@ def measure(system, n, settings, progress=print):
     if not system.startswith('baseline') and n > params.MAX_MODULES:
         refusal = (f'refused by the runtime: n_modules must be in [1, {params.MAX_MODULES}] '
                    '(nodes.params.MAX_MODULES)')
-    elif system in PHYSICS_SYSTEMS and n > MAX_LINKS:
+    elif system in PHYSICS_SYSTEMS and n * (2 if 'spatial' in system else 1) > MAX_LINKS:
         refusal = (f'refused by the physics stand-in: pybullet 3.2.7 moves at most {MAX_LINKS} '
-                   'links in one body (sim.world.MAX_LINKS)')
+                   'links in one body (sim.world.MAX_LINKS; a spatial module has 2)')
     if refusal:
         record.update(error=refusal, exit_codes=[], wall_s=0.0)
         group.log.close()

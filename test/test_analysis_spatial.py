@@ -1,0 +1,147 @@
+"""``mdc-analysis spatial`` at quick settings: files, the structure at the goal, verdicts that
+follow the numbers, the batch loops against the core, and the command line."""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from mdc_ros.analysis import cli, spatial
+from mdc_ros.core.spatial import SpatialChain, simulate
+
+
+@pytest.fixture(scope='module')
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp('spatial')
+
+
+@pytest.fixture(scope='module')
+def results(out):
+    return spatial.run(out, quick=True)
+
+
+def test_files_exist_and_json_matches(results, out):
+    report = out / 'spatial-results.md'
+    assert str(report) == results['report']
+    text = report.read_text()
+    assert 'mdc-analysis spatial --out docs' in text and 'quick settings' in text
+    for name in results['figures'].values():
+        assert name.startswith('spatial') and (out / 'figures' / name).stat().st_size > 10_000
+        assert f'figures/{name}' in text
+    saved = json.loads((out / 'figures' / 'spatial.json').read_text())
+    assert saved['settings']['quick'] is True
+    assert [r['n'] for r in saved['structure']] == list(spatial.QUICK['structure_ns'])
+    lines = (out / 'figures' / 'spatial.csv').read_text().splitlines()
+    ns = sorted({*spatial.QUICK['structure_ns'], *spatial.QUICK['run_ns']})
+    assert len(lines) == 1 + len(ns)
+
+
+def test_structure_at_the_goal(results):
+    for row in results['structure']:
+        n = row['n']
+        rank = 2 if n == 1 else 3
+        # every sampled configuration, not just on average
+        assert row['stable_min'] == row['stable_max'] == rank
+        assert row['stable_moving_min'] == row['stable_moving_max'] == rank
+        assert row['marginal_min'] == row['marginal_max'] == 2 * n - rank
+        assert row['unstable_max'] == 0 and row['oscillatory_max'] == 0
+        assert row['share_expected'] == 1.0
+        assert row['max_effector_motion_of_marginal'] < 1e-9
+        assert -1.0 - 1e-9 <= row['lambda_min_over_gain_n_min'] < 0.0
+        assert row['stable_gain_dt_min'] >= 2.0 / n * (1.0 - 1e-9)
+        assert row['max_multiplier_at_default_dt'] < 1.0
+        # the straight arm: rank J = 2, two stable modes, both at -gain n
+        assert row['straight_rank_j'] == 2 and row['straight_stable'] == 2
+        assert np.allclose(row['straight_stable_over_gain_n'], [-1.0, -1.0])
+
+
+def test_singular_sets(results):
+    straight, roll, roll_of_three, behind = results['singular']
+    assert straight['rank_j'] == 2 and straight['distance_mm'] == 0.0
+    assert roll['rank_j'] == 1 and roll['alpha_deg'] == pytest.approx([30.0])
+    assert np.allclose(roll['errors_deg'], 0.0) and roll['distance_mm'] > 50.0
+    assert roll['runs']['from it']['reason'] == 'settled'
+    assert max(roll['eigenvalues']) > 0.0  # a saddle
+    assert np.allclose(roll_of_three['errors_deg'][2], 0.0)
+    assert not np.allclose(roll_of_three['errors_deg'][:2], 0.0)
+    assert behind['nan_rows_of_a'] == 4 and behind['field_finite']
+    assert behind['alpha_deg'] == pytest.approx([180.0, 180.0])
+
+
+def test_runs_and_dls_rows(results):
+    for row in results['runs']:
+        assert row['mdc_converged'] + row['mdc_settled'] + row['mdc_horizon'] == row['trials']
+        assert row['both_solved'] + row['only_mdc_solved'] <= round(
+            row['mdc_success'] * row['trials'])
+        assert 0.0 <= row['dls_success'] <= 1.0
+    failures = sum(len(r['failures']) for r in results['records'].values())
+    assert failures == sum(results['failure_kinds'].values())
+    t = results['trajectory']
+    assert (t['reason'], t['steps']) == (t['batch_reason'], t['batch_steps'])
+
+
+def test_batch_loop_matches_simulate():
+    chain = SpatialChain([100.0] * 3)
+    _, starts, goals = spatial.problems(3, 3, np.random.default_rng(0))
+    near = np.array([0.3, 0.2, -0.5, 0.4, 0.7, -0.3])  # a run that converges in ~150 steps
+    starts[2], goals[2] = near + 1e-4, chain.effector(near)
+    batch = spatial.simulate_batch(chain, starts, goals, 1.0, 0.01, tol=1e-3, max_steps=300,
+                                   settle_speed=1e-9)
+    assert batch.reason.tolist() == ['horizon', 'horizon', 'converged']
+    for k in range(3):
+        one = simulate(chain, starts[k], goals[k], 1.0, 0.01, tol=1e-3, max_steps=300,
+                       record_eigs=False)
+        assert (one.reason, one.steps) == (batch.reason[k], batch.steps[k])
+        assert np.allclose(one.final, batch.theta[k])
+
+
+def test_dls_reaches_a_reachable_goal():
+    chain = SpatialChain([100.0] * 4)
+    _, starts, goals = spatial.problems(4, 5, np.random.default_rng(1))
+    q, iterations, ok, distance, _ = spatial.damped_least_squares(
+        chain, starts, goals, tol=1e-3, max_iterations=1000)
+    assert ok.all() and np.all(distance <= 1e-3) and np.all(iterations < 1000)
+    assert np.allclose(chain.effector(q), goals, atol=1e-3)
+
+
+def test_verdicts_follow_the_numbers(results):
+    structure, rows = results['structure'], results['runs']
+    assert [v['verdict'] for v in spatial.verdicts(structure, rows)[:4]] == ['holds'] * 4
+
+    def broken(rows, **change):
+        rows = copy.deepcopy(rows)
+        rows[-1].update(change)
+        return rows
+
+    last = structure[-1]
+    assert spatial.verdict_effector_modes(broken(structure, stable_max=4))['verdict'] \
+        == 'does not hold'
+    assert spatial.verdict_self_motions(broken(
+        structure, marginal_min=last['marginal_min'] - 1))['verdict'] == 'does not hold'
+    assert spatial.verdict_self_motions(broken(
+        structure, max_effector_motion_of_marginal=0.1))['verdict'] == 'does not hold'
+    assert spatial.verdict_real(broken(structure, max_abs_imag=0.5))['verdict'] \
+        == 'does not hold'
+    assert spatial.verdict_sampled_limit(broken(
+        structure, lambda_min_over_gain_n_min=-1.2))['verdict'] == 'does not hold'
+    solved = broken(rows, mdc_converged=rows[-1]['trials'])
+    for row in solved:
+        row.update(mdc_converged=row['trials'], mdc_success=1.0, dls_success=0.5,
+                   travel_mdc_over_dls_median=0.9)
+    assert spatial.verdict_success(solved)['verdict'] == 'holds'
+    assert spatial.verdict_success(broken(solved, mdc_converged=0))['verdict'] \
+        == 'does not hold'
+    assert spatial.verdict_dls_success(solved)['verdict'] == 'holds'
+    assert spatial.verdict_dls_success(broken(solved, mdc_success=0.4))['verdict'] \
+        == 'does not hold'
+    assert spatial.verdict_dls_travel(solved)['verdict'] == 'holds'
+    assert spatial.verdict_dls_travel(broken(solved, travel_mdc_over_dls_median=1.5))[
+        'verdict'] == 'does not hold'
+
+
+def test_cli(tmp_path, capsys):
+    assert cli.main(['spatial', '--out', str(tmp_path), '--quick']) == 0
+    printed = capsys.readouterr().out
+    assert 'spatial-results.md' in printed and 'verdicts' in printed
+    assert (tmp_path / 'figures' / 'spatial.json').exists()
