@@ -65,22 +65,6 @@ JACOBIAN_STEP = 1e-6
 """rad, the central-difference step of ``numerical_matrix``."""
 
 
-def _rot_z(angle):
-    """Rz(-angle): a clockwise turn seen from +z, (..., 3, 3)."""
-    c, s = np.cos(angle), np.sin(angle)
-    zero, one = np.zeros_like(c), np.ones_like(c)
-    return np.stack([np.stack([c, s, zero], -1), np.stack([-s, c, zero], -1),
-                     np.stack([zero, zero, one], -1)], -2)
-
-
-def _rot_x(angle):
-    """Rx(angle), (..., 3, 3)."""
-    c, s = np.cos(angle), np.sin(angle)
-    zero, one = np.zeros_like(c), np.ones_like(c)
-    return np.stack([np.stack([one, zero, zero], -1), np.stack([zero, c, -s], -1),
-                     np.stack([zero, s, c], -1)], -2)
-
-
 @dataclass(frozen=True, eq=False)
 class SpatialChain:
     """An n-module spatial chain, a yaw and a pitch joint per module (2n joints).
@@ -141,15 +125,20 @@ class SpatialChain:
         ``points[..., i]``).
         """
         q = self.check_q(q)
-        rotation = np.broadcast_to(np.eye(3), q.shape[:-1] + (3, 3))
+        cos, sin = np.cos(q)[..., None], np.sin(q)[..., None]
+        # the frame as its three columns: R Rz(-yaw) mixes x and y, R Rx(pitch) mixes y and z
+        # (a third of the time of 3 x 3 products, which the monitor and the launcher feel)
+        x, y, z = (np.broadcast_to(axis, q.shape[:-1] + (3,)) for axis in np.eye(3))
         points = [np.zeros(q.shape[:-1] + (3,))]
         axes = []
         for i, length in enumerate(self.lengths):
-            axes.append(-rotation[..., :, 2])
-            yawed = rotation @ _rot_z(q[..., 2 * i])
-            axes.append(yawed[..., :, 0])
-            rotation = yawed @ _rot_x(q[..., 2 * i + 1])
-            points.append(points[-1] + length * rotation[..., :, 1])
+            axes.append(-z)
+            c, s = cos[..., 2 * i, :], sin[..., 2 * i, :]
+            x, y = c * x - s * y, s * x + c * y
+            axes.append(x)
+            c, s = cos[..., 2 * i + 1, :], sin[..., 2 * i + 1, :]
+            y, z = c * y + s * z, c * z - s * y
+            points.append(points[-1] + length * y)
         return np.stack(points, axis=-2), np.stack(axes, axis=-2)
 
     def points(self, q):
