@@ -8,6 +8,8 @@ does not run yet is refused at start-up, by name.
 """
 
 import re
+import subprocess
+import sys
 import time
 import xml.etree.ElementTree as ET
 
@@ -16,7 +18,15 @@ import pytest
 from fault_helpers import brakes, kills, log_events, read_record, replay
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_helpers import Launch, Probe, alive, free_domain_id, launch_to_end, wait_until
+from ros_helpers import (
+    Launch,
+    Probe,
+    alive,
+    free_domain_id,
+    launch_to_end,
+    ros_env,
+    wait_until,
+)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header, String
 from visualization_msgs.msg import MarkerArray
@@ -169,8 +179,11 @@ def test_the_published_urdf_and_markers_are_the_spatial_arm(spatial_system):
     joints = [j for j in robot.iter('joint') if j.get('type') == 'continuous']
     assert [j.get('name') for j in joints] == s.names
     assert [j.find('axis').get('xyz') for j in joints[:2]] == ['0.0 0.0 -1.0', '1.0 0.0 0.0']
-    goal = np.array([50.0, 100.0, 100.0])
-    s.send_goal(goal)
+    goal = np.array([50.0, 100.0, 100.0])  # sent as a user would, with mdc-goal X Y Z
+    result = subprocess.run([sys.executable, '-m', 'mdc_ros.nodes.goal', *map(str, goal)],
+                            env=ros_env(s.domain), capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert 'goal (50, 100, 100) mm taken: /mdc/current_goal says so' in result.stdout
     s.at_goal(goal)
     # the markers and the effector topic leave the plane with the arm (markers in metres)
     markers = s.probe.received('/mdc/markers')[-1].markers

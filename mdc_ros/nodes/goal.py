@@ -1,4 +1,5 @@
-"""``mdc-goal X Y``: send one goal to ``/mdc/goal`` (PointStamped in base_link, mm).
+"""``mdc-goal X Y [Z]``: send one goal to ``/mdc/goal`` (PointStamped in base_link, mm; Z for the
+spatial arm, docs/spatial.md, 0 by default).
 
 It does what ``ros2 topic pub --once /mdc/goal geometry_msgs/msg/PointStamped ...`` does, with
 the same QoS (reliable, volatile), and then checks the answer: it waits until the physics node,
@@ -20,6 +21,7 @@ from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Header
 
 from . import qos
+from .common import point_text
 
 EXIT_TAKEN, EXIT_NOT_TAKEN, EXIT_BAD_GOAL = 0, 1, 2
 
@@ -28,6 +30,8 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(prog='mdc-goal', description=__doc__.splitlines()[0])
     parser.add_argument('x', type=float, help='goal x in base_link, mm')
     parser.add_argument('y', type=float, help='goal y in base_link, mm')
+    parser.add_argument('z', type=float, nargs='?', default=0.0,
+                        help='goal z in base_link, mm (the spatial arm; default 0)')
     parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID')
     parser.add_argument('--timeout', type=float, default=10.0,
                         help='wait this long for the keeper, and for its answer, s (default 10)')
@@ -44,9 +48,11 @@ def keeper_matched(node, publisher):
 
 def main(argv=None):
     args, argv = parse_args(argv)
-    if not (math.isfinite(args.x) and math.isfinite(args.y)):
-        print(f'mdc-goal: the goal must be finite, got ({args.x}, {args.y})', file=sys.stderr)
+    goal = (args.x, args.y, args.z)
+    if not all(map(math.isfinite, goal)):
+        print(f'mdc-goal: the goal must be finite, got {goal}', file=sys.stderr)
         return EXIT_BAD_GOAL
+    shown = point_text(goal if args.z else goal[:2])
     if args.domain_id is not None:
         os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -57,8 +63,8 @@ def main(argv=None):
         publisher = node.create_publisher(PointStamped, f'{qos.NAMESPACE}/{qos.GOAL_TOPIC}',
                                           qos.GOAL_IN)
         node.create_subscription(PointStamped, f'{qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC}',
-                                 lambda m: current.append((m.point.x, m.point.y)), qos.GOAL)
-        goal = (args.x, args.y)
+                                 lambda m: current.append((m.point.x, m.point.y, m.point.z)),
+                                 qos.GOAL)
         deadline = time.monotonic() + args.timeout
         while not keeper_matched(node, publisher) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -68,17 +74,21 @@ def main(argv=None):
             return EXIT_NOT_TAKEN
         publisher.publish(PointStamped(
             header=Header(stamp=node.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
-            point=Point(x=args.x, y=args.y),
+            point=Point(x=args.x, y=args.y, z=args.z),
         ))
         deadline = time.monotonic() + args.timeout
-        while (not current or current[-1] != goal) and time.monotonic() < deadline:
+        # a planar keeper takes (x, y) and says z = 0: the goal is taken all the same
+        def taken():
+            return current and current[-1][:2] == goal[:2] and current[-1][2] in (0.0, args.z)
+
+        while not taken() and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
-        if not current or current[-1] != goal:
-            print(f'mdc-goal: the keeper did not take the goal ({args.x:g}, {args.y:g}) within '
+        if not taken():
+            print(f'mdc-goal: the keeper did not take the goal {shown} within '
                   f'{args.timeout:g} s: see the physics log for why', file=sys.stderr)
             return EXIT_NOT_TAKEN
-        print(f'goal ({args.x:g}, {args.y:g}) mm taken: {qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC} '
-              'says so')
+        planar = ' (z dropped: a planar arm)' if current[-1][2] != args.z else ''
+        print(f'goal {shown} mm taken{planar}: {qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC} says so')
         return EXIT_TAKEN
     finally:
         node.destroy_node()
