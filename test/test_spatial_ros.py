@@ -29,9 +29,11 @@ from ros_helpers import (
 )
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header, String
+from test_bag import read_bag
 from visualization_msgs.msg import MarkerArray
 
 from mdc_ros.core.spatial import SpatialChain
+from mdc_ros.launch.bag import read_run
 from mdc_ros.nodes import params
 
 pytestmark = pytest.mark.ros
@@ -217,3 +219,31 @@ def test_bad_goals_and_commands_are_refused_and_the_arm_goes_on(spatial_system):
     q = np.array([s.q(m) for m in s.states()])
     assert np.all(np.isfinite(q))
     assert np.max(np.abs(np.diff(q, axis=0))) <= 10.0 * DT + 1e-9  # max_joint_speed * dt
+
+
+def test_realtime_spatial_run_reaches_the_goal_and_its_bag_tells_the_spatial_arm(tmp_path):
+    goal = (0.0, 100.0, 100.0)
+    bag = tmp_path / 'run.bag'
+    launch, code = launch_to_end(tmp_path, '--dof-per-module', 2, '--mode', 'realtime',
+                                 '--goal', *goal, '--tolerance', 0.5, '--bag', bag,
+                                 '--duration', 60, '--quiet')
+    assert code == 0, launch.stderr()[-3000:]
+    assert 'goal reached (realtime, 3 spatial modules, law p' in launch.stdout()
+    _, _, messages = read_bag(bag)  # mcap's reader, not the one that wrote it
+    names = [f'joint_{i}_{axis}' for i in range(1, 4) for axis in ('yaw', 'pitch')]
+    assert all(list(m.name) == names for _, m in messages['/joint_states'])
+    assert all([d.size for d in m.layout.dim] == [6, 2] for _, m in messages['/mdc/eigs'])
+    for i in range(1, 4):
+        assert all(list(m.name) == names[2 * i - 2:2 * i] and len(m.velocity) == 2
+                   for _, m in messages[f'/mdc/module_{i}/command'])
+    (_, current), *_ = messages['/mdc/current_goal']
+    assert (current.point.x, current.point.y, current.point.z) == goal
+    run = read_run(bag)  # the package's own reading, as mdc-plot draws it
+    assert isinstance(run.chain, SpatialChain) and tuple(run.goal) == goal
+    final = run.record.rows()[-1][0].theta
+    assert np.linalg.norm(run.chain.effector(final) - goal) <= 0.5
+    png = tmp_path / 'from-bag.png'
+    result = subprocess.run([sys.executable, '-m', 'mdc_ros.launch.bag', str(bag), '-o',
+                             str(png)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
