@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 import mdc_ros.core
 from mdc_ros.core import Chain, mdc_error, simulate, system_matrix
 from mdc_ros.core import spatial as sp
+from mdc_ros.core.relay import spatial_relay_errors
 from mdc_ros.core.scalar_view import SpatialView
 
 
@@ -253,3 +254,14 @@ def test_mdc_sim_runs_either_arm_and_refuses_what_does_not_fit(capsys):
                           (['--dof-per-module', '2', '--initial', '0', '0'], 'needs 6 angles')):
         assert cli.main(argv) == 2
         assert message in capsys.readouterr().err
+
+
+@settings(max_examples=60, deadline=None)
+@given(chains_and_configurations(), st.booleans())
+def test_the_spatial_relay_gives_every_module_its_errors(case, on_goal):
+    # two passes of 3-vectors, each module composing with its own two angles only
+    chain, q, goal = case
+    if on_goal:
+        goal = chain.effector(q)
+    relayed = spatial_relay_errors(chain, q, goal)
+    assert np.allclose(relayed, sp.spatial_error(chain, q, goal), atol=1e-10)

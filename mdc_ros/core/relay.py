@@ -32,6 +32,7 @@ True
 import math
 
 from .law import DEGENERATE_DISTANCE
+from .spatial import BEHIND, SMALL_ANGLE
 
 
 def rotate(vector, angle):
@@ -133,3 +134,93 @@ def alignment_relay(chain, theta):
         totals.append((total * complex(math.cos(2.0 * theta[i]), -math.sin(2.0 * theta[i])),
                        count))
     return totals
+
+
+# The spatial relay (two joints per module, ``core.spatial``) ---------------------------------
+#
+# The same two passes carry the spatial arm's views, as 3-vectors: ``G_i`` and ``E_i`` in module
+# i's base frame (the frame of link i - 1 at joint i; for module 1 the base frame). Module i's
+# joints turn that frame by ``L_i = Rz(-yaw_i) Rx(pitch_i)`` into link i's, so
+#
+#     G_{i+1} = L_i^T G_i - (0, l_i, 0),       E_i = L_i ((0, l_i, 0) + E_{i+1}),
+#
+# and in its own base frame module i's axes are fixed by its own yaw alone: the yaw axis is
+# (0, 0, -1), the pitch axis Rz(-yaw_i) x = (cos yaw_i, -sin yaw_i, 0). Every message is three
+# floats whatever n. The runtime does not carry it yet (docs/spatial.md); ``spatial_relay_errors``
+# equals ``spatial.spatial_error`` to rounding (test/test_spatial.py).
+
+
+def _turn(vector, yaw, pitch, inverse=False):
+    """``L v`` (or ``L^T v``) for ``L = Rz(-yaw) Rx(pitch)``, a 3-vector."""
+    x, y, z = vector
+    cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+    if inverse:  # Rx(pitch)^T Rz(-yaw)^T v
+        x, y = cy * x - sy * y, sy * x + cy * y
+        return (x, cp * y + sp * z, cp * z - sp * y)
+    y, z = cp * y - sp * z, sp * y + cp * z
+    return (cy * x + sy * y, cy * y - sy * x, z)
+
+
+def spatial_goal_downstream(goal, yaw, pitch, length):
+    """``G_{i+1}`` from module i's ``G_i`` (a 3-vector), its two angles and its link."""
+    x, y, z = _turn(goal, yaw, pitch, inverse=True)
+    return (x, y - length, z)
+
+
+def spatial_effector_upstream(effector, yaw, pitch, length):
+    """``E_i`` from ``E_{i+1}`` ((0, 0, 0) at the last module), module i's angles and link."""
+    return _turn((effector[0], effector[1] + length, effector[2]), yaw, pitch)
+
+
+def closing_errors(effector, goal, yaw_axis, pitch_axis, limit):
+    """A spatial module's ``[yaw error, pitch error]``, rad: its closing rotation from its view
+    of the effector to its view of the goal (3-vectors, any one frame the axes are in too),
+    projected on its two axes (``spatial.closing_rotation``: the series near 0, the tie-break
+    exactly behind); ``[0.0, 0.0]`` when either view is within ``limit`` of the joint."""
+    w_norm, v_norm = math.hypot(*effector), math.hypot(*goal)
+    if w_norm <= limit or v_norm <= limit:
+        return [0.0, 0.0]
+    u = [a / w_norm for a in effector]
+    t = [a / v_norm for a in goal]
+    s = [u[1] * t[2] - u[2] * t[1], u[2] * t[0] - u[0] * t[2], u[0] * t[1] - u[1] * t[0]]
+    cosine = u[0] * t[0] + u[1] * t[1] + u[2] * t[2]
+    sine = math.hypot(*s)
+    angle = math.atan2(sine, cosine)
+    if sine <= BEHIND and cosine < 0.0:  # exactly behind: pi about the yaw axis's part
+        for axis in (yaw_axis, pitch_axis):  # across the view (or the pitch axis's)
+            along = sum(a * b for a, b in zip(axis, u, strict=True))
+            across = [a - along * b for a, b in zip(axis, u, strict=True)]
+            size = math.hypot(*across)
+            if size > 0.5 or axis is pitch_axis:
+                rho = [math.pi * a / max(size, 0.5) for a in across]
+                break
+    else:
+        f = 1.0 + angle * angle / 6.0 if angle < SMALL_ANGLE else angle / sine
+        rho = [f * a for a in s]
+    return [sum(a * b for a, b in zip(yaw_axis, rho, strict=True)),
+            sum(a * b for a, b in zip(pitch_axis, rho, strict=True))]
+
+
+def spatial_view_errors(goal, effector, yaw, limit):
+    """Module i's two errors from ``G_i`` and ``E_i`` (its base frame) and its own yaw."""
+    return closing_errors(effector, goal, (0.0, 0.0, -1.0),
+                          (math.cos(yaw), -math.sin(yaw), 0.0), limit)
+
+
+def spatial_relay_errors(chain, q, goal):
+    """Every joint's error through the spatial relay: one pass down, one pass up; list of 2n
+    floats, rad (yaw and pitch of each module). ``goal`` is (x, y, z) in the base frame."""
+    lengths = [float(length) for length in chain.lengths]
+    q = [float(v) for v in chain.check_q(q).reshape(-1)]
+    if len(q) != chain.joints:
+        raise ValueError(f'q must have shape ({chain.joints},), got {len(q)} angles')
+    goals = [tuple(float(v) for v in goal)]
+    for i, length in enumerate(lengths[:-1]):
+        goals.append(spatial_goal_downstream(goals[-1], q[2 * i], q[2 * i + 1], length))
+    effectors = [(0.0, 0.0, 0.0)] * (chain.n + 1)
+    for i in reversed(range(chain.n)):
+        effectors[i] = spatial_effector_upstream(effectors[i + 1], q[2 * i], q[2 * i + 1],
+                                                 lengths[i])
+    limit = DEGENERATE_DISTANCE * chain.reach
+    return [e for i in range(chain.n)
+            for e in spatial_view_errors(goals[i], effectors[i], q[2 * i], limit)]

@@ -15,8 +15,7 @@ Agreement with ``module_error`` to rounding (1e-12 rad) is tested.
 import math
 
 from .law import DEGENERATE_DISTANCE
-from .relay import view_error
-from .spatial import BEHIND, SMALL_ANGLE
+from .relay import closing_errors, view_error
 
 
 class ScalarView:
@@ -96,36 +95,10 @@ class SpatialView:
             point = tuple(p + length * a for p, a in zip(point, y_axis, strict=True))
         w = [e - b for e, b in zip(point, base, strict=True)]
         v = [g - b for g, b in zip(goal, base, strict=True)]
-        w_norm, v_norm = math.hypot(*w), math.hypot(*v)
-        if w_norm <= self.limit or v_norm <= self.limit:
-            return [0.0, 0.0]
-        u = [a / w_norm for a in w]
-        t = [a / v_norm for a in v]
-        s = _cross(u, t)
-        cosine = sum(a * b for a, b in zip(u, t, strict=True))
-        sine = math.hypot(*s)
-        angle = math.atan2(sine, cosine)
-        if sine <= BEHIND and cosine < 0.0:  # exactly behind: pi about the yaw axis's part
-            rho = None
-            for axis in (yaw_axis, pitch_axis):  # across the view (or the pitch axis's)
-                along = sum(a * b for a, b in zip(axis, u, strict=True))
-                across = [a - along * b for a, b in zip(axis, u, strict=True)]
-                size = math.hypot(*across)
-                if size > 0.5 or axis is pitch_axis:
-                    rho = [math.pi * a / max(size, 0.5) for a in across]
-                    break
-        else:
-            f = 1.0 + angle * angle / 6.0 if angle < SMALL_ANGLE else angle / sine
-            rho = [f * a for a in s]
-        return [sum(a * b for a, b in zip(yaw_axis, rho, strict=True)),
-                sum(a * b for a, b in zip(pitch_axis, rho, strict=True))]
+        return closing_errors(w, v, yaw_axis, pitch_axis, self.limit)
 
 
 def _mix(first, second, a, b):
     """``a first + b second`` for two 3-vectors (tuples)."""
     return (a * first[0] + b * second[0], a * first[1] + b * second[1],
             a * first[2] + b * second[2])
-
-
-def _cross(a, b):
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
