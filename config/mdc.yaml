@@ -11,7 +11,7 @@
     n_modules: 3                     # number of modules n (one module node each), 1..128
                                      # (the PyBullet physics stand-in moves at most 121)
     dof_per_module: 1                # joints per module: 1 (the planar arm) | 2 (a yaw and a
-                                     # pitch: the spatial arm, topology global, law p;
+                                     # pitch: the spatial arm, law p;
                                      # docs/spatial.md)
     lengths: [100.0, 100.0, 100.0]   # link lengths, mm, n entries, each > 0
     gain: 1.0                        # the paper's gain r, 1/s: command = gain * view error

@@ -4,7 +4,9 @@ Lockstep must be the spatial core's eq. 1 (``core.spatial.simulate``) to 1e-6 ra
 joints held that the physics' log says it braked (``fault_helpers.replay``, as for the planar
 runs); a killed module is braked with both of its joints and the others reach the goal; the
 monitor analyses the 2n x 2n A (2(n - 1) modes once a module is braked); what the spatial arm
-does not run yet is refused at start-up, by name.
+does not run yet is refused at start-up, by name. Both topologies: in the neighbour topology (the
+default) the modules relay 3-vectors and route around a dead module through its two held
+angles.
 """
 
 import re
@@ -46,9 +48,13 @@ def launch_and_wait(tmp_path, *args, timeout=150):
                          '--quiet', *args, timeout=timeout)
 
 
-def test_lockstep_spatial_run_equals_the_spatial_core(tmp_path):
+@pytest.mark.parametrize('system', [
+    ('--topology', 'neighbour'), ('--topology', 'global'),
+    ('--topology', 'neighbour', '--isolation', 'threads'),  # the container hands out the joints
+])
+def test_lockstep_spatial_run_equals_the_spatial_core(system, tmp_path):
     goal = np.array([0.0, 100.0, 100.0])
-    launch, code = launch_and_wait(tmp_path, '--goal', *goal)
+    launch, code = launch_and_wait(tmp_path, '--goal', *goal, *system)
     out = launch.stdout()
     assert code == 0, launch.stderr()[-3000:]
     assert 'goal reached (lockstep, 3 spatial modules, law p' in out
@@ -68,11 +74,14 @@ def test_lockstep_spatial_run_equals_the_spatial_core(tmp_path):
     assert final.count('stable-real') == 3 and final.count('marginal-real') == 3
 
 
-def test_a_killed_spatial_module_holds_both_joints_and_the_rest_reach_the_goal(tmp_path):
-    n, killed, at = 3, 2, 1.0
+@pytest.mark.parametrize('topology', ['neighbour', 'global'])
+def test_a_killed_spatial_module_holds_both_joints_and_the_rest_reach_the_goal(topology,
+                                                                             tmp_path):
+    # neighbour: the modules beside it route around it through its two held angles
+    n, killed, at = 4, 2, 1.0
     goal = np.array([50.0, 100.0, 100.0])
-    launch, code = launch_and_wait(tmp_path, '--goal', *goal, '--kill-module', killed, '--at',
-                                   at, '--duration', 100)
+    launch, code = launch_and_wait(tmp_path, '--goal', *goal, '--modules', n, '--kill-module',
+                                   killed, '--at', at, '--duration', 100, '--topology', topology)
     out, err = launch.stdout(), launch.stderr()
     assert code == 0, err[-3000:]
     assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
@@ -87,6 +96,10 @@ def test_a_killed_spatial_module_holds_both_joints_and_the_rest_reach_the_goal(t
     assert np.ptp(held, axis=0).max() == 0.0  # both joints held from the brake on
     exact = replay(SpatialChain([100.0] * n), goal, 1.0, DT, q[0], int(steps.max()),
                    launch.log_dir / 'physics.log')
+    if topology == 'neighbour':
+        for i in (killed - 1, killed + 1):
+            assert log_events(launch.log_dir / f'module_{i}.log',
+                              rf'module_{killed} silent for .* routed around'), i
     deviation = max(np.max(np.abs(q[r] - exact[s])) for r, s in enumerate(steps))
     print(f'module_{killed} killed at t={t_kill} s, braked at state {step}; max |ros - core '
           f'with the logged brakes| {deviation:.3g} rad')
@@ -96,10 +109,10 @@ def test_a_killed_spatial_module_holds_both_joints_and_the_rest_reach_the_goal(t
 
 
 @pytest.mark.parametrize('values, match', [
-    ({'topology': 'neighbour'}, 'runs in topology global'),
-    ({'topology': 'global', 'law': 'pi'}, 'runs law p'),
-    ({'topology': 'global', 'initial': [0.0] * 3}, r'initial must have 2 n_modules = 6'),
-    ({'topology': 'global', 'goal': [1.0, 2.0, 3.0, 4.0]}, r'goal must be \(x, y\) or'),
+    ({'law': 'pi'}, 'runs law p'),
+    ({'law': 'boost', 'topology': 'global'}, 'runs law p'),
+    ({'initial': [0.0] * 3}, r'initial must have 2 n_modules = 6'),
+    ({'goal': [1.0, 2.0, 3.0, 4.0]}, r'goal must be \(x, y\) or'),
 ])
 def test_what_the_spatial_arm_does_not_run_is_refused_by_name(values, match):
     config = {**params.defaults(), 'dof_per_module': 2, 'initial': [0.0] * 6, **values}
@@ -107,11 +120,10 @@ def test_what_the_spatial_arm_does_not_run_is_refused_by_name(values, match):
         params.check(config)
 
 
-def test_the_launcher_picks_the_global_topology_and_says_why_it_refuses(tmp_path):
-    launch, code = launch_to_end(tmp_path, '--dof-per-module', 2, '--topology', 'neighbour',
-                                 timeout=30)
+def test_the_launcher_says_why_it_refuses_a_planar_law_for_the_spatial_arm(tmp_path):
+    launch, code = launch_to_end(tmp_path, '--dof-per-module', 2, '--law', 'pid', timeout=30)
     assert code == params.EXIT_BAD_CONFIG
-    assert 'runs in topology global' in launch.stderr()
+    assert 'runs law p, got law pid' in launch.stderr()
 
 
 class SpatialSystem:

@@ -146,8 +146,8 @@ def alignment_relay(chain, theta):
 #
 # and in its own base frame module i's axes are fixed by its own yaw alone: the yaw axis is
 # (0, 0, -1), the pitch axis Rz(-yaw_i) x = (cos yaw_i, -sin yaw_i, 0). Every message is three
-# floats whatever n. The runtime does not carry it yet (docs/spatial.md); ``spatial_relay_errors``
-# equals ``spatial.spatial_error`` to rounding (test/test_spatial.py).
+# floats whatever n (``protocol.neighbour`` with ``spatial``); ``spatial_relay_errors`` equals
+# ``spatial.spatial_error`` to rounding (test/test_spatial.py).
 
 
 def _turn(vector, yaw, pitch, inverse=False):

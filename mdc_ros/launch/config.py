@@ -36,7 +36,7 @@ def parse_args(argv=None):
                         'yaw_1 pitch_1 yaw_2 ..., default -1 0 0 ... 0)')
     parser.add_argument('--dof-per-module', type=int, choices=(1, 2),
                         help='joints per module: 1 (the planar arm, default) or 2 (a yaw and a '
-                        'pitch: the spatial arm, docs/spatial.md; topology global)')
+                        'pitch: the spatial arm, docs/spatial.md)')
     parser.add_argument('--gain', type=float, help="the paper's gain r, 1/s (default 1.0)")
     parser.add_argument('--dt', type=float, help='control period, s (default 0.01)')
     parser.add_argument('--mode', choices=params.MODES, help='time (default lockstep)')
@@ -134,8 +134,6 @@ def resolve(args):
     if args.dof_per_module is not None:
         cli['dof_per_module'] = args.dof_per_module
     dof = cli.get('dof_per_module', values['dof_per_module'])
-    if dof == 2 and args.topology is None and 'topology' not in from_file:
-        cli['topology'] = 'global'  # the spatial arm's only topology (params.spatial_refusals)
     n = values['n_modules'] if args.modules is None else args.modules
     if args.modules is not None:
         cli['n_modules'] = args.modules

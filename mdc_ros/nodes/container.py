@@ -62,7 +62,8 @@ class ContainerControl(Node):
         self.layout, self.topics, self.warned = None, [], set()
         if bus is not None and bus.joints:
             config = nodes[0].config
-            self.names = qos.joint_names(config.n_modules)
+            self.dof = config.dof_per_module
+            self.names = qos.joint_names(config.n_modules, self.dof)
             self.create_subscription(JointState, qos.JOINT_STATES, self.on_states,
                                      qos.state_reader(config.mode))
 
@@ -72,20 +73,23 @@ class ContainerControl(Node):
         if msg.name != self.layout:  # look the names up once per layout
             index = {name: k for k, name in enumerate(msg.name)}
             self.layout = list(msg.name)
-            self.topics = [(index[name], qos.joint_state_topic(j + 1))
-                           for j, name in enumerate(self.names) if name in index]
+            self.topics = [
+                ([index[name] for name in qos.module_joints(self.names, j, self.dof)],
+                 qos.joint_state_topic(j)) for j in range(1, len(self.names) // self.dof + 1)
+                if all(name in index for name in qos.module_joints(self.names, j, self.dof))]
         positions = msg.position
         if len(positions) != len(self.layout):
             self.warn_once('layout', f'/joint_states with {len(self.layout)} names and '
                            f'{len(positions)} positions: skipped')
             return
-        for k, topic in self.topics:
-            position = positions[k]
-            if math.isfinite(position):
-                self.bus.post(topic, (msg.header.stamp, position))
+        for ks, topic in self.topics:
+            angles = [positions[k] for k in ks]
+            if all(map(math.isfinite, angles)):  # one angle, or the spatial arm's (yaw, pitch)
+                self.bus.post(topic, (msg.header.stamp, angles[0] if self.dof == 1 else
+                                      tuple(angles)))
             else:
-                self.warn_once(topic, f'non-finite position {position} of {self.layout[k]}: '
-                               'not handed to its module')
+                self.warn_once(topic, f'non-finite position {angles} of '
+                               f'{[self.layout[k] for k in ks]}: not handed to its module')
         self.bus.deliver()
 
     def warn_once(self, key, text):

@@ -25,11 +25,13 @@ is the stamp of the joint state it answers (neighbour, realtime: the oldest stat
 composed from). That one message is the answer and its proof: the
 physics' lockstep waits for it, and it tells anyone how fresh a module's answer is.
 
-The spatial arm (``dof_per_module`` 2, docs/spatial.md; global topology, law p): the module reads
-the 2n joints ``joint_<k>_yaw``, ``joint_<k>_pitch`` from ``/joint_states``, computes its two
-joint errors with ``core.scalar_view.SpatialView`` (``core.spatial.module_errors`` as scalar
-arithmetic: 16 us at n = 3, against 0.67 ms through numpy) and answers with one message that
-names its two joints, ``velocity = [gain * yaw error, gain * pitch error]``.
+The spatial arm (``dof_per_module`` 2, docs/spatial.md; law p): a module owns two joints,
+``joint_<i>_yaw`` and ``joint_<i>_pitch``. In the neighbour topology its joint state names both
+and its relays are 3-vectors (``core.relay.spatial_*``, PointStamped's z); in the global one it
+reads the 2n joints from ``/joint_states`` and computes its two errors with
+``core.scalar_view.SpatialView`` (``core.spatial.module_errors`` as scalar arithmetic: 16 us at
+n = 3, against 0.67 ms through numpy). Either way it answers with one message that names its two
+joints, ``velocity = [gain * yaw error, gain * pitch error]``.
 
 The loop is event-driven in both modes: every joint state is answered inside its callback (no
 timer, no polling), so in realtime the command rate is the physics node's state rate and the
@@ -86,7 +88,14 @@ from ..protocol.neighbour import (
     frame_before,
 )
 from . import params, qos
-from .common import goal_of, ns_of, point_text, stamp_seconds, theta_by_name, time_of
+from .common import (
+    goal_of,
+    ns_of,
+    point_text,
+    stamp_seconds,
+    theta_by_name,
+    time_of,
+)
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
 
@@ -227,7 +236,7 @@ class ModuleNode(Node):
         self.hood = Neighbourhood(
             c.lengths, i, strict=c.mode == 'lockstep', silence=ROUTE_AFTER * c.command_timeout,
             join_silence=0.5 * c.join_timeout, limit=DEGENERATE_DISTANCE * self.chain.reach,
-            now=now)
+            now=now, spatial=self.dof == 2)
         self.watch_period = routing_period(c.command_timeout)
         frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
         self.relay_pubs = {kind: self.create_publisher(PointStamped, qos.relay_topic(i, kind),
@@ -287,24 +296,29 @@ class ModuleNode(Node):
                 else:
                     self.destroy_subscription(subscription)
 
-    def one_joint(self, msg, name):
-        """The finite position of a one-joint state for ``name``, or None (named once)."""
-        if list(msg.name) != [name] or len(msg.position) != 1 or not math.isfinite(
-                msg.position[0]):
-            self.skip(f'expected one finite position of {name}, got names {list(msg.name)} and '
-                      f'positions {list(msg.position)}')
+    def module_angles(self, msg, module):
+        """Module ``module``'s joint state (``module_<j>/joint_state``): its finite angle, or the
+        spatial arm's (yaw, pitch); None (named once) when it is not that."""
+        names = qos.module_joints(self.names, module, self.dof)
+        if list(msg.name) != names or len(msg.position) != len(names) or not all(
+                map(math.isfinite, msg.position)):
+            what = f'one finite position of {names[0]}' if self.dof == 1 else (
+                f'finite positions of {names}')
+            self.skip(f'expected {what}, got names {list(msg.name)} and positions '
+                      f'{list(msg.position)}')
             return None
-        return float(msg.position[0])
+        return float(msg.position[0]) if self.dof == 1 else tuple(map(float, msg.position))
 
     @ends_quietly_at_shutdown
     def on_own_state(self, msg):
-        theta = self.one_joint(msg, self.names[self.index - 1])
+        theta = self.module_angles(msg, self.index)
         if theta is not None:
             self.own_state(msg.header.stamp, theta)
 
     def own_state(self, header_stamp, theta):
-        """This module's joint at ``header_stamp`` (builtin_interfaces/Time): ``theta`` rad,
-        finite, from DDS (``on_own_state``) or from the container's ``LocalBus``."""
+        """This module's joint at ``header_stamp`` (builtin_interfaces/Time): ``theta`` rad
+        (the spatial arm's (yaw, pitch)), finite, from DDS (``on_own_state``) or from the
+        container's ``LocalBus``."""
         stamp = stamp_seconds(header_stamp)
         age = 0.0
         if self.gate.realtime:
@@ -327,13 +341,14 @@ class ModuleNode(Node):
     @ends_quietly_at_shutdown
     def on_relay(self, kind, j, msg):
         self.relay_value(kind, j, msg.header.frame_id, ns_of(msg.header.stamp), msg.point.x,
-                         msg.point.y)
+                         msg.point.y, msg.point.z)
 
-    def relay_value(self, kind, j, frame_id, stamp, x, y):
-        """Module ``j``'s relay of ``kind``: ``frame_id``, stamp (ns) and point, from DDS
-        (``on_relay``) or from this container's ``LocalBus``."""
+    def relay_value(self, kind, j, frame_id, stamp, *point):
+        """Module ``j``'s relay of ``kind``: ``frame_id``, stamp (ns) and point (x, y, z; the
+        planar relay's z is not read), from DDS (``on_relay``) or from this container's
+        ``LocalBus``."""
         expected = frame_before(j + 1) if kind == GOAL else frame_before(j)
-        value = (x, y)
+        value = tuple(point[:self.chain.dim])
         if frame_id == '':
             value = None  # a sign of life, no value yet
         elif frame_id != expected:
@@ -348,7 +363,7 @@ class ModuleNode(Node):
 
     @ends_quietly_at_shutdown
     def on_joint(self, j, msg):
-        theta = self.one_joint(msg, self.names[j - 1])
+        theta = self.module_angles(msg, j)
         if theta is not None:
             self.joint_value(j, msg.header.stamp, theta)
 
@@ -399,7 +414,7 @@ class ModuleNode(Node):
         local = self.bus is not None and self.bus.carries(self.index)
         if decision.vector is None:
             stamp = self.get_clock().now().to_msg()
-            value = ('', ns_of(stamp), 0.0, 0.0)
+            value = ('', ns_of(stamp), *(0.0,) * self.chain.dim)
         else:
             value = (self.relay_msgs[decision.topic].header.frame_id, decision.stamp,
                      *decision.vector)
@@ -412,7 +427,7 @@ class ModuleNode(Node):
             return
         msg = self.relay_msgs[decision.topic]
         msg.header.stamp = time_of(decision.stamp)
-        msg.point.x, msg.point.y = decision.vector
+        msg.point.x, msg.point.y, msg.point.z = (*decision.vector, 0.0)[:3]  # planar: z = 0
         publisher.publish(msg)
 
     def reading_text(self):
@@ -422,20 +437,24 @@ class ModuleNode(Node):
 
     def answer_neighbour(self, decision):
         if decision.no_view == GOAL and self.goal is not None:
-            x, y = self.goal
-            self.warn_once(('on joint', x, y), f'goal ({x:g}, {y:g}) lies on joint_{self.index}: '
-                           f'module_{self.index} has no view of it and holds (command 0)')
+            self.warn_once(('on joint', self.goal), f'goal {point_text(self.goal)} lies on '
+                           f'joint_{self.index}: module_{self.index} has no view of it and '
+                           'holds (command 0)')
         elif decision.no_view:
             self.warn_once(('no view', decision.no_view), f'the {decision.no_view} lies on '
                            f'joint_{self.index}: module_{self.index} has no view of it and holds '
                            '(command 0)')
-        command = self.controller.command(decision.error, 1e-9 * decision.stamp,
-                                          self.config.gain, hold=bool(decision.no_view))
-        if not math.isfinite(command):  # cannot happen with validated inputs; never send it
-            self.warn_once('nan', f'non-finite command {command} not sent')
+        if self.dof == 2:  # law p (params.spatial_refusals): the errors are 0 without a view
+            commands = [self.config.gain * error for error in decision.error]
+        else:
+            commands = [self.controller.command(decision.error, 1e-9 * decision.stamp,
+                                                self.config.gain, hold=bool(decision.no_view))]
+        if not all(map(math.isfinite, commands)):  # cannot happen with validated inputs
+            self.warn_once('nan', f'non-finite command {commands} not sent')
             return
         self.command_msg.header.stamp = time_of(decision.stamp)
-        self.command_msg.velocity[0] = command
+        for k, value in enumerate(commands):
+            self.command_msg.velocity[k] = value
         self.command_pub.publish(self.command_msg)
         if self.gate.realtime:
             now = ns_of(self.get_clock().now().to_msg())
@@ -462,7 +481,7 @@ class ModuleNode(Node):
         message = (f'routing around {", ".join(f"module_{j}" for j in dead)}' if dead
                    else 'neighbours heard')
         status = DiagnosticStatus(level=level, name=f'mdc/module_{self.index}', message=message,
-                                  hardware_id=self.names[self.index - 1], values=values)
+                                  hardware_id=','.join(self.own), values=values)
         self.diagnostics_pub.publish(DiagnosticArray(
             header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 

@@ -32,7 +32,8 @@ summary gives ``delays`` (each module's oldest, ``floor(age_i / dt)``) and
 ``DELAY_MARGIN``, while the undelayed multiplier is below 1) it warns once and marks the summary
 WARN: the run may oscillate instead of converging, because information crosses the chain too
 slowly for this gain (docs/topology.md compares the models with runs). That model is the
-proportional law's; under another law the delayed loop is not analysed.
+planar proportional law's; under another law, and for the spatial arm, the delayed loop is not
+analysed.
 
 Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
 with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. The
@@ -349,7 +350,8 @@ class MonitorNode(Node):
         self.sampled_warned = worst >= 1.0
         now = time.monotonic()
         # the delayed model (core.delay) is the proportional law's: other laws are not analysed
-        delayed = self.law.name == 'p' and bool(np.any(self.ages >= self.config.dt))
+        delayed = self.law.name == 'p' and not self.spatial and bool(
+            np.any(self.ages >= self.config.dt))
         if delayed and now - self.delay_analysed >= max(DELAY_PERIOD, self.delay_cost / BUDGET):
             self.delay_analysed = now
             started = time.thread_time()

@@ -117,7 +117,7 @@ TABLE = {
               0.0, 1e9),
         Param('dof_per_module', 1, 'joints per module: 1 (the planar arm, joint_<i>) or 2 (a '
               'yaw and a pitch, joint_<i>_yaw and joint_<i>_pitch: the spatial arm, '
-              'docs/spatial.md; topology global, law p, gravity off)', 1, 2),
+              'docs/spatial.md; law p, gravity off)', 1, 2),
         Param('topology', 'neighbour', 'neighbour: a module reads its own joint and its '
               "neighbours' relays; global: every module reads /joint_states",
               choices=TOPOLOGIES),
@@ -267,9 +267,6 @@ def check(values):
 
 def spatial_refusals(checked):
     """What the spatial arm (dof_per_module 2) does not run yet, refused by name."""
-    if checked.get('topology') == 'neighbour':
-        raise ConfigError('dof_per_module 2 (the spatial arm) runs in topology global: the '
-                          'neighbour relay carries planar points and angles (docs/spatial.md)')
     if checked.get('law', 'p') != 'p':
         raise ConfigError(f'dof_per_module 2 (the spatial arm) runs law p, got law '
                           f'{checked["law"]} (the laws of docs/laws.md are planar)')

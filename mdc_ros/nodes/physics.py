@@ -154,8 +154,8 @@ class PhysicsNode(Node):
         if self.neighbour and self.config.joint_state_topics:
             self.joint_pubs = [self.create_publisher(JointState, qos.joint_state_topic(i + 1),
                                                      qos.JOINT_STATE) for i in range(self.n)]
-            self.joint_msgs = [JointState(name=[name], position=[0.0], velocity=[0.0])
-                               for name in self.names]
+            self.joint_msgs = [JointState(name=list(own), position=[0.0] * self.dof,
+                                          velocity=[0.0] * self.dof) for own in self.own]
         self.effector_pub = self.create_publisher(PointStamped, qos.EFFECTOR_TOPIC, qos.ANALYSIS)
         self.marker_pub = self.create_publisher(MarkerArray, qos.MARKERS_TOPIC, qos.ANALYSIS)
         self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
@@ -431,11 +431,18 @@ class PhysicsNode(Node):
         self.state_pub.publish(JointState(
             header=header, name=self.names, position=positions, velocity=velocities
         ))
-        for pub, msg, position, speed in zip(self.joint_pubs, self.joint_msgs, positions,
-                                             velocities, strict=False):
-            msg.header = header
-            msg.position[0], msg.velocity[0] = position, speed
-            pub.publish(msg)
+        if self.dof == 1:
+            for pub, msg, position, speed in zip(self.joint_pubs, self.joint_msgs, positions,
+                                                 velocities, strict=False):
+                msg.header = header
+                msg.position[0], msg.velocity[0] = position, speed
+                pub.publish(msg)
+        else:  # the spatial arm: a module's two joints in its one message
+            for i, (pub, msg) in enumerate(zip(self.joint_pubs, self.joint_msgs, strict=False)):
+                msg.header = header
+                msg.position[0], msg.position[1] = positions[2 * i], positions[2 * i + 1]
+                msg.velocity[0], msg.velocity[1] = velocities[2 * i], velocities[2 * i + 1]
+                pub.publish(msg)
         self.effector_pub.publish(PointStamped(header=header,
                                                point=point_msg(self.world.effector())))
         if self.step % self.marker_every == 0:

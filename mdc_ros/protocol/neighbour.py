@@ -38,6 +38,10 @@ included (the base's goal and the tip's zero effector stand in for a missing sou
 never wrong: the values composed around a module are the values that module would have sent,
 bit for bit, so a false alarm changes no command (it costs messages).
 
+The spatial arm (``spatial``, two joints per module, ``core.spatial``): the same protocol with
+3-vectors (``core.relay.spatial_goal_downstream`` / ``spatial_effector_upstream``), a joint
+state of two angles (yaw, pitch) and a command of two errors (``spatial_view_errors``).
+
 Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
 value again (same stamp), or, before it had any, a sign of life without a value. So a module
 blocked behind a dead one is never taken for dead itself. Both sides count only while it
@@ -51,7 +55,14 @@ every idle relay a 48-module lockstep run spent more messages on them than on th
 import math
 from dataclasses import dataclass
 
-from ..core.relay import effector_upstream, goal_downstream, view_error
+from ..core.relay import (
+    effector_upstream,
+    goal_downstream,
+    spatial_effector_upstream,
+    spatial_goal_downstream,
+    spatial_view_errors,
+    view_error,
+)
 
 FRESH = math.inf
 """The stamp of what never ages: the goal at the base, the zero effector beyond the tip."""
@@ -100,7 +111,7 @@ class Command:
     names what lies on this joint (``GOAL`` or ``EFFECTOR``: the error is then 0), else ''."""
 
     stamp: int
-    error: float
+    error: float | tuple  # the spatial arm's: (yaw error, pitch error)
     goal_stamp: float
     effector_stamp: float
     no_view: str = ''
@@ -130,16 +141,28 @@ class Neighbourhood:
     docstring). Times are monotonic seconds; stamps integer ns.
     """
 
-    def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0.0):
+    def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0.0,
+                 spatial=False):
         self.lengths = [float(length) for length in lengths]
+        self.spatial = spatial
+        if spatial:  # angles (yaw, pitch), 3-vectors
+            self.down = lambda v, a, length: spatial_goal_downstream(v, a[0], a[1], length)
+            self.up = lambda v, a, length: spatial_effector_upstream(v, a[0], a[1], length)
+            self.view = lambda goal, mine, a: tuple(spatial_view_errors(goal, mine, a[0],
+                                                                        self.limit))
+            self.tip = (0.0, 0.0, 0.0)
+        else:
+            self.down, self.up = goal_downstream, effector_upstream
+            self.view = lambda goal, mine, theta: view_error(goal, mine, self.limit)
+            self.tip = (0.0, 0.0)
         self.n, self.i = len(self.lengths), int(index)
         if not 1 <= self.i <= self.n:
             raise ValueError(f'module index must be in 1..{self.n}, got {index}')
         self.strict, self.silence, self.join_silence = strict, silence, join_silence
         self.limit = limit
         self.created = now
-        self.goal = None  # (x, y) in base_link: this module's goal, used when no module is below
-        self.own = None  # (stamp, theta) of this module's joint
+        self.goal = None  # (x, y) or (x, y, z) in base_link: the goal, when no module is below
+        self.own = None  # (stamp, theta) of this module's joint (spatial: (yaw, pitch))
         self.values = {}  # (kind, j) -> (stamp, value): the last heard on each topic read
         self.heard = {}  # module j -> monotonic time last heard on any topic read
         self.since = {}  # module j -> when this module began listening to it
@@ -190,24 +213,26 @@ class Neighbourhood:
         for the current one if this module has not answered it yet: a module that starts
         (or restarts) may hear its state and its neighbour's relay before the goal, and in
         lockstep no next state comes until it answers this one. Returns the decisions."""
-        self.goal = (float(goal[0]), float(goal[1]))
+        self.goal = tuple(float(v) for v in goal)
         return self._compute(now)
 
     def on_own(self, stamp, theta, now):
-        """This module's joint state: its angle ``theta`` rad, stamped ``stamp`` ns."""
+        """This module's joint state: its angle ``theta`` rad (spatial: (yaw, pitch)), stamped
+        ``stamp`` ns."""
         if self.own is not None and stamp < self.own[0]:  # a restarted physics: a new clock,
             self.sent = dict.fromkeys(self.sent, -math.inf)  # and nothing heard is of it yet
             self.values.clear()
             self.last = {topic: (None, None, now) for topic in self.topics}
-        self.own = (int(stamp), float(theta))
+        self.own = (int(stamp), tuple(map(float, theta)) if self.spatial else float(theta))
         if self.started is None:
             self.started = now
         self._update_waiting(now)
         return self._compute(now) + self._keepalives(now)
 
     def on_value(self, kind, module, stamp, value, now):
-        """A message of module ``module`` on its ``kind`` topic: a relay vector (x, y) or, for
-        ``JOINT``, a joint angle (rad); ``value`` None for a sign of life without a value.
+        """A message of module ``module`` on its ``kind`` topic: a relay vector (x, y; spatial
+        (x, y, z)) or, for ``JOINT``, a joint angle (rad; spatial (yaw, pitch)); ``value`` None
+        for a sign of life without a value.
         Returns the decisions it leads to."""
         if (kind, module) not in self.reads:  # a topic read no more (its reader lingers)
             return []
@@ -318,7 +343,7 @@ class Neighbourhood:
         joint (the goal itself when no live module is below); +1: ``E_{i+1}``, the effector
         relative to the next joint (zero beyond the tip)."""
         passed, source = self._walk(step)
-        kind, compose = (GOAL, goal_downstream) if step < 0 else (EFFECTOR, effector_upstream)
+        kind, compose = (GOAL, self.down) if step < 0 else (EFFECTOR, self.up)
         if 1 <= source <= self.n:
             part = self._part((kind, source))
             if part is None:
@@ -329,7 +354,7 @@ class Neighbourhood:
                 return None
             stamp, vector = FRESH, self.goal
         else:
-            stamp, vector = FRESH, (0.0, 0.0)
+            stamp, vector = FRESH, self.tip
         for j in reversed(passed):  # from the source towards this module
             joint = self._part((JOINT, j))
             if joint is None:
@@ -355,10 +380,9 @@ class Neighbourhood:
         if goal is not None and self.i < self.n:
             stamp = self._usable([goal[0]])
             if stamp is not None and stamp > self.sent[GOAL]:
-                decisions.append(self._send(GOAL, stamp, goal_downstream(goal[1], theta, length),
-                                            now))
+                decisions.append(self._send(GOAL, stamp, self.down(goal[1], theta, length), now))
         if effector is not None:
-            mine = effector_upstream(effector[1], theta, length)  # E_i
+            mine = self.up(effector[1], theta, length)  # E_i
             if self.i > 1:
                 stamp = self._usable([effector[0]])
                 if stamp is not None and stamp > self.sent[EFFECTOR]:
@@ -369,8 +393,8 @@ class Neighbourhood:
                     self.sent['command'] = stamp
                     no_view = (GOAL if math.hypot(*goal[1]) <= self.limit else
                                EFFECTOR if math.hypot(*mine) <= self.limit else '')
-                    decisions.append(Command(stamp, view_error(goal[1], mine, self.limit),
-                                             goal[0], effector[0], no_view))
+                    decisions.append(Command(stamp, self.view(goal[1], mine, theta), goal[0],
+                                             effector[0], no_view))
         return decisions
 
     def _send(self, topic, stamp, vector, now):

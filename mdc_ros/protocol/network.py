@@ -27,6 +27,7 @@ import numpy as np
 
 from ..core.kinematics import Chain
 from ..core.law import DEGENERATE_DISTANCE
+from ..core.spatial import SpatialChain
 from .neighbour import EFFECTOR, GOAL, JOINT, Back, Command, Lost, Neighbourhood, Send
 
 NS = 1_000_000_000
@@ -36,20 +37,21 @@ class Network:
     """A chain of neighbour modules on a simulated bus (see the module docstring).
 
     ``dead``: modules that never run (their joints held). ``silence`` and ``join_silence``
-    are the routing limits of every module, s.
+    are the routing limits of every module, s. ``spatial``: the spatial arm (``theta0`` 2n
+    angles, yaw and pitch of each module; the goal (x, y, z)).
     """
 
     def __init__(self, lengths, theta0, goal, *, gain, dt, strict, hop=0.0, dead=(),
-                 silence=0.1, join_silence=5.0):
-        self.chain = Chain(lengths)
-        self.n = self.chain.n
+                 silence=0.1, join_silence=5.0, spatial=False):
+        self.chain = (SpatialChain if spatial else Chain)(lengths)
+        self.n, self.spatial = self.chain.n, spatial
         self.theta = np.array(theta0, dtype=float)
         self.gain, self.dt, self.strict, self.hop = float(gain), float(dt), strict, float(hop)
         self.dead = set(dead)
         limit = DEGENERATE_DISTANCE * self.chain.reach
         self.modules = {
             i: Neighbourhood(self.chain.lengths, i, strict=strict, silence=silence,
-                             join_silence=join_silence, limit=limit)
+                             join_silence=join_silence, limit=limit, spatial=spatial)
             for i in range(1, self.n + 1)
         }
         for module in self.modules.values():
@@ -57,7 +59,7 @@ class Network:
         self.now = 0.0
         self.queue = []
         self.order = itertools.count()
-        self.commands = np.zeros(self.n)  # rad/s, as applied by the physics
+        self.commands = np.zeros(self.chain.joints)  # rad/s, as applied by the physics
         self.answered = {}  # lockstep: module -> stamp answered
         self.history = [self.theta.copy()]
         self.ages = {i: [] for i in range(1, self.n + 1)}  # (goal age, effector age), s
@@ -85,7 +87,7 @@ class Network:
                         self._at(self.now + self.hop, ('value', reader, kind, module,
                                                        decision.stamp, decision.vector))
             elif isinstance(decision, Command):
-                value = self.gain * decision.error
+                value = self.gain * np.asarray(decision.error, dtype=float)
                 self._at(self.now + self.hop, ('command', module, decision.stamp, value))
                 stamp = decision.stamp / NS
                 self.ages[module].append((self.now - min(decision.goal_stamp / NS, stamp),
@@ -110,7 +112,7 @@ class Network:
         old = self.modules[module]
         self.modules[module] = Neighbourhood(
             old.lengths, module, strict=self.strict, silence=old.silence,
-            join_silence=old.join_silence, limit=old.limit, now=self.now)
+            join_silence=old.join_silence, limit=old.limit, now=self.now, spatial=self.spatial)
         self.reading[module] = set()
         self._latch(module)
         stamp, theta = self.latched[(JOINT, module)]
@@ -119,17 +121,23 @@ class Network:
         # module node may hear them in (its decisions then come from on_goal)
         self._at(self.now + 2.0 * self.hop, ('goal', module, goal))
 
+    def angles(self, j):
+        """Module ``j``'s joint state: its angle, or the spatial arm's (yaw, pitch)."""
+        if self.spatial:
+            return (float(self.theta[2 * j - 2]), float(self.theta[2 * j - 1]))
+        return float(self.theta[j - 1])
+
     def _publish_state(self, stamp):
         for j in range(1, self.n + 1):
-            self.latched[(JOINT, j)] = (stamp, float(self.theta[j - 1]))
+            angles = self.angles(j)
+            self.latched[(JOINT, j)] = (stamp, angles)
             for reader, module in self.modules.items():
                 if reader in self.dead:
                     continue
                 if reader == j:
-                    self._at(self.now + self.hop, ('own', reader, stamp, float(self.theta[j - 1])))
+                    self._at(self.now + self.hop, ('own', reader, stamp, angles))
                 elif (JOINT, j) in module.wanted():
-                    self._at(self.now + self.hop, ('value', reader, JOINT, j, stamp,
-                                                   float(self.theta[j - 1])))
+                    self._at(self.now + self.hop, ('value', reader, JOINT, j, stamp, angles))
 
     def _handle(self, event):
         kind = event[0]
@@ -148,7 +156,7 @@ class Network:
             if self.strict:
                 self.answered[module] = (stamp, value)
             else:
-                self.commands[module - 1] = value
+                self.commands[self.joints_of(module)] = value
         elif kind == 'check':
             for i, module in self.modules.items():
                 if i not in self.dead:
@@ -159,6 +167,11 @@ class Network:
             self.now, _, event = heapq.heappop(self.queue)
             self._handle(event)
         self.now = max(self.now, when)
+
+    def joints_of(self, module):
+        """The slice of module ``module``'s joints in ``theta``."""
+        size = self.chain.joints // self.n
+        return slice(size * (module - 1), size * module)
 
     # the physics --------------------------------------------------------------------------
     def run_lockstep(self, steps, check_every=0.02, timeout=10.0):
@@ -182,8 +195,9 @@ class Network:
                     self.next_check += check_every
                 else:
                     self._run_until(self.queue[0][0])
-            commands = np.array([self.answered[i][1] if i in live else 0.0
-                                 for i in range(1, self.n + 1)])
+            commands = np.zeros(self.chain.joints)
+            for i in live:
+                commands[self.joints_of(i)] = self.answered[i][1]
             self.theta = self.theta + self.dt * commands
             self.history.append(self.theta.copy())
             self.now += 1e-6  # the physics' own step takes time
