@@ -1,6 +1,7 @@
 """The neighbour protocol (protocol.neighbour, protocol.network) without ROS: each module
 commands from its own angle and its neighbours' two-float messages, routes around dead ones, and
-a lockstep run is eq. 1 exactly (core.simulate), whatever the latencies and the dead set."""
+a lockstep run is eq. 1 exactly (core.simulate), whatever the latencies and the dead set; the
+spatial arm's relay too (three floats, two angles per module, core.spatial.simulate)."""
 
 import doctest
 import math
@@ -10,6 +11,8 @@ import pytest
 
 from mdc_ros.core import Chain, mdc_error, simulate
 from mdc_ros.core.law import DEGENERATE_DISTANCE
+from mdc_ros.core.spatial import SpatialChain
+from mdc_ros.core.spatial import simulate as spatial_simulate
 from mdc_ros.protocol import neighbour, network
 from mdc_ros.protocol.neighbour import (
     EFFECTOR,
@@ -225,3 +228,32 @@ def test_a_goal_heard_after_the_state_is_answered_at_once():
     assert hood.on_goal((0.0, 100.0), 0.0) == []  # answered: a goal again sends nothing twice
     later = hood.on_goal((50.0, 100.0), 0.0)  # a new goal for an answered state: the next one
     assert later == []
+
+
+@pytest.mark.parametrize('dead', [set(), {2}, {1, 4}, {5}])
+def test_the_spatial_arm_relays_three_floats_and_a_lockstep_run_is_its_eq_1(dead):
+    # two angles per module, 3-vectors on the relays; dead modules routed around through
+    # their two held angles: the run is core.spatial's eq. 1 with those modules locked
+    n = 5
+    chain = SpatialChain([60.0] * n)
+    q0 = np.radians([10.0, 5.0, -20.0, 10.0, 15.0, -5.0, 5.0, 20.0, -10.0, 0.0])
+    goal = (80.0, 150.0, 90.0)
+    net = Network(chain.lengths, q0, goal, gain=1.0, dt=0.01, strict=True, hop=1e-4,
+                  dead=dead, spatial=True)
+    net.run_lockstep(150)
+    core = spatial_simulate(chain, q0, goal, 1.0, 0.01, tol=-1.0, max_steps=150,
+                            locked=[j - 1 for j in sorted(dead)], record_eigs=False)
+    np.testing.assert_allclose(np.array(net.history), core.theta, rtol=0, atol=1e-12)
+    sends = [d for _, _, d in net.decisions if isinstance(d, Send) and d.vector is not None]
+    assert sends and all(len(d.vector) == 3 for d in sends)
+    if dead:  # routed around: the modules beside a dead one read its joint state
+        assert any(isinstance(d, Lost) for _, _, d in net.decisions)
+
+
+def test_a_spatial_realtime_run_reaches_the_goal_through_the_relay():
+    chain = SpatialChain([100.0] * 3)
+    goal = (50.0, 100.0, 100.0)
+    net = Network(chain.lengths, np.zeros(6), goal, gain=1.0, dt=0.01, strict=False, hop=1e-3,
+                  spatial=True)
+    net.run_realtime(60.0)  # the core's eq. 1 takes 48.7 s to 0.001 mm from the straight arm
+    assert np.linalg.norm(chain.effector(net.history[-1]) - goal) < 0.01
