@@ -180,13 +180,17 @@ def test_a_module_without_a_view_holds_and_has_no_row():
 
 @settings(max_examples=60, deadline=None)
 @given(chains_and_configurations(), st.booleans())
-def test_the_scalar_view_a_module_node_runs_equals_the_core(case, on_goal):
+def test_the_scalar_forms_a_module_node_runs_equal_the_core(case, on_goal):
+    # global topology: SpatialView from every angle; neighbour: the relay's two passes of
+    # 3-vectors, each module composing with its own two angles only
     chain, q, goal = case
     if on_goal:
         goal = chain.effector(q)
     for index in range(1, chain.n + 1):
         scalar = SpatialView(chain, index).errors(q.tolist(), tuple(goal.tolist()))
         assert np.allclose(scalar, sp.module_errors(chain, q, goal, index), atol=1e-12)
+    relayed = spatial_relay_errors(chain, q, goal)
+    assert np.allclose(relayed, sp.spatial_error(chain, q, goal), atol=1e-10)
 
 
 def test_the_scalar_view_breaks_the_tie_behind_as_the_core_does():
@@ -254,14 +258,3 @@ def test_mdc_sim_runs_either_arm_and_refuses_what_does_not_fit(capsys):
                           (['--dof-per-module', '2', '--initial', '0', '0'], 'needs 6 angles')):
         assert cli.main(argv) == 2
         assert message in capsys.readouterr().err
-
-
-@settings(max_examples=60, deadline=None)
-@given(chains_and_configurations(), st.booleans())
-def test_the_spatial_relay_gives_every_module_its_errors(case, on_goal):
-    # two passes of 3-vectors, each module composing with its own two angles only
-    chain, q, goal = case
-    if on_goal:
-        goal = chain.effector(q)
-    relayed = spatial_relay_errors(chain, q, goal)
-    assert np.allclose(relayed, sp.spatial_error(chain, q, goal), atol=1e-10)

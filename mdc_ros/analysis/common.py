@@ -142,3 +142,10 @@ def wrapped_distance(first, second):
     """Joint-space distance on the torus between configurations, rad; broadcasts (..., n)."""
     difference = np.angle(np.exp(1j * (np.asarray(first) - np.asarray(second))))
     return np.linalg.norm(difference, axis=-1)
+
+
+def markdown_table(head, rows, fmt=str):
+    """A Markdown table: the ``head`` row, then each row's cells through ``fmt``."""
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    lines += ['| ' + ' | '.join(fmt(v) for v in row) + ' |' for row in rows]
+    return '\n'.join(lines)

@@ -42,6 +42,7 @@ from .common import (
     Progress,
     degrees,
     draw_arm,
+    markdown_table,
     save_figure,
     wrapped_distance,
     write_csv,
@@ -460,9 +461,7 @@ def _fmt(value, digits=3):
 
 
 def _table(head, rows):
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    lines += ['| ' + ' | '.join(_fmt(v) for v in row) + ' |' for row in rows]
-    return '\n'.join(lines)
+    return markdown_table(head, rows, _fmt)
 
 
 def _trajectory_text(t):

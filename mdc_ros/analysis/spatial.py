@@ -43,7 +43,15 @@ from ..core.spatial import (
     spatial_matrix,
 )
 from .baselines import CLAMP, DAMPING, STALL
-from .common import Progress, degrees, save_figure, wrapped_distance, write_csv, write_json
+from .common import (
+    Progress,
+    degrees,
+    markdown_table,
+    save_figure,
+    wrapped_distance,
+    write_csv,
+    write_json,
+)
 from .compare import NEAR_MM
 from .eigen_structure import GOAL_TOL, LINK_MM
 
@@ -688,9 +696,7 @@ def _fmt(value, digits=3):
 
 
 def _table(head, rows):
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    lines += ['| ' + ' | '.join(_fmt(v) for v in row) + ' |' for row in rows]
-    return '\n'.join(lines)
+    return markdown_table(head, rows, _fmt)
 
 
 def failure_kinds(records):
