@@ -257,3 +257,31 @@ def test_a_spatial_realtime_run_reaches_the_goal_through_the_relay():
                   spatial=True)
     net.run_realtime(60.0)  # the core's eq. 1 takes 48.7 s to 0.001 mm from the straight arm
     assert np.linalg.norm(chain.effector(net.history[-1]) - goal) < 0.01
+
+
+@pytest.mark.parametrize('spatial', [False, True])
+def test_a_neighbour_back_with_only_a_sign_of_life_stays_routed_around(spatial):
+    # the fault campaign's seed 3182565315: module 2 killed, then module 3, then module 2
+    # restarted while 3 is still down. The restarted 2 is blocked behind 3 until it routes
+    # around it, and meanwhile says only that it lives; module 1 routed back through it on that
+    # sign of life, waited for a value that could not come yet, and the physics braked the live
+    # module 1 (in the real run 3 came back first and 1 waited for a second). It stays routed
+    # around 2 until 2 has a value, and answers every state meanwhile.
+    n = 4
+    chain = (SpatialChain if spatial else Chain)([60.0] * n)
+    goal = (40.0, 150.0, 60.0) if spatial else (40.0, 150.0)
+    net = Network(chain.lengths, np.radians(np.arange(chain.joints) * 3.0), goal, gain=1.0,
+                  dt=0.01, strict=True, hop=1e-4, spatial=spatial)
+    net.run_lockstep(10)
+    net.kill(2)
+    net.run_lockstep(10)
+    net.kill(3)
+    net.run_lockstep(10)
+    net.restart(2, goal)
+    began = net.now
+    net.run_lockstep(1)  # module 2 answers once it routes around 3 (silence: 0.1 s)
+    first = {m: t for t, m, d in reversed(net.decisions) if isinstance(d, Command) and t > began}
+    assert first[2] - began >= 0.1  # the restarted module itself, blocked until it routes
+    assert first[1] - began < 0.01  # module 1 at once, as before the restart
+    assert not any(isinstance(d, Back) and m == 1 and t > began and t < first[2]
+                   for t, m, d in net.decisions)

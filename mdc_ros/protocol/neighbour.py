@@ -31,8 +31,11 @@ still be starting), or never heard within ``DISCOVERY`` s of being listened to, 
 around: module i then also listens to that module's joint state (its braked joint's angle, which
 the physics keeps publishing) and to the next module beyond, composes through the held joint
 with its angle and length, and keeps listening to the silent module so that it hears it return.
-A module heard again is routed through again (and needs ``FLAP_LIMIT`` times the silence to be
-routed around once more: a false alarm is a module that was descheduled, which happens again on
+A module heard again with a value is routed through again (a sign of life alone is not enough:
+a restarted module blocked behind a neighbour that is down too has no value to give, and routing
+back through it left this module without a view; the fault campaign's seed 3182565315 had the
+physics brake a live module so). It needs ``FLAP_LIMIT`` times the silence to be
+routed around once more (a false alarm is a module that was descheduled, which happens again on
 a saturated machine). Any set of dead modules is routed around this way, the first and the last
 included (the base's goal and the tip's zero effector stand in for a missing source). Routing is
 never wrong: the values composed around a module are the values that module would have sent,
@@ -242,7 +245,10 @@ class Neighbourhood:
         decisions = []
         if kind != JOINT:
             self.heard[module] = now
-            if module in self.dead:
+            # routed through again only once it has a value to give: a module back with only a
+            # sign of life (restarted, itself blocked behind a neighbour that is restarting too)
+            # would leave this one waiting, where routing around it still gives the view
+            if module in self.dead and value is not None:
                 before = set(self.neighbours())
                 self.dead.discard(module)
                 self.flaps.add(module)
