@@ -206,6 +206,7 @@ def test_spatial_runs_converge_and_planar_ones_equal_the_papers():
     chain = sp.SpatialChain([100.0, 100.0, 100.0])
     run = sp.simulate(chain, np.radians([5.0, 5.0, 0.0, 0.0, 0.0, 0.0]), [0.0, 100.0, 50.0])
     assert run.converged and run.distance[-1] <= 1e-3
+    assert np.array_equal(sp.spatial_step(chain, run.theta[0], run.goal, dt=run.dt), run.theta[1])
     assert run.eigenvalues.shape == (run.t.size, 6)
     # with the goal in the plane and no pitch, the spatial run is the paper's, step for step
     theta0 = np.radians([-1.0, 0.0, 0.0])

@@ -67,10 +67,14 @@ def eigenvalues(chain, theta, goal, gain=1.0, locked=(), law=None):
     over grids of configurations. Configurations where A does not exist give NaN rows. With a
     ``law`` (``core.laws``) they are those of its augmented matrix.
     """
-    a, _ = reduced_matrix(chain, theta, goal, gain, locked, law)
+    return sorted_eigenvalues(reduced_matrix(chain, theta, goal, gain, locked, law)[0])
+
+
+def sorted_eigenvalues(a):
+    """Eigenvalues of stacked matrices ``a`` (..., m, m), sorted (``sort_order``); NaN rows
+    where a matrix is not finite (A does not exist there)."""
     finite = np.all(np.isfinite(a), axis=(-2, -1))
-    safe = np.where(finite[..., None, None], a, 0.0)
-    values = np.linalg.eigvals(safe)
+    values = np.linalg.eigvals(np.where(finite[..., None, None], a, 0.0))
     values = np.take_along_axis(values, sort_order(values), axis=-1)
     return np.where(finite[..., None], values, np.nan + 0j)
 

@@ -53,8 +53,8 @@ import numpy as np
 from ._checks import finite_array, positive_scalar
 from .goal import settled
 from .kinematics import Chain
-from .law import DEGENERATE_DISTANCE
-from .modes import modes_from_matrices, sort_order
+from .law import DEGENERATE_DISTANCE, _undefined
+from .modes import modes_from_matrices, sorted_eigenvalues
 from .simulate import Trajectory, default_dt, euler, run_settings, stable_gain_dt
 
 SMALL_ANGLE = 1e-3
@@ -102,11 +102,6 @@ class SpatialChain:
     @property
     def reach(self):
         return float(self.lengths.sum())
-
-    @property
-    def planar(self):
-        """The planar chain with the same links (every pitch 0)."""
-        return Chain(self.lengths)
 
     def __repr__(self):
         return f'SpatialChain(lengths={self.lengths.tolist()})'
@@ -201,12 +196,6 @@ def _rotation(to_effector, to_goal, axes):
     fallback = np.pi * across / np.maximum(np.linalg.norm(across, axis=-1, keepdims=True), 0.5)
     rho = np.where(behind[..., None], fallback, f[..., None] * s)
     return rho, u, t, s, c, sine, f, h, w_norm[..., 0], v_norm[..., 0], behind
-
-
-def _undefined(chain, to_goal, to_effector):
-    limit = DEGENERATE_DISTANCE * chain.reach
-    return (np.linalg.norm(to_goal, axis=-1) <= limit) | (
-        np.linalg.norm(to_effector, axis=-1) <= limit)
 
 
 def closing_rotation(chain, q, goal):
@@ -334,11 +323,7 @@ def reduced_matrix(chain, q, goal, gain=1.0, locked=()):
 
 def eigenvalues(chain, q, goal, gain=1.0, locked=()):
     """Eigenvalues of A, (..., m) complex, sorted as ``core.modes`` (NaN where A is undefined)."""
-    a, _ = reduced_matrix(chain, q, goal, gain, locked)
-    finite = np.all(np.isfinite(a), axis=(-2, -1))
-    values = np.linalg.eigvals(np.where(finite[..., None, None], a, 0.0))
-    values = np.take_along_axis(values, sort_order(values), axis=-1)
-    return np.where(finite[..., None], values, np.nan + 0j)
+    return sorted_eigenvalues(reduced_matrix(chain, q, goal, gain, locked)[0])
 
 
 def modes_batch(chain, qs, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
