@@ -81,11 +81,12 @@ class Chain:
         return float(self.lengths.sum())
 
     def __repr__(self):
-        return f'Chain(lengths={self.lengths.tolist()})'
+        return f'{type(self).__name__}(lengths={self.lengths.tolist()})'
 
     def check_theta(self, theta, name='theta'):
-        """Return ``theta`` as a finite float array of shape (..., n), or raise ValueError."""
-        return finite_array(name, theta, self.n)
+        """Return ``theta`` as a finite float array of shape (..., joints), or raise
+        ValueError."""
+        return finite_array(name, theta, self.joints)
 
     def points(self, theta):
         """Base, every joint and the end effector, shape (..., n+1, 2).

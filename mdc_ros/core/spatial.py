@@ -65,9 +65,10 @@ JACOBIAN_STEP = 1e-6
 """rad, the central-difference step of ``numerical_matrix``."""
 
 
-@dataclass(frozen=True, eq=False)
-class SpatialChain:
-    """An n-module spatial chain, a yaw and a pitch joint per module (2n joints).
+@dataclass(frozen=True, eq=False, repr=False)  # the repr is the Chain's
+class SpatialChain(Chain):
+    """An n-module spatial chain, a yaw and a pitch joint per module (2n joints): the planar
+    ``Chain``'s links, validation, ``n`` and ``reach``, with its own kinematics in 3-D.
 
     Parameters
     ----------
@@ -83,34 +84,16 @@ class SpatialChain:
     array([  0.,   0., 200.])
     """
 
-    lengths: np.ndarray
     dim = 3
-
-    def __post_init__(self):
-        object.__setattr__(self, 'lengths', Chain(self.lengths).lengths)
-
-    @property
-    def n(self):
-        """Number of modules."""
-        return self.lengths.size
 
     @property
     def joints(self):
         """Number of joints, 2n."""
         return 2 * self.lengths.size
 
-    @property
-    def reach(self):
-        return float(self.lengths.sum())
-
-    def __repr__(self):
-        return f'SpatialChain(lengths={self.lengths.tolist()})'
-
     def check_q(self, q, name='q'):
         """Return ``q`` as a finite float array of shape (..., 2n), or raise ValueError."""
-        return finite_array(name, q, self.joints)
-
-    check_theta = check_q  # the name core.simulate's loop calls
+        return self.check_theta(q, name)
 
     def frames(self, q):
         """Points and joint axes: ``(points (..., n+1, 3), axes (..., 2n, 3))``.
