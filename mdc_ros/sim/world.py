@@ -61,7 +61,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import Chain
+from ..core import Chain, SpatialChain
 from ..core._checks import finite_array
 from ..urdf import chain_urdf, check_dof_per_module, joint_names
 
@@ -180,8 +180,8 @@ class ChainWorld:
         initial=None,
         dof_per_module=1,
     ):
-        self.chain = Chain(lengths)
         self.dof_per_module = check_dof_per_module(dof_per_module)
+        self.chain = (Chain if self.dof_per_module == 1 else SpatialChain)(lengths)
         links = self.joints  # one link per joint: the tips merge, the gimbals do not
         if links > MAX_LINKS:
             modules = '' if self.dof_per_module == 1 else (
@@ -221,7 +221,7 @@ class ChainWorld:
     @property
     def joints(self):
         """The number of joints, ``n * dof_per_module``: the length of every joint vector."""
-        return self.chain.n * self.dof_per_module
+        return self.chain.joints
 
     def _load(self):
         c = self.client
@@ -241,10 +241,7 @@ class ChainWorld:
     def reset(self, theta, velocity=None):
         """Put the joints at ``theta`` (rad, shape (joints,)) with ``velocity`` (rad/s, default
         0)."""
-        if self.dof_per_module == 1:
-            theta = self.chain.check_theta(theta).astype(float)
-        else:
-            theta = finite_array('theta', theta, self.joints, allow_batch=False)
+        theta = finite_array('theta', theta, self.joints, allow_batch=False)
         velocity = np.zeros(self.joints) if velocity is None else np.asarray(velocity,
                                                                               dtype=float)
         for j in range(self.joints):
