@@ -33,6 +33,9 @@
     boost_floor: 0.5                 # boost: smallest eigenvalue of S the loop is let to see
     boost_near: 0.1                  # boost: full lift within this share of the reach of the
                                      # goal, none beyond twice it
+    delay_margin: 0.5                # realtime: a module's gain stays within this share of
+                                     # the stable limit at the age of its view (0: off)
+    relay_hold: 0.0                  # fault injection: hold each relay value this long, s
 
 /mdc/physics:
   ros__parameters:
@@ -40,6 +43,8 @@
                                      # (spatial: 2n, yaw_1, pitch_1, yaw_2, ...)
     goal: [0.0, 100.0]               # initial goal (x, y) in base_link, mm (spatial: or x, y, z)
     state_rate: 100.0                # realtime: engine step and /joint_states rate, Hz
+    min_state_rate: 10.0             # realtime backpressure: the state rate follows what the
+                                     # modules answer, down to this, Hz (docs/topology.md)
     substeps: 1                      # engine steps per physics step (docs/benchmarks.md)
     max_joint_speed: 10.0            # commands clamped to +- this, rad/s
     max_joint_force: 10.0            # motor and brake torque limit, N m

@@ -7,8 +7,11 @@ import pytest
 
 from mdc_ros.analysis import cli
 from mdc_ros.core import (
+    DELAY_MARGIN,
     Chain,
+    LoopClock,
     aligned_gain_dt,
+    delay_safe_gain,
     delayed_matrix,
     delayed_radius,
     eigenvalues,
@@ -251,3 +254,62 @@ def test_the_per_entry_model_with_row_constant_delays_is_the_row_wise_one():
     assert np.array_equal(delays, delays.T)
     # the row-wise model takes each row's oldest entry: never less delayed than this
     assert np.array_equal(delays.max(axis=1), hop_delays(6, 0.003, 0.01, 0.0005))
+
+
+# the delay-aware law (core.delay.delay_safe_gain, LoopClock) ----------------------------------
+@pytest.mark.parametrize('d', range(8))
+def test_the_delay_safe_gain_is_the_closed_form_with_its_margin(d):
+    n, period = 12, 0.01
+    age = d * period + 0.3 * period  # part of a period more is still d whole periods
+    limit = uniform_limit(d) / (n * period)
+    assert delay_safe_gain(1e3, n, period, age, 1.0) == pytest.approx(limit, rel=1e-12)
+    assert delay_safe_gain(1e3, n, period, age, 0.5) == pytest.approx(0.5 * limit, rel=1e-12)
+    assert delay_safe_gain(1e-3, n, period, age) == 1e-3  # below the bound: the law's own
+    assert delay_safe_gain(1e3, n, period, age, 0.0) == 1e3  # margin 0: off
+    # at the bound the aligned loop with that uniform delay is stable, just above it is not
+    delays = np.full(n, d)
+    assert largest_stable_gain_dt(-np.ones((n, n)), delays) == pytest.approx(
+        limit * period, rel=1e-6)
+
+
+def test_the_delay_safe_gain_refuses_what_it_cannot_bound():
+    with pytest.raises(ValueError, match='age'):
+        delay_safe_gain(1.0, 3, 0.01, float('nan'))
+    with pytest.raises(ValueError, match='margin'):
+        delay_safe_gain(1.0, 3, 0.01, 0.0, 1.5)
+    with pytest.raises(ValueError, match='period'):
+        delay_safe_gain(1.0, 3, 0.0, 0.0)
+
+
+@pytest.mark.parametrize('n, d, gain_dt', [(3, 6, 0.5), (6, 4, 0.25), (12, 5, 0.1), (24, 7, 0.05)])
+def test_a_module_holding_its_relays_makes_the_unaware_law_swing_and_the_aware_one_converge(
+        n, d, gain_dt):
+    # module n // 2 + 1 holds its relays for d periods: every other module's view (one half of
+    # it passes through that module) is d periods old, its own is fresh. The gain is within the
+    # undelayed limit 2 / n, so without the delay the paper's law converges; with it, it swings
+    # and never settles, while each module bounding its own gain by the age of its own view
+    # (delay_safe_gain, the default margin) converges
+    chain, dt = Chain([300.0 / n] * n), 0.01
+    theta0, goal = np.radians([-1.0] + [0.0] * (n - 1)), (0.0, 150.0)
+    delays = np.full(n, d)
+    delays[n // 2] = 0
+    gain = gain_dt / dt
+    assert simulate_delayed(chain, theta0, goal, gain, dt, max_steps=20000).converged
+    unaware = simulate_delayed(chain, theta0, goal, gain, dt, delays, max_steps=5000)
+    assert unaware.reason == 'horizon' and unaware.distance[-1000:].min() > 1.0
+    aware = simulate_delayed(chain, theta0, goal, gain, dt, delays, max_steps=20000,
+                             delay_margin=DELAY_MARGIN)
+    assert aware.converged
+
+
+def test_a_loop_clock_measures_its_period_and_age_by_medians():
+    clock = LoopClock(6)
+    assert clock.gain(30.0) == 30.0  # nothing measured yet: the law's gain
+    for k in range(40):
+        clock.on_state(0.02 * k)
+        clock.on_view(0.5 if k == 39 else 0.045)  # one outlier moves no median
+    assert clock.period() == pytest.approx(0.02) and clock.age() == pytest.approx(0.045)
+    assert clock.delay() == 2
+    assert clock.gain(30.0) == pytest.approx(delay_safe_gain(30.0, 6, 0.02, 0.045))
+    clock.on_state(0.0)  # an older stamp (a restarted physics) is no gap
+    assert clock.period() == pytest.approx(0.02)

@@ -174,6 +174,30 @@ def test_silence_routes_and_keep_alives_prevent_it():
     assert module.on_value(GOAL, 2, 0, (1.0, 1.0), 27.0) == []
 
 
+def test_the_silence_limit_follows_the_gaps_a_slow_neighbour_leaves():
+    # the machine gets loaded: module 1's goal relay reaches module 2 further and further
+    # apart, up to every 0.12 s (states paced down, and late), longer than the base limit of
+    # 0.1 s, yet module 1 is never taken for dead; when it then stops, it is routed around
+    # after SUSPECT_FACTOR x 0.12 s
+    module = Neighbourhood([100.0] * 3, 2, strict=False, silence=0.1, join_silence=5.0,
+                           limit=0.0, now=0.0)
+    t, lost = 0.0, []
+    for k in range(40):
+        gap = min(0.12, 0.01 * 1.5 ** k)
+        module.on_own(k, 0.1, t + 0.001)  # its own state comes first and it waits
+        module.on_value(EFFECTOR, 3, k, (0.0, 100.0), t + 0.001)
+        t = round(t + gap, 9)
+        lost += [d for d in module.check(t - 0.0001) if isinstance(d, Lost)]
+        module.on_value(GOAL, 1, k, (0.0, 150.0), t)
+    assert lost == [] and module.route_arounds == 0
+    assert module.silence_limit(1) == pytest.approx(neighbour.SUSPECT_FACTOR * 0.12)
+    module.on_own(40, 0.1, t + 0.001)
+    module.on_value(EFFECTOR, 3, 40, (0.0, 100.0), t + 0.001)
+    assert [d for d in module.check(t + 0.35) if isinstance(d, Lost)] == []
+    assert [d.module for d in module.check(t + 0.37) if isinstance(d, Lost)] == [1]
+    assert module.route_arounds == 1
+
+
 def test_a_restarted_physics_clock_starts_the_relay_afresh():
     module = Neighbourhood([100.0] * 3, 2, strict=True, silence=0.1, join_silence=5.0,
                            limit=0.0)

@@ -16,6 +16,7 @@ from mdc_ros.protocol import (
     ALL_BRAKED,
     BRAKED,
     JOINING,
+    LATE,
     LIVE,
     REACHED,
     RUNNING,
@@ -23,7 +24,10 @@ from mdc_ros.protocol import (
     UNREACHABLE,
     Advance,
     Brake,
+    Late,
     Lockstep,
+    Paced,
+    Pacer,
     Publish,
     Realtime,
     Refused,
@@ -32,7 +36,15 @@ from mdc_ros.protocol import (
     StateGate,
     Summary,
 )
-from mdc_ros.protocol.watchdog import STALL, STARTUP_SETTLE
+from mdc_ros.protocol.watchdog import (
+    KEEP_UP,
+    PACE_WINDOW,
+    RATE_STEP,
+    SHED,
+    STALL,
+    STARTUP_SETTLE,
+    TURNAROUND_FACTOR,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 N, TIMEOUT, JOIN, STARTUP, PERIOD = 4, 0.25, 10.0, 30.0, 0.005
@@ -267,6 +279,34 @@ def test_every_module_dead_the_held_arm_steps_once_per_command_timeout():
     assert all(np.all(c == 0.0) for c in barrier.applied[step:])
 
 
+def test_a_slow_machine_is_waited_for_longer_and_a_dead_module_is_still_braked():
+    # the machine gets slower step by step: every module answers each state later, up to 0.4 s
+    # after it went out, longer than command_timeout. Nobody is braked: the limit follows the
+    # turnarounds. When module 2 then dies it is braked after the adapted limit
+    # (TURNAROUND_FACTOR x 0.4 s), not never
+    barrier = Barrier()
+    barrier.start()
+    out = {}
+
+    def answers(step, now, dead=()):
+        out.setdefault(step, now)
+        if now - out[step] < min(0.4, 0.02 * (step + 1)) - 1e-9:
+            return []
+        return [(i, step, 1.0) for i in range(N) if i not in dead
+                and barrier.lockstep.answered[i] != step]
+
+    barrier.run(12.0, answers=answers)
+    assert barrier.step >= 30 and not barrier.brakes()
+    limit = barrier.lockstep.silence_limit()
+    assert limit == pytest.approx(TURNAROUND_FACTOR * 0.4, abs=TURNAROUND_FACTOR * 2 * PERIOD)
+    killed = barrier.now
+    barrier.run(killed + limit + 1.0, answers=lambda step, now: answers(step, now, dead=(1,)))
+    [(t, index)] = barrier.brakes()
+    assert index == 1 and limit - 0.4 < t - killed <= limit + 2 * PERIOD
+    assert 'longest recent turnaround' in [d for _, d in barrier.log
+                                           if isinstance(d, Brake)][0].reason
+
+
 # realtime ----------------------------------------------------------------------------------------
 class Clocked:
     """A ``Realtime`` watchdog with a fake clock; states are stamped with it."""
@@ -329,6 +369,86 @@ def test_realtime_a_stall_brakes_nobody_until_command_timeout_after_it():
     assert not [d for _, d in clocked.log if isinstance(d, Brake)]
     clocked.tick(clocked.now + 0.5)
     assert len([d for _, d in clocked.log if isinstance(d, Brake)]) == N  # then they are judged
+
+
+def test_realtime_a_module_answering_late_is_held_not_braked_and_driven_when_fresh_again():
+    clocked = Clocked()
+    clocked.tick(1.0, answering=range(N))
+    watchdog = clocked.watchdog
+    for k in range(200):  # module 1 answers every state, but its view ages up to 0.3 s
+        clocked.now = round(clocked.now + 0.01, 9)
+        decisions, commands = watchdog.tick(clocked.now)
+        clocked.log += [(clocked.now, d) for d in decisions]
+        for i in range(N):
+            age = min(0.3, 0.002 + 0.005 * k) if i == 1 else 0.002
+            clocked.log += [(clocked.now, d) for d in watchdog.on_answer(
+                i, clocked.now - age, float(i + 1), clocked.now, age)]
+    assert not [d for _, d in clocked.log if isinstance(d, Brake)]
+    [late] = [d for _, d in clocked.log if isinstance(d, Late)]
+    assert late.index == 1 and watchdog.status[1] == LATE
+    assert commands[1] == 0.0 and watchdog.held()[1] and not watchdog.braked()[1]
+    clocked.tick(clocked.now + 0.1, answering=range(N))  # fresh answers again
+    assert watchdog.status[1] == LIVE and clocked.commands[1] == 2.0
+    clocked.tick(clocked.now + 1.0, answering=[0, 2, 3])  # now it dies: braked, not late
+    assert [d.index for _, d in clocked.log if isinstance(d, Brake)] == [1]
+    assert watchdog.status[1] == BRAKED and watchdog.braked()[1]
+
+
+def paced_run(answer_every, seconds, rate=100.0, min_rate=10.0):
+    """A realtime watchdog with backpressure whose modules answer one state in
+    ``answer_every(t)``; the physics ticks at the period the watchdog paces it to."""
+    now, watchdog, log = 0.0, Realtime(N, TIMEOUT, 1.0 / rate, min_rate=min_rate), []
+    count = 0
+    while now < seconds:
+        now = round(now + watchdog.period, 9)
+        decisions, _ = watchdog.tick(now)
+        log += [(now, d) for d in decisions]
+        count += 1
+        if count % answer_every(now) == 0:
+            for i in range(N):
+                log += [(now, d) for d in watchdog.on_answer(i, now, 1.0, now + 0.001, 0.001)]
+    return watchdog, log
+
+
+def test_backpressure_slows_the_states_to_what_the_modules_answer_and_recovers():
+    # the modules answer every other state for 5 s (overloaded), then every state
+    watchdog, log = paced_run(lambda t: 2 if t < 5.0 else 1, 15.0)
+    paced = [(t, d) for t, d in log if isinstance(d, Paced)]
+    first = paced[0][1]
+    assert first.answered == pytest.approx(0.5, abs=0.1)
+    assert first.rate == pytest.approx(SHED * 0.5 * 100.0, rel=0.15)
+    during = [d.rate for t, d in paced if 1.0 < t < 5.0]
+    assert all(d >= 10.0 for d in during)
+    assert watchdog.period == pytest.approx(0.01)  # back at state_rate after the load
+    rates = [d.rate for _, d in paced]
+    rises = [b - a for a, b in zip(rates, rates[1:], strict=False) if b > a]
+    assert max(rises) <= RATE_STEP * 100.0 + 1e-9
+    # nobody braked or held: slow is not dead
+    assert not [d for _, d in log if isinstance(d, Brake | Late)]
+
+
+def test_backpressure_never_goes_below_min_state_rate():
+    watchdog, log = paced_run(lambda t: 3, 10.0, min_rate=15.0)  # a third of any rate
+    assert 1.0 / watchdog.period == pytest.approx(15.0)
+    assert not [d for _, d in log if isinstance(d, Brake)]
+
+
+def test_a_pacer_takes_the_median_so_one_dead_module_does_not_slow_the_others():
+    pacer = Pacer(3, 100.0, 10.0)
+    for k in range(60):
+        pacer.on_state([True, True, k >= 30])  # module 3 joins halfway
+        pacer.on_answer(0)  # module 2 is silent (dead, not braked yet)
+        if k >= 30:
+            pacer.on_answer(2)
+    assert pacer.window(PACE_WINDOW) is None
+    assert pacer.answered == 1.0
+    for _ in range(60):
+        pacer.on_state([True, True, True])
+        pacer.on_answer(0)  # two of three behind: the machine is
+    decision = pacer.window(2 * PACE_WINDOW)
+    assert decision.answered == 0.0 < KEEP_UP and decision.rate == 10.0  # down to min_rate
+    with pytest.raises(ValueError, match='min_state_rate'):
+        Pacer(3, 100.0, 200.0)
 
 
 # the module's gate -------------------------------------------------------------------------------

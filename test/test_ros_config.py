@@ -25,10 +25,11 @@ def test_config_file_holds_the_table_defaults():
     del expected['index']  # one per module node, given by the launcher (-p index:=i)
     del expected['bag']  # the recorder's output directory, one per run (mdc-launch --bag)
     assert values == expected
-    # /** holds what more than one node reads: the shared table, what the modules share with
-    # the physics (topology, join_timeout) and with the monitor (the law and its parameters)
-    shared = set(params.SHARED) | (set(params.MODULE) & (set(params.PHYSICS)
-                                                         | set(params.MONITOR)))
+    # /** holds the shared table and every module parameter but index (no section name matches
+    # the n module nodes alone): what the modules share with the physics (topology,
+    # join_timeout), with the monitor (the law and its parameters), and their own
+    # (delay_margin)
+    shared = set(params.SHARED) | set(params.MODULE) - {'index'}
     assert set(document['/**']['ros__parameters']) == shared
 
 

@@ -9,6 +9,7 @@ Processes are stopped by pid (SIGINT, then SIGTERM, then SIGKILL: the launcher's
 import json
 import os
 import random
+import re
 import select
 import signal
 import subprocess
@@ -16,6 +17,7 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import psutil
@@ -73,8 +75,10 @@ class ProcessGroup:
 
     def __init__(self, env, log_path):
         self.env = env
+        self.log_path = Path(log_path)
         self.log = open(log_path, 'ab')  # closed in stop()
         self.procs = []
+        self.log_dirs = []  # where a launcher started here writes its children's logs
 
     def start(self, cmd, stdout=None, stdin=subprocess.DEVNULL):
         proc = subprocess.Popen(
@@ -112,6 +116,30 @@ class ProcessGroup:
         stop_processes(orphans)  # children of a launcher that did not reap them
         self.log.close()
         return [p.returncode for p in self.procs]
+
+
+PHYSICS_COUNTS = re.compile(r'brakes (\d+), late holds (\d+), refused answers (\d+)')
+
+
+def runtime_actions(paths):
+    """What the runtime did against its modules in a run, counted in its logs (``paths``: log
+    files and folders of them): ``route_arounds`` (a module took a neighbour for dead and routed
+    around it, one log line each), and the physics' own counts of ``brakes``, ``late_holds``
+    (a joint held because its module's answers were too old) and ``refused_answers``, from its
+    shutdown line. None where no physics reported. A bench run kills no module, so every one of
+    these is a false action: taken against a module whose process was alive."""
+    counts = {'route_arounds': 0, 'brakes': None, 'late_holds': None, 'refused_answers': None}
+    files = []
+    for path in map(Path, paths):
+        files += sorted(path.glob('*.log')) if path.is_dir() else [path] if path.exists() else []
+    for file in files:
+        text = file.read_text(errors='replace')
+        counts['route_arounds'] += text.count(': routed around (through')
+        for match in PHYSICS_COUNTS.finditer(text):
+            for key, value in zip(('brakes', 'late_holds', 'refused_answers'), match.groups(),
+                                  strict=True):
+                counts[key] = (counts[key] or 0) + int(value)
+    return counts
 
 
 class CpuClock:

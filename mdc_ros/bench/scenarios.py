@@ -53,6 +53,7 @@ from .harness import (
     read_events,
     ros_env,
     rss_mb,
+    runtime_actions,
 )
 from .netns import Netns, NetnsUnavailable
 
@@ -139,12 +140,13 @@ def start_runtime(group, n, settings, mode='realtime', isolation='process', doma
                   transport='udp', topology='neighbour', dof=1):
     isolation_args = [] if isolation == 'process' else ['--isolation', isolation]
     arm = f'-dof{dof}' if dof != 1 else ''
+    log_dir = settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{topology}{arm}-{n}'
+    group.log_dirs.append(log_dir)
     group.start(python_module(
         'mdc_ros.launch', '--modules', n, '--mode', mode, *isolation_args,
         '--state-rate', STATE_RATE, '--domain-id', domain_id, '--keep-running', '--quiet',
         '--duration', 3600, '--transport', transport, '--topology', topology,
-        '--dof-per-module', dof, '--log-dir',
-        settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{topology}{arm}-{n}',
+        '--dof-per-module', dof, '--log-dir', log_dir,
     ))
 
 
@@ -303,6 +305,8 @@ def measure(system, n, settings, progress=print):
     finally:
         record['exit_codes'] = group.stop()
         record['wall_s'] = round(time.monotonic() - started, 2)
+    if system in PHYSICS_SYSTEMS:  # the runtime's own actions: a bench kills no module
+        record['false_actions'] = runtime_actions([group.log_path, *group.log_dirs])
     return record
 
 

@@ -8,7 +8,10 @@ True
 """
 
 from .delay import (
+    DELAY_MARGIN,
+    LoopClock,
     aligned_gain_dt,
+    delay_safe_gain,
     delayed_matrix,
     delayed_radius,
     entry_delayed_matrix,
@@ -54,9 +57,11 @@ from .spatial import SpatialChain
 __all__ = [
     'Chain',
     'DEGENERATE_DISTANCE',
+    'DELAY_MARGIN',
     'Equilibrium',
     'LAWS',
     'Law',
+    'LoopClock',
     'ModuleLaw',
     'Modes',
     'SampledInstabilityWarning',
@@ -68,6 +73,7 @@ __all__ = [
     'classify',
     'collinear_configurations',
     'default_dt',
+    'delay_safe_gain',
     'delayed_matrix',
     'delayed_radius',
     'eigenvalues',

@@ -36,6 +36,9 @@ Uniform delay ``d`` decouples the modes: each eigenvalue ``lambda`` of A gives
 (0.0603, 0.3333)
 """
 
+import collections
+import math
+
 import numpy as np
 
 from ._checks import positive_scalar
@@ -385,8 +388,95 @@ def safe(n, gain, dt, hop_latency, command_latency=0.0):
     return bool(gain * dt < safe_gain_dt(hop_delays(n, hop_latency, dt, command_latency)))
 
 
+DELAY_MARGIN = 0.5
+"""The share of the closed-form limit a delay-aware module keeps its gain within
+(``delay_safe_gain``): the limit is exact for a uniform delay and aligned views, and the margin
+covers what it leaves out (delays that differ between rows, the sub-period part of a latency,
+its jitter; docs/topology.md, "The law knows the age of its view")."""
+
+
+def delay_safe_gain(gain, n, period, age, margin=DELAY_MARGIN):
+    """The gain, 1/s, a module may use when it commands every ``period`` s from a view
+    ``age`` s old, float: ``gain``, or ``margin`` times the closed-form limit where that is
+    lower.
+
+    Local facts only: with a delay of ``d = floor(age / period)`` periods on every row, the
+    loop of n modules is stable iff ``gain * period * |lambda| < 2 sin(pi / (2 (2d + 1)))``
+    for each eigenvalue of A / gain, and ``|lambda| <= n`` (the aligned arm at the goal attains
+    it). So the bound is ``margin * 2 sin(pi / (2 (2d + 1))) / (n * period)``; at d = 0 it is
+    ``margin`` times the sampled limit 2 / n of eq. 1. ``margin`` 0 turns it off (``gain``).
+
+    >>> round(delay_safe_gain(1.0, 24, 0.01, 0.0), 6)         # no delay: the paper's gain
+    1.0
+    >>> round(delay_safe_gain(1.0, 24, 0.01, 0.070), 4)       # 7 periods late at n = 24
+    0.4355
+    """
+    gain = positive_scalar('gain', gain)
+    period = positive_scalar('period', period)
+    if not 0.0 <= margin <= 1.0:
+        raise ValueError(f'margin must be in [0, 1], got {margin}')
+    if margin == 0.0:
+        return gain
+    if not (math.isfinite(age) and age >= 0.0):
+        raise ValueError(f'age must be finite and >= 0 s, got {age}')
+    delay = math.floor(age / period + 1e-9)  # 0.07 s at 0.01 s is 7 periods, not 6.99
+    limit = margin * 2.0 * math.sin(math.pi / (2.0 * (2 * delay + 1))) / (int(n) * period)
+    return min(gain, limit)
+
+
+class LoopClock:
+    """One module's measure of its own loop, from the stamps it sees: the state period (the
+    median gap between the last ``window`` stamps of its own joint) and the age of its view
+    (the median of its last ``window`` commands' ages), and the gain that keeps the loop
+    stable there (``delay_safe_gain``). Medians, so that one descheduled moment neither lowers
+    the gain nor a lucky one raises it.
+
+    >>> clock = LoopClock(24, DELAY_MARGIN)
+    >>> for k in range(40):
+    ...     clock.on_state(0.01 * k)
+    ...     clock.on_view(0.07)
+    >>> round(clock.gain(1.0), 4), clock.delay()
+    (0.4355, 7)
+    """
+
+    def __init__(self, n, margin=DELAY_MARGIN, window=32):
+        self.n, self.margin = int(n), float(margin)
+        self.gaps = collections.deque(maxlen=window)
+        self.ages = collections.deque(maxlen=window)
+        self.stamp = None
+
+    def on_state(self, stamp):
+        """A state of this module's own joint stamped ``stamp`` s (a newer one than before)."""
+        if self.stamp is not None and stamp > self.stamp:
+            self.gaps.append(stamp - self.stamp)
+        self.stamp = stamp
+
+    def on_view(self, age):
+        """A command made from a view ``age`` s old (its oldest part)."""
+        self.ages.append(max(float(age), 0.0))
+
+    def period(self):
+        return float(np.median(self.gaps)) if self.gaps else None
+
+    def age(self):
+        return float(np.median(self.ages)) if self.ages else 0.0
+
+    def delay(self):
+        """The view's delay in whole periods (0 before anything was measured)."""
+        period = self.period()
+        return 0 if period is None else math.floor(self.age() / period + 1e-9)
+
+    def gain(self, gain):
+        """The gain to command with, 1/s: ``gain`` until a period is known, then
+        ``delay_safe_gain``."""
+        period = self.period()
+        if period is None or self.margin == 0.0:
+            return gain
+        return delay_safe_gain(gain, self.n, period, self.age(), self.margin)
+
+
 def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_steps=20000,
-                     tol=1e-3, *, settle_speed=1e-9):
+                     tol=1e-3, *, settle_speed=1e-9, delay_margin=0.0):
     """Run the nonlinear law with row-wise delayed views until the effector reaches the goal.
 
     Module i's command at step k uses its view error of ``theta(k - d_i)``; before step 0 the
@@ -411,11 +501,15 @@ def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_st
     settle_speed : float
         Stop as 'settled' when every applied joint speed and every current ``gain * error``
         is below this (rad/s): the arm is at rest and would stay there.
+    delay_margin : float
+        0 (default): every module uses ``gain``, the paper's law. Else the delay-aware law:
+        module i uses ``delay_safe_gain(gain, n, dt, d_i * dt, delay_margin)``.
 
     Returns
     -------
     Trajectory
-        Without eigenvalues (``eigenvalues`` and ``max_multiplier`` are None).
+        Without eigenvalues (``eigenvalues`` and ``max_multiplier`` are None); its ``gain`` is
+        the one given.
 
     Examples
     --------
@@ -434,12 +528,14 @@ def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_st
     depth = int(delays.max()) + 1
     history = np.empty((depth, chain.n))  # view errors of the last ``depth`` states
     modules = np.arange(chain.n)
+    gains = np.array([delay_safe_gain(gain, chain.n, dt, d * dt, delay_margin)
+                      for d in delays])
 
     def velocity(step, theta):
         history[step % depth] = mdc_error(chain, theta, goal)
         seen = np.maximum(step - delays, 0) % depth
-        speeds = gain * history[seen, modules]
-        if settled(speeds, settle_speed) and settled(gain * history[step % depth],
+        speeds = gains * history[seen, modules]
+        if settled(speeds, settle_speed) and settled(gains * history[step % depth],
                                                      settle_speed):
             return None
         return speeds

@@ -59,6 +59,40 @@ class Snapshot:
     analysis: Analysis | None  # the monitor's latest
     summary: dict  # the latest 'mdc: stability' values, and 'message'
     goal: np.ndarray
+    physics: dict = None  # the physics' latest 'mdc/physics' report (its values, 'message',
+    # 'level'), or None
+
+
+class Load:
+    """What the physics' reports said of the load over the run: how many said it was
+    overloaded (states paced below state_rate, or modules late), the slowest state rate, the
+    smallest share of states answered, the most modules late at once."""
+
+    def __init__(self):
+        self.reports = self.overloaded = 0
+        self.slowest = self.least_answered = math.inf
+        self.most_late = 0
+        self.target = None
+
+    def add(self, report):
+        self.reports += 1
+        if not report.get('message', '').startswith('overloaded'):
+            return
+        self.overloaded += 1
+        late = [m for m in report.get('late', '').split(',') if m]
+        self.slowest = min(self.slowest, float(report.get('state_rate_hz', 'inf')))
+        self.least_answered = min(self.least_answered, float(report.get('answered', 'inf')))
+        self.most_late = max(self.most_late, len(late))
+        self.target = report.get('target_rate_hz')
+
+    def text(self):
+        """The summary's line, or '' if the physics never said it was overloaded."""
+        if not self.overloaded:
+            return ''
+        return (f'  overloaded in {self.overloaded} of {self.reports} physics reports (1 Hz): '
+                f'states paced down to {self.slowest:.1f} Hz of {self.target} (backpressure), '
+                f'the modules answered as little as {100 * self.least_answered:.0f} % of them, '
+                f'up to {self.most_late} module(s) late at once (held, not braked)')
 
 
 class Rate:
@@ -204,6 +238,10 @@ class Observer:
         # holds the analysis from state 0 too (or after STARTUP_WAIT, whatever is matched).
         self.state_sub = None
         self.node.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
+        self.node.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
+                                      qos.DIAGNOSTICS)
+        self.physics = None  # the physics' latest report (/diagnostics, 'mdc/physics')
+        self.load = Load()
         self.created = time.monotonic()
         self.state_args = (JointState, qos.JOINT_STATES, self.on_state, deep)
         self.ready_timer = self.node.create_timer(0.02, self.subscribe_states)
@@ -379,7 +417,20 @@ class Observer:
     def latest(self):
         with self.lock:
             self._catch_up()
-            return Snapshot(self.state, self.analysis, dict(self.summary), self.goal.copy())
+            return Snapshot(self.state, self.analysis, dict(self.summary), self.goal.copy(),
+                            None if self.physics is None else dict(self.physics))
+
+    def on_diagnostics(self, msg):
+        """The physics' report on /diagnostics ('mdc/physics', once a second): its state rate
+        against state_rate, the share of states answered, the late modules."""
+        for status in msg.status:
+            if status.name == 'mdc/physics':
+                report = {kv.key: kv.value for kv in status.values}
+                report.update(message=status.message, level=int.from_bytes(status.level, 'little')
+                              if isinstance(status.level, bytes) else int(status.level))
+                with self.lock:
+                    self.physics = report
+                    self.load.add(report)
 
     def watch_rejoin(self, k):
         """Read module k's commands until ``forget_rejoin(k)``: a module restarted before the

@@ -13,16 +13,24 @@ def format_eigs(values, classes):
                                                                           strict=True))
 
 
-def status_line(snapshot, chain, n, elapsed, down, decision):
-    """The one-line status: time, distance, live joints, modes, and the verdict's state."""
+def status_line(snapshot, chain, n, elapsed, down, decision, origin=0.0):
+    """The one-line status: time (run time: sim time in lockstep, since the first state in
+    realtime, whose stamps start at ``origin``), distance, live joints, modes, the load when
+    the physics says it is overloaded, and the verdict's state."""
     state, summary = snapshot.state, snapshot.summary
     if state is None:
         return f'[{elapsed:5.1f} s] waiting for /joint_states ...'
     distance = float(np.linalg.norm(chain.effector(state.theta) - snapshot.goal))
     classes = ' '.join(snapshot.analysis.classes) if snapshot.analysis else '-'
-    text = (f'[{elapsed:5.1f} s] t={state.t:7.2f} s  distance {distance:9.4f} mm  '
+    text = (f'[{elapsed:5.1f} s] t={state.t - origin:7.2f} s  distance {distance:9.4f} mm  '
             f'live {summary.get("live", "?")}/{n}  locked {summary.get("locked", "?")}  '
             f'modes: {classes}')
+    physics = snapshot.physics or {}
+    if physics.get('message', '').startswith('overloaded'):
+        late = [m for m in physics.get('late', '').split(',') if m]
+        text += (f'  OVERLOADED: states {float(physics["state_rate_hz"]):.1f}/'
+                 f'{physics["target_rate_hz"]} Hz, answered '
+                 f'{100 * float(physics["answered"]):.0f} %, late {len(late)}')
     if summary.get('reachable') == 'False':
         settled = ', settled' if summary.get('settled') == 'True' else ''
         text += f'  UNREACHABLE{settled}'
@@ -77,6 +85,8 @@ def summary_lines(launcher, observer, code, result):
             if summary.get('reachable') == 'False':
                 lines.append(f'  goal unreachable: {summary.get("message")}; settled: '
                              f'{summary.get("settled")}')
+    if observer.load.text():
+        lines.append(observer.load.text())
     lines += launcher.fault_lines(observer)
     rates = {i: r.hz() for i, r in observer.answer_rates.items()}
     lines.append(f'  rates: /joint_states {observer.state_rate.hz():.1f} Hz; module answers '

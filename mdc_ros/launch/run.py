@@ -319,13 +319,17 @@ class Launcher:
                 if self.args.keep_running and decision.verdict != 'running':
                     return EXIT_OF[decision.verdict], (f'duration {self.args.duration:g} s '
                                                        f'over; {decision.reason}')
+                load = observer.latest().physics or {}
+                if load.get('message', '').startswith('overloaded'):  # alive, but behind
+                    return EXIT_NOT_REACHED, (f'duration {self.args.duration:g} s over, '
+                                              f'{load["message"]}')
                 return EXIT_NOT_REACHED, f'duration {self.args.duration:g} s over'
             if not self.args.quiet and now - last_status >= status_every:
                 last_status = now
                 down = sorted({e['name'] for e in self.exits} - {c.name for c in self.children})
                 report.show(report.status_line(observer.latest(), self.chain,
                                                self.config.n_modules, now - started, down,
-                                               decision))
+                                               decision, observer.t0()))
 
     def fault_lines(self, observer):
         """The summary's account of every child that ended, during the run and at shutdown."""

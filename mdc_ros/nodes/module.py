@@ -70,6 +70,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
+from ..core.delay import LoopClock
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at
@@ -99,6 +100,8 @@ from .common import (
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
 
+HOLD_PERIOD = 0.002
+"""s between two looks for held relay values that are due (``relay_hold``, fault injection)."""
 PHYSICS_CHECK_PERIOD = 0.1
 """s between two checks that joint states still arrive (the physics is alive)."""
 DIAGNOSTICS_PERIOD = 1.0
@@ -114,10 +117,11 @@ destroyed them 25 times a second spent its CPU on discovery and fell to 1 Hz."""
 
 
 def routing_period(command_timeout):
-    """s between the relay's routing checks: four per silence limit (``ROUTE_AFTER`` of
-    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 7/12 of it;
-    at most ``PHYSICS_CHECK_PERIOD``."""
-    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 4.0)
+    """s between the relay's routing checks: two per base silence limit (``ROUTE_AFTER`` of
+    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 5/6 of it;
+    at most ``PHYSICS_CHECK_PERIOD``. (Four per limit were a third of an idle module's CPU at
+    n = 48; a neighbour's limit adapts to the gaps it sees anyway.)"""
+    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 2.0)
 
 
 class SilenceWatch:
@@ -199,6 +203,9 @@ class ModuleNode(Node):
                                       name=list(self.own), velocity=[0.0] * self.dof)
         self.warned = set()
         self.gate = StateGate(self.config.command_timeout, self.config.mode == 'realtime')
+        # realtime: the state period and the view's age this module sees, and the gain that
+        # keeps its loop stable there (core.delay.delay_safe_gain; delay_margin 0: off)
+        self.loop = LoopClock(self.chain.n, self.config.delay_margin)
         self.lock = threading.Lock()  # the gate and the relay, against SilenceWatch's thread
         self.hood = None  # the neighbour relay (neighbour topology)
         self.closed = False  # destroyed: SilenceWatch's thread does nothing more
@@ -220,6 +227,8 @@ class ModuleNode(Node):
         """``ros2 param set``: the gain is read at each command; a new command_timeout goes to
         the state gate, the law's longest step, the relay's silence limit and the routing
         check's period."""
+        if 'delay_margin' in changed:
+            self.loop.margin = self.config.delay_margin
         if 'command_timeout' in changed:
             timeout = self.config.command_timeout
             with self.lock:
@@ -244,6 +253,8 @@ class ModuleNode(Node):
                            for kind in self.hood.topics}
         self.relay_msgs = {kind: PointStamped(header=Header(frame_id=frames[kind]))
                            for kind in self.hood.topics}
+        self.held = collections.deque()  # (due, Send) while relay_hold holds them
+        self.hold_timer = None
         self.reading = {}  # (kind, module) -> subscription
         self.retired = {}  # (kind, module) -> (subscription, monotonic time it was retired)
         self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), s
@@ -329,6 +340,7 @@ class ModuleNode(Node):
                 return
             gate = self.gate.on_state(stamp, now, age)
             if gate.answer:
+                self.loop.on_state(stamp)
                 decisions = self.hood.on_own(ns_of(header_stamp), theta, now)
                 self.carry_out(decisions)
         self.deliver()
@@ -409,7 +421,20 @@ class ModuleNode(Node):
     def send(self, decision):
         """One relay value, or a sign of life (no frame, no value), on its topic: to the
         modules of this process through the ``LocalBus`` and on DDS, where the DDS publish is
-        skipped when the bus carries it and no one else reads it (called under ``self.lock``)."""
+        skipped when the bus carries it and no one else reads it (called under ``self.lock``).
+        With ``relay_hold`` (fault injection) a value goes out that much later, in order."""
+        hold = self.config.relay_hold
+        if (hold > 0.0 or self.held) and decision.vector is not None:  # in order
+            self.held.append((time.monotonic() + hold, decision))
+            if self.hold_timer is None:
+                self.get_logger().warn(f'fault injection: each relay value held {hold:g} s '
+                                       'before it is sent (relay_hold)')
+                self.hold_timer = self.create_timer(HOLD_PERIOD, self.send_held)
+            return
+        self.publish_relay(decision)
+
+    def publish_relay(self, decision):
+        """``send`` without the hold (called under ``self.lock``)."""
         publisher = self.relay_pubs[decision.topic]
         local = self.bus is not None and self.bus.carries(self.index)
         if decision.vector is None:
@@ -430,6 +455,16 @@ class ModuleNode(Node):
         msg.point.x, msg.point.y, msg.point.z = (*decision.vector, 0.0)[:3]  # planar: z = 0
         publisher.publish(msg)
 
+    def send_held(self):
+        """Send the held relay values that are due (``relay_hold``)."""
+        with self.lock:
+            if self.closed:
+                return
+            now = time.monotonic()
+            while self.held and (self.held[0][0] <= now or self.config.relay_hold == 0.0):
+                self.publish_relay(self.held.popleft()[1])
+        self.deliver()
+
     def reading_text(self):
         names = {GOAL: 'relay/goal', EFFECTOR: 'relay/effector', JOINT: 'joint_state'}
         return ', '.join(f'module_{j}/{names[kind]}' for kind, j in sorted(
@@ -444,11 +479,19 @@ class ModuleNode(Node):
             self.warn_once(('no view', decision.no_view), f'the {decision.no_view} lies on '
                            f'joint_{self.index}: module_{self.index} has no view of it and holds '
                            '(command 0)')
+        gain = self.config.gain
+        if self.gate.realtime:
+            now = ns_of(self.get_clock().now().to_msg())
+            goal_age = 1e-9 * (now - min(decision.goal_stamp, now))
+            effector_age = 1e-9 * (now - min(decision.effector_stamp, now))
+            self.ages.append((goal_age, effector_age))
+            self.loop.on_view(max(goal_age, effector_age))
+            gain = self.loop.gain(gain)
         if self.dof == 2:  # law p (params.spatial_refusals): the errors are 0 without a view
-            commands = [self.config.gain * error for error in decision.error]
+            commands = [gain * error for error in decision.error]
         else:
             commands = [self.controller.command(decision.error, 1e-9 * decision.stamp,
-                                                self.config.gain, hold=bool(decision.no_view))]
+                                                gain, hold=bool(decision.no_view))]
         if not all(map(math.isfinite, commands)):  # cannot happen with validated inputs
             self.warn_once('nan', f'non-finite command {commands} not sent')
             return
@@ -456,10 +499,6 @@ class ModuleNode(Node):
         for k, value in enumerate(commands):
             self.command_msg.velocity[k] = value
         self.command_pub.publish(self.command_msg)
-        if self.gate.realtime:
-            now = ns_of(self.get_clock().now().to_msg())
-            self.ages.append((1e-9 * (now - min(decision.goal_stamp, now)),
-                              1e-9 * (now - min(decision.effector_stamp, now))))
 
     def report(self):
         """This module's neighbour status on /diagnostics: whom it reads, whom it routes
@@ -470,7 +509,15 @@ class ModuleNode(Node):
         ages = np.array(self.ages) if self.ages else np.zeros((0, 2))
         values = [KeyValue(key='topology', value='neighbour'),
                   KeyValue(key='reading', value=reading),
-                  KeyValue(key='routed_around', value=','.join(f'module_{j}' for j in dead))]
+                  KeyValue(key='routed_around', value=','.join(f'module_{j}' for j in dead)),
+                  KeyValue(key='route_arounds', value=str(self.hood.route_arounds))]
+        if self.gate.realtime:
+            period = self.loop.period()
+            values += [KeyValue(key='state_period_ms',
+                                value='' if period is None else f'{1e3 * period:.3f}'),
+                       KeyValue(key='view_delay_periods', value=str(self.loop.delay())),
+                       KeyValue(key='gain_in_use',
+                                value=f'{self.loop.gain(self.config.gain):.6g}')]
         if len(ages):
             for column, side in enumerate(('goal', 'effector')):
                 p50, p99 = np.percentile(1e3 * ages[:, column], [50, 99])
@@ -543,6 +590,9 @@ class ModuleNode(Node):
         if gate.resumed_after is not None:
             self.get_logger().info(f'joint states resume after {gate.resumed_after:.2f} s: '
                                    'commanding again')
+        if self.gate.realtime:
+            self.loop.on_state(stamp)
+            self.loop.on_view(age)
         self.answer(theta, msg.header.stamp)
 
     def watch(self, now):
@@ -598,8 +648,9 @@ class ModuleNode(Node):
         if self.goal is None:
             self.warn_once('goal', 'no goal yet: not answering (the joint stays held)')
             return None
+        gain = self.loop.gain(self.config.gain) if self.gate.realtime else self.config.gain
         if self.dof == 2:  # law p (params.spatial_refusals); 0 where the module has no view
-            return [self.config.gain * error for error in self.view.errors(theta, self.goal)]
+            return [gain * error for error in self.view.errors(theta, self.goal)]
         error = self.view.error(theta, self.goal[0], self.goal[1])
         hold = error == 0.0 and self.index in joints_at(self.chain, theta, self.goal)
         if hold:
@@ -608,7 +659,7 @@ class ModuleNode(Node):
                            f'module_{self.index} has no view of it and holds (command 0)')
         extra = boost_term(self.chain, theta, self.goal, self.law, self.index) if (
             self.law.name == 'boost' and not hold) else 0.0
-        return self.controller.command(error, stamp, self.config.gain, extra, hold)
+        return self.controller.command(error, stamp, gain, extra, hold)
 
     def answer(self, theta, stamp):
         command = self.command(theta, stamp_seconds(stamp))

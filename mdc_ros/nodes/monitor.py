@@ -156,6 +156,10 @@ class MonitorNode(Node):
         self.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal, qos.GOAL)
         self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
         self.ages = np.zeros(self.chain.n)  # s, the modules' reported information ages
+        # the gain each module commands with (realtime: it bounds its own by the age of its
+        # view, delay_margin) and the state period it sees, as it reports them; NaN: unknown
+        self.gains = np.full(self.chain.n, np.nan)
+        self.periods = np.full(self.chain.n, np.nan)
         self.delay_warned = False
         self.delay_stable = 0
         self.delay_analysed = -math.inf  # monotonic time of the last delayed analysis
@@ -199,6 +203,14 @@ class MonitorNode(Node):
                 continue
             if math.isfinite(age) and age >= 0.0:
                 self.ages[int(match[1]) - 1] = age
+            for key, into, scale in (('gain_in_use', self.gains, 1.0),
+                                     ('state_period_ms', self.periods, 1e-3)):
+                try:
+                    value = scale * float(values[key])
+                except (KeyError, ValueError):
+                    continue
+                if math.isfinite(value) and value > 0.0:
+                    into[int(match[1]) - 1] = value
 
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.chain)
@@ -393,14 +405,19 @@ class MonitorNode(Node):
         """The delayed sampled loop with the modules' measured delays: into ``summary``; WARN
         (and a warning, once per episode) when the delays alone make it unstable."""
         c, n = self.config, self.chain.n
-        a, live = reduced_matrix(self.chain, theta, goal, c.gain, locked)
+        a, live = reduced_matrix(self.chain, theta, goal, 1.0, locked)
+        # each row with the gain its module commands with (the delay-aware law lowers it), at
+        # the state period the modules see (backpressure lengthens it): dt there
+        gains = np.where(np.isnan(self.gains), c.gain, self.gains)
+        a = gains[live][:, None] * a
+        dt = float(np.nanmedian(self.periods)) if np.any(np.isfinite(self.periods)) else c.dt
         index = np.arange(1, n + 1)
         hop = self.ages / np.maximum(np.maximum(index - 1, n - index), 1)  # s per hop
-        entries = np.floor(np.abs(index[:, None] - index[None, :]) * hop[:, None] / c.dt
+        entries = np.floor(np.abs(index[:, None] - index[None, :]) * hop[:, None] / dt
                            + 1e-9).astype(int)
-        radius = entry_delayed_radius(a, entries[np.ix_(live, live)], c.dt,
+        radius = entry_delayed_radius(a, entries[np.ix_(live, live)], dt,
                                       marginal=m.count('marginal'))
-        delays = np.floor(self.ages / c.dt + 1e-9).astype(int)
+        delays = np.floor(self.ages / dt + 1e-9).astype(int)
         summary.update(delays=','.join(map(str, delays.tolist())),
                        delayed_multiplier=f'{radius:.9g}')
         # DELAY_MARGIN: off the goal the self-motions are not exactly marginal, and one left in
@@ -412,7 +429,7 @@ class MonitorNode(Node):
         if unstable and not self.delay_warned:
             self.get_logger().warn(
                 f"relay delay: with the modules' information ages (up to {delays.tolist()} "
-                f"periods of {c.dt:g} s) the sampled loop's multiplier is {radius:.6g} >= 1 "
+                f"periods of {dt:.3g} s) the sampled loop's multiplier is {radius:.6g} >= 1 "
                 f'(without delay {worst:.6g}): the arm may oscillate here; lower the gain '
                 '(docs/topology.md) or run --topology global')
         self.delay_warned = unstable or (self.delay_warned and self.delay_stable < DELAY_CLEAR)

@@ -143,6 +143,15 @@ TABLE = {
               'arm also takes (x, y, z)', -1e9, 1e9),
         Param('state_rate', 100.0, 'realtime: physics step and /joint_states rate, Hz',
               1.0, 2000.0),
+        Param('min_state_rate', 10.0, 'realtime backpressure: when the modules cannot answer '
+              'every state, the physics slows its state rate down to what they answer, never '
+              'below this, Hz (at or above state_rate: no backpressure)', 1.0, 2000.0),
+        Param('delay_margin', 0.5, 'realtime: each module bounds its gain so that the loop is '
+              'stable at the age of its view, with this share of the closed-form limit '
+              "(core.delay.delay_safe_gain; 0: off, the paper's law at any age)", 0.0, 1.0),
+        Param('relay_hold', 0.0, 'fault injection (neighbour topology): hold each relay value '
+              'this long before sending it, as a slow bus or a module that holds its relays '
+              'would, s (0: off)', 0.0, 10.0),
         Param('substeps', 1, 'engine steps per physics step (docs/benchmarks.md, "engine")',
               1, 100),
         Param('max_joint_speed', 10.0, 'commands are clamped to +- this, rad/s', 1e-3, 1e3),
@@ -180,17 +189,17 @@ TABLE = {
 SHARED = ('n_modules', 'dof_per_module', 'lengths', 'gain', 'dt', 'mode', 'command_timeout',
           'goal_tolerance')
 LAW = ('law', 'ki', 'windup', 'kd', 'tau', 'boost_floor', 'boost_near')
-MODULE = SHARED + LAW + ('index', 'topology', 'join_timeout')
+MODULE = SHARED + LAW + ('index', 'topology', 'join_timeout', 'delay_margin', 'relay_hold')
 PHYSICS = SHARED + ('topology',
-    'initial', 'goal', 'state_rate', 'substeps', 'max_joint_speed', 'max_joint_force',
-    'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout', 'join_timeout',
-    'marker_rate', 'wait_for', 'joint_state_topics',
+    'initial', 'goal', 'state_rate', 'min_state_rate', 'substeps', 'max_joint_speed',
+    'max_joint_force', 'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout',
+    'join_timeout', 'marker_rate', 'wait_for', 'joint_state_topics',
 )
 MONITOR = SHARED + LAW + ('classify_tol', 'motion_tol', 'analysis_rate')
 RECORDER = SHARED + ('bag',)
-MODULE_DYNAMIC = ('gain', 'command_timeout')
+MODULE_DYNAMIC = ('gain', 'command_timeout', 'delay_margin', 'relay_hold')
 PHYSICS_DYNAMIC = ('command_timeout', 'join_timeout', 'max_joint_speed', 'state_rate',
-                   'marker_rate')
+                   'min_state_rate', 'marker_rate')
 MONITOR_DYNAMIC = ('gain', 'goal_tolerance', 'classify_tol', 'motion_tol', 'analysis_rate')
 
 

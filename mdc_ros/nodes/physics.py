@@ -66,6 +66,7 @@ import threading
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -73,7 +74,21 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..protocol import Advance, Brake, Lockstep, Publish, Realtime, Refused, Release, Stalled
+from ..protocol import (
+    BRAKED,
+    JOINING,
+    LATE,
+    Advance,
+    Brake,
+    Late,
+    Lockstep,
+    Paced,
+    Publish,
+    Realtime,
+    Refused,
+    Release,
+    Stalled,
+)
 from ..sim import ChainWorld
 from ..urdf import chain_urdf
 from . import params, qos
@@ -86,6 +101,8 @@ COMMAND_TOPIC = re.compile(r'/module_(\d+)/command$')
 
 WATCHDOG_PERIOD = 0.005
 """s between two lockstep watchdog ticks."""
+DIAGNOSTICS_PERIOD = 1.0
+"""s between two reports of the physics on /diagnostics (``mdc/physics``)."""
 
 
 class ThreadClock:
@@ -161,6 +178,9 @@ class PhysicsNode(Node):
         self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
         self.goal_pub = self.create_publisher(PointStamped, qos.CURRENT_GOAL_TOPIC, qos.GOAL)
         self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
+                                                     qos.DIAGNOSTICS)
+        self.counts = dict.fromkeys(('brakes', 'lates', 'refused'), 0)
         self.description_pub = self.create_publisher(String, qos.DESCRIPTION_TOPIC,
                                                      qos.DESCRIPTION)
         self.description_pub.publish(String(data=self.world.urdf))  # latched; again on change
@@ -172,10 +192,13 @@ class PhysicsNode(Node):
                                      self.dof)
         else:
             self.period = 1.0 / c.state_rate
-            self.protocol = Realtime(self.n, c.command_timeout, self.period, self.dof)
+            self.protocol = Realtime(self.n, c.command_timeout, self.period, self.dof,
+                                     min_rate=min(c.min_state_rate, c.state_rate), now=now)
             self.last_tick = None
+            self.late_answers = 0  # refused as older than command_timeout, from live modules
         self.marker_every = self.markers_every()
         self.held = self.protocol_held()
+        self.braked = self.protocol.braked()
         self.world.brake(self.held_joints())  # realtime: held until first answered
         self.command_subs = [
             self.create_subscription(
@@ -188,6 +211,7 @@ class PhysicsNode(Node):
         self.create_subscription(PoseStamped, qos.GOAL_POSE_TOPIC, self.on_goal_pose,
                                  qos.GOAL_IN)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.report)
         self.publish_goal()
         self.publish_braked()
         if self.lockstep:
@@ -259,9 +283,9 @@ class PhysicsNode(Node):
             self.protocol.timeout = c.command_timeout
         if 'join_timeout' in changed:
             self.protocol.join_timeout = c.join_timeout
-        if 'state_rate' in changed:
-            self.period = self.protocol.period = 1.0 / c.state_rate
-            self.tick_timer.timer_period_ns = round(self.period * 1e9)
+        if {'state_rate', 'min_state_rate'} & set(changed) and not self.lockstep:
+            self.protocol.pacer.retarget(c.state_rate, c.min_state_rate)
+            self.set_period(1.0 / c.state_rate)
         if {'state_rate', 'marker_rate'} & set(changed):
             self.marker_every = self.markers_every()
 
@@ -312,12 +336,28 @@ class PhysicsNode(Node):
         """Do what the protocol decided, in order."""
         for decision in decisions:
             if isinstance(decision, Brake):
+                self.counts['brakes'] += 1
                 self.get_logger().warn(f'{", ".join(self.own[decision.index])} braked at state '
                                        f'{self.step}: {decision.reason}')
             elif isinstance(decision, Release):
                 self.get_logger().info(f'{", ".join(self.own[decision.index])} released at '
                                        f'state {self.step}: module_{decision.index + 1} answers')
+            elif isinstance(decision, Late):
+                self.counts['lates'] += 1
+                self.log_once(('late', decision.index),
+                              f'{", ".join(self.own[decision.index])} held at state '
+                              f'{self.step} (said once): {decision.reason}; not braked, it is '
+                              'alive')
+            elif isinstance(decision, Paced):  # said when it slows, and when it is back
+                slower = decision.rate < 1.0 / self.period
+                self.set_period(1.0 / decision.rate)
+                if slower or decision.rate == self.config.state_rate:
+                    self.get_logger().info(
+                        f'states at {decision.rate:.1f} Hz (state_rate '
+                        f'{self.config.state_rate:g}): the modules answered '
+                        f'{100 * decision.answered:.0f} % of the last {decision.states} states')
             elif isinstance(decision, Refused):
+                self.counts['refused'] += 1
                 self.log_once(('refused', decision.index),
                               f'module_{decision.index + 1} answer refused (said once): '
                               f'{decision.reason}')
@@ -334,19 +374,56 @@ class PhysicsNode(Node):
                     self.get_logger().info(
                         f'state 0 after {self.started - self.protocol.created:.2f} s')
                 self.publish_state()
-            if isinstance(decision, Brake | Release):
+            if isinstance(decision, Brake | Release | Late):
                 self.update_brakes()
 
     def update_brakes(self):
-        held = self.protocol_held()
+        held, braked = self.protocol_held(), self.protocol.braked()
         if not np.array_equal(held, self.held):
             self.held = held
             self.world.brake(self.held_joints())
+        if not np.array_equal(braked, self.braked):
+            self.braked = braked
             self.publish_braked()
 
-    def held_joints(self):
-        """0-based joints of the held modules (both of a spatial module)."""
-        return np.flatnonzero(np.repeat(self.held, self.dof))
+    def held_joints(self, modules=None):
+        """0-based joints of the held modules (both of a spatial module), or of ``modules``
+        ((n,) bool)."""
+        modules = self.held if modules is None else modules
+        return np.flatnonzero(np.repeat(modules, self.dof))
+
+    def set_period(self, period):
+        """Realtime: tick (step and publish) every ``period`` s from now on."""
+        self.period = self.protocol.period = period
+        self.tick_timer.timer_period_ns = round(period * 1e9)
+
+    def report(self):
+        """The physics on /diagnostics (``mdc/physics``), once per ``DIAGNOSTICS_PERIOD``: the
+        state rate it holds against ``state_rate`` (realtime: paced by the answers), the share
+        of states the modules answered, and the modules late, braked or joining."""
+        c = self.config
+        values = {'mode': c.mode, 'steps': self.step, 'brakes': self.counts['brakes'],
+                  'refused_answers': self.counts['refused']}
+        level, message = DiagnosticStatus.OK, 'running'
+        if not self.lockstep:
+            status = self.protocol.status
+            rate, pacer = 1.0 / self.period, self.protocol.pacer
+            names = {kind: ','.join(f'module_{i + 1}' for i, s in enumerate(status) if s == kind)
+                     for kind in (LATE, BRAKED, JOINING)}
+            values.update(state_rate_hz=f'{rate:.2f}', target_rate_hz=f'{c.state_rate:g}',
+                          answered=f'{pacer.answered:.3f}', late=names[LATE],
+                          braked=names[BRAKED], joining=names[JOINING],
+                          lates=self.counts['lates'])
+            if rate < c.state_rate - 1e-9 or names[LATE]:
+                level = DiagnosticStatus.WARN
+                message = (f'overloaded: states at {rate:.1f} Hz of {c.state_rate:g}, the '
+                           f'modules answer {100 * pacer.answered:.0f} %'
+                           + (f', late: {names[LATE]}' if names[LATE] else ''))
+        status = DiagnosticStatus(level=level, name='mdc/physics', message=message,
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in
+                                          values.items()])
+        self.diagnostics_pub.publish(DiagnosticArray(
+            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
     def log_stall(self, gap):
         """A stall longer than ``command_timeout`` (one that can delay a detection or brake a
@@ -457,7 +534,7 @@ class PhysicsNode(Node):
         ))
 
     def publish_braked(self):
-        held = self.held_joints()
+        held = self.held_joints(self.braked)
         self.braked_pub.publish(JointState(
             header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
             name=[self.names[j] for j in held],
@@ -493,8 +570,11 @@ class PhysicsNode(Node):
             gap = f', engine gap to eq. 1 pinned: max {self.max_gap:.3g} rad'
             gap = gap if self.lockstep else ''
             # print: after a SIGINT the context (and /rosout) is already shut down
+            counts = self.counts
             print(f'[physics] {self.step} steps in {elapsed:.2f} s wall '
-                  f'({self.ticks / elapsed:.1f} Hz){gap}', file=sys.stderr, flush=True)
+                  f'({self.ticks / elapsed:.1f} Hz){gap}; brakes {counts["brakes"]}, late holds '
+                  f'{counts["lates"]}, refused answers {counts["refused"]}', file=sys.stderr,
+                  flush=True)
         self.world.close()
         super().destroy_node()
 

@@ -1,7 +1,8 @@
 """The runtime's protocol, ROS-free: plain state machines fed events and a clock.
 
 - ``watchdog``: the physics' lockstep barrier (``Lockstep``) and realtime watchdog
-  (``Realtime``), with the joining / live / braked states of a module;
+  (``Realtime``, with its backpressure ``Pacer``), with the joining / live / late / braked
+  states of a module;
 - ``module``: a module's rules for the joint states it answers (``StateGate``);
 - ``verdict``: the launcher's verdict on a run (``RunVerdict``): reached, unreachable, every
   joint braked, or running (and what is pending).
@@ -24,10 +25,14 @@ from .verdict import (
 from .watchdog import (
     BRAKED,
     JOINING,
+    LATE,
     LIVE,
     Advance,
     Brake,
+    Late,
     Lockstep,
+    Paced,
+    Pacer,
     Publish,
     Realtime,
     Refused,
@@ -36,7 +41,8 @@ from .watchdog import (
 )
 
 __all__ = [
-    'ALL_BRAKED', 'BRAKED', 'JOINING', 'LIVE', 'PHYSICS_SILENCE', 'REACHED', 'RUNNING',
-    'SETTLED_FOR', 'UNREACHABLE', 'Advance', 'Brake', 'Decision', 'Gate', 'Lockstep', 'Publish',
+    'ALL_BRAKED', 'BRAKED', 'JOINING', 'LATE', 'LIVE', 'PHYSICS_SILENCE', 'REACHED', 'RUNNING',
+    'SETTLED_FOR', 'UNREACHABLE', 'Advance', 'Brake', 'Decision', 'Gate', 'Late', 'Lockstep',
+    'Paced', 'Pacer', 'Publish',
     'Realtime', 'Refused', 'Release', 'RunVerdict', 'StateGate', 'Stalled', 'Summary',
 ]

@@ -45,6 +45,13 @@ The spatial arm (``spatial``, two joints per module, ``core.spatial``): the same
 3-vectors (``core.relay.spatial_goal_downstream`` / ``spatial_effector_upstream``), a joint
 state of two angles (yaw, pitch) and a command of two errors (``spatial_view_errors``).
 
+Slow is not dead: the silence limit of a neighbour once heard adapts to the gaps between its
+messages (``silence_limit``: ``SUSPECT_FACTOR`` times the longest of its last ``INTERVALS``
+gaps, at least ``silence``), as a phi-accrual detector adapts to the arrival times it sees. On
+an unloaded machine the gaps are a state period (10 ms) and the limit is ``silence``; on a
+loaded one they stretch and so does the limit, and a dead module is routed around later, not
+a live one wrongly. ``route_arounds`` counts the neighbours taken for dead.
+
 Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
 value again (same stamp), or, before it had any, a sign of life without a value. So a module
 blocked behind a dead one is never taken for dead itself. Both sides count only while it
@@ -55,6 +62,7 @@ one waiting for the physics' next state, is silent and judged by no one: with ke
 every idle relay a 48-module lockstep run spent more messages on them than on the relay.
 """
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -82,6 +90,19 @@ FLAP_LIMIT = 2.0
 """A neighbour heard again after it was routed around (a false alarm: it was descheduled, not
 dead) must be silent for twice the limit the next time. On a saturated machine (24 module
 processes on 2 cores) live modules were routed around and back 25 times a second."""
+
+SUSPECT_FACTOR = 3.0
+"""A neighbour counts as silent after this many times the longest of the last ``INTERVALS``
+gaps between two messages heard from it (at least the base limit): on a loaded machine its
+messages come further apart, and a slow module is not a dead one. Below the physics' factor
+(``protocol.watchdog.TURNAROUND_FACTOR``), so a dead neighbour is still routed around before the
+modules blocked behind it are braked."""
+INTERVALS = 32
+WARMUP_GAPS = 8
+"""A neighbour heard fewer than this many times is still starting (as is the machine: a
+launch starts every process at once): until then its limit is ``join_silence``, as for one
+never heard. A 24-module realtime launch routed around 17 live neighbours in its first second
+without this rule."""
 
 GOAL, EFFECTOR, JOINT = 'goal', 'effector', 'joint'
 """The kinds of topic a module reads of another: its goal relay, its effector relay, and its
@@ -168,6 +189,8 @@ class Neighbourhood:
         self.own = None  # (stamp, theta) of this module's joint (spatial: (yaw, pitch))
         self.values = {}  # (kind, j) -> (stamp, value): the last heard on each topic read
         self.heard = {}  # module j -> monotonic time last heard on any topic read
+        self.gaps = {}  # module j -> the last INTERVALS gaps between two messages of it, s
+        self.route_arounds = 0  # how often a neighbour was taken for dead
         self.since = {}  # module j -> when this module began listening to it
         self.dead = set()
         self.flaps = set()  # modules routed around and heard again: a longer limit
@@ -244,6 +267,10 @@ class Neighbourhood:
             self._update_waiting(now)
         decisions = []
         if kind != JOINT:
+            last = self.heard.get(module)
+            if last is not None:
+                self.gaps.setdefault(module, collections.deque(maxlen=INTERVALS)).append(
+                    now - last)
             self.heard[module] = now
             # routed through again only once it has a value to give: a module back with only a
             # sign of life (restarted, itself blocked behind a neighbour that is restarting too)
@@ -267,6 +294,7 @@ class Neighbourhood:
                 if lost is not None:
                     before = set(self.neighbours())
                     self.dead.add(j)
+                    self.route_arounds += 1
                     self._relisten(before, now)
                     decisions.append(lost)
                     changed = True
@@ -297,6 +325,7 @@ class Neighbourhood:
         for j in before - after:
             self.since.pop(j, None)
             self.heard.pop(j, None)
+            self.gaps.pop(j, None)
         self.reads = wanted = self.wanted()
         for key in [key for key in self.values if key not in wanted]:
             del self.values[key]
@@ -317,6 +346,18 @@ class Neighbourhood:
             else:
                 self.waiting.pop(j, None)
 
+    def silence_limit(self, j):
+        """s of silence (while waiting for it) after which module ``j``, once heard, counts as
+        dead: ``silence`` (twice that after a false alarm, ``FLAP_LIMIT``), or
+        ``SUSPECT_FACTOR`` times the longest recent gap between its messages when they come
+        that far apart; ``join_silence`` for a first neighbour heard fewer than
+        ``WARMUP_GAPS`` times (it, and the machine, may still be starting)."""
+        base = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
+        gaps = self.gaps.get(j, ())
+        if len(gaps) < WARMUP_GAPS and j not in self.flaps and self.since.get(j) == self.created:
+            return max(base, self.join_silence)  # one of the first neighbours, still starting
+        return max(base, SUSPECT_FACTOR * max(gaps)) if gaps else base
+
     def _sources(self):
         _, below = self._walk(-1)
         _, above = self._walk(+1)
@@ -331,7 +372,7 @@ class Neighbourhood:
         heard = self.heard.get(j)
         if heard is not None and heard >= self.since.get(j, -math.inf):
             silence = now - max(heard, waiting)
-            limit = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
+            limit = self.silence_limit(j)
             return Lost(j, silence, False) if silence > limit else None
         since = max(self.since.get(j, self.created), self.started)
         initial = self.since.get(j, self.created) == self.created

@@ -5,7 +5,7 @@ answer, a tick of its timer, with the monotonic time ``now``) and carries out wh
 (brake or release a joint, step the world, publish a state). They own no timer, no thread and
 no message; tests drive them with scripted event sequences and a fake clock.
 
-Every module is in one of three states:
+Every module is in one of four states:
 
 - ``JOINING``: not heard from since this physics started. It is not dead: a process takes
   1-4 s to start on a loaded 2-core machine, and a restarted physics is joined by its modules
@@ -13,9 +13,27 @@ Every module is in one of three states:
   sends the state again every ``command_timeout`` meanwhile, in case the first one was lost to
   a reader that was not matched yet); in realtime its joint is held until it answers.
 - ``LIVE``: it answers; its commands drive its joint.
-- ``BRAKED``: it did not answer within ``command_timeout`` (``join_timeout`` while joining): its
-  joint is held. An answer stamped with the current state (lockstep) or a fresh one (realtime)
-  releases it.
+- ``LATE`` (realtime): it answers, but its answers are older than the silence limit (a
+  loaded machine, a view that took long to cross the chain): its joint is held, because a stale
+  command never drives a joint, but it is alive, and so neither braked nor reported as a fault.
+- ``BRAKED``: it was silent (no answer at all) for its silence limit (``join_timeout`` while
+  joining): it counts as dead and its joint is held. An answer stamped with the current state
+  (lockstep) or a fresh one (realtime) releases it.
+
+Slow is not dead. The silence limit is ``command_timeout`` at the defaults, and it grows with
+what the physics observes when the machine is loaded (see ``silence_limit``): lockstep's limit
+follows the recent turnarounds of complete steps (``TURNAROUND_FACTOR`` times the longest of the
+last ``TURNAROUNDS``), realtime's the state period (``SILENT_PERIODS`` periods; also the age
+beyond which an answer is stale). A killed module is
+braked within ``command_timeout`` of its last answer on an unloaded machine, and within that
+adapted limit on a loaded one: later, never wrongly.
+
+Backpressure (realtime, ``Pacer``): the state rate follows the answers the physics gets. When
+the live modules answer fewer than ``KEEP_UP`` of the states sent (their keep-last-1 readers
+skip what they cannot process) or answer late, the rate drops to what they answered; when they
+answer (nearly) every state, it rises again by ``RATE_STEP`` of the target per window, up to
+``state_rate``; it never falls below ``min_state_rate``. The world always advances by the wall
+time that passed, so a slower state rate is a longer control period, not a slower world.
 
 One answer per module per state: a command carries the stamp of the state it answers, and an
 answer to an older state is never applied to a newer one (lockstep: only the current state's
@@ -26,14 +44,40 @@ A stall of the physics itself (a tick later than its period by more than ``STALL
 state, so no module is judged by it: each gets ``command_timeout`` from the physics' return.
 """
 
+import collections
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-JOINING, LIVE, BRAKED = 'joining', 'live', 'braked'
+JOINING, LIVE, LATE, BRAKED = 'joining', 'live', 'late', 'braked'
 STALL = 0.1
 """s: a tick this much later than its period means the physics itself was not running."""
+TURNAROUNDS = 20
+"""Lockstep: how many complete steps' turnarounds (state out -> last answer in) are kept."""
+TURNAROUND_FACTOR = 5.0
+"""Lockstep: a module is braked after this many times the longest recent turnaround (at least
+``command_timeout``): on a loaded machine a step takes longer, and a slow module is not a dead
+one. The modules' own silence limits adapt with a smaller factor
+(``protocol.neighbour.SUSPECT_FACTOR``), so a dead neighbour is routed around before the
+physics would brake the modules blocked behind it."""
+SILENT_PERIODS = 5.0
+"""Realtime: a module is braked after this many state periods of silence (at least
+``command_timeout``): a paced-down state rate is answered less often."""
+TICK_GAPS = 50
+"""Realtime: how many gaps between the physics' own ticks are kept (``silence_limit``)."""
+PACE_WINDOW = 0.5
+"""s over which the pacer counts states sent and answers applied (at least ``PACE_STATES``)."""
+PACE_STATES = 5
+KEEP_UP = 0.9
+"""The share of states the live modules must answer for the rate to hold."""
+RISE_AT = 0.97
+"""The share at and above which the rate rises again."""
+RATE_STEP = 0.05
+"""Share of the target rate added per window while the modules keep up."""
+SHED = 0.9
+"""After a window the modules did not keep up with, the rate is this share of what they
+answered."""
 STARTUP_SETTLE = 0.3
 """s the lockstep barrier waits after every endpoint is matched before state 0."""
 
@@ -44,6 +88,25 @@ class Brake:
 
     index: int
     reason: str
+
+
+@dataclass(frozen=True)
+class Late:
+    """Hold joint ``index`` (0-based): its module is alive, but its answers are too old to
+    drive the joint (not a brake: it is not dead)."""
+
+    index: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class Paced:
+    """Realtime backpressure: publish states at ``rate`` Hz from now; the live modules answered
+    ``answered`` (0..1) of the ``states`` sent in the last window."""
+
+    rate: float
+    answered: float
+    states: int
 
 
 @dataclass(frozen=True)
@@ -140,6 +203,15 @@ class Lockstep:
         self.published_at = self.sent_at = None
         self.clock = StallClock()
         self.stale = 0  # answers to an older state, never applied
+        self.turnarounds = collections.deque(maxlen=TURNAROUNDS)  # s, of complete steps
+        self.was_steady = False  # the step before this one had only live modules
+
+    def silence_limit(self):
+        """s a waited-for module may take to answer the current state before it is braked:
+        ``command_timeout``, or ``TURNAROUND_FACTOR`` times the longest recent turnaround when
+        the machine is that slow."""
+        longest = max(self.turnarounds, default=0.0)
+        return max(self.timeout, TURNAROUND_FACTOR * longest)
 
     # events -------------------------------------------------------------------------------
     def tick(self, now, ready=False, present=None):
@@ -152,6 +224,7 @@ class Lockstep:
             return self._startup(now, ready, present)
         decisions = []
         since = max(self.published_at, self.clock.resumed_at)
+        limit = self.silence_limit()
         for i in self.waited_for():
             if self._has_answered(i):
                 continue
@@ -159,16 +232,16 @@ class Lockstep:
                 if now - max(self.started_at, self.clock.resumed_at) > self.join_timeout:
                     decisions.append(self._brake(i, f'module_{i + 1} never answered within '
                                                  f'join_timeout {self.join_timeout:g} s'))
-            elif now - since > self.timeout:
+            elif now - since > limit:
                 if self.status[i] == BRAKED:  # heard again (a stale answer), then silent: it
                     self.returning[i] = False  # stays braked, and no new brake is said
                     continue
                 decisions.append(self._brake(i, f'module_{i + 1} did not answer '
                                              f'{self.label(self.current)} within '
-                                             f'command_timeout {self.timeout:g} s'))
+                                             f'{self._limit_text(limit)}'))
         waited = self.waited_for()
         if waited and all(self._has_answered(i) for i in waited):
-            decisions.append(self._advance())
+            decisions.append(self._advance(now))
         elif not waited and now - since > self.timeout:
             decisions.append(self._advance())  # nobody to wait for: the held arm steps
         elif (any(self.status[i] == JOINING for i in waited)
@@ -195,7 +268,7 @@ class Lockstep:
         self.status[i], self.returning[i] = LIVE, False
         waited = self.waited_for()
         if waited and all(self._has_answered(j) for j in waited):
-            decisions.append(self._advance())
+            decisions.append(self._advance(now))
         return decisions
 
     def published(self, key, now):
@@ -239,23 +312,108 @@ class Lockstep:
         self.status[i], self.returning[i] = BRAKED, False
         return Brake(i, reason)
 
-    def _advance(self):
+    def _limit_text(self, limit):
+        if limit == self.timeout:
+            return f'command_timeout {self.timeout:g} s'
+        return (f'{limit:.3g} s ({TURNAROUND_FACTOR:g} x the longest recent turnaround; '
+                f'command_timeout {self.timeout:g} s)')
+
+    def _advance(self, now=None):
+        """Step with the answers; ``now`` when every waited-for module answered: the step's
+        turnaround is kept for ``silence_limit`` if every one of them was live (a step that
+        waited for a joining or returning module measures its start, not the machine)."""
+        steady = all(self.status[i] == LIVE and not self.returning[i] for i in range(self.n)
+                     if self.status[i] != BRAKED)
+        if now is not None and self.published_at is not None and steady and self.was_steady:
+            self.turnarounds.append(now - max(self.published_at, self.clock.resumed_at))
+        self.was_steady = steady
         return Advance(np.where(self.braked()[:, None], 0.0, self.commands).ravel())
+
+
+class Pacer:
+    """Realtime backpressure: the state rate follows the answers the live modules manage.
+
+    Fed each state sent with the modules answering then (``on_state(answering)``: live or
+    late; not joining, not braked) and each answer applied (``on_answer``); ``window(now)``
+    closes a window of at least ``PACE_WINDOW`` s and ``PACE_STATES`` states and returns the
+    new rate (a ``Paced``) when it changes, else None. ``answered`` is the median, over the
+    modules offered at least ``PACE_STATES`` of the window's states, of the share each answered
+    in time: a late answer is refused, so it counts as missed, and a module that joins or dies
+    in the window is judged only on the states it was offered.
+    The median, not the mean: a load slows every module, a module that just died (silent but
+    not braked yet) or one descheduled alone does not slow the others.
+    """
+
+    def __init__(self, n, rate, min_rate, now=0.0):
+        if not 0.0 < min_rate <= rate:
+            raise ValueError(f'min_state_rate must be in (0, state_rate = {rate:g}] Hz, got '
+                             f'{min_rate:g}')
+        self.target, self.min_rate, self.rate = float(rate), float(min_rate), float(rate)
+        self.answers = np.zeros(n, dtype=int)
+        self.offered = np.zeros(n, dtype=int)
+        self.states, self.opened = 0, now
+        self.answered = 1.0  # of the last window
+
+    def on_state(self, answering):
+        self.states += 1
+        self.offered += np.asarray(answering, dtype=bool)
+
+    def on_answer(self, i):
+        self.answers[i] += 1
+
+    def window(self, now):
+        if now - self.opened < PACE_WINDOW or self.states < PACE_STATES:
+            return None
+        judged = self.offered >= PACE_STATES
+        states, answered = self.states, 1.0
+        if judged.any():
+            shares = np.minimum(self.answers[judged], self.offered[judged]) / self.offered[judged]
+            answered = float(np.median(shares))
+        self.answers[:], self.offered[:], self.states, self.opened = 0, 0, 0, now
+        self.answered = answered
+        rate = self.rate
+        if answered < KEEP_UP:  # what they managed, a little below it
+            rate = max(self.min_rate, SHED * answered * rate)
+        elif answered >= RISE_AT:
+            rate = min(self.target, rate + RATE_STEP * self.target)
+        if rate == self.rate:
+            return None
+        self.rate = rate
+        return Paced(rate, answered, states)
+
+    def retarget(self, rate, min_rate):
+        """``ros2 param set`` of state_rate or min_state_rate: new bounds; the rate starts again
+        from the top."""
+        self.target, self.min_rate, self.rate = float(rate), min(float(min_rate), rate), rate
 
 
 class Realtime:
     """The realtime watchdog: the world runs at its own rate, and a joint whose last command is
-    older than ``command_timeout`` is braked. Every joint starts held (``JOINING``) until its
-    module's first fresh command."""
+    older than ``command_timeout`` is held: braked when its module is silent (dead), ``LATE``
+    when it answers with states too old to apply (alive, behind). Every joint starts held
+    (``JOINING``) until its module's first fresh command. ``min_rate`` (Hz) turns on the
+    backpressure (``Pacer``) down to that rate; None keeps ``1 / period``."""
 
-    def __init__(self, n, command_timeout, period, joints_per_module=1):
+    def __init__(self, n, command_timeout, period, joints_per_module=1, min_rate=None,
+                 now=0.0):
         self.n, self.timeout, self.period = n, command_timeout, period
         self.status = [JOINING] * n
         self.commands = np.zeros((n, joints_per_module))
         self.command_time = [None] * n  # monotonic arrival of the last applied command
         self.command_stamp = [None] * n  # stamp (s) of the state it answered
+        self.heard_time = [None] * n  # monotonic arrival of the last answer newer than any before
+        self.heard_stamp = [None] * n  # and its stamp
         self.clock = StallClock()
         self.stale = 0
+        self.pacer = None if min_rate is None else Pacer(n, 1.0 / period, min_rate, now)
+        self.gaps = collections.deque(maxlen=TICK_GAPS)  # s between the last ticks
+
+    def silence_limit(self):
+        """s of silence after which a module counts as dead: ``command_timeout``, or
+        ``SILENT_PERIODS`` state periods when the states come that far apart (the pacer slowed
+        them, or the physics itself gets too little CPU to tick on time: the longest of the
+        last ``TICK_GAPS`` gaps between its ticks, stalls excluded)."""
+        return max(self.timeout, SILENT_PERIODS * max(self.period, max(self.gaps, default=0.0)))
 
     def on_answer(self, i, stamp, command, now, age):
         """Module ``i`` answered the state stamped ``stamp`` (s) with ``command``; ``age`` is
@@ -265,33 +423,61 @@ class Realtime:
             self.stale += 1
             return [Refused(i, f'answer to a state stamped {stamp:.9g} s, not newer than the '
                                f'last applied one ({last:.9g} s)')]
-        if age > self.timeout:
+        heard = self.heard_stamp[i]
+        if heard is None or stamp > heard:  # progress: a sign of life, even when too old to use
+            self.heard_time[i], self.heard_stamp[i] = now, stamp
+        limit = self.silence_limit()
+        if age > limit:
             self.stale += 1
-            return [Refused(i, f'answer to a state {age:.3g} s old (command_timeout '
-                               f'{self.timeout:g} s)')]
+            return [Refused(i, f'answer to a state {age:.3g} s old (limit {limit:.3g} s; '
+                               f'command_timeout {self.timeout:g} s)')]
         self.commands[i], self.command_stamp[i], self.command_time[i] = command, stamp, now
+        if self.pacer is not None:
+            self.pacer.on_answer(i)
         return []
 
     def tick(self, now):
-        """``(decisions, commands)`` for the step that follows: brakes and releases, and the
-        (n * joints_per_module,) rad/s to drive the world with (0 on held joints)."""
+        """``(decisions, commands)`` for the step that follows: brakes, holds of late modules,
+        releases and a new pace, and the (n * joints_per_module,) rad/s to drive the world with
+        (0 on held joints). The node publishes one state per tick."""
+        last = self.clock.last
         gap = self.clock.tick(now, self.period)
         decisions = [] if gap is None else [Stalled(gap)]
-        judge = now - self.clock.resumed_at > self.timeout
+        if gap is None and last is not None:
+            self.gaps.append(now - last)
+        judge = now - self.clock.resumed_at > self.silence_limit()
+        silence = self.silence_limit()
         for i in range(self.n):
-            last = self.command_time[i]
-            if last is None:
+            last, heard = self.command_time[i], self.heard_time[i]
+            if heard is None:
                 continue  # joining: held until its first fresh command
-            if now - last > self.timeout:
-                if judge and self.status[i] != BRAKED:
-                    self.status[i] = BRAKED
-                    decisions.append(Brake(i, f'module_{i + 1} command is {now - last:.3f} s '
-                                              f'old (command_timeout {self.timeout:g} s)'))
-            elif self.status[i] != LIVE:  # a fresh command: a held joint is driven again
-                self.status[i] = LIVE
-                decisions.append(Release(i))
+            if last is not None and now - last <= silence:
+                if self.status[i] != LIVE:  # a fresh command: a held joint is driven again
+                    self.status[i] = LIVE
+                    decisions.append(Release(i))
+            elif now - heard <= silence:
+                if self.status[i] != LATE:  # alive, behind: held, not braked
+                    self.status[i] = LATE
+                    decisions.append(Late(i, f'module_{i + 1} answers, but with states older '
+                                             f'than {silence:.3g} s (command_timeout '
+                                             f'{self.timeout:g} s)'))
+            elif judge and self.status[i] != BRAKED:
+                self.status[i] = BRAKED
+                decisions.append(Brake(i, f'module_{i + 1} command is {now - heard:.3f} s '
+                                          f'old (silence limit {silence:.3g} s)'))
+        if self.pacer is not None:
+            self.pacer.on_state([s in (LIVE, LATE) for s in self.status])
+            paced = self.pacer.window(now)
+            if paced is not None:
+                self.period = 1.0 / paced.rate
+                decisions.append(paced)
         return decisions, np.where(self.held()[:, None], 0.0, self.commands).ravel()
 
     def held(self):
-        """(n,) bool: joints not driven by their module (braked or still joining)."""
+        """(n,) bool: joints not driven by their module (braked, late or still joining)."""
         return np.array([s != LIVE for s in self.status])
+
+    def braked(self):
+        """(n,) bool: joints held because their module counts as dead (not the late ones, nor
+        those still joining: neither is a fault)."""
+        return np.array([s == BRAKED for s in self.status])
