@@ -16,7 +16,8 @@ What it reads depends on ``topology``:
 
 Either way it computes its own error with the core's per-module law (neighbour:
 ``core.relay.view_error`` of the relayed values; global: ``core.scalar_view.ScalarView``)
-and publishes the command of its ``law`` (``core.laws.ModuleLaw``; the paper's ``p``:
+and publishes the command of its ``law`` (in realtime at the gain its own loop clock allows:
+``core.delay.LoopClock``, ``delay_margin``; the paper's ``p``:
 ``command = gain * error``; ``pi`` and ``pid`` keep their integral and filter in the module,
 advanced once per joint state it answers; ``boost`` needs the chain's alignment matrix and runs
 in the global topology only, docs/laws.md) (rad/s) on ``/mdc/module_<i>/command``: a one-joint

@@ -38,24 +38,28 @@ engine's gap is tracked and logged at shutdown. Before state 0 it waits (up to
 readers of the nodes named in ``wait_for`` (the launcher passes ``monitor,launcher``), are
 matched.
 
-realtime. A timer at ``state_rate`` steps the engine with the velocity motors by the wall time
-elapsed since the previous tick and publishes the state stamped with the wall clock
-(``Realtime``): a joint is held until its module's first fresh command, and braked when its
-last command is older than ``command_timeout``; a command answering a state older than
-``command_timeout``, or not newer than the last applied one, is refused (so a rogue publisher
-replaying old stamps releases nothing). Commands are read keep-last-1 (``qos.LATEST``).
-Achieved rates are logged at shutdown.
+realtime. A timer steps the engine with the velocity motors by the wall time elapsed since the
+previous tick and publishes the state stamped with the wall clock (``Realtime``): a joint is
+held until its module's first fresh command; a command answering a state older than the silence
+limit (``command_timeout`` on an unloaded machine), or not newer than the last applied one, is
+refused (so a rogue publisher replaying old stamps releases nothing). A module whose answers
+are all refused as too old is late: its joint is held, not braked; one silent for the silence
+limit is braked. The timer ticks at ``state_rate`` while the modules keep up, and slower, down
+to ``min_state_rate``, while they do not (backpressure, ``protocol.watchdog.Pacer``).
+Commands are read keep-last-1 (``qos.LATEST``). Once a second the physics reports its rate, the
+share of states answered and the late and braked modules on ``/diagnostics`` (``mdc/physics``);
+achieved rates and its brakes, late holds and refused answers are logged at shutdown.
 
-Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases):
-a killed module is braked ``command_timeout`` after its last answer, in both modes, and a
-braked joint stays braked until its module answers again. A stall of the physics itself (its
-tick late by more than ``protocol.watchdog.STALL``) sends no state, so no module is judged by
-it: each gets ``command_timeout`` from the physics' return; a stall longer than
-``command_timeout`` is logged with the thread's scheduler account (on a CPU, waiting for one,
-blocked). A goal at the base is refused (the current one is kept), a goal out of reach is taken
-and reported, a malformed or non-finite command is refused and named once, and a command topic
-for a joint the chain does not have (``module_<k>/command``, k > n) is named once in the log and
-ignored.
+Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases): a
+killed module is braked ``command_timeout`` after its last answer, in both modes (later on a loaded
+machine, where the limit follows the observed turnarounds or tick gaps: ``protocol.watchdog``), and
+a braked joint stays braked until its module answers again. A stall of the physics itself (its tick
+late by more than ``protocol.watchdog.STALL``) sends no state, so no module is judged by it: each
+gets ``command_timeout`` from the physics' return; a stall longer than ``command_timeout`` is
+logged with the thread's scheduler account (on a CPU, waiting for one, blocked). A goal at the base
+is refused (the current one is kept), a goal out of reach is taken and reported, a malformed or
+non-finite command is refused and named once, and a command topic for a joint the chain does not
+have (``module_<k>/command``, k > n) is named once in the log and ignored.
 """
 
 import math

@@ -99,10 +99,12 @@ messages come further apart, and a slow module is not a dead one. Below the phys
 modules blocked behind it are braked."""
 INTERVALS = 32
 WARMUP_GAPS = 8
-"""A neighbour heard fewer than this many times is still starting (as is the machine: a
-launch starts every process at once): until then its limit is ``join_silence``, as for one
-never heard. A 24-module realtime launch routed around 17 live neighbours in its first second
-without this rule."""
+"""Realtime: a neighbour heard fewer than this many times is still starting (as is the machine:
+a launch starts every process at once, and the realtime physics does not wait for them): until
+then its limit is ``join_silence``, as for one never heard. A 24-module realtime launch routed
+around 17 live neighbours in its first second without this rule. Not in lockstep, where state 0
+waits until every module is there, and a module killed at state 7 must still be routed around
+before the physics brakes the modules blocked behind it."""
 
 GOAL, EFFECTOR, JOINT = 'goal', 'effector', 'joint'
 """The kinds of topic a module reads of another: its goal relay, its effector relay, and its
@@ -350,11 +352,12 @@ class Neighbourhood:
         """s of silence (while waiting for it) after which module ``j``, once heard, counts as
         dead: ``silence`` (twice that after a false alarm, ``FLAP_LIMIT``), or
         ``SUSPECT_FACTOR`` times the longest recent gap between its messages when they come
-        that far apart; ``join_silence`` for a first neighbour heard fewer than
+        that far apart; in realtime ``join_silence`` for a first neighbour heard fewer than
         ``WARMUP_GAPS`` times (it, and the machine, may still be starting)."""
         base = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
         gaps = self.gaps.get(j, ())
-        if len(gaps) < WARMUP_GAPS and j not in self.flaps and self.since.get(j) == self.created:
+        if (not self.strict and len(gaps) < WARMUP_GAPS and j not in self.flaps
+                and self.since.get(j) == self.created):
             return max(base, self.join_silence)  # one of the first neighbours, still starting
         return max(base, SUSPECT_FACTOR * max(gaps)) if gaps else base
 

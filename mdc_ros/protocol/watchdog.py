@@ -384,7 +384,8 @@ class Pacer:
     def retarget(self, rate, min_rate):
         """``ros2 param set`` of state_rate or min_state_rate: new bounds; the rate starts again
         from the top."""
-        self.target, self.min_rate, self.rate = float(rate), min(float(min_rate), rate), rate
+        self.target = self.rate = float(rate)
+        self.min_rate = min(float(min_rate), self.target)
 
 
 class Realtime:
@@ -445,8 +446,8 @@ class Realtime:
         decisions = [] if gap is None else [Stalled(gap)]
         if gap is None and last is not None:
             self.gaps.append(now - last)
-        judge = now - self.clock.resumed_at > self.silence_limit()
         silence = self.silence_limit()
+        judge = now - self.clock.resumed_at > silence
         for i in range(self.n):
             last, heard = self.command_time[i], self.heard_time[i]
             if heard is None:
