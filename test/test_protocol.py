@@ -44,6 +44,7 @@ from mdc_ros.protocol.watchdog import (
     STALL,
     STARTUP_SETTLE,
     TURNAROUND_FACTOR,
+    WARMUP_TIMEOUTS,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -392,6 +393,22 @@ def test_realtime_a_module_answering_late_is_held_not_braked_and_driven_when_fre
     clocked.tick(clocked.now + 1.0, answering=[0, 2, 3])  # now it dies: braked, not late
     assert [d.index for _, d in clocked.log if isinstance(d, Brake)] == [1]
     assert watchdog.status[1] == BRAKED and watchdog.braked()[1]
+
+
+def test_realtime_a_module_still_starting_is_given_longer_before_it_counts_as_dead():
+    # modules 1 and 2 answer five states, then are silent: 1 for 0.6 s (descheduled while the
+    # machine starts the others), 2 for good. Neither is braked at command_timeout: 1 is held
+    # and driven again when it answers, 2 is braked after WARMUP_TIMEOUTS command timeouts
+    clocked = Clocked()
+    clocked.tick(0.05, answering=range(N))
+    clocked.tick(0.65, answering=[0, 3])  # 1 and 2 (0-based) silent
+    assert not [d for _, d in clocked.log if isinstance(d, Brake)]
+    assert clocked.watchdog.status[1] == LATE and not clocked.watchdog.braked()[1]
+    clocked.tick(0.7, answering=[0, 1, 3])
+    assert clocked.watchdog.status[1] == LIVE
+    clocked.tick(0.05 + WARMUP_TIMEOUTS * TIMEOUT + 0.05, answering=[0, 1, 3])
+    [(t, brake)] = [(t, d) for t, d in clocked.log if isinstance(d, Brake)]
+    assert brake.index == 2 and t == pytest.approx(0.05 + WARMUP_TIMEOUTS * TIMEOUT, abs=0.02)
 
 
 def paced_run(answer_every, seconds, rate=100.0, min_rate=10.0):

@@ -38,6 +38,7 @@ Uniform delay ``d`` decouples the modes: each eigenvalue ``lambda`` of A gives
 
 import collections
 import math
+import statistics
 
 import numpy as np
 
@@ -456,10 +457,10 @@ class LoopClock:
         self.ages.append(max(float(age), 0.0))
 
     def period(self):
-        return float(np.median(self.gaps)) if self.gaps else None
+        return statistics.median(self.gaps) if self.gaps else None
 
     def age(self):
-        return float(np.median(self.ages)) if self.ages else 0.0
+        return statistics.median(self.ages) if self.ages else 0.0
 
     def delay(self):
         """The view's delay in whole periods (0 before anything was measured)."""

@@ -66,6 +66,12 @@ SILENT_PERIODS = 5.0
 ``command_timeout``): a paced-down state rate is answered less often."""
 TICK_GAPS = 50
 """Realtime: how many gaps between the physics' own ticks are kept (``silence_limit``)."""
+WARMUP_ANSWERS = 20
+"""Realtime: a module heard fewer times than this since this physics started is still starting
+(and so is the machine: the realtime physics ticks while the other processes start). Its
+silence limit is at least ``WARMUP_TIMEOUTS`` command timeouts meanwhile. Of five 24-module
+realtime launches, two braked 4 and 12 live modules 0.3-0.5 s into the run without this rule."""
+WARMUP_TIMEOUTS = 4.0
 PACE_WINDOW = 0.5
 """s over which the pacer counts states sent and answers applied (at least ``PACE_STATES``)."""
 PACE_STATES = 5
@@ -404,6 +410,7 @@ class Realtime:
         self.command_stamp = [None] * n  # stamp (s) of the state it answered
         self.heard_time = [None] * n  # monotonic arrival of the last answer newer than any before
         self.heard_stamp = [None] * n  # and its stamp
+        self.heard_count = [0] * n  # such answers since this physics started
         self.clock = StallClock()
         self.stale = 0
         self.pacer = None if min_rate is None else Pacer(n, 1.0 / period, min_rate, now)
@@ -427,6 +434,7 @@ class Realtime:
         heard = self.heard_stamp[i]
         if heard is None or stamp > heard:  # progress: a sign of life, even when too old to use
             self.heard_time[i], self.heard_stamp[i] = now, stamp
+            self.heard_count[i] += 1
         limit = self.silence_limit()
         if age > limit:
             self.stale += 1
@@ -448,24 +456,27 @@ class Realtime:
             self.gaps.append(now - last)
         silence = self.silence_limit()
         judge = now - self.clock.resumed_at > silence
+        starting = max(silence, WARMUP_TIMEOUTS * self.timeout)
         for i in range(self.n):
             last, heard = self.command_time[i], self.heard_time[i]
             if heard is None:
                 continue  # joining: held until its first fresh command
+            alive = silence if self.heard_count[i] >= WARMUP_ANSWERS else starting
             if last is not None and now - last <= silence:
                 if self.status[i] != LIVE:  # a fresh command: a held joint is driven again
                     self.status[i] = LIVE
                     decisions.append(Release(i))
-            elif now - heard <= silence:
+            elif now - heard <= alive:
                 if self.status[i] != LATE:  # alive, behind: held, not braked
                     self.status[i] = LATE
-                    decisions.append(Late(i, f'module_{i + 1} answers, but with states older '
-                                             f'than {silence:.3g} s (command_timeout '
+                    decisions.append(Late(i, f'module_{i + 1} answers late or was briefly '
+                                             f'silent (its last command is older than '
+                                             f'{silence:.3g} s; command_timeout '
                                              f'{self.timeout:g} s)'))
             elif judge and self.status[i] != BRAKED:
                 self.status[i] = BRAKED
                 decisions.append(Brake(i, f'module_{i + 1} command is {now - heard:.3f} s '
-                                          f'old (silence limit {silence:.3g} s)'))
+                                          f'old (silence limit {alive:.3g} s)'))
         if self.pacer is not None:
             self.pacer.on_state([s in (LIVE, LATE) for s in self.status])
             paced = self.pacer.window(now)
