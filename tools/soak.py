@@ -13,7 +13,10 @@ be *heard*:
 A restart not heard within ``--deaf-after`` s is *deaf* (the Fast DDS 2.14 shared-memory
 restart issue looks like that: the new participant never receives a sample). Every cycle is a
 JSON line in ``--out``/soak.jsonl; the summary goes to stdout and soak.json, the figure to
-soak.png. Exit code 0 when no restart was deaf, 1 otherwise.
+soak.png. The summary also counts the runtime's actions against modules in the run's logs
+(``bench.harness.runtime_actions``: route-arounds, brakes, late holds, refused answers) and the
+brakes beyond one per module kill (``false_brakes_at_least``: brakes of live modules). Exit code
+0 when no restart was deaf, 1 otherwise.
 
     python3 tools/soak.py --transport udp --out out/soak-udp
 """
@@ -38,6 +41,7 @@ import numpy as np  # noqa: E402
 import psutil  # noqa: E402
 from _listener import Listener  # noqa: E402
 
+from mdc_ros.bench.harness import runtime_actions  # noqa: E402
 from mdc_ros.launch.supervisor import stop_processes, transport_env  # noqa: E402
 
 
@@ -222,11 +226,18 @@ def main(argv=None):
         stop_processes([launcher])
         stop_processes([p.pid for p in psutil.Process().children(recursive=True)])
     done = [r for r in results if 'deaf' in r]
+    # every module kill brakes its joint once; a brake beyond those was taken against a live
+    # module (at least that many false brakes; route-arounds of live modules are not told
+    # apart from those of killed ones here)
+    actions = runtime_actions([log_dir])
+    module_kills = sum(r['kind'] == 'module' for r in done)
     summary = dict(
         seed=seed, mode=args.mode, transport=args.transport, modules=args.modules,
         module_kills=sum(r['kind'] == 'module' for r in done),
         physics_kills=sum(r['kind'] == 'physics' for r in done),
         deaf=sum(r['deaf'] for r in done), errors=[r for r in results if 'error' in r],
+        runtime_actions=actions,
+        false_brakes_at_least=max(0, actions['brakes'] - module_kills),
         heard_after_s={kind: {q: round(float(np.percentile(v, p)), 3)
                               for q, p in (('p50', 50), ('p95', 95), ('max', 100))}
                        for kind in ('module', 'physics')

@@ -118,26 +118,28 @@ class ProcessGroup:
         return [p.returncode for p in self.procs]
 
 
-PHYSICS_COUNTS = re.compile(r'brakes (\d+), late holds (\d+), refused answers (\d+)')
+PHYSICS_COUNTS = re.compile(r'late holds (\d+), refused answers (\d+)')
 
 
 def runtime_actions(paths):
     """What the runtime did against its modules in a run, counted in its logs (``paths``: log
     files and folders of them): ``route_arounds`` (a module took a neighbour for dead and routed
-    around it, one log line each), and the physics' own counts of ``brakes``, ``late_holds``
-    (a joint held because its module's answers were too old) and ``refused_answers``, from its
-    shutdown line. None where no physics reported. A bench run kills no module, so every one of
-    these is a false action: taken against a module whose process was alive."""
-    counts = {'route_arounds': 0, 'brakes': None, 'late_holds': None, 'refused_answers': None}
+    around it) and ``brakes`` (the physics braked a joint), one log line each, and the
+    physics' own counts of ``late_holds`` (a joint held because its module's answers were too
+    old) and ``refused_answers``, from its shutdown line (None where no physics reported one:
+    a killed physics says nothing). A bench run kills no module, so every one of these is a
+    false action: taken against a module whose process was alive."""
+    counts = {'route_arounds': 0, 'brakes': 0, 'late_holds': None, 'refused_answers': None}
     files = []
     for path in map(Path, paths):
         files += sorted(path.glob('*.log')) if path.is_dir() else [path] if path.exists() else []
     for file in files:
         text = file.read_text(errors='replace')
         counts['route_arounds'] += text.count(': routed around (through')
+        counts['brakes'] += len(re.findall(r'\] \[[\w.]*physics\]: \S.* braked at state \d+',
+                                           text))
         for match in PHYSICS_COUNTS.finditer(text):
-            for key, value in zip(('brakes', 'late_holds', 'refused_answers'), match.groups(),
-                                  strict=True):
+            for key, value in zip(('late_holds', 'refused_answers'), match.groups(), strict=True):
                 counts[key] = (counts[key] or 0) + int(value)
     return counts
 

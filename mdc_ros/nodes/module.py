@@ -118,11 +118,12 @@ destroyed them 25 times a second spent its CPU on discovery and fell to 1 Hz."""
 
 
 def routing_period(command_timeout):
-    """s between the relay's routing checks: two per base silence limit (``ROUTE_AFTER`` of
-    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 5/6 of it;
-    at most ``PHYSICS_CHECK_PERIOD``. (Four per limit were a third of an idle module's CPU at
-    n = 48; a neighbour's limit adapts to the gaps it sees anyway.)"""
-    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 2.0)
+    """s between the relay's routing checks: four per silence limit (``ROUTE_AFTER`` of
+    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 7/12 of it;
+    at most ``PHYSICS_CHECK_PERIOD``. (This thread is a third of an idle module's CPU at
+    n = 48, but two checks per limit made the restart soak brake live modules blocked behind a
+    killed one: the route around it came after the physics' command_timeout.)"""
+    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 4.0)
 
 
 class SilenceWatch:

@@ -45,12 +45,12 @@ The spatial arm (``spatial``, two joints per module, ``core.spatial``): the same
 3-vectors (``core.relay.spatial_goal_downstream`` / ``spatial_effector_upstream``), a joint
 state of two angles (yaw, pitch) and a command of two errors (``spatial_view_errors``).
 
-Slow is not dead: the silence limit of a neighbour once heard adapts to the gaps between its
-messages (``silence_limit``: ``SUSPECT_FACTOR`` times the longest of its last ``INTERVALS``
-gaps, at least ``silence``), as a phi-accrual detector adapts to the arrival times it sees. On
-an unloaded machine the gaps are a state period (10 ms) and the limit is ``silence``; on a
-loaded one they stretch and so does the limit, and a dead module is routed around later, not
-a live one wrongly. ``route_arounds`` counts the neighbours taken for dead.
+Slow is not dead: the silence limit of a neighbour once heard adapts to how long this module
+has had to wait for it (``silence_limit``: ``SUSPECT_FACTOR`` times the median of its last
+``INTERVALS`` silences that ended, at least ``silence``), as a phi-accrual detector adapts to
+the arrival times it sees. On an unloaded machine those waits are a few ms and the limit is
+``silence``; on a loaded one they stretch and so does the limit, and a dead module is routed
+around later, not a live one wrongly. ``route_arounds`` counts the neighbours taken for dead.
 
 Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
 value again (same stamp), or, before it had any, a sign of life without a value. So a module
@@ -64,6 +64,7 @@ every idle relay a 48-module lockstep run spent more messages on them than on th
 
 import collections
 import math
+import statistics
 from dataclasses import dataclass
 
 from ..core.relay import (
@@ -74,6 +75,7 @@ from ..core.relay import (
     spatial_view_errors,
     view_error,
 )
+from .watchdog import SILENT_PERIODS, TURNAROUND_FACTOR
 
 FRESH = math.inf
 """The stamp of what never ages: the goal at the base, the zero effector beyond the tip."""
@@ -86,25 +88,35 @@ DISCOVERY = 0.1
 subscription and the delivery of its last value (transient local), measured 12-26 ms here. A
 false alarm only routes one module further (and back); 1 s made two adjacent dead modules brake
 the live ones blocked behind them for a while in lockstep."""
-FLAP_LIMIT = 2.0
+FLAP_LIMIT = 1.5
 """A neighbour heard again after it was routed around (a false alarm: it was descheduled, not
-dead) must be silent for twice the limit the next time. On a saturated machine (24 module
-processes on 2 cores) live modules were routed around and back 25 times a second."""
+dead; or a restarted module) must be silent for 1.5 times the limit the next time. On a
+saturated machine (24 module processes on 2 cores) live modules were routed around and back 25
+times a second before the limits adapted to the waits (``SUSPECT_FACTOR``). Twice the limit
+(0.2 s) plus a routing check and a reroute came after the physics' command_timeout: the restart
+soak then braked a live module blocked behind a killed one that had been restarted before."""
 
-SUSPECT_FACTOR = 3.0
-"""A neighbour counts as silent after this many times the longest of the last ``INTERVALS``
-gaps between two messages heard from it (at least the base limit): on a loaded machine its
-messages come further apart, and a slow module is not a dead one. Below the physics' factor
-(``protocol.watchdog.TURNAROUND_FACTOR``), so a dead neighbour is still routed around before the
-modules blocked behind it are braked."""
+SUSPECT_FACTOR = 4.0
+"""A neighbour counts as silent after this many times the median of its last ``INTERVALS``
+silences that ended (at least the base limit): the time this module waited for it, from the
+later of its previous message and the start of the wait, until its next message. On a loaded
+machine those waits grow, and a slow module is not a dead one. Only waits count: the time a
+neighbour had nothing to say (between states, or while the physics was away) is no sign of
+slowness, and counting it once made a physics restart stretch the limit to seconds. The median,
+not the longest: one long wait (for a neighbour restarting) is no load either, and with the
+longest the restart soak braked live modules that waited seconds to route around a dead one.
+Below the physics' factor (``protocol.watchdog.TURNAROUND_FACTOR``), so a dead neighbour is
+still routed around before the modules blocked behind it are braked."""
 INTERVALS = 32
-WARMUP_GAPS = 8
-"""Realtime: a neighbour heard fewer than this many times is still starting (as is the machine:
-a launch starts every process at once, and the realtime physics does not wait for them): until
-then its limit is ``join_silence``, as for one never heard. A 24-module realtime launch routed
-around 17 live neighbours in its first second without this rule. Not in lockstep, where state 0
-waits until every module is there, and a module killed at state 7 must still be routed around
-before the physics brakes the modules blocked behind it."""
+CAP_SHARE = 0.5
+"""A neighbour's adapted limit is at most this share of the physics' own silence limit, as this
+module can tell it from its own states: ``max(command_timeout, 5 x`` the median gap between
+their arrivals``)`` (``protocol.watchdog``: ``SILENT_PERIODS`` in realtime,
+``TURNAROUND_FACTOR`` in lockstep). So the route around a dead neighbour (the limit, a routing
+check, a reroute of some 25 ms) is in place before the physics brakes the modules blocked
+behind it: without the cap, the restart soak braked such a live module about once in three
+runs."""
+OWN_GAPS = 32
 
 GOAL, EFFECTOR, JOINT = 'goal', 'effector', 'joint'
 """The kinds of topic a module reads of another: its goal relay, its effector relay, and its
@@ -191,7 +203,9 @@ class Neighbourhood:
         self.own = None  # (stamp, theta) of this module's joint (spatial: (yaw, pitch))
         self.values = {}  # (kind, j) -> (stamp, value): the last heard on each topic read
         self.heard = {}  # module j -> monotonic time last heard on any topic read
-        self.gaps = {}  # module j -> the last INTERVALS gaps between two messages of it, s
+        self.gaps = {}  # module j -> the last INTERVALS silences of it that ended, s
+        self.own_gaps = collections.deque(maxlen=OWN_GAPS)  # s between this joint's states
+        self.own_arrival = None
         self.route_arounds = 0  # how often a neighbour was taken for dead
         self.since = {}  # module j -> when this module began listening to it
         self.dead = set()
@@ -251,6 +265,9 @@ class Neighbourhood:
             self.sent = dict.fromkeys(self.sent, -math.inf)  # and nothing heard is of it yet
             self.values.clear()
             self.last = {topic: (None, None, now) for topic in self.topics}
+        if self.own_arrival is not None and now > self.own_arrival:
+            self.own_gaps.append(now - self.own_arrival)
+        self.own_arrival = now
         self.own = (int(stamp), tuple(map(float, theta)) if self.spatial else float(theta))
         if self.started is None:
             self.started = now
@@ -264,15 +281,16 @@ class Neighbourhood:
         Returns the decisions it leads to."""
         if (kind, module) not in self.reads:  # a topic read no more (its reader lingers)
             return []
+        waiting = self.waiting.get(module)
         if value is not None:
             self.values[(kind, module)] = (int(stamp), value)
             self._update_waiting(now)
         decisions = []
         if kind != JOINT:
             last = self.heard.get(module)
-            if last is not None:
+            if last is not None and waiting is not None:  # a silence judged, now ended
                 self.gaps.setdefault(module, collections.deque(maxlen=INTERVALS)).append(
-                    now - last)
+                    now - max(last, waiting))
             self.heard[module] = now
             # routed through again only once it has a value to give: a module back with only a
             # sign of life (restarted, itself blocked behind a neighbour that is restarting too)
@@ -350,16 +368,24 @@ class Neighbourhood:
 
     def silence_limit(self, j):
         """s of silence (while waiting for it) after which module ``j``, once heard, counts as
-        dead: ``silence`` (twice that after a false alarm, ``FLAP_LIMIT``), or
-        ``SUSPECT_FACTOR`` times the longest recent gap between its messages when they come
-        that far apart; in realtime ``join_silence`` for a first neighbour heard fewer than
-        ``WARMUP_GAPS`` times (it, and the machine, may still be starting)."""
+        dead: ``silence`` (``FLAP_LIMIT`` times that after a false alarm), or
+        ``SUSPECT_FACTOR`` times the median of its recent silences when they were that
+        long; never more than ``CAP_SHARE`` of the physics' limit. (A longer grace for the
+        first messages of a neighbour, tried against the route-arounds of a launch's first
+        second, made a restarted module route around a dead neighbour after the physics had
+        braked the modules blocked behind it: route-arounds cost messages, brakes are
+        faults.)"""
         base = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
         gaps = self.gaps.get(j, ())
-        if (not self.strict and len(gaps) < WARMUP_GAPS and j not in self.flaps
-                and self.since.get(j) == self.created):
-            return max(base, self.join_silence)  # one of the first neighbours, still starting
-        return max(base, SUSPECT_FACTOR * max(gaps)) if gaps else base
+        limit = max(base, SUSPECT_FACTOR * statistics.median(gaps)) if gaps else base
+        return min(limit, CAP_SHARE * self.physics_limit())
+
+    def physics_limit(self):
+        """The physics' silence limit as this module can tell it, s (see ``CAP_SHARE``)."""
+        timeout = self.silence / ROUTE_AFTER
+        factor = TURNAROUND_FACTOR if self.strict else SILENT_PERIODS
+        period = statistics.median(self.own_gaps) if self.own_gaps else 0.0
+        return max(timeout, factor * period)
 
     def _sources(self):
         _, below = self._walk(-1)
