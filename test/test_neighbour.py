@@ -19,6 +19,7 @@ from mdc_ros.protocol.neighbour import (
     FRESH,
     GOAL,
     JOINT,
+    Again,
     Back,
     Command,
     Lost,
@@ -165,11 +166,11 @@ def test_silence_routes_and_keep_alives_prevent_it():
     assert [d for d in module.check(30.0) if isinstance(d, Lost)] == []
     assert [d for d in module.check(30.0) if isinstance(d, Send)] == []  # nor is it blocked
     module.on_own(1, 0.1, 26.0)  # the next state: it waits for both again
-    # a module routed around and heard again was a false alarm: the next time it needs
-    # FLAP_LIMIT times the silence (a descheduled module, on a saturated machine, is late again)
-    assert [d for d in module.check(26.14) if isinstance(d, Lost)] == []
-    assert [d for d in module.check(26.16) if isinstance(d, Lost)] == [
-        Lost(1, pytest.approx(0.16), False), Lost(3, pytest.approx(0.16), False)]
+    # a module routed around and heard again was a false alarm: the next time it needs twice
+    # the silence (a descheduled module, on a saturated machine, is late again)
+    assert [d for d in module.check(26.19) if isinstance(d, Lost)] == []
+    assert [d for d in module.check(26.21) if isinstance(d, Lost)] == [
+        Lost(1, pytest.approx(0.21), False), Lost(3, pytest.approx(0.21), False)]
     # what a module no longer reads (its reader lingers a while) is ignored
     assert module.on_value(GOAL, 2, 0, (1.0, 1.0), 27.0) == []
 
@@ -190,11 +191,9 @@ def test_the_silence_limit_follows_the_waits_a_slow_neighbour_makes():
         lost += [d for d in module.check(t - 0.0001) if isinstance(d, Lost)]
         module.on_value(GOAL, 1, k, (0.0, 150.0), t)
     assert lost == [] and module.route_arounds == 0
-    # waited for from its own state (1 ms after the previous value) to the next value, and at
-    # most half the physics' limit as the module can tell it (its own states 0.12 s apart)
-    limit = min(neighbour.SUSPECT_FACTOR * 0.119,
-                neighbour.CAP_SHARE * max(0.25, neighbour.SILENT_PERIODS * 0.12))
-    assert module.silence_limit(1) == pytest.approx(limit) and limit > 0.12
+    # waited for from its own state (1 ms after the previous value) to the next value
+    limit = neighbour.SUSPECT_FACTOR * 0.119
+    assert module.silence_limit(1) == pytest.approx(limit)
     module.on_own(40, 0.1, t + 0.001)
     module.on_value(EFFECTOR, 3, 40, (0.0, 100.0), t + 0.001)
     assert [d for d in module.check(t + 0.001 + limit - 0.01) if isinstance(d, Lost)] == []
@@ -203,20 +202,22 @@ def test_the_silence_limit_follows_the_waits_a_slow_neighbour_makes():
     assert module.route_arounds == 1
 
 
-def test_an_adapted_limit_stays_below_half_the_physics_own():
-    # module 3 answers module 2 ever later (waits of 0.2 s) while the states still come every
-    # 10 ms: the physics would brake at command_timeout (0.25 s), so a dead module 3 must be
-    # routed around before that, whatever the waits said: the limit is capped at 0.125 s
-    module = Neighbourhood([100.0] * 3, 2, strict=False, silence=0.1, join_silence=5.0,
-                           limit=0.0, now=0.0)
-    t = 0.0
-    for k in range(60):
-        t = round(t + 0.01, 9)
-        module.on_own(k, 0.1, t)
-        module.on_value(GOAL, 1, k, (0.0, 150.0), t + 0.001)
-        if k % 20 == 19:  # every 20th state the effector relay, after a 0.2 s wait
-            module.on_value(EFFECTOR, 3, k, (0.0, 100.0), t + 0.002)
-    assert module.silence_limit(3) == pytest.approx(neighbour.CAP_SHARE * 0.25)
+def test_a_blocked_realtime_module_repeats_its_last_command_and_lockstep_does_not():
+    # module 3 goes silent: module 2 has no newer view for its next states, so in realtime it
+    # sends its last command again on each (the physics then holds it as late, not braked)
+    for strict in (False, True):
+        module = Neighbourhood([100.0] * 3, 2, strict=strict, silence=0.1, join_silence=5.0,
+                               limit=0.0, now=0.0)
+        module.on_own(0, 0.1, 0.0)
+        module.on_value(GOAL, 1, 0, (0.0, 150.0), 0.001)
+        [command] = [d for d in module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), 0.002)
+                     if isinstance(d, Command)]
+        module.on_value(GOAL, 1, 1, (0.0, 150.0), 0.011)
+        assert not [d for d in module.on_own(1, 0.1, 0.01) if isinstance(d, Again | Command)]
+        late = neighbour.AGAIN_AFTER * 0.1 + 0.003  # blocked for that long now
+        again = [d for d in module.on_own(2, 0.1, late) if isinstance(d, Again | Command)]
+        assert again == ([] if strict else [Again(command.stamp)])
+        assert not [d for d in module.on_own(3, 0.1, late + 0.01) if isinstance(d, Again)]
 
 
 def test_a_neighbour_with_nothing_to_say_is_not_slow():

@@ -355,7 +355,9 @@ def test_realtime_old_or_replayed_commands_are_refused():
     watchdog = clocked.watchdog
     last = watchdog.command_stamp[0]
     replay = watchdog.on_answer(0, last - 0.5, 9.0, clocked.now, 0.5)  # an old state's stamp
-    late = watchdog.on_answer(1, clocked.now, 9.0, clocked.now, 0.3)  # a state 0.3 s old
+    late = watchdog.on_answer(1, clocked.now + 0.001, 9.0, clocked.now, 0.3)  # 0.3 s old
+    again = watchdog.on_answer(2, clocked.now, 3.0, clocked.now + 0.3, 0.3)  # the last, again
+    assert again == [] and watchdog.heard_time[2] == clocked.now + 0.3  # alive, not applied
     assert kinds(replay + late) == ['Refused', 'Refused']
     assert watchdog.commands[0] == 1.0 and watchdog.commands[1] == 2.0 and watchdog.stale == 2
 

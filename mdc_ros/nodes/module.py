@@ -82,6 +82,7 @@ from ..protocol.neighbour import (
     GOAL,
     JOINT,
     ROUTE_AFTER,
+    Again,
     Back,
     Command,
     Lost,
@@ -118,12 +119,13 @@ destroyed them 25 times a second spent its CPU on discovery and fell to 1 Hz."""
 
 
 def routing_period(command_timeout):
-    """s between the relay's routing checks: four per silence limit (``ROUTE_AFTER`` of
-    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 7/12 of it;
-    at most ``PHYSICS_CHECK_PERIOD``. (This thread is a third of an idle module's CPU at
-    n = 48, but two checks per limit made the restart soak brake live modules blocked behind a
-    killed one: the route around it came after the physics' command_timeout.)"""
-    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 4.0)
+    """s between the relay's routing checks: two per base silence limit (``ROUTE_AFTER`` of
+    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 5/6 of it;
+    at most ``PHYSICS_CHECK_PERIOD``. (Four per limit were a third of an idle module's CPU at
+    n = 48. A route around a dead neighbour may then come after the physics' command_timeout:
+    the modules blocked behind it repeat their last command meanwhile, ``Again``, and are held
+    as late, not braked.)"""
+    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 2.0)
 
 
 class SilenceWatch:
@@ -408,6 +410,8 @@ class ModuleNode(Node):
                 self.send(decision)
             elif isinstance(decision, Command):
                 self.answer_neighbour(decision)
+            elif isinstance(decision, Again):  # blocked: the last answer again, as a sign of life
+                self.command_pub.publish(self.command_msg)
             elif isinstance(decision, Lost):
                 heard = 'never heard' if decision.never else 'silent'
                 self.get_logger().warn(

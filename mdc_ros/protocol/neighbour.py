@@ -46,7 +46,7 @@ The spatial arm (``spatial``, two joints per module, ``core.spatial``): the same
 state of two angles (yaw, pitch) and a command of two errors (``spatial_view_errors``).
 
 Slow is not dead: the silence limit of a neighbour once heard adapts to how long this module
-has had to wait for it (``silence_limit``: ``SUSPECT_FACTOR`` times the median of its last
+has had to wait for it (``silence_limit``: ``SUSPECT_FACTOR`` times the longest of its last
 ``INTERVALS`` silences that ended, at least ``silence``), as a phi-accrual detector adapts to
 the arrival times it sees. On an unloaded machine those waits are a few ms and the limit is
 ``silence``; on a loaded one they stretch and so does the limit, and a dead module is routed
@@ -64,7 +64,6 @@ every idle relay a 48-module lockstep run spent more messages on them than on th
 
 import collections
 import math
-import statistics
 from dataclasses import dataclass
 
 from ..core.relay import (
@@ -75,7 +74,6 @@ from ..core.relay import (
     spatial_view_errors,
     view_error,
 )
-from .watchdog import SILENT_PERIODS, TURNAROUND_FACTOR
 
 FRESH = math.inf
 """The stamp of what never ages: the goal at the base, the zero effector beyond the tip."""
@@ -88,35 +86,30 @@ DISCOVERY = 0.1
 subscription and the delivery of its last value (transient local), measured 12-26 ms here. A
 false alarm only routes one module further (and back); 1 s made two adjacent dead modules brake
 the live ones blocked behind them for a while in lockstep."""
-FLAP_LIMIT = 1.5
+FLAP_LIMIT = 2.0
 """A neighbour heard again after it was routed around (a false alarm: it was descheduled, not
-dead; or a restarted module) must be silent for 1.5 times the limit the next time. On a
-saturated machine (24 module processes on 2 cores) live modules were routed around and back 25
-times a second before the limits adapted to the waits (``SUSPECT_FACTOR``). Twice the limit
-(0.2 s) plus a routing check and a reroute came after the physics' command_timeout: the restart
-soak then braked a live module blocked behind a killed one that had been restarted before."""
+dead) must be silent for twice the limit the next time. On a saturated machine (24 module
+processes on 2 cores) live modules were routed around and back 25 times a second."""
 
-SUSPECT_FACTOR = 4.0
-"""A neighbour counts as silent after this many times the median of its last ``INTERVALS``
+SUSPECT_FACTOR = 3.0
+"""A neighbour counts as silent after this many times the longest of its last ``INTERVALS``
 silences that ended (at least the base limit): the time this module waited for it, from the
 later of its previous message and the start of the wait, until its next message. On a loaded
 machine those waits grow, and a slow module is not a dead one. Only waits count: the time a
 neighbour had nothing to say (between states, or while the physics was away) is no sign of
-slowness, and counting it once made a physics restart stretch the limit to seconds. The median,
-not the longest: one long wait (for a neighbour restarting) is no load either, and with the
-longest the restart soak braked live modules that waited seconds to route around a dead one.
-Below the physics' factor (``protocol.watchdog.TURNAROUND_FACTOR``), so a dead neighbour is
-still routed around before the modules blocked behind it are braked."""
+slowness, and counting it once made a physics restart stretch the limit to seconds. The
+longest, not the median: the waits of a loaded machine have a long tail (a process descheduled
+now and then), and with the median a 48-module bench run routed around live neighbours 804
+times in a window."""
 INTERVALS = 32
-CAP_SHARE = 0.5
-"""A neighbour's adapted limit is at most this share of the physics' own silence limit, as this
-module can tell it from its own states: ``max(command_timeout, 5 x`` the median gap between
-their arrivals``)`` (``protocol.watchdog``: ``SILENT_PERIODS`` in realtime,
-``TURNAROUND_FACTOR`` in lockstep). So the route around a dead neighbour (the limit, a routing
-check, a reroute of some 25 ms) is in place before the physics brakes the modules blocked
-behind it: without the cap, the restart soak braked such a live module about once in three
-runs."""
-OWN_GAPS = 32
+WARMUP_GAPS = 8
+"""Realtime: a neighbour heard fewer than this many times is still starting (as is the machine:
+a launch starts every process at once, and the realtime physics does not wait for them): until
+then its limit is ``join_silence``, as for one never heard. Without it a 48-module realtime
+launch routed around live neighbours 1319 times in a bench window and collapsed (0.2 Hz); a
+24-module one 17 times in its first second. Not in lockstep, where state 0 waits until every
+module is there, and a module killed at state 7 must still be routed around before the physics
+brakes the modules blocked behind it (in realtime those say they are alive: ``Again``)."""
 
 GOAL, EFFECTOR, JOINT = 'goal', 'effector', 'joint'
 """The kinds of topic a module reads of another: its goal relay, its effector relay, and its
@@ -153,6 +146,24 @@ class Command:
     goal_stamp: float
     effector_stamp: float
     no_view: str = ''
+
+
+AGAIN_AFTER = 2.0
+"""Realtime: a module that has not commanded for this many base silence limits (0.2 s at the
+defaults, inside the physics' command_timeout) sends its last command again (``Again``), and
+again after as long: a sign of life from a blocked module, rare in normal operation (a module
+commands once per state)."""
+
+
+@dataclass(frozen=True)
+class Again:
+    """Realtime: send the last command (stamped ``stamp``) again. A joint state came, and this
+    module has no newer view to command from: it is blocked (behind a dead neighbour not routed
+    around yet, or a slow one). The physics holds its joint as late, not braked: the repeat
+    tells it the module is alive, and only then may a blocked module take longer than
+    command_timeout to route around a dead neighbour."""
+
+    stamp: int
 
 
 @dataclass(frozen=True)
@@ -204,8 +215,8 @@ class Neighbourhood:
         self.values = {}  # (kind, j) -> (stamp, value): the last heard on each topic read
         self.heard = {}  # module j -> monotonic time last heard on any topic read
         self.gaps = {}  # module j -> the last INTERVALS silences of it that ended, s
-        self.own_gaps = collections.deque(maxlen=OWN_GAPS)  # s between this joint's states
-        self.own_arrival = None
+        self.heard_count = {}  # module j -> messages heard from it while read
+        self.said = -math.inf  # when this module last commanded (or repeated its command)
         self.route_arounds = 0  # how often a neighbour was taken for dead
         self.since = {}  # module j -> when this module began listening to it
         self.dead = set()
@@ -265,14 +276,16 @@ class Neighbourhood:
             self.sent = dict.fromkeys(self.sent, -math.inf)  # and nothing heard is of it yet
             self.values.clear()
             self.last = {topic: (None, None, now) for topic in self.topics}
-        if self.own_arrival is not None and now > self.own_arrival:
-            self.own_gaps.append(now - self.own_arrival)
-        self.own_arrival = now
         self.own = (int(stamp), tuple(map(float, theta)) if self.spatial else float(theta))
         if self.started is None:
             self.started = now
         self._update_waiting(now)
-        return self._compute(now) + self._keepalives(now)
+        decisions = self._compute(now)
+        if (not self.strict and self.sent['command'] > -math.inf
+                and now - self.said >= AGAIN_AFTER * self.silence):
+            self.said = now  # blocked that long: alive all the same
+            decisions.append(Again(self.sent['command']))
+        return decisions + self._keepalives(now)
 
     def on_value(self, kind, module, stamp, value, now):
         """A message of module ``module`` on its ``kind`` topic: a relay vector (x, y; spatial
@@ -292,6 +305,7 @@ class Neighbourhood:
                 self.gaps.setdefault(module, collections.deque(maxlen=INTERVALS)).append(
                     now - max(last, waiting))
             self.heard[module] = now
+            self.heard_count[module] = self.heard_count.get(module, 0) + 1
             # routed through again only once it has a value to give: a module back with only a
             # sign of life (restarted, itself blocked behind a neighbour that is restarting too)
             # would leave this one waiting, where routing around it still gives the view
@@ -346,6 +360,7 @@ class Neighbourhood:
             self.since.pop(j, None)
             self.heard.pop(j, None)
             self.gaps.pop(j, None)
+            self.heard_count.pop(j, None)
         self.reads = wanted = self.wanted()
         for key in [key for key in self.values if key not in wanted]:
             del self.values[key]
@@ -369,23 +384,15 @@ class Neighbourhood:
     def silence_limit(self, j):
         """s of silence (while waiting for it) after which module ``j``, once heard, counts as
         dead: ``silence`` (``FLAP_LIMIT`` times that after a false alarm), or
-        ``SUSPECT_FACTOR`` times the median of its recent silences when they were that
-        long; never more than ``CAP_SHARE`` of the physics' limit. (A longer grace for the
-        first messages of a neighbour, tried against the route-arounds of a launch's first
-        second, made a restarted module route around a dead neighbour after the physics had
-        braked the modules blocked behind it: route-arounds cost messages, brakes are
-        faults.)"""
+        ``SUSPECT_FACTOR`` times the longest of its recent silences when they were that
+        long; in realtime ``join_silence`` for a first neighbour heard fewer than
+        ``WARMUP_GAPS`` times (it, and the machine, may still be starting)."""
         base = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
         gaps = self.gaps.get(j, ())
-        limit = max(base, SUSPECT_FACTOR * statistics.median(gaps)) if gaps else base
-        return min(limit, CAP_SHARE * self.physics_limit())
-
-    def physics_limit(self):
-        """The physics' silence limit as this module can tell it, s (see ``CAP_SHARE``)."""
-        timeout = self.silence / ROUTE_AFTER
-        factor = TURNAROUND_FACTOR if self.strict else SILENT_PERIODS
-        period = statistics.median(self.own_gaps) if self.own_gaps else 0.0
-        return max(timeout, factor * period)
+        if (not self.strict and self.heard_count.get(j, 0) < WARMUP_GAPS and j not in self.flaps
+                and self.since.get(j) == self.created):
+            return max(base, self.join_silence)  # one of the first neighbours, still starting
+        return max(base, SUSPECT_FACTOR * max(gaps)) if gaps else base
 
     def _sources(self):
         _, below = self._walk(-1)
@@ -466,7 +473,7 @@ class Neighbourhood:
             if goal is not None:
                 stamp = self._usable([goal[0], effector[0]])
                 if stamp is not None and stamp > self.sent['command']:
-                    self.sent['command'] = stamp
+                    self.sent['command'], self.said = stamp, now
                     no_view = (GOAL if math.hypot(*goal[1]) <= self.limit else
                                EFFECTOR if math.hypot(*mine) <= self.limit else '')
                     decisions.append(Command(stamp, self.view(goal[1], mine, theta), goal[0],

@@ -14,8 +14,10 @@ Every module is in one of four states:
   a reader that was not matched yet); in realtime its joint is held until it answers.
 - ``LIVE``: it answers; its commands drive its joint.
 - ``LATE`` (realtime): it answers, but its answers are older than the silence limit (a
-  loaded machine, a view that took long to cross the chain): its joint is held, because a stale
-  command never drives a joint, but it is alive, and so neither braked nor reported as a fault.
+  loaded machine, a view that took long to cross the chain), or it repeats its last answer (a
+  module blocked behind a dead neighbour it has not routed around yet says so): its joint is
+  held, because a stale command never drives a joint, but it is alive, and so neither braked
+  nor reported as a fault.
 - ``BRAKED``: it was silent (no answer at all) for its silence limit (``join_timeout`` while
   joining): it counts as dead and its joint is held. An answer stamped with the current state
   (lockstep) or a fresh one (realtime) releases it.
@@ -426,12 +428,14 @@ class Realtime:
     def on_answer(self, i, stamp, command, now, age):
         """Module ``i`` answered the state stamped ``stamp`` (s) with ``command``; ``age`` is
         how old that state is now, s (on the clock that stamped it)."""
-        last = self.command_stamp[i]
+        last, heard = self.command_stamp[i], self.heard_stamp[i]
+        if heard is not None and stamp == heard:  # the same answer again: blocked, but alive
+            self.heard_time[i] = now
+            return []
         if last is not None and stamp <= last:
             self.stale += 1
             return [Refused(i, f'answer to a state stamped {stamp:.9g} s, not newer than the '
                                f'last applied one ({last:.9g} s)')]
-        heard = self.heard_stamp[i]
         if heard is None or stamp > heard:  # progress: a sign of life, even when too old to use
             self.heard_time[i], self.heard_stamp[i] = now, stamp
             self.heard_count[i] += 1
