@@ -52,6 +52,11 @@ the arrival times it sees. On an unloaded machine those waits are a few ms and t
 ``silence``; on a loaded one they stretch and so does the limit, and a dead module is routed
 around later, not a live one wrongly. ``route_arounds`` counts the neighbours taken for dead.
 
+Blocked is not dead: in realtime a module that has had no newer view to command from for
+``AGAIN_AFTER`` base limits sends its last command again (``Again``), which the physics takes as
+a sign of life (the joint is held as late, not braked), so a route around a dead neighbour may
+take longer than command_timeout without braking the live modules blocked behind it.
+
 Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
 value again (same stamp), or, before it had any, a sign of life without a value. So a module
 blocked behind a dead one is never taken for dead itself. Both sides count only while it
