@@ -107,7 +107,7 @@ longest, not the median: the waits of a loaded machine have a long tail (a proce
 now and then), and with the median a 48-module bench run routed around live neighbours 804
 times in a window."""
 INTERVALS = 32
-WARMUP_GAPS = 8
+WARMUP_MESSAGES = 8
 """Realtime: a neighbour heard fewer than this many times is still starting (as is the machine:
 a launch starts every process at once, and the realtime physics does not wait for them): until
 then its limit is ``join_silence``, as for one never heard. Without it a 48-module realtime
@@ -219,7 +219,7 @@ class Neighbourhood:
         self.own = None  # (stamp, theta) of this module's joint (spatial: (yaw, pitch))
         self.values = {}  # (kind, j) -> (stamp, value): the last heard on each topic read
         self.heard = {}  # module j -> monotonic time last heard on any topic read
-        self.gaps = {}  # module j -> the last INTERVALS silences of it that ended, s
+        self.waits = {}  # module j -> the last INTERVALS silences of it that ended, s
         self.heard_count = {}  # module j -> messages heard from it while read
         self.said = -math.inf  # when this module last commanded (or repeated its command)
         self.route_arounds = 0  # how often a neighbour was taken for dead
@@ -307,7 +307,7 @@ class Neighbourhood:
         if kind != JOINT:
             last = self.heard.get(module)
             if last is not None and waiting is not None:  # a silence judged, now ended
-                self.gaps.setdefault(module, collections.deque(maxlen=INTERVALS)).append(
+                self.waits.setdefault(module, collections.deque(maxlen=INTERVALS)).append(
                     now - max(last, waiting))
             self.heard[module] = now
             self.heard_count[module] = self.heard_count.get(module, 0) + 1
@@ -364,7 +364,7 @@ class Neighbourhood:
         for j in before - after:
             self.since.pop(j, None)
             self.heard.pop(j, None)
-            self.gaps.pop(j, None)
+            self.waits.pop(j, None)
             self.heard_count.pop(j, None)
         self.reads = wanted = self.wanted()
         for key in [key for key in self.values if key not in wanted]:
@@ -391,13 +391,13 @@ class Neighbourhood:
         dead: ``silence`` (``FLAP_LIMIT`` times that after a false alarm), or
         ``SUSPECT_FACTOR`` times the longest of its recent silences when they were that
         long; in realtime ``join_silence`` for a first neighbour heard fewer than
-        ``WARMUP_GAPS`` times (it, and the machine, may still be starting)."""
+        ``WARMUP_MESSAGES`` times (it, and the machine, may still be starting)."""
         base = self.silence * (FLAP_LIMIT if j in self.flaps else 1.0)
-        gaps = self.gaps.get(j, ())
-        if (not self.strict and self.heard_count.get(j, 0) < WARMUP_GAPS and j not in self.flaps
-                and self.since.get(j) == self.created):
+        waits = self.waits.get(j, ())
+        starting = self.heard_count.get(j, 0) < WARMUP_MESSAGES and j not in self.flaps
+        if not self.strict and starting and self.since.get(j) == self.created:
             return max(base, self.join_silence)  # one of the first neighbours, still starting
-        return max(base, SUSPECT_FACTOR * max(gaps)) if gaps else base
+        return max(base, SUSPECT_FACTOR * max(waits)) if waits else base
 
     def _sources(self):
         _, below = self._walk(-1)
