@@ -448,7 +448,7 @@ def test_backpressure_slows_the_states_to_what_the_modules_answer_and_recovers()
 
 def test_backpressure_never_goes_below_min_state_rate():
     watchdog, log = paced_run(lambda t: 3, 10.0, min_rate=15.0)  # a third of any rate
-    assert 1.0 / watchdog.period == pytest.approx(15.0)
+    assert watchdog.period == pytest.approx(1.0 / 15.0)  # down to min_state_rate
     assert not [d for _, d in log if isinstance(d, Brake)]
 
 
