@@ -306,6 +306,8 @@ def test_a_slow_machine_is_waited_for_longer_and_a_dead_module_is_still_braked()
     assert index == 1 and limit - 0.4 < t - killed <= limit + 2 * PERIOD
     assert 'longest recent turnaround' in [d for _, d in barrier.log
                                            if isinstance(d, Brake)][0].reason
+    # the step that waited for that brake measured the limit, not the machine: not kept
+    assert barrier.lockstep.silence_limit() <= limit + 1e-9
 
 
 # realtime ----------------------------------------------------------------------------------------

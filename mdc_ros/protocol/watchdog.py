@@ -213,6 +213,7 @@ class Lockstep:
         self.stale = 0  # answers to an older state, never applied
         self.turnarounds = collections.deque(maxlen=TURNAROUNDS)  # s, of complete steps
         self.was_steady = False  # the step before this one had only live modules
+        self.braked_now = False  # a module was braked during the current step
 
     def silence_limit(self):
         """s a waited-for module may take to answer the current state before it is braked:
@@ -318,6 +319,7 @@ class Lockstep:
 
     def _brake(self, i, reason):
         self.status[i], self.returning[i] = BRAKED, False
+        self.braked_now = True  # this step waited for a brake: its turnaround is the limit
         return Brake(i, reason)
 
     def _limit_text(self, limit):
@@ -328,13 +330,16 @@ class Lockstep:
 
     def _advance(self, now=None):
         """Step with the answers; ``now`` when every waited-for module answered: the step's
-        turnaround is kept for ``silence_limit`` if every one of them was live (a step that
-        waited for a joining or returning module measures its start, not the machine)."""
-        steady = all(self.status[i] == LIVE and not self.returning[i] for i in range(self.n)
-                     if self.status[i] != BRAKED)
+        turnaround is kept for ``silence_limit`` if every one of them was live and nobody was
+        braked during it (a step that waited for a joining or returning module measures its
+        start, and one that waited for a brake measures the limit: counted, each brake would
+        have raised the next limit fivefold)."""
+        steady = not self.braked_now and all(
+            self.status[i] == LIVE and not self.returning[i] for i in range(self.n)
+            if self.status[i] != BRAKED)
         if now is not None and self.published_at is not None and steady and self.was_steady:
             self.turnarounds.append(now - max(self.published_at, self.clock.resumed_at))
-        self.was_steady = steady
+        self.was_steady, self.braked_now = steady, False
         return Advance(np.where(self.braked()[:, None], 0.0, self.commands).ravel())
 
 
