@@ -199,7 +199,6 @@ class PhysicsNode(Node):
             self.protocol = Realtime(self.n, c.command_timeout, self.period, self.dof,
                                      min_rate=min(c.min_state_rate, c.state_rate), now=now)
             self.last_tick = None
-            self.late_answers = 0  # refused as older than command_timeout, from live modules
         self.marker_every = self.markers_every()
         self.held = self.protocol_held()
         self.braked = self.protocol.braked()
