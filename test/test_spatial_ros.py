@@ -32,6 +32,7 @@ from ros_helpers import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header, String
 from test_bag import read_bag
+from test_parameters import Params
 from visualization_msgs.msg import MarkerArray
 
 from mdc_ros.core.spatial import SpatialChain
@@ -230,6 +231,24 @@ def test_bad_goals_and_commands_are_refused_and_the_arm_goes_on(spatial_system):
     q = np.array([s.q(m) for m in s.states()])
     assert np.all(np.isfinite(q))
     assert np.max(np.abs(np.diff(q, axis=0))) <= 10.0 * DT + 1e-9  # max_joint_speed * dt
+
+
+def test_a_speed_limit_set_at_run_time_republishes_the_spatial_urdf(spatial_system):
+    # ``ros2 param set /mdc/physics max_joint_speed``: the URDF says the new velocity limit, and
+    # is still the spatial arm's (it once came back planar: n joints, not 2n)
+    s = spatial_system
+    params = Params(s.probe)
+    try:
+        result = params.set('physics', 'max_joint_speed', 8.0)
+        assert result.successful, result.reason
+        [description] = wait_until(lambda: s.probe.received('/robot_description')[1:], 10,
+                                   'the URDF republished')
+    finally:
+        assert params.set('physics', 'max_joint_speed', 10.0).successful
+    joints = [j for j in ET.fromstring(description.data).iter('joint')
+              if j.get('type') == 'continuous']
+    assert [j.get('name') for j in joints] == s.names  # 2n joints, yaw and pitch per module
+    assert {j.find('limit').get('velocity') for j in joints} == {'8.0'}
 
 
 def test_realtime_spatial_run_reaches_the_goal_and_its_bag_tells_the_spatial_arm(tmp_path):

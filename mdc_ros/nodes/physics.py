@@ -1,72 +1,23 @@
 """Physics node ``/mdc/physics``: the PyBullet chain, the clock of the run, and the watchdog.
 
-It applies each module's latest command (clamped to ``max_joint_speed``, non-finite refused),
-steps the world, and publishes ``/joint_states`` (names ``joint_1``..``joint_n``, or for the
-spatial arm, ``dof_per_module`` 2, ``joint_<i>_yaw`` and ``joint_<i>_pitch`` per module; measured
-angle and velocity; for observers, and for the modules in the ``global`` topology), in the
-``neighbour`` topology each joint's own state on ``/mdc/module_<i>/joint_state`` (the encoder
-of that joint alone, braked joints included: a neighbour routing around a dead module reads
-its held angle there), ``/mdc/effector`` (from the engine's link frames), ``/mdc/markers``,
-the braked joints on ``/mdc/braked``, in lockstep ``/clock``, and the chain's URDF on
-``/robot_description`` (latched; the PyBullet body is loaded from the same text, see
-``mdc_ros.urdf``), for robot_state_publisher and RViz. It also keeps the goal: it
-reads goals from ``/mdc/goal`` (PointStamped) and ``/goal_pose`` (PoseStamped, RViz's "2D Goal
-Pose", in metres as RViz clicks it), both with the standard tools' default QoS (reliable,
-volatile), refuses a bad one by
-name, and publishes the ``goal`` parameter and every goal it accepted on ``/mdc/current_goal``
-(transient local), so a late joiner always gets the current one.
+Messages in: each module's command on ``/mdc/module_<i>/command`` (a sensor_msgs/JointState of
+its joints' velocities, stamped with the state it answers), goals on ``/mdc/goal``
+(PointStamped) and ``/goal_pose`` (PoseStamped in metres, RViz's "2D Goal Pose"), with the
+standard tools' default QoS. Messages out: ``/joint_states`` (``joint_1``..``joint_n``, or
+``joint_<i>_yaw``/``joint_<i>_pitch`` for the spatial arm), in the neighbour topology each
+module's own joint state on ``/mdc/module_<i>/joint_state``, ``/mdc/effector``,
+``/mdc/markers``, ``/mdc/braked``, in lockstep ``/clock``, ``/mdc/current_goal`` and
+``/robot_description`` (both latched), and the physics' report on ``/diagnostics``.
 
-Each module answers a state with one command: a one-joint sensor_msgs/JointState on
-``/mdc/module_<i>/command`` (``velocity`` rad/s; the spatial arm's names its two joints) stamped
-with the state it answers. A braked module holds all of its joints. The spatial world runs
-with gravity off (docs/spatial.md), whatever ``gravity`` says. The decisions
-are the protocol's (``mdc_ros.protocol.watchdog``): this node feeds it the answers and its
-timer's ticks, and carries out what it returns (brake, release, step, publish).
-
-lockstep (default). The physics publishes state k stamped ``k * dt`` (sim time, also on
-``/clock``) and advances only when every waited-for module has answered it with a command
-stamped k (``Lockstep``); an answer to an older state is never applied. A live module that has
-not answered within ``command_timeout`` (wall time) is braked and no longer waited for, until
-it is heard again: then the next state waits for it, and its answer releases it. A module not
-heard from since this physics started is *joining*, not dead: the barrier waits up to
-``join_timeout`` for its first answer and sends the state again every ``command_timeout``
-meanwhile. With every module braked, the held arm steps once per ``command_timeout``. Because a
-velocity motor does not integrate exactly, each step drives the motors and steps the engine,
-then pins the joints to eq. 1, ``theta + dt * command`` (``ChainWorld.step_exact``); the
-engine's gap is tracked and logged at shutdown. Before state 0 it waits (up to
-``startup_timeout``) until every module's command and state endpoints, and the /joint_states
-readers of the nodes named in ``wait_for`` (the launcher passes ``monitor,launcher``), are
-matched.
-
-realtime. A timer steps the engine with the velocity motors by the wall time elapsed since the
-previous tick and publishes the state stamped with the wall clock (``Realtime``): a joint is
-held until its module's first fresh command; a command answering a state older than the silence
-limit (``command_timeout`` on an unloaded machine), or not newer than the last applied one, is
-refused (so a rogue publisher replaying old stamps releases nothing). A module whose answers
-are all refused as too old is late: its joint is held, not braked; one silent for the silence
-limit is braked. The timer ticks at ``state_rate`` while the modules keep up, and slower, down
-to ``min_state_rate``, while they do not (backpressure, ``protocol.watchdog.Pacer``).
-Commands are read keep-last-1 (``qos.LATEST``). Once a second the physics reports its rate, the
-share of states answered and the late and braked modules on ``/diagnostics`` (``mdc/physics``);
-achieved rates and its brakes, late holds and refused answers are logged at shutdown.
-
-Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases): a
-killed module is braked ``command_timeout`` after its last answer, in both modes (later on a loaded
-machine, where the limit follows the observed turnarounds or tick gaps: ``protocol.watchdog``), and
-a braked joint stays braked until its module answers again. A stall of the physics itself (its tick
-late by more than ``protocol.watchdog.STALL``) sends no state, so no module is judged by it: each
-gets ``command_timeout`` from the physics' return; a stall longer than ``command_timeout`` is
-logged with the thread's scheduler account (on a CPU, waiting for one, blocked). A goal at the base
-is refused (the current one is kept), a goal out of reach is taken and reported, a malformed or
-non-finite command is refused and named once, and a command topic for a joint the chain does not
-have (``module_<k>/command``, k > n) is named once in the log and ignored.
+Every rule is the protocol's (``protocol.physics.Physics`` around ``protocol.watchdog``'s
+``Lockstep`` or ``Realtime``): this node converts messages and times (integer ns) into its
+calls and carries out what it returns. Lockstep steps the world by eq. 1 exactly
+(``ChainWorld.step_exact``) and stamps state k ``k * dt``; realtime drives the velocity motors by
+the wall time elapsed and stamps states with the wall clock. The spatial world runs with
+gravity off (docs/spatial.md).
 """
 
-import math
-import os
-import re
 import sys
-import threading
 import time
 
 import numpy as np
@@ -79,67 +30,42 @@ from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..protocol import (
-    BRAKED,
-    JOINING,
-    LATE,
     Advance,
+    BadCommand,
     Brake,
+    BrakedNow,
+    Clamped,
+    Drive,
+    GoalRefused,
+    GoalTaken,
+    Held,
     Late,
+    Level,
     Lockstep,
     Paced,
+    Physics,
     Publish,
     Realtime,
     Refused,
     Release,
     Stalled,
+    UnknownTopic,
+    stall_text,
 )
+from ..protocol.clock import ns, seconds
 from ..sim import ChainWorld
-from ..urdf import chain_urdf
 from . import params, qos
-from .common import command_of, goal_of, point_msg, point_text, stamp_key, stamp_seconds, time_of
+from .common import command_of, goal_of, ns_of, point_msg, point_text, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
+from .schedstat import ThreadClock
 
 ROGUE_CHECK_PERIOD = 1.0
 """s between two looks at the graph for command topics of joints that do not exist."""
-COMMAND_TOPIC = re.compile(r'/module_(\d+)/command$')
-
 WATCHDOG_PERIOD = 0.005
 """s between two lockstep watchdog ticks."""
 DIAGNOSTICS_PERIOD = 1.0
 """s between two reports of the physics on /diagnostics (``mdc/physics``)."""
-
-
-class ThreadClock:
-    """The calling thread's scheduler account (Linux ``/proc/thread-self/schedstat``): seconds on
-    a CPU and seconds runnable but waiting for one. It tells a physics stall caused by a loaded
-    machine (waiting for a CPU) from one where the thread was blocked or asleep. Elsewhere, or
-    when the kernel keeps no schedstat, both read as NaN."""
-
-    def __init__(self):
-        self.fd, self.thread = None, None
-
-    def read(self):
-        """(on_cpu_s, waiting_s) of the calling thread."""
-        if self.thread != threading.get_native_id():  # the file names the thread that opens it
-            if self.fd is not None:
-                os.close(self.fd)
-            self.thread = threading.get_native_id()
-            try:
-                self.fd = os.open('/proc/thread-self/schedstat', os.O_RDONLY)
-            except OSError:
-                self.fd = None
-        if self.fd is not None:
-            try:
-                on_cpu, waiting = os.pread(self.fd, 128, 0).split()[:2]
-                return 1e-9 * int(on_cpu), 1e-9 * int(waiting)
-            except (OSError, ValueError):
-                pass
-        return math.nan, math.nan
-
-
-def sim_stamp(step, dt):
-    """The lockstep stamp of step ``step``: ``step * dt`` s as builtin_interfaces/Time."""
-    return time_of(round(step * dt * 1e9))
+LEVELS = {Level.OK: DiagnosticStatus.OK, Level.WARN: DiagnosticStatus.WARN}
 
 
 class PhysicsNode(Node):
@@ -161,18 +87,25 @@ class PhysicsNode(Node):
             )
         except ValueError as error:  # e.g. more links than the engine builds
             raise params.ConfigError(f'n_modules: {error}') from None
-        self.goal = np.array(params.goal_vector(c), dtype=float)
-        self.clock = ThreadClock()  # the ticking thread's: see log_stall()
-        self.sched = None
-        self.warned = set()
-        self.step = 0
+        self.lockstep = c.mode == 'lockstep'
+        now = time.monotonic_ns()
+        if self.lockstep:
+            watchdog = Lockstep(self.n, ns(c.command_timeout), ns(c.join_timeout),
+                                ns(c.startup_timeout), ns(WATCHDOG_PERIOD), now,
+                                self.state_label, self.dof)
+        else:
+            watchdog = Realtime(self.n, ns(c.command_timeout), ns(1.0 / c.state_rate), self.dof,
+                                min_rate=c.min_state_rate, now=now)
+        self.rules = Physics(watchdog, c.max_joint_speed, self.chain.reach,
+                             params.goal_vector(c))
+        self.created, self.started = now, None
+        self.clock, self.sched = ThreadClock(), None  # the ticking thread's: see on_stall
+        self.step = self.ticks = 0
         self.max_gap = 0.0
-        self.ticks = 0
-        self.started = None
         self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
         self.neighbour = c.topology == 'neighbour'
         self.joint_pubs, self.joint_msgs = [], []
-        if self.neighbour and self.config.joint_state_topics:
+        if self.neighbour and c.joint_state_topics:
             self.joint_pubs = [self.create_publisher(JointState, qos.joint_state_topic(i + 1),
                                                      qos.JOINT_STATE) for i in range(self.n)]
             self.joint_msgs = [JointState(name=list(own), position=[0.0] * self.dof,
@@ -184,25 +117,11 @@ class PhysicsNode(Node):
         self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
                                                      qos.DIAGNOSTICS)
-        self.counts = dict.fromkeys(('brakes', 'lates', 'refused'), 0)
         self.description_pub = self.create_publisher(String, qos.DESCRIPTION_TOPIC,
                                                      qos.DESCRIPTION)
-        self.description_pub.publish(String(data=self.world.urdf))  # latched; again on change
-        self.lockstep = c.mode == 'lockstep'
-        now = time.monotonic()
-        if self.lockstep:
-            self.protocol = Lockstep(self.n, c.command_timeout, c.join_timeout,
-                                     c.startup_timeout, WATCHDOG_PERIOD, now, self.state_label,
-                                     self.dof)
-        else:
-            self.period = 1.0 / c.state_rate
-            self.protocol = Realtime(self.n, c.command_timeout, self.period, self.dof,
-                                     min_rate=min(c.min_state_rate, c.state_rate), now=now)
-            self.last_tick = None
+        self.publish_description()
         self.marker_every = self.markers_every()
-        self.held = self.protocol_held()
-        self.braked = self.protocol.braked()
-        self.world.brake(self.held_joints())  # realtime: held until first answered
+        self.world.brake(self.joints_of(self.rules.held))  # realtime: held until answered
         self.command_subs = [
             self.create_subscription(
                 JointState, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
@@ -216,238 +135,68 @@ class PhysicsNode(Node):
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.create_timer(DIAGNOSTICS_PERIOD, self.report)
         self.publish_goal()
-        self.publish_braked()
-        if self.lockstep:
-            self.create_timer(WATCHDOG_PERIOD, self.lockstep_tick)
-        else:
-            self.tick_timer = self.create_timer(self.period, self.realtime_tick)
-        params.follow(self, self.config, self.on_parameters, self.refuse_parameter)
+        self.publish_braked(self.rules.braked)
+        self.tick_timer = self.create_timer(
+            WATCHDOG_PERIOD if self.lockstep else 1.0 / c.state_rate, self.tick)
+        params.follow(self, self.config, self.on_parameters,
+                      lambda name, _value: self.rules.refuse(name))
         arm = '' if self.dof == 1 else ', spatial (yaw and pitch per module, gravity off)'
         self.get_logger().info(
             f'{self.n} links {c.lengths} (x {c.length_scale} m){arm}, {c.mode}, dt {c.dt} s, '
-            f'goal {point_text(self.goal)}'
+            f'goal {point_text(self.rules.goal)}'
         )
 
-    # inputs ---------------------------------------------------------------------------------
-    def log_once(self, key, text, level='warn'):
-        if key in self.warned:
-            return
-        self.warned.add(key)
-        # one call site per severity: rclpy refuses a call site that changes severity
-        if level == 'error':
-            self.get_logger().error(text)
-        else:
-            self.get_logger().warn(text)
-
+    # messages in ----------------------------------------------------------------------------
     @ends_quietly_at_shutdown
     def on_command(self, i, msg):
         values, reason = command_of(msg, self.own[i])
         if reason:
-            self.log_once(('bad', i, reason[:10]), f'module_{i + 1} command refused: {reason}',
-                          'error')
+            self.carry_out(self.rules.on_bad_command(i, reason))
             return
-        limit = self.config.max_joint_speed
-        if max(map(abs, values)) > limit:
-            shown = f'{values[0]:.4g}' if self.dof == 1 else f'{[f"{v:.4g}" for v in values]}'
-            self.log_once(('clamp', i), f'module_{i + 1} command {shown} rad/s clamped to '
-                          f'+-{limit:g}')
-            values = [float(np.clip(v, -limit, limit)) for v in values]
-        value = values[0] if self.dof == 1 else values
-        now = time.monotonic()
-        if self.lockstep:
-            self.carry_out(self.protocol.on_answer(i, stamp_key(msg.header.stamp), value, now))
-        else:
-            stamp = stamp_seconds(msg.header.stamp)
-            age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
-            self.carry_out(self.protocol.on_answer(i, stamp, value, now, age))
-
-    def markers_every(self):
-        """States per /mdc/markers message (marker_rate is in Hz of sim time)."""
-        c = self.config
-        return max(1, round(1.0 / (c.marker_rate * c.dt) if self.lockstep
-                            else c.state_rate / c.marker_rate))
-
-    def refuse_parameter(self, name, _value):
-        if name == 'state_rate' and self.lockstep:
-            return 'only a realtime physics has a state rate (lockstep steps when every module ' \
-                'answered)'
-        if name == 'join_timeout' and not self.lockstep:
-            return 'only the lockstep barrier waits for a joining module'
-        return None
-
-    def on_parameters(self, changed):
-        """``ros2 param set``: max_joint_speed is read at each command; the watchdog's timeouts,
-        the realtime period and the marker rate are set where they were derived."""
-        c = self.config
-        if 'max_joint_speed' in changed:  # the URDF's velocity limit says it too
-            self.description_pub.publish(String(data=chain_urdf(
-                c.lengths, c.link_mass, c.length_scale, c.max_joint_speed, c.max_joint_force)))
-        if 'command_timeout' in changed:
-            self.protocol.timeout = c.command_timeout
-        if 'join_timeout' in changed:
-            self.protocol.join_timeout = c.join_timeout
-        if {'state_rate', 'min_state_rate'} & set(changed) and not self.lockstep:
-            self.protocol.pacer.retarget(c.state_rate, c.min_state_rate)
-            self.set_period(1.0 / c.state_rate)
-        if {'state_rate', 'marker_rate'} & set(changed):
-            self.marker_every = self.markers_every()
+        stamp, age = ns_of(msg.header.stamp), None
+        if not self.lockstep:
+            age = self.get_clock().now().nanoseconds - stamp
+        self.carry_out(self.rules.on_command(i, values, stamp, time.monotonic_ns(), age))
 
     @ends_quietly_at_shutdown
     def on_goal_pose(self, msg):
-        """RViz's "2D Goal Pose": a PoseStamped in metres (REP 103), as the tool clicks it in
-        the frame the URDF draws the arm in; taken in the chain unit."""
+        """RViz's "2D Goal Pose": a PoseStamped in metres (REP 103), taken in the chain unit."""
         self.on_goal(msg, 1.0 / self.config.length_scale)
 
     @ends_quietly_at_shutdown
     def on_goal(self, msg, scale=1.0):
-        goal, reason = goal_of(msg, self.chain, scale)
-        if goal is None:
-            self.get_logger().error(f'goal refused: {reason}; keeping goal '
-                                    f'{point_text(self.goal)}')
-        elif not np.array_equal(goal, self.goal):
-            self.goal = goal
-            distance, reach = float(np.linalg.norm(goal)), self.chain.reach
-            if distance > reach:
-                self.get_logger().warn(
-                    f'new goal {point_text(goal)} is out of reach ({distance:.4g} from '
-                    f'the base, reach {reach:g}): the arm will stretch toward it and settle')
-            else:
-                self.get_logger().info(f'new goal {point_text(goal)}')
-            self.publish_goal()
+        self.carry_out(self.rules.on_goal(*goal_of(msg, self.chain, scale)))
 
     def check_command_topics(self):
-        """Name, once each, command topics for joints this chain does not have."""
-        for topic, _ in self.get_topic_names_and_types():
-            match = COMMAND_TOPIC.search(topic)
-            if match and topic.startswith(self.get_namespace().rstrip('/') + '/') and not (
-                1 <= int(match[1]) <= self.n
-            ):
-                self.log_once(('rogue', topic), f'command topic {topic} is for joint_{match[1]}, '
-                              f'which this chain does not have (joint_1..joint_{self.n}): ignored',
-                              'error')
+        topics = [topic for topic, _ in self.get_topic_names_and_types()]
+        self.carry_out(self.rules.on_topics(topics, self.get_namespace()))
 
-    def state_label(self, key):
-        """A lockstep stamp key as a log reads it: 'state 105 (1.05 s)'."""
-        seconds = key[0] + 1e-9 * key[1]
-        return f'state {round(seconds / self.config.dt)} ({seconds:.9g} s)'
-
-    # the protocol's decisions -----------------------------------------------------------------
-    def protocol_held(self):
-        return self.protocol.braked() if self.lockstep else self.protocol.held()
-
-    def carry_out(self, decisions):
-        """Do what the protocol decided, in order."""
-        for decision in decisions:
-            if isinstance(decision, Brake):
-                self.counts['brakes'] += 1
-                self.get_logger().warn(f'{", ".join(self.own[decision.index])} braked at state '
-                                       f'{self.step}: {decision.reason}')
-            elif isinstance(decision, Release):
-                self.get_logger().info(f'{", ".join(self.own[decision.index])} released at '
-                                       f'state {self.step}: module_{decision.index + 1} answers')
-            elif isinstance(decision, Late):
-                self.counts['lates'] += 1
-                self.log_once(('late', decision.index),
-                              f'{", ".join(self.own[decision.index])} held at state '
-                              f'{self.step} (said once): {decision.reason}; not braked, it is '
-                              'alive')
-            elif isinstance(decision, Paced):  # said when it slows, and when it is back
-                slower = decision.rate < 1.0 / self.period
-                self.set_period(1.0 / decision.rate)
-                if slower or decision.rate == self.config.state_rate:
-                    self.get_logger().info(
-                        f'states at {decision.rate:.1f} Hz (state_rate '
-                        f'{self.config.state_rate:g}): the modules answered '
-                        f'{100 * decision.answered:.0f} % of the last {decision.states} states')
-            elif isinstance(decision, Refused):
-                self.counts['refused'] += 1
-                self.log_once(('refused', decision.index),
-                              f'module_{decision.index + 1} answer refused (said once): '
-                              f'{decision.reason}')
-            elif isinstance(decision, Stalled):
-                self.log_stall(decision.gap)
-            elif isinstance(decision, Advance):
-                self.max_gap = max(self.max_gap,
-                                   self.world.step_exact(decision.commands, self.config.dt))
-                self.step += 1
-                self.publish_state()
-            elif isinstance(decision, Publish):
-                if not decision.again:
-                    self.started = time.monotonic()
-                    self.get_logger().info(
-                        f'state 0 after {self.started - self.protocol.created:.2f} s')
-                self.publish_state()
-            if isinstance(decision, Brake | Release | Late):
-                self.update_brakes()
-
-    def update_brakes(self):
-        held, braked = self.protocol_held(), self.protocol.braked()
-        if not np.array_equal(held, self.held):
-            self.held = held
-            self.world.brake(self.held_joints())
-        if not np.array_equal(braked, self.braked):
-            self.braked = braked
-            self.publish_braked()
-
-    def held_joints(self, modules=None):
-        """0-based joints of the held modules (both of a spatial module), or of ``modules``
-        ((n,) bool)."""
-        modules = self.held if modules is None else modules
-        return np.flatnonzero(np.repeat(modules, self.dof))
-
-    def set_period(self, period):
-        """Realtime: tick (step and publish) every ``period`` s from now on."""
-        self.period = self.protocol.period = period
-        self.tick_timer.timer_period_ns = round(period * 1e9)
-
-    def report(self):
-        """The physics on /diagnostics (``mdc/physics``), once per ``DIAGNOSTICS_PERIOD``: the
-        state rate it holds against ``state_rate`` (realtime: paced by the answers), the share
-        of states the modules answered, and the modules late, braked or joining."""
+    def on_parameters(self, changed):
+        """``ros2 param set``: apply a change where it was derived."""
         c = self.config
-        values = {'mode': c.mode, 'steps': self.step, 'brakes': self.counts['brakes'],
-                  'refused_answers': self.counts['refused']}
-        level, message = DiagnosticStatus.OK, 'running'
-        if not self.lockstep:
-            status = self.protocol.status
-            rate, pacer = 1.0 / self.period, self.protocol.pacer
-            names = {kind: ','.join(f'module_{i + 1}' for i, s in enumerate(status) if s == kind)
-                     for kind in (LATE, BRAKED, JOINING)}
-            values.update(state_rate_hz=f'{rate:.2f}', target_rate_hz=f'{c.state_rate:g}',
-                          answered=f'{pacer.answered:.3f}', late=names[LATE],
-                          braked=names[BRAKED], joining=names[JOINING],
-                          lates=self.counts['lates'])
-            if rate < c.state_rate - 1e-9 or names[LATE]:
-                level = DiagnosticStatus.WARN
-                message = (f'overloaded: states at {rate:.1f} Hz of {c.state_rate:g}, the '
-                           f'modules answer {100 * pacer.answered:.0f} %'
-                           + (f', late: {names[LATE]}' if names[LATE] else ''))
-        status = DiagnosticStatus(level=level, name='mdc/physics', message=message,
-                                  values=[KeyValue(key=k, value=str(v)) for k, v in
-                                          values.items()])
-        self.diagnostics_pub.publish(DiagnosticArray(
-            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+        if 'max_joint_speed' in changed:  # the URDF's velocity limit says it too
+            self.rules.max_speed = c.max_joint_speed
+            self.publish_description()
+        if {'command_timeout', 'join_timeout'} & set(changed):
+            self.rules.retime(ns(c.command_timeout), ns(c.join_timeout))
+        if {'state_rate', 'min_state_rate'} & set(changed) and not self.lockstep:
+            self.rules.watchdog.retarget(c.state_rate, c.min_state_rate)
+            self.follow_period()
+        if {'state_rate', 'marker_rate'} & set(changed):
+            self.marker_every = self.markers_every()
 
-    def log_stall(self, gap):
-        """A stall longer than ``command_timeout`` (one that can delay a detection or brake a
-        live module) is logged with the thread's scheduler account over it."""
-        if gap <= self.config.command_timeout or self.sched is None:
-            return
-        account = self.clock.read()
-        on_cpu, waiting = (b - a for a, b in zip(self.sched, account, strict=True))
-        blocked = gap - on_cpu - waiting
-        why = ('not running' if math.isnan(waiting) else  # no schedstat here
-               'the machine is overloaded' if waiting >= blocked else 'blocked or stopped')
-        self.get_logger().warn(
-            f'physics stalled {gap:.3f} s (on a CPU {on_cpu:.3f} s, waiting for one '
-            f'{waiting:.3f} s, blocked or asleep {blocked:.3f} s): {why}; no module was '
-            'judged meanwhile, and each has command_timeout from now to answer')
+    @ends_quietly_at_shutdown
+    def tick(self):
+        now = time.monotonic_ns()
+        ready = present = None
+        if self.rules.starting:
+            ready, present = self.endpoints()
+        self.carry_out(self.rules.tick(now, ready, present))
+        self.sched = self.clock.read()
 
-    # lockstep -------------------------------------------------------------------------------
     def endpoints(self):
         """``(ready, present)``: every endpoint state 0 needs is matched; per module, its own
-        (its command, and its reader of ``/joint_states`` or, in the neighbour topology, of its
-        own joint's state)."""
+        (its command, and its reader of ``/joint_states`` or of its own joint's state)."""
         readers = {
             info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
         }
@@ -466,42 +215,79 @@ class PhysicsNode(Node):
         matched = self.state_pub.get_subscription_count() >= wanted
         return matched and all(present) and all(name in readers for name in others), present
 
-    @ends_quietly_at_shutdown
-    def lockstep_tick(self):
-        now = time.monotonic()
-        ready = present = None
-        if self.started is None:
-            ready, present = self.endpoints()
-        decisions = self.protocol.tick(now, ready, present)
-        if ready is False and Publish() in decisions:  # state 0 at startup_timeout
-            self.get_logger().warn('startup_timeout: state 0 without every endpoint matched')
-        self.carry_out(decisions)
-        self.sched = self.clock.read()
+    # the protocol's decisions -----------------------------------------------------------------
+    def carry_out(self, decisions):
+        """Do what the protocol decided, in order."""
+        log = self.get_logger()
+        for decision in decisions:
+            match decision:
+                case Brake(index=i, reason=reason):
+                    log.warn(f'{self.joint_text(i)} braked at state {self.step}: {reason}')
+                case Release(index=i):
+                    log.info(f'{self.joint_text(i)} released at state {self.step}: '
+                             f'module_{i + 1} answers')
+                case Late(index=i, reason=reason):
+                    log.warn(f'{self.joint_text(i)} held at state {self.step} (said once): '
+                             f'{reason}; not braked, it is alive')
+                case Held(modules=modules):
+                    self.world.brake(self.joints_of(modules))
+                case BrakedNow(modules=modules):
+                    self.publish_braked(modules)
+                case Paced(rate=rate, answered=answered, states=states, announce=announce):
+                    self.follow_period()
+                    if announce:
+                        log.info(f'states at {rate:.1f} Hz (state_rate '
+                                 f'{self.config.state_rate:g}): the modules answered '
+                                 f'{100 * answered:.0f} % of the last {states} states')
+                case Refused(index=i, reason=reason):
+                    log.warn(f'module_{i + 1} answer refused (said once): {reason}')
+                case Stalled(gap=gap) if self.sched is not None:  # the account over it
+                    account = self.clock.read()
+                    on_cpu, waiting = (None, None) if account is None else (
+                        b - a for a, b in zip(self.sched, account, strict=True))
+                    log.warn(stall_text(gap, on_cpu, waiting))
+                case Advance(commands=commands):
+                    self.max_gap = max(self.max_gap,
+                                       self.world.step_exact(commands, self.config.dt))
+                    self.step += 1
+                    self.publish_state()
+                case Drive(commands=commands, elapsed=elapsed):
+                    self.started = self.started or time.monotonic_ns()
+                    self.world.step_velocity(commands, seconds(elapsed))
+                    self.step += 1
+                    self.publish_state()
+                case Publish(again=again, unmatched=unmatched):
+                    if unmatched:
+                        log.warn('startup_timeout: state 0 without every endpoint matched')
+                    if not again:
+                        self.started = time.monotonic_ns()
+                        log.info(f'state 0 after {seconds(self.started - self.created):.2f} s')
+                    self.publish_state()
+                case Clamped(index=i, values=values, limit=limit):
+                    shown = (f'{values[0]:.4g}' if self.dof == 1
+                             else f'{[f"{v:.4g}" for v in values]}')
+                    log.warn(f'module_{i + 1} command {shown} rad/s clamped to +-{limit:g}')
+                case BadCommand(index=i, reason=reason):
+                    log.error(f'module_{i + 1} command refused: {reason}')
+                case GoalRefused(reason=reason):
+                    log.error(f'goal refused: {reason}; keeping goal '
+                              f'{point_text(self.rules.goal)}')
+                case GoalTaken(goal=goal, distance=distance, reach=reach) if decision.out_of_reach:
+                    log.warn(f'new goal {point_text(goal)} is out of reach ({distance:.4g} '
+                             f'from the base, reach {reach:g}): the arm will stretch toward it '
+                             'and settle')
+                    self.publish_goal()
+                case GoalTaken(goal=goal):
+                    log.info(f'new goal {point_text(goal)}')
+                    self.publish_goal()
+                case UnknownTopic(topic=topic, joint=joint):
+                    log.error(f'command topic {topic} is for joint_{joint}, which this chain '
+                              f'does not have (joint_1..joint_{self.n}): ignored')
 
-    # realtime -------------------------------------------------------------------------------
-    @ends_quietly_at_shutdown
-    def realtime_tick(self):
-        now = time.monotonic()
-        # the world advances by the wall time that really passed (a late tick moves further,
-        # as hardware would), at most a few periods after a stall
-        elapsed = min(now - (self.last_tick or now - self.period), 5.0 * self.period)
-        self.last_tick = now
-        self.started = self.started or now
-        decisions, commands = self.protocol.tick(now)
-        self.carry_out(decisions)
-        self.sched = self.clock.read()
-        self.world.step_velocity(commands, elapsed)
-        self.step += 1
-        self.publish_state()
-
-    # outputs --------------------------------------------------------------------------------
-    def stamp(self):
-        if self.lockstep:
-            return sim_stamp(self.step, self.config.dt)
-        return self.get_clock().now().to_msg()
-
+    # messages out ---------------------------------------------------------------------------
     def publish_state(self):
-        stamp = self.stamp()
+        stamp = (time_of(ns(self.step * self.config.dt)) if self.lockstep
+                 else self.get_clock().now().to_msg())
         theta, velocity = self.world.measured()
         if self.lockstep:
             self.clock_pub.publish(Clock(clock=stamp))
@@ -511,41 +297,49 @@ class PhysicsNode(Node):
         self.state_pub.publish(JointState(
             header=header, name=self.names, position=positions, velocity=velocities
         ))
-        if self.dof == 1:
-            for pub, msg, position, speed in zip(self.joint_pubs, self.joint_msgs, positions,
-                                                 velocities, strict=False):
-                msg.header = header
-                msg.position[0], msg.velocity[0] = position, speed
-                pub.publish(msg)
-        else:  # the spatial arm: a module's two joints in its one message
-            for i, (pub, msg) in enumerate(zip(self.joint_pubs, self.joint_msgs, strict=False)):
-                msg.header = header
-                msg.position[0], msg.position[1] = positions[2 * i], positions[2 * i + 1]
-                msg.velocity[0], msg.velocity[1] = velocities[2 * i], velocities[2 * i + 1]
-                pub.publish(msg)
+        for i, (pub, msg) in enumerate(zip(self.joint_pubs, self.joint_msgs, strict=False)):
+            msg.header = header  # the fields set in place: cheaper than new lists each time
+            for k, j in enumerate(range(self.dof * i, self.dof * (i + 1))):
+                msg.position[k], msg.velocity[k] = positions[j], velocities[j]
+            pub.publish(msg)
         self.effector_pub.publish(PointStamped(header=header,
                                                point=point_msg(self.world.effector())))
         if self.step % self.marker_every == 0:
             self.marker_pub.publish(self.markers(header, theta))
         if self.lockstep:
-            self.protocol.published(stamp_key(stamp), time.monotonic())
+            self.rules.published(ns_of(stamp), time.monotonic_ns())
+
+    def publish_description(self):
+        """The chain's URDF (latched), as loaded into the engine, with today's speed limit."""
+        self.description_pub.publish(String(
+            data=self.world.description(self.config.max_joint_speed)))
 
     def publish_goal(self):
         self.goal_pub.publish(PointStamped(
             header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
-            point=point_msg(self.goal),
+            point=point_msg(self.rules.goal),
         ))
 
-    def publish_braked(self):
-        held = self.held_joints(self.braked)
+    def publish_braked(self, modules):
+        braked = self.joints_of(modules)
         self.braked_pub.publish(JointState(
             header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
-            name=[self.names[j] for j in held],
-            position=[float(self.world.theta[j]) for j in held],
+            name=[self.names[j] for j in braked],
+            position=[float(self.world.theta[j]) for j in braked],
         ))
 
+    def report(self):
+        """The physics' ``Report`` on /diagnostics (``mdc/physics``)."""
+        report = self.rules.report(self.step)
+        status = DiagnosticStatus(level=LEVELS[report.level], name='mdc/physics',
+                                  message=report.message,
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in
+                                          report.values])
+        self.diagnostics_pub.publish(DiagnosticArray(
+            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+
     def markers(self, header, theta):
-        """Links, joints (red: braked) and goal, in metres (REP 103), as RViz draws them over
+        """Links, joints (red: held) and goal, in metres (REP 103), as RViz draws them over
         the URDF's robot model; the /mdc topics are in the chain unit."""
         m = self.config.length_scale
         points = [point_msg(point, m) for point in self.chain.points(theta)]
@@ -556,28 +350,49 @@ class PhysicsNode(Node):
                        color=blue)
         links.scale.x = width
         joints = Marker(header=header, ns='mdc', id=1, type=Marker.SPHERE_LIST,
-                        points=points[:-1], colors=[red if b else blue for b in self.held])
+                        points=points[:-1], colors=[red if b else blue for b in self.rules.held])
         joints.scale.x = joints.scale.y = joints.scale.z = 2.0 * width
         goal = Marker(header=header, ns='mdc', id=2, type=Marker.SPHERE,
                       color=ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8))
-        goal.pose.position = point_msg(self.goal, m)
+        goal.pose.position = point_msg(self.rules.goal, m)
         goal.pose.orientation.w = 1.0
         goal.scale.x = goal.scale.y = goal.scale.z = 2.0 * width
         for marker in (links, joints):
             marker.pose.orientation.w = 1.0
         return MarkerArray(markers=[links, joints, goal])
 
+    # conversions ----------------------------------------------------------------------------
+    def joints_of(self, modules):
+        """0-based joints of ``modules`` ((n,) bool; both of a spatial module)."""
+        return np.flatnonzero(np.repeat(modules, self.dof))
+
+    def joint_text(self, i):
+        return ', '.join(self.own[i])
+
+    def state_label(self, key):
+        """A lockstep stamp (ns) as a log reads it: 'state 105 (1.05 s)'."""
+        return f'state {round(seconds(key) / self.config.dt)} ({seconds(key):.9g} s)'
+
+    def markers_every(self):
+        """States per /mdc/markers message (marker_rate is in Hz of sim time)."""
+        c = self.config
+        return max(1, round(1.0 / (c.marker_rate * c.dt) if self.lockstep
+                            else c.state_rate / c.marker_rate))
+
+    def follow_period(self):
+        """Realtime: tick at the watchdog's period from now on."""
+        self.tick_timer.timer_period_ns = self.rules.watchdog.period
+
     def destroy_node(self):
         if self.started is not None:
-            elapsed = max(time.monotonic() - self.started, 1e-9)
+            elapsed = max(seconds(time.monotonic_ns() - self.started), 1e-9)
             gap = f', engine gap to eq. 1 pinned: max {self.max_gap:.3g} rad'
-            gap = gap if self.lockstep else ''
+            r = self.rules
             # print: after a SIGINT the context (and /rosout) is already shut down
-            counts = self.counts
             print(f'[physics] {self.step} steps in {elapsed:.2f} s wall '
-                  f'({self.ticks / elapsed:.1f} Hz){gap}; brakes {counts["brakes"]}, late holds '
-                  f'{counts["lates"]}, refused answers {counts["refused"]}', file=sys.stderr,
-                  flush=True)
+                  f'({self.ticks / elapsed:.1f} Hz){gap if self.lockstep else ""}; brakes '
+                  f'{r.brakes}, late holds {r.lates}, refused answers {r.refused}',
+                  file=sys.stderr, flush=True)
         self.world.close()
         super().destroy_node()
 

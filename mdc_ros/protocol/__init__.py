@@ -1,8 +1,10 @@
 """The runtime's protocol, ROS-free: plain state machines fed events and a clock.
 
 - ``watchdog``: the physics' lockstep barrier (``Lockstep``) and realtime watchdog
-  (``Realtime``, with its backpressure ``Pacer``), with the joining / live / late / braked
-  states of a module;
+  (``Realtime``, with its backpressure ``Pacer``), with the ``Status`` of a module (joining,
+  live, late, braked);
+- ``physics``: the physics node's rules around its watchdog (``Physics``): clamped commands,
+  what is said once, counts, the goal, its report;
 - ``module``: a module's rules for the joint states it answers (``StateGate``);
 - ``verdict``: the launcher's verdict on a run (``RunVerdict``): reached, unreachable, every
   joint braked, or running (and what is pending).
@@ -12,6 +14,19 @@ the launcher translate messages into these calls and carry out what they return.
 """
 
 from .module import PHYSICS_SILENCE, Gate, StateGate
+from .physics import (
+    BadCommand,
+    BrakedNow,
+    Clamped,
+    GoalRefused,
+    GoalTaken,
+    Held,
+    Level,
+    Physics,
+    Report,
+    UnknownTopic,
+    stall_text,
+)
 from .verdict import (
     ALL_BRAKED,
     REACHED,
@@ -29,6 +44,7 @@ from .watchdog import (
     LIVE,
     Advance,
     Brake,
+    Drive,
     Late,
     Lockstep,
     Paced,
@@ -38,11 +54,13 @@ from .watchdog import (
     Refused,
     Release,
     Stalled,
+    Status,
 )
 
 __all__ = [
     'ALL_BRAKED', 'BRAKED', 'JOINING', 'LATE', 'LIVE', 'PHYSICS_SILENCE', 'REACHED', 'RUNNING',
-    'SETTLED_FOR', 'UNREACHABLE', 'Advance', 'Brake', 'Decision', 'Gate', 'Late', 'Lockstep',
-    'Paced', 'Pacer', 'Publish',
-    'Realtime', 'Refused', 'Release', 'RunVerdict', 'StateGate', 'Stalled', 'Summary',
+    'SETTLED_FOR', 'UNREACHABLE', 'Advance', 'BadCommand', 'Brake', 'BrakedNow', 'Clamped',
+    'Decision', 'Drive', 'Gate', 'GoalRefused', 'GoalTaken', 'Held', 'Late', 'Level', 'Lockstep',
+    'Paced', 'Pacer', 'Physics', 'Publish', 'Realtime', 'Refused', 'Release', 'Report',
+    'RunVerdict', 'StateGate', 'Stalled', 'Status', 'Summary', 'UnknownTopic', 'stall_text',
 ]

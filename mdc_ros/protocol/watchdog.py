@@ -1,81 +1,63 @@
 """The physics side of the protocol: the lockstep barrier and the realtime watchdog.
 
-Both are sans-I/O state machines: the physics node feeds them what happened (a module's stamped
-answer, a tick of its timer, with the monotonic time ``now``) and carries out what they return
-(brake or release a joint, step the world, publish a state). They own no timer, no thread and
-no message; tests drive them with scripted event sequences and a fake clock.
+Sans-I/O state machines: the physics node feeds them each module's stamped answer and its
+timer's ticks, with the monotonic time ``now``, and carries out the decisions they return. Every
+time, stamp and duration is integer ns (``protocol.clock``); rates are Hz.
 
-Every module is in one of four states:
+Each module is in one ``Status``: ``JOINING`` (not heard since this physics started), ``LIVE``
+(its commands drive its joint), ``LATE`` (realtime: it answers, but too late to drive its
+joint: held, not braked) or ``BRAKED`` (silent for its silence limit: held until it answers
+again). Promises:
 
-- ``JOINING``: not heard from since this physics started. It is not dead: a process takes
-  1-4 s to start on a loaded 2-core machine, and a restarted physics is joined by its modules
-  one by one. In lockstep the barrier waits for a joining module up to ``join_timeout`` (and
-  sends the state again every ``command_timeout`` meanwhile, in case the first one was lost to
-  a reader that was not matched yet); in realtime its joint is held until it answers.
-- ``LIVE``: it answers; its commands drive its joint.
-- ``LATE`` (realtime): it answers, but its answers are older than the silence limit (a
-  loaded machine, a view that took long to cross the chain), or it repeats its last answer (a
-  module blocked behind a dead neighbour it has not routed around yet says so): its joint is
-  held, because a stale command never drives a joint, but it is alive, and so neither braked
-  nor reported as a fault.
-- ``BRAKED``: it was silent (no answer at all) for its silence limit (``join_timeout`` while
-  joining): it counts as dead and its joint is held. An answer stamped with the current state
-  (lockstep) or a fresh one (realtime) releases it.
+- a killed module is braked ``command_timeout`` after its last answer on an unloaded machine,
+  and after the adapted silence limit on a loaded one (``silence_limit``): later, never wrongly;
+- an answer to an older state is never applied to a newer one;
+- a stall of the physics itself (a tick ``STALL`` past its period) judges nobody: each module
+  gets ``command_timeout`` from the physics' return.
 
-Slow is not dead. The silence limit is ``command_timeout`` at the defaults, and it grows with
-what the physics observes when the machine is loaded (see ``silence_limit``): lockstep's limit
-follows the recent turnarounds of complete steps (``TURNAROUND_FACTOR`` times the longest of the
-last ``TURNAROUNDS``), realtime's the state period (``SILENT_PERIODS`` periods; also the age
-beyond which an answer is stale). A killed module is
-braked within ``command_timeout`` of its last answer on an unloaded machine, and within that
-adapted limit on a loaded one: later, never wrongly.
-
-Backpressure (realtime, ``Pacer``): the state rate follows the answers the physics gets. When
-the live modules answer fewer than ``KEEP_UP`` of the states sent (their keep-last-1 readers
-skip what they cannot process) or answer late, the rate drops to what they answered; when they
-answer (nearly) every state, it rises again by ``RATE_STEP`` of the target per window, up to
-``state_rate``; it never falls below ``min_state_rate``. The world always advances by the wall
-time that passed, so a slower state rate is a longer control period, not a slower world.
-
-One answer per module per state: a command carries the stamp of the state it answers, and an
-answer to an older state is never applied to a newer one (lockstep: only the current state's
-answer counts; realtime: a command older than the last applied one, or older than
-``command_timeout``, is refused).
-
-A stall of the physics itself (a tick later than its period by more than ``STALL``) sent no
-state, so no module is judged by it: each gets ``command_timeout`` from the physics' return.
+The reasons and measurements behind the numbers: docs/design-decisions (Physics).
 """
 
 import collections
-import math
+import enum
 from dataclasses import dataclass
 
 import numpy as np
 
-JOINING, LIVE, LATE, BRAKED = 'joining', 'live', 'late', 'braked'
-STALL = 0.1
-"""s: a tick this much later than its period means the physics itself was not running."""
+from .clock import ns, seconds
+
+
+class Status(enum.Enum):
+    """What the physics knows of a module."""
+
+    JOINING = 'joining'
+    LIVE = 'live'
+    LATE = 'late'
+    BRAKED = 'braked'
+
+
+JOINING, LIVE, LATE, BRAKED = Status.JOINING, Status.LIVE, Status.LATE, Status.BRAKED
+
+STALL = ns(0.1)
+"""ns: a tick this much later than its period means the physics itself was not running."""
 TURNAROUNDS = 20
 """Lockstep: how many complete steps' turnarounds (state out -> last answer in) are kept."""
 TURNAROUND_FACTOR = 5.0
-"""Lockstep: a module is braked after this many times the longest recent turnaround (at least
-``command_timeout``): on a loaded machine a step takes longer, and a slow module is not a dead
-one. The modules' own silence limits adapt with a smaller factor
-(``protocol.neighbour.SUSPECT_FACTOR``), so a dead neighbour is routed around before the
-physics would brake the modules blocked behind it."""
+"""Lockstep: the silence limit is this many times the longest recent turnaround (at least
+``command_timeout``)."""
 SILENT_PERIODS = 5.0
-"""Realtime: a module is braked after this many state periods of silence (at least
-``command_timeout``): a paced-down state rate is answered less often."""
+"""Realtime: the silence limit is this many state periods (at least ``command_timeout``)."""
 TICK_GAPS = 50
 """Realtime: how many gaps between the physics' own ticks are kept (``silence_limit``)."""
 WARMUP_ANSWERS = 20
-"""Realtime: a module heard fewer times than this since this physics started is still starting
-(and so is the machine: the realtime physics ticks while the other processes start). Its
-silence limit is at least ``WARMUP_TIMEOUTS`` command timeouts meanwhile. Of five 24-module
-realtime launches, two braked 4 and 12 live modules 0.3-0.5 s into the run without this rule."""
+"""Realtime: a module heard fewer times than this is still starting: its silence limit is at
+least ``WARMUP_TIMEOUTS`` command timeouts."""
 WARMUP_TIMEOUTS = 4.0
-PACE_WINDOW = 0.5
-"""s over which the pacer counts states sent and answers applied (at least ``PACE_STATES``)."""
+CATCH_UP = 5
+"""Realtime: the world advances by the wall time since the last tick, at most this many
+periods."""
+PACE_WINDOW = ns(0.5)
+"""ns over which the pacer counts states sent and answers applied (at least ``PACE_STATES``)."""
 PACE_STATES = 5
 KEEP_UP = 0.9
 """The share of states the live modules must answer for the rate to hold."""
@@ -86,8 +68,8 @@ RATE_STEP = 0.05
 SHED = 0.9
 """After a window the modules did not keep up with, the rate is this share of what they
 answered."""
-STARTUP_SETTLE = 0.3
-"""s the lockstep barrier waits after every endpoint is matched before state 0."""
+STARTUP_SETTLE = ns(0.3)
+"""ns the lockstep barrier waits after every endpoint is matched before state 0."""
 
 
 @dataclass(frozen=True)
@@ -110,11 +92,13 @@ class Late:
 @dataclass(frozen=True)
 class Paced:
     """Realtime backpressure: publish states at ``rate`` Hz from now; the live modules answered
-    ``answered`` (0..1) of the ``states`` sent in the last window."""
+    ``answered`` (0..1) of the ``states`` sent in the last window. ``announce``: the rate fell,
+    or is back at the target (the changes worth a log line)."""
 
     rate: float
     answered: float
     states: int
+    announce: bool = True
 
 
 @dataclass(frozen=True)
@@ -126,25 +110,35 @@ class Release:
 
 @dataclass(frozen=True)
 class Advance:
-    """Step the world by one period with ``commands`` (n * joints_per_module,) rad/s, module by
-    module (0 on held modules' joints), then
-    publish the next state and tell the barrier with ``published``."""
+    """Lockstep: step the world by one period with ``commands`` (n * joints_per_module,) rad/s
+    (0 on braked modules' joints), publish the next state and call ``published``."""
 
     commands: np.ndarray
 
 
 @dataclass(frozen=True)
+class Drive:
+    """Realtime: drive the world for ``elapsed`` ns with ``commands`` (n * joints_per_module,)
+    rad/s (0 on held joints), then publish a state."""
+
+    commands: np.ndarray
+    elapsed: int
+
+
+@dataclass(frozen=True)
 class Publish:
-    """Publish the current state (state 0, or again: ``again``) and call ``published``."""
+    """Lockstep: publish the current state (state 0, or ``again``) and call ``published``;
+    ``unmatched``: state 0 went out at ``startup_timeout`` without every endpoint matched."""
 
     again: bool = False
+    unmatched: bool = False
 
 
 @dataclass(frozen=True)
 class Stalled:
-    """The physics did not run for ``gap`` s; nobody was judged by that time."""
+    """The physics did not run for ``gap`` ns; nobody was judged by that time."""
 
-    gap: float
+    gap: int
 
 
 @dataclass(frozen=True)
@@ -156,17 +150,17 @@ class Refused:
 
 
 class StallClock:
-    """Tells a tick that came ``STALL`` s later than its period, and since when nobody may be
-    judged (``resumed_at``)."""
+    """Tells a tick that came ``STALL`` later than its period, and since when nobody may be
+    judged (``resumed_at``: the end of the last stall, or ``since``)."""
 
-    def __init__(self):
+    def __init__(self, since):
         self.last = None
-        self.resumed_at = -math.inf
+        self.resumed_at = since
 
     def tick(self, now, period):
         """The gap since the previous tick when it is a stall, else None."""
         last, self.last = self.last, now
-        gap = 0.0 if last is None else now - last
+        gap = 0 if last is None else now - last
         if gap > period + STALL:
             self.resumed_at = now
             return gap
@@ -177,24 +171,28 @@ class Lockstep:
     """The lockstep barrier: state k goes out, every waited-for module answers it, the world
     steps (eq. 1 exactly), state k + 1 goes out.
 
+    A joining module is waited for up to ``join_timeout`` (the state is sent again every
+    ``command_timeout`` meanwhile); a live one up to ``silence_limit``, then braked and no
+    longer waited for until it is heard again. With nobody to wait for, the held arm steps once
+    per ``command_timeout``.
+
     Parameters
     ----------
     n : int
         Modules.
-    command_timeout : float
-        s a live module may take to answer a state before its joint is braked.
-    join_timeout : float
-        s a joining module may take to answer its first state (from state 0, or the physics'
-        return from a stall).
-    startup_timeout : float
-        s from creation after which state 0 goes out even if not every endpoint is matched;
-        a module whose endpoints are not matched then starts braked.
-    period : float
-        s between two ``tick`` calls (to tell a stall).
-    now : float
-        The monotonic time of its creation (``startup_timeout`` counts from it).
+    command_timeout, join_timeout, startup_timeout : int
+        ns a live module may take to answer a state; a joining one its first state (from state
+        0 or the physics' return from a stall); and from creation until state 0 goes out even
+        if not every endpoint is matched (a module whose endpoints are not matched then starts
+        braked).
+    period : int
+        ns between two ``tick`` calls (to tell a stall).
+    now : int
+        The monotonic time of its creation, ns.
     label : callable, optional
         How a state key reads in a reason (``str`` by default).
+    joints_per_module : int
+        Commands per answer.
     """
 
     def __init__(self, n, command_timeout, join_timeout, startup_timeout, period, now,
@@ -209,18 +207,17 @@ class Lockstep:
         self.commands = np.zeros((n, joints_per_module))
         self.current = None  # key of the state out
         self.published_at = self.sent_at = None
-        self.clock = StallClock()
+        self.clock = StallClock(now)
         self.stale = 0  # answers to an older state, never applied
-        self.turnarounds = collections.deque(maxlen=TURNAROUNDS)  # s, of complete steps
+        self.turnarounds = collections.deque(maxlen=TURNAROUNDS)  # ns, of complete steps
         self.was_steady = False  # the step before this one had only live modules
         self.braked_now = False  # a module was braked during the current step
 
     def silence_limit(self):
-        """s a waited-for module may take to answer the current state before it is braked:
-        ``command_timeout``, or ``TURNAROUND_FACTOR`` times the longest recent turnaround when
-        the machine is that slow."""
-        longest = max(self.turnarounds, default=0.0)
-        return max(self.timeout, TURNAROUND_FACTOR * longest)
+        """ns a waited-for module may take to answer the current state before it is braked:
+        ``command_timeout``, or ``TURNAROUND_FACTOR`` times the longest recent turnaround."""
+        longest = max(self.turnarounds, default=0)
+        return max(self.timeout, round(TURNAROUND_FACTOR * longest))
 
     # events -------------------------------------------------------------------------------
     def tick(self, now, ready=False, present=None):
@@ -240,7 +237,7 @@ class Lockstep:
             if self.status[i] == JOINING:
                 if now - max(self.started_at, self.clock.resumed_at) > self.join_timeout:
                     decisions.append(self._brake(i, f'module_{i + 1} never answered within '
-                                                 f'join_timeout {self.join_timeout:g} s'))
+                                                 f'join_timeout {seconds(self.join_timeout):g} s'))
             elif now - since > limit:
                 if self.status[i] == BRAKED:  # heard again (a stale answer), then silent: it
                     self.returning[i] = False  # stays braked, and no new brake is said
@@ -293,7 +290,12 @@ class Lockstep:
         return [i for i in range(self.n) if self.status[i] != BRAKED or self.returning[i]]
 
     def braked(self):
+        """(n,) bool: modules counted as dead."""
         return np.array([s == BRAKED for s in self.status])
+
+    def held(self):
+        """(n,) bool: joints not driven by their module (in lockstep, the braked ones)."""
+        return self.braked()
 
     # internals ------------------------------------------------------------------------------
     def _startup(self, now, ready, present):
@@ -307,12 +309,14 @@ class Lockstep:
             return []
         self.started_at = now
         decisions = []
-        if timed_out and not ready:
+        unmatched = timed_out and not ready
+        if unmatched:
             for i in range(self.n):
                 if present is not None and not present[i]:
-                    decisions.append(self._brake(i, f'module_{i + 1} was not there at state 0 '
-                                                 f'(startup_timeout {self.startup_timeout:g} s)'))
-        return [*decisions, Publish()]
+                    decisions.append(self._brake(
+                        i, f'module_{i + 1} was not there at state 0 (startup_timeout '
+                           f'{seconds(self.startup_timeout):g} s)'))
+        return [*decisions, Publish(unmatched=unmatched)]
 
     def _has_answered(self, i):
         return self.answered[i] == self.current
@@ -323,17 +327,16 @@ class Lockstep:
         return Brake(i, reason)
 
     def _limit_text(self, limit):
+        timeout = f'command_timeout {seconds(self.timeout):g} s'
         if limit == self.timeout:
-            return f'command_timeout {self.timeout:g} s'
-        return (f'{limit:.3g} s ({TURNAROUND_FACTOR:g} x the longest recent turnaround; '
-                f'command_timeout {self.timeout:g} s)')
+            return timeout
+        return (f'{seconds(limit):.3g} s ({TURNAROUND_FACTOR:g} x the longest recent '
+                f'turnaround; {timeout})')
 
     def _advance(self, now=None):
-        """Step with the answers; ``now`` when every waited-for module answered: the step's
-        turnaround is kept for ``silence_limit`` if every one of them was live and nobody was
-        braked during it (a step that waited for a joining or returning module measures its
-        start, and one that waited for a brake measures the limit: counted, each brake would
-        have raised the next limit fivefold)."""
+        """Step with the answers; ``now`` when every waited-for module answered. The step's
+        turnaround is kept for ``silence_limit`` only if it and the step before had only live
+        modules and nobody was braked during it."""
         steady = not self.braked_now and all(
             self.status[i] == LIVE and not self.returning[i] for i in range(self.n)
             if self.status[i] != BRAKED)
@@ -344,20 +347,18 @@ class Lockstep:
 
 
 class Pacer:
-    """Realtime backpressure: the state rate follows the answers the live modules manage.
+    """Realtime backpressure: the state rate (Hz) follows the answers the live modules manage.
 
     Fed each state sent with the modules answering then (``on_state(answering)``: live or
-    late; not joining, not braked) and each answer applied (``on_answer``); ``window(now)``
-    closes a window of at least ``PACE_WINDOW`` s and ``PACE_STATES`` states and returns the
-    new rate (a ``Paced``) when it changes, else None. ``answered`` is the median, over the
-    modules offered at least ``PACE_STATES`` of the window's states, of the share each answered
-    in time: a late answer is refused, so it counts as missed, and a module that joins or dies
-    in the window is judged only on the states it was offered.
-    The median, not the mean: a load slows every module, a module that just died (silent but
-    not braked yet) or one descheduled alone does not slow the others.
+    late) and each answer applied (``on_answer``); ``window(now)`` closes a window of at least
+    ``PACE_WINDOW`` and ``PACE_STATES`` states and returns the new rate (a ``Paced``) when it
+    changes. The window's share is the median over the modules offered at least
+    ``PACE_STATES`` states of the share each answered in time: below ``KEEP_UP`` the rate
+    drops to ``SHED`` times what they answered, at ``RISE_AT`` or above it rises by
+    ``RATE_STEP`` of the target; it stays within [``min_rate``, target].
     """
 
-    def __init__(self, n, rate, min_rate, now=0.0):
+    def __init__(self, n, rate, min_rate, now=0):
         if not 0.0 < min_rate <= rate:
             raise ValueError(f'min_state_rate must be in (0, state_rate = {rate:g}] Hz, got '
                              f'{min_rate:g}')
@@ -391,87 +392,91 @@ class Pacer:
             rate = min(self.target, rate + RATE_STEP * self.target)
         if rate == self.rate:
             return None
+        announce = rate < self.rate or rate == self.target
         self.rate = rate
-        return Paced(rate, answered, states)
+        return Paced(rate, answered, states, announce)
 
     def retarget(self, rate, min_rate):
-        """``ros2 param set`` of state_rate or min_state_rate: new bounds; the rate starts again
-        from the top."""
+        """New bounds (Hz); the rate starts again from the top."""
         self.target = self.rate = float(rate)
         self.min_rate = min(float(min_rate), self.target)
 
 
 class Realtime:
-    """The realtime watchdog: the world runs at its own rate, and a joint whose last command is
-    older than ``command_timeout`` is held: braked when its module is silent (dead), ``LATE``
-    when it answers with states too old to apply (alive, behind). Every joint starts held
-    (``JOINING``) until its module's first fresh command. ``min_rate`` (Hz) turns on the
-    backpressure (``Pacer``) down to that rate; None keeps ``1 / period``."""
+    """The realtime watchdog: the world runs at its own rate, and a joint whose last applied
+    command is older than the silence limit is held: braked when its module is silent (dead),
+    ``LATE`` when it answers with states too old to apply (alive, behind). Every joint starts
+    held (``JOINING``) until its module's first fresh command.
 
-    def __init__(self, n, command_timeout, period, joints_per_module=1, min_rate=None,
-                 now=0.0):
+    ``command_timeout`` and ``period`` are ns; ``min_rate`` (Hz) turns on the backpressure
+    (``Pacer``) down to that rate (at most the state rate); None keeps ``period``.
+    """
+
+    def __init__(self, n, command_timeout, period, joints_per_module=1, min_rate=None, now=0):
         self.n, self.timeout, self.period = n, command_timeout, period
         self.status = [JOINING] * n
         self.commands = np.zeros((n, joints_per_module))
         self.command_time = [None] * n  # monotonic arrival of the last applied command
-        self.command_stamp = [None] * n  # stamp (s) of the state it answered
+        self.command_stamp = [None] * n  # stamp of the state it answered
         self.heard_time = [None] * n  # monotonic arrival of the last answer newer than any before
         self.heard_stamp = [None] * n  # and its stamp
         self.heard_count = [0] * n  # such answers since this physics started
-        self.clock = StallClock()
+        self.clock = StallClock(now)
         self.stale = 0
-        self.pacer = None if min_rate is None else Pacer(n, 1.0 / period, min_rate, now)
-        self.gaps = collections.deque(maxlen=TICK_GAPS)  # s between the last ticks
+        rate = 1.0 / seconds(period)
+        self.pacer = None if min_rate is None else Pacer(n, rate, min(min_rate, rate), now)
+        self.gaps = collections.deque(maxlen=TICK_GAPS)  # ns between the last ticks
 
     def silence_limit(self):
-        """s of silence after which a module counts as dead: ``command_timeout``, or
-        ``SILENT_PERIODS`` state periods when the states come that far apart (the pacer slowed
-        them, or the physics itself gets too little CPU to tick on time: the longest of the
-        last ``TICK_GAPS`` gaps between its ticks, stalls excluded)."""
-        return max(self.timeout, SILENT_PERIODS * max(self.period, max(self.gaps, default=0.0)))
+        """ns of silence after which a module counts as dead: ``command_timeout``, or
+        ``SILENT_PERIODS`` state periods when the states come that far apart (paced down, or a
+        physics that ticks late: the longest of the last ``TICK_GAPS`` gaps, stalls excluded)."""
+        longest = max(self.period, max(self.gaps, default=0))
+        return max(self.timeout, round(SILENT_PERIODS * longest))
 
     def on_answer(self, i, stamp, command, now, age):
-        """Module ``i`` answered the state stamped ``stamp`` (s) with ``command``; ``age`` is
-        how old that state is now, s (on the clock that stamped it)."""
+        """Module ``i`` answered the state stamped ``stamp`` with ``command``; ``age`` is how
+        old that state is now (on the clock that stamped it)."""
         last, heard = self.command_stamp[i], self.heard_stamp[i]
         if heard is not None and stamp == heard:  # the same answer again: blocked, but alive
             self.heard_time[i] = now
             return []
         if last is not None and stamp <= last:
             self.stale += 1
-            return [Refused(i, f'answer to a state stamped {stamp:.9g} s, not newer than the '
-                               f'last applied one ({last:.9g} s)')]
+            return [Refused(i, f'answer to a state stamped {seconds(stamp):.9g} s, not newer '
+                               f'than the last applied one ({seconds(last):.9g} s)')]
         if heard is None or stamp > heard:  # progress: a sign of life, even when too old to use
             self.heard_time[i], self.heard_stamp[i] = now, stamp
             self.heard_count[i] += 1
         limit = self.silence_limit()
         if age > limit:
             self.stale += 1
-            return [Refused(i, f'answer to a state {age:.3g} s old (limit {limit:.3g} s; '
-                               f'command_timeout {self.timeout:g} s)')]
+            return [Refused(i, f'answer to a state {seconds(age):.3g} s old (limit '
+                               f'{seconds(limit):.3g} s; command_timeout '
+                               f'{seconds(self.timeout):g} s)')]
         self.commands[i], self.command_stamp[i], self.command_time[i] = command, stamp, now
         if self.pacer is not None:
             self.pacer.on_answer(i)
         return []
 
     def tick(self, now):
-        """``(decisions, commands)`` for the step that follows: brakes, holds of late modules,
-        releases and a new pace, and the (n * joints_per_module,) rad/s to drive the world with
-        (0 on held joints). The node publishes one state per tick."""
+        """The decisions for the step that follows: brakes, late holds, releases, a new pace,
+        and last the ``Drive`` to carry out (the node publishes one state per tick)."""
         last = self.clock.last
+        elapsed = self.period if last is None else min(now - last, CATCH_UP * self.period)
         gap = self.clock.tick(now, self.period)
         decisions = [] if gap is None else [Stalled(gap)]
         if gap is None and last is not None:
             self.gaps.append(now - last)
         silence = self.silence_limit()
         judge = now - self.clock.resumed_at > silence
-        starting = max(silence, WARMUP_TIMEOUTS * self.timeout)
+        starting = max(silence, round(WARMUP_TIMEOUTS * self.timeout))
         for i in range(self.n):
-            last, heard = self.command_time[i], self.heard_time[i]
+            applied, heard = self.command_time[i], self.heard_time[i]
             if heard is None:
                 continue  # joining: held until its first fresh command
             alive = silence if self.heard_count[i] >= WARMUP_ANSWERS else starting
-            if last is not None and now - last <= silence:
+            if applied is not None and now - applied <= silence:
                 if self.status[i] != LIVE:  # a fresh command: a held joint is driven again
                     self.status[i] = LIVE
                     decisions.append(Release(i))
@@ -480,19 +485,27 @@ class Realtime:
                     self.status[i] = LATE
                     decisions.append(Late(i, f'module_{i + 1} answers late or was briefly '
                                              f'silent (its last command is older than '
-                                             f'{silence:.3g} s; command_timeout '
-                                             f'{self.timeout:g} s)'))
+                                             f'{seconds(silence):.3g} s; command_timeout '
+                                             f'{seconds(self.timeout):g} s)'))
             elif judge and self.status[i] != BRAKED:
                 self.status[i] = BRAKED
-                decisions.append(Brake(i, f'module_{i + 1} command is {now - heard:.3f} s '
-                                          f'old (silence limit {alive:.3g} s)'))
+                decisions.append(Brake(i, f'module_{i + 1} command is '
+                                          f'{seconds(now - heard):.3f} s old (silence limit '
+                                          f'{seconds(alive):.3g} s)'))
         if self.pacer is not None:
             self.pacer.on_state([s in (LIVE, LATE) for s in self.status])
             paced = self.pacer.window(now)
             if paced is not None:
-                self.period = 1.0 / paced.rate
+                self.period = ns(1.0 / paced.rate)
                 decisions.append(paced)
-        return decisions, np.where(self.held()[:, None], 0.0, self.commands).ravel()
+        commands = np.where(self.held()[:, None], 0.0, self.commands).ravel()
+        return [*decisions, Drive(commands, elapsed)]
+
+    def retarget(self, rate, min_rate):
+        """New state rate and floor (Hz): states at ``rate`` from now."""
+        self.period = ns(1.0 / rate)
+        if self.pacer is not None:
+            self.pacer.retarget(rate, min_rate)
 
     def held(self):
         """(n,) bool: joints not driven by their module (braked, late or still joining)."""

@@ -54,6 +54,7 @@ and shown on stderr only if the call fails, as its explanation. The GUI's own me
 
 import contextlib
 import ctypes
+import functools
 import os
 import sys
 import tempfile
@@ -192,8 +193,10 @@ class ChainWorld:
             raise ValueError(f'substeps must be >= 1, got {substeps!r}')
         if gravity is None:
             gravity = 9.81 if self.dof_per_module == 1 else 0.0  # see Spatial above
-        self.urdf = chain_urdf(self.chain.lengths, masses, length_scale, max_speed, max_force,
-                               dof_per_module=self.dof_per_module)
+        self._urdf_of = functools.partial(chain_urdf, self.chain.lengths, masses, length_scale,
+                                          max_joint_force=max_force,
+                                          dof_per_module=self.dof_per_module)
+        self.urdf = self.description(max_speed)
         self.length_scale = float(length_scale)
         self.substeps = int(substeps)
         self.max_force = float(max_force)
@@ -212,6 +215,11 @@ class ChainWorld:
         self.braked = np.zeros(self.joints, dtype=bool)
         self.theta = np.zeros(self.joints)
         self.reset(np.zeros(self.joints) if initial is None else initial)
+
+    def description(self, max_speed):
+        """The URDF of this body (the text it was loaded from: ``urdf``) with every joint's
+        velocity limit ``max_speed`` rad/s."""
+        return self._urdf_of(max_joint_speed=max_speed)
 
     @property
     def n(self):
