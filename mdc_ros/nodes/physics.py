@@ -99,7 +99,7 @@ class PhysicsNode(Node):
         self.rules = Physics(watchdog, c.max_joint_speed, self.chain.reach,
                              params.goal_vector(c))
         self.created, self.started = now, None
-        self.clock, self.sched = ThreadClock(), None  # the ticking thread's: see on_stall
+        self.clock, self.sched = ThreadClock(), None  # the ticking thread's, for a stall
         self.step = self.ticks = 0
         self.max_gap = 0.0
         self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
