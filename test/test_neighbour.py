@@ -14,6 +14,7 @@ from mdc_ros.core.law import DEGENERATE_DISTANCE
 from mdc_ros.core.spatial import SpatialChain
 from mdc_ros.core.spatial import simulate as spatial_simulate
 from mdc_ros.protocol import neighbour, network
+from mdc_ros.protocol.clock import ns
 from mdc_ros.protocol.neighbour import (
     EFFECTOR,
     FRESH,
@@ -27,7 +28,7 @@ from mdc_ros.protocol.neighbour import (
     Send,
     frame_before,
 )
-from mdc_ros.protocol.network import NS, Network
+from mdc_ros.protocol.network import Network
 
 
 def random_case(rng, n):
@@ -144,35 +145,35 @@ def test_realtime_relays_on_arrival_so_information_ages_one_hop_per_module():
 
 def test_silence_routes_and_keep_alives_prevent_it():
     limit = DEGENERATE_DISTANCE * 300.0
-    module = Neighbourhood([100.0] * 3, 2, strict=True, silence=0.1, join_silence=5.0,
-                           limit=limit, now=0.0)
+    module = Neighbourhood([100.0] * 3, 2, strict=True, silence=ns(0.1), join_silence=ns(5.0),
+                           limit=limit, now=0)
     assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3)}
     # before its first state a module neither judges nor is blocked (nothing to send)
-    assert module.check(20.0) == []
-    module.on_own(0, 0.1, 20.0)
+    assert module.check(ns(20.0)) == []
+    module.on_own(0, 0.1, ns(20.0))
     # from then on it is blocked on both relays: a sign of life every third of the silence
-    assert module.check(20.04) == [Send(GOAL, None, None, again=True),
+    assert module.check(ns(20.04)) == [Send(GOAL, None, None, again=True),
                                    Send(EFFECTOR, None, None, again=True)]
-    assert [d for d in module.check(24.9) if not isinstance(d, Send)] == []
-    lost = [d for d in module.check(25.1) if isinstance(d, Lost)]
-    assert lost == [Lost(1, pytest.approx(5.1), True), Lost(3, pytest.approx(5.1), True)]
+    assert [d for d in module.check(ns(24.9)) if not isinstance(d, Send)] == []
+    lost = [d for d in module.check(ns(25.1)) if isinstance(d, Lost)]
+    assert lost == [Lost(1, ns(5.1), True), Lost(3, ns(5.1), True)]
     assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3), (JOINT, 1), (JOINT, 3)}
     # heard again: routed through again; silent for `silence` after being heard: lost again
-    assert Back(1) in module.on_value(GOAL, 1, 0, (0.0, 100.0), 26.0)
+    assert Back(1) in module.on_value(GOAL, 1, 0, (0.0, 100.0), ns(26.0))
     assert module.wanted() == {(GOAL, 1), (EFFECTOR, 3), (JOINT, 3)}
     # told all it needs for this state (module 3 is heard again too), it judges no one however
     # long the silence
-    assert Back(3) in module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), 26.0)
-    assert [d for d in module.check(30.0) if isinstance(d, Lost)] == []
-    assert [d for d in module.check(30.0) if isinstance(d, Send)] == []  # nor is it blocked
-    module.on_own(1, 0.1, 26.0)  # the next state: it waits for both again
+    assert Back(3) in module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), ns(26.0))
+    assert [d for d in module.check(ns(30.0)) if isinstance(d, Lost)] == []
+    assert [d for d in module.check(ns(30.0)) if isinstance(d, Send)] == []  # nor is it blocked
+    module.on_own(1, 0.1, ns(26.0))  # the next state: it waits for both again
     # a module routed around and heard again was a false alarm: the next time it needs twice
     # the silence (a descheduled module, on a saturated machine, is late again)
-    assert [d for d in module.check(26.19) if isinstance(d, Lost)] == []
-    assert [d for d in module.check(26.21) if isinstance(d, Lost)] == [
-        Lost(1, pytest.approx(0.21), False), Lost(3, pytest.approx(0.21), False)]
+    assert [d for d in module.check(ns(26.19)) if isinstance(d, Lost)] == []
+    assert [d for d in module.check(ns(26.21)) if isinstance(d, Lost)] == [
+        Lost(1, ns(0.21), False), Lost(3, ns(0.21), False)]
     # what a module no longer reads (its reader lingers a while) is ignored
-    assert module.on_value(GOAL, 2, 0, (1.0, 1.0), 27.0) == []
+    assert module.on_value(GOAL, 2, 0, (1.0, 1.0), ns(27.0)) == []
 
 
 def test_the_silence_limit_follows_the_waits_a_slow_neighbour_makes():
@@ -180,24 +181,24 @@ def test_the_silence_limit_follows_the_waits_a_slow_neighbour_makes():
     # apart, up to every 0.12 s (states paced down, and late), longer than the base limit of
     # 0.1 s, yet module 1 is never taken for dead; when it then stops, it is routed around
     # after the adapted limit
-    module = Neighbourhood([100.0] * 3, 2, strict=False, silence=0.1, join_silence=5.0,
-                           limit=0.0, now=0.0)
+    module = Neighbourhood([100.0] * 3, 2, strict=False, silence=ns(0.1), join_silence=ns(5.0),
+                           limit=0.0, now=0)
     t, lost = 0.0, []
     for k in range(40):
         gap = min(0.12, 0.01 * 1.5 ** k)
-        module.on_own(k, 0.1, t + 0.001)  # its own state comes first and it waits
-        module.on_value(EFFECTOR, 3, k, (0.0, 100.0), t + 0.001)
+        module.on_own(k, 0.1, ns(t + 0.001))  # its own state comes first and it waits
+        module.on_value(EFFECTOR, 3, k, (0.0, 100.0), ns(t + 0.001))
         t = round(t + gap, 9)
-        lost += [d for d in module.check(t - 0.0001) if isinstance(d, Lost)]
-        module.on_value(GOAL, 1, k, (0.0, 150.0), t)
+        lost += [d for d in module.check(ns(t - 0.0001)) if isinstance(d, Lost)]
+        module.on_value(GOAL, 1, k, (0.0, 150.0), ns(t))
     assert lost == [] and module.route_arounds == 0
     # waited for from its own state (1 ms after the previous value) to the next value
     limit = neighbour.SUSPECT_FACTOR * 0.119
-    assert module.silence_limit(1) == pytest.approx(limit)
-    module.on_own(40, 0.1, t + 0.001)
-    module.on_value(EFFECTOR, 3, 40, (0.0, 100.0), t + 0.001)
-    assert [d for d in module.check(t + 0.001 + limit - 0.01) if isinstance(d, Lost)] == []
-    assert [d.module for d in module.check(t + 0.001 + limit + 0.01)
+    assert module.silence_limit(1) == pytest.approx(ns(limit))
+    module.on_own(40, 0.1, ns(t + 0.001))
+    module.on_value(EFFECTOR, 3, 40, (0.0, 100.0), ns(t + 0.001))
+    assert [d for d in module.check(ns(t + 0.001 + limit - 0.01)) if isinstance(d, Lost)] == []
+    assert [d.module for d in module.check(ns(t + 0.001 + limit + 0.01))
             if isinstance(d, Lost)] == [1]
     assert module.route_arounds == 1
 
@@ -206,52 +207,52 @@ def test_a_blocked_realtime_module_repeats_its_last_command_and_lockstep_does_no
     # module 3 goes silent: module 2 has no newer view for its next states, so in realtime it
     # sends its last command again on each (the physics then holds it as late, not braked)
     for strict in (False, True):
-        module = Neighbourhood([100.0] * 3, 2, strict=strict, silence=0.1, join_silence=5.0,
-                               limit=0.0, now=0.0)
-        module.on_own(0, 0.1, 0.0)
-        module.on_value(GOAL, 1, 0, (0.0, 150.0), 0.001)
-        [command] = [d for d in module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), 0.002)
+        module = Neighbourhood([100.0] * 3, 2, strict=strict, silence=ns(0.1),
+                               join_silence=ns(5.0), limit=0.0, now=0)
+        module.on_own(0, 0.1, ns(0.0))
+        module.on_value(GOAL, 1, 0, (0.0, 150.0), ns(0.001))
+        [command] = [d for d in module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), ns(0.002))
                      if isinstance(d, Command)]
-        module.on_value(GOAL, 1, 1, (0.0, 150.0), 0.011)
-        assert not [d for d in module.on_own(1, 0.1, 0.01) if isinstance(d, Again | Command)]
+        module.on_value(GOAL, 1, 1, (0.0, 150.0), ns(0.011))
+        assert not [d for d in module.on_own(1, 0.1, ns(0.01)) if isinstance(d, Again | Command)]
         late = neighbour.AGAIN_AFTER * 0.1 + 0.003  # blocked for that long now
-        again = [d for d in module.on_own(2, 0.1, late) if isinstance(d, Again | Command)]
+        again = [d for d in module.on_own(2, 0.1, ns(late)) if isinstance(d, Again | Command)]
         assert again == ([] if strict else [Again(command.stamp)])
-        assert not [d for d in module.on_own(3, 0.1, late + 0.01) if isinstance(d, Again)]
+        assert not [d for d in module.on_own(3, 0.1, ns(late + 0.01)) if isinstance(d, Again)]
 
 
 def test_a_neighbour_with_nothing_to_say_is_not_slow():
     # the physics stops for 3 s (no state, so nothing to relay): that silence is no wait, and
     # the limit stays the base one
-    module = Neighbourhood([100.0] * 3, 2, strict=False, silence=0.1, join_silence=5.0,
-                           limit=0.0, now=0.0)
+    module = Neighbourhood([100.0] * 3, 2, strict=False, silence=ns(0.1), join_silence=ns(5.0),
+                           limit=0.0, now=0)
     t = 0.0
     for k in range(20):
         t = round(t + (3.0 if k == 10 else 0.01), 9)
-        module.on_own(k, 0.1, t)
-        module.on_value(EFFECTOR, 3, k, (0.0, 100.0), t + 0.002)
-        module.on_value(GOAL, 1, k, (0.0, 150.0), t + 0.003)
-    assert module.silence_limit(1) == module.silence_limit(3) == 0.1
+        module.on_own(k, 0.1, ns(t))
+        module.on_value(EFFECTOR, 3, k, (0.0, 100.0), ns(t + 0.002))
+        module.on_value(GOAL, 1, k, (0.0, 150.0), ns(t + 0.003))
+    assert module.silence_limit(1) == module.silence_limit(3) == ns(0.1)
 
 
 def test_a_restarted_physics_clock_starts_the_relay_afresh():
-    module = Neighbourhood([100.0] * 3, 2, strict=True, silence=0.1, join_silence=5.0,
+    module = Neighbourhood([100.0] * 3, 2, strict=True, silence=ns(0.1), join_silence=ns(5.0),
                            limit=0.0)
-    module.on_value(GOAL, 1, 500, (0.0, 150.0), 0.0)
-    module.on_value(EFFECTOR, 3, 500, (0.0, 100.0), 0.0)
-    assert [(d.topic, d.stamp) for d in module.on_own(500, 0.0, 0.0)[:2]] == [
+    module.on_value(GOAL, 1, 500, (0.0, 150.0), ns(0.0))
+    module.on_value(EFFECTOR, 3, 500, (0.0, 100.0), ns(0.0))
+    assert [(d.topic, d.stamp) for d in module.on_own(500, 0.0, ns(0.0))[:2]] == [
         (GOAL, 500), (EFFECTOR, 500)]
     # state 0 of a new physics: what was heard is of the old clock, and stamps start afresh
-    assert module.on_own(0, 0.0, 1.0) == []
-    decisions = module.on_value(GOAL, 1, 0, (0.0, 180.0), 1.0)
+    assert module.on_own(0, 0.0, ns(1.0)) == []
+    decisions = module.on_value(GOAL, 1, 0, (0.0, 180.0), ns(1.0))
     assert decisions == [Send(GOAL, 0, (0.0, 80.0))]
-    decisions = module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), 1.0)
+    decisions = module.on_value(EFFECTOR, 3, 0, (0.0, 100.0), ns(1.0))
     assert [(type(d), d.stamp) for d in decisions] == [(Send, 0), (Command, 0)]
 
 
 def test_frames_name_the_joint_a_value_is_relative_to():
     assert frame_before(1) == 'base_link' and frame_before(4) == 'link_3_tip'
-    assert FRESH == math.inf and NS == 10**9
+    assert FRESH == math.inf
 
 
 def test_realtime_routes_around_a_dead_module_and_judges_no_one_when_the_states_stop():
@@ -264,12 +265,12 @@ def test_realtime_routes_around_a_dead_module_and_judges_no_one_when_the_states_
     lost = sorted((m, d.module) for _, m, d in net.decisions if isinstance(d, Lost))
     assert lost == [(2, 3), (4, 3)]  # module 5 is blocked too, but its keep-alives say so
     late = [d.stamp for t, m, d in net.decisions if m == 6 and isinstance(d, Command)
-            and t > net.now - 0.3]
+            and t > net.now - ns(0.3)]
     assert len(late) >= 25 and late == sorted(late)  # module 6 commands again, every state
     # the states stop (the physics is gone): silence all round, and nobody is routed around
     module = net.modules[4]
     count = len(module.dead)
-    assert [d for d in module.check(net.now + 5.0) if isinstance(d, Lost)] == []
+    assert [d for d in module.check(net.now + ns(5.0)) if isinstance(d, Lost)] == []
     assert len(module.dead) == count
 
 
@@ -277,16 +278,16 @@ def test_a_goal_heard_after_the_state_is_answered_at_once():
     # a (re)started module 1 may hear its joint state and module 2's effector relay before the
     # goal (three latched topics, in no set order); in lockstep no next state comes until it
     # answers this one, so the goal must bring the answer (a CI run waited command_timeout)
-    hood = Neighbourhood([100.0] * 3, 1, strict=True, silence=0.1, join_silence=5.0,
+    hood = Neighbourhood([100.0] * 3, 1, strict=True, silence=ns(0.1), join_silence=ns(5.0),
                          limit=1e-6)
-    assert hood.on_own(10, 0.2, 0.0) == []
-    assert hood.on_value(EFFECTOR, 2, 10, (0.0, 150.0), 0.0) == []  # no goal: nothing yet
-    decisions = hood.on_goal((0.0, 100.0), 0.0)
+    assert hood.on_own(10, 0.2, ns(0.0)) == []
+    assert hood.on_value(EFFECTOR, 2, 10, (0.0, 150.0), ns(0.0)) == []  # no goal: nothing yet
+    decisions = hood.on_goal((0.0, 100.0), ns(0.0))
     [command] = [d for d in decisions if isinstance(d, Command)]
     [send] = [d for d in decisions if isinstance(d, Send)]
     assert command.stamp == 10 and send.topic == GOAL and send.stamp == 10
-    assert hood.on_goal((0.0, 100.0), 0.0) == []  # answered: a goal again sends nothing twice
-    later = hood.on_goal((50.0, 100.0), 0.0)  # a new goal for an answered state: the next one
+    assert hood.on_goal((0.0, 100.0), ns(0.0)) == []  # answered: a goal again sends nothing twice
+    later = hood.on_goal((50.0, 100.0), ns(0.0))  # a new goal for an answered state: the next one
     assert later == []
 
 
@@ -341,7 +342,7 @@ def test_a_neighbour_back_with_only_a_sign_of_life_stays_routed_around(spatial):
     began = net.now
     net.run_lockstep(1)  # module 2 answers once it routes around 3 (silence: 0.1 s)
     first = {m: t for t, m, d in reversed(net.decisions) if isinstance(d, Command) and t > began}
-    assert first[2] - began >= 0.1  # the restarted module itself, blocked until it routes
-    assert first[1] - began < 0.01  # module 1 at once, as before the restart
+    assert first[2] - began >= ns(0.1)  # the restarted module itself, blocked until it routes
+    assert first[1] - began < ns(0.01)  # module 1 at once, as before the restart
     assert not any(isinstance(d, Back) and m == 1 and t > began and t < first[2]
                    for t, m, d in net.decisions)

@@ -33,7 +33,6 @@ from mdc_ros.protocol import (
     Refused,
     Release,
     RunVerdict,
-    StateGate,
     Summary,
 )
 from mdc_ros.protocol.watchdog import (
@@ -470,34 +469,6 @@ def test_a_pacer_takes_the_median_so_one_dead_module_does_not_slow_the_others():
     assert decision.answered == 0.0 < KEEP_UP and decision.rate == 10.0  # down to min_rate
     with pytest.raises(ValueError, match='min_state_rate'):
         Pacer(3, 100.0, 200.0)
-
-
-# the module's gate -------------------------------------------------------------------------------
-def test_a_module_skips_stale_states_but_takes_a_restarted_physics_clock():
-    gate = StateGate(TIMEOUT, realtime=False)
-    assert gate.on_state(5.0, 0.0).answer
-    stale = gate.on_state(4.99, 0.01)
-    assert not stale.answer and 'older than the last one answered' in stale.skipped
-    restarted = gate.on_state(0.0, 0.01 + TIMEOUT + 0.01)  # after a silence: a new physics
-    assert restarted.answer
-
-
-def test_a_module_says_once_that_the_physics_is_gone_and_when_it_returns():
-    gate = StateGate(TIMEOUT, realtime=False)
-    gate.on_state(1.0, 0.0)
-    assert gate.check(2 * TIMEOUT) is None
-    assert gate.check(2 * TIMEOUT + 0.01) == pytest.approx(2 * TIMEOUT + 0.01)
-    assert [gate.check(t) for t in (1.0, 2.0, 3.0)] == [None, None, None]  # said once
-    back = gate.on_state(0.0, 3.5)
-    assert back.answer and back.resumed_after == pytest.approx(3.5)
-    assert gate.on_state(0.01, 3.51).resumed_after is None
-
-
-def test_realtime_a_module_skips_a_late_state():
-    gate = StateGate(TIMEOUT, realtime=True)
-    late = gate.on_state(1.0, 0.0, age=0.3)
-    assert not late.answer and late.key == ('late',)
-    assert gate.on_state(1.01, 0.01, age=0.01).answer
 
 
 # the run's verdict -------------------------------------------------------------------------------

@@ -7,6 +7,8 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 
 from ..core.reach import at_base
+from ..protocol.clock import SECOND
+from ..protocol.module import point_text  # noqa: F401 (the nodes' one way to print a point)
 
 WATCHED = 4
 """How many modules an observer (the launcher, the bench) watches the commands of."""
@@ -80,11 +82,6 @@ def point_msg(values, scale=1.0):
     return Point(x=x, y=y, z=z[0] if z else 0.0)
 
 
-def point_text(point):
-    """``(x, y)`` or ``(x, y, z)`` for a log line."""
-    return '(' + ', '.join(f'{float(v):g}' for v in point) + ')'
-
-
 def stamp_seconds(stamp):
     """builtin_interfaces/Time to float seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
@@ -92,12 +89,12 @@ def stamp_seconds(stamp):
 
 def ns_of(stamp):
     """builtin_interfaces/Time to integer ns (exact)."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
+    return stamp.sec * SECOND + stamp.nanosec
 
 
 def time_of(stamp_ns):
     """Integer ns to builtin_interfaces/Time."""
-    return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+    return Time(sec=int(stamp_ns // SECOND), nanosec=int(stamp_ns % SECOND))
 
 
 def stamp_key(stamp):

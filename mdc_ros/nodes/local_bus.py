@@ -18,11 +18,9 @@ The relay topics are still DDS publishers of the module nodes (``ros2 topic list
 container reads them (``ros2 topic echo``, a bag), so nothing is hidden from the ROS graph's
 readers; only the container's own readers are not DDS subscriptions.
 
-Threads. A module posts under its node lock and the bus delivers after the lock is released
-(``deliver``), never inside it: a reader's callback takes its own node's lock, and two modules
-posting to each other from two threads (the executor's and ``SilenceWatch``'s) would otherwise
-take the two locks in opposite orders. One thread delivers at a time, in posting order; a post
-made while another thread delivers is delivered by that thread.
+Order. Every module of the container runs on the executor thread, and a delivery may post
+again (a relay answered by a relay): ``deliver`` runs the queue in posting order, and a post
+made while a delivery runs is delivered by it, not by a nested call.
 """
 
 import collections
@@ -76,7 +74,7 @@ class LocalBus:
             self.queue = collections.deque(item for item in self.queue if item[0] != callback)
 
     def deliver(self):
-        """Run every queued delivery, in order, unless another thread is at it already."""
+        """Run every queued delivery, in order, unless a delivery is under way already."""
         with self.lock:
             if self.delivering:
                 return

@@ -1,146 +1,59 @@
-"""Module node ``/mdc/module_<i>``: one process per module, its own view, its own command.
+"""Module node ``/mdc/module_<i>``: one MDC module, its own view and its own command.
 
-What it reads depends on ``topology``:
+It reads the goal (``current_goal``) and, by ``topology``, either the chain's joint states by
+name (``global``: ``/joint_states``) or its own joint's state and its neighbours' relays
+(``neighbour``: ``module_<i>/joint_state``, ``module_<j>/relay/{goal,effector}``,
+geometry_msgs/PointStamped with ``frame_id`` the frame the value is relative to and
+``header.stamp`` the oldest joint state it was composed from; an empty ``frame_id`` is a sign of
+life without a value). It publishes its command on ``module_<i>/command``: a sensor_msgs/
+JointState naming its joint(s), ``velocity`` rad/s, stamped with the state it answers; that one
+message is the answer and the proof of life. In the neighbour topology it also publishes its two
+relays and a status on ``/diagnostics``.
 
-- ``neighbour`` (the default): its own joint's state (``module_<i>/joint_state``), the goal, and
-  its neighbours' relays (``protocol.neighbour``): module i - 1's goal relay (the goal relative
-  to joint i) and module i + 1's effector relay (the effector relative to joint i + 1). It sends
-  its own two relays on ``module_<i>/relay/goal`` and ``module_<i>/relay/effector``
-  (geometry_msgs/PointStamped, ``frame_id`` the frame at the joint the value is relative to,
-  ``header.stamp`` the oldest joint state it was composed from; an empty ``frame_id`` is a sign
-  of life without a value). It never reads ``/joint_states`` and knows no other joint's angle:
-  while a neighbour is silent it routes around it (its held joint's state and the next live
-  module's relay). In realtime it reports the age of its information on ``/diagnostics``.
-- ``global``: the chain's joint states by name (``/joint_states``) and the goal; the module
-  runs the chain's forward kinematics itself.
-
-Either way it computes its own error with the core's per-module law (neighbour:
-``core.relay.view_error`` of the relayed values; global: ``core.scalar_view.ScalarView``)
-and publishes the command of its ``law`` (in realtime at the gain its own loop clock allows:
-``core.delay.LoopClock``, ``delay_margin``; the paper's ``p``:
-``command = gain * error``; ``pi`` and ``pid`` keep their integral and filter in the module,
-advanced once per joint state it answers; ``boost`` needs the chain's alignment matrix and runs
-in the global topology only, docs/laws.md) (rad/s) on ``/mdc/module_<i>/command``: a one-joint
-sensor_msgs/JointState (``name = [joint_<i>]``, ``velocity = [command]``) whose ``header.stamp``
-is the stamp of the joint state it answers (neighbour, realtime: the oldest state its view was
-composed from). That one message is the answer and its proof: the
-physics' lockstep waits for it, and it tells anyone how fresh a module's answer is.
-
-The spatial arm (``dof_per_module`` 2, docs/spatial.md; law p): a module owns two joints,
-``joint_<i>_yaw`` and ``joint_<i>_pitch``. In the neighbour topology its joint state names both
-and its relays are 3-vectors (``core.relay.spatial_*``, PointStamped's z); in the global one it
-reads the 2n joints from ``/joint_states`` and computes its two errors with
-``core.scalar_view.SpatialView`` (``core.spatial.module_errors`` as scalar arithmetic: 16 us at
-n = 3, against 0.67 ms through numpy). Either way it answers with one message that names its two
-joints, ``velocity = [gain * yaw error, gain * pitch error]``.
-
-The loop is event-driven in both modes: every joint state is answered inside its callback (no
-timer, no polling), so in realtime the command rate is the physics node's state rate and the
-state->command latency is one callback. The callback is lean, because at 100 Hz and tens of
-modules on two cores it is the whole budget: the joint order of the states is looked up once
-per name layout (not per message), the law is scalar arithmetic on the few floats it needs, and
-the outgoing message is allocated once. ``main`` spins the node on rclpy's EventsExecutor
-(``nodes.executors``), about a third of the SingleThreadedExecutor's CPU per message here.
-
-Nothing it does not trust reaches a command: malformed joint states and non-finite goals are
-skipped with a log line. Without a goal a module does not answer at all (it has no law to
-compute: an answer of 0 would be a command the law never gave, and a restarted module once so
-held its joint for a second before the latched goal arrived, which broke lockstep's eq. 1); its
-joint stays held until it answers.
-
-Faults. Which states it answers, and when the physics counts as gone, are the protocol's rules
-(``mdc_ros.protocol.module.StateGate``): a joint state older than the last one answered is
-skipped as stale (unless the physics has been silent for ``command_timeout``: then it restarted
-and its clock with it); in realtime so is one older than ``command_timeout``. When no joint
-state has arrived for two ``command_timeout`` the module says once that the physics is gone and
-sends nothing until states come back; it does not spin meanwhile (a 10 Hz check in a thread of
-its own, ``SilenceWatch``, nothing else). A goal at the base is refused (module 1 could never
-see it); a goal on this module's own joint leaves it without a view: it holds and says so.
+Every rule (which states it answers, the law, the relay, routing around dead neighbours, what
+is logged) is ``protocol.module.ModuleProtocol``'s; this node converts messages to numbers,
+calls it, and carries out what it returns. Its periodic checks run on the executor thread:
+``Ticker`` only times them.
 """
 
-import collections
 import math
 import threading
 import time
+import traceback
 import weakref
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from ..core.delay import LoopClock
-from ..core.law import DEGENERATE_DISTANCE
-from ..core.laws import ModuleLaw, boost_term
-from ..core.reach import joints_at
-from ..core.scalar_view import ScalarView, SpatialView
-from ..protocol import StateGate
-from ..protocol.neighbour import (
-    EFFECTOR,
-    GOAL,
-    JOINT,
-    ROUTE_AFTER,
-    Again,
-    Back,
-    Command,
-    Lost,
-    Neighbourhood,
-    Send,
-    frame_before,
+from ..protocol.clock import ns, seconds
+from ..protocol.module import (
+    Answer,
+    Level,
+    Log,
+    ModuleProtocol,
+    Report,
+    Subscribe,
+    Unsubscribe,
 )
+from ..protocol.neighbour import EFFECTOR, GOAL, JOINT, Send, frame_before
 from . import params, qos
-from .common import (
-    goal_of,
-    ns_of,
-    point_text,
-    stamp_seconds,
-    theta_by_name,
-    time_of,
-)
+from .common import goal_of, ns_of, theta_by_name, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
 
 HOLD_PERIOD = 0.002
 """s between two looks for held relay values that are due (``relay_hold``, fault injection)."""
-PHYSICS_CHECK_PERIOD = 0.1
-"""s between two checks that joint states still arrive (the physics is alive)."""
-DIAGNOSTICS_PERIOD = 1.0
-"""s between two reports of a neighbour module on /diagnostics."""
-AGES_KEPT = 2000
-"""How many commands' information ages a module keeps for its p50 / p99."""
-RETIRE_AFTER = 5.0
-"""s a subscription the relay no longer reads is kept (its messages ignored) before it is
-destroyed: routing around a module again soon after it came back then needs no new endpoint.
-Each new endpoint is announced to every participant; a saturated 24-module run that created and
-destroyed them 25 times a second spent its CPU on discovery and fell to 1 Hz."""
 
 
-
-def routing_period(command_timeout):
-    """s between the relay's routing checks: two per base silence limit (``ROUTE_AFTER`` of
-    ``command_timeout``), so a keep-alive, due after a third of it, goes out within 5/6 of it;
-    at most ``PHYSICS_CHECK_PERIOD``. (Four per limit were a third of an idle module's CPU at
-    n = 48. A route around a dead neighbour may then come after the physics' command_timeout:
-    the modules blocked behind it repeat their last command meanwhile, ``Again``, and are held
-    as late, not braked.)"""
-    return min(PHYSICS_CHECK_PERIOD, ROUTE_AFTER * command_timeout / 2.0)
-
-
-class SilenceWatch:
-    """One daemon thread per process that runs every live module node's ``watch`` (its physics
-    silence check each ``PHYSICS_CHECK_PERIOD`` s; in the neighbour topology also its routing
-    check and keep-alives, every ``node.watch_period`` s).
-
-    Not an executor timer: with rclpy 7.1.6's EventsExecutor, a module's 10 Hz timer was seen
-    not to fire for 2-3 s after the physics died (1 run in 8 of the physics-death fault test, 3
-    of 4 modules), when no other event reached the executor; the outage was then named 2-3 s
-    late instead of after 0.5 s. The check and a node's state callback share the last state's
-    arrival time and the "physics lost" flag under the node's ``lock``: without it, a
-    state arriving at the end of an outage once made the check say "physics gone?" a second
-    time between the callback's clearing of the flag and its update of the arrival time.
-    """
+class Ticker:
+    """One daemon thread per process that times every live module node's ``tick``: each
+    ``tick_period`` it hands the tick to the node's executor (``executor.create_task``), so the
+    tick runs on the executor thread like every other callback. Not a guard condition (rclpy
+    7.1.6's EventsExecutor refuses them) nor an executor timer (its timers were seen to stall
+    2-3 s when no other event came); docs/design-decisions.md has the measurements."""
 
     _nodes = weakref.WeakSet()
     _lock = threading.Lock()
@@ -152,7 +65,7 @@ class SilenceWatch:
             cls._nodes.add(node)
             if cls._thread is None:
                 cls._thread = threading.Thread(target=cls._run, args=(node.context,),
-                                               name='silence-watch', daemon=True)
+                                               name='module-ticker', daemon=True)
                 cls._thread.start()
 
     @classmethod
@@ -165,12 +78,10 @@ class SilenceWatch:
         while context.ok():
             with cls._lock:
                 nodes = list(cls._nodes)
-            time.sleep(min([PHYSICS_CHECK_PERIOD] + [node.watch_period for node in nodes]))
+            time.sleep(seconds(min([node.protocol.tick_period for node in nodes],
+                                   default=ns(0.1))))
             for node in nodes:
-                try:
-                    node.watch(time.monotonic())
-                except Exception:  # a node being destroyed, or the context going down
-                    pass
+                node.schedule_tick()
 
 
 class ModuleNode(Node):
@@ -183,503 +94,257 @@ class ModuleNode(Node):
     def __init__(self, bus=None, **node_options):
         super().__init__('module', **node_options)
         self.bus = bus
-        self.config = params.declare(self, params.MODULE, params.MODULE_DYNAMIC)
-        self.index = self.config.index
-        self.chain = params.chain_of(self.config)
-        self.dof = self.config.dof_per_module
+        self.config = c = params.declare(self, params.MODULE, params.MODULE_DYNAMIC)
+        self.index = c.index
+        self.chain = params.chain_of(c)
+        self.dof = c.dof_per_module
         self.names = qos.joint_names(self.chain.n, self.dof)
         self.own = qos.module_joints(self.names, self.index, self.dof)
         if self.get_name() != f'module_{self.index}':
-            self.get_logger().warn(
-                f'node name {self.get_name()} does not match index {self.index}; '
-                f'run with -r __node:=module_{self.index}'
-            )
-        self.goal = None
-        self.law = params.law_of(self.config)
-        self.controller = ModuleLaw(self.law, self.config.dt if self.config.mode == 'lockstep'
-                                    else None, max_step=self.config.command_timeout)
-        self.unanswered = None  # global topology: (theta, stamp) of a state heard before a goal
-        # the law as scalar arithmetic (core.scalar_view): a few microseconds per state
-        self.view = (ScalarView if self.dof == 1 else SpatialView)(self.chain, self.index)
-        self.layout = None  # the joint names of the last usable state, as sent
-        self.order = None  # where joint_1 .. joint_n sit in that layout
+            self.get_logger().warn(f'node name {self.get_name()} does not match index '
+                                   f'{self.index}; run with -r __node:=module_{self.index}')
+        self.realtime = c.mode == 'realtime'
+        self.protocol = ModuleProtocol(
+            self.chain, self.index, law=params.law_of(c), topology=c.topology,
+            realtime=self.realtime, dt=c.dt, gain=c.gain, command_timeout=ns(c.command_timeout),
+            join_timeout=ns(c.join_timeout), delay_margin=c.delay_margin,
+            relay_hold=ns(c.relay_hold), now=time.monotonic_ns())
+        self.closed = False  # destroyed: a tick still queued does nothing
+        self.tick_pending = False
+        self.hold_timer = None
+        self.layout = None  # the joint names of the last usable /joint_states, as sent
+        self.order = None  # where the chain's joints sit in that layout
         self.command_msg = JointState(header=Header(frame_id=qos.BASE_FRAME),
                                       name=list(self.own), velocity=[0.0] * self.dof)
-        self.warned = set()
-        self.gate = StateGate(self.config.command_timeout, self.config.mode == 'realtime')
-        # realtime: the state period and the view's age this module sees, and the gain that
-        # keeps its loop stable there (core.delay.delay_safe_gain; delay_margin 0: off)
-        self.loop = LoopClock(self.chain.n, self.config.delay_margin)
-        self.lock = threading.Lock()  # the gate and the relay, against SilenceWatch's thread
-        self.hood = None  # the neighbour relay (neighbour topology)
-        self.closed = False  # destroyed: SilenceWatch's thread does nothing more
-        self.watch_period = PHYSICS_CHECK_PERIOD
-        self.next_physics_check = 0.0
-        self.command_pub = self.create_publisher(
-            JointState, qos.command_topic(self.index), qos.COMMAND
-        )
+        self.command_pub = self.create_publisher(JointState, qos.command_topic(self.index),
+                                                 qos.COMMAND)
+        self.reading = {}  # (Topic, module) -> subscription (DDS or LocalBus)
+        self.relay_pubs = {}
+        self.carry = {Answer: self.publish_answer, Send: self.publish_relay, Log: self.log,
+                      Subscribe: self.subscribe, Unsubscribe: self.unsubscribe,
+                      Report: self.publish_report}
         self.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal, qos.GOAL)
-        if self.config.topology == 'neighbour':
+        if c.topology == 'neighbour':
             self.setup_neighbour()
         else:
             self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
-                                     qos.state_reader(self.config.mode))
-        params.follow(self, self.config, self.on_parameters)
-        SilenceWatch.add(self)
+                                     qos.state_reader(c.mode))
+        params.follow(self, c, self.on_parameters)
+        self.carry_out(self.protocol.start())
+        Ticker.add(self)
 
-    def on_parameters(self, changed):
-        """``ros2 param set``: the gain is read at each command; a new command_timeout goes to
-        the state gate, the law's longest step, the relay's silence limit and the routing
-        check's period."""
-        if 'delay_margin' in changed:
-            self.loop.margin = self.config.delay_margin
-        if 'command_timeout' in changed:
-            timeout = self.config.command_timeout
-            with self.lock:
-                self.gate.timeout = timeout
-                self.controller.max_step = timeout  # realtime: the longest integration step
-                if self.hood is not None:
-                    self.hood.silence = ROUTE_AFTER * timeout
-                    self.watch_period = routing_period(timeout)
-
-    # neighbour topology ---------------------------------------------------------------------
     def setup_neighbour(self):
-        c, i = self.config, self.index
-        now = time.monotonic()
-        self.hood = Neighbourhood(
-            c.lengths, i, strict=c.mode == 'lockstep', silence=ROUTE_AFTER * c.command_timeout,
-            join_silence=0.5 * c.join_timeout, limit=DEGENERATE_DISTANCE * self.chain.reach,
-            now=now, spatial=self.dof == 2)
-        self.watch_period = routing_period(c.command_timeout)
+        i = self.index
         frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
-        self.relay_pubs = {kind: self.create_publisher(PointStamped, qos.relay_topic(i, kind),
-                                                       qos.RELAY)
-                           for kind in self.hood.topics}
-        self.relay_msgs = {kind: PointStamped(header=Header(frame_id=frames[kind]))
-                           for kind in self.hood.topics}
-        self.held = collections.deque()  # (due, Send) while relay_hold holds them
-        self.hold_timer = None
-        self.reading = {}  # (kind, module) -> subscription
-        self.retired = {}  # (kind, module) -> (subscription, monotonic time it was retired)
-        self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), s
-        self.next_report = now + DIAGNOSTICS_PERIOD
+        topics = [topic for topic, on in ((GOAL, i < self.chain.n), (EFFECTOR, i > 1)) if on]
+        self.relay_pubs = {topic: self.create_publisher(PointStamped, qos.relay_topic(i, topic),
+                                                        qos.RELAY) for topic in topics}
+        self.relay_msgs = {topic: PointStamped(header=Header(frame_id=frames[topic]))
+                           for topic in topics}
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
                                                      qos.DIAGNOSTICS)
         if self.bus is not None and self.bus.joints:  # the container hands it its joint
-            self.own_reader = self.bus.subscribe(qos.joint_state_topic(i), self.own_state)
+            self.own_reader = self.bus.subscribe(
+                qos.joint_state_topic(i),
+                lambda stamp, theta: self.act(self.protocol.on_own_state, ns_of(stamp), theta))
         else:
             self.create_subscription(JointState, qos.joint_state_topic(i), self.on_own_state,
                                      qos.JOINT_STATE)
-        self.update_reading()
 
-    def update_reading(self):
-        """Read exactly the topics the relay wants (called under ``self.lock``); a reader no
-        longer wanted is retired first (``RETIRE_AFTER``), and revived if wanted again."""
-        wanted = self.hood.wanted()
-        now = time.monotonic()
-        for key in [key for key in self.reading if key not in wanted]:
-            self.retired[key] = (self.reading.pop(key), now)
-        for key in sorted(wanted - set(self.reading)):
-            if key in self.retired:
-                self.reading[key] = self.retired.pop(key)[0]
-                continue
-            kind, j = key
-            if kind == JOINT and self.bus is not None and self.bus.joints:
-                self.reading[key] = self.bus.subscribe(
-                    qos.joint_state_topic(j), lambda stamp, theta, j=j: self.joint_value(
-                        j, stamp, theta))
-            elif kind == JOINT:
-                self.reading[key] = self.create_subscription(
-                    JointState, qos.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
-                    qos.JOINT_STATE)
-            elif self.bus is not None and self.bus.carries(j):  # in this process
-                self.reading[key] = self.bus.subscribe(
-                    qos.relay_topic(j, kind),
-                    lambda *value, kind=kind, j=j: self.relay_value(kind, j, *value))
-            else:
-                self.reading[key] = self.create_subscription(
-                    PointStamped, qos.relay_topic(j, kind),
-                    lambda m, kind=kind, j=j: self.on_relay(kind, j, m), qos.RELAY)
+    def on_parameters(self, changed):
+        """``ros2 param set``: hand the new values to the protocol."""
+        c = self.config
+        self.protocol.update(
+            gain=c.gain, delay_margin=c.delay_margin, relay_hold=ns(c.relay_hold),
+            command_timeout=ns(c.command_timeout) if 'command_timeout' in changed else None)
 
-    def drop_retired(self, now):
-        """Destroy the readers retired ``RETIRE_AFTER`` s ago (called under ``self.lock``)."""
-        for key, (subscription, since) in list(self.retired.items()):
-            if now - since >= RETIRE_AFTER:
-                del self.retired[key]
-                if isinstance(subscription, LocalReader):
-                    subscription.destroy()
-                else:
-                    self.destroy_subscription(subscription)
+    # messages in ---------------------------------------------------------------------------
+    def clock(self):
+        """The stamping clock's time, ns (realtime: the ages of views; lockstep: unused)."""
+        return self.get_clock().now().nanoseconds if self.realtime else 0
 
-    def module_angles(self, msg, module):
-        """Module ``module``'s joint state (``module_<j>/joint_state``): its finite angle, or the
-        spatial arm's (yaw, pitch); None (named once) when it is not that."""
-        names = qos.module_joints(self.names, module, self.dof)
-        if list(msg.name) != names or len(msg.position) != len(names) or not all(
-                map(math.isfinite, msg.position)):
-            what = f'one finite position of {names[0]}' if self.dof == 1 else (
-                f'finite positions of {names}')
-            self.skip(f'expected {what}, got names {list(msg.name)} and positions '
-                      f'{list(msg.position)}')
-            return None
-        return float(msg.position[0]) if self.dof == 1 else tuple(map(float, msg.position))
-
-    @ends_quietly_at_shutdown
-    def on_own_state(self, msg):
-        theta = self.module_angles(msg, self.index)
-        if theta is not None:
-            self.own_state(msg.header.stamp, theta)
-
-    def own_state(self, header_stamp, theta):
-        """This module's joint at ``header_stamp`` (builtin_interfaces/Time): ``theta`` rad
-        (the spatial arm's (yaw, pitch)), finite, from DDS (``on_own_state``) or from the
-        container's ``LocalBus``."""
-        stamp = stamp_seconds(header_stamp)
-        age = 0.0
-        if self.gate.realtime:
-            age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
-        now = time.monotonic()
-        with self.lock:
-            if self.closed:
-                return
-            gate = self.gate.on_state(stamp, now, age)
-            if gate.answer:
-                self.loop.on_state(stamp)
-                decisions = self.hood.on_own(ns_of(header_stamp), theta, now)
-                self.carry_out(decisions)
-        self.deliver()
-        if not gate.answer:
-            self.warn_once(gate.key, f'joint state skipped: {gate.skipped}')
-        elif gate.resumed_after is not None:
-            self.get_logger().info(f'joint states resume after {gate.resumed_after:.2f} s: '
-                                   'commanding again')
-
-    @ends_quietly_at_shutdown
-    def on_relay(self, kind, j, msg):
-        self.relay_value(kind, j, msg.header.frame_id, ns_of(msg.header.stamp), msg.point.x,
-                         msg.point.y, msg.point.z)
-
-    def relay_value(self, kind, j, frame_id, stamp, *point):
-        """Module ``j``'s relay of ``kind``: ``frame_id``, stamp (ns) and point (x, y, z; the
-        planar relay's z is not read), from DDS (``on_relay``) or from this container's
-        ``LocalBus``."""
-        expected = frame_before(j + 1) if kind == GOAL else frame_before(j)
-        value = tuple(point[:self.chain.dim])
-        if frame_id == '':
-            value = None  # a sign of life, no value yet
-        elif frame_id != expected:
-            self.warn_once(('frame', kind, j), f'module_{j} {kind} relay in frame '
-                           f"'{frame_id}', expected '{expected}': ignored")
-            return
-        elif not all(map(math.isfinite, value)):
-            self.warn_once(('relay nan', kind, j), f'module_{j} {kind} relay {value} is not '
-                           'finite: ignored')
-            return
-        self.act(lambda: self.hood.on_value(kind, j, stamp, value, time.monotonic()))
-
-    @ends_quietly_at_shutdown
-    def on_joint(self, j, msg):
-        theta = self.module_angles(msg, j)
-        if theta is not None:
-            self.joint_value(j, msg.header.stamp, theta)
-
-    def joint_value(self, j, header_stamp, theta):
-        """Joint ``j``'s state (a neighbour's held joint, while routing around it)."""
-        stamp = ns_of(header_stamp)
-        self.act(lambda: self.hood.on_value(JOINT, j, stamp, theta, time.monotonic()))
-
-    def act(self, decide):
-        """Carry out ``decide()``'s decisions under the node lock, then hand what went to
-        modules of this process to them (``deliver``)."""
-        with self.lock:
-            if self.closed:
-                return
-            self.carry_out(decide())
-        self.deliver()
-
-    def deliver(self):
-        """Hand the relays posted on the ``LocalBus`` to their readers (never under the node
-        lock: a reader takes its own)."""
-        if self.bus is not None:
-            self.bus.deliver()
-
-    def carry_out(self, decisions):
-        """Publish what the relay decided (called under ``self.lock``)."""
-        for decision in decisions:
-            if isinstance(decision, Send):
-                self.send(decision)
-            elif isinstance(decision, Command):
-                self.answer_neighbour(decision)
-            elif isinstance(decision, Again):  # blocked: the last answer again, as a sign of life
-                self.command_pub.publish(self.command_msg)
-            elif isinstance(decision, Lost):
-                heard = 'never heard' if decision.never else 'silent'
-                self.get_logger().warn(
-                    f'module_{decision.module} {heard} for {decision.silence:.2f} s: routed '
-                    f"around (through joint_{decision.module}'s own state); now reading "
-                    f'{self.reading_text()}')
-                self.update_reading()
-            elif isinstance(decision, Back):
-                self.get_logger().info(f'module_{decision.module} heard again: routed through '
-                                       f'it again; now reading {self.reading_text()}')
-                self.update_reading()
-
-    def send(self, decision):
-        """One relay value, or a sign of life (no frame, no value), on its topic: to the
-        modules of this process through the ``LocalBus`` and on DDS, where the DDS publish is
-        skipped when the bus carries it and no one else reads it (called under ``self.lock``).
-        With ``relay_hold`` (fault injection) a value goes out that much later, in order."""
-        hold = self.config.relay_hold
-        if (hold > 0.0 or self.held) and decision.vector is not None:  # in order
-            self.held.append((time.monotonic() + hold, decision))
-            if self.hold_timer is None:
-                self.get_logger().warn(f'fault injection: each relay value held {hold:g} s '
-                                       'before it is sent (relay_hold)')
-                self.hold_timer = self.create_timer(HOLD_PERIOD, self.send_held)
-            return
-        self.publish_relay(decision)
-
-    def publish_relay(self, decision):
-        """``send`` without the hold (called under ``self.lock``)."""
-        publisher = self.relay_pubs[decision.topic]
-        local = self.bus is not None and self.bus.carries(self.index)
-        if decision.vector is None:
-            stamp = self.get_clock().now().to_msg()
-            value = ('', ns_of(stamp), *(0.0,) * self.chain.dim)
-        else:
-            value = (self.relay_msgs[decision.topic].header.frame_id, decision.stamp,
-                     *decision.vector)
-        if local:
-            self.bus.post(qos.relay_topic(self.index, decision.topic), value)
-            if publisher.get_subscription_count() == 0:
-                return
-        if decision.vector is None:
-            publisher.publish(PointStamped(header=Header(stamp=stamp)))
-            return
-        msg = self.relay_msgs[decision.topic]
-        msg.header.stamp = time_of(decision.stamp)
-        msg.point.x, msg.point.y, msg.point.z = (*decision.vector, 0.0)[:3]  # planar: z = 0
-        publisher.publish(msg)
-
-    def send_held(self):
-        """Send the held relay values that are due (``relay_hold``)."""
-        with self.lock:
-            if self.closed:
-                return
-            now = time.monotonic()
-            while self.held and (self.held[0][0] <= now or self.config.relay_hold == 0.0):
-                self.publish_relay(self.held.popleft()[1])
-        self.deliver()
-
-    def reading_text(self):
-        names = {GOAL: 'relay/goal', EFFECTOR: 'relay/effector', JOINT: 'joint_state'}
-        return ', '.join(f'module_{j}/{names[kind]}' for kind, j in sorted(
-            self.hood.wanted(), key=lambda key: (key[1], key[0])))
-
-    def answer_neighbour(self, decision):
-        if decision.no_view == GOAL and self.goal is not None:
-            self.warn_once(('on joint', self.goal), f'goal {point_text(self.goal)} lies on '
-                           f'joint_{self.index}: module_{self.index} has no view of it and '
-                           'holds (command 0)')
-        elif decision.no_view:
-            self.warn_once(('no view', decision.no_view), f'the {decision.no_view} lies on '
-                           f'joint_{self.index}: module_{self.index} has no view of it and holds '
-                           '(command 0)')
-        gain = self.config.gain
-        if self.gate.realtime:
-            now = ns_of(self.get_clock().now().to_msg())
-            goal_age = 1e-9 * (now - min(decision.goal_stamp, now))
-            effector_age = 1e-9 * (now - min(decision.effector_stamp, now))
-            self.ages.append((goal_age, effector_age))
-            self.loop.on_view(max(goal_age, effector_age))
-            gain = self.loop.gain(gain)
-        if self.dof == 2:  # law p (params.spatial_refusals): the errors are 0 without a view
-            commands = [gain * error for error in decision.error]
-        else:
-            commands = [self.controller.command(decision.error, 1e-9 * decision.stamp,
-                                                gain, hold=bool(decision.no_view))]
-        if not all(map(math.isfinite, commands)):  # cannot happen with validated inputs
-            self.warn_once('nan', f'non-finite command {commands} not sent')
-            return
-        self.command_msg.header.stamp = time_of(decision.stamp)
-        for k, value in enumerate(commands):
-            self.command_msg.velocity[k] = value
-        self.command_pub.publish(self.command_msg)
-
-    def report(self):
-        """This module's neighbour status on /diagnostics: whom it reads, whom it routes
-        around, and (realtime) the age of its information, p50 and p99 in ms (called under
-        ``self.lock``)."""
-        dead = sorted(self.hood.dead)
-        reading = self.reading_text()
-        ages = np.array(self.ages) if self.ages else np.zeros((0, 2))
-        values = [KeyValue(key='topology', value='neighbour'),
-                  KeyValue(key='reading', value=reading),
-                  KeyValue(key='routed_around', value=','.join(f'module_{j}' for j in dead)),
-                  KeyValue(key='route_arounds', value=str(self.hood.route_arounds))]
-        if self.gate.realtime:
-            period = self.loop.period()
-            values += [KeyValue(key='state_period_ms',
-                                value='' if period is None else f'{1e3 * period:.3f}'),
-                       KeyValue(key='view_delay_periods', value=str(self.loop.delay())),
-                       KeyValue(key='gain_in_use',
-                                value=f'{self.loop.gain(self.config.gain):.6g}')]
-        if len(ages):
-            for column, side in enumerate(('goal', 'effector')):
-                p50, p99 = np.percentile(1e3 * ages[:, column], [50, 99])
-                values += [KeyValue(key=f'{side}_age_p50_ms', value=f'{p50:.3f}'),
-                           KeyValue(key=f'{side}_age_p99_ms', value=f'{p99:.3f}')]
-            values.append(KeyValue(key='age_samples', value=str(len(ages))))
-        level = DiagnosticStatus.WARN if dead else DiagnosticStatus.OK
-        message = (f'routing around {", ".join(f"module_{j}" for j in dead)}' if dead
-                   else 'neighbours heard')
-        status = DiagnosticStatus(level=level, name=f'mdc/module_{self.index}', message=message,
-                                  hardware_id=','.join(self.own), values=values)
-        self.diagnostics_pub.publish(DiagnosticArray(
-            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
-
-    def warn_once(self, key, text):
-        if key not in self.warned:
-            self.warned.add(key)
-            self.get_logger().warn(text)
+    def act(self, event, *args):
+        """Feed ``event(*args, now, clock)`` to the protocol and carry out what it returns."""
+        if not self.closed:
+            self.carry_out(event(*args, time.monotonic_ns(), self.clock()))
 
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.chain)
         if goal is None:
-            kept = 'none' if self.goal is None else point_text(self.goal)
-            self.get_logger().error(f'goal refused: {reason}; keeping goal {kept}')
-            return
-        self.goal = tuple(map(float, goal))  # floats: the law runs on plain floats
-        self.get_logger().info(f'goal {point_text(goal)}')
-        # a state heard before the goal (a module starting while the physics waits for it in
-        # lockstep) is answered now: no next state comes until it is
-        if self.hood is not None:
-            self.act(lambda: self.hood.on_goal(self.goal, time.monotonic()))
-        elif self.unanswered is not None:
-            theta, stamp = self.unanswered
-            self.unanswered = None
-            self.answer(theta, stamp)
-
-    def skip(self, reason):
-        self.warn_once(('state', reason), f'joint state skipped: {reason}')
+            self.carry_out(self.protocol.refuse_goal(reason))
+        else:
+            self.act(self.protocol.on_goal, goal)
 
     @ends_quietly_at_shutdown
     def on_state(self, msg):
+        """``/joint_states`` (global topology), read by joint name."""
         if msg.name != self.layout:  # first state, or a new layout: look the names up once
             theta, reason = theta_by_name(msg, self.names)
             if theta is None:
-                self.skip(reason)
+                self.carry_out(self.protocol.malformed(reason))
                 return
             index = {name: k for k, name in enumerate(msg.name)}
             self.layout, self.order = list(msg.name), [index[name] for name in self.names]
             unknown = sorted(set(msg.name) - set(self.names))
             if unknown:
-                self.warn_once(('unknown', tuple(unknown)),
-                               f'joint state names {unknown} are no joint of this chain: ignored')
+                self.carry_out(self.protocol.unknown_joints(unknown))
         positions = msg.position
         if len(positions) != len(self.layout):
-            self.skip(f'{len(self.layout)} names but {len(positions)} positions')
+            self.carry_out(self.protocol.malformed(
+                f'{len(self.layout)} names but {len(positions)} positions'))
             return
-        theta = [positions[k] for k in self.order]
-        if not all(map(math.isfinite, theta)):
-            self.skip(f'non-finite positions {theta}')
-            return
-        stamp = stamp_seconds(msg.header.stamp)
-        age = 0.0
-        if self.gate.realtime:
-            age = stamp_seconds(self.get_clock().now().to_msg()) - stamp
-        with self.lock:  # against SilenceWatch's thread (check_physics)
-            gate = self.gate.on_state(stamp, time.monotonic(), age)
-        if not gate.answer:
-            self.warn_once(gate.key, f'joint state skipped: {gate.skipped}')
-            return
-        if gate.resumed_after is not None:
-            self.get_logger().info(f'joint states resume after {gate.resumed_after:.2f} s: '
-                                   'commanding again')
-        if self.gate.realtime:
-            self.loop.on_state(stamp)
-            self.loop.on_view(age)
-        self.answer(theta, msg.header.stamp)
+        self.act(self.protocol.on_chain_state, ns_of(msg.header.stamp),
+                 [positions[k] for k in self.order])
 
-    def watch(self, now):
-        """SilenceWatch's call: the physics check, and the neighbour relay's routing check,
-        keep-alives and report."""
-        if now >= self.next_physics_check:
-            self.next_physics_check = now + PHYSICS_CHECK_PERIOD
-            self.check_physics()
-        if self.hood is None:
-            return
-        with self.lock:
-            if self.closed:
-                return
-            self.carry_out(self.hood.check(now))
-            self.drop_retired(now)
-            if now >= self.next_report:
-                self.next_report = now + DIAGNOSTICS_PERIOD
-                self.report()
-        self.deliver()
-
-    def check_physics(self):
-        # under the lock: a state arriving meanwhile either comes first (no silence) or sees the
-        # outage and says the states resume; never both a fresh state and a second "gone"
-        with self.lock:
-            if self.closed:
-                return
-            silence = self.gate.check(time.monotonic())
-        if silence is not None:
-            self.get_logger().warn(
-                f'no joint state for {silence:.2f} s (command_timeout '
-                f'{self.config.command_timeout:g} s): physics gone? no commands until it returns'
-            )
-
-    def destroy_node(self):
-        SilenceWatch.remove(self)
-        with self.lock:  # SilenceWatch's thread may be publishing: it stops before this
-            self.closed = True
-            if self.hood is not None:  # this process's relays: nothing more comes to this node
-                readers = [*self.reading.values(), *(r for r, _ in self.retired.values()),
-                           getattr(self, 'own_reader', None)]
-                for reader in readers:
-                    if isinstance(reader, LocalReader):
-                        reader.destroy()
-                if self.bus is not None and self.bus.carries(self.index):
-                    for kind in self.hood.topics:
-                        self.bus.forget(qos.relay_topic(self.index, kind))
-            super().destroy_node()
-
-    def command(self, theta, stamp):
-        """This module's law at ``theta`` (n floats, rad; the spatial arm's 2n) for the state at
-        ``stamp`` (s), rad/s (0 = hold; the spatial arm's yaw and pitch commands, a list), or
-        None without a goal (no answer)."""
-        if self.goal is None:
-            self.warn_once('goal', 'no goal yet: not answering (the joint stays held)')
+    def angles(self, msg, module):
+        """Module ``module``'s joint state: its angle, or the spatial arm's (yaw, pitch); None
+        (said once) when the message is not that."""
+        names = qos.module_joints(self.names, module, self.dof)
+        if list(msg.name) != names or len(msg.position) != len(names) or not all(
+                map(math.isfinite, msg.position)):
+            what = f'one finite position of {names[0]}' if self.dof == 1 else (
+                f'finite positions of {names}')
+            self.carry_out(self.protocol.malformed(
+                f'expected {what}, got names {list(msg.name)} and positions '
+                f'{list(msg.position)}'))
             return None
-        gain = self.loop.gain(self.config.gain) if self.gate.realtime else self.config.gain
-        if self.dof == 2:  # law p (params.spatial_refusals); 0 where the module has no view
-            return [gain * error for error in self.view.errors(theta, self.goal)]
-        error = self.view.error(theta, self.goal[0], self.goal[1])
-        hold = error == 0.0 and self.index in joints_at(self.chain, theta, self.goal)
-        if hold:
-            x, y = self.goal
-            self.warn_once(('on joint', x, y), f'goal ({x:g}, {y:g}) lies on joint_{self.index}: '
-                           f'module_{self.index} has no view of it and holds (command 0)')
-        extra = boost_term(self.chain, theta, self.goal, self.law, self.index) if (
-            self.law.name == 'boost' and not hold) else 0.0
-        return self.controller.command(error, stamp, gain, extra, hold)
+        return float(msg.position[0]) if self.dof == 1 else tuple(map(float, msg.position))
 
-    def answer(self, theta, stamp):
-        command = self.command(theta, stamp_seconds(stamp))
-        if command is None:  # no goal yet: answered when it comes (on_goal)
-            self.unanswered = (theta, stamp)
+    @ends_quietly_at_shutdown
+    def on_own_state(self, msg):
+        theta = self.angles(msg, self.index)
+        if theta is not None:
+            self.act(self.protocol.on_own_state, ns_of(msg.header.stamp), theta)
+
+    @ends_quietly_at_shutdown
+    def on_joint(self, module, msg):
+        theta = self.angles(msg, module)
+        if theta is not None:
+            self.act(self.protocol.on_joint, module, ns_of(msg.header.stamp), theta)
+
+    @ends_quietly_at_shutdown
+    def on_relay(self, topic, module, msg):
+        point = msg.point
+        self.act(self.protocol.on_relay, topic, module, msg.header.frame_id,
+                 ns_of(msg.header.stamp), (point.x, point.y, point.z))
+
+    def schedule_tick(self):
+        """``Ticker``'s call, from its thread: queue one ``tick`` on the executor."""
+        executor = self.executor
+        if self.closed or self.tick_pending or executor is None:
             return
-        commands = command if self.dof == 2 else (command,)
-        if not all(map(math.isfinite, commands)):  # cannot happen with validated inputs
-            self.warn_once('nan', f'non-finite command {command} not sent')
-            return
-        self.command_msg.header.stamp = stamp
-        for k, value in enumerate(commands):  # the message is allocated once
+        self.tick_pending = True
+        try:
+            executor.create_task(self.tick)
+        except Exception:  # the executor is shutting down
+            self.tick_pending = False
+
+    def tick(self):
+        """The protocol's periodic checks, on the executor thread. An exception is logged here:
+        one escaping a task takes the EventsExecutor down."""
+        self.tick_pending = False
+        try:
+            self.act(self.protocol.tick)
+        except Exception:
+            if self.context.ok() and not self.closed:
+                self.get_logger().error(f'tick failed:\n{traceback.format_exc()}')
+
+    def on_hold_timer(self):
+        if not self.closed:
+            self.carry_out(self.protocol.release_held(time.monotonic_ns()))
+
+    # messages out --------------------------------------------------------------------------
+    def carry_out(self, decisions):
+        for decision in decisions:
+            self.carry[type(decision)](decision)
+        if self.hold_timer is None and self.protocol.holding:
+            self.hold_timer = self.create_timer(HOLD_PERIOD, self.on_hold_timer)
+        if self.bus is not None:  # hand what went to modules of this process to them
+            self.bus.deliver()
+
+    def publish_answer(self, answer):
+        self.command_msg.header.stamp = time_of(answer.stamp)
+        for k, value in enumerate(answer.commands):  # the message is allocated once
             self.command_msg.velocity[k] = value
         self.command_pub.publish(self.command_msg)
+
+    def publish_relay(self, send):
+        """One relay value, or a sign of life (no frame, no value): to the modules of this
+        process through the ``LocalBus``, and on DDS unless only the bus's readers read it."""
+        publisher = self.relay_pubs[send.topic]
+        if send.vector is None:
+            msg = PointStamped(header=Header(stamp=self.get_clock().now().to_msg()))
+            value = ('', ns_of(msg.header.stamp), *(0.0,) * self.chain.dim)
+        else:
+            msg = self.relay_msgs[send.topic]
+            msg.header.stamp = time_of(send.stamp)
+            msg.point.x, msg.point.y, msg.point.z = (*send.vector, 0.0)[:3]  # planar: z = 0
+            value = (msg.header.frame_id, send.stamp, *send.vector)
+        if self.bus is not None and self.bus.carries(self.index):
+            self.bus.post(qos.relay_topic(self.index, send.topic), value)
+            if publisher.get_subscription_count() == 0:
+                return
+        publisher.publish(msg)
+
+    def subscribe(self, decision):
+        topic, j = decision.key
+        local_joint = self.bus is not None and self.bus.joints
+        if topic == JOINT and local_joint:
+            self.reading[decision.key] = self.bus.subscribe(
+                qos.joint_state_topic(j),
+                lambda stamp, theta, j=j: self.act(self.protocol.on_joint, j, ns_of(stamp),
+                                                   theta))
+        elif topic == JOINT:
+            self.reading[decision.key] = self.create_subscription(
+                JointState, qos.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
+                qos.JOINT_STATE)
+        elif self.bus is not None and self.bus.carries(j):  # in this process
+            self.reading[decision.key] = self.bus.subscribe(
+                qos.relay_topic(j, topic),
+                lambda frame, stamp, *point, topic=topic, j=j: self.act(
+                    self.protocol.on_relay, topic, j, frame, stamp, point))
+        else:
+            self.reading[decision.key] = self.create_subscription(
+                PointStamped, qos.relay_topic(j, topic),
+                lambda m, topic=topic, j=j: self.on_relay(topic, j, m), qos.RELAY)
+
+    def unsubscribe(self, decision):
+        reader = self.reading.pop(decision.key)
+        if isinstance(reader, LocalReader):
+            reader.destroy()
+        else:
+            self.destroy_subscription(reader)
+
+    def log(self, decision):
+        # one call per severity: rclpy refuses two severities from one call site
+        logger = self.get_logger()
+        if decision.level is Level.INFO:
+            logger.info(decision.text)
+        elif decision.level is Level.WARN:
+            logger.warning(decision.text)
+        else:
+            logger.error(decision.text)
+
+    def publish_report(self, report):
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if report.warn else DiagnosticStatus.OK,
+            name=f'mdc/module_{self.index}', message=report.message,
+            hardware_id=','.join(self.own),
+            values=[KeyValue(key=key, value=value) for key, value in report.values])
+        self.diagnostics_pub.publish(DiagnosticArray(
+            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+
+    def destroy_node(self):
+        Ticker.remove(self)
+        self.closed = True
+        readers = [*self.reading.values(), getattr(self, 'own_reader', None)]
+        for reader in readers:  # this process's relays: nothing more comes to this node
+            if isinstance(reader, LocalReader):
+                reader.destroy()
+        if self.bus is not None and self.bus.carries(self.index):
+            for topic in self.relay_pubs:
+                self.bus.forget(qos.relay_topic(self.index, topic))
+        super().destroy_node()
 
 
 def main(args=None):

@@ -1,63 +1,150 @@
-"""The module side of the protocol: which joint states a module answers, and when the physics
-counts as gone.
+"""A module's rules in both topologies: which joint states it answers, what it commands, when
+the physics counts as gone and, in the neighbour topology, what it relays and whom it reads.
 
-``StateGate`` is fed every usable joint state (its stamp, the monotonic arrival time, and in
-realtime its age on the stamping clock) and the silence checks of a timer; it returns what
-to do. It owns no timer, thread or lock: the module node calls it under its own lock.
-
-Rules:
-
-- a state stamped older than the last one answered is stale and skipped, unless the physics
-  has been silent for ``command_timeout``: then it restarted, and its clock with it;
-- realtime: a state older than ``command_timeout`` is late and skipped (answering it would
-  drive the joint with a view of the past);
-- no state for ``PHYSICS_SILENCE`` command timeouts: the physics is gone, said once per outage
-  (in lockstep a physics with every joint braked steps once per ``command_timeout``: that is
-  not silence); the next state ends the outage, and says after how long.
+``ModuleProtocol`` is fed what the node heard, already converted to numbers, with the monotonic
+time ``now`` and the stamping clock's time ``clock`` (both integer ns, ``protocol.clock``); it
+returns decisions for the node to carry out: ``Answer`` (publish this command), the relay's
+``Send``, ``Subscribe`` / ``Unsubscribe``, ``Log`` and ``Report``. It owns no timer, thread or
+message, and every input it does not trust (non-finite values, a relay in the wrong frame, a
+stale or late state) is refused here with a log line, never passed on to a command.
 """
 
+import collections
+import math
 from dataclasses import dataclass
+from enum import Enum, StrEnum
+
+import numpy as np
+
+from ..core.delay import LoopClock
+from ..core.law import DEGENERATE_DISTANCE
+from ..core.laws import ModuleLaw, boost_term
+from ..core.reach import joints_at
+from ..core.scalar_view import ScalarView, SpatialView
+from .clock import SECOND, ns, seconds
+from .neighbour import (
+    EFFECTOR,
+    GOAL,
+    JOINT,
+    ROUTE_AFTER,
+    Again,
+    Back,
+    Command,
+    Lost,
+    Neighbourhood,
+    Send,
+    frame_before,
+)
 
 PHYSICS_SILENCE = 2.0
 """command_timeouts without a joint state before the physics counts as gone."""
+PHYSICS_CHECK_PERIOD = ns(0.1)
+"""ns between two checks that joint states still arrive."""
+REPORT_PERIOD = SECOND
+"""ns between two neighbour status reports (``Report``)."""
+AGES_KEPT = 2000
+"""How many commands' information ages a module keeps for its p50 / p99."""
+RETIRE_AFTER = 5 * SECOND
+"""ns a subscription no longer read is kept (its messages ignored) before ``Unsubscribe``: a
+route around and back soon after needs no new endpoint (each is announced to every
+participant)."""
+
+
+class Topology(StrEnum):
+    NEIGHBOUR = 'neighbour'
+    GLOBAL = 'global'
+
+
+class Level(Enum):
+    INFO = 'info'
+    WARN = 'warn'
+    ERROR = 'error'
 
 
 @dataclass(frozen=True)
 class Gate:
     """What to do with one joint state: ``answer`` it or not; ``skipped`` names why not, with
-    ``key`` to log each kind once; ``resumed_after`` is the outage it ends, s, or None."""
+    ``key`` to log each kind once; ``resumed_after`` is the outage it ends, ns, or None."""
 
     answer: bool
     skipped: str = ''
     key: tuple = ()
-    resumed_after: float | None = None
+    resumed_after: int | None = None
+
+
+@dataclass(frozen=True)
+class Answer:
+    """Publish ``commands`` (rad/s, one per joint of the module) stamped ``stamp`` (ns)."""
+
+    stamp: int
+    commands: tuple
+
+
+@dataclass(frozen=True)
+class Subscribe:
+    """Start reading ``key`` = ``(Topic, module)``."""
+
+    key: tuple
+
+
+@dataclass(frozen=True)
+class Unsubscribe:
+    """Stop reading ``key`` (retired ``RETIRE_AFTER`` ago; its messages were ignored since)."""
+
+    key: tuple
+
+
+@dataclass(frozen=True)
+class Log:
+    level: Level
+    text: str
+
+
+@dataclass(frozen=True)
+class Report:
+    """This module's neighbour status: ``warn`` when it routes around a module, a one-line
+    ``message`` and ``values`` as ``(key, text)`` pairs."""
+
+    warn: bool
+    message: str
+    values: tuple
 
 
 class StateGate:
-    """One module's rules for the joint states it answers (see the module docstring)."""
+    """Which joint states a module answers, and when the physics counts as gone:
+
+    - a state stamped older than the last one answered is stale, unless the physics has been
+      silent for ``command_timeout`` (then it restarted, and its clock with it);
+    - realtime: a state older than ``command_timeout`` is late;
+    - no state for ``PHYSICS_SILENCE`` command timeouts: the physics is gone (``check``, once
+      per outage); the next state ends the outage.
+
+    Stamps, times and ages are integer ns.
+    """
 
     def __init__(self, command_timeout, realtime):
         self.timeout, self.realtime = command_timeout, realtime
-        self.last_stamp = None  # s, of the last state answered
+        self.last_stamp = None  # of the last state answered
         self.arrival = None  # monotonic time it arrived
         self.lost = False  # the physics counts as gone
 
-    def on_state(self, stamp, now, age=0.0):
-        """A usable joint state stamped ``stamp`` s arrived at ``now``, ``age`` s old."""
+    def on_state(self, stamp, now, age=0):
+        """A usable joint state stamped ``stamp`` arrived at ``now``, ``age`` old."""
         if self.last_stamp is not None:
             silent = now - self.arrival > self.timeout
             if stamp < self.last_stamp and not silent:
-                return Gate(False, f'stamped {stamp:.9g} s, older than the last one answered '
-                                   f'({self.last_stamp:.9g} s)', ('stale', stamp))
+                return Gate(False, f'stamped {seconds(stamp):.9g} s, older than the last one '
+                                   f'answered ({seconds(self.last_stamp):.9g} s)',
+                            ('stale', stamp))
         if self.realtime and age > self.timeout:
-            return Gate(False, f'stamped {stamp:.9g} s, {age:.3g} s old (command_timeout '
-                               f'{self.timeout:g} s)', ('late',))
+            return Gate(False, f'stamped {seconds(stamp):.9g} s, {seconds(age):.3g} s old '
+                               f'(command_timeout {seconds(self.timeout):g} s)', ('late',))
         resumed = now - self.arrival if self.lost else None
         self.last_stamp, self.arrival, self.lost = stamp, now, False
         return Gate(True, resumed_after=resumed)
 
     def check(self, now):
-        """The silence so far, s, when it has just become an outage; else None."""
+        """The silence so far, ns, when it has just become an outage; else None."""
         if self.arrival is None or self.lost:
             return None
         silence = now - self.arrival
@@ -65,3 +152,337 @@ class StateGate:
             return None
         self.lost = True
         return silence
+
+
+def routing_period(command_timeout):
+    """ns between two routing checks: two per base silence limit (``ROUTE_AFTER`` of
+    ``command_timeout``, ns), at most ``PHYSICS_CHECK_PERIOD``."""
+    return min(PHYSICS_CHECK_PERIOD, round(ROUTE_AFTER * command_timeout / 2.0))
+
+
+def point_text(point):
+    """``(x, y)`` or ``(x, y, z)`` for a log line."""
+    return '(' + ', '.join(f'{float(v):g}' for v in point) + ')'
+
+
+class ModuleProtocol:
+    """Module ``index`` (1-based) of ``chain`` (``core.Chain`` or ``core.spatial.SpatialChain``)
+    with ``law`` (``core.laws.Law``; the spatial arm: p only).
+
+    ``topology`` is a ``Topology``; ``realtime`` False means lockstep (``dt`` s per state).
+    ``command_timeout`` and ``join_timeout`` are ns; ``gain`` 1/s; ``delay_margin`` as in
+    ``core.delay.delay_safe_gain`` (realtime; 0: the gain as set); ``relay_hold`` ns
+    (fault injection: each relay value is held that long before it is sent).
+    """
+
+    def __init__(self, chain, index, *, law, topology, realtime, dt, gain, command_timeout,
+                 join_timeout, delay_margin, relay_hold=0, now=0):
+        self.chain, self.index, self.law = chain, int(index), law
+        self.dof = 2 if chain.dim == 3 else 1
+        self.topology, self.realtime = Topology(topology), bool(realtime)
+        self.gain, self.relay_hold = float(gain), int(relay_hold)
+        self.timeout = int(command_timeout)
+        self.goal = None  # floats: the law runs on plain floats
+        self.gate = StateGate(self.timeout, self.realtime)
+        self.controller = ModuleLaw(law, None if realtime else dt,
+                                    max_step=seconds(self.timeout))
+        self.loop = LoopClock(chain.n, delay_margin)  # the period and age this module sees
+        self.logged = set()
+        self.last_answer = None
+        self.next_physics_check = now
+        self.hood = None
+        if self.topology is Topology.GLOBAL:
+            self.view = (ScalarView if self.dof == 1 else SpatialView)(chain, self.index)
+            self.unanswered = None  # (stamp, theta) of a state heard before the goal
+            return
+        self.hood = Neighbourhood(
+            chain.lengths, self.index, strict=not realtime, silence=ROUTE_AFTER * self.timeout,
+            join_silence=0.5 * join_timeout, limit=DEGENERATE_DISTANCE * chain.reach, now=now,
+            spatial=self.dof == 2)
+        self.frames = {GOAL: frame_before(self.index + 1), EFFECTOR: frame_before(self.index)}
+        self.subscribed = {}  # (Topic, module) -> None while read, else when it was retired
+        self.held = collections.deque()  # (due, Send) while relay_hold holds them
+        self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), ns
+        self.next_report = now + REPORT_PERIOD
+
+    # configuration -------------------------------------------------------------------------
+    @property
+    def tick_period(self):
+        """ns between two calls of ``tick`` the protocol needs."""
+        if self.hood is None:
+            return PHYSICS_CHECK_PERIOD
+        return routing_period(self.timeout)
+
+    def update(self, *, gain=None, command_timeout=None, delay_margin=None, relay_hold=None):
+        """Parameters set at run time (``command_timeout`` and ``relay_hold`` ns)."""
+        if gain is not None:
+            self.gain = float(gain)
+        if delay_margin is not None:
+            self.loop.margin = delay_margin
+        if relay_hold is not None:
+            self.relay_hold = int(relay_hold)
+        if command_timeout is not None:
+            self.timeout = self.gate.timeout = int(command_timeout)
+            self.controller.max_step = seconds(self.timeout)  # realtime: the longest step
+            if self.hood is not None:
+                self.hood.silence = ROUTE_AFTER * self.timeout
+
+    def start(self):
+        """The decisions to carry out once, at the start: the first subscriptions."""
+        return self._resubscribe(0) if self.hood is not None else []
+
+    # events --------------------------------------------------------------------------------
+    def on_goal(self, goal, now, clock):
+        """A goal accepted by the goal keeper, (x, y) or (x, y, z) in base_link. A state heard
+        before it is answered now: in lockstep no next state comes until it is."""
+        self.goal = tuple(map(float, goal))
+        decisions = [Log(Level.INFO, f'goal {point_text(self.goal)}')]
+        if self.hood is not None:
+            return decisions + self._carry(self.hood.on_goal(self.goal, now), now, clock)
+        if self.unanswered is not None:
+            stamp, theta = self.unanswered
+            self.unanswered = None
+            decisions += self._answer_chain(stamp, theta)
+        return decisions
+
+    def refuse_goal(self, reason):
+        kept = 'none' if self.goal is None else point_text(self.goal)
+        return [Log(Level.ERROR, f'goal refused: {reason}; keeping goal {kept}')]
+
+    def malformed(self, reason):
+        """A message the node could not read as what it should be (named once per reason)."""
+        return self._once(('state', reason), f'joint state skipped: {reason}')
+
+    def unknown_joints(self, names):
+        """A joint state names joints this chain does not have (named once)."""
+        return self._once(('unknown', tuple(names)),
+                          f'joint state names {list(names)} are no joint of this chain: ignored')
+
+    def on_chain_state(self, stamp, theta, now, clock):
+        """Global topology: the chain's joint angles ``theta`` (n floats, the spatial arm's 2n)
+        of the state stamped ``stamp``."""
+        if not all(map(math.isfinite, theta)):
+            return self.malformed(f'non-finite positions {list(theta)}')
+        decisions, age = self._gate(stamp, now, clock)
+        if age is None:
+            return decisions
+        if self.realtime:
+            self.loop.on_view(seconds(age))
+        return decisions + self._answer_chain(stamp, theta)
+
+    def on_own_state(self, stamp, theta, now, clock):
+        """Neighbour topology: this module's joint, ``theta`` rad (the spatial arm's (yaw,
+        pitch)), stamped ``stamp``."""
+        angles = (theta,) if self.dof == 1 else theta
+        if not all(map(math.isfinite, angles)):
+            return self.malformed(f'non-finite position {list(angles)} of joint_{self.index}')
+        decisions, age = self._gate(stamp, now, clock)
+        if age is None:
+            return decisions
+        return decisions + self._carry(self.hood.on_own(stamp, theta, now), now, clock)
+
+    def on_relay(self, topic, module, frame, stamp, point, now, clock):
+        """Module ``module``'s relay on ``topic`` (GOAL or EFFECTOR): ``frame`` (its frame_id,
+        '' for a sign of life without a value), ``stamp`` and ``point`` (x, y, z)."""
+        expected = frame_before(module + 1) if topic == GOAL else frame_before(module)
+        value = tuple(point[:self.chain.dim])
+        if frame == '':
+            value = None
+        elif frame != expected:
+            return self._once(('frame', topic, module), f"module_{module} {topic} relay in "
+                              f"frame '{frame}', expected '{expected}': ignored")
+        elif not all(map(math.isfinite, value)):
+            return self._once(('relay nan', topic, module),
+                              f'module_{module} {topic} relay {value} is not finite: ignored')
+        return self._carry(self.hood.on_value(topic, module, stamp, value, now), now, clock)
+
+    def on_joint(self, module, stamp, theta, now, clock):
+        """Module ``module``'s joint state (a dead neighbour's held joint, while routing around
+        it): ``theta`` rad (the spatial arm's (yaw, pitch))."""
+        angles = (theta,) if self.dof == 1 else theta
+        if not all(map(math.isfinite, angles)):
+            return self._once(('joint nan', module),
+                              f'non-finite position {list(angles)} of joint_{module}: ignored')
+        return self._carry(self.hood.on_value(JOINT, module, stamp, theta, now), now, clock)
+
+    def tick(self, now, clock):
+        """The periodic checks: the physics' silence; in the neighbour topology routing,
+        keep-alives, retired subscriptions, held relay values and the status report."""
+        decisions = []
+        if now >= self.next_physics_check:
+            self.next_physics_check = now + PHYSICS_CHECK_PERIOD
+            silence = self.gate.check(now)
+            if silence is not None:
+                decisions.append(Log(Level.WARN, (
+                    f'no joint state for {seconds(silence):.2f} s (command_timeout '
+                    f'{seconds(self.timeout):g} s): physics gone? no commands until it returns')))
+        if self.hood is None:
+            return decisions
+        decisions += self._carry(self.hood.check(now), now, clock)
+        for key, since in list(self.subscribed.items()):
+            if since is not None and now - since >= RETIRE_AFTER:
+                del self.subscribed[key]
+                decisions.append(Unsubscribe(key))
+        decisions += self.release_held(now)
+        if now >= self.next_report:
+            self.next_report = now + REPORT_PERIOD
+            decisions.append(self.report())
+        return decisions
+
+    def release_held(self, now):
+        """The held relay values that are due (``relay_hold``)."""
+        due = []
+        while self.held and (self.held[0][0] <= now or self.relay_hold == 0):
+            due.append(self.held.popleft()[1])
+        return due
+
+    @property
+    def holding(self):
+        """Relay values are held (``relay_hold``): call ``release_held`` often."""
+        return bool(self.held)
+
+    # rules ---------------------------------------------------------------------------------
+    def _once(self, key, text, level=Level.WARN):
+        if key in self.logged:
+            return []
+        self.logged.add(key)
+        return [Log(level, text)]
+
+    def _gate(self, stamp, now, clock):
+        """The state gate for a state stamped ``stamp``: (decisions, its age in ns), the age
+        None when it is not answered."""
+        age = clock - stamp if self.realtime else 0
+        gate = self.gate.on_state(stamp, now, age)
+        if not gate.answer:
+            return self._once(gate.key, f'joint state skipped: {gate.skipped}'), None
+        decisions = []
+        if gate.resumed_after is not None:
+            decisions.append(Log(Level.INFO, f'joint states resume after '
+                                 f'{seconds(gate.resumed_after):.2f} s: commanding again'))
+        if self.realtime:
+            self.loop.on_state(seconds(stamp))
+        return decisions, age
+
+    def _gain(self):
+        return self.loop.gain(self.gain) if self.realtime else self.gain
+
+    def _answer(self, stamp, commands):
+        if not all(map(math.isfinite, commands)):  # cannot happen with validated inputs
+            return self._once('nan', f'non-finite command {list(commands)} not sent')
+        self.last_answer = Answer(stamp, tuple(commands))
+        return [self.last_answer]
+
+    def _no_view(self, what):
+        return self._once(('on joint', what), f'{what} lies on joint_{self.index}: '
+                          f'module_{self.index} has no view of it and holds (command 0)')
+
+    def _answer_chain(self, stamp, theta):
+        """Global topology: this module's law at ``theta`` for the state at ``stamp``."""
+        if self.goal is None:
+            self.unanswered = (stamp, theta)
+            return self._once('goal', 'no goal yet: not answering (the joint stays held)')
+        gain = self._gain()
+        if self.dof == 2:  # law p; the errors are 0 where the module has no view
+            return self._answer(stamp, [gain * e for e in self.view.errors(theta, self.goal)])
+        error = self.view.error(theta, self.goal[0], self.goal[1])
+        hold = error == 0.0 and self.index in joints_at(self.chain, theta, self.goal)
+        decisions = self._no_view(f'goal {point_text(self.goal)}') if hold else []
+        extra = boost_term(self.chain, theta, self.goal, self.law, self.index) if (
+            self.law.name == 'boost' and not hold) else 0.0
+        command = self.controller.command(error, seconds(stamp), gain, extra, hold)
+        return decisions + self._answer(stamp, [command])
+
+    def _command(self, decision, clock):
+        """Neighbour topology: the command of the relay's view."""
+        decisions = []
+        if decision.no_view == GOAL:
+            decisions += self._no_view(f'goal {point_text(self.goal)}' if self.goal is not None
+                                       else 'the goal')
+        elif decision.no_view is not None:
+            decisions += self._no_view(f'the {decision.no_view}')
+        if self.realtime:
+            ages = (clock - min(decision.goal_stamp, clock),
+                    clock - min(decision.effector_stamp, clock))
+            self.ages.append(ages)
+            self.loop.on_view(seconds(max(ages)))
+        gain = self._gain()
+        if self.dof == 2:  # law p: the errors are 0 without a view
+            commands = [gain * error for error in decision.error]
+        else:
+            commands = [self.controller.command(decision.error, seconds(decision.stamp), gain,
+                                                hold=decision.no_view is not None)]
+        return decisions + self._answer(decision.stamp, commands)
+
+    def _carry(self, decisions, now, clock):
+        """The relay's decisions as the node's: commands computed, relay values held
+        (``relay_hold``), routing changes logged and turned into subscriptions."""
+        out = []
+        for decision in decisions:
+            if isinstance(decision, Command):
+                out += self._command(decision, clock)
+            elif isinstance(decision, Again):
+                if self.last_answer is not None:  # the last answer again, as a sign of life
+                    out.append(self.last_answer)
+            elif isinstance(decision, Send):
+                if (self.relay_hold > 0 or self.held) and decision.vector is not None:
+                    if not self.held and self.relay_hold > 0:
+                        out += self._once('hold', 'fault injection: each relay value held '
+                                          f'{seconds(self.relay_hold):g} s before it is sent '
+                                          '(relay_hold)')
+                    self.held.append((now + self.relay_hold, decision))  # in order
+                else:
+                    out.append(decision)
+            elif isinstance(decision, Lost):
+                heard = 'never heard' if decision.never else 'silent'
+                out += self._resubscribe(now)
+                out.append(Log(Level.WARN, (
+                    f'module_{decision.module} {heard} for {seconds(decision.silence):.2f} s: '
+                    f"routed around (through joint_{decision.module}'s own state); now reading "
+                    f'{self.reading_text()}')))
+            elif isinstance(decision, Back):
+                out += self._resubscribe(now)
+                out.append(Log(Level.INFO, f'module_{decision.module} heard again: routed '
+                                           f'through it again; now reading '
+                                           f'{self.reading_text()}'))
+        return out
+
+    def _resubscribe(self, now):
+        """Subscribe to what the relay wants now; retire what it no longer wants."""
+        wanted = self.hood.wanted()
+        for key, since in self.subscribed.items():
+            if since is None and key not in wanted:
+                self.subscribed[key] = now
+        decisions = []
+        for key in sorted(wanted):
+            if key not in self.subscribed:
+                decisions.append(Subscribe(key))
+            self.subscribed[key] = None
+        return decisions
+
+    def reading_text(self):
+        names = {GOAL: 'relay/goal', EFFECTOR: 'relay/effector', JOINT: 'joint_state'}
+        return ', '.join(f'module_{j}/{names[kind]}' for kind, j in sorted(
+            self.hood.wanted(), key=lambda key: (key[1], key[0])))
+
+    def report(self):
+        """This module's neighbour status: whom it reads, whom it routes around, and (realtime)
+        its loop clock and the age of its information, p50 and p99 in ms."""
+        dead = sorted(self.hood.dead)
+        values = [('topology', 'neighbour'), ('reading', self.reading_text()),
+                  ('routed_around', ','.join(f'module_{j}' for j in dead)),
+                  ('route_arounds', str(self.hood.route_arounds))]
+        if self.realtime:
+            period = self.loop.period()
+            values += [('state_period_ms', '' if period is None else f'{1e3 * period:.3f}'),
+                       ('view_delay_periods', str(self.loop.delay())),
+                       ('gain_in_use', f'{self.loop.gain(self.gain):.6g}')]
+        if self.ages:
+            ages = np.array(self.ages) / ns(1e-3)
+            for column, side in enumerate(('goal', 'effector')):
+                p50, p99 = np.percentile(ages[:, column], [50, 99])
+                values += [(f'{side}_age_p50_ms', f'{p50:.3f}'),
+                           (f'{side}_age_p99_ms', f'{p99:.3f}')]
+            values.append(('age_samples', str(len(self.ages))))
+        message = (f'routing around {", ".join(f"module_{j}" for j in dead)}' if dead
+                   else 'neighbours heard')
+        return Report(bool(dead), message, tuple(values))

@@ -1,75 +1,32 @@
 """One module's side of the neighbour topology: what it tells its neighbours, when it commands,
-and whom it listens to. ROS-free: the module node feeds it messages and the monotonic time and
-carries out what it returns.
+and whom it listens to. Fed messages and the monotonic time (integer ns, ``protocol.clock``);
+returns decisions (``Send``, ``Command``, ``Again``, ``Lost``, ``Back``).
 
-What travels (``core.relay``): downstream, module i sends module i + 1 ``G_{i+1}``, the goal
-relative to joint i + 1 in the frame at the tip of link i; upstream, module i sends module i - 1
-``E_i``, the effector relative to joint i in the frame at the tip of link i - 1 (``base_link``
-for i = 1). Each value carries a stamp: the oldest joint state it was composed from (an
-integer, ns on the physics' clock). The goal itself and the tip's zero effector never age
-(``FRESH``).
+What travels (``core.relay``): module i sends module i + 1 ``G_{i+1}`` (the goal relative to
+joint i + 1, in the frame at the tip of link i) and module i - 1 ``E_i`` (the effector relative
+to joint i, in the frame at the tip of link i - 1). Each value is stamped with the oldest joint
+state it was composed from (integer ns on the physics' clock); the goal and the tip's zero
+effector never age (``FRESH``). A value, or the command, goes out when its stamp advances:
 
-When module i speaks. On every message it recomputes what it can, and sends a value (or its
-command) only when that value's stamp has advanced past the last one it sent:
+- lockstep (``strict``): composed only of parts stamped with this module's current state, so
+  the run is eq. 1 exactly; one value and one command per state;
+- realtime: the newest part of each kind, stamped with the oldest; relayed at once.
 
-- lockstep (``strict``): a value for state k is composed only of parts that are all stamped k,
-  so the run is eq. 1 exactly. Each value and each command goes out once per state;
-- realtime: a value is composed of the newest part of each kind, stamped with the oldest of
-  them. It is relayed the moment a newer part arrives (not on the module's next tick), so
-  information ages one hop latency per module, and a module commands once per state, as soon as
-  its view of that state is complete.
-
-A restarted physics starts its clock again: an own state stamped older than the last one starts
-the relay afresh (the module's ``StateGate`` has already told a restart from a stale state).
-
-Whom it listens to (``wanted``): its own joint's state and the goal always; the goal relay of
-module i - 1 and the effector relay of module i + 1. A neighbour silent for ``silence`` s after
-it was heard (``ROUTE_AFTER`` of command_timeout: the chain behind a dead module is blocked, so
-routing must be in place before the physics' watchdog brakes the blocked modules at
-command_timeout), or never heard within ``join_silence`` s of this module's first state (it may
-still be starting), or never heard within ``DISCOVERY`` s of being listened to, is routed
-around: module i then also listens to that module's joint state (its braked joint's angle, which
-the physics keeps publishing) and to the next module beyond, composes through the held joint
-with its angle and length, and keeps listening to the silent module so that it hears it return.
-A module heard again with a value is routed through again (a sign of life alone is not enough:
-a restarted module blocked behind a neighbour that is down too has no value to give, and routing
-back through it left this module without a view; the fault campaign's seed 3182565315 had the
-physics brake a live module so). It needs ``FLAP_LIMIT`` times the silence to be
-routed around once more (a false alarm is a module that was descheduled, which happens again on
-a saturated machine). Any set of dead modules is routed around this way, the first and the last
-included (the base's goal and the tip's zero effector stand in for a missing source). Routing is
-never wrong: the values composed around a module are the values that module would have sent,
-bit for bit, so a false alarm changes no command (it costs messages).
-
-The spatial arm (``spatial``, two joints per module, ``core.spatial``): the same protocol with
-3-vectors (``core.relay.spatial_goal_downstream`` / ``spatial_effector_upstream``), a joint
-state of two angles (yaw, pitch) and a command of two errors (``spatial_view_errors``).
-
-Slow is not dead: the silence limit of a neighbour once heard adapts to how long this module
-has had to wait for it (``silence_limit``: ``SUSPECT_FACTOR`` times the longest of its last
-``INTERVALS`` silences that ended, at least ``silence``), as a phi-accrual detector adapts to
-the arrival times it sees. On an unloaded machine those waits are a few ms and the limit is
-``silence``; on a loaded one they stretch and so does the limit, and a dead module is routed
-around later, not a live one wrongly. ``route_arounds`` counts the neighbours taken for dead.
-
-Blocked is not dead: in realtime a module that has had no newer view to command from for
-``AGAIN_AFTER`` base limits sends its last command again (``Again``), which the physics takes as
-a sign of life (the joint is held as late, not braked), so a route around a dead neighbour may
-take longer than command_timeout without braking the live modules blocked behind it.
-
-Keep-alive: a relay on which nothing went out for ``KEEPALIVE * silence`` s sends its last
-value again (same stamp), or, before it had any, a sign of life without a value. So a module
-blocked behind a dead one is never taken for dead itself. Both sides count only while it
-matters: a module judges a source only while it waits for it (the value it reads from it is
-older than its own current state), and sends keep-alives only on a relay it is blocked on (not
-yet sent for its current state). A module that has said all it can for the current state, or
-one waiting for the physics' next state, is silent and judged by no one: with keep-alives on
-every idle relay a 48-module lockstep run spent more messages on them than on the relay.
+Whom it listens to (``wanted``): module i - 1's goal relay and module i + 1's effector relay. A
+neighbour silent while this module waits for it for longer than ``silence_limit`` (adaptive:
+``SUSPECT_FACTOR`` times its longest recent wait, at least ``silence``), or never heard within
+``join_silence`` (``DISCOVERY`` for one listened to later), is routed around: this module reads
+its joint state and the next module beyond, and composes through the held joint, which gives
+the same values bit for bit. A module heard again with a value is routed through again, and
+needs ``FLAP_LIMIT`` times the limit to be routed around once more. Blocked relays send
+keep-alives (``KEEPALIVE``); in realtime a blocked module repeats its last command (``Again``,
+``AGAIN_AFTER``) as a sign of life. docs/topology.md and docs/design-decisions.md say why.
 """
 
 import collections
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 from ..core.relay import (
     effector_upstream,
@@ -79,46 +36,39 @@ from ..core.relay import (
     spatial_view_errors,
     view_error,
 )
+from .clock import ns
 
 FRESH = math.inf
 """The stamp of what never ages: the goal at the base, the zero effector beyond the tip."""
 ROUTE_AFTER = 0.4
-"""A neighbour silent for this share of command_timeout is routed around (see the docstring)."""
+"""Share of command_timeout a neighbour may be silent before it is routed around."""
 KEEPALIVE = 1.0 / 3.0
-"""A relay silent for this share of the silence limit sends its last value again."""
-DISCOVERY = 0.1
-"""s a module just listened to (a routed source) may take to be heard: the match of a new
-subscription and the delivery of its last value (transient local), measured 12-26 ms here. A
-false alarm only routes one module further (and back); 1 s made two adjacent dead modules brake
-the live ones blocked behind them for a while in lockstep."""
+"""Share of the silence limit after which a blocked relay sends its last value again."""
+DISCOVERY = ns(0.1)
+"""ns a module just listened to (a routed source) may take to be heard (measured 12-26 ms)."""
 FLAP_LIMIT = 2.0
-"""A neighbour heard again after it was routed around (a false alarm: it was descheduled, not
-dead) must be silent for twice the limit the next time. On a saturated machine (24 module
-processes on 2 cores) live modules were routed around and back 25 times a second."""
-
+"""A neighbour routed around and heard again needs this many times the limit the next time."""
 SUSPECT_FACTOR = 3.0
 """A neighbour counts as silent after this many times the longest of its last ``INTERVALS``
-silences that ended (at least the base limit): the time this module waited for it, from the
-later of its previous message and the start of the wait, until its next message. On a loaded
-machine those waits grow, and a slow module is not a dead one. Only waits count: the time a
-neighbour had nothing to say (between states, or while the physics was away) is no sign of
-slowness, and counting it once made a physics restart stretch the limit to seconds. The
-longest, not the median: the waits of a loaded machine have a long tail (a process descheduled
-now and then), and with the median a 48-module bench run routed around live neighbours 804
-times in a window."""
+waits (the time this module waited for it, counted only while waiting)."""
 INTERVALS = 32
 WARMUP_MESSAGES = 8
-"""Realtime: a neighbour heard fewer than this many times is still starting (as is the machine:
-a launch starts every process at once, and the realtime physics does not wait for them): until
-then its limit is ``join_silence``, as for one never heard. Without it a 48-module realtime
-launch routed around live neighbours 1319 times in a bench window and collapsed (0.2 Hz); a
-24-module one 17 times in its first second. Not in lockstep, where state 0 waits until every
-module is there, and a module killed at state 7 must still be routed around before the physics
-brakes the modules blocked behind it (in realtime those say they are alive: ``Again``)."""
+"""Realtime: a first neighbour heard fewer times than this is still starting; its limit is
+``join_silence``."""
+AGAIN_AFTER = 2.0
+"""Realtime: a module that has not commanded for this many base limits repeats its command."""
 
-GOAL, EFFECTOR, JOINT = 'goal', 'effector', 'joint'
-"""The kinds of topic a module reads of another: its goal relay, its effector relay, and its
-joint's state."""
+
+class Topic(StrEnum):
+    """What a module reads of another: its goal relay, its effector relay, its joint's state."""
+
+    GOAL = 'goal'
+    EFFECTOR = 'effector'
+    JOINT = 'joint'
+
+
+GOAL, EFFECTOR, JOINT = Topic
+"""Short names for the three ``Topic`` members."""
 
 
 def frame_before(index):
@@ -133,7 +83,7 @@ class Send:
     to module i + 1, or ``EFFECTOR``, to module i - 1); ``again`` for a keep-alive, which
     before the first value has no ``vector`` (None) and no ``stamp`` (None): a sign of life."""
 
-    topic: str
+    topic: Topic
     stamp: int | None
     vector: tuple | None
     again: bool = False
@@ -144,39 +94,29 @@ class Command:
     """Command ``error`` (rad; the node multiplies by the gain) stamped ``stamp``, the oldest
     part of the view. ``goal_stamp`` and ``effector_stamp`` are the stamps of the two relayed
     halves of the view (``FRESH`` when they do not age), for the information ages; ``no_view``
-    names what lies on this joint (``GOAL`` or ``EFFECTOR``: the error is then 0), else ''."""
+    names what lies on this joint (``GOAL`` or ``EFFECTOR``: the error is then 0), else None."""
 
     stamp: int
     error: float | tuple  # the spatial arm's: (yaw error, pitch error)
-    goal_stamp: float
+    goal_stamp: float  # ns, or FRESH
     effector_stamp: float
-    no_view: str = ''
-
-
-AGAIN_AFTER = 2.0
-"""Realtime: a module that has not commanded for this many base silence limits (0.2 s at the
-defaults, inside the physics' command_timeout) sends its last command again (``Again``), and
-again after as long: a sign of life from a blocked module, rare in normal operation (a module
-commands once per state)."""
+    no_view: Topic | None = None
 
 
 @dataclass(frozen=True)
 class Again:
-    """Realtime: send the last command (stamped ``stamp``) again. A joint state came, and this
-    module has no newer view to command from: it is blocked (behind a dead neighbour not routed
-    around yet, or a slow one). The physics holds its joint as late, not braked: the repeat
-    tells it the module is alive, and only then may a blocked module take longer than
-    command_timeout to route around a dead neighbour."""
+    """Realtime: send the last command (stamped ``stamp``) again. A state came and this module
+    has no newer view (it is blocked): the repeat tells the physics it is alive."""
 
     stamp: int
 
 
 @dataclass(frozen=True)
 class Lost:
-    """Module ``module`` counts as dead after ``silence`` s (``never`` heard): routed around."""
+    """Module ``module`` counts as dead after ``silence`` ns (``never`` heard): routed around."""
 
     module: int
-    silence: float
+    silence: int  # ns
     never: bool
 
 
@@ -191,11 +131,11 @@ class Neighbourhood:
     """Module ``index`` (1-based) of a chain with link ``lengths``.
 
     ``limit`` is the distance within which a module has no view (``DEGENERATE_DISTANCE`` times
-    the reach); ``silence`` and ``join_silence`` are the routing limits, s (see the module
-    docstring). Times are monotonic seconds; stamps integer ns.
+    the reach); ``silence`` and ``join_silence`` are the routing limits. Times (``now``) and
+    durations are monotonic integer ns; stamps integer ns on the physics' clock.
     """
 
-    def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0.0,
+    def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0,
                  spatial=False):
         self.lengths = [float(length) for length in lengths]
         self.spatial = spatial
@@ -228,7 +168,8 @@ class Neighbourhood:
         self.flaps = set()  # modules routed around and heard again: a longer limit
         self.started = None  # when this module's first own state arrived
         self.waiting = {}  # source module -> since when this module waits for its value
-        self.sent = {GOAL: -math.inf, EFFECTOR: -math.inf, 'command': -math.inf}
+        self.sent = {GOAL: -math.inf, EFFECTOR: -math.inf}  # the stamp last sent on each relay
+        self.commanded = -math.inf  # the stamp last commanded
         self.topics = [t for t, on in ((GOAL, self.i < self.n), (EFFECTOR, self.i > 1)) if on]
         self.last = {topic: (None, None, now) for topic in self.topics}  # (stamp, vector, sent)
         for module in self.neighbours():
@@ -266,7 +207,7 @@ class Neighbourhood:
         return topics
 
     # events -------------------------------------------------------------------------------
-    def on_goal(self, goal, now=0.0):
+    def on_goal(self, goal, now=0):
         """The goal (x, y) in base_link changed. It takes effect with the next state, or at once
         for the current one if this module has not answered it yet: a module that starts
         (or restarts) may hear its state and its neighbour's relay before the goal, and in
@@ -279,6 +220,7 @@ class Neighbourhood:
         ``stamp`` ns."""
         if self.own is not None and stamp < self.own[0]:  # a restarted physics: a new clock,
             self.sent = dict.fromkeys(self.sent, -math.inf)  # and nothing heard is of it yet
+            self.commanded = -math.inf
             self.values.clear()
             self.last = {topic: (None, None, now) for topic in self.topics}
         self.own = (int(stamp), tuple(map(float, theta)) if self.spatial else float(theta))
@@ -286,10 +228,10 @@ class Neighbourhood:
             self.started = now
         self._update_waiting(now)
         decisions = self._compute(now)
-        if (not self.strict and self.sent['command'] > -math.inf
+        if (not self.strict and self.commanded > -math.inf
                 and now - self.said >= AGAIN_AFTER * self.silence):
             self.said = now  # blocked that long: alive all the same
-            decisions.append(Again(self.sent['command']))
+            decisions.append(Again(self.commanded))
         return decisions + self._keepalives(now)
 
     def on_value(self, kind, module, stamp, value, now):
@@ -477,10 +419,10 @@ class Neighbourhood:
                     decisions.append(self._send(EFFECTOR, stamp, mine, now))
             if goal is not None:
                 stamp = self._usable([goal[0], effector[0]])
-                if stamp is not None and stamp > self.sent['command']:
-                    self.sent['command'], self.said = stamp, now
+                if stamp is not None and stamp > self.commanded:
+                    self.commanded, self.said = stamp, now
                     no_view = (GOAL if math.hypot(*goal[1]) <= self.limit else
-                               EFFECTOR if math.hypot(*mine) <= self.limit else '')
+                               EFFECTOR if math.hypot(*mine) <= self.limit else None)
                     decisions.append(Command(stamp, self.view(goal[1], mine, theta), goal[0],
                                              effector[0], no_view))
         return decisions

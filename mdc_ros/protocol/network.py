@@ -5,9 +5,10 @@ It is the reference the runtime is checked against, and the protocol-level model
 analysis: in lockstep the run must be eq. 1 exactly (``core.simulate``) whatever the latencies,
 and in realtime it shows how old each module's information is when it commands.
 
-Time is simulated (s); every message from a module reaches each reader ``hop`` s later, every
-joint state reaches its reader ``hop`` s after the physics sends it, and a command reaches the
-physics ``hop`` s after it is sent. Dead modules send nothing; their joints are held.
+Time is simulated (integer ns, as every protocol's; the constructor takes seconds): every
+message from a module reaches each reader ``hop`` later, every joint state reaches its reader
+``hop`` after the physics sends it, and a command reaches the physics ``hop`` after it is sent.
+Dead modules send nothing; their joints are held.
 
 >>> import numpy as np
 >>> from mdc_ros.core import Chain, simulate
@@ -22,23 +23,57 @@ True
 
 import heapq
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.kinematics import Chain
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.spatial import SpatialChain
+from .clock import ns, seconds
 from .neighbour import EFFECTOR, GOAL, JOINT, Back, Command, Lost, Neighbourhood, Send
 
-NS = 1_000_000_000
+
+@dataclass(frozen=True)
+class _Own:
+    reader: int
+    stamp: int
+    theta: object
+
+
+@dataclass(frozen=True)
+class _Value:
+    reader: int
+    topic: object
+    module: int
+    stamp: int
+    value: object
+
+
+@dataclass(frozen=True)
+class _Goal:
+    reader: int
+    goal: tuple
+
+
+@dataclass(frozen=True)
+class _Answer:
+    module: int
+    stamp: int
+    value: object
+
+
+@dataclass(frozen=True)
+class _Check:
+    pass
 
 
 class Network:
     """A chain of neighbour modules on a simulated bus (see the module docstring).
 
-    ``dead``: modules that never run (their joints held). ``silence`` and ``join_silence``
-    are the routing limits of every module, s. ``spatial``: the spatial arm (``theta0`` 2n
-    angles, yaw and pitch of each module; the goal (x, y, z)).
+    ``dead``: modules that never run (their joints held). ``hop``, ``dt``, ``silence`` and
+    ``join_silence`` (the routing limits of every module) are seconds. ``spatial``: the
+    spatial arm (``theta0`` 2n angles, yaw and pitch of each module; the goal (x, y, z)).
     """
 
     def __init__(self, lengths, theta0, goal, *, gain, dt, strict, hop=0.0, dead=(),
@@ -46,17 +81,18 @@ class Network:
         self.chain = (SpatialChain if spatial else Chain)(lengths)
         self.n, self.spatial = self.chain.n, spatial
         self.theta = np.array(theta0, dtype=float)
-        self.gain, self.dt, self.strict, self.hop = float(gain), float(dt), strict, float(hop)
+        self.gain, self.dt, self.strict, self.hop = float(gain), float(dt), strict, ns(hop)
+        self.period = ns(dt)
         self.dead = set(dead)
         limit = DEGENERATE_DISTANCE * self.chain.reach
         self.modules = {
-            i: Neighbourhood(self.chain.lengths, i, strict=strict, silence=silence,
-                             join_silence=join_silence, limit=limit, spatial=spatial)
+            i: Neighbourhood(self.chain.lengths, i, strict=strict, silence=ns(silence),
+                             join_silence=ns(join_silence), limit=limit, spatial=spatial)
             for i in range(1, self.n + 1)
         }
         for module in self.modules.values():
             module.on_goal(goal)  # before any state: nothing to decide yet
-        self.now = 0.0
+        self.now = 0  # ns
         self.queue = []
         self.order = itertools.count()
         self.commands = np.zeros(self.chain.joints)  # rad/s, as applied by the physics
@@ -84,21 +120,21 @@ class Network:
                     self.latched[(kind, module)] = (decision.stamp, decision.vector)
                 for reader, other in self.modules.items():
                     if reader not in self.dead and (kind, module) in other.wanted():
-                        self._at(self.now + self.hop, ('value', reader, kind, module,
-                                                       decision.stamp, decision.vector))
+                        self._at(self.now + self.hop, _Value(reader, kind, module,
+                                                             decision.stamp, decision.vector))
             elif isinstance(decision, Command):
                 value = self.gain * np.asarray(decision.error, dtype=float)
-                self._at(self.now + self.hop, ('command', module, decision.stamp, value))
-                stamp = decision.stamp / NS
-                self.ages[module].append((self.now - min(decision.goal_stamp / NS, stamp),
-                                          self.now - min(decision.effector_stamp / NS, stamp)))
+                self._at(self.now + self.hop, _Answer(module, decision.stamp, value))
+                oldest = [min(part, decision.stamp)
+                          for part in (decision.goal_stamp, decision.effector_stamp)]
+                self.ages[module].append(tuple(seconds(self.now - part) for part in oldest))
 
     def _latch(self, reader):
         """Transient local: a topic ``reader`` reads from now on delivers its last value."""
         wanted = self.modules[reader].wanted()
         for key in wanted - self.reading.get(reader, set()):
             if key in self.latched:
-                self._at(self.now + self.hop, ('value', reader, *key, *self.latched[key]))
+                self._at(self.now + self.hop, _Value(reader, *key, *self.latched[key]))
         self.reading[reader] = wanted
 
     def kill(self, module):
@@ -116,10 +152,10 @@ class Network:
         self.reading[module] = set()
         self._latch(module)
         stamp, theta = self.latched[(JOINT, module)]
-        self._at(self.now + self.hop, ('own', module, stamp, theta))
+        self._at(self.now + self.hop, _Own(module, stamp, theta))
         # the goal last, after the state and the relays it reads: the order a restarted
         # module node may hear them in (its decisions then come from on_goal)
-        self._at(self.now + 2.0 * self.hop, ('goal', module, goal))
+        self._at(self.now + 2 * self.hop, _Goal(module, goal))
 
     def angles(self, j):
         """Module ``j``'s joint state: its angle, or the spatial arm's (yaw, pitch)."""
@@ -135,29 +171,26 @@ class Network:
                 if reader in self.dead:
                     continue
                 if reader == j:
-                    self._at(self.now + self.hop, ('own', reader, stamp, angles))
+                    self._at(self.now + self.hop, _Own(reader, stamp, angles))
                 elif (JOINT, j) in module.wanted():
-                    self._at(self.now + self.hop, ('value', reader, JOINT, j, stamp, angles))
+                    self._at(self.now + self.hop, _Value(reader, JOINT, j, stamp, angles))
 
     def _handle(self, event):
-        kind = event[0]
-        if kind == 'own':
-            _, reader, stamp, theta = event
-            self._deliver(reader, self.modules[reader].on_own(stamp, theta, self.now))
-        elif kind == 'value':
-            _, reader, topic, module, stamp, value = event
-            self._deliver(reader, self.modules[reader].on_value(topic, module, stamp, value,
-                                                                self.now))
-        elif kind == 'goal':
-            _, reader, goal = event
-            self._deliver(reader, self.modules[reader].on_goal(goal, self.now))
-        elif kind == 'command':
-            _, module, stamp, value = event
+        if isinstance(event, _Own):
+            module = self.modules[event.reader]
+            self._deliver(event.reader, module.on_own(event.stamp, event.theta, self.now))
+        elif isinstance(event, _Value):
+            module = self.modules[event.reader]
+            self._deliver(event.reader, module.on_value(event.topic, event.module, event.stamp,
+                                                        event.value, self.now))
+        elif isinstance(event, _Goal):
+            self._deliver(event.reader, self.modules[event.reader].on_goal(event.goal, self.now))
+        elif isinstance(event, _Answer):
             if self.strict:
-                self.answered[module] = (stamp, value)
+                self.answered[event.module] = (event.stamp, event.value)
             else:
-                self.commands[self.joints_of(module)] = value
-        elif kind == 'check':
+                self.commands[self.joints_of(event.module)] = event.value
+        elif isinstance(event, _Check):
             for i, module in self.modules.items():
                 if i not in self.dead:
                     self._deliver(i, module.check(self.now))
@@ -178,11 +211,12 @@ class Network:
         """Eq. 1 for ``steps`` states: state k goes out, the physics waits until every live
         module answered state k (checks run every ``check_every`` s meanwhile), then steps."""
         live = [i for i in range(1, self.n + 1) if i not in self.dead]
+        check_every = ns(check_every)
         for _ in range(steps):
-            stamp = round(self.step * self.dt * NS)
+            stamp = self.step * self.period
             self.step += 1
             self._publish_state(stamp)
-            deadline = self.now + timeout
+            deadline = self.now + ns(timeout)
             while not all(self.answered.get(i, (None,))[0] == stamp for i in live):
                 if self.now > deadline:
                     raise RuntimeError(f'state {self.step - 1}: no answer from '
@@ -191,7 +225,7 @@ class Network:
                     self.next_check = self.now + check_every
                 if not self.queue or self.queue[0][0] > self.next_check:
                     self._run_until(self.next_check)
-                    self._handle(('check',))
+                    self._handle(_Check())
                     self.next_check += check_every
                 else:
                     self._run_until(self.queue[0][0])
@@ -200,19 +234,21 @@ class Network:
                 commands[self.joints_of(i)] = self.answered[i][1]
             self.theta = self.theta + self.dt * commands
             self.history.append(self.theta.copy())
-            self.now += 1e-6  # the physics' own step takes time
+            self.now += ns(1e-6)  # the physics' own step takes time
 
     def run_realtime(self, duration, check_every=0.02):
-        """Free running: a tick every ``dt`` s applies the newest commands for ``dt`` and
-        sends the state stamped with the tick's time."""
+        """Free running: a tick every ``dt`` applies the newest commands for ``dt`` and sends
+        the state stamped with the tick's time (``duration`` and ``check_every`` s)."""
         ticks = round(duration / self.dt)
+        check_every = ns(check_every)
+        start = self.now
         for k in range(ticks):
-            tick = k * self.dt
+            tick = start + k * self.period
             self._run_until(tick)
             if k:
                 self.theta = self.theta + self.dt * self.commands
                 self.history.append(self.theta.copy())
-            self._publish_state(round(tick * NS))
-            if (k * self.dt) % check_every < self.dt:
-                self._at(tick + 0.5 * self.dt, ('check',))
-        self._run_until(ticks * self.dt)
+            self._publish_state(tick)
+            if (k * self.period) % check_every < self.period:
+                self._at(tick + self.period // 2, _Check())
+        self._run_until(start + ticks * self.period)
