@@ -108,7 +108,7 @@ def test_global_a_goal_on_the_joint_holds_and_says_so_once():
     joint_2 = (0.0, 100.0)  # the straight arm's joint 2
     m.on_goal(joint_2, 0, 0)
     decisions = m.on_chain_state(0, [0.0, 0.0, 0.0], 0, 0)
-    assert answers(decisions) == [Answer(0, (0.0,))]
+    assert answers(decisions) == [Answer(0, (0.0,))] and not m.holding
     assert logs(decisions, Level.WARN) == [
         'goal (0, 100) lies on joint_2: module_2 has no view of it and holds (command 0)']
     assert logs(m.on_chain_state(1, [0.0, 0.0, 0.0], 1, 0)) == []

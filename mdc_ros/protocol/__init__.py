@@ -3,7 +3,11 @@
 - ``watchdog``: the physics' lockstep barrier (``Lockstep``) and realtime watchdog
   (``Realtime``, with its backpressure ``Pacer``), with the joining / live / late / braked
   states of a module;
-- ``module``: a module's rules for the joint states it answers (``StateGate``);
+- ``module``: every rule of a module, in both topologies (``ModuleProtocol``: the states it
+  answers, ``StateGate``; its law and command; the neighbour relay, ``neighbour``);
+- ``neighbour``: one module's side of the neighbour relay (``Neighbourhood``), and ``network``,
+  the relay of a whole chain on a simulated bus;
+- ``clock``: the protocol's one time type, integer ns;
 - ``verdict``: the launcher's verdict on a run (``RunVerdict``): reached, unreachable, every
   joint braked, or running (and what is pending).
 

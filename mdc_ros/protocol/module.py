@@ -190,6 +190,7 @@ class ModuleProtocol:
         self.logged = set()
         self.last_answer = None
         self.next_physics_check = now
+        self.held = collections.deque()  # (due, Send) while relay_hold holds them
         self.hood = None
         if self.topology is Topology.GLOBAL:
             self.view = (ScalarView if self.dof == 1 else SpatialView)(chain, self.index)
@@ -201,7 +202,6 @@ class ModuleProtocol:
             spatial=self.dof == 2)
         self.frames = {GOAL: frame_before(self.index + 1), EFFECTOR: frame_before(self.index)}
         self.subscribed = {}  # (Topic, module) -> None while read, else when it was retired
-        self.held = collections.deque()  # (due, Send) while relay_hold holds them
         self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), ns
         self.next_report = now + REPORT_PERIOD
 
