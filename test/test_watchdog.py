@@ -21,9 +21,9 @@ from mdc_ros.protocol import (
     Drive,
     GoalRefused,
     GoalTaken,
+    Health,
     Held,
     Late,
-    Level,
     Lockstep,
     Paced,
     Pacer,
@@ -566,18 +566,18 @@ def test_parameters_a_mode_does_not_have_are_refused_and_timeouts_follow():
 def test_the_report_warns_overloaded_while_paced_down_or_a_module_is_late():
     lockstep, _ = started_physics()
     report = lockstep.report(12)
-    assert report.level == Level.OK and dict(report.values)['steps'] == 12
+    assert report.level == Health.OK and dict(report.values)['steps'] == 12
     physics = Physics(Realtime(N, TIMEOUT, TICK, min_rate=10.0), 10.0, 300.0, (1.0, 1.0))
     values = dict(physics.report(0).values)
-    assert physics.report(0).level == Level.OK and values['joining'] == ','.join(
+    assert physics.report(0).level == Health.OK and values['joining'] == ','.join(
         f'module_{i + 1}' for i in range(N)) and values['target_rate_hz'] == '100'
     physics.watchdog.pacer.rate = 50.0
     report = physics.report(0)
-    assert report.level == Level.WARN and report.message.startswith('overloaded: states at 50.0')
+    assert report.level == Health.WARN and report.message.startswith('overloaded: states at 50.0')
     physics.watchdog.pacer.rate = 100.0
     physics.watchdog.status[1] = LATE
     report = physics.report(0)
-    assert report.level == Level.WARN and report.message.endswith('late: module_2')
+    assert report.level == Health.WARN and report.message.endswith('late: module_2')
 
 
 def test_a_stall_is_told_overloaded_or_blocked_by_the_scheduler_account():

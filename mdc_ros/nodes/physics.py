@@ -40,7 +40,6 @@ from ..protocol import (
     GoalTaken,
     Held,
     Late,
-    Level,
     Lockstep,
     Paced,
     Physics,
@@ -55,7 +54,7 @@ from ..protocol import (
 from ..protocol.clock import ns, seconds
 from ..sim import ChainWorld
 from . import params, qos
-from .common import command_of, goal_of, ns_of, point_msg, point_text, time_of
+from .common import DIAGNOSTIC_LEVELS, command_of, goal_of, ns_of, point_msg, point_text, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .schedstat import ThreadClock
 
@@ -65,7 +64,6 @@ WATCHDOG_PERIOD = 0.005
 """s between two lockstep watchdog ticks."""
 DIAGNOSTICS_PERIOD = 1.0
 """s between two reports of the physics on /diagnostics (``mdc/physics``)."""
-LEVELS = {Level.OK: DiagnosticStatus.OK, Level.WARN: DiagnosticStatus.WARN}
 
 
 class PhysicsNode(Node):
@@ -331,7 +329,7 @@ class PhysicsNode(Node):
     def report(self):
         """The physics' ``Report`` on /diagnostics (``mdc/physics``)."""
         report = self.rules.report(self.step)
-        status = DiagnosticStatus(level=LEVELS[report.level], name='mdc/physics',
+        status = DiagnosticStatus(level=DIAGNOSTIC_LEVELS[report.level], name='mdc/physics',
                                   message=report.message,
                                   values=[KeyValue(key=k, value=str(v)) for k, v in
                                           report.values])

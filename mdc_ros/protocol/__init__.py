@@ -5,7 +5,12 @@
   live, late, braked);
 - ``physics``: the physics node's rules around its watchdog (``Physics``): clamped commands,
   what is said once, counts, the goal, its report;
-- ``module``: a module's rules for the joint states it answers (``StateGate``);
+- ``module``: every rule of a module, in both topologies (``ModuleProtocol``: the states it
+  answers, ``StateGate``; its law and command; the neighbour relay, ``neighbour``);
+- ``neighbour``: one module's side of the neighbour relay (``Neighbourhood``), and ``network``,
+  the relay of a whole chain on a simulated bus;
+- ``report``: what a state machine asks a node to log (``Log``) or report (``Report``);
+- ``clock``: the protocol's one time type, integer ns;
 - ``verdict``: the launcher's verdict on a run (``RunVerdict``): reached, unreachable, every
   joint braked, or running (and what is pending).
 
@@ -21,12 +26,11 @@ from .physics import (
     GoalRefused,
     GoalTaken,
     Held,
-    Level,
     Physics,
-    Report,
     UnknownTopic,
     stall_text,
 )
+from .report import Health, Log, Report, Severity
 from .verdict import (
     ALL_BRAKED,
     REACHED,
@@ -58,9 +62,10 @@ from .watchdog import (
 )
 
 __all__ = [
-    'ALL_BRAKED', 'BRAKED', 'JOINING', 'LATE', 'LIVE', 'PHYSICS_SILENCE', 'REACHED', 'RUNNING',
-    'SETTLED_FOR', 'UNREACHABLE', 'Advance', 'BadCommand', 'Brake', 'BrakedNow', 'Clamped',
-    'Decision', 'Drive', 'Gate', 'GoalRefused', 'GoalTaken', 'Held', 'Late', 'Level', 'Lockstep',
-    'Paced', 'Pacer', 'Physics', 'Publish', 'Realtime', 'Refused', 'Release', 'Report',
-    'RunVerdict', 'StateGate', 'Stalled', 'Status', 'Summary', 'UnknownTopic', 'stall_text',
+    'ALL_BRAKED', 'Advance', 'BRAKED', 'BadCommand', 'Brake', 'BrakedNow', 'Clamped',
+    'Decision', 'Drive', 'Gate', 'GoalRefused', 'GoalTaken', 'Health', 'Held', 'JOINING',
+    'LATE', 'LIVE', 'Late', 'Lockstep', 'Log', 'PHYSICS_SILENCE', 'Paced', 'Pacer', 'Physics',
+    'Publish', 'REACHED', 'RUNNING', 'Realtime', 'Refused', 'Release', 'Report', 'RunVerdict',
+    'SETTLED_FOR', 'Severity', 'Stalled', 'StateGate', 'Status', 'Summary', 'UNREACHABLE',
+    'UnknownTopic', 'stall_text',
 ]

@@ -9,13 +9,13 @@ for a joint the chain does not have), counts brakes, late holds and refused answ
 goal, and writes the physics' report. Times are integer ns (``protocol.clock``).
 """
 
-import enum
 import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from .clock import seconds
+from .report import Health, Report
 from .watchdog import BRAKED, JOINING, LATE, Brake, Late, Lockstep, Refused, Release, Stalled
 
 COMMAND_TOPIC = re.compile(r'/module_(\d+)/command$')
@@ -78,20 +78,6 @@ class UnknownTopic:
 
     topic: str
     joint: int
-
-
-class Level(enum.Enum):
-    OK = 'ok'
-    WARN = 'warn'
-
-
-@dataclass(frozen=True)
-class Report:
-    """The physics' report: its ``level``, a ``message`` and ``values`` ((key, text) pairs)."""
-
-    level: Level
-    message: str
-    values: tuple
 
 
 class Physics:
@@ -198,7 +184,7 @@ class Physics:
         values = {'mode': 'lockstep' if self.lockstep else 'realtime', 'steps': steps,
                   'brakes': self.brakes, 'refused_answers': self.refused}
         if self.lockstep:
-            return Report(Level.OK, 'running', tuple(values.items()))
+            return Report(Health.OK, 'running', tuple(values.items()))
         watchdog, pacer = self.watchdog, self.watchdog.pacer
         rate = target = 1.0 / seconds(watchdog.period)
         answered = 1.0
@@ -209,9 +195,9 @@ class Physics:
         values.update(state_rate_hz=f'{rate:.2f}', target_rate_hz=f'{target:g}',
                       answered=f'{answered:.3f}', late=names[LATE], braked=names[BRAKED],
                       joining=names[JOINING], lates=self.lates)
-        level, message = Level.OK, 'running'
+        level, message = Health.OK, 'running'
         if rate < target or names[LATE]:
-            level = Level.WARN
+            level = Health.WARN
             message = (f'overloaded: states at {rate:.1f} Hz of {target:g}, the modules answer '
                        f'{100 * answered:.0f} %' + (f', late: {names[LATE]}' if names[LATE]
                                                     else ''))
