@@ -34,7 +34,7 @@ setup(
             'mdc-analysis = mdc_ros.analysis.cli:main',
             'mdc-bench = mdc_ros.bench:main',
             'mdc-sim = mdc_ros.core.cli:main',
-            'mdc-urdf = mdc_ros.urdf:main',
+            'mdc-urdf = mdc_ros.launch.urdf_cli:main',
             'mdc-plot = mdc_ros.launch.bag:main',
         ],
     },

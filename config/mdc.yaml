@@ -3,67 +3,85 @@
 #   mdc-launch --params-file config/mdc.yaml
 # Units: lengths and positions in the chain unit, mm for the paper's arm (every ROS topic uses
 # it too; only the PyBullet world is in metres, via length_scale); angles rad; times s;
-# rates Hz. Every value here is the built-in default (mdc_ros/nodes/params.py); doubles must be
+# rates Hz. Every value here is the built-in default, and this file is generated from the
+# parameter table: python -m mdc_ros.interface.params > config/mdc.yaml. Doubles must be
 # written with a decimal point (100.0, not 100).
 
 /**:
   ros__parameters:
-    n_modules: 3                     # number of modules n (one module node each), 1..128
-                                     # (the PyBullet physics stand-in moves at most 121)
-    dof_per_module: 1                # joints per module: 1 (the planar arm) | 2 (a yaw and a
-                                     # pitch: the spatial arm, law p;
-                                     # docs/spatial.md)
-    lengths: [100.0, 100.0, 100.0]   # link lengths, mm, n entries, each > 0
-    gain: 1.0                        # the paper's gain r, 1/s: command = gain * view error
-    dt: 0.01                         # control period, s (100 Hz; the lockstep step of eq. 1)
-    mode: lockstep                   # lockstep (eq. 1 exactly) | realtime (free running)
-    command_timeout: 0.25            # watchdog: brake a joint whose command is older, s
-    goal_tolerance: 0.001            # goal reached within this distance, mm
-    topology: neighbour              # neighbour: a module reads its own joint and its
-                                     # neighbours' relays | global: every module reads
-                                     # /joint_states (docs/topology.md)
-    join_timeout: 10.0               # lockstep: a joining module's first answer, s (a module
-                                     # waits half of it for a neighbour never heard)
-    law: p                           # the modules' law (docs/laws.md): p (the paper's) | pi |
-                                     # pid | boost (topology global); the monitor analyses it
-    ki: 3.0                          # pi, pid: integral gain, 1/s (relative to gain)
-    windup: 0.0001                   # pi, pid: |ki * integral| kept within this, rad/s
-    kd: 0.002                        # pid: derivative gain, s
-    tau: 0.1                         # pid: time constant of the derivative's filter, s
-    boost_floor: 0.5                 # boost: smallest eigenvalue of S the loop is let to see
-    boost_near: 0.1                  # boost: full lift within this share of the reach of the
-                                     # goal, none beyond twice it
-    delay_margin: 0.5                # realtime: a module's gain stays within this share of
-                                     # the stable limit at the age of its view (0: off)
-    relay_hold: 0.0                  # fault injection: hold each relay value this long, s
+    n_modules: 3                     # number of modules n, one module node each
+    dof_per_module: 1                # joints per module: 1 (the planar arm, joint_<i>) or 2 (a yaw
+                                     # and a pitch, joint_<i>_yaw and joint_<i>_pitch: the spatial
+                                     # arm, docs/spatial.md; law p, gravity off)
+    lengths: [100.0, 100.0, 100.0]   # link lengths, n entries [chain unit (mm)]
+    gain: 1.0                        # the paper's gain r: command = gain * view error [1/s]
+    dt: 0.01                         # control period (the lockstep step of eq. 1) [s]
+    mode: lockstep                   # lockstep (eq. 1 exactly) or realtime (free running)
+    command_timeout: 0.25            # a joint whose command is older than this is braked [s]
+    goal_tolerance: 0.001            # goal reached when the effector is this close [chain unit
+                                     # (mm)]
+    law: p                           # the module's law: p (the paper's proportional law), pi, pid,
+                                     # or boost (p with the alignment boost near the goal, topology
+                                     # global)
+    ki: 3.0                          # pi, pid: integral gain (relative to gain) [1/s]
+    windup: 0.0001                   # pi, pid: the integral term ki z is kept within +- this
+                                     # (anti-windup) [rad/s]
+    kd: 0.002                        # pid: derivative gain [s]
+    tau: 0.1                         # pid: time constant of the derivative's filter [s]
+    boost_floor: 0.5                 # boost: the smallest eigenvalue of the alignment matrix S the
+                                     # loop is let to see
+    boost_near: 0.1                  # boost: the gate, distance to the goal as a share of the
+                                     # reach (full boost within it, none beyond twice it)
+    topology: neighbour              # neighbour: a module reads its own joint and its neighbours'
+                                     # relays; global: every module reads /joint_states
+    join_timeout: 10.0               # lockstep: a module not heard from since the physics started
+                                     # may take this long to answer its first state before its
+                                     # joint is braked [s]
+    delay_margin: 0.5                # realtime: each module bounds its gain so that the loop is
+                                     # stable at the age of its view, with this share of the
+                                     # closed-form limit (core.delay.delay_safe_gain; 0: off, the
+                                     # paper's law at any age)
+    relay_hold: 0.0                  # fault injection (neighbour topology): hold each relay value
+                                     # this long before sending it, as a slow bus or a module that
+                                     # holds its relays would (0: off) [s]
 
 /mdc/physics:
   ros__parameters:
-    initial: [-0.017453292519943295, 0.0, 0.0]   # initial angles, rad: the paper's (-1, 0, 0) deg
-                                     # (spatial: 2n, yaw_1, pitch_1, yaw_2, ...)
-    goal: [0.0, 100.0]               # initial goal (x, y) in base_link, mm (spatial: or x, y, z)
-    state_rate: 100.0                # realtime: engine step and /joint_states rate, Hz
-    min_state_rate: 10.0             # realtime backpressure: the state rate follows what the
-                                     # modules answer, down to this, Hz (docs/topology.md)
-    substeps: 1                      # engine steps per physics step (docs/benchmarks.md)
-    max_joint_speed: 10.0            # commands clamped to +- this, rad/s
-    max_joint_force: 10.0            # motor and brake torque limit, N m
-    link_mass: 0.1                   # mass of each link, kg
-    length_scale: 0.001              # metres per mm in the PyBullet world, m
-    gravity: 9.81                    # along -z, the joint axes (horizontal arm), m/s^2; the
-                                     # spatial arm runs with gravity off
-    gui: false                       # true opens the PyBullet GUI
-    startup_timeout: 30.0            # lockstep: wait this long for every module, s
-    marker_rate: 10.0                # /mdc/markers rate, Hz of (sim) time
-    wait_for: ''                     # lockstep: extra /joint_states readers to wait for
-    joint_state_topics: true         # neighbour: module_<i>/joint_state per joint (mdc-launch
-                                     # --isolation threads: false, the container hands them out)
+    initial: [-0.017453292519943295, 0.0, 0.0]   # initial joint angles, n * dof_per_module entries
+                                     # (spatial: yaw_1, pitch_1, yaw_2, ...) [rad]
+    goal: [0.0, 100.0]               # initial goal (x, y) in base_link; the spatial arm also takes
+                                     # (x, y, z) [chain unit (mm)]
+    state_rate: 100.0                # realtime: physics step and /joint_states rate [Hz]
+    min_state_rate: 10.0             # realtime backpressure: when the modules cannot answer every
+                                     # state, the physics slows its state rate down to what they
+                                     # answer, never below this (at or above state_rate: no
+                                     # backpressure) [Hz]
+    substeps: 1                      # engine steps per physics step (docs/benchmarks.md, "engine")
+    max_joint_speed: 10.0            # commands are clamped to +- this [rad/s]
+    max_joint_force: 10.0            # motor and brake torque limit [N m]
+    link_mass: 0.1                   # mass of every link [kg]
+    length_scale: 0.001              # metres per chain unit in the PyBullet world [m]
+    gravity: 9.81                    # gravity along -z (the joint axes); the spatial arm
+                                     # (dof_per_module 2) runs with gravity off, without reading it
+                                     # [m/s^2]
+    gui: false                       # open the PyBullet GUI instead of the headless engine
+    startup_timeout: 30.0            # lockstep: wait this long for every module [s]
+    marker_rate: 10.0                # rate of /mdc/markers [Hz of (sim) time]
+    wait_for: ''                     # lockstep: comma-separated names of nodes (besides the
+                                     # modules) whose /joint_states subscription must be matched
+                                     # before state 0
+    joint_state_topics: true         # neighbour: publish each joint's state on
+                                     # module_<i>/joint_state (false when one container hands every
+                                     # module its joint from /joint_states; the container node must
+                                     # then be in wait_for)
 
 # /mdc/module_<i>: index (1..n) is set per module by the launcher (-p index:=<i>); a section
 # such as /mdc/module_2: ros__parameters: {gain: 0.5} would give that module its own values.
 
 /mdc/monitor:
   ros__parameters:
-    classify_tol: 0.001              # marginal when |re| <= tol * gain, oscillatory |im| > it
+    classify_tol: 0.001              # a mode is marginal when |re| <= this * gain, and oscillatory
+                                     # when |im| > this * gain
     motion_tol: 0.001                # a mode moves the effector when |J v| / ||J|| > this
-    analysis_rate: 20.0              # realtime: analyses per s at most (0: every state)
+    analysis_rate: 20.0              # realtime: analyse the newest state at most this often (0:
+                                     # every state; lockstep analyses every state) [Hz]

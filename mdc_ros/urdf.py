@@ -1,11 +1,8 @@
 """The chain as a URDF: the one description the PyBullet world loads and RViz shows.
 
 ``chain_urdf(lengths)`` returns the URDF text of the planar chain, ``chain_urdf(lengths,
-dof_per_module=2)`` that of the spatial one (see Spatial below). The command ``mdc-urdf`` writes
-it for the chain a run would have (the parameter table's defaults, then ``--params-file``, then
-``--modules``, ``--lengths``, ``--link-mass``, ``--length-scale``, ``--dof-per-module``) on
-stdout or ``-o FILE``; exit code 2 on a bad value, 1 when the file cannot be written
-(``docs/urdf.md``).
+dof_per_module=2)`` that of the spatial one (see Spatial below); the command ``mdc-urdf``
+(``mdc_ros.launch.urdf_cli``) writes it for the chain a run would have (``docs/urdf.md``).
 
 Frames. ``base_link`` is the base; link ``i`` (``link_1`` .. ``link_n``) turns about joint
 ``joint_i``, which sits at the tip of link ``i - 1`` (at the base for ``joint_1``): its origin is
@@ -60,15 +57,12 @@ eq. 1 and the tracking of the velocity motors agree to a few per cent). The link
 given, so a spatial module weighs ``1 + GIMBAL_SHARE`` times its link mass.
 """
 
-import argparse
-import operator
-import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 
 from .core import Chain
+from .interface.topics import check_dof_per_module, joint_names
 
 WIDTH_SHARE = 0.08
 """A link's half width, as a share of the shortest link."""
@@ -76,8 +70,6 @@ COLOURS = (('mdc_blue', (0.2, 0.4, 0.8, 1.0)), ('mdc_teal', (0.2, 0.9, 0.8, 1.0)
 """The two materials the links alternate between, (name, rgba), link_1 the first."""
 GIMBAL_SHARE = 0.01
 """A spatial module's gimbal mass, as a share of its link mass (see Spatial above)."""
-DOF_PER_MODULE = (1, 2)
-"""The joints a module may have: 1 (planar: a yaw) or 2 (spatial: a yaw, then a pitch)."""
 
 
 def _positive(name, value, unit, n=None):
@@ -93,51 +85,6 @@ def _positive(name, value, unit, n=None):
     ):
         raise ValueError(f'{name} must be {expected}, got {value!r}')
     return float(array) if n is None else np.broadcast_to(array, (n,)).copy()
-
-
-def check_dof_per_module(value):
-    """``value`` as an int in ``DOF_PER_MODULE``, or a ValueError naming it."""
-    try:
-        dof = operator.index(value)
-    except TypeError:
-        dof = None
-    if isinstance(value, bool | np.bool_) or dof not in DOF_PER_MODULE:
-        raise ValueError('dof_per_module must be 1 (planar: a yaw joint) or 2 (spatial: a yaw, '
-                         f'then a pitch joint), got {value!r}')
-    return dof
-
-
-def joint_names(n, dof_per_module=1):
-    """The chain's joints, base first, as every node reads them.
-
-    Parameters
-    ----------
-    n : int
-        Number of modules.
-    dof_per_module : {1, 2}
-        Joints per module.
-
-    Returns
-    -------
-    list of str, n * dof_per_module entries
-        ``joint_1`` .. ``joint_n`` (1); ``joint_1_yaw``, ``joint_1_pitch``, ..,
-        ``joint_n_yaw``, ``joint_n_pitch`` (2), the order of the spatial joint vector.
-
-    Raises
-    ------
-    ValueError
-        If ``dof_per_module`` is neither 1 nor 2.
-
-    Examples
-    --------
-    >>> joint_names(2)
-    ['joint_1', 'joint_2']
-    >>> joint_names(2, dof_per_module=2)
-    ['joint_1_yaw', 'joint_1_pitch', 'joint_2_yaw', 'joint_2_pitch']
-    """
-    if check_dof_per_module(dof_per_module) == 1:
-        return [f'joint_{i}' for i in range(1, int(n) + 1)]
-    return [f'joint_{i}_{turn}' for i in range(1, int(n) + 1) for turn in ('yaw', 'pitch')]
 
 
 def _text(*values):
@@ -287,69 +234,3 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
         parent, before = f'link_{i}', length
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding='unicode') + '\n'
-
-
-# the command ------------------------------------------------------------------------------------
-def build_parser():
-    parser = argparse.ArgumentParser(
-        prog='mdc-urdf', description=__doc__.splitlines()[0],
-        epilog='values: the parameter table defaults, then --params-file, then the options',
-    )
-    parser.add_argument('--modules', type=int, help='number of modules n (default 3)')
-    parser.add_argument('--lengths', type=float, nargs='+',
-                        help='link lengths, chain unit (mm; default 100 each)')
-    parser.add_argument('--link-mass', type=float, help='mass of every link, kg (default 0.1)')
-    parser.add_argument('--length-scale', type=float,
-                        help='metres per chain unit (default 0.001)')
-    parser.add_argument('--params-file', type=Path,
-                        help='ROS parameter file (config/mdc.yaml), read as mdc-launch reads it')
-    parser.add_argument('--name', default='mdc_chain', help='robot name (default mdc_chain)')
-    parser.add_argument('--dof-per-module', type=int, choices=DOF_PER_MODULE, default=1,
-                        help='joints per module: 1 planar (yaw), 2 spatial (yaw, pitch); '
-                             'default 1')
-    parser.add_argument('-o', '--output', type=Path, help='write here (default stdout)')
-    return parser
-
-
-def main(argv=None):
-    from .launch.config import read_params_file  # rclpy's: only the command needs them
-    from .nodes import params
-
-    args = build_parser().parse_args(argv)
-    try:
-        values = params.defaults()
-        if args.params_file is not None:
-            values.update(read_params_file(args.params_file))
-        if args.modules is not None:
-            values['n_modules'] = args.modules
-            if args.lengths is None and len(values['lengths']) != args.modules:
-                values['lengths'] = [float(values['lengths'][0])] * max(args.modules, 0)
-        if args.lengths is not None:
-            values['lengths'] = args.lengths
-            if args.modules is None:
-                values['n_modules'] = len(args.lengths)
-        for name, value in (('link_mass', args.link_mass), ('length_scale', args.length_scale)):
-            if value is not None:
-                values[name] = value
-        wanted = ('n_modules', 'lengths', 'link_mass', 'length_scale', 'max_joint_speed',
-                  'max_joint_force')
-        config = params.check({name: values[name] for name in wanted})
-        text = chain_urdf(config.lengths, config.link_mass, config.length_scale,
-                          config.max_joint_speed, config.max_joint_force, args.name,
-                          args.dof_per_module)
-    except ValueError as error:  # params.ConfigError is one
-        print(f'mdc-urdf: {error}', file=sys.stderr)
-        return 2
-    if args.output is None:
-        sys.stdout.write(text)
-    else:
-        try:
-            args.output.write_text(text)
-        except OSError as error:
-            print(f'mdc-urdf: cannot write {args.output}: {error}', file=sys.stderr)
-            return 1
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -6,55 +6,27 @@ deadline.
 """
 
 import os
-import random
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 import psutil
 
-from mdc_ros.launch.supervisor import PROFILE_VARIABLES, stop_processes, transport_env
+from mdc_ros.launch.rosenv import free_domain, ros_env
+from mdc_ros.launch.supervisor import PROFILE_VARIABLES, stop_processes
 
 ROOT = Path(__file__).resolve().parents[1]
 _used_domains = set()
 
 
-def _domain_ports_busy(domain):
-    """True when a UDP port of the domain's RTPS range (7400 + 250 d ...) is bound here."""
-    low = 7400 + 250 * domain
-    try:
-        connections = psutil.net_connections(kind='udp')
-    except psutil.Error:
-        return False
-    return any(low <= c.laddr.port < low + 250 for c in connections if c.laddr)
-
-
 def free_domain_id():
-    """A random ROS_DOMAIN_ID in 1..101 that no test used yet and no local process uses."""
-    candidates = [d for d in range(1, 102) if d not in _used_domains]
-    random.shuffle(candidates)
-    for domain in candidates:
-        if not _domain_ports_busy(domain):
-            _used_domains.add(domain)
-            return domain
-    raise RuntimeError('no free ROS domain id in 1..101')
-
-
-PROFILE_DIR = Path(tempfile.mkdtemp(prefix='mdc-test-dds-'))
-"""Where the tests' Fast DDS profile lives (the runtime's default transport, see ros_env)."""
-
-
-def ros_env(domain):
-    """The environment of every ROS process a test starts, and of the test's own probes: the
-    domain, and the runtime's default transport (loopback UDP, no shared memory)."""
-    env = transport_env(os.environ, 'udp', PROFILE_DIR)
-    env.update(ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
-    env.pop('MDC_LAUNCHER_PID', None)
-    return env
+    """A random free ROS_DOMAIN_ID (``launch.rosenv.free_domain``) that no test used yet."""
+    domain = free_domain(exclude=_used_domains)
+    _used_domains.add(domain)
+    return domain
 
 
 def wait_until(predicate, timeout, what, interval=0.05):

@@ -23,6 +23,7 @@ from mcap_ros2.decoder import DecoderFactory
 from ros_helpers import ROOT, Launch, Probe, free_domain_id, kill_pids, ros_env, wait_until
 from std_msgs.msg import Header
 
+from mdc_ros.interface import topics
 from mdc_ros.nodes import qos
 
 pytestmark = pytest.mark.ros
@@ -47,14 +48,14 @@ def ns(stamp):
 
 def send_goal_request(probe):
     """Publish the run's own goal on /mdc/goal once the physics and the recorder read it."""
-    publisher = probe.publisher(PointStamped, '/mdc/goal', qos.GOAL_IN)
+    publisher = probe.publisher(PointStamped, '/mdc/goal', qos.TOOLS_DEFAULT)
 
     def readers():
         names = {i.node_name for i in probe.node.get_subscriptions_info_by_topic('/mdc/goal')}
         return {'physics', 'recorder'} <= names and publisher.get_subscription_count() >= 2
 
     wait_until(readers, 60, 'the physics and the recorder reading /mdc/goal')
-    publisher.publish(PointStamped(header=Header(frame_id=qos.BASE_FRAME),
+    publisher.publish(PointStamped(header=Header(frame_id=topics.BASE_FRAME),
                                    point=Point(x=GOAL[0], y=GOAL[1])))
 
 
@@ -156,7 +157,7 @@ def test_the_bag_holds_the_states_from_0_equal_to_the_csv_record(recorded):
     print(f'states: {len(published)} published, {len(bag)} in the bag (missing {missing}), '
           f'{len(record)} in the CSV, {len(common)} in both')
     # nothing lost, in the bag or the CSV: the recorder and the launcher are outside the loop,
-    # and the writers keep enough history (qos.HISTORY) to resend what a descheduled reader's
+    # and the writers keep enough history (qos.EVERY_SAMPLE) to resend what a descheduled reader's
     # UDP buffer dropped (keeping 10 lost a few in about one run of ten)
     assert missing == []
     assert record.keys() <= bag.keys() and len(record) > 400

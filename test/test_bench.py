@@ -9,13 +9,9 @@ import sys
 import pytest
 
 from mdc_ros.bench import cli, report
-from mdc_ros.bench.harness import (
-    _event,
-    python_module,
-    random_domain,
-    ros_env,
-)
+from mdc_ros.bench.harness import _event, python_module
 from mdc_ros.bench.scenarios import SIM_TIME_SYSTEMS, Settings
+from mdc_ros.launch.rosenv import free_domain, ros_env
 from mdc_ros.nodes.common import watched_modules
 
 TINY = {
@@ -149,7 +145,7 @@ def test_a_tiny_bench_writes_well_formed_json_markdown_and_png(tmp_path):
 @pytest.mark.ros
 @pytest.mark.timeout(60)
 def test_a_killed_module_of_a_container_goes_silent_and_the_others_answer(tmp_path):
-    env = ros_env(random_domain())
+    env = ros_env(free_domain())
     n = 3
     shared = ['--ros-args', '-r', '__ns:=/mdc', '-p', f'n_modules:={n}',
               '-p', f'lengths:=[{",".join(["100.0"] * n)}]', '-p', 'mode:=realtime',

@@ -629,15 +629,18 @@ FORBIDDEN = ('rclpy', 'pybullet', 'rosidl', 'sensor_msgs', 'std_msgs', 'geometry
              'diagnostic_msgs', 'visualization_msgs', 'builtin_interfaces', 'rcl_interfaces')
 
 
-@pytest.mark.parametrize('package', ['core', 'protocol'])
-def test_core_and_protocol_import_neither_ros_nor_pybullet(package):
-    for path in sorted((ROOT / 'mdc_ros' / package).rglob('*.py')):
+@pytest.mark.parametrize('package', ['core', 'protocol', 'interface'])
+def test_core_protocol_and_interface_import_neither_ros_nor_pybullet(package):
+    paths = sorted((ROOT / 'mdc_ros' / package).rglob('*.py'))
+    for path in paths:
         for node in ast.walk(ast.parse(path.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
             bad = [name for name in names if name.split('.')[0] in FORBIDDEN]
             assert not bad, f'{path.relative_to(ROOT)} imports {bad}'
-    code = (f'import sys, mdc_ros.{package}; '
+    modules = ', '.join('.'.join(p.relative_to(ROOT).with_suffix('').parts)
+                        .removesuffix('.__init__') for p in paths)
+    code = (f'import sys, {modules}; '
             f'bad = sorted(m for m in sys.modules if m.split(".")[0] in {FORBIDDEN!r}); '
             'print(bad); sys.exit(1 if bad else 0)')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

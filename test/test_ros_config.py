@@ -11,9 +11,11 @@ import pytest
 import yaml
 from ros_helpers import ROOT, Launch, alive, free_domain_id, ros_env, wait_until
 
+from mdc_ros.interface import params, topics
+from mdc_ros.interface.params import Mode, Topology
 from mdc_ros.launch import parse_args, resolve, ros_value
-from mdc_ros.launch.config import read_params_file, section_matches
-from mdc_ros.nodes import params
+from mdc_ros.launch.config import build_parser, read_params_file, section_matches
+from mdc_ros.nodes.params import descriptor
 
 
 def test_config_file_holds_the_table_defaults():
@@ -33,12 +35,34 @@ def test_config_file_holds_the_table_defaults():
     assert set(document['/**']['ros__parameters']) == shared
 
 
+def test_the_shipped_config_file_is_the_generated_one():
+    # regenerate with: python -m mdc_ros.interface.params > config/mdc.yaml
+    assert (ROOT / 'config' / 'mdc.yaml').read_text() == params.yaml_text()
+
+
+def test_the_launcher_options_are_the_tables_and_its_own():
+    options = {o for a in build_parser()._actions for o in a.option_strings}
+    assert options == {
+        '-h', '--help', '--modules', '--lengths', '--goal', '--initial', '--dof-per-module',
+        '--gain', '--dt', '--mode', '--topology', '--law', '--tolerance', '--state-rate',
+        '--command-timeout', '--gui', '--isolation', '--domain-id', '--network', '--duration',
+        '--keep-running', '--params-file', '--record', '--plot', '--bag', '--log-dir', '--quiet',
+        '--kill-module', '--at', '--respawn', '--respawn-delay', '--transport', '--wait-for'}
+    args = parse_args(['--modules', '2', '--initial', '90', '0', '--tolerance', '0.5', '--gui',
+                       '--mode', 'realtime', '--dof-per-module', '1'])
+    config, overrides = resolve(args)
+    assert overrides == {'n_modules': 2, 'lengths': [100.0, 100.0], 'dof_per_module': 1,
+                         'initial': [math.pi / 2, 0.0], 'mode': 'realtime',
+                         'goal_tolerance': 0.5, 'gui': True}
+    assert config.mode is Mode.REALTIME and config.topology is Topology.NEIGHBOUR
+
+
 def test_every_parameter_has_a_description_and_a_range():
     for param in params.TABLE.values():
-        descriptor = param.descriptor()
-        assert descriptor.description
+        described = descriptor(param)
+        assert described.description
         if isinstance(param.default, int | float) and not isinstance(param.default, bool):
-            assert descriptor.floating_point_range or descriptor.integer_range, param.name
+            assert described.floating_point_range or described.integer_range, param.name
 
 
 @pytest.mark.parametrize(
@@ -77,18 +101,17 @@ def test_launcher_resolves_defaults_file_and_command_line(tmp_path):
 def test_the_rviz_config_reads_what_the_system_publishes():
     # the robot model from the latched URDF (a volatile reader would never get it), the
     # markers, base_link fixed, and the goal tool on the topic the physics reads
-    from mdc_ros.nodes import qos
-
     manager = yaml.safe_load((ROOT / 'config' / 'mdc.rviz').read_text())['Visualization Manager']
     displays = {d['Class'].split('/')[-1]: d for d in manager['Displays']}
     model = displays['RobotModel']
     assert model['Description Source'] == 'Topic'
-    assert model['Description Topic']['Value'] == qos.DESCRIPTION_TOPIC
+    assert model['Description Topic']['Value'] == topics.DESCRIPTION_TOPIC
     assert model['Description Topic']['Durability Policy'] == 'Transient Local'
-    assert displays['MarkerArray']['Topic']['Value'] == f'{qos.NAMESPACE}/{qos.MARKERS_TOPIC}'
-    assert manager['Global Options']['Fixed Frame'] == qos.BASE_FRAME
+    markers = f'{topics.NAMESPACE}/{topics.MARKERS_TOPIC}'
+    assert displays['MarkerArray']['Topic']['Value'] == markers
+    assert manager['Global Options']['Fixed Frame'] == topics.BASE_FRAME
     [goal_tool] = [t for t in manager['Tools'] if t['Class'].endswith('/SetGoal')]
-    assert goal_tool['Topic']['Value'] == qos.GOAL_POSE_TOPIC
+    assert goal_tool['Topic']['Value'] == topics.GOAL_POSE_TOPIC
     assert goal_tool['Topic']['Durability Policy'] == 'Volatile'  # as the physics reads it
 
 

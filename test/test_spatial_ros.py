@@ -35,8 +35,8 @@ from test_bag import read_bag
 from visualization_msgs.msg import MarkerArray
 
 from mdc_ros.core.spatial import SpatialChain
+from mdc_ros.interface import params, process
 from mdc_ros.launch.bag import read_run
-from mdc_ros.nodes import params
 
 pytestmark = pytest.mark.ros
 
@@ -121,7 +121,7 @@ def test_what_the_spatial_arm_does_not_run_is_refused_by_name(values, match):
 
 def test_the_launcher_says_why_it_refuses_a_planar_law_for_the_spatial_arm(tmp_path):
     launch, code = launch_to_end(tmp_path, '--dof-per-module', 2, '--law', 'pid', timeout=30)
-    assert code == params.EXIT_BAD_CONFIG
+    assert code == process.EXIT_BAD_CONFIG
     assert 'runs law p, got law pid' in launch.stderr()
 
 

@@ -64,12 +64,12 @@ def run_system(tmp_path, n, goal, topology, steps, expected, *extra, probe_topic
     """Run ``mdc-launch`` (lockstep) until the probe has seen state ``steps`` and its graph
     shows each module with ``expected(i, n)`` endpoints (or 30 s have passed); return the
     states by step, the graph's endpoints of every module and of the physics, the chain and
-    the probe's messages on ``probe_topics`` ((type, topic) pairs, read with ``qos.RELAY``)."""
+    the probe's messages on ``probe_topics`` ((type, topic) pairs, read with ``qos.LATCHED``)."""
     domain = free_domain_id()
     probe = Probe(domain)
     probe.subscribe(JointState, '/joint_states', RELIABLE)
     for msg_type, topic in probe_topics:
-        probe.subscribe(msg_type, topic, qos.RELAY)
+        probe.subscribe(msg_type, topic, qos.LATCHED)
     lengths = [300.0 / n] * n
     launch = Launch(tmp_path, domain, '--modules', n, '--lengths', *lengths, '--goal', *goal,
                     '--topology', topology, '--keep-running', '--duration', 200,

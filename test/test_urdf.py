@@ -13,9 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mdc_ros.core import Chain
+from mdc_ros.launch.urdf_cli import main
 from mdc_ros.protocol.neighbour import frame_before
 from mdc_ros.sim import ChainWorld
-from mdc_ros.urdf import GIMBAL_SHARE, WIDTH_SHARE, chain_urdf, joint_names, main
+from mdc_ros.urdf import GIMBAL_SHARE, WIDTH_SHARE, chain_urdf, joint_names
 
 
 def parse(text):
@@ -306,8 +307,8 @@ def test_the_command_reads_a_ros_params_file(tmp_path):
                       '/mdc/physics:\n  ros__parameters:\n    link_mass: 0.5\n'
                       '    max_joint_speed: 2.0\n')
     done = subprocess.run(
-        [sys.executable, '-m', 'mdc_ros.urdf', '--params-file', str(params), '--length-scale',
-         '0.01'], capture_output=True, text=True, timeout=60, check=False,
+        [sys.executable, '-m', 'mdc_ros.launch.urdf_cli', '--params-file', str(params),
+         '--length-scale', '0.01'], capture_output=True, text=True, timeout=60, check=False,
     )
     assert done.returncode == 0, done.stderr
     robot = parse(done.stdout)
@@ -316,8 +317,8 @@ def test_the_command_reads_a_ros_params_file(tmp_path):
     assert robot.joint_map['joint_1'].limit.velocity == 2.0
     np.testing.assert_allclose(robot.get_transform('link_2_tip', 'base_link')[1, 3], 0.5)
     refused = subprocess.run(
-        [sys.executable, '-m', 'mdc_ros.urdf', '--params-file', str(params), '--modules', '3',
-         '--lengths', '10', '20'],
+        [sys.executable, '-m', 'mdc_ros.launch.urdf_cli', '--params-file', str(params),
+         '--modules', '3', '--lengths', '10', '20'],
         capture_output=True, text=True, timeout=60, check=False,
     )
     assert refused.returncode == 2

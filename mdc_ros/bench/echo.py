@@ -15,6 +15,8 @@ import argparse
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ..interface import topics
+from ..interface.params import Mode
 from ..nodes import qos
 from ..nodes.executors import EXECUTORS, run_nodes
 
@@ -26,11 +28,11 @@ class EchoNode(Node):
         super().__init__(f'echo_{index}', namespace='/mdc')
         self.position = index - 1
         self.command = JointState(name=[f'joint_{index}'], velocity=[0.0])
-        self.command_pub = self.create_publisher(JointState, qos.command_topic(index),
-                                                 qos.COMMAND)
+        self.command_pub = self.create_publisher(JointState, topics.command_topic(index),
+                                                 qos.EVERY_SAMPLE)
         # the realtime modules' reader (keep last 1); in lockstep only one state is ever pending
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
-                                 qos.state_reader('realtime'))
+        self.create_subscription(JointState, topics.JOINT_STATES, self.on_state,
+                                 qos.state_reader(Mode.REALTIME))
 
     def on_state(self, msg):
         self.command.header.stamp = msg.header.stamp

@@ -8,13 +8,11 @@ Processes are stopped by pid (SIGINT, then SIGTERM, then SIGKILL: the launcher's
 
 import json
 import os
-import random
 import re
 import select
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,39 +20,8 @@ from pathlib import Path
 import numpy as np
 import psutil
 
-from ..launch.supervisor import stop_processes, transport_env
-
-_profile_dir = None
-
-
-def ros_env(domain_id, profile_dir=None):
-    """The environment of every ROS process of one run: its domain, and the runtime's default
-    transport (loopback UDP, no shared memory; its profile is written into ``profile_dir``, by
-    default a temporary folder of this process)."""
-    global _profile_dir
-    if profile_dir is None:
-        _profile_dir = _profile_dir or tempfile.mkdtemp(prefix='mdc-bench-dds-')
-        profile_dir = _profile_dir
-    env = transport_env(os.environ, 'udp', profile_dir)
-    env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
-    return env
-
-
-def _domain_busy(domain):
-    """True when a UDP port of the domain's RTPS range (7400 + 250 d ...) is bound here."""
-    low = 7400 + 250 * domain
-    try:
-        return any(low <= c.laddr.port < low + 250
-                   for c in psutil.net_connections(kind='udp') if c.laddr)
-    except psutil.Error:
-        return False
-
-
-def random_domain():
-    """A random ROS_DOMAIN_ID in 1..101 that no local process is using right now."""
-    candidates = list(range(1, 102))
-    random.SystemRandom().shuffle(candidates)
-    return next((d for d in candidates if not _domain_busy(d)), candidates[0])
+from ..launch.rosenv import free_domain, ros_env
+from ..launch.supervisor import stop_processes
 
 
 def python_module(name, *args):
@@ -285,7 +252,7 @@ def memory_floor(settle=2.0):
     programs = {'python': 'import time; print("ready", flush=True); time.sleep(60)',
                 'idle_rclpy_node': IDLE_NODE}
     for name, code in programs.items():
-        proc = subprocess.Popen([sys.executable, '-c', code], env=ros_env(random_domain()),
+        proc = subprocess.Popen([sys.executable, '-c', code], env=ros_env(free_domain()),
                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                 stderr=subprocess.DEVNULL)
         try:

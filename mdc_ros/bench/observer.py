@@ -30,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ..interface import topics
 from ..nodes import qos
 from ..nodes.executors import EXECUTORS, make_executor
 
@@ -95,15 +96,15 @@ class Observer(Node):
         self.states = Stream()
         for i, stream in self.modules.items():
             self.create_subscription(
-                JointState, qos.command_topic(i),
-                lambda msg, info, s=stream: s.on_sample(msg.header.stamp, info), qos.COMMAND,
+                JointState, topics.command_topic(i),
+                lambda msg, info, s=stream: s.on_sample(msg.header.stamp, info), qos.EVERY_SAMPLE,
             )
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.STATE)
+        self.create_subscription(JointState, topics.JOINT_STATES, self.on_state, qos.EVERY_SAMPLE)
         # the neighbour topology's information ages, as the first and last module report them
         self.n = max(indices)
         self.ages = {}
-        self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
-                                 qos.DIAGNOSTICS)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, self.on_diagnostics,
+                                 qos.TOOLS_DEFAULT)
 
     def on_diagnostics(self, msg):
         """Keep module 1's effector age and module n's goal age (p50, p99 ms), the newest."""

@@ -24,6 +24,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 
+from ..interface import topics
 from ..nodes import qos
 from ..nodes.container import KILL_TOPIC, START_TOPIC
 from ..nodes.executors import run_nodes
@@ -42,10 +43,10 @@ class Probe(Node):
         self.lock = threading.Lock()
         self.state_seen = False
         self.last = {}  # module -> time of its last command
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state, qos.BACKLOG)
+        self.create_subscription(JointState, topics.JOINT_STATES, self.on_state, qos.EVERY_SAMPLE)
         for k in modules:
-            self.create_subscription(JointState, qos.command_topic(k),
-                                     lambda msg, k=k: self.on_answer(k), qos.BACKLOG)
+            self.create_subscription(JointState, topics.command_topic(k),
+                                     lambda msg, k=k: self.on_answer(k), qos.EVERY_SAMPLE)
         self.kill_pub = self.create_publisher(UInt32, KILL_TOPIC, 10)
         self.start_pub = self.create_publisher(UInt32, START_TOPIC, 10)
 

@@ -38,7 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..nodes import params
+from ..interface import params
+from ..launch.rosenv import free_domain, ros_env
 from ..nodes.common import watched_modules
 from ..sim.world import MAX_LINKS
 from .harness import (
@@ -49,9 +50,7 @@ from .harness import (
     others_snapshot,
     percentiles_ms,
     python_module,
-    random_domain,
     read_events,
-    ros_env,
     rss_mb,
     runtime_actions,
 )
@@ -240,7 +239,7 @@ def _max(values):
 
 def measure(system, n, settings, progress=print):
     """Run ``system`` with ``n`` modules, measure one window, stop it; return one record."""
-    domain_id = random_domain()
+    domain_id = free_domain()
     settings.log_dir.mkdir(parents=True, exist_ok=True)
     watched = watched_modules(n)
     record = {'system': system, 'n': n, 'domain_id': domain_id, 'observed': watched}
@@ -258,7 +257,7 @@ def measure(system, n, settings, progress=print):
     refusal = None
     if not system.startswith('baseline') and n > params.MAX_MODULES:
         refusal = (f'refused by the runtime: n_modules must be in [1, {params.MAX_MODULES}] '
-                   '(nodes.params.MAX_MODULES)')
+                   '(interface.params.MAX_MODULES)')
     elif system in PHYSICS_SYSTEMS and n * (2 if 'spatial' in system else 1) > MAX_LINKS:
         refusal = (f'refused by the physics stand-in: pybullet 3.2.7 moves at most {MAX_LINKS} '
                    'links in one body (sim.world.MAX_LINKS; a spatial module has 2)')

@@ -15,6 +15,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ..interface import topics
 from ..nodes import qos
 from ..nodes.executors import EXECUTORS, run_nodes
 
@@ -25,11 +26,11 @@ class StateSource(Node):
     def __init__(self, n, rate, lockstep):
         super().__init__('bench_source', namespace='/mdc')
         self.n = n
-        self.state = JointState(name=qos.joint_names(n), position=[0.1] * n)
-        self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
-        goal_pub = self.create_publisher(PointStamped, qos.CURRENT_GOAL_TOPIC, qos.GOAL)
+        self.state = JointState(name=topics.joint_names(n), position=[0.1] * n)
+        self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos.EVERY_SAMPLE)
+        goal_pub = self.create_publisher(PointStamped, topics.CURRENT_GOAL_TOPIC, qos.LATCHED)
         goal = PointStamped()
-        goal.header.frame_id = qos.BASE_FRAME
+        goal.header.frame_id = topics.BASE_FRAME
         goal.point.x, goal.point.y = 0.0, 100.0
         goal_pub.publish(goal)
         self.answered = set()
@@ -37,7 +38,7 @@ class StateSource(Node):
         if lockstep:
             for i in range(1, n + 1):
                 self.create_subscription(
-                    JointState, qos.command_topic(i), self.on_command, qos.COMMAND
+                    JointState, topics.command_topic(i), self.on_command, qos.EVERY_SAMPLE
                 )
             # sends the first state, and resends if a step was lost before everyone listened
             self.checked_steps = -1

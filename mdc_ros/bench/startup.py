@@ -29,7 +29,8 @@ import time
 
 import psutil
 
-from .harness import ProcessGroup, _event, python_module, random_domain, ros_env
+from ..launch.rosenv import free_domain, ros_env
+from .harness import ProcessGroup, _event, python_module
 from .scenarios import STATE_RATE
 
 SYSTEMS = ('baseline', 'process', 'threads')
@@ -106,7 +107,7 @@ def start_system(group, system, n, domain_id, log_dir):
 def measure(system, n, settings, timeout=None):
     """Start ``system`` with ``n`` modules, time its start and one restart; one record."""
     timeout = timeout or settings.ready_timeout
-    domain_id = random_domain()
+    domain_id = free_domain()
     settings.log_dir.mkdir(parents=True, exist_ok=True)
     group = ProcessGroup(ros_env(domain_id, settings.log_dir),
                          settings.log_dir / f'startup-{system}-{n}.log')

@@ -15,7 +15,7 @@ node process; ``stop_processes``, the one stop-and-reap routine; the DDS transpo
 (the ``/mdc/launcher`` node, bounded memory, typed snapshots), ``run`` (the loop; its verdict is
 ``protocol.RunVerdict``) and ``report`` (status line, summary, CSV, plot).
 
-Configuration: the table defaults of ``mdc_ros.nodes.params``, then ``--params-file`` (its
+Configuration: the table defaults of ``mdc_ros.interface.params``, then ``--params-file`` (its
 ``/**`` section and the ``/mdc/physics``, ``/mdc/monitor`` sections), then the command line.
 The file is passed to every child, and only the values given on the command line are passed as
 ``-p`` overrides, so per-node sections of the file keep their effect. ``--transport udp`` (the
@@ -43,7 +43,7 @@ Exit codes: 0 goal reached (with ``--keep-running``: reached when the duration i
 
 import sys
 
-from ..nodes import params
+from ..interface import params
 from .config import check_args, parse_args, resolve, ros_value
 from .run import (
     EXIT_ALL_BRAKED,

@@ -29,15 +29,16 @@ import yaml
 from rosbags.rosbag2 import Reader, ReaderError
 
 from ..core import Chain, SpatialChain, goal_reached
-from ..nodes import qos
+from ..interface import topics
+from ..interface.params import Mode
 from ..nodes.common import ns_of, point_text, stamp_seconds, theta_by_name
 from ..nodes.recorder import CUSTOM_DATA_KEY, TYPESTORE, describe
 from .observer import Analysis, Record, Snapshot, StateSample, summary_of
 from .report import write_plot
 
-STATES = qos.JOINT_STATES
-STABILITY = f'{qos.NAMESPACE}/{qos.STABILITY_TOPIC}'
-GOAL = f'{qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC}'
+STATES = topics.JOINT_STATES
+STABILITY = f'{topics.NAMESPACE}/{topics.STABILITY_TOPIC}'
+GOAL = f'{topics.NAMESPACE}/{topics.CURRENT_GOAL_TOPIC}'
 
 
 @dataclass
@@ -88,8 +89,8 @@ def read_run(path):
     """
     path = Path(path)
     config = run_config(path)
-    lockstep = config['mode'] == 'lockstep'
-    names = qos.joint_names(config['n_modules'], config.get('dof_per_module', 1))
+    lockstep = config['mode'] == Mode.LOCKSTEP
+    names = topics.joint_names(config['n_modules'], config.get('dof_per_module', 1))
     dt_ns = round(config['dt'] * 1e9)
     states, analyses, goal = [], [], None
     offset = 0  # ns added to lockstep stamps after a physics restart
@@ -136,7 +137,7 @@ def headline(run):
         if goal_reached(np.linalg.norm(chain.effector(state.theta) - run.goal),
                         c['goal_tolerance']):
             t = state.t - run.t0()
-            steps = round(t / c['dt']) if c['mode'] == 'lockstep' else seen
+            steps = round(t / c['dt']) if c['mode'] == Mode.LOCKSTEP else seen
             return f'goal reached at t = {t:.2f} s ({steps} steps)'
     return 'goal not reached'
 

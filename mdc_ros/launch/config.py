@@ -1,6 +1,8 @@
 """The launcher's configuration: command line, parameter file, and the checks of both.
 
-The values a run uses come from the table defaults of ``mdc_ros.nodes.params``, then
+The options that set a parameter are built from the parameter table (``mdc_ros.interface.params``,
+each row's ``flag``); the launcher's own options are written here. The values a run uses come
+from the table defaults, then
 ``--params-file`` (its ``/**`` section and the ``/mdc/physics``, ``/mdc/monitor`` sections), then
 the command line. The file is passed to every child, and only the values given on the command
 line are passed as ``-p`` overrides, so per-node sections of the file keep their effect.
@@ -13,46 +15,83 @@ from pathlib import Path
 
 import yaml
 
-from ..core.laws import LAWS
-from ..nodes import params
+from ..interface import params
 from .supervisor import TRANSPORTS
 
 ISOLATIONS = ('process', 'threads')
+LAUNCH_FLAGS = ('n_modules', 'lengths', 'goal', 'initial', 'dof_per_module', 'gain', 'dt', 'mode',
+                'topology', 'law', 'goal_tolerance', 'state_rate', 'command_timeout', 'gui')
+"""The table rows ``mdc-launch`` has an option for."""
+
+
+def add_table_flags(parser, names):
+    """Add to ``parser`` the option (``Param.flag``) of each table row in ``names``: its type,
+    choices, and help with unit and default, from the table."""
+    for name in names:
+        param = params.TABLE[name]
+        flag = param.flag
+        option = f'--{flag.name}'
+        if isinstance(param.default, bool):
+            parser.add_argument(option, action='store_true', help=_flag_help(param))
+            continue
+        kind = str if isinstance(param.default, str) else float if param.is_float else int
+        parser.add_argument(
+            option, type=None if kind is str else kind, nargs='+' if param.is_array else None,
+            choices=flag.choices or param.choices or None, metavar=flag.metavar,
+            help=_flag_help(param),
+        )
+
+
+def _flag_help(param):
+    flag = param.flag
+    unit = flag.unit or param.unit
+    text = f'{param.help} [{unit}]' if unit else param.help
+    if not isinstance(param.default, bool):
+        shown = param.default if param.is_array else [param.default]
+        text += ' (default ' + ' '.join(f'{v / flag.scale:g}' if isinstance(v, float) else
+                                        str(v) for v in shown) + ')'
+    return text.replace('%', '%%')
+
+
+def table_flags(args, names):
+    """``{name: value}`` of the table rows in ``names`` whose option the command line gave,
+    in the parameter's unit."""
+    given = {}
+    for name in names:
+        param = params.TABLE[name]
+        value = getattr(args, param.flag.name.replace('-', '_'))
+        if value is None or value is False:
+            continue
+        if param.flag.scale != 1.0:
+            value = [v * param.flag.scale for v in value] if param.is_array \
+                else value * param.flag.scale
+        given[name] = value
+    return given
+
+
+def fit_lengths(values, given):
+    """With ``--modules`` given but not ``--lengths``: as many lengths as modules, each the
+    first of ``values``' lengths (into ``given``)."""
+    n = given.get('n_modules')
+    if n is not None and 'lengths' not in given and len(values['lengths']) != n:
+        given['lengths'] = [float(values['lengths'][0])] * max(n, 0)
 
 
 def parse_args(argv=None):
+    return build_parser().parse_args(argv)
+
+
+def build_parser():
     parser = argparse.ArgumentParser(
         prog='mdc-launch',
         description='Run the MDC chain as a distributed ROS 2 system (one process per module).',
         epilog='exit codes: 0 goal reached, 1 not reached, 2 bad configuration, '
         '3 every joint braked, 130 Ctrl-C, 143 SIGTERM',
     )
-    parser.add_argument('--modules', type=int, help='number of modules n (default 3)')
-    parser.add_argument('--lengths', type=float, nargs='+', help='link lengths, mm (chain unit)')
-    parser.add_argument('--goal', type=float, nargs='+', metavar='X Y [Z]',
-                        help='goal, mm: x y (the spatial arm: x y z)')
-    parser.add_argument('--initial', type=float, nargs='+', metavar='DEG',
-                        help='initial angles, degrees (default -1 0 ... 0; the spatial arm: '
-                        'yaw_1 pitch_1 yaw_2 ..., default -1 0 0 ... 0)')
-    parser.add_argument('--dof-per-module', type=int, choices=(1, 2),
-                        help='joints per module: 1 (the planar arm, default) or 2 (a yaw and a '
-                        'pitch: the spatial arm, docs/spatial.md)')
-    parser.add_argument('--gain', type=float, help="the paper's gain r, 1/s (default 1.0)")
-    parser.add_argument('--dt', type=float, help='control period, s (default 0.01)')
-    parser.add_argument('--mode', choices=params.MODES, help='time (default lockstep)')
-    parser.add_argument('--topology', choices=params.TOPOLOGIES,
-                        help="neighbour: a module reads its own joint and its neighbours' "
-                        'relays (default); global: every module reads /joint_states')
-    parser.add_argument('--law', choices=LAWS,
-                        help="the modules' law: p (the paper's, default), pi, pid, boost "
-                        '(global topology); its parameters from --params-file (docs/laws.md)')
+    add_table_flags(parser, LAUNCH_FLAGS)
     parser.add_argument('--isolation', choices=ISOLATIONS, default='process',
                         help='process: one process per module (default); threads: every module '
                         'a node of one container process, on one executor')
-    parser.add_argument('--tolerance', type=float, help='goal reached within this, mm')
-    parser.add_argument('--state-rate', type=float, help='realtime state rate, Hz')
-    parser.add_argument('--command-timeout', type=float, help='watchdog timeout, s')
-    parser.add_argument('--gui', action='store_true', help='open the PyBullet GUI')
     parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for every process')
     parser.add_argument('--network', action='store_true',
                         help='discover beyond this host (default: localhost only)')
@@ -83,7 +122,7 @@ def parse_args(argv=None):
     parser.add_argument('--wait-for', default='', metavar='NAMES',
                         help='lockstep: comma-separated extra nodes whose /joint_states reader '
                         'physics waits for before state 0 (monitor and launcher always)')
-    return parser.parse_args(argv)
+    return parser
 
 
 # configuration ------------------------------------------------------------------------------
@@ -130,30 +169,13 @@ def resolve(args):
     values = params.defaults()
     from_file = {} if args.params_file is None else read_params_file(args.params_file)
     values.update(from_file)
-    cli = {}
-    if args.dof_per_module is not None:
-        cli['dof_per_module'] = args.dof_per_module
-    dof = cli.get('dof_per_module', values['dof_per_module'])
-    n = values['n_modules'] if args.modules is None else args.modules
-    if args.modules is not None:
-        cli['n_modules'] = args.modules
-        if args.lengths is None and len(values['lengths']) != args.modules:
-            cli['lengths'] = [float(values['lengths'][0])] * max(args.modules, 0)
-    if args.initial is None and len(values['initial']) != n * dof:
-        cli['initial'] = [math.radians(-1.0)] + [0.0] * max(n * dof - 1, 0)
-    if args.lengths is not None:
-        cli['lengths'] = args.lengths
-    if args.initial is not None:
-        cli['initial'] = [math.radians(v) for v in args.initial]
-    for name, value in (('goal', args.goal), ('gain', args.gain), ('dt', args.dt),
-                        ('mode', args.mode), ('goal_tolerance', args.tolerance),
-                        ('topology', args.topology), ('law', args.law),
-                        ('state_rate', args.state_rate),
-                        ('command_timeout', args.command_timeout)):
-        if value is not None:
-            cli[name] = list(value) if isinstance(value, list) else value
-    if args.gui:
-        cli['gui'] = True
+    cli = table_flags(args, LAUNCH_FLAGS)
+    fit_lengths(values, cli)
+    n = cli.get('n_modules', values['n_modules'])
+    joints = n * cli.get('dof_per_module', values['dof_per_module'])
+    if 'initial' not in cli and len(values['initial']) != joints:
+        start = params.TABLE['initial'].default[0]
+        cli['initial'] = [start] + [0.0] * max(joints - 1, 0)
     values.update(cli)
     return params.check(values), cli
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import goal_reached
+from ..interface import params, topics
 from ..protocol import RunVerdict, Summary
 
 STARTUP_WAIT = 20.0
@@ -179,7 +180,7 @@ class Observer:
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
-        from ..nodes import params, qos
+        from ..nodes import qos
         from ..nodes.common import (
             goal_of,
             stamp_key,
@@ -194,7 +195,7 @@ class Observer:
         self._deserialize, self._DiagnosticArray = deserialize_message, DiagnosticArray
         self.config = config
         self.lockstep = config.mode == 'lockstep'
-        self.names = qos.joint_names(config.n_modules, config.dof_per_module)
+        self.names = topics.joint_names(config.n_modules, config.dof_per_module)
         self.chain = params.chain_of(config)
         self.lock = threading.Lock()
         self.verdict = RunVerdict(config.command_timeout)
@@ -221,15 +222,15 @@ class Observer:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('launcher', namespace='/mdc', context=self.context)
-        deep = qos.BACKLOG
+        deep = qos.EVERY_SAMPLE
         self.inputs = [
-            self.node.create_subscription(DiagnosticArray, qos.STABILITY_TOPIC,
+            self.node.create_subscription(DiagnosticArray, topics.STABILITY_TOPIC,
                                           self.on_stability_raw, deep, raw=True),
-            self.node.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal,
-                                          qos.GOAL),
+            self.node.create_subscription(PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal,
+                                          qos.LATCHED),
         ] + [
             self.node.create_subscription(
-                JointState, qos.command_topic(i), lambda m, i=i: self.on_answer(i, m), deep
+                JointState, topics.command_topic(i), lambda m, i=i: self.on_answer(i, m), deep
             )
             for i in self.watched
         ]
@@ -237,13 +238,13 @@ class Observer:
         # only once the monitor's and the modules' publishers are matched, so that the record
         # holds the analysis from state 0 too (or after STARTUP_WAIT, whatever is matched).
         self.state_sub = None
-        self.node.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
-        self.node.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
-                                      qos.DIAGNOSTICS)
+        self.node.create_subscription(JointState, topics.BRAKED_TOPIC, self.on_braked, qos.LATCHED)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                      self.on_diagnostics, qos.TOOLS_DEFAULT)
         self.physics = None  # the physics' latest report (/diagnostics, 'mdc/physics')
         self.load = Load()
         self.created = time.monotonic()
-        self.state_args = (JointState, qos.JOINT_STATES, self.on_state, deep)
+        self.state_args = (JointState, topics.JOINT_STATES, self.on_state, deep)
         self.ready_timer = self.node.create_timer(0.02, self.subscribe_states)
         # the EventsExecutor: a third of the SingleThreadedExecutor's CPU per message
         self.executor = EventsExecutor(context=self.context)
@@ -440,8 +441,8 @@ class Observer:
         with self.lock:
             if k not in self.rejoin_readers:
                 self.rejoin_readers[k] = self.node.create_subscription(
-                    self._JointState, self._qos.command_topic(k),
-                    lambda m, k=k: self.on_rejoin_answer(k, m), self._qos.BACKLOG)
+                    self._JointState, topics.command_topic(k),
+                    lambda m, k=k: self.on_rejoin_answer(k, m), self._qos.EVERY_SAMPLE)
 
     def forget_rejoin(self, k):
         with self.lock:

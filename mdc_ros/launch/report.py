@@ -4,7 +4,8 @@ import sys
 
 import numpy as np
 
-from ..nodes import params
+from ..interface import params
+from ..interface.params import Mode
 from ..nodes.common import point_text
 
 
@@ -65,7 +66,7 @@ def summary_lines(launcher, observer, code, result):
             state, seen = observer.reached
             analysis = observer.reached_analysis or analysis
         distance = float(np.linalg.norm(chain.effector(state.theta) - goal))
-        lockstep = c.mode == 'lockstep'
+        lockstep = c.mode == Mode.LOCKSTEP
         steps = round(state.t / c.dt) if lockstep else seen - 1
         t = state.t - observer.t0()
         clock = 'sim time' if lockstep else 'wall time since the first state'
@@ -92,7 +93,7 @@ def summary_lines(launcher, observer, code, result):
     lines.append(f'  rates: /joint_states {observer.state_rate.hz():.1f} Hz; module answers '
                  + ', '.join(f'{r:.1f}' for r in rates.values()) + ' Hz ('
                  + ', '.join(f'module_{i}' for i in rates) + ')')
-    if c.mode == 'realtime' and observer.latencies:
+    if c.mode == Mode.REALTIME and observer.latencies:
         latencies = np.array(observer.latencies)
         lines.append('  state -> command latency: median '
                      f'{1e3 * np.median(latencies):.2f} ms, '

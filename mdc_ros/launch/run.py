@@ -13,7 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..nodes import params
+from ..interface import params
+from ..interface.process import EXIT_BAD_CONFIG, PARENT_ENV
 from ..protocol import ALL_BRAKED, REACHED, UNREACHABLE
 from . import report
 from .config import ros_value
@@ -27,7 +28,7 @@ from .supervisor import (
     transport_env,
 )
 
-EXIT_REACHED, EXIT_NOT_REACHED, EXIT_BAD_CONFIG, EXIT_ALL_BRAKED = 0, 1, 2, 3
+EXIT_REACHED, EXIT_NOT_REACHED, EXIT_ALL_BRAKED = 0, 1, 3
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 EXIT_OF = {REACHED: EXIT_REACHED, UNREACHABLE: EXIT_NOT_REACHED, ALL_BRAKED: EXIT_ALL_BRAKED}
 ANALYSIS_WAIT = 3.0
@@ -66,7 +67,7 @@ class Launcher:
             # made a 48 x 48 SVD take 48 ms here instead of 0.3 ms, against the control loop
             for name in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS'):
                 env.setdefault(name, '1')
-            env[params.PARENT_ENV] = str(os.getpid())  # children die with the launcher
+            env[PARENT_ENV] = str(os.getpid())  # children die with the launcher
             self.env = env
         return self.env
 
@@ -233,7 +234,7 @@ class Launcher:
         observer = None
         try:
             # the observer is a participant too, on the same transport
-            own = {k: v for k, v in self.environment().items() if k != params.PARENT_ENV}
+            own = {k: v for k, v in self.environment().items() if k != PARENT_ENV}
             os.environ.clear()
             os.environ.update(own)
             record = self.args.record is not None or self.args.plot is not None
@@ -293,7 +294,7 @@ class Launcher:
                 rc = child.process.poll()
                 if rc is None:
                     continue
-                if rc == params.EXIT_BAD_CONFIG:  # it refused its configuration: fail fast
+                if rc == EXIT_BAD_CONFIG:  # it refused its configuration: fail fast
                     print(f'\nmdc-launch: {child.name} exited with code {rc}:\n'
                           f'{child.log_tail()}', file=sys.stderr)
                     return EXIT_BAD_CONFIG, f'{child.name} exited with code {rc}'

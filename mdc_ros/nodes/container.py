@@ -32,6 +32,8 @@ from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 
+from ..interface import topics
+from ..interface.params import Topology
 from . import qos
 from .executors import EXECUTORS, ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalBus
@@ -63,8 +65,8 @@ class ContainerControl(Node):
         if bus is not None and bus.joints:
             config = nodes[0].config
             self.dof = config.dof_per_module
-            self.names = qos.joint_names(config.n_modules, self.dof)
-            self.create_subscription(JointState, qos.JOINT_STATES, self.on_states,
+            self.names = topics.joint_names(config.n_modules, self.dof)
+            self.create_subscription(JointState, topics.JOINT_STATES, self.on_states,
                                      qos.state_reader(config.mode))
 
     @ends_quietly_at_shutdown
@@ -74,9 +76,9 @@ class ContainerControl(Node):
             index = {name: k for k, name in enumerate(msg.name)}
             self.layout = list(msg.name)
             self.topics = [
-                ([index[name] for name in qos.module_joints(self.names, j, self.dof)],
-                 qos.joint_state_topic(j)) for j in range(1, len(self.names) // self.dof + 1)
-                if all(name in index for name in qos.module_joints(self.names, j, self.dof))]
+                ([index[name] for name in topics.module_joints(self.names, j, self.dof)],
+                 topics.joint_state_topic(j)) for j in range(1, len(self.names) // self.dof + 1)
+                if all(name in index for name in topics.module_joints(self.names, j, self.dof))]
         positions = msg.position
         if len(positions) != len(self.layout):
             self.warn_once('layout', f'/joint_states with {len(self.layout)} names and '
@@ -135,7 +137,7 @@ def build(indices):
     each other travel in-process (``LocalBus``)."""
     bus = LocalBus(indices, joints=True)
     nodes = [ModuleNode(bus=bus, cli_args=module_args(i)) for i in indices]
-    if nodes[0].config.topology != 'neighbour':
+    if nodes[0].config.topology != Topology.NEIGHBOUR:
         bus.joints = False  # global: every module reads /joint_states itself
     nodes.append(ContainerControl(nodes, bus))
     return nodes

@@ -23,7 +23,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.task import Future
 
-from . import params
+from ..interface import params, process
 
 EXECUTORS = ('single', 'events')
 SPIN_SLICE = 0.25
@@ -118,7 +118,7 @@ def run_nodes(build, executor='events', args=None, name='node'):
     refused configuration (``params.ConfigError``) exits with code 2 and says why; SIGINT ends
     it cleanly. Every node of the runtime (physics, monitor, modules, container) starts here.
     """
-    params.die_with_launcher()
+    process.die_with_launcher()
     # rclpy's SIGINT handler (installed by init) shuts the context down and then calls the
     # handler it replaced: with Python's default that raised KeyboardInterrupt inside whatever
     # callback was running, which the EventsExecutor logs as a FATAL exception. With this one
@@ -131,7 +131,7 @@ def run_nodes(build, executor='events', args=None, name='node'):
         rclpy.init(args=args)
     except Exception as error:  # a params file rcl cannot parse, a bad --ros-args
         print(f'{name}: cannot start: {error}', file=sys.stderr)
-        sys.exit(params.EXIT_BAD_CONFIG)
+        sys.exit(process.EXIT_BAD_CONFIG)
     exit_if_shutdown_hangs(name)
     spinner = make_executor(executor)
     nodes = []
@@ -143,7 +143,7 @@ def run_nodes(build, executor='events', args=None, name='node'):
     except params.ConfigError as error:
         print(f'{name}: bad parameter: {error}', file=sys.stderr)
         rclpy.try_shutdown()
-        sys.exit(params.EXIT_BAD_CONFIG)
+        sys.exit(process.EXIT_BAD_CONFIG)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (rclpy_implementation.RCLError, RuntimeError):

@@ -20,6 +20,7 @@ from geometry_msgs.msg import Point, PointStamped
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Header
 
+from ..interface import topics
 from . import qos
 from .common import point_text
 
@@ -60,11 +61,11 @@ def main(argv=None):
     node = rclpy.create_node('_mdc_goal')  # hidden (leading _), like the ros2 CLI's nodes
     current = []
     try:
-        publisher = node.create_publisher(PointStamped, f'{qos.NAMESPACE}/{qos.GOAL_TOPIC}',
-                                          qos.GOAL_IN)
-        node.create_subscription(PointStamped, f'{qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC}',
+        publisher = node.create_publisher(PointStamped, f'{topics.NAMESPACE}/{topics.GOAL_TOPIC}',
+                                          qos.TOOLS_DEFAULT)
+        node.create_subscription(PointStamped, f'{topics.NAMESPACE}/{topics.CURRENT_GOAL_TOPIC}',
                                  lambda m: current.append((m.point.x, m.point.y, m.point.z)),
-                                 qos.GOAL)
+                                 qos.LATCHED)
         deadline = time.monotonic() + args.timeout
         while not keeper_matched(node, publisher) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -73,7 +74,7 @@ def main(argv=None):
                   f'{publisher.topic_name} within {args.timeout:g} s', file=sys.stderr)
             return EXIT_NOT_TAKEN
         publisher.publish(PointStamped(
-            header=Header(stamp=node.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
+            header=Header(stamp=node.get_clock().now().to_msg(), frame_id=topics.BASE_FRAME),
             point=Point(x=args.x, y=args.y, z=args.z),
         ))
         deadline = time.monotonic() + args.timeout
@@ -88,7 +89,8 @@ def main(argv=None):
                   f'{args.timeout:g} s: see the physics log for why', file=sys.stderr)
             return EXIT_NOT_TAKEN
         planar = ' (z dropped: a planar arm)' if current[-1][2] != args.z else ''
-        print(f'goal {shown} mm taken{planar}: {qos.NAMESPACE}/{qos.CURRENT_GOAL_TOPIC} says so')
+        current_topic = f'{topics.NAMESPACE}/{topics.CURRENT_GOAL_TOPIC}'
+        print(f'goal {shown} mm taken{planar}: {current_topic} says so')
         return EXIT_TAKEN
     finally:
         node.destroy_node()

@@ -11,7 +11,7 @@ Joint states too: the container reads ``/joint_states`` once and posts each join
 the bus, so the physics sends one message per state instead of n (``joint_state_topics``
 false) and each module still gets its own joint's state alone, as its encoder would give it.
 
-What a reader sees is what DDS would deliver under ``qos.RELAY`` (reliable, transient local,
+What a reader sees is what DDS would deliver under ``qos.LATCHED`` (reliable, transient local,
 depth 1): every value in order, and on subscribing, the last value already sent on that topic.
 The relay topics are still DDS publishers of the module nodes (``ros2 topic list`` and
 ``ros2 node info`` show them), and a module publishes on DDS whenever something outside the

@@ -76,6 +76,7 @@ from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at
 from ..core.scalar_view import ScalarView, SpatialView
+from ..interface import params, topics
 from ..protocol import StateGate
 from ..protocol.neighbour import (
     EFFECTOR,
@@ -90,7 +91,7 @@ from ..protocol.neighbour import (
     Send,
     frame_before,
 )
-from . import params, qos
+from . import qos
 from .common import (
     goal_of,
     ns_of,
@@ -101,6 +102,7 @@ from .common import (
 )
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
+from .params import declare, follow
 
 HOLD_PERIOD = 0.002
 """s between two looks for held relay values that are due (``relay_hold``, fault injection)."""
@@ -183,12 +185,12 @@ class ModuleNode(Node):
     def __init__(self, bus=None, **node_options):
         super().__init__('module', **node_options)
         self.bus = bus
-        self.config = params.declare(self, params.MODULE, params.MODULE_DYNAMIC)
+        self.config = declare(self, params.MODULE, params.MODULE_DYNAMIC)
         self.index = self.config.index
         self.chain = params.chain_of(self.config)
         self.dof = self.config.dof_per_module
-        self.names = qos.joint_names(self.chain.n, self.dof)
-        self.own = qos.module_joints(self.names, self.index, self.dof)
+        self.names = topics.joint_names(self.chain.n, self.dof)
+        self.own = topics.module_joints(self.names, self.index, self.dof)
         if self.get_name() != f'module_{self.index}':
             self.get_logger().warn(
                 f'node name {self.get_name()} does not match index {self.index}; '
@@ -203,7 +205,7 @@ class ModuleNode(Node):
         self.view = (ScalarView if self.dof == 1 else SpatialView)(self.chain, self.index)
         self.layout = None  # the joint names of the last usable state, as sent
         self.order = None  # where joint_1 .. joint_n sit in that layout
-        self.command_msg = JointState(header=Header(frame_id=qos.BASE_FRAME),
+        self.command_msg = JointState(header=Header(frame_id=topics.BASE_FRAME),
                                       name=list(self.own), velocity=[0.0] * self.dof)
         self.warned = set()
         self.gate = StateGate(self.config.command_timeout, self.config.mode == 'realtime')
@@ -216,15 +218,16 @@ class ModuleNode(Node):
         self.watch_period = PHYSICS_CHECK_PERIOD
         self.next_physics_check = 0.0
         self.command_pub = self.create_publisher(
-            JointState, qos.command_topic(self.index), qos.COMMAND
+            JointState, topics.command_topic(self.index), qos.EVERY_SAMPLE
         )
-        self.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal, qos.GOAL)
+        self.create_subscription(PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal,
+                                 qos.LATCHED)
         if self.config.topology == 'neighbour':
             self.setup_neighbour()
         else:
-            self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
+            self.create_subscription(JointState, topics.JOINT_STATES, self.on_state,
                                      qos.state_reader(self.config.mode))
-        params.follow(self, self.config, self.on_parameters)
+        follow(self, self.config, self.on_parameters)
         SilenceWatch.add(self)
 
     def on_parameters(self, changed):
@@ -252,8 +255,8 @@ class ModuleNode(Node):
             now=now, spatial=self.dof == 2)
         self.watch_period = routing_period(c.command_timeout)
         frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
-        self.relay_pubs = {kind: self.create_publisher(PointStamped, qos.relay_topic(i, kind),
-                                                       qos.RELAY)
+        self.relay_pubs = {kind: self.create_publisher(PointStamped, topics.relay_topic(i, kind),
+                                                       qos.LATCHED)
                            for kind in self.hood.topics}
         self.relay_msgs = {kind: PointStamped(header=Header(frame_id=frames[kind]))
                            for kind in self.hood.topics}
@@ -263,13 +266,13 @@ class ModuleNode(Node):
         self.retired = {}  # (kind, module) -> (subscription, monotonic time it was retired)
         self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), s
         self.next_report = now + DIAGNOSTICS_PERIOD
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
-                                                     qos.DIAGNOSTICS)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                                     qos.TOOLS_DEFAULT)
         if self.bus is not None and self.bus.joints:  # the container hands it its joint
-            self.own_reader = self.bus.subscribe(qos.joint_state_topic(i), self.own_state)
+            self.own_reader = self.bus.subscribe(topics.joint_state_topic(i), self.own_state)
         else:
-            self.create_subscription(JointState, qos.joint_state_topic(i), self.on_own_state,
-                                     qos.JOINT_STATE)
+            self.create_subscription(JointState, topics.joint_state_topic(i), self.on_own_state,
+                                     qos.LATCHED)
         self.update_reading()
 
     def update_reading(self):
@@ -286,20 +289,20 @@ class ModuleNode(Node):
             kind, j = key
             if kind == JOINT and self.bus is not None and self.bus.joints:
                 self.reading[key] = self.bus.subscribe(
-                    qos.joint_state_topic(j), lambda stamp, theta, j=j: self.joint_value(
+                    topics.joint_state_topic(j), lambda stamp, theta, j=j: self.joint_value(
                         j, stamp, theta))
             elif kind == JOINT:
                 self.reading[key] = self.create_subscription(
-                    JointState, qos.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
-                    qos.JOINT_STATE)
+                    JointState, topics.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
+                    qos.LATCHED)
             elif self.bus is not None and self.bus.carries(j):  # in this process
                 self.reading[key] = self.bus.subscribe(
-                    qos.relay_topic(j, kind),
+                    topics.relay_topic(j, kind),
                     lambda *value, kind=kind, j=j: self.relay_value(kind, j, *value))
             else:
                 self.reading[key] = self.create_subscription(
-                    PointStamped, qos.relay_topic(j, kind),
-                    lambda m, kind=kind, j=j: self.on_relay(kind, j, m), qos.RELAY)
+                    PointStamped, topics.relay_topic(j, kind),
+                    lambda m, kind=kind, j=j: self.on_relay(kind, j, m), qos.LATCHED)
 
     def drop_retired(self, now):
         """Destroy the readers retired ``RETIRE_AFTER`` s ago (called under ``self.lock``)."""
@@ -314,7 +317,7 @@ class ModuleNode(Node):
     def module_angles(self, msg, module):
         """Module ``module``'s joint state (``module_<j>/joint_state``): its finite angle, or the
         spatial arm's (yaw, pitch); None (named once) when it is not that."""
-        names = qos.module_joints(self.names, module, self.dof)
+        names = topics.module_joints(self.names, module, self.dof)
         if list(msg.name) != names or len(msg.position) != len(names) or not all(
                 map(math.isfinite, msg.position)):
             what = f'one finite position of {names[0]}' if self.dof == 1 else (
@@ -450,7 +453,7 @@ class ModuleNode(Node):
             value = (self.relay_msgs[decision.topic].header.frame_id, decision.stamp,
                      *decision.vector)
         if local:
-            self.bus.post(qos.relay_topic(self.index, decision.topic), value)
+            self.bus.post(topics.relay_topic(self.index, decision.topic), value)
             if publisher.get_subscription_count() == 0:
                 return
         if decision.vector is None:
@@ -644,7 +647,7 @@ class ModuleNode(Node):
                         reader.destroy()
                 if self.bus is not None and self.bus.carries(self.index):
                     for kind in self.hood.topics:
-                        self.bus.forget(qos.relay_topic(self.index, kind))
+                        self.bus.forget(topics.relay_topic(self.index, kind))
             super().destroy_node()
 
     def command(self, theta, stamp):

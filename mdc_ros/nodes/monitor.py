@@ -36,7 +36,7 @@ planar proportional law's; under another law, and for the spatial arm, the delay
 analysed.
 
 Rate. In lockstep every state is analysed (the launcher records the modes of every step), read
-with a deep queue (``qos.BACKLOG``) so that none is lost while the monitor lags the loop. The
+with a deep queue (``qos.EVERY_SAMPLE``) so that none is lost while the monitor lags the loop. The
 state callback only queues the state (with the goal and braked joints it arrived under); a thread
 of the monitor's own analyses what has queued as one batch (``core.modes_batch``: A, eig and J
 for the whole batch in one numpy call each, the same modes bit for bit) and publishes each
@@ -75,9 +75,11 @@ from ..core.laws import law_field
 from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
 from ..core.spatial import spatial_error
-from . import params, qos
+from ..interface import params, topics
+from . import qos
 from .common import goal_of, point_text, theta_by_name
 from .executors import ends_quietly_at_shutdown, run_nodes
+from .params import declare, follow
 
 DELAY_CLEAR = 4
 """Stable delayed analyses in a row that end a relay-delay warning episode (2 s)."""
@@ -134,11 +136,11 @@ class MonitorNode(Node):
 
     def __init__(self):
         super().__init__('monitor')
-        self.config = params.declare(self, params.MONITOR, params.MONITOR_DYNAMIC)
+        self.config = declare(self, params.MONITOR, params.MONITOR_DYNAMIC)
         self.chain = params.chain_of(self.config)
         self.spatial = self.config.dof_per_module == 2  # core.spatial's A, 2n joints
         self.law = params.law_of(self.config)  # the modules' law: its augmented matrix
-        self.names = qos.joint_names(self.chain.n, self.config.dof_per_module)
+        self.names = topics.joint_names(self.chain.n, self.config.dof_per_module)
         self.goal = None
         self.locked = ()
         self.sampled_warned = False
@@ -147,14 +149,16 @@ class MonitorNode(Node):
         self.analysed = None  # monotonic time of the last analysis (realtime)
         self.cost = 0.0  # CPU s of the last analysis (realtime: BUDGET)
         self.delay_cost = 0.0  # CPU s of the last delayed-loop analysis
-        self.eigs_pub = self.create_publisher(Float64MultiArray, qos.EIGS_TOPIC, qos.ANALYSIS)
+        self.eigs_pub = self.create_publisher(Float64MultiArray, topics.EIGS_TOPIC,
+                                              qos.EVERY_SAMPLE)
         self.stability_pub = self.create_publisher(
-            DiagnosticArray, qos.STABILITY_TOPIC, qos.ANALYSIS
+            DiagnosticArray, topics.STABILITY_TOPIC, qos.EVERY_SAMPLE
         )
-        self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
-                                 qos.state_reader(self.config.mode, observer=True))
-        self.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal, qos.GOAL)
-        self.create_subscription(JointState, qos.BRAKED_TOPIC, self.on_braked, qos.BRAKED)
+        self.create_subscription(JointState, topics.JOINT_STATES, self.on_state,
+                                 qos.state_reader(self.config.mode))
+        self.create_subscription(PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal,
+                                 qos.LATCHED)
+        self.create_subscription(JointState, topics.BRAKED_TOPIC, self.on_braked, qos.LATCHED)
         self.ages = np.zeros(self.chain.n)  # s, the modules' reported information ages
         # the gain each module commands with (realtime: it bounds its own by the age of its
         # view, delay_margin) and the state period it sees, as it reports them; NaN: unknown
@@ -165,8 +169,8 @@ class MonitorNode(Node):
         self.delay_analysed = -math.inf  # monotonic time of the last delayed analysis
         self.delay_level = DiagnosticStatus.OK
         if self.config.mode == 'realtime':
-            self.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self.on_diagnostics,
-                                     qos.DIAGNOSTICS)
+            self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                     self.on_diagnostics, qos.TOOLS_DEFAULT)
         self.workspaces = {}  # (locked, their angles) -> Workspace
         self.queued = collections.deque()  # lockstep: states waiting for the analysis thread
         self.wake = threading.Condition()
@@ -177,7 +181,7 @@ class MonitorNode(Node):
                                              daemon=True)
             self.analyser.start()
 
-        params.follow(self, self.config, self.on_parameters)
+        follow(self, self.config, self.on_parameters)
 
     def analysis_period(self):
         rate = self.config.analysis_rate
@@ -316,7 +320,7 @@ class MonitorNode(Node):
 
     def report(self, header, theta, goal, locked, distance, is_settled, m):
         """Publish the analysis of one state: ``m`` its Modes (None where A does not exist)."""
-        header.frame_id = qos.BASE_FRAME
+        header.frame_id = topics.BASE_FRAME
         c = self.config
         summary = dict(
             distance=f'{distance:.6g}',

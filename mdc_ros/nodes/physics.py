@@ -46,8 +46,8 @@ refused (so a rogue publisher replaying old stamps releases nothing). A module w
 are all refused as too old is late: its joint is held, not braked; one silent for the silence
 limit is braked. The timer ticks at ``state_rate`` while the modules keep up, and slower, down
 to ``min_state_rate``, while they do not (backpressure, ``protocol.watchdog.Pacer``).
-Commands are read keep-last-1 (``qos.LATEST``). Once a second the physics reports its rate, the
-share of states answered and the late and braked modules on ``/diagnostics`` (``mdc/physics``);
+Commands are read keep-last-1 (``qos.NEWEST_ONLY``). Once a second the physics reports its rate,
+the share of states answered and the late and braked modules on ``/diagnostics`` (``mdc/physics``);
 achieved rates and its brakes, late holds and refused answers are logged at shutdown.
 
 Faults and bad input. Detection rests on this watchdog alone (never on DDS participant leases): a
@@ -78,6 +78,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ..interface import params, topics
 from ..protocol import (
     BRAKED,
     JOINING,
@@ -95,9 +96,10 @@ from ..protocol import (
 )
 from ..sim import ChainWorld
 from ..urdf import chain_urdf
-from . import params, qos
+from . import qos
 from .common import command_of, goal_of, point_msg, point_text, stamp_key, stamp_seconds, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
+from .params import declare, follow
 
 ROGUE_CHECK_PERIOD = 1.0
 """s between two looks at the graph for command topics of joints that do not exist."""
@@ -147,11 +149,11 @@ class PhysicsNode(Node):
 
     def __init__(self):
         super().__init__('physics')
-        self.config = c = params.declare(self, params.PHYSICS, params.PHYSICS_DYNAMIC)
+        self.config = c = declare(self, params.PHYSICS, params.PHYSICS_DYNAMIC)
         self.n, self.dof = c.n_modules, c.dof_per_module
         self.chain = params.chain_of(c)
-        self.names = qos.joint_names(self.n, self.dof)
-        self.own = [qos.module_joints(self.names, i + 1, self.dof) for i in range(self.n)]
+        self.names = topics.joint_names(self.n, self.dof)
+        self.own = [topics.module_joints(self.names, i + 1, self.dof) for i in range(self.n)]
         try:
             self.world = ChainWorld(
                 c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
@@ -169,24 +171,26 @@ class PhysicsNode(Node):
         self.max_gap = 0.0
         self.ticks = 0
         self.started = None
-        self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
+        self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos.EVERY_SAMPLE)
         self.neighbour = c.topology == 'neighbour'
         self.joint_pubs, self.joint_msgs = [], []
         if self.neighbour and self.config.joint_state_topics:
-            self.joint_pubs = [self.create_publisher(JointState, qos.joint_state_topic(i + 1),
-                                                     qos.JOINT_STATE) for i in range(self.n)]
+            self.joint_pubs = [self.create_publisher(JointState, topics.joint_state_topic(i + 1),
+                                                     qos.LATCHED) for i in range(self.n)]
             self.joint_msgs = [JointState(name=list(own), position=[0.0] * self.dof,
                                           velocity=[0.0] * self.dof) for own in self.own]
-        self.effector_pub = self.create_publisher(PointStamped, qos.EFFECTOR_TOPIC, qos.ANALYSIS)
-        self.marker_pub = self.create_publisher(MarkerArray, qos.MARKERS_TOPIC, qos.ANALYSIS)
-        self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
-        self.goal_pub = self.create_publisher(PointStamped, qos.CURRENT_GOAL_TOPIC, qos.GOAL)
-        self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
-                                                     qos.DIAGNOSTICS)
+        self.effector_pub = self.create_publisher(PointStamped, topics.EFFECTOR_TOPIC,
+                                                  qos.EVERY_SAMPLE)
+        self.marker_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC,
+                                                qos.EVERY_SAMPLE)
+        self.braked_pub = self.create_publisher(JointState, topics.BRAKED_TOPIC, qos.LATCHED)
+        self.goal_pub = self.create_publisher(PointStamped, topics.CURRENT_GOAL_TOPIC, qos.LATCHED)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK_TOPIC, qos.NEWEST_ONLY)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                                     qos.TOOLS_DEFAULT)
         self.counts = dict.fromkeys(('brakes', 'lates', 'refused'), 0)
-        self.description_pub = self.create_publisher(String, qos.DESCRIPTION_TOPIC,
-                                                     qos.DESCRIPTION)
+        self.description_pub = self.create_publisher(String, topics.DESCRIPTION_TOPIC,
+                                                     qos.LATCHED)
         self.description_pub.publish(String(data=self.world.urdf))  # latched; again on change
         self.lockstep = c.mode == 'lockstep'
         now = time.monotonic()
@@ -205,14 +209,14 @@ class PhysicsNode(Node):
         self.world.brake(self.held_joints())  # realtime: held until first answered
         self.command_subs = [
             self.create_subscription(
-                JointState, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
-                qos.COMMAND if self.lockstep else qos.LATEST,
+                JointState, topics.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
+                qos.EVERY_SAMPLE if self.lockstep else qos.NEWEST_ONLY,
             )
             for i in range(self.n)
         ]
-        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL_IN)
-        self.create_subscription(PoseStamped, qos.GOAL_POSE_TOPIC, self.on_goal_pose,
-                                 qos.GOAL_IN)
+        self.create_subscription(PointStamped, topics.GOAL_TOPIC, self.on_goal, qos.TOOLS_DEFAULT)
+        self.create_subscription(PoseStamped, topics.GOAL_POSE_TOPIC, self.on_goal_pose,
+                                 qos.TOOLS_DEFAULT)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.create_timer(DIAGNOSTICS_PERIOD, self.report)
         self.publish_goal()
@@ -221,7 +225,7 @@ class PhysicsNode(Node):
             self.create_timer(WATCHDOG_PERIOD, self.lockstep_tick)
         else:
             self.tick_timer = self.create_timer(self.period, self.realtime_tick)
-        params.follow(self, self.config, self.on_parameters, self.refuse_parameter)
+        follow(self, self.config, self.on_parameters, self.refuse_parameter)
         arm = '' if self.dof == 1 else ', spatial (yaw and pitch per module, gravity off)'
         self.get_logger().info(
             f'{self.n} links {c.lengths} (x {c.length_scale} m){arm}, {c.mode}, dt {c.dt} s, '
@@ -449,7 +453,7 @@ class PhysicsNode(Node):
         (its command, and its reader of ``/joint_states`` or, in the neighbour topology, of its
         own joint's state)."""
         readers = {
-            info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
+            info.node_name for info in self.get_subscriptions_info_by_topic(topics.JOINT_STATES)
         }
         others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
         if self.neighbour and self.joint_pubs:
@@ -505,7 +509,7 @@ class PhysicsNode(Node):
         theta, velocity = self.world.measured()
         if self.lockstep:
             self.clock_pub.publish(Clock(clock=stamp))
-        header = Header(stamp=stamp, frame_id=qos.BASE_FRAME)
+        header = Header(stamp=stamp, frame_id=topics.BASE_FRAME)
         self.ticks += 1
         positions, velocities = theta.tolist(), velocity.tolist()
         self.state_pub.publish(JointState(
@@ -532,14 +536,14 @@ class PhysicsNode(Node):
 
     def publish_goal(self):
         self.goal_pub.publish(PointStamped(
-            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
+            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=topics.BASE_FRAME),
             point=point_msg(self.goal),
         ))
 
     def publish_braked(self):
         held = self.held_joints(self.braked)
         self.braked_pub.publish(JointState(
-            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
+            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=topics.BASE_FRAME),
             name=[self.names[j] for j in held],
             position=[float(self.world.theta[j]) for j in held],
         ))

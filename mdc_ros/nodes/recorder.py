@@ -53,8 +53,11 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from . import params, qos
+from ..interface import params, topics
+from ..interface.params import Mode
+from . import qos
 from .executors import ends_quietly_at_shutdown, run_nodes
+from .params import declare
 
 BAG_VERSION = 9
 """rosbag2 metadata version that ROS 2 Jazzy writes (offered QoS as a list, type hashes)."""
@@ -75,9 +78,9 @@ def answer_topics(n):
     """``[(topic, message class, QoS)]`` published in answer to each state: the commands of the
     ``n`` modules and the monitor's analysis (topic names relative to the node's namespace)."""
     return [
-        *[(qos.command_topic(i), JointState, qos.BACKLOG) for i in range(1, n + 1)],
-        (qos.EIGS_TOPIC, Float64MultiArray, qos.BACKLOG),
-        (qos.STABILITY_TOPIC, DiagnosticArray, qos.BACKLOG),
+        *[(topics.command_topic(i), JointState, qos.EVERY_SAMPLE) for i in range(1, n + 1)],
+        (topics.EIGS_TOPIC, Float64MultiArray, qos.EVERY_SAMPLE),
+        (topics.STABILITY_TOPIC, DiagnosticArray, qos.EVERY_SAMPLE),
     ]
 
 
@@ -86,17 +89,17 @@ def goal_topics():
     ``/goal_pose``), read as their senders publish them (reliable, volatile), and the goal the
     physics took (``/mdc/current_goal``), latched."""
     return [
-        (qos.GOAL_TOPIC, PointStamped, qos.GOAL_IN),
-        (qos.GOAL_POSE_TOPIC, PoseStamped, qos.GOAL_IN),
-        (qos.CURRENT_GOAL_TOPIC, PointStamped, qos.GOAL),
+        (topics.GOAL_TOPIC, PointStamped, qos.TOOLS_DEFAULT),
+        (topics.GOAL_POSE_TOPIC, PoseStamped, qos.TOOLS_DEFAULT),
+        (topics.CURRENT_GOAL_TOPIC, PointStamped, qos.LATCHED),
     ]
 
 
 def latched_topics():
     """``[(topic, message class, QoS)]`` published on change and latched: the braked joints and
     the chain's URDF (so that a played bag shows the arm in RViz)."""
-    return [(qos.BRAKED_TOPIC, JointState, qos.BRAKED),
-            (qos.DESCRIPTION_TOPIC, String, qos.DESCRIPTION)]
+    return [(topics.BRAKED_TOPIC, JointState, qos.LATCHED),
+            (topics.DESCRIPTION_TOPIC, String, qos.LATCHED)]
 
 
 def bag_time(duration):
@@ -162,16 +165,16 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__('recorder')
-        self.config = params.declare(self, params.RECORDER)
+        self.config = declare(self, params.RECORDER)
         self.path = Path(self.config.bag)
         check_output(self.path)
         self.connections = {}  # resolved topic -> rosbags Connection, from its first message
         self.answers = [self.subscribe(*topic) for topic in answer_topics(self.config.n_modules)]
         for topic in [*goal_topics(), *latched_topics()]:
             self.subscribe(*topic)
-        self.state_topic = (qos.JOINT_STATES, JointState, qos.BACKLOG)
+        self.state_topic = (topics.JOINT_STATES, JointState, qos.EVERY_SAMPLE)
         self.created = time.monotonic()
-        if self.config.mode == 'lockstep':
+        if self.config.mode == Mode.LOCKSTEP:
             self.ready_timer = self.create_timer(0.02, self.subscribe_states)
         else:
             self.subscribe(*self.state_topic)

@@ -63,7 +63,8 @@ import numpy as np
 
 from ..core import Chain, SpatialChain
 from ..core._checks import finite_array
-from ..urdf import chain_urdf, check_dof_per_module, joint_names
+from ..interface.topics import check_dof_per_module, joint_names
+from ..urdf import chain_urdf
 
 
 def _flush_c_stdio():
