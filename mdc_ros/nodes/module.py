@@ -28,14 +28,17 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
+from ..interface import params, topics
+from ..interface.params import Mode, Topology
 from ..protocol.clock import ns, seconds
 from ..protocol.module import Answer, ModuleProtocol, Subscribe, Unsubscribe
 from ..protocol.neighbour import EFFECTOR, GOAL, JOINT, Send, frame_before
 from ..protocol.report import Log, Report, Severity
-from . import params, qos
+from . import qos
 from .common import DIAGNOSTIC_LEVELS, goal_of, ns_of, theta_by_name, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
+from .params import declare, follow
 
 HOLD_PERIOD = 0.002
 """s between two looks for held relay values that are due (``relay_hold``, fault injection)."""
@@ -87,16 +90,16 @@ class ModuleNode(Node):
     def __init__(self, bus=None, **node_options):
         super().__init__('module', **node_options)
         self.bus = bus
-        self.config = c = params.declare(self, params.MODULE, params.MODULE_DYNAMIC)
+        self.config = c = declare(self, params.MODULE, params.MODULE_DYNAMIC)
         self.index = c.index
         self.chain = params.chain_of(c)
         self.dof = c.dof_per_module
-        self.names = qos.joint_names(self.chain.n, self.dof)
-        self.own = qos.module_joints(self.names, self.index, self.dof)
+        self.names = topics.joint_names(self.chain.n, self.dof)
+        self.own = topics.module_joints(self.names, self.index, self.dof)
         if self.get_name() != f'module_{self.index}':
             self.get_logger().warn(f'node name {self.get_name()} does not match index '
                                    f'{self.index}; run with -r __node:=module_{self.index}')
-        self.realtime = c.mode == 'realtime'
+        self.realtime = c.mode is Mode.REALTIME
         self.protocol = ModuleProtocol(
             self.chain, self.index, law=params.law_of(c), topology=c.topology,
             realtime=self.realtime, dt=c.dt, gain=c.gain, command_timeout=ns(c.command_timeout),
@@ -107,42 +110,43 @@ class ModuleNode(Node):
         self.hold_timer = None
         self.layout = None  # the joint names of the last usable /joint_states, as sent
         self.order = None  # where the chain's joints sit in that layout
-        self.command_msg = JointState(header=Header(frame_id=qos.BASE_FRAME),
+        self.command_msg = JointState(header=Header(frame_id=topics.BASE_FRAME),
                                       name=list(self.own), velocity=[0.0] * self.dof)
-        self.command_pub = self.create_publisher(JointState, qos.command_topic(self.index),
-                                                 qos.COMMAND)
+        self.command_pub = self.create_publisher(JointState, topics.command_topic(self.index),
+                                                 qos.EVERY_SAMPLE)
         self.reading = {}  # (Topic, module) -> subscription (DDS or LocalBus)
         self.relay_pubs = {}
         self.carry = {Answer: self.publish_answer, Send: self.publish_relay, Log: self.log,
                       Subscribe: self.subscribe, Unsubscribe: self.unsubscribe,
                       Report: self.publish_report}
-        self.create_subscription(PointStamped, qos.CURRENT_GOAL_TOPIC, self.on_goal, qos.GOAL)
-        if c.topology == 'neighbour':
+        self.create_subscription(PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal,
+                                 qos.LATCHED)
+        if c.topology is Topology.NEIGHBOUR:
             self.setup_neighbour()
         else:
-            self.create_subscription(JointState, qos.JOINT_STATES, self.on_state,
+            self.create_subscription(JointState, topics.JOINT_STATES, self.on_state,
                                      qos.state_reader(c.mode))
-        params.follow(self, c, self.on_parameters)
+        follow(self, c, self.on_parameters)
         self.carry_out(self.protocol.start())
         Ticker.add(self)
 
     def setup_neighbour(self):
         i = self.index
         frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
-        topics = [topic for topic, on in ((GOAL, i < self.chain.n), (EFFECTOR, i > 1)) if on]
-        self.relay_pubs = {topic: self.create_publisher(PointStamped, qos.relay_topic(i, topic),
-                                                        qos.RELAY) for topic in topics}
+        relays = [topic for topic, on in ((GOAL, i < self.chain.n), (EFFECTOR, i > 1)) if on]
+        self.relay_pubs = {topic: self.create_publisher(PointStamped, topics.relay_topic(i, topic),
+                                                        qos.LATCHED) for topic in relays}
         self.relay_msgs = {topic: PointStamped(header=Header(frame_id=frames[topic]))
-                           for topic in topics}
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
-                                                     qos.DIAGNOSTICS)
+                           for topic in relays}
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                                     qos.TOOLS_DEFAULT)
         if self.bus is not None and self.bus.joints:  # the container hands it its joint
             self.own_reader = self.bus.subscribe(
-                qos.joint_state_topic(i),
+                topics.joint_state_topic(i),
                 lambda stamp, theta: self.act(self.protocol.on_own_state, ns_of(stamp), theta))
         else:
-            self.create_subscription(JointState, qos.joint_state_topic(i), self.on_own_state,
-                                     qos.JOINT_STATE)
+            self.create_subscription(JointState, topics.joint_state_topic(i), self.on_own_state,
+                                     qos.LATCHED)
 
     def on_parameters(self, changed):
         """``ros2 param set``: hand the new values to the protocol."""
@@ -192,7 +196,7 @@ class ModuleNode(Node):
     def angles(self, msg, module):
         """Module ``module``'s joint state: its angle, or the spatial arm's (yaw, pitch); None
         (said once) when the message is not that."""
-        names = qos.module_joints(self.names, module, self.dof)
+        names = topics.module_joints(self.names, module, self.dof)
         if list(msg.name) != names or len(msg.position) != len(names) or not all(
                 map(math.isfinite, msg.position)):
             what = f'one finite position of {names[0]}' if self.dof == 1 else (
@@ -274,7 +278,7 @@ class ModuleNode(Node):
             msg.point.x, msg.point.y, msg.point.z = (*send.vector, 0.0)[:3]  # planar: z = 0
             value = (msg.header.frame_id, send.stamp, *send.vector)
         if self.bus is not None and self.bus.carries(self.index):
-            self.bus.post(qos.relay_topic(self.index, send.topic), value)
+            self.bus.post(topics.relay_topic(self.index, send.topic), value)
             if publisher.get_subscription_count() == 0:
                 return
         publisher.publish(msg)
@@ -284,22 +288,22 @@ class ModuleNode(Node):
         local_joint = self.bus is not None and self.bus.joints
         if topic == JOINT and local_joint:
             self.reading[decision.key] = self.bus.subscribe(
-                qos.joint_state_topic(j),
+                topics.joint_state_topic(j),
                 lambda stamp, theta, j=j: self.act(self.protocol.on_joint, j, ns_of(stamp),
                                                    theta))
         elif topic == JOINT:
             self.reading[decision.key] = self.create_subscription(
-                JointState, qos.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
-                qos.JOINT_STATE)
+                JointState, topics.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
+                qos.LATCHED)
         elif self.bus is not None and self.bus.carries(j):  # in this process
             self.reading[decision.key] = self.bus.subscribe(
-                qos.relay_topic(j, topic),
+                topics.relay_topic(j, topic),
                 lambda frame, stamp, *point, topic=topic, j=j: self.act(
                     self.protocol.on_relay, topic, j, frame, stamp, point))
         else:
             self.reading[decision.key] = self.create_subscription(
-                PointStamped, qos.relay_topic(j, topic),
-                lambda m, topic=topic, j=j: self.on_relay(topic, j, m), qos.RELAY)
+                PointStamped, topics.relay_topic(j, topic),
+                lambda m, topic=topic, j=j: self.on_relay(topic, j, m), qos.LATCHED)
 
     def unsubscribe(self, decision):
         reader = self.reading.pop(decision.key)
@@ -336,7 +340,7 @@ class ModuleNode(Node):
                 reader.destroy()
         if self.bus is not None and self.bus.carries(self.index):
             for topic in self.relay_pubs:
-                self.bus.forget(qos.relay_topic(self.index, topic))
+                self.bus.forget(topics.relay_topic(self.index, topic))
         super().destroy_node()
 
 

@@ -29,6 +29,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
+from ..interface import params, topics
+from ..interface.params import Mode, Topology
 from ..protocol import (
     Advance,
     BadCommand,
@@ -53,9 +55,10 @@ from ..protocol import (
 )
 from ..protocol.clock import ns, seconds
 from ..sim import ChainWorld
-from . import params, qos
+from . import qos
 from .common import DIAGNOSTIC_LEVELS, command_of, goal_of, ns_of, point_msg, point_text, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
+from .params import declare, follow
 from .schedstat import ThreadClock
 
 ROGUE_CHECK_PERIOD = 1.0
@@ -71,11 +74,11 @@ class PhysicsNode(Node):
 
     def __init__(self):
         super().__init__('physics')
-        self.config = c = params.declare(self, params.PHYSICS, params.PHYSICS_DYNAMIC)
+        self.config = c = declare(self, params.PHYSICS, params.PHYSICS_DYNAMIC)
         self.n, self.dof = c.n_modules, c.dof_per_module
         self.chain = params.chain_of(c)
-        self.names = qos.joint_names(self.n, self.dof)
-        self.own = [qos.module_joints(self.names, i + 1, self.dof) for i in range(self.n)]
+        self.names = topics.joint_names(self.n, self.dof)
+        self.own = [topics.module_joints(self.names, i + 1, self.dof) for i in range(self.n)]
         try:
             self.world = ChainWorld(
                 c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
@@ -85,7 +88,7 @@ class PhysicsNode(Node):
             )
         except ValueError as error:  # e.g. more links than the engine builds
             raise params.ConfigError(f'n_modules: {error}') from None
-        self.lockstep = c.mode == 'lockstep'
+        self.lockstep = c.mode is Mode.LOCKSTEP
         now = time.monotonic_ns()
         if self.lockstep:
             watchdog = Lockstep(self.n, ns(c.command_timeout), ns(c.join_timeout),
@@ -100,43 +103,45 @@ class PhysicsNode(Node):
         self.clock, self.sched = ThreadClock(), None  # the ticking thread's, for a stall
         self.step = self.ticks = 0
         self.max_gap = 0.0
-        self.state_pub = self.create_publisher(JointState, qos.JOINT_STATES, qos.STATE)
-        self.neighbour = c.topology == 'neighbour'
+        self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos.EVERY_SAMPLE)
+        self.neighbour = c.topology is Topology.NEIGHBOUR
         self.joint_pubs, self.joint_msgs = [], []
         if self.neighbour and c.joint_state_topics:
-            self.joint_pubs = [self.create_publisher(JointState, qos.joint_state_topic(i + 1),
-                                                     qos.JOINT_STATE) for i in range(self.n)]
+            self.joint_pubs = [self.create_publisher(JointState, topics.joint_state_topic(i + 1),
+                                                     qos.LATCHED) for i in range(self.n)]
             self.joint_msgs = [JointState(name=list(own), position=[0.0] * self.dof,
                                           velocity=[0.0] * self.dof) for own in self.own]
-        self.effector_pub = self.create_publisher(PointStamped, qos.EFFECTOR_TOPIC, qos.ANALYSIS)
-        self.marker_pub = self.create_publisher(MarkerArray, qos.MARKERS_TOPIC, qos.ANALYSIS)
-        self.braked_pub = self.create_publisher(JointState, qos.BRAKED_TOPIC, qos.BRAKED)
-        self.goal_pub = self.create_publisher(PointStamped, qos.CURRENT_GOAL_TOPIC, qos.GOAL)
-        self.clock_pub = self.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, qos.DIAGNOSTICS_TOPIC,
-                                                     qos.DIAGNOSTICS)
-        self.description_pub = self.create_publisher(String, qos.DESCRIPTION_TOPIC,
-                                                     qos.DESCRIPTION)
+        self.effector_pub = self.create_publisher(PointStamped, topics.EFFECTOR_TOPIC,
+                                                  qos.EVERY_SAMPLE)
+        self.marker_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC,
+                                                qos.EVERY_SAMPLE)
+        self.braked_pub = self.create_publisher(JointState, topics.BRAKED_TOPIC, qos.LATCHED)
+        self.goal_pub = self.create_publisher(PointStamped, topics.CURRENT_GOAL_TOPIC, qos.LATCHED)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK_TOPIC, qos.NEWEST_ONLY)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                                     qos.TOOLS_DEFAULT)
+        self.description_pub = self.create_publisher(String, topics.DESCRIPTION_TOPIC,
+                                                     qos.LATCHED)
         self.publish_description()
         self.marker_every = self.markers_every()
         self.world.brake(self.joints_of(self.rules.held))  # realtime: held until answered
         self.command_subs = [
             self.create_subscription(
-                JointState, qos.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
-                qos.COMMAND if self.lockstep else qos.LATEST,
+                JointState, topics.command_topic(i + 1), lambda m, i=i: self.on_command(i, m),
+                qos.EVERY_SAMPLE if self.lockstep else qos.NEWEST_ONLY,
             )
             for i in range(self.n)
         ]
-        self.create_subscription(PointStamped, qos.GOAL_TOPIC, self.on_goal, qos.GOAL_IN)
-        self.create_subscription(PoseStamped, qos.GOAL_POSE_TOPIC, self.on_goal_pose,
-                                 qos.GOAL_IN)
+        self.create_subscription(PointStamped, topics.GOAL_TOPIC, self.on_goal, qos.TOOLS_DEFAULT)
+        self.create_subscription(PoseStamped, topics.GOAL_POSE_TOPIC, self.on_goal_pose,
+                                 qos.TOOLS_DEFAULT)
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.create_timer(DIAGNOSTICS_PERIOD, self.report)
         self.publish_goal()
         self.publish_braked(self.rules.braked)
         self.tick_timer = self.create_timer(
             WATCHDOG_PERIOD if self.lockstep else 1.0 / c.state_rate, self.tick)
-        params.follow(self, self.config, self.on_parameters,
+        follow(self, self.config, self.on_parameters,
                       lambda name, _value: self.rules.refuse(name))
         arm = '' if self.dof == 1 else ', spatial (yaw and pitch per module, gravity off)'
         self.get_logger().info(
@@ -166,8 +171,8 @@ class PhysicsNode(Node):
         self.carry_out(self.rules.on_goal(*goal_of(msg, self.chain, scale)))
 
     def check_command_topics(self):
-        topics = [topic for topic, _ in self.get_topic_names_and_types()]
-        self.carry_out(self.rules.on_topics(topics, self.get_namespace()))
+        names = [topic for topic, _ in self.get_topic_names_and_types()]
+        self.carry_out(self.rules.on_topics(names, self.get_namespace()))
 
     def on_parameters(self, changed):
         """``ros2 param set``: apply a change where it was derived."""
@@ -196,7 +201,7 @@ class PhysicsNode(Node):
         """``(ready, present)``: every endpoint state 0 needs is matched; per module, its own
         (its command, and its reader of ``/joint_states`` or of its own joint's state)."""
         readers = {
-            info.node_name for info in self.get_subscriptions_info_by_topic(qos.JOINT_STATES)
+            info.node_name for info in self.get_subscriptions_info_by_topic(topics.JOINT_STATES)
         }
         others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
         if self.neighbour and self.joint_pubs:
@@ -289,7 +294,7 @@ class PhysicsNode(Node):
         theta, velocity = self.world.measured()
         if self.lockstep:
             self.clock_pub.publish(Clock(clock=stamp))
-        header = Header(stamp=stamp, frame_id=qos.BASE_FRAME)
+        header = Header(stamp=stamp, frame_id=topics.BASE_FRAME)
         self.ticks += 1
         positions, velocities = theta.tolist(), velocity.tolist()
         self.state_pub.publish(JointState(
@@ -314,14 +319,14 @@ class PhysicsNode(Node):
 
     def publish_goal(self):
         self.goal_pub.publish(PointStamped(
-            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
+            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=topics.BASE_FRAME),
             point=point_msg(self.rules.goal),
         ))
 
     def publish_braked(self, modules):
         braked = self.joints_of(modules)
         self.braked_pub.publish(JointState(
-            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=qos.BASE_FRAME),
+            header=Header(stamp=self.get_clock().now().to_msg(), frame_id=topics.BASE_FRAME),
             name=[self.names[j] for j in braked],
             position=[float(self.world.theta[j]) for j in braked],
         ))

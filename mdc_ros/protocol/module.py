@@ -12,7 +12,6 @@ stale or late state) is refused here with a log line, never passed on to a comma
 import collections
 import math
 from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 
@@ -21,6 +20,7 @@ from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at
 from ..core.scalar_view import ScalarView, SpatialView
+from ..interface.params import Topology
 from .clock import SECOND, ns, seconds
 from .neighbour import (
     EFFECTOR,
@@ -49,11 +49,6 @@ RETIRE_AFTER = 5 * SECOND
 """ns a subscription no longer read is kept (its messages ignored) before ``Unsubscribe``: a
 route around and back soon after needs no new endpoint (each is announced to every
 participant)."""
-
-
-class Topology(StrEnum):
-    NEIGHBOUR = 'neighbour'
-    GLOBAL = 'global'
 
 
 @dataclass(frozen=True)
@@ -447,7 +442,7 @@ class ModuleProtocol:
         """This module's neighbour status: whom it reads, whom it routes around, and (realtime)
         its loop clock and the age of its information, p50 and p99 in ms."""
         dead = sorted(self.hood.dead)
-        values = [('topology', 'neighbour'), ('reading', self.reading_text()),
+        values = [('topology', Topology.NEIGHBOUR.value), ('reading', self.reading_text()),
                   ('routed_around', ','.join(f'module_{j}' for j in dead)),
                   ('route_arounds', str(self.hood.route_arounds))]
         if self.realtime:
