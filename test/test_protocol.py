@@ -36,6 +36,8 @@ from mdc_ros.protocol import (
     StateGate,
     Summary,
 )
+from mdc_ros.protocol.clock import ns, seconds
+from mdc_ros.protocol.verdict import Fault, Hold, Pending, Resolve
 from mdc_ros.protocol.watchdog import (
     KEEP_UP,
     PACE_WINDOW,
@@ -502,17 +504,18 @@ def test_realtime_a_module_skips_a_late_state():
 
 # the run's verdict -------------------------------------------------------------------------------
 def summary(key, now, live=N, reachable=True, settled=False):
-    return Summary(key, live=live, reachable=reachable, settled=settled, arrived=now)
+    return Summary(key, live=live, reachable=reachable, settled=settled, arrived=ns(now))
 
 
 def decide_over(verdict, start, end, feed=None, step=0.05, **kwargs):
-    """Decide every ``step`` s from ``start`` to ``end``, ``feed(now)`` first; the decisions."""
+    """Decide every ``step`` s from ``start`` to ``end`` (s, told to the verdict in ns),
+    ``feed(now)`` first; the decisions."""
     out = []
     now = start
     while now <= end + 1e-9:
         if feed:
             feed(now)
-        out.append((now, verdict.decide(now, **kwargs)))
+        out.append((now, verdict.decide(ns(now), **kwargs)))
         now = round(now + step, 9)
     return out
 
@@ -520,12 +523,12 @@ def decide_over(verdict, start, end, feed=None, step=0.05, **kwargs):
 def test_reached_counts_after_the_last_fault_and_its_grace_only():
     verdict = RunVerdict(TIMEOUT)
     verdict.on_state(10, at_goal=False)
-    verdict.on_fault(1.0, key=10)
+    verdict.apply(Fault(ns(1.0)), latest_key=10)
     verdict.on_state(9, at_goal=True)  # a state from before the fault, delivered late
     assert verdict.reached is None
     verdict.on_state(11, at_goal=True)
-    assert verdict.decide(1.2).verdict == RUNNING  # the watchdog's grace
-    assert verdict.decide(1.0 + 2 * TIMEOUT).verdict == REACHED
+    assert verdict.decide(ns(1.2)).verdict == RUNNING  # the watchdog's grace
+    assert verdict.decide(ns(1.0 + 2 * TIMEOUT)).verdict == REACHED
 
 
 def test_the_physics_restart_of_issue_11_is_never_called_unreachable():
@@ -533,12 +536,12 @@ def test_the_physics_restart_of_issue_11_is_never_called_unreachable():
     # settled, unreachable, while the modules were joining the new physics
     verdict = RunVerdict(TIMEOUT)
     verdict.on_state(500, at_goal=False)
-    verdict.on_fault(0.0, key=500)
-    verdict.hold('physics', 'restart queued')
-    verdict.resolve('physics', 2.0)  # (the launcher holds it until the new one steps)
+    verdict.apply(Fault(0), latest_key=500)
+    verdict.apply(Hold('physics', Pending.QUEUED))
+    verdict.apply(Resolve('physics', ns(2.0)))  # (the launcher holds it until the new one steps)
     verdict.on_physics_restart(first_key=501)
     for name in ('module_1', 'module_2', 'module_3', 'module_4'):
-        verdict.hold(name, 'rejoining the new physics')
+        verdict.apply(Hold(name, Pending.JOINING_PHYSICS))
 
     def monitor(now):  # an all-braked, settled, unreachable analysis, over and over
         verdict.on_summary(summary(501 + int(now * 10), now, live=0, reachable=False,
@@ -549,32 +552,33 @@ def test_the_physics_restart_of_issue_11_is_never_called_unreachable():
     assert all(d.pending for _, d in joining)
     # the modules rejoin one by one; then the arm reaches the goal
     for k, name in enumerate(('module_1', 'module_2', 'module_3', 'module_4')):
-        verdict.resolve(name, 8.0 + k)
+        verdict.apply(Resolve(name, ns(8.0 + k)))
     verdict.on_summary(summary(700, 11.5))
     verdict.on_state(701, at_goal=True)
-    assert verdict.decide(11.6).verdict == REACHED
+    assert verdict.decide(ns(11.6)).verdict == REACHED
 
 
 def test_no_verdict_from_an_analysis_older_than_the_last_physics_restart():
     verdict = RunVerdict(TIMEOUT)
     verdict.on_physics_restart(first_key=1000)
     verdict.on_summary(summary(990, 5.0, live=2, reachable=False, settled=True))
-    assert {d.verdict for _, d in decide_over(verdict, 5.0, 5.0 + 3 * SETTLED_FOR)} == {RUNNING}
+    decisions = decide_over(verdict, 5.0, 5.0 + 3 * seconds(SETTLED_FOR))
+    assert {d.verdict for _, d in decisions} == {RUNNING}
     verdict.on_state(995, at_goal=True)  # the old physics' last states, delivered late
     assert verdict.reached is None
 
 
 def test_no_verdict_from_an_analysis_that_arrived_before_a_restart_was_resolved():
     verdict = RunVerdict(TIMEOUT)
-    verdict.hold('module_2', 'restarted, not rejoined')
+    verdict.apply(Hold('module_2', Pending.RESTARTED))
     verdict.on_summary(summary(50, 1.0, live=3, reachable=False, settled=True))
-    verdict.resolve('module_2', 1.5)
-    decisions = decide_over(verdict, 1.5, 1.5 + 3 * SETTLED_FOR, step=0.1)
+    verdict.apply(Resolve('module_2', ns(1.5)))
+    decisions = decide_over(verdict, 1.5, 1.5 + 3 * seconds(SETTLED_FOR), step=0.1)
     assert {d.verdict for _, d in decisions} == {RUNNING}  # the summary is too old anyway
-    verdict2 = RunVerdict(TIMEOUT, summary_max_age=100.0)  # even when age alone would allow it
-    verdict2.hold('module_2', 'x')
+    verdict2 = RunVerdict(TIMEOUT, summary_max_age=ns(100.0))  # even when age alone would allow it
+    verdict2.apply(Hold('module_2', Pending.RESTARTED))
     verdict2.on_summary(summary(50, 1.0, live=3, reachable=False, settled=True))
-    verdict2.resolve('module_2', 1.5)
+    verdict2.apply(Resolve('module_2', ns(1.5)))
     assert {d.verdict for _, d in decide_over(verdict2, 1.5, 6.0)} == {RUNNING}
 
 
@@ -584,7 +588,7 @@ def test_unreachable_after_settling_for_settled_for_with_nothing_pending():
     decisions = decide_over(verdict, 0.0, 3.0, lambda now: verdict.on_summary(
         summary(next(key), now, live=3, reachable=False, settled=True)))
     first = next(t for t, d in decisions if d.verdict == UNREACHABLE)
-    assert first == pytest.approx(SETTLED_FOR)
+    assert first == pytest.approx(seconds(SETTLED_FOR))
 
 
 def test_a_dead_monitor_supports_no_verdict_but_an_observed_goal_still_counts():
@@ -593,35 +597,35 @@ def test_a_dead_monitor_supports_no_verdict_but_an_observed_goal_still_counts():
     decisions = decide_over(verdict, 0.0, 10.0)  # the monitor died: no summary after t = 0
     assert {d.verdict for _, d in decisions} == {RUNNING}
     verdict.on_state(200, at_goal=True)
-    assert verdict.decide(10.1).verdict == REACHED
+    assert verdict.decide(ns(10.1)).verdict == REACHED
 
 
 def test_every_module_dead_is_its_own_fault_state_not_settled():
     verdict = RunVerdict(TIMEOUT)
-    verdict.on_fault(0.0, key=10)
+    verdict.apply(Fault(0), latest_key=10)
     key = iter(range(11, 10_000))
     decisions = decide_over(verdict, 0.0, 4.0, lambda now: verdict.on_summary(
         summary(next(key), now, live=0, reachable=False, settled=False)))
     done = [(t, d) for t, d in decisions if d.verdict != RUNNING]
     assert done[0][1].verdict == ALL_BRAKED
-    assert done[0][0] == pytest.approx(2 * TIMEOUT + SETTLED_FOR, abs=0.06)
+    assert done[0][0] == pytest.approx(2 * TIMEOUT + seconds(SETTLED_FOR), abs=0.06)
 
 
 def test_nothing_is_called_while_a_restart_is_pending_or_faults_are_to_come():
     verdict = RunVerdict(TIMEOUT)
     verdict.on_state(5, at_goal=True)
-    assert verdict.decide(1.0, faults_to_come=1).verdict == RUNNING
-    verdict.hold('module_3', 'restart queued')
-    assert verdict.decide(1.0).pending == ('restart queued: module_3',)
-    verdict.resolve('module_3', 1.0)
-    assert verdict.decide(1.0).verdict == REACHED
+    assert verdict.decide(ns(1.0), faults_to_come=1).verdict == RUNNING
+    verdict.apply(Hold('module_3', Pending.QUEUED))
+    assert verdict.decide(ns(1.0)).pending == ('restart queued: module_3',)
+    verdict.apply(Resolve('module_3', ns(1.0)))
+    assert verdict.decide(ns(1.0)).verdict == REACHED
 
 
 def test_a_new_goal_forgets_the_old_one_being_reached():
     verdict = RunVerdict(TIMEOUT)
     verdict.on_state(5, at_goal=True)
     verdict.on_goal()
-    assert verdict.decide(1.0).verdict == RUNNING
+    assert verdict.decide(ns(1.0)).verdict == RUNNING
 
 
 # ROS-free ----------------------------------------------------------------------------------------
