@@ -24,6 +24,7 @@ from ros_helpers import ROOT, Launch, Probe, free_domain_id, kill_pids, ros_env,
 from std_msgs.msg import Header
 
 from mdc_ros.nodes import qos
+from mdc_ros.protocol.clock import seconds
 
 pytestmark = pytest.mark.ros
 
@@ -149,7 +150,7 @@ def test_the_bag_holds_the_states_from_0_equal_to_the_csv_record(recorded):
     bag = {}
     for _, msg in states:
         index = {name: k for k, name in enumerate(msg.name)}
-        bag[1e-9 * ns(msg.header.stamp)] = tuple(msg.position[index[f'joint_{i}']]
+        bag[seconds(ns(msg.header.stamp))] = tuple(msg.position[index[f'joint_{i}']]
                                                  for i in range(1, N + 1))
     record = read_csv(tmp / 'run.csv')
     common = bag.keys() & record.keys()

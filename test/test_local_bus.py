@@ -14,6 +14,7 @@ from rclpy.serialization import serialize_message
 
 from mdc_ros.launch.observer import header_stamp
 from mdc_ros.nodes.local_bus import LocalBus
+from mdc_ros.protocol.clock import SECOND
 
 
 def test_values_arrive_in_order_and_a_new_reader_gets_the_last_one():
@@ -106,7 +107,7 @@ def test_header_stamp_reads_the_serialized_stamp(sec, nanosec):
     msg.header.frame_id = 'base_link'
     msg.status = [DiagnosticStatus(name='mdc: stability',
                                    values=[KeyValue(key='live', value='3')])]
-    assert header_stamp(serialize_message(msg)) == (sec, nanosec)
+    assert header_stamp(serialize_message(msg)) == sec * SECOND + nanosec  # ns
 
 
 def test_header_stamp_refuses_what_is_not_little_endian_cdr():

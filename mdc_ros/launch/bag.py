@@ -30,8 +30,9 @@ from rosbags.rosbag2 import Reader, ReaderError
 
 from ..core import Chain, SpatialChain, goal_reached
 from ..nodes import qos
-from ..nodes.common import ns_of, point_text, stamp_seconds, theta_by_name
+from ..nodes.common import ns_of, point_text, theta_by_name
 from ..nodes.recorder import CUSTOM_DATA_KEY, TYPESTORE, describe
+from ..protocol.clock import ns, seconds
 from .observer import Analysis, Record, Snapshot, StateSample, summary_of
 from .report import write_plot
 
@@ -48,7 +49,7 @@ class BagRun:
     config: dict  # the run's shared parameters: n_modules, lengths, gain, dt, mode, ...
     record: Record
     goal: np.ndarray  # (2,) or the spatial arm's (3,): the goal in effect at the end, chain unit
-    origin: float  # s, t of the run's start
+    origin: int  # ns, t of the run's start
 
     @property
     def chain(self):
@@ -90,7 +91,7 @@ def read_run(path):
     config = run_config(path)
     lockstep = config['mode'] == 'lockstep'
     names = qos.joint_names(config['n_modules'], config.get('dof_per_module', 1))
-    dt_ns = round(config['dt'] * 1e9)
+    dt_ns = ns(config['dt'])
     states, analyses, goal = [], [], None
     offset = 0  # ns added to lockstep stamps after a physics restart
     # rosbags' rosbag2 Reader, not its AnyReader: that takes a directory named *.bag for ROS 1
@@ -106,16 +107,14 @@ def read_run(path):
             if connection.topic == STABILITY:
                 _, values, classes = summary_of(msg)
                 if values.size:
-                    analyses.append(Analysis((ns_of(stamp) + offset, 0), values, classes))
+                    analyses.append(Analysis(ns_of(stamp) + offset, values, classes))
                 continue
             theta, _ = theta_by_name(msg, names)
             if theta is None:
                 continue
-            if lockstep and states and ns_of(stamp) + offset < states[-1].key[0]:
-                offset = states[-1].key[0] + dt_ns  # a restarted physics' clock
-            key = (ns_of(stamp) + offset, 0)
-            states.append(StateSample(key, 1e-9 * key[0] if lockstep else stamp_seconds(stamp),
-                                      theta))
+            if lockstep and states and ns_of(stamp) + offset < states[-1].t:
+                offset = states[-1].t + dt_ns  # a restarted physics' clock
+            states.append(StateSample(ns_of(stamp) + offset, theta))
     if not states:
         raise ValueError(f'{path} has no usable {STATES} message')
     if goal is None:
@@ -125,7 +124,7 @@ def read_run(path):
         record.add_state(state)
     for analysis in analyses:
         record.add_analysis(analysis)
-    return BagRun(config, record, goal, 0.0 if lockstep else states[0].t)
+    return BagRun(config, record, goal, 0 if lockstep else states[0].t)
 
 
 def headline(run):
@@ -135,7 +134,7 @@ def headline(run):
     for seen, (state, _) in enumerate(run.record.rows()):
         if goal_reached(np.linalg.norm(chain.effector(state.theta) - run.goal),
                         c['goal_tolerance']):
-            t = state.t - run.t0()
+            t = seconds(state.t - run.t0())
             steps = round(t / c['dt']) if c['mode'] == 'lockstep' else seen
             return f'goal reached at t = {t:.2f} s ({steps} steps)'
     return 'goal not reached'

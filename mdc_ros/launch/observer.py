@@ -1,5 +1,8 @@
-"""The launcher's node ``/mdc/launcher``: it subscribes, keeps what the run needs, and feeds the
-verdict (``protocol.RunVerdict``).
+"""The launcher's node ``/mdc/launcher``: it subscribes, keeps what the run needs, feeds the
+verdict (``protocol.RunVerdict``) and tells the supervision what it heard (``heard``).
+
+Time is integer ns throughout: arrivals on the monotonic clock, states keyed by their stamp
+(lockstep: sim time, shifted past each physics restart, so keys increase along the run).
 
 Memory and work stay bounded however long a run lasts: the latest state and analysis are kept
 as typed snapshots, updated in O(1) on arrival (``latest``); rates are counts and first/last
@@ -25,10 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import goal_reached
-from ..protocol import RunVerdict, Summary
+from ..protocol import Fault, RunVerdict, Summary
+from ..protocol.clock import ns, seconds
+from ..protocol.supervision import Heard
 
-STARTUP_WAIT = 20.0
-"""s the observer waits for the monitor's and modules' publishers before reading states."""
+STARTUP_WAIT = ns(20.0)
+"""ns the observer waits for the monitor's and modules' publishers before reading states."""
 RECORD_LIMIT = 200_000
 """states a record holds before it keeps every other one (and so on): 2000 s at 100 Hz."""
 LATENCY_SAMPLES = 20_000
@@ -39,14 +44,14 @@ RECENT_ANALYSES = 256
 
 @dataclass(frozen=True)
 class StateSample:
-    key: tuple  # comparable along the run, across physics restarts
-    t: float  # s: sim time in lockstep, the stamp in realtime
+    t: int  # ns, the state's key: sim time in lockstep (continued across physics restarts),
+    # the stamp in realtime
     theta: np.ndarray  # (n,) rad
 
 
 @dataclass(frozen=True)
 class Analysis:
-    key: tuple
+    t: int  # ns, the key of the state analysed
     eigenvalues: np.ndarray  # (m,) complex, 1/s
     classes: tuple  # (m,) str
 
@@ -96,7 +101,7 @@ class Load:
 
 
 class Rate:
-    """Arrivals counted with their first and last time: the achieved rate over the run."""
+    """Arrivals (monotonic ns) counted with their first and last time: the achieved rate."""
 
     def __init__(self):
         self.count, self.first, self.last = 0, None, None
@@ -109,7 +114,7 @@ class Rate:
     def hz(self):
         if self.count < 2 or self.last <= self.first:
             return 0.0
-        return (self.count - 1) / (self.last - self.first)
+        return (self.count - 1) / seconds(self.last - self.first)
 
 
 class Record:
@@ -117,25 +122,25 @@ class Record:
 
     def __init__(self, limit=RECORD_LIMIT):
         self.limit, self.stride, self.seen = limit, 1, 0
-        self.states = {}  # key -> StateSample
-        self.analyses = {}  # key -> Analysis
+        self.states = {}  # t -> StateSample
+        self.analyses = {}  # t -> Analysis
 
     def add_state(self, sample):
         self.seen += 1
         if (self.seen - 1) % self.stride:
             return
-        self.states[sample.key] = sample
+        self.states[sample.t] = sample
         if len(self.states) >= self.limit:
             self.stride *= 2
             self.states = dict(list(self.states.items())[::2])
             self.analyses = {k: a for k, a in self.analyses.items() if k in self.states}
 
     def add_analysis(self, analysis):
-        if analysis.key in self.states:
-            self.analyses[analysis.key] = analysis
+        if analysis.t in self.states:
+            self.analyses[analysis.t] = analysis
 
     def rows(self):
-        """``[(StateSample, Analysis or None)]`` in key order."""
+        """``[(StateSample, Analysis or None)]`` in time order."""
         return [(self.states[k], self.analyses.get(k)) for k in sorted(self.states)]
 
 
@@ -143,7 +148,7 @@ CDR_LE = (b'\x00\x01', b'\x00\x03')  # plain and parameter-list CDR, little-endi
 
 
 def header_stamp(raw):
-    """``(sec, nanosec)`` of the serialized message ``raw`` whose first field is a
+    """The stamp (integer ns) of the serialized message ``raw`` whose first field is a
     std_msgs/Header (its first field the stamp), or None when ``raw`` is not little-endian CDR.
 
     CDR: a 4-byte encapsulation header, then the fields in order, aligned to their size from
@@ -151,7 +156,8 @@ def header_stamp(raw):
     """
     if len(raw) < 12 or bytes(raw[:2]) not in CDR_LE:
         return None
-    return struct.unpack_from('<iI', raw, 4)
+    sec, nanosec = struct.unpack_from('<iI', raw, 4)
+    return ns(sec) + nanosec
 
 
 def summary_of(msg):
@@ -180,15 +186,9 @@ class Observer:
         from sensor_msgs.msg import JointState
 
         from ..nodes import params, qos
-        from ..nodes.common import (
-            goal_of,
-            stamp_key,
-            stamp_seconds,
-            theta_by_name,
-            watched_modules,
-        )
+        from ..nodes.common import goal_of, ns_of, theta_by_name, watched_modules
 
-        self._rclpy, self._stamp_key, self._seconds = rclpy, stamp_key, stamp_seconds
+        self._rclpy, self._ns_of = rclpy, ns_of
         self._theta_by_name, self._goal_of = theta_by_name, goal_of
         self._JointState, self._qos = JointState, qos
         self._deserialize, self._DiagnosticArray = deserialize_message, DiagnosticArray
@@ -202,7 +202,7 @@ class Observer:
         self.state = self.analysis = None
         self.summary = {}
         self.goal = np.array(params.goal_vector(config), dtype=float)
-        self.first_t = None  # t of the first state (realtime's time origin)
+        self.first_t = None  # t of the first state, ns (realtime's time origin)
         self.states_seen = 0
         self.reached = None  # (StateSample, states seen until it) of the state that reached it
         self._reached_analysis = None  # the monitor's analysis of it, or of a later state
@@ -214,9 +214,9 @@ class Observer:
         self.latencies = collections.deque(maxlen=LATENCY_SAMPLES)
         self.state_rate = Rate()
         self.braked = frozenset()  # joint names the physics holds (/mdc/braked)
-        self.braked_at = -math.inf  # monotonic arrival of the last /mdc/braked
+        self.braked_at = None  # monotonic ns of the last /mdc/braked
         self.rejoin_readers = {}  # k -> reader of a restarted module's commands (watch_rejoin)
-        self.answered_at = {}  # k -> monotonic arrival of module k's last command seen
+        self.answered_at = {}  # k -> monotonic ns of module k's last command seen
         self.offset = 0  # ns added to lockstep stamps: a respawned physics restarts at 0
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -242,7 +242,7 @@ class Observer:
                                       qos.DIAGNOSTICS)
         self.physics = None  # the physics' latest report (/diagnostics, 'mdc/physics')
         self.load = Load()
-        self.created = time.monotonic()
+        self.created = time.monotonic_ns()
         self.state_args = (JointState, qos.JOINT_STATES, self.on_state, deep)
         self.ready_timer = self.node.create_timer(0.02, self.subscribe_states)
         # the EventsExecutor: a third of the SingleThreadedExecutor's CPU per message
@@ -253,7 +253,7 @@ class Observer:
 
     def subscribe_states(self):
         matched = all(sub.get_publisher_count() > 0 for sub in self.inputs)
-        if matched or time.monotonic() - self.created > STARTUP_WAIT:
+        if matched or time.monotonic_ns() - self.created > STARTUP_WAIT:
             self.node.destroy_timer(self.ready_timer)
             self.state_sub = self.node.create_subscription(*self.state_args)
 
@@ -266,26 +266,20 @@ class Observer:
             pass
 
     # callbacks ------------------------------------------------------------------------------
-    def key(self, stamp):
-        """The record's key of a stamp (lockstep: shifted past a physics restart)."""
-        return self.key_of(stamp.sec, stamp.nanosec)
-
-    def key_of(self, sec, nanosec):
-        if not self.lockstep:
-            return (sec, nanosec)
-        return (sec * 1_000_000_000 + nanosec + self.offset, 0)
+    def key(self, stamp_ns):
+        """The run's key (ns) of a stamp: lockstep's shifted past the physics restarts."""
+        return stamp_ns + self.offset if self.lockstep else stamp_ns
 
     def on_state(self, msg):
         theta, _ = self._theta_by_name(msg, self.names)
         if theta is None:
             return
-        now = time.monotonic()
+        now = time.monotonic_ns()
         with self.lock:
-            key = self.key(msg.header.stamp)
-            t = 1e-9 * key[0] if self.lockstep else self._seconds(msg.header.stamp)
-            sample = StateSample(key, t, theta)
-            self.first_t = t if self.first_t is None else self.first_t
-            if self.state is None or key > self.state.key:
+            key = self.key(self._ns_of(msg.header.stamp))
+            sample = StateSample(key, theta)
+            self.first_t = key if self.first_t is None else self.first_t
+            if self.state is None or key > self.state.t:
                 self.state = sample
             self.states_seen += 1
             self.state_rate.add(now)
@@ -298,7 +292,7 @@ class Observer:
             if self.reached is None and self.verdict.reached == key:
                 self.reached = (sample, self.states_seen)
                 self._reached_analysis = next(
-                    (a for a in sorted(self.recent, key=lambda a: a.key) if a.key >= key), None)
+                    (a for a in sorted(self.recent, key=lambda a: a.t) if a.t >= key), None)
 
     @property
     def reached_analysis(self):
@@ -321,31 +315,30 @@ class Observer:
                 self.goal = goal
 
     def on_answer(self, i, msg):
-        latency = self._seconds(self.node.get_clock().now().to_msg()) - self._seconds(
-            msg.header.stamp)
+        latency = self.node.get_clock().now().nanoseconds - self._ns_of(msg.header.stamp)
         with self.lock:
-            self.answer_rates[i].add(time.monotonic())
+            self.answer_rates[i].add(time.monotonic_ns())
             self.latencies.append(latency)
 
     def on_rejoin_answer(self, k, _msg):
         with self.lock:
-            self.answered_at[k] = time.monotonic()
+            self.answered_at[k] = time.monotonic_ns()
 
     def on_braked(self, msg):
         with self.lock:
             self.braked = frozenset(msg.name) & frozenset(self.names)
-            self.braked_at = time.monotonic()
+            self.braked_at = time.monotonic_ns()
 
     def on_stability_raw(self, raw):
         """A serialized /mdc/stability: kept as it came, deserialized when needed (``_catch_up``),
         or at once when every analysis is recorded or the stamp cannot be read."""
-        now = time.monotonic()
+        now = time.monotonic_ns()
         stamp = None if self.record is not None else header_stamp(raw)
         if stamp is None:
             self.on_stability(self._deserialize(raw, self._DiagnosticArray), now)
             return
         with self.lock:
-            self.unparsed.append((self.key_of(*stamp), raw, now))
+            self.unparsed.append((self.key(stamp), raw, now))
             if len(self.unparsed) > RECENT_ANALYSES:  # bounded: parse the oldest now
                 self._catch_up(keep=RECENT_ANALYSES // 2)
 
@@ -357,7 +350,7 @@ class Observer:
             return
         items = [self.unparsed.popleft() for _ in range(len(self.unparsed) - keep)]
         if self.reached is not None and self._reached_analysis is None:
-            first = next((item for item in items if item[0] >= self.reached[0].key), None)
+            first = next((item for item in items if item[0] >= self.reached[0].t), None)
             if first is not None and first is not items[-1]:
                 self._take(self._deserialize(first[1], self._DiagnosticArray), first[2],
                            first[0])
@@ -367,7 +360,7 @@ class Observer:
     def on_stability(self, msg, now):
         with self.lock:
             self._catch_up()
-            self._take(msg, now, self.key(msg.header.stamp))
+            self._take(msg, now, self.key(self._ns_of(msg.header.stamp)))
 
     def _take(self, msg, now, key):
         """One deserialized /mdc/stability, in arrival order (called under the lock)."""
@@ -385,19 +378,17 @@ class Observer:
             if self.record is not None:
                 self.record.add_analysis(analysis)
             if (self.reached is not None and self._reached_analysis is None
-                    and key >= self.reached[0].key):
+                    and key >= self.reached[0].t):
                 self._reached_analysis = analysis
 
     # the launcher's thread ----------------------------------------------------------------------
-    def tell(self, event, *args):
-        """Call ``verdict.<event>(*args)`` under the lock (``on_fault`` gets the latest key)."""
+    def tell(self, event):
+        """Hand the verdict a supervision event (``Fault``, ``Hold``, ``Resolve``)."""
         with self.lock:
             self._catch_up()
-            if event == 'on_fault':
-                args = (*args, None if self.state is None else self.state.key)
-            result = getattr(self.verdict, event)(*args)
+            latest = None if self.state is None else self.state.t
+            self.verdict.apply(event, latest_key=latest if isinstance(event, Fault) else None)
             self._sync_reached()
-            return result
 
     def physics_restarted(self, dt):
         """A new physics is starting: the key its first state will have (lockstep: its sim clock
@@ -405,11 +396,11 @@ class Observer:
         stamps, after now), told to the verdict."""
         with self.lock:
             if self.lockstep:
-                last = self.state.key[0] if self.state is not None else 0
-                self.offset = last + round(dt * 1e9)
-                first = (self.offset, 0)
+                last = self.state.t if self.state is not None else 0
+                self.offset = last + ns(dt)
+                first = self.offset
             else:
-                first = self._stamp_key(self.node.get_clock().now().to_msg())
+                first = self.node.get_clock().now().nanoseconds
             self.verdict.on_physics_restart(first)
             self._sync_reached()
             return first
@@ -450,18 +441,18 @@ class Observer:
         if reader is not None:
             self.node.destroy_subscription(reader)
 
-    def rejoined(self, k, since):
-        """Whether joint k (1-based) is driven by its module again after monotonic ``since``:
-        the physics does not hold it (``/mdc/braked``), and either released it after ``since``
-        or its module answered after ``since`` (``watch_rejoin``)."""
+    def heard(self):
+        """What tells the supervision that a module rejoined (``supervision.Heard``)."""
         with self.lock:
-            heard = max(self.braked_at, self.answered_at.get(k, -math.inf))
-            first = self.names[self.config.dof_per_module * (k - 1)]  # its joints brake at once
-            return heard > since and first not in self.braked
+            dof = self.config.dof_per_module  # a module's joints brake at once: read its first
+            braked = frozenset(k for k in range(1, self.config.n_modules + 1)
+                               if self.names[dof * (k - 1)] in self.braked)
+            return Heard(self.braked_at, braked, dict(self.answered_at))
 
     def t0(self):
-        """Origin of the recorded time: 0 in lockstep (sim time), the first stamp in realtime."""
-        return 0.0 if self.lockstep or self.first_t is None else self.first_t
+        """Origin of the recorded time, ns: 0 in lockstep (sim time), the first stamp in
+        realtime."""
+        return 0 if self.lockstep or self.first_t is None else self.first_t
 
     def close(self):
         # the context first: that ends the spin thread's slices; then executor and node

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..nodes import params
 from ..nodes.common import point_text
+from ..protocol.clock import seconds
 
 
 def format_eigs(values, classes):
@@ -13,16 +14,17 @@ def format_eigs(values, classes):
                                                                           strict=True))
 
 
-def status_line(snapshot, chain, n, elapsed, down, decision, origin=0.0):
-    """The one-line status: time (run time: sim time in lockstep, since the first state in
-    realtime, whose stamps start at ``origin``), distance, live joints, modes, the load when
-    the physics says it is overloaded, and the verdict's state."""
+def status_line(snapshot, chain, n, elapsed, down, decision, origin=0):
+    """The one-line status: ``elapsed`` wall s, the run time (sim time in lockstep, since the
+    first state in realtime, whose stamps start at ``origin`` ns), distance, live joints, modes,
+    the load when the physics says it is overloaded, and the verdict's state."""
     state, summary = snapshot.state, snapshot.summary
     if state is None:
         return f'[{elapsed:5.1f} s] waiting for /joint_states ...'
     distance = float(np.linalg.norm(chain.effector(state.theta) - snapshot.goal))
     classes = ' '.join(snapshot.analysis.classes) if snapshot.analysis else '-'
-    text = (f'[{elapsed:5.1f} s] t={state.t - origin:7.2f} s  distance {distance:9.4f} mm  '
+    t = seconds(state.t - origin)
+    text = (f'[{elapsed:5.1f} s] t={t:7.2f} s  distance {distance:9.4f} mm  '
             f'live {summary.get("live", "?")}/{n}  locked {summary.get("locked", "?")}  '
             f'modes: {classes}')
     physics = snapshot.physics or {}
@@ -66,8 +68,8 @@ def summary_lines(launcher, observer, code, result):
             analysis = observer.reached_analysis or analysis
         distance = float(np.linalg.norm(chain.effector(state.theta) - goal))
         lockstep = c.mode == 'lockstep'
-        steps = round(state.t / c.dt) if lockstep else seen - 1
-        t = state.t - observer.t0()
+        steps = round(seconds(state.t) / c.dt) if lockstep else seen - 1
+        t = seconds(state.t - observer.t0())
         clock = 'sim time' if lockstep else 'wall time since the first state'
         headline = f'{result} at t = {t:.2f} s ({steps} steps)'
         lines += [
@@ -93,10 +95,10 @@ def summary_lines(launcher, observer, code, result):
                  + ', '.join(f'{r:.1f}' for r in rates.values()) + ' Hz ('
                  + ', '.join(f'module_{i}' for i in rates) + ')')
     if c.mode == 'realtime' and observer.latencies:
-        latencies = np.array(observer.latencies)
+        latencies = np.array(observer.latencies)  # ns
         lines.append('  state -> command latency: median '
-                     f'{1e3 * np.median(latencies):.2f} ms, '
-                     f'p95 {1e3 * np.percentile(latencies, 95):.2f} ms')
+                     f'{1e3 * seconds(np.median(latencies)):.2f} ms, '
+                     f'p95 {1e3 * seconds(np.percentile(latencies, 95)):.2f} ms')
     args = launcher.args
     if args.record is not None:
         rows = write_csv(args.record, observer, chain)
@@ -126,7 +128,7 @@ def write_csv(path, observer, chain):
             eigs = analysis.eigenvalues if analysis is not None else ()
             cells = [repr(float(v)) for e in eigs for v in (e.real, e.imag)]
             cells += [''] * (2 * m - len(cells))
-            writer.writerow([repr(state.t - observer.t0()),
+            writer.writerow([repr(seconds(state.t - observer.t0())),
                              *(repr(float(v)) for v in state.theta),
                              *(repr(float(v)) for v in chain.effector(state.theta)), *cells])
     return len(rows)
@@ -141,7 +143,7 @@ def write_plot(path, observer, chain, title):
     rows = observer.record.rows()
     if not rows:
         return
-    t = np.array([s.t for s, _ in rows]) - observer.t0()
+    t = seconds(np.array([s.t for s, _ in rows]) - observer.t0())
     theta = np.array([s.theta for s, _ in rows])
     effector = chain.effector(theta)
     goal = observer.latest().goal
@@ -171,7 +173,7 @@ def write_plot(path, observer, chain, title):
     analysed = [(s, a) for s, a in rows if a is not None]
     if analysed:
         m = max(len(a.eigenvalues) for _, a in analysed)
-        te = np.array([s.t for s, _ in analysed]) - observer.t0()
+        te = seconds(np.array([s.t for s, _ in analysed]) - observer.t0())
         values = np.full((len(analysed), m), np.nan + 0j)
         for row, (_, a) in enumerate(analysed):
             values[row, :len(a.eigenvalues)] = a.eigenvalues

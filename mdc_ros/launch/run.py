@@ -1,8 +1,9 @@
-"""The run: start the children, watch them and the arm, inject faults, restart, end, report.
+"""The run: start the children, watch them and the arm, carry out the supervision, end, report.
 
-The verdict is the protocol's (``protocol.RunVerdict``, fed by the observer): this loop adds
-what only the supervisor knows (which process ended, which restart is queued or not rejoined
-yet) and carries out the decision.
+The rules are the protocol's: ``protocol.Supervision`` says which module to kill when, what to
+restart, who rejoined; ``protocol.RunVerdict`` (fed by the observer) how the run stands. This
+loop starts and kills processes by pid, turns what it sees into their events, and prints.
+Time is integer ns of the monotonic clock inside, seconds only where printed.
 """
 
 import math
@@ -11,33 +12,54 @@ import signal
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..nodes import params
-from ..protocol import ALL_BRAKED, REACHED, UNREACHABLE
+from ..protocol import ALL_BRAKED, REACHED, RUNNING, UNREACHABLE, Fault, Hold, Resolve
+from ..protocol.clock import ns, seconds
+from ..protocol.supervision import (
+    Ended,
+    Exited,
+    GaveUp,
+    Kill,
+    Killed,
+    Respawn,
+    Restarted,
+    Started,
+    Supervision,
+    Tick,
+    Unwatch,
+    Watch,
+)
 from . import report
 from .config import ros_value
 from .observer import Observer
-from .supervisor import (
-    Child,
-    ShmSegments,
-    check_no_shared_memory,
-    module_index,
-    stop_processes,
-    transport_env,
-)
+from .supervisor import Child, ShmSegments, check_no_shared_memory, stop_processes, transport_env
 
 EXIT_REACHED, EXIT_NOT_REACHED, EXIT_BAD_CONFIG, EXIT_ALL_BRAKED = 0, 1, 2, 3
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 EXIT_OF = {REACHED: EXIT_REACHED, UNREACHABLE: EXIT_NOT_REACHED, ALL_BRAKED: EXIT_ALL_BRAKED}
-ANALYSIS_WAIT = 3.0
-"""s the launcher waits, at the goal, for the monitor's analysis of the state that reached it
+ANALYSIS_WAIT = ns(3.0)
+"""ns the launcher waits, at the goal, for the monitor's analysis of the state that reached it
 (or of a later state)."""
-REJOIN_WAIT = 15.0
-"""s (wall) a restarted process may take to rejoin before the run may end without it; a new
-Python/rclpy process took 1-4 s on a loaded 2-core machine."""
-SHM_NOTE_PERIOD = 2.0
-"""s between two looks at the shared-memory segments the children map."""
+SHM_NOTE_PERIOD = ns(2.0)
+"""ns between two looks at the shared-memory segments the children map."""
+POLL_PERIOD = 0.05
+"""s between two turns of the loop."""
+
+
+@dataclass
+class ExitRecord:
+    """A child that ended during the run, for the summary."""
+
+    name: str
+    pid: int
+    cause: str  # 'killed by SIGKILL (scripted)', 'exited with code 1'
+    scripted: bool  # by the fault schedule
+    t: int | None  # run time, ns (None before state 0)
+    epoch: float  # s, wall clock
+    respawned: tuple | None = None  # (pid, run time ns or None) of its restart
 
 
 class Launcher:
@@ -45,11 +67,12 @@ class Launcher:
         self.args, self.config, self.overrides = args, config, overrides
         self.chain = params.chain_of(config)
         self.children = []
-        self.exits = []  # every child that ended during the run, see note_exit
-        self.faults = sorted(zip(args.at, args.kill_module, strict=True))  # pending (T, K)
-        self.respawns = []  # pending (monotonic due time, dead Child)
-        self.rejoining = {}  # restarted name -> monotonic restart time, until it rejoined
-        self.physics_first_key = None  # key of the restarted physics' first state
+        self.ended = {}  # name -> the Child that ended, until restarted
+        self.exits = []  # ExitRecord of every child that ended during the run
+        self.supervision = Supervision(
+            config.n_modules, faults=[(ns(t), k) for t, k in zip(args.at, args.kill_module,
+                                                                  strict=True)],
+            respawn_delay=ns(args.respawn_delay) if args.respawn else None)
         self.signal = None
         self.log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='mdc-launch-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -104,124 +127,91 @@ class Launcher:
             self.children.append(Child(f'module_{i}', 'module',
                                        [*ros_args, '-p', f'index:={i}'], self.log_dir, env))
 
-    def running_modules(self):
-        """Names of the modules whose process runs (every one while the container runs)."""
-        if self.args.isolation == 'threads':
-            if any(c.name == 'modules' for c in self.children):
-                return [f'module_{i}' for i in range(1, self.config.n_modules + 1)]
-            return []
-        return [c.name for c in self.children if c.index is not None]
-
-    def hold_joining(self, observer, since, why):
-        """Hold the verdict until every running module has joined (the physics drives its
-        joint), at most ``REJOIN_WAIT`` s after ``since``."""
-        for name in self.running_modules():
-            if name not in self.rejoining:
-                self.rejoining[name] = since
-                observer.watch_rejoin(module_index(name))
-                observer.tell('hold', name, why)
-
-    # faults ---------------------------------------------------------------------------------
+    # the supervision's decisions ------------------------------------------------------------
     def run_time(self, observer):
-        """Run time of the latest state, s (sim time in lockstep), or None before state 0."""
+        """Run time of the latest state, ns (sim time in lockstep), or None before state 0."""
         state = observer.latest().state
         return None if state is None else state.t - observer.t0()
 
-    def note_exit(self, child, code, observer):
-        """Record and report a child that ended during the run; queue its restart."""
-        if child.module == 'recorder':  # outside the loop: no fault, and its directory is taken
-            print(f'mdc-launch: recorder (pid {child.pid}) {child.cause(code)}; the run goes on '
-                  f'unrecorded (see {child.log_path})', file=sys.stderr, flush=True)
+    def tick(self, observer, now):
+        state = observer.latest().state
+        return Tick(now, None if state is None else state.t - observer.t0(),
+                    None if state is None else state.t, observer.heard())
+
+    def carry_out(self, decisions, observer):
+        for decision in decisions:
+            match decision:
+                case Fault() | Hold() | Resolve():
+                    observer.tell(decision)
+                case Watch(k=k):
+                    observer.watch_rejoin(k)
+                case Unwatch(k=k):
+                    observer.forget_rejoin(k)
+                case Kill():
+                    self.kill(decision, observer)
+                case Respawn(name=name):
+                    self.respawn(self.ended.pop(name), observer)
+                case Ended():
+                    self.report_end(decision, observer)
+                case GaveUp(name=name, wait=wait):
+                    print(f'mdc-launch: {name} has not (re)joined {seconds(wait):g} s after its '
+                          '(re)start; the run no longer waits for it', file=sys.stderr,
+                          flush=True)
+
+    def note_exit(self, child, observer, now):
+        """A child found ended during the run: told to the supervision (the recorder is outside
+        the loop: no fault, and its directory is taken)."""
+        if child.module == 'recorder':
+            print(f'mdc-launch: recorder (pid {child.pid}) '
+                  f'{child.cause(child.process.returncode)}; the run goes on unrecorded (see '
+                  f'{child.log_path})', file=sys.stderr, flush=True)
+            return
+        self.ended[child.name] = child
+        self.carry_out(self.supervision.handle(Exited(child.name, now)), observer)
+
+    def report_end(self, ended, observer):
+        child = self.ended[ended.name]
+        t = self.run_time(observer)
+        cause = child.cause(child.process.returncode) + (' (scripted)' if ended.scripted else '')
+        child.exit = ExitRecord(child.name, child.pid, cause, ended.scripted, t, time.time())
+        self.exits.append(child.exit)
+        when = '' if t is None else f' at t={seconds(t):.3f} s'
+        then = ('the others carry on' if ended.restart_in is None
+                else f'restart in {seconds(ended.restart_in):g} s')
+        print(f'mdc-launch: {child.name} (pid {child.pid}) {cause}{when}; {then} '
+              f'(epoch {child.exit.epoch:.6f})', file=sys.stderr, flush=True)
+
+    def kill(self, kill, observer):
+        """SIGKILL a module whose scripted time has come, if it runs."""
+        target = next((c for c in self.children if c.name == kill.name), None)
+        if target is None or target.process.poll() is not None:
+            print(f'mdc-launch: fault at t={seconds(kill.at):g} s skipped: {kill.name} is not '
+                  'running', file=sys.stderr, flush=True)
             return
         t = self.run_time(observer)
-        cause = child.cause(code) + (' (scripted)' if child.scripted_kill else '')
-        child.exit = dict(name=child.name, pid=child.pid, code=code, cause=cause, t=t,
-                          epoch=time.time(), respawned=None)
-        self.exits.append(child.exit)
-        when = '' if t is None else f' at t={t:.3f} s'
-        then = (f'restart in {self.args.respawn_delay:g} s' if self.args.respawn
-                else 'the others carry on')
-        print(f'mdc-launch: {child.name} (pid {child.pid}) {cause}{when}; {then} '
-              f'(epoch {child.exit["epoch"]:.6f})', file=sys.stderr, flush=True)
-        now = time.monotonic()
-        observer.tell('on_fault', now)  # the goal counts once reached after the fault
-        self.rejoining.pop(child.name, None)
-        observer.tell('resolve', child.name, now)
-        if self.args.respawn:
-            self.respawns.append((now + self.args.respawn_delay, child))
-            observer.tell('hold', child.name, 'restart queued')
+        os.kill(target.pid, signal.SIGKILL)
+        print(f'mdc-launch: fault: SIGKILL {kill.name} (pid {target.pid}) at t={seconds(t):.3f} s '
+              f'(epoch {time.time():.6f})', file=sys.stderr, flush=True)
+        self.carry_out(self.supervision.handle(Killed(kill.name, time.monotonic_ns())), observer)
 
     def respawn(self, child, observer):
-        ros_args = child.ros_args
-        now = time.monotonic()
+        ros_args, first_key = child.ros_args, None
         if child.module == 'physics':  # start from where the arm is, and continue the clock
             snapshot = observer.latest()
             if snapshot.state is not None:
                 ros_args = [*ros_args, '-p',
                             f'initial:={ros_value(snapshot.state.theta.tolist())}',
                             '-p', f'goal:={ros_value([float(v) for v in snapshot.goal])}']
-            self.physics_first_key = observer.physics_restarted(self.config.dt)
+            first_key = observer.physics_restarted(self.config.dt)
+        now = time.monotonic_ns()
         new = Child(child.name, child.module, ros_args, self.log_dir, self.environment(),
                     args=child.args, node_name=child.node_name, append=True)
         new.ros_args = child.ros_args
         self.children.append(new)
-        child.exit['respawned'] = (new.pid, self.run_time(observer))
-        self.rejoining[child.name] = now
-        if child.index is not None:
-            observer.watch_rejoin(child.index)
-        observer.tell('hold', child.name, 'restarted, not rejoined')
+        child.exit.respawned = (new.pid, self.run_time(observer))
+        self.carry_out(self.supervision.handle(Restarted(child.name, now, first_key)), observer)
         print(f'mdc-launch: {child.name} restarted (pid {new.pid}) (epoch {time.time():.6f})',
               file=sys.stderr, flush=True)
-
-    def rejoined(self, name, since, observer):
-        """A restarted module rejoined when the physics says its joint is driven again; a
-        restarted physics when it has stepped past its first state (lockstep: every module
-        answered it, or was braked), and then its modules rejoin it as restarted ones do
-        (``check_rejoins``)."""
-        if name == 'physics':
-            state = observer.latest().state
-            return state is not None and state.key > self.physics_first_key
-        if module_index(name) is not None:
-            return observer.rejoined(module_index(name), since)
-        # the monitor (the verdict checks its summaries' age) or the modules' container (its
-        # modules then join one by one)
-        return True
-
-    @staticmethod
-    def forget_rejoin(name, observer):
-        if module_index(name) is not None:
-            observer.forget_rejoin(module_index(name))
-
-    def check_rejoins(self, observer, now):
-        for name, since in list(self.rejoining.items()):
-            if self.rejoined(name, since, observer):
-                del self.rejoining[name]
-                self.forget_rejoin(name, observer)
-                observer.tell('resolve', name, now)
-                if name in ('physics', 'modules'):  # now each module (re)joins
-                    self.hold_joining(observer, since, f'joining the restarted {name}')
-            elif now - since > REJOIN_WAIT:
-                del self.rejoining[name]
-                self.forget_rejoin(name, observer)
-                observer.tell('resolve', name, now)
-                print(f'mdc-launch: {name} has not (re)joined {REJOIN_WAIT:g} s after its '
-                      '(re)start; the run no longer waits for it', file=sys.stderr, flush=True)
-
-    def inject(self, observer):
-        """SIGKILL the modules whose scripted time has come."""
-        t = self.run_time(observer)
-        while self.faults and t is not None and self.faults[0][0] <= t:
-            at, k = self.faults.pop(0)
-            target = next((c for c in self.children if c.name == f'module_{k}'), None)
-            if target is None or target.process.poll() is not None:
-                print(f'mdc-launch: fault at t={at:g} s skipped: module_{k} is not running',
-                      file=sys.stderr, flush=True)
-                continue
-            target.scripted_kill = True
-            os.kill(target.pid, signal.SIGKILL)
-            print(f'mdc-launch: fault: SIGKILL module_{k} (pid {target.pid}) at t={t:.3f} s '
-                  f'(epoch {time.time():.6f})', file=sys.stderr, flush=True)
-            observer.tell('on_fault', time.monotonic())
 
     def on_signal(self, signum, _frame):
         self.signal = signum
@@ -248,7 +238,9 @@ class Launcher:
             self.start()
             # a module is joining until the physics drives its joint (realtime holds it until
             # its first answer): no verdict before, however slowly the processes start
-            self.hold_joining(observer, time.monotonic(), 'joining')
+            names = tuple(c.name for c in self.children if c.module != 'recorder')
+            self.carry_out(self.supervision.handle(Started(names, time.monotonic_ns())),
+                           observer)
             code, result = self.watch(observer)
         except BaseException:
             self.stop()
@@ -278,12 +270,13 @@ class Launcher:
         stop_processes(last)
 
     def watch(self, observer):
-        started = time.monotonic()
-        status_every = 0.2 if sys.stderr.isatty() else 2.0
+        started = time.monotonic_ns()
+        status_every = ns(0.2 if sys.stderr.isatty() else 2.0)
+        duration = ns(self.args.duration)
         last_status = last_shm = -math.inf
         while True:
-            time.sleep(0.05)
-            now = time.monotonic()
+            time.sleep(POLL_PERIOD)
+            now = time.monotonic_ns()
             if self.signal is not None:
                 return EXIT_SIGNAL[self.signal], f'stopped by {signal.Signals(self.signal).name}'
             if now - last_shm > SHM_NOTE_PERIOD and self.args.transport == 'shm':
@@ -298,57 +291,53 @@ class Launcher:
                           f'{child.log_tail()}', file=sys.stderr)
                     return EXIT_BAD_CONFIG, f'{child.name} exited with code {rc}'
                 self.children.remove(child)
-                self.note_exit(child, rc, observer)
-            for due, child in list(self.respawns):
-                if now >= due:
-                    self.respawns.remove((due, child))
-                    self.respawn(child, observer)
-            self.inject(observer)
-            self.check_rejoins(observer, now)
+                self.note_exit(child, observer, now)
+            self.carry_out(self.supervision.handle(self.tick(observer, now)), observer)
             with observer.lock:
-                decision = observer.verdict.decide(now, faults_to_come=len(self.faults))
-            if decision.verdict != 'running' and not self.args.keep_running:
-                if decision.verdict == REACHED:
+                decision = observer.verdict.decide(
+                    now, faults_to_come=self.supervision.faults_to_come)
+            if decision.verdict is not RUNNING and not self.args.keep_running:
+                if decision.verdict is REACHED:
                     # give the monitor a moment to analyse the state that reached the goal (or
                     # a later one: in realtime it analyses at analysis_rate, not every state)
                     deadline = now + ANALYSIS_WAIT
-                    while observer.reached_analysis is None and time.monotonic() < deadline:
+                    while (observer.reached_analysis is None
+                           and time.monotonic_ns() < deadline):
                         time.sleep(0.02)
                 return EXIT_OF[decision.verdict], decision.reason
-            if now - started > self.args.duration:
-                if self.args.keep_running and decision.verdict != 'running':
-                    return EXIT_OF[decision.verdict], (f'duration {self.args.duration:g} s '
-                                                       f'over; {decision.reason}')
+            if now - started > duration:
+                over = f'duration {self.args.duration:g} s over'
+                if self.args.keep_running and decision.verdict is not RUNNING:
+                    return EXIT_OF[decision.verdict], f'{over}; {decision.reason}'
                 load = observer.latest().physics or {}
                 if load.get('message', '').startswith('overloaded'):  # alive, but behind
-                    return EXIT_NOT_REACHED, (f'duration {self.args.duration:g} s over, '
-                                              f'{load["message"]}')
-                return EXIT_NOT_REACHED, f'duration {self.args.duration:g} s over'
+                    return EXIT_NOT_REACHED, f'{over}, {load["message"]}'
+                return EXIT_NOT_REACHED, over
             if not self.args.quiet and now - last_status >= status_every:
                 last_status = now
-                down = sorted({e['name'] for e in self.exits} - {c.name for c in self.children})
+                down = sorted({e.name for e in self.exits} - {c.name for c in self.children})
                 report.show(report.status_line(observer.latest(), self.chain,
-                                               self.config.n_modules, now - started, down,
-                                               decision, observer.t0()))
+                                               self.config.n_modules, seconds(now - started),
+                                               down, decision, observer.t0()))
 
     def fault_lines(self, observer):
         """The summary's account of every child that ended, during the run and at shutdown."""
         lines = []
         if self.exits or self.args.kill_module:
             reached = None if observer.reached is None else observer.reached[0].t - observer.t0()
-            survived = sum(reached is not None and (e['t'] or 0.0) <= reached
-                           for e in self.exits)
-            scripted = sum('(scripted)' in e['cause'] for e in self.exits)
+            survived = sum(reached is not None and (e.t or 0) <= reached for e in self.exits)
+            scripted = sum(e.scripted for e in self.exits)
             lines.append(f'  faults: {len(self.exits)} ({scripted} scripted kills, '
                          f'{len(self.exits) - scripted} other exits), {survived} survived '
                          '(the goal was reached after them)')
             for e in self.exits:
-                when = '' if e['t'] is None else f' at t={e["t"]:.3f} s'
+                when = '' if e.t is None else f' at t={seconds(e.t):.3f} s'
                 again = 'not restarted'
-                if e['respawned'] is not None:
-                    pid, t = e['respawned']
-                    again = f'restarted as pid {pid}' + ('' if t is None else f' at t={t:.3f} s')
-                lines.append(f'    {e["name"]} (pid {e["pid"]}) {e["cause"]}{when}; {again}')
+                if e.respawned is not None:
+                    pid, t = e.respawned
+                    again = (f'restarted as pid {pid}'
+                             + ('' if t is None else f' at t={seconds(t):.3f} s'))
+                lines.append(f'    {e.name} (pid {e.pid}) {e.cause}{when}; {again}')
         lines.append('  children at shutdown: ' + ', '.join(
             f'{c.name} {c.cause(c.process.returncode)}' for c in self.children))
         return lines

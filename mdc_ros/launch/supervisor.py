@@ -195,12 +195,6 @@ class ShmSegments:
 
 
 # one node process ----------------------------------------------------------------------------
-def module_index(name):
-    """K of the child name ``module_K``, or None for any other name."""
-    prefix, _, k = name.partition('_')
-    return int(k) if prefix == 'module' and k.isdigit() else None
-
-
 class Child:
     """One node process the launcher started (it stops only these, by pid)."""
 
@@ -213,8 +207,7 @@ class Child:
         rename = ['-r', f'__node:={name}'] if node_name else []  # a container names its nodes
         self.command = [sys.executable, '-m', f'mdc_ros.nodes.{module}', *args, '--ros-args',
                         *rename, '-r', '__ns:=/mdc', *ros_args]
-        self.scripted_kill = False
-        self.exit = None
+        self.exit = None  # the launcher's record of its end
         with open(self.log_path, 'ab' if append else 'wb') as log:  # a restart appends
             self.process = subprocess.Popen(
                 self.command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
@@ -224,11 +217,6 @@ class Child:
     @property
     def pid(self):
         return self.process.pid
-
-    @property
-    def index(self):
-        """The module index K of a ``module_K`` process, else None."""
-        return module_index(self.name) if self.module == 'module' else None
 
     @staticmethod
     def cause(code):
