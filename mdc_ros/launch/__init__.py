@@ -12,8 +12,9 @@ even when it is SIGKILLed (``PR_SET_PDEATHSIG``).
 
 The package, by job: ``config`` (command line, parameter file, checks), ``supervisor`` (start a
 node process; ``stop_processes``, the one stop-and-reap routine; the DDS transport), ``observer``
-(the ``/mdc/launcher`` node, bounded memory, typed snapshots), ``run`` (the loop; its verdict is
-``protocol.RunVerdict``) and ``report`` (status line, summary, CSV, plot).
+(the ``/mdc/launcher`` node, bounded memory, typed snapshots), ``run`` (the loop; it carries out
+``protocol.Supervision`` and reads ``protocol.RunVerdict``) and ``report`` (status line, summary,
+CSV, plot).
 
 Configuration: the table defaults of ``mdc_ros.nodes.params``, then ``--params-file`` (its
 ``/**`` section and the ``/mdc/physics``, ``/mdc/monitor`` sections), then the command line.
@@ -28,8 +29,8 @@ state, a physics node starts from the last angles the launcher saw (its sim cloc
 ``--kill-module K --at T`` (repeatable) SIGKILLs module K at run time T (sim time in lockstep, so a
 run replays exactly; time since the first state in realtime); the goal then counts as reached only
 once every scripted fault is done and every restarted module has rejoined (its joint is not
-braked and the physics released it or the module answered; at most ``REJOIN_WAIT`` s after its
-restart), and so do the other verdicts
+braked and the physics released it or the module answered; at most
+``protocol.supervision.REJOIN_WAIT``, 15 s, after its restart), and so do the other verdicts
 (``protocol.verdict``: never "unreachable" or "every joint braked" while anything is pending, or
 from an analysis older than the last restart). The summary lists every child's exit and counts
 the faults the system survived (the goal was reached after them). Only a child refusing its

@@ -3,19 +3,11 @@ verdict (``protocol.RunVerdict``) and tells the supervision what it heard (``hea
 
 Time is integer ns throughout: arrivals on the monotonic clock, states keyed by their stamp
 (lockstep: sim time, shifted past each physics restart, so keys increase along the run).
-
-Memory and work stay bounded however long a run lasts: the latest state and analysis are kept
-as typed snapshots, updated in O(1) on arrival (``latest``); rates are counts and first/last
-arrival times; latencies a bounded sample; the record of every state and analysis (for
-``--record`` and ``--plot``) is kept only when asked for, in a ``Record`` that halves its
-resolution when it is full. Every callback and every reader takes the one lock.
-
-The monitor's ``/mdc/stability`` arrives once per state (every step in lockstep), a
-DiagnosticArray of n + 1 statuses that costs about 160 us to turn into Python objects. Without a
-record the observer needs only the newest one (the verdict's summary, the latest modes) and the
-first at or after the state that reached the goal, so it reads the topic raw, takes the stamp
-from the serialized header (``header_stamp``), and deserializes only those, when it is asked
-(``latest``, ``tell``, ``reached_analysis``).
+Memory and work stay bounded however long a run lasts: the latest state and analysis as typed
+snapshots updated in O(1) (``latest``), rates as counts, a bounded latency sample, the record of
+every state (``Record``, halving its resolution when full) only when asked for. Without a
+record ``/mdc/stability`` is read raw and deserialized only when needed (``header_stamp``,
+``_catch_up``). Every callback and every reader takes the one lock.
 """
 
 import collections
