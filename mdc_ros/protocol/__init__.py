@@ -11,8 +11,10 @@
   the relay of a whole chain on a simulated bus;
 - ``report``: what a state machine asks a node to log (``Log``) or report (``Report``);
 - ``clock``: the protocol's one time type, integer ns;
-- ``verdict``: the launcher's verdict on a run (``RunVerdict``): reached, unreachable, every
-  joint braked, or running (and what is pending).
+- ``verdict``: the launcher's verdict on a run (``RunVerdict``, a ``Verdict``): reached,
+  unreachable, every joint braked, or running (and what is pending);
+- ``supervision``: the launcher's fault schedule, restarts and rejoins (``Supervision``), and the
+  events the verdict hears of them (``Fault``, ``Hold``, ``Resolve``).
 
 Nothing here imports rclpy or pybullet (a test checks it): the nodes in ``mdc_ros.nodes`` and
 the launcher translate messages into these calls and carry out what they return.
@@ -31,6 +33,7 @@ from .physics import (
     stall_text,
 )
 from .report import Health, Log, Report, Severity
+from .supervision import Supervision
 from .verdict import (
     ALL_BRAKED,
     REACHED,
@@ -38,8 +41,13 @@ from .verdict import (
     SETTLED_FOR,
     UNREACHABLE,
     Decision,
+    Fault,
+    Hold,
+    Pending,
+    Resolve,
     RunVerdict,
     Summary,
+    Verdict,
 )
 from .watchdog import (
     BRAKED,
@@ -63,9 +71,9 @@ from .watchdog import (
 
 __all__ = [
     'ALL_BRAKED', 'Advance', 'BRAKED', 'BadCommand', 'Brake', 'BrakedNow', 'Clamped',
-    'Decision', 'Drive', 'Gate', 'GoalRefused', 'GoalTaken', 'Health', 'Held', 'JOINING',
-    'LATE', 'LIVE', 'Late', 'Lockstep', 'Log', 'PHYSICS_SILENCE', 'Paced', 'Pacer', 'Physics',
-    'Publish', 'REACHED', 'RUNNING', 'Realtime', 'Refused', 'Release', 'Report', 'RunVerdict',
-    'SETTLED_FOR', 'Severity', 'Stalled', 'StateGate', 'Status', 'Summary', 'UNREACHABLE',
-    'UnknownTopic', 'stall_text',
+    'Decision', 'Drive', 'Fault', 'Gate', 'GoalRefused', 'GoalTaken', 'Health', 'Held', 'Hold',
+    'JOINING', 'LATE', 'LIVE', 'Late', 'Lockstep', 'Log', 'PHYSICS_SILENCE', 'Paced', 'Pacer',
+    'Pending', 'Physics', 'Publish', 'REACHED', 'RUNNING', 'Realtime', 'Refused', 'Release',
+    'Report', 'Resolve', 'RunVerdict', 'SETTLED_FOR', 'Severity', 'Stalled', 'StateGate',
+    'Status', 'Summary', 'Supervision', 'UNREACHABLE', 'UnknownTopic', 'Verdict', 'stall_text',
 ]
