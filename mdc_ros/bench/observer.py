@@ -32,6 +32,7 @@ from sensor_msgs.msg import JointState
 
 from ..interface import topics
 from ..nodes import qos
+from ..nodes.common import ns_of
 from ..nodes.executors import EXECUTORS, make_executor
 
 PUBLISHED_KEPT = 2000
@@ -58,7 +59,7 @@ class Stream:
             # time since it (counting from sequence 0 would credit the whole run to the window)
             self.window_seq, self.window_start = self.last_seq, time.monotonic()
         if self.measuring:
-            stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            stamp_ns = ns_of(stamp)
             self.latency_publish.append(info['source_timestamp'] - stamp_ns)
             self.latency_receive.append(info['received_timestamp'] - stamp_ns)
             state_published = self.published.get(stamp_ns) if self.published else None
@@ -118,7 +119,7 @@ class Observer(Node):
 
     def on_state(self, msg, info):
         stamp = msg.header.stamp
-        self.published[stamp.sec * 1_000_000_000 + stamp.nanosec] = info['source_timestamp']
+        self.published[ns_of(stamp)] = info['source_timestamp']
         if len(self.published) > PUBLISHED_KEPT:
             del self.published[next(iter(self.published))]  # the oldest (dicts keep order)
         self.states.on_sample(stamp, info)

@@ -87,11 +87,6 @@ def point_msg(values, scale=1.0):
     return Point(x=x, y=y, z=z[0] if z else 0.0)
 
 
-def stamp_seconds(stamp):
-    """builtin_interfaces/Time to float seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
-
-
 def ns_of(stamp):
     """builtin_interfaces/Time to integer ns (exact)."""
     return stamp.sec * SECOND + stamp.nanosec

@@ -55,6 +55,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from ..interface import params, topics
 from ..interface.params import Mode
+from ..protocol.clock import SECOND
 from . import qos
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .params import declare
@@ -104,7 +105,7 @@ def latched_topics():
 
 def bag_time(duration):
     """rosbags' QosTime of an rclpy Duration (infinite: rmw's 9223372036 s 854775807 ns)."""
-    sec, nsec = divmod(duration.nanoseconds, 1_000_000_000)
+    sec, nsec = divmod(duration.nanoseconds, SECOND)
     return QosTime(sec, nsec)
 
 
