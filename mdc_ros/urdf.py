@@ -1,60 +1,26 @@
 """The chain as a URDF: the one description the PyBullet world loads and RViz shows.
 
-``chain_urdf(lengths)`` returns the URDF text of the planar chain, ``chain_urdf(lengths,
-dof_per_module=2)`` that of the spatial one (see Spatial below); the command ``mdc-urdf``
-(``mdc_ros.launch.urdf_cli``) writes it for the chain a run would have (``docs/urdf.md``).
+``chain_urdf(lengths)`` returns the planar chain's URDF text, ``chain_urdf(lengths,
+dof_per_module=2)`` the spatial one's; ``mdc-urdf`` (``launch.urdf_cli``) writes it for the chain
+a run would have (docs/urdf.md).
 
-Frames. ``base_link`` is the base; link ``i`` (``link_1`` .. ``link_n``) turns about joint
-``joint_i``, which sits at the tip of link ``i - 1`` (at the base for ``joint_1``): its origin is
-``0 l_{i-1} 0`` in ``link_{i-1}``. Every link lies along its own +y, from its joint to its tip,
-and a fixed frame ``link_<i>_tip`` marks the tip (the origin of joint ``i + 1`` with the axes of
-link ``i``: the frames the neighbour relays are expressed in, ``protocol.neighbour.frame_before``);
-``link_<n>_tip`` is the end effector.
+- Frames: ``base_link``; link ``i`` turns about ``joint_i`` at the tip of link ``i - 1``, lies
+  along its own +y, and ends at the fixed frame ``link_<i>_tip`` (the frame the neighbour relays
+  are expressed in); ``link_<n>_tip`` is the end effector.
+- Convention (the paper's): every joint axis is ``0 0 -1``, so a positive angle turns clockwise
+  seen from +z and the straight arm points along +y (``core.kinematics``).
+- Units: SI; lengths in the chain unit times ``length_scale`` (m per unit).
+- Joints are ``continuous`` with ``<limit effort=max_joint_force velocity=max_joint_speed>``
+  and no damping or friction.
+- Links are boxes of length ``l_i`` and width ``2 * WIDTH_SHARE * min(l)``, their mass at their
+  joint with the box's own inertia; tip frames carry an explicit zero ``<inertial>``.
+- Spatial: each module has ``joint_<i>_yaw`` (axis ``0 0 -1``) turning ``link_<i>_gimbal``
+  (no shape, ``GIMBAL_SHARE`` of the link mass), then ``joint_<i>_pitch`` (axis ``1 0 0``)
+  turning ``link_<i>``; the joint vector is ``[yaw_1, pitch_1, ..., yaw_n, pitch_n]`` and module
+  ``i``'s frame ``R_i = R_{i-1} Rz(-yaw_i) Rx(pitch_i)`` (``core.spatial``). With every pitch 0
+  it is the planar chain.
 
-Convention (the paper's). Every joint axis is ``0 0 -1``: a positive angle turns the arm
-clockwise seen from +z, angles are measured from +y, the straight arm points along +y and
-``x = sum l sin(phi)``, ``y = sum l cos(phi)`` (``core.kinematics``).
-
-Units. SI, as URDF wants: the lengths are given in the chain unit (mm for the paper's arm) and
-multiplied by ``length_scale`` (m per chain unit); masses in kg, inertias in kg m^2, joint
-effort in N m, joint velocity in rad/s.
-
-Joints. ``continuous``: URDF's revolute joint without position limits, because the paper's
-joints turn without end. A ``revolute`` joint must have limits, and PyBullet enforces even
-limits that are never reached with constraint rows that change its solver's numbers (the engine's
-gap to eq. 1 went from 3.4e-5 to 1.4e-5 rad on the paper's arm), while ``continuous`` loads into
-the very joint ``createMultiBody`` built before. Each joint's ``<limit>`` gives ``effort`` =
-``max_joint_force`` and ``velocity`` = ``max_joint_speed``, for the tools that read them
-(PyBullet clamps by neither: the world gives its motors their force itself, and the physics node
-clamps the commands); its ``<dynamics>`` says no damping or friction.
-
-Links. Each link is a box (visual and collision alike) of length ``l_i`` along y and square
-cross-section ``2 * WIDTH_SHARE * min(l)`` wide, centred half-way along the link; the colours
-alternate between two materials. Its mass sits at its joint (where a module's motor is), with the
-rotational inertia of the box about the box's own centre: the body the PyBullet world has always
-simulated. A uniform box would put the mass half-way along; that makes the velocity motors trail
-eq. 1 far more (max gap 2.8e-3 instead of 3.4e-5 rad, paper's arm, one substep), and PyBullet
-3.2.7's ``URDF_MERGE_FIXED_LINKS``, which folds the tip frames into their links
-(``mdc_ros.sim.world``), drops a link's inertial origin anyway. The tip frames carry an explicit
-zero ``<inertial>``: PyBullet gives a link without one 1 kg, which the merge would add to the
-link's mass.
-
-Spatial (``dof_per_module=2``). Every module has two joints at its base, then its link:
-``joint_<i>_yaw`` (axis ``0 0 -1``, where the planar ``joint_i`` is) turns a small body
-``link_<i>_gimbal``, and ``joint_<i>_pitch`` (axis ``1 0 0``, origin ``0 0 0`` in the gimbal)
-turns ``link_<i>`` (the planar link, box, mass and tip frame alike). The joint vector is ``[yaw_1,
-pitch_1, ..., yaw_n, pitch_n]`` and module ``i``'s frame is ``R_i = R_{i-1} Rz(-yaw_i)
-Rx(pitch_i)``, ``p_i = p_{i-1} + l_i R_i y`` (``core.spatial``): a positive yaw turns clockwise
-seen from +z, as the planar joint does, and a positive pitch lifts the link from its module's x-y
-plane toward its local +z. With every pitch 0 it is the planar chain. The gimbal is a real link
-(it sits between two moving joints, so the merge keeps it): the body has 2n links. It has no
-shape, and ``GIMBAL_SHARE`` (1 %) of its module's link mass at the joint, with the inertia of a
-uniform cube as wide as the links. A massless body between two moving joints is degenerate (only
-the link beyond it gives the yaw joint inertia) and not every engine or tool takes one, so it gets
-a small share: small enough to leave the module's mass budget and the motion as they were
-(PyBullet 3.2.7 happens to take a massless gimbal too, and with 0, 0.1, 1 or 10 % the gaps to
-eq. 1 and the tracking of the velocity motors agree to a few per cent). The link masses stay as
-given, so a spatial module weighs ``1 + GIMBAL_SHARE`` times its link mass.
+docs/design-decisions.md says why (continuous joints, the mass at the joint, the gimbal's mass).
 """
 
 import xml.etree.ElementTree as ET
@@ -147,7 +113,7 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
         The robot's name.
     dof_per_module : {1, 2}
         Joints per module: 1, the planar chain (one yaw joint); 2, the spatial chain (a yaw,
-        then a pitch joint; see Spatial in the module's docstring).
+        then a pitch joint; see the module docstring).
 
     Returns
     -------

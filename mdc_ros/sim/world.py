@@ -1,55 +1,27 @@
 """An n-link chain in PyBullet, in the paper's convention, with velocity-controlled joints.
 
-The chain lies in the horizontal x-y plane; every joint axis is -z, so a positive joint angle turns
-the arm clockwise seen from above (+z), the paper's convention: the straight arm points along +y,
-``x = sum l sin(phi)``, ``y = sum l cos(phi)``. Gravity acts along -z, i.e. along the joint axes,
-so it exerts no torque about them and the paper's kinematics hold exactly.
+The chain lies in the horizontal x-y plane with every joint axis -z (a positive angle turns
+clockwise seen from +z; the straight arm points along +y), so gravity, along -z, exerts no
+torque about the joints and the paper's kinematics hold exactly. With ``dof_per_module=2``
+each module has a yaw and a pitch joint (``mdc_ros.urdf``, ``core.spatial``): every
+joint-indexed thing then has ``joints`` = 2n entries, ``effector`` returns (x, y, z), and
+gravity is off unless given.
 
-Spatial. With ``dof_per_module=2`` every module has two joints, a yaw then a pitch
-(``mdc_ros.urdf``: the joint vector is ``[yaw_1, pitch_1, ..., yaw_n, pitch_n]``, module ``i``'s
-frame ``R_i = R_{i-1} Rz(-yaw_i) Rx(pitch_i)``, its link along the frame's +y; ``core.spatial``).
-Every joint-indexed thing (``reset``, ``brake``, the commands, ``measured``, ``theta``,
-``braked``) then has ``joints`` = 2n entries while ``n`` stays the number of modules, and
-``effector`` returns (x, y, z). Gravity is off by default there: about a pitch joint it exerts a
-torque, which the velocity motors would have to fight (the realtime angles would sag away from
-the commands), while in lockstep the pose is pinned to eq. 1 anyway. A world without gravity
-keeps the kinematics the law assumes; an explicit ``gravity`` still applies.
-
-Units. The world is in SI units (m, kg, s); the chain's lengths are given in the chain unit of the
-core and the ROS topics (mm for the paper's arm) and scaled by ``length_scale`` (m per chain unit,
-default 0.001). Every position this class returns is back in the chain unit.
+Units: SI inside; lengths in the chain unit (mm for the paper's arm) times ``length_scale``;
+every position returned is in the chain unit.
 
 Two ways to move the joints:
 
-- ``step_velocity(commands, duration)``: velocity motors (force-limited) track the commands while
-  the world steps; the angles are what the engine integrates (realtime mode, as hardware would).
-- ``step_exact(commands, duration)``: the same motors and world steps, after which each joint is
-  pinned to ``theta + duration * command`` exactly (the paper's eq. 1); the gap between what the
-  engine integrated and eq. 1 is returned so that it can be reported.
+- ``step_velocity(commands, duration)``: force-limited velocity motors track the commands while
+  the world steps (realtime mode, as hardware would);
+- ``step_exact(commands, duration)``: the same, then each joint is pinned to
+  ``theta + duration * command`` (eq. 1 exactly); the gap to what the engine integrated is
+  returned.
 
-A braked joint (``brake``) is held by its motor at zero speed with ``max_force`` in both modes.
-
-Size. PyBullet 3.2.7 handles at most ``MAX_LINKS`` = 121 revolute links in one body, silently:
-the joints past 121 are neither reset nor read (with 122 links, ``resetJointState`` leaves the
-122nd at 0 and ``getJointState`` says 0: 128 state values, 7 of them the base's pose), and from
-128 links on ``getJointState`` fails. ``loadURDF`` and ``createMultiBody`` (which built this body
-before) share the limit. A longer chain is refused here with a ValueError instead of running with
-dead joints. The limit counts links: a spatial module is two (its gimbal and its link), so a
-spatial chain holds at most 60 modules.
-
-The body. It is loaded from ``mdc_ros.urdf.chain_urdf`` (``self.urdf``, the text the physics node
-also publishes on ``/robot_description``) with ``URDF_USE_INERTIA_FROM_FILE`` and
-``URDF_MERGE_FIXED_LINKS``: the massless ``link_<i>_tip`` frames are merged into their links, so
-the body has the n joints ``joint_1`` .. ``joint_n`` in that order and nothing else (unmerged, each
-tip would be a link of its own and take half of the 121); spatial, the 2n joints ``joint_1_yaw``,
-``joint_1_pitch``, .. (``urdf.joint_names(n, 2)``), the gimbals being real links. The URDF states
-the body that ``createMultiBody`` built before (continuous joints about -z, each link's mass at its
-joint with its box's inertia), and the engine moves it exactly as before: the same angles and the
-same gap to eq. 1, bit for bit.
-
-Output. PyBullet prints from C: its build time on stderr when imported, ``argv[0]=`` on stdout
-when it connects, and a line per link when it loads a URDF. Those are held back (``_quiet``),
-and shown on stderr only if the call fails, as its explanation. The GUI's own messages stay.
+A braked joint (``brake``) is held at zero speed with ``max_force``. The body is loaded from
+``urdf.chain_urdf`` (``description``) with its tip frames merged; a chain of more than
+``MAX_LINKS`` (121) links is refused. PyBullet's own C output is shown only when a call fails.
+docs/design-decisions.md says why.
 """
 
 import contextlib
@@ -141,7 +113,7 @@ class ChainWorld:
         caller clamps its commands).
     gravity : float, optional
         Gravity along -z (the planar joint axes), m/s^2; None: 9.81 for the planar chain, 0.0
-        for the spatial one (see Spatial in the module's docstring).
+        for the spatial one (docs/design-decisions.md).
     initial : array_like, shape (joints,), optional
         Initial angles, rad (default all 0).
     dof_per_module : {1, 2}
