@@ -1,5 +1,5 @@
 """``mdc-analysis spatial`` at quick settings: files, the structure at the goal, verdicts that
-follow the numbers, the batch loops against the core, and the command line."""
+follow the numbers, and the command line (its batch loop and DLS: test_batch, test_baselines)."""
 
 import copy
 import json
@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from mdc_ros.analysis import cli, spatial
-from mdc_ros.core.spatial import SpatialChain, simulate
 
 
 @pytest.fixture(scope='module')
@@ -79,30 +78,6 @@ def test_runs_and_dls_rows(results):
     assert failures == sum(results['failure_kinds'].values())
     t = results['trajectory']
     assert (t['reason'], t['steps']) == (t['batch_reason'], t['batch_steps'])
-
-
-def test_batch_loop_matches_simulate():
-    chain = SpatialChain([100.0] * 3)
-    _, starts, goals = spatial.problems(3, 3, np.random.default_rng(0))
-    near = np.array([0.3, 0.2, -0.5, 0.4, 0.7, -0.3])  # a run that converges in ~150 steps
-    starts[2], goals[2] = near + 1e-4, chain.effector(near)
-    batch = spatial.simulate_batch(chain, starts, goals, 1.0, 0.01, tol=1e-3, max_steps=300,
-                                   settle_speed=1e-9)
-    assert batch.reason.tolist() == ['horizon', 'horizon', 'converged']
-    for k in range(3):
-        one = simulate(chain, starts[k], goals[k], 1.0, 0.01, tol=1e-3, max_steps=300,
-                       record_eigs=False)
-        assert (one.reason, one.steps) == (batch.reason[k], batch.steps[k])
-        assert np.allclose(one.final, batch.theta[k])
-
-
-def test_dls_reaches_a_reachable_goal():
-    chain = SpatialChain([100.0] * 4)
-    _, starts, goals = spatial.problems(4, 5, np.random.default_rng(1))
-    q, iterations, ok, distance, _ = spatial.damped_least_squares(
-        chain, starts, goals, tol=1e-3, max_iterations=1000)
-    assert ok.all() and np.all(distance <= 1e-3) and np.all(iterations < 1000)
-    assert np.allclose(chain.effector(q), goals, atol=1e-3)
 
 
 def test_verdicts_follow_the_numbers(results):

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from mdc_ros.analysis.baselines import SOLVERS, ccd, fabrik
-from mdc_ros.core import Chain, goal_configurations, mdc_error
+from mdc_ros.analysis import spatial
+from mdc_ros.analysis.baselines import SOLVERS, ccd, damped_least_squares, fabrik
+from mdc_ros.core import Chain, SpatialChain, goal_configurations, mdc_error
 
 CHAIN = Chain([100.0, 100.0, 100.0])
 
@@ -55,3 +56,27 @@ def test_unreachable_goal_stops_unconverged():
     assert not result.converged and result.distance == pytest.approx(100.0, abs=1e-6)
     locked = SOLVERS['DLS'](Chain([100.0, 100.0]), [0.3, 0.2], [0.0, 150.0], locked=(0,))
     assert not locked.converged
+
+
+def test_dls_reaches_a_reachable_goal_in_space():
+    chain = SpatialChain([100.0] * 4)
+    _, starts, goals = spatial.problems(4, 5, np.random.default_rng(1))
+    for start, goal in zip(starts, goals, strict=True):
+        result = damped_least_squares(chain, start, goal, tol=1e-3, max_iterations=1000)
+        assert result.converged and result.distance <= 1e-3 and result.iterations < 1000
+        assert np.linalg.norm(chain.effector(result.theta) - goal) <= 1e-3
+        assert result.path_length >= np.linalg.norm(result.theta - start) - 1e-9
+
+
+def test_dls_keeps_a_locked_spatial_module():
+    chain = SpatialChain([100.0] * 3)
+    start = np.radians([10.0, 5.0, -20.0, 10.0, 30.0, 0.0])
+    result = damped_least_squares(chain, start, [60.0, 180.0, 80.0], locked=(1,))
+    np.testing.assert_array_equal(result.theta[2:4], start[2:4])
+    assert result.converged
+
+
+@pytest.mark.parametrize('solver', [ccd, fabrik])
+def test_planar_solvers_refuse_a_spatial_chain(solver):
+    with pytest.raises(ValueError, match='planar'):
+        solver(SpatialChain([100.0] * 2), np.zeros(4), [0.0, 100.0, 50.0])

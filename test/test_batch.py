@@ -1,9 +1,11 @@
-"""The batched loop must be the plain loop, run by run."""
+"""The batched loop must be the plain loop, run by run, planar and spatial."""
 
 import numpy as np
 import pytest
 
-from mdc_ros.core import Chain, simulate
+from mdc_ros.analysis import spatial
+from mdc_ros.core import Chain, SpatialChain, simulate
+from mdc_ros.core import spatial as sp
 from mdc_ros.core.batch import simulate_batch
 
 CHAIN = Chain([100.0, 100.0, 100.0])
@@ -55,6 +57,49 @@ def test_horizon_and_bad_input():
         simulate_batch(CHAIN, np.zeros((2, 3)), GOAL, locked=np.zeros((3, 3), bool))
     with pytest.raises(ValueError, match='max_steps'):
         simulate_batch(CHAIN, np.zeros((2, 3)), GOAL, max_steps=-1)
+
+
+def test_spatial_batch_matches_spatial_simulate():
+    chain = SpatialChain([100.0] * 3)
+    _, starts, goals = spatial.problems(3, 3, np.random.default_rng(0))
+    near = np.array([0.3, 0.2, -0.5, 0.4, 0.7, -0.3])  # a run that converges in ~150 steps
+    starts[2], goals[2] = near + 1e-4, chain.effector(near)
+    batch = simulate_batch(chain, starts, goals, 1.0, 0.01, tol=1e-3, max_steps=300,
+                           settle_speed=1e-9)
+    assert batch.reason.tolist() == ['horizon', 'horizon', 'converged']
+    for k in range(3):
+        one = sp.simulate(chain, starts[k], goals[k], 1.0, 0.01, tol=1e-3, max_steps=300,
+                          record_eigs=False)
+        assert (one.reason, one.steps) == (batch.reason[k], batch.steps[k])
+        np.testing.assert_array_equal(one.final, batch.theta[k])
+        path = np.sum(np.linalg.norm(np.diff(one.theta, axis=0), axis=-1))
+        assert batch.path_length[k] == pytest.approx(path, rel=1e-12)
+
+
+def test_spatial_batch_locks_modules_and_refuses_planar_options():
+    chain = SpatialChain([100.0] * 3)
+    starts = np.radians([[10.0, 5.0, -20.0, 10.0, 30.0, 0.0]] * 2)
+    goal = np.array([60.0, 180.0, 80.0])
+    batch = simulate_batch(chain, starts, goal, locked=[1], max_steps=3000)
+    np.testing.assert_array_equal(batch.theta[:, 2:4], starts[:, 2:4])
+    one = sp.simulate(chain, starts[0], goal, locked=[1], max_steps=3000, record_eigs=False)
+    assert (batch.reason[0], batch.steps[0]) == (one.reason, one.steps)
+    for options in ({'law': 'pi'}, {'delay': 2}, {'view_noise': 0.1}):
+        with pytest.raises(ValueError, match='SpatialChain runs law p'):
+            simulate_batch(chain, starts, goal, **options)
+    with pytest.raises(ValueError, match=r'shape \(2, 6\)'):
+        simulate_batch(chain, starts, goal, locked=np.zeros((2, 3), bool))
+    with pytest.raises(ValueError, match='goal'):
+        simulate_batch(chain, starts, [0.0, 100.0])
+
+
+def test_path_length_is_the_sum_of_the_steps():
+    starts = np.radians([[-1.0, 0.0, 0.0], [40.0, -70.0, 120.0]])
+    batch = simulate_batch(CHAIN, starts, GOAL)
+    for k, start in enumerate(starts):
+        single = simulate(CHAIN, start, GOAL, record_eigs=False)
+        path = np.sum(np.linalg.norm(np.diff(single.theta, axis=0), axis=-1))
+        assert batch.path_length[k] == pytest.approx(path, rel=1e-12)
 
 
 @pytest.mark.parametrize('locked', [(), (1,), (0, 3)])

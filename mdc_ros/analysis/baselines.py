@@ -1,26 +1,21 @@
-"""Classical inverse kinematics for the planar chain, to set MDC against (textbook forms).
+"""Classical inverse kinematics to set MDC against (textbook forms).
 
-Every solver takes the chain, a start ``theta0`` (n,) rad, a goal (2,) in the chain's length
-unit, a stop distance ``tol`` and an iteration limit, and optionally ``locked`` joints (0-based)
-that keep their start angle. Each returns an ``IKResult`` with the final angles in the paper's
-convention (from base +y, clockwise positive, relative joint angles) and the iteration count.
-What one iteration is differs, and is stated per solver: compare times as well as counts.
+Every solver takes the chain, a start ``theta0`` (joints,) rad, a goal (dim,) in the chain's
+length unit, a stop distance ``tol``, an iteration limit and optionally ``locked`` modules
+(0-based) that keep their start angles, and returns an ``IKResult`` (angles in the paper's
+convention). Every solver also stops, unconverged, when an iteration moves the effector by less
+than ``STALL`` of the reach. One iteration differs per solver: compare times as well as counts.
 
-- ``ccd``: cyclic coordinate descent (Wang & Chen 1991); one iteration is a sweep from the
-  last joint to the first, each joint turned so that its own view of the effector points at the
-  goal. That per-joint angle is the MDC module error (``mdc_error``): CCD is MDC with full
-  steps taken one module at a time.
-
-Every solver also stops, unconverged, when an iteration moves the effector by less than
-``STALL`` of the reach (a locked chain that cannot reach the goal stops there).
-- ``jacobian_transpose``: ``dtheta = alpha J^T e`` with Buss & Kim's step
-  ``alpha = <e, J J^T e> / |J J^T e|^2`` and the error clamped to ``CLAMP`` of the reach.
-- ``damped_least_squares``: ``dtheta = J^T (J J^T + lambda^2 I)^-1 e`` with the damping
-  constant ``DAMPING`` (length unit) and the same clamp.
-- ``fabrik``: forward-and-backward reaching (Aristidou & Lasenby 2011) on the joint positions,
-  one iteration being one backward and one forward pass; the angles are recovered from the
-  link directions. A locked joint keeps its relative angle: the link it drives is placed along
-  the direction the lock dictates instead of towards the next point.
+- ``ccd`` (planar): cyclic coordinate descent (Wang & Chen 1991); one iteration is a sweep from
+  the last joint to the first, each turned so that its view of the effector points at the goal
+  (the MDC module error, taken in full, one module at a time).
+- ``jacobian_transpose``: ``dtheta = alpha J^T e``, Buss & Kim's step
+  ``alpha = <e, J J^T e> / |J J^T e|^2``, the error clamped to ``CLAMP`` of the reach.
+- ``damped_least_squares``: ``dtheta = J^T (J J^T + lambda^2 I)^-1 e``, ``lambda = DAMPING``,
+  the same clamp; planar and spatial (``SpatialChain``: 3 x 2n Jacobian).
+- ``fabrik`` (planar): forward-and-backward reaching (Aristidou & Lasenby 2011) on the joint
+  positions, one iteration one backward and one forward pass; a locked joint keeps its relative
+  angle.
 """
 
 from dataclasses import dataclass
@@ -47,10 +42,12 @@ class IKResult:
     Attributes
     ----------
     method : str
-    theta : (n,) rad, final relative joint angles (paper convention), nearest copy to the start
+    theta : (joints,) rad, final joint angles (paper convention), nearest copy to the start
     iterations : int, iterations taken (see the module docstring for what one is)
     converged : bool, effector within ``tol`` of the goal
     distance : float, final effector-to-goal distance
+    path_length : float or None, rad, length of the joint path (sum of |dtheta| over the
+        iterations); the Jacobian solvers only
     """
 
     method: str
@@ -58,29 +55,32 @@ class IKResult:
     iterations: int
     converged: bool
     distance: float
+    path_length: float | None = None
 
 
-def _finish(method, chain, theta0, theta, goal, iterations, tol):
+def _finish(method, chain, theta0, theta, goal, iterations, tol, path_length=None):
     theta = theta0 + wrap_angle(theta - theta0)
     distance = float(np.linalg.norm(chain.effector(theta) - goal))
-    return IKResult(method, theta, int(iterations), distance <= tol, distance)
+    return IKResult(method, theta, int(iterations), distance <= tol, distance, path_length)
 
 
-def _prepare(chain, theta0, goal, locked):
+def _prepare(chain, theta0, goal, locked, planar=False):
+    if planar and chain.dim != 2:
+        raise ValueError(f'this solver is for planar chains, got {chain!r}')
     theta = chain.check_theta(theta0, 'theta0').astype(float).copy()
-    if theta.shape != (chain.n,):
-        raise ValueError(f'theta0 must have shape ({chain.n},), got {theta.shape}')
+    if theta.shape != (chain.joints,):
+        raise ValueError(f'theta0 must have shape ({chain.joints},), got {theta.shape}')
     goal = np.asarray(goal, dtype=float)
-    if goal.shape != (2,):
-        raise ValueError(f'goal must have shape (2,), got {goal.shape}')
-    free = np.zeros(chain.n, dtype=bool)
+    if goal.shape != (chain.dim,):
+        raise ValueError(f'goal must have shape ({chain.dim},), got {goal.shape}')
+    free = np.zeros(chain.joints, dtype=bool)
     free[_live_joints(chain, locked)] = True
     return theta, goal, free
 
 
 def ccd(chain, theta0, goal, *, tol=1e-3, max_iterations=2000, locked=()):
     """Cyclic coordinate descent; one iteration = one tip-to-base sweep over the free joints."""
-    theta, goal, free = _prepare(chain, theta0, goal, locked)
+    theta, goal, free = _prepare(chain, theta0, goal, locked, planar=True)
     effector = chain.effector(theta)
     for iteration in range(max_iterations + 1):
         if np.linalg.norm(effector - goal) <= tol or iteration == max_iterations:
@@ -105,6 +105,7 @@ def _clamped_error(chain, theta, goal):
 def _jacobian_solver(method, step):
     def solve(chain, theta0, goal, *, tol=1e-3, max_iterations=2000, locked=()):
         theta, goal, free = _prepare(chain, theta0, goal, locked)
+        path_length = 0.0
         for iteration in range(max_iterations + 1):
             if np.linalg.norm(chain.effector(theta) - goal) <= tol:
                 break
@@ -112,10 +113,13 @@ def _jacobian_solver(method, step):
                 break
             jac = chain.jacobian(theta) * free
             before = chain.effector(theta)
-            theta = theta + step(jac, _clamped_error(chain, theta, goal))
+            change = step(jac, _clamped_error(chain, theta, goal))
+            theta = theta + change
+            path_length += float(np.linalg.norm(change))
             if np.linalg.norm(chain.effector(theta) - before) < STALL * chain.reach:
                 break
-        return _finish(method, chain, np.asarray(theta0, float), theta, goal, iteration, tol)
+        return _finish(method, chain, np.asarray(theta0, float), theta, goal, iteration, tol,
+                       path_length)
 
     return solve
 
@@ -128,7 +132,7 @@ def _transpose_step(jac, error):
 
 
 def _dls_step(jac, error):
-    return jac.T @ np.linalg.solve(jac @ jac.T + DAMPING**2 * np.eye(2), error)
+    return jac.T @ np.linalg.solve(jac @ jac.T + DAMPING**2 * np.eye(error.size), error)
 
 
 jacobian_transpose = _jacobian_solver('Jacobian transpose', _transpose_step)
@@ -148,7 +152,7 @@ def _unit_or(vector, fallback):
 
 def fabrik(chain, theta0, goal, *, tol=1e-3, max_iterations=2000, locked=()):
     """FABRIK for a planar chain; one iteration = one backward and one forward pass."""
-    theta, goal, free = _prepare(chain, theta0, goal, locked)
+    theta, goal, free = _prepare(chain, theta0, goal, locked, planar=True)
     lengths, n = chain.lengths, chain.n
     points = chain.points(theta)
     for iteration in range(max_iterations + 1):

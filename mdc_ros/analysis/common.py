@@ -63,6 +63,10 @@ class Progress:
         if self.bar.n >= self.bar.total:
             self.bar.close()
 
+    def runs_going(self, step, running):
+        """``simulate_batch``'s ``progress`` callback: the bar at ``step``, runs still going."""
+        self.step(step - self.done, f'{running} runs going')
+
 
 def to_plain(value):
     """``value`` with numpy scalars and arrays turned into JSON-ready Python objects."""

@@ -82,14 +82,8 @@ def tangency(chain, samples, goal):
 
 def settle(chain, goal, starts, progress):
     """Run the law from every start; return the batch run and how spread the ends are."""
-    last = [0]
-
-    def report(step, running):
-        progress.step(step - last[0], f'{running} runs going')
-        last[0] = step
-
     run = simulate_batch(chain, starts, goal, STOP['gain'], tol=STOP['tol_mm'],
-                         max_steps=STOP['max_steps'], progress=report)
+                         max_steps=STOP['max_steps'], progress=progress.runs_going)
     progress.step(progress.total - progress.done, 'done')
     ends = np.angle(np.exp(1j * run.theta[run.converged]))
     pairwise = wrapped_distance(ends[:, None, :], ends[None, :, :])

@@ -1,35 +1,22 @@
 """``mdc-analysis spatial``: the spatial arm (``core.spatial``) at the goal, on its singular sets
 and from random starts, against damped least squares.
 
-1. **At the goal**, n = 1..12: the modes of A on seeded random exact goal configurations
-   (``core.spatial.goal_configurations``, the goal the effector of each): how many are stable,
-   marginal, unstable and oscillatory, which move the effector, the most negative eigenvalue
-   against the planar bound ``-gain n`` and the largest stable ``gain * dt = 2 / |lambda_min|``;
-   the straight arm (every joint 0) beside them.
-2. **Singular sets**, one constructed configuration each: the straight arm (rank J = 2), a
-   module whose closing axis is its own roll axis, and a goal exactly behind the effector.
-3. **Runs**, n in ``RUN_NS``: seeded random starts (yaw and pitch uniform in
-   +-``START_LIMIT_DEG``) to seeded reachable goals (the effector of a random configuration, at
-   least ``GOAL_CLEARANCE`` of the reach from the base), eq. 1 at ``default_dt`` until the
-   effector is within ``STOP['tol_mm']``, the arm settles or ``STOP['horizon_s']`` passes. The
-   runs of one n are stepped together (``simulate_batch``: ``core.simulate``'s stop rules on
-   ``spatial_field``); the n = ``TRAJECTORY_N`` figure run is ``core.spatial.simulate`` itself.
-4. **DLS** on the same problems: ``dq = J^T (J J^T + lambda^2 I)^-1 e`` with the 3 x 2n
-   Jacobian and the planar baseline's ``DAMPING``, ``CLAMP`` and ``STALL``.
-
-``run`` writes ``OUT/spatial-results.md`` and its figures and data into ``OUT/figures``; the
-verdicts are computed from the numbers by the ``verdict_*`` functions.
+At the goal (n = 1..12): the modes of A on seeded random exact goal configurations against the
+planar bound ``-gain n``. Singular sets: one constructed configuration each. Runs (n in
+``RUN_NS``): seeded random starts to seeded reachable goals, eq. 1 at ``default_dt`` through
+``core.batch.simulate_batch``, and ``baselines.damped_least_squares`` on the same problems.
+``run`` writes ``OUT/spatial-results.md`` and ``OUT/figures/spatial*``; the verdicts are computed
+from the numbers by the ``verdict_*`` functions.
 """
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from ..core.goal import goal_reached, settled
+from ..core.batch import simulate_batch
 from ..core.simulate import default_dt
 from ..core.spatial import (
     SpatialChain,
@@ -42,7 +29,7 @@ from ..core.spatial import (
     spatial_field,
     spatial_matrix,
 )
-from .baselines import CLAMP, DAMPING, STALL
+from .baselines import CLAMP, DAMPING, STALL, damped_least_squares
 from .common import (
     Progress,
     degrees,
@@ -247,96 +234,6 @@ def problems(n, trials, rng):
     return chain, starts, goals[:trials]
 
 
-@dataclass(frozen=True, eq=False)
-class SpatialBatch:
-    """Runs of the spatial eq. 1 from B starts, one row per run.
-
-    Attributes
-    ----------
-    theta : (B, 2n) rad, final joints;  steps : (B,) int, Euler steps taken
-    reason : (B,) str, 'converged' | 'settled' | 'horizon';  distance : (B,) mm at the stop
-    path_deg : (B,) the joint path length, sum of |dq| over the steps, deg
-    dt : float, s
-    """
-
-    theta: np.ndarray
-    steps: np.ndarray
-    reason: np.ndarray
-    distance: np.ndarray
-    path_deg: np.ndarray
-    dt: float
-
-    @property
-    def converged(self):
-        return self.reason == 'converged'
-
-
-def simulate_batch(chain, starts, goals, gain, dt, *, tol, max_steps, settle_speed,
-                   progress=None):
-    """``core.spatial.simulate`` for B runs at once: every step one ``spatial_field`` call on
-    the runs still going, with its stop rules (converged, settled, horizon) per run."""
-    q = chain.check_q(starts).copy()
-    batch = len(q)
-    reason = np.full(batch, 'horizon', dtype=object)
-    steps = np.full(batch, int(max_steps))
-    path = np.zeros(batch)
-    going = np.arange(batch)
-    for step in range(int(max_steps) + 1):
-        reached = goal_reached(np.linalg.norm(chain.effector(q[going]) - goals[going],
-                                              axis=-1), tol)
-        reason[going[reached]], steps[going[reached]] = 'converged', step
-        going = going[~reached]
-        if not going.size or step == max_steps:
-            break
-        speeds = spatial_field(chain, q[going], goals[going], gain)
-        still = settled(speeds, settle_speed)
-        reason[going[still]], steps[going[still]] = 'settled', step
-        going, speeds = going[~still], speeds[~still]
-        q[going] += dt * speeds
-        path[going] += dt * np.linalg.norm(speeds, axis=-1)
-        if progress is not None and step % 1000 == 0:
-            progress(step, going.size)
-    distance = np.linalg.norm(chain.effector(q) - goals, axis=-1)
-    return SpatialBatch(q, steps, reason.astype(str), distance, degrees(path), dt)
-
-
-def damped_least_squares(chain, starts, goals, *, tol, max_iterations):
-    """The planar baseline's DLS (``baselines.damped_least_squares``) in space, for B problems:
-    ``dq = J^T (J J^T + DAMPING^2 I_3)^-1 e``, e clamped to ``CLAMP`` of the reach, a stop when
-    an iteration moves the effector less than ``STALL`` of the reach.
-
-    Returns ``(theta (B, 2n), iterations (B,), converged (B,), distance (B,), path_deg (B,))``.
-    """
-    q = chain.check_q(starts).copy()
-    batch = len(q)
-    iterations = np.full(batch, int(max_iterations))
-    path = np.zeros(batch)
-    going = np.arange(batch)
-    limit = CLAMP * chain.reach
-    damping = DAMPING**2 * np.eye(3)
-    for iteration in range(int(max_iterations) + 1):
-        before = chain.effector(q[going])
-        error = goals[going] - before
-        norm = np.linalg.norm(error, axis=-1)
-        done = goal_reached(norm, tol)
-        iterations[going[done]] = iteration
-        going, before, error, norm = going[~done], before[~done], error[~done], norm[~done]
-        if not going.size or iteration == max_iterations:
-            break
-        error *= np.minimum(1.0, limit / norm)[:, None]
-        jac = chain.jacobian(q[going])
-        step = (jac.swapaxes(-1, -2) @ np.linalg.solve(jac @ jac.swapaxes(-1, -2) + damping,
-                                                       error[..., None]))[..., 0]
-        q[going] += step
-        path[going] += np.linalg.norm(step, axis=-1)
-        stalled = np.linalg.norm(chain.effector(q[going]) - before, axis=-1) \
-            < STALL * chain.reach
-        iterations[going[stalled]] = iteration
-        going = going[~stalled]
-    distance = np.linalg.norm(chain.effector(q) - goals, axis=-1)
-    return q, iterations, goal_reached(distance, tol), distance, degrees(path)
-
-
 def diagnose(chain, q, goal, reason, gain=STOP['gain']):
     """Why a run that did not converge stopped where it did (``q`` its final joints)."""
     alpha = np.linalg.norm(closing_rotation(chain, q, goal), axis=-1)
@@ -388,10 +285,17 @@ def runs_n(chain, starts, goals, horizon_s, progress=None):
                          max_steps=int(round(horizon_s / dt)),
                          settle_speed=STOP['settle_speed_rad_s'], progress=progress)
     mdc_seconds = time.perf_counter() - began
+    mdc_path = degrees(mdc.path_length)
     began = time.perf_counter()
-    dls_q, dls_iterations, dls_ok, dls_distance, dls_path = damped_least_squares(
-        chain, starts, goals, tol=STOP['tol_mm'], max_iterations=STOP['dls_max_iterations'])
+    dls = [damped_least_squares(chain, start, goal, tol=STOP['tol_mm'],
+                                max_iterations=STOP['dls_max_iterations'])
+           for start, goal in zip(starts, goals, strict=True)]
     dls_seconds = time.perf_counter() - began
+    dls_q = np.array([r.theta for r in dls])
+    dls_iterations = np.array([r.iterations for r in dls])
+    dls_ok = np.array([r.converged for r in dls])
+    dls_distance = np.array([r.distance for r in dls])
+    dls_path = degrees(np.array([r.path_length for r in dls]))
     ok = mdc.converged
     travel = degrees(wrapped_distance(mdc.theta, starts))
     dls_travel = degrees(wrapped_distance(dls_q, starts))
@@ -411,7 +315,7 @@ def runs_n(chain, starts, goals, horizon_s, progress=None):
         'mdc_median_time_s': _median(mdc.steps[ok] * dt),
         'mdc_max_time_s': float(np.max(mdc.steps[ok] * dt)) if ok.any() else None,
         'mdc_median_travel_deg': _median(travel[ok]),
-        'mdc_median_path_deg': _median(mdc.path_deg[ok]),
+        'mdc_median_path_deg': _median(mdc_path[ok]),
         'mdc_median_distance_at_horizon_mm': _median([f['distance_mm'] for f in horizon]),
         'mdc_median_slowest_effector_rate_at_horizon': _median(
             [f['slowest_effector_rate'] or np.nan for f in horizon]),
@@ -426,7 +330,7 @@ def runs_n(chain, starts, goals, horizon_s, progress=None):
         'only_mdc_solved': int(np.sum(ok & ~dls_ok)),
         'only_dls_solved': int(np.sum(~ok & dls_ok)),
         'travel_mdc_over_dls_median': _median(travel[both] / dls_travel[both]),
-        'path_mdc_over_dls_median': _median(mdc.path_deg[both] / dls_path[both]),
+        'path_mdc_over_dls_median': _median(mdc_path[both] / dls_path[both]),
     }
     records = {'reason': mdc.reason.tolist(), 'mdc_time_s': (mdc.steps * dt).tolist(),
                'mdc_distance_mm': mdc.distance.tolist(), 'mdc_travel_deg': travel.tolist(),

@@ -97,15 +97,9 @@ def basin_map(chain, goal, theta, progress_label, max_steps):
     Returns ``(labels, run, solutions)`` for the (B, 2) starts ``theta``.
     """
     progress = Progress(progress_label, max_steps)
-    last = [0]
-
-    def report(step, running):
-        progress.step(step - last[0], f'{running} runs going')
-        last[0] = step
-
     run = simulate_batch(chain, theta, goal, STOP['gain'], tol=STOP['tol_mm'],
                          max_steps=max_steps, settle_speed=STOP['settle_speed_rad_s'],
-                         progress=report)
+                         progress=progress.runs_going)
     progress.step(progress.total - progress.done, 'done')
     solutions = goal_configurations(chain, goal)
     nearest = np.argmin(wrapped_distance(run.theta[:, None, :], solutions[None]), axis=1)

@@ -1,9 +1,8 @@
 """The discrete MDC loop (eq. 1) for many runs at once, vectorised over the runs.
 
-``simulate`` follows one run and records everything; maps over thousands of starting
-configurations need the same loop for a batch. ``simulate_batch`` steps every run that is still
-going with one numpy call per step and freezes each run the step it stops, with the same stop
-rules as ``simulate`` (converged within ``tol``, settled below ``settle_speed``, or horizon).
+``simulate_batch`` serves the planar ``Chain`` and the spatial ``SpatialChain`` at every n: each
+step is one numpy call on the runs still going, and each run freezes the step it stops, by
+``simulate``'s rules (converged within ``tol``, settled below ``settle_speed``, or horizon).
 
 >>> import numpy as np
 >>> from mdc_ros.core import Chain
@@ -17,11 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import finite_array
 from .goal import goal_reached, settled
-from .law import _undefined, _views, check_goal, mdc_field
+from .law import _undefined, _views, mdc_field
 from .laws import initial_state, law_of, view_velocity
 from .modes import _live_joints
 from .simulate import run_settings
+from .spatial import SpatialChain, spatial_field
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,11 +31,13 @@ class BatchRun:
 
     Attributes
     ----------
-    theta : (B, n) rad, final angles (unwrapped, as the joints count them)
+    theta : (B, joints) rad, final angles (unwrapped, as the joints count them)
     steps : (B,) int, Euler steps taken
     reason : (B,) str, 'converged' | 'settled' | 'horizon'
     distance : (B,) final effector-to-goal distance (chain length unit)
-    path : (S, B, n) rad or None, the angles every ``record_every`` steps (frozen after a stop)
+    path_length : (B,) rad, length of each run's joint path (sum of |dtheta| over its steps)
+    path : (S, B, joints) rad or None, the angles every ``record_every`` steps (frozen after a
+        stop)
     path_steps : (S,) int or None, the step index of each recorded sample
     dt, gain, tol : float, the period (s), gain (1/s) and stop distance used
     state : (B, n, m), the law's final state (m = 0 for ``p`` and ``boost``)
@@ -45,6 +48,7 @@ class BatchRun:
     steps: np.ndarray
     reason: np.ndarray
     distance: np.ndarray
+    path_length: np.ndarray
     path: np.ndarray | None
     path_steps: np.ndarray | None
     dt: float
@@ -60,16 +64,16 @@ class BatchRun:
 
 
 def _moving_mask(chain, locked, batch):
-    """(n,) or (B, n) float, 1.0 on the joints that run the law."""
+    """(joints,) or (B, joints) float, 1.0 on the joints that run the law."""
     mask = np.asarray(locked)
     if mask.ndim == 2:
-        if mask.shape != (batch, chain.n) or mask.dtype != bool:
+        if mask.shape != (batch, chain.joints) or mask.dtype != bool:
             raise ValueError(
-                f'a per-run locked mask must be bool of shape ({batch}, {chain.n}), '
+                f'a per-run locked mask must be bool of shape ({batch}, {chain.joints}), '
                 f'got {mask.dtype} {mask.shape}'
             )
         return (~mask).astype(float)
-    moving = np.zeros(chain.n)
+    moving = np.zeros(chain.joints)
     moving[_live_joints(chain, locked)] = 1.0
     return moving
 
@@ -120,11 +124,11 @@ def simulate_batch(
 
     Parameters
     ----------
-    chain : Chain
-    theta0 : array_like, shape (B, n)
-        Initial angles, rad.
-    goal : array_like, shape (2,) or (B, 2)
-        One goal for all runs or one per run.
+    chain : Chain or SpatialChain
+    theta0 : array_like, shape (B, joints)
+        Initial angles, rad (``SpatialChain``: ``[yaw_1, pitch_1, ...]``).
+    goal : array_like, shape (dim,) or (B, dim)
+        One goal for all runs or one per run (dim = ``chain.dim``, 2 or 3).
     gain : float
         The paper's r, 1/s.
     dt : float, optional
@@ -133,8 +137,9 @@ def simulate_batch(
         Stop distance to the goal (chain length unit).
     max_steps : int
         Horizon, steps.
-    locked : sequence of int, or array_like of bool, shape (B, n)
-        0-based joints held fixed in every run, or a mask of the joints locked in each run.
+    locked : sequence of int, or array_like of bool, shape (B, joints)
+        0-based modules held fixed in every run (all their joints), or a mask of the joints
+        locked in each run.
     settle_speed : float
         A run stops as 'settled' when every joint moves slower than this, rad/s.
     record_every : int
@@ -143,13 +148,14 @@ def simulate_batch(
         Called as ``progress(step, running)`` every 200 steps.
     law : Law or str, optional
         The module law (``core.laws``), default ``p`` (eq. 1); its state is kept per run.
+        Planar chains only; a ``SpatialChain`` runs ``p``.
     delay : int
         The faulty modules act on their view of ``delay`` steps before (a module that answers
-        late); before the run has that much history, on the first view.
+        late); before the run has that much history, on the first view. Planar chains only.
     view_noise : float
         The faulty modules' views of the goal and of the effector are each turned by an
         independent normal angle of this standard deviation, rad, every step (seeded by
-        ``seed``).
+        ``seed``). Planar chains only.
     faulty : array_like of bool, shape (B, n), optional
         The modules ``delay`` and ``view_noise`` apply to; default every module.
 
@@ -159,11 +165,16 @@ def simulate_batch(
     """
     gain, dt, theta, max_steps = run_settings(chain, gain, dt, theta0, max_steps, batched=True)
     batch = theta.shape[0]
-    goal = np.broadcast_to(check_goal(goal), (batch, 2)).copy()
+    goal = np.broadcast_to(finite_array('goal', goal, chain.dim), (batch, chain.dim)).copy()
     record_every = int(record_every)
     moving = _moving_mask(chain, locked, batch)
     law = law_of(law)
     plain = law.name == 'p' and not delay and not view_noise
+    spatial = isinstance(chain, SpatialChain)
+    if spatial and not plain:
+        raise ValueError(f'a SpatialChain runs law p without delay or view noise, got law '
+                         f'{law.name!r}, delay {delay!r}, view_noise {view_noise!r}')
+    field = spatial_field if spatial else mdc_field
     delay = int(delay)
     if delay < 0:
         raise ValueError(f'delay must be >= 0 steps, got {delay}')
@@ -179,6 +190,7 @@ def simulate_batch(
                          f'{faulty.dtype} {faulty.shape}')
 
     steps = np.zeros(batch, dtype=int)
+    path_length = np.zeros(batch)
     reason = np.full(batch, 'horizon', dtype=object)
     running = np.arange(batch)
     path, path_steps = [], []
@@ -191,29 +203,32 @@ def simulate_batch(
         current = theta[running]
         distance = np.linalg.norm(chain.effector(current) - goal[running], axis=-1)
         arrived = goal_reached(distance, tol)
+        reason[running[arrived]] = 'converged'
+        if step == max_steps:
+            break
+        if not plain:
+            history.append(_seen(chain, theta, goal, view_noise, faulty, rng))
+        running, current = running[~arrived], current[~arrived]
         mask = moving[running] if moving.ndim == 2 else moving
         if plain:
-            velocity = mask * mdc_field(chain, current, goal[running], gain)
-            still = ~arrived & settled(velocity, settle_speed)
+            velocity = mask * field(chain, current, goal[running], gain)
+            still = settled(velocity, settle_speed)
         else:
-            history.append(_seen(chain, theta, goal, view_noise, faulty, rng))
             to_goal, to_effector, undefined = (
                 np.where(_along(faulty, late), late, now)[running]
                 for late, now in zip(history[0], history[-1], strict=True))
             velocity, rates = view_velocity(law, gain, to_goal, to_effector, undefined,
                                             state[running], chain.reach)
             velocity, rates = mask * velocity, mask[..., None] * rates
-            still = ~arrived & settled(np.concatenate(
-                [velocity, rates.reshape(len(running), -1)], axis=-1), settle_speed)
-        reason[running[arrived]] = 'converged'
+            still = settled(np.concatenate([velocity, *np.moveaxis(rates, -1, 0)], axis=-1),
+                            settle_speed)
         reason[running[still]] = 'settled'
-        going = ~(arrived | still)
-        if step == max_steps:
-            break
+        going = ~still
         if not plain:
             state[running[going]] = law.advance(state[running[going]], rates[going], dt)
         running, velocity = running[going], velocity[going]
         theta[running] += dt * velocity
+        path_length[running] += dt * np.linalg.norm(velocity, axis=-1)
         steps[running] += 1
         if progress is not None and step % 200 == 0:
             progress(step, running.size)
@@ -223,6 +238,7 @@ def simulate_batch(
         steps=steps,
         reason=reason.astype(str),
         distance=final_distance,
+        path_length=path_length,
         path=np.array(path) if record_every else None,
         path_steps=np.array(path_steps) if record_every else None,
         dt=dt,

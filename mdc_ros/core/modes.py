@@ -31,10 +31,15 @@ STABILITY = ('stable', 'marginal', 'unstable')
 
 
 def _live_joints(chain, locked):
+    """The joints that run the law while the modules ``locked`` (0-based) are braked: every
+    joint of each other module (one per planar module, two per ``SpatialChain`` module)."""
     locked = sorted({int(k) for k in np.atleast_1d(np.asarray(locked, dtype=int))})
     if any(k < 0 or k >= chain.n for k in locked):
-        raise ValueError(f'locked joints must be indices in 0..{chain.n - 1}, got {locked}')
-    return np.array([k for k in range(chain.n) if k not in locked], dtype=int)
+        unit = 'joints' if chain.joints == chain.n else 'modules'
+        raise ValueError(f'locked {unit} must be indices in 0..{chain.n - 1}, got {locked}')
+    per_module = chain.joints // chain.n
+    return np.array([j for j in range(chain.joints) if j // per_module not in locked],
+                    dtype=int)
 
 
 def reduced_matrix(chain, theta, goal, gain=1.0, locked=(), law=None):

@@ -1,49 +1,19 @@
 """The spatial MDC arm: two revolute joints per module, in 3-D (the paper's section 6).
 
-Kinematics. Module i has a yaw and a pitch joint at its base and then its link. With
-``R_0 = I`` its frame is ``R_i = R_{i-1} Rz(-yaw_i) Rx(pitch_i)`` and its tip
-``p_i = p_{i-1} + l_i R_i y`` (the link along the module's local +y). The yaw axis is therefore
-the parent frame's -z (a positive yaw turns clockwise seen from +z, the planar chain's joint),
-the pitch axis the local +x after the yaw (a positive pitch lifts the link towards the local
-+z). The joint vector ``q`` has 2n entries ``[yaw_1, pitch_1, ..., yaw_n, pitch_n]``; with every
-pitch 0 the arm is the planar chain of ``core.kinematics`` in the plane z = 0.
+Kinematics: module i's frame is ``R_i = R_{i-1} Rz(-yaw_i) Rx(pitch_i)`` (``R_0 = I``) and its tip
+``p_i = p_{i-1} + l_i R_i y``; ``q = [yaw_1, pitch_1, ..., yaw_n, pitch_n]``. With every pitch 0
+the arm is the planar ``Chain`` in the plane z = 0.
 
-The law, generalised. Module i sees the goal, ``v_i = g - p_{i-1}``, and the effector,
-``w_i = e - p_{i-1}``, from its joint. The rotation that closes the angle between them is the
-rotation vector ``rho_i = alpha_i n_i``: ``alpha_i`` the angle from ``w_i`` to ``v_i`` (in
-[0, pi]), ``n_i = w_i x v_i / |w_i x v_i|`` its axis. The module can turn about its own two axes
-only, which are orthonormal (the pitch axis is horizontal in the yawed frame), so it takes the
-part of ``rho_i`` it can realise: its joints' errors are the components of ``rho_i`` along them,
+The law: module i turns its view of the effector ``w_i = e - p_{i-1}`` towards its view of the
+goal ``v_i = g - p_{i-1}`` by the rotation vector ``rho_i = alpha_i n_i`` (angle and axis from
+``w_i`` to ``v_i``); each joint's error is ``axis_j . rho_i`` and ``q_dot = gain * error``
+(eq. 6; eq. 1 its Euler step). A goal exactly behind the effector (``alpha = pi``) turns by pi
+about the yaw axis, as the planar law's wrap does.
 
-    error_(i, yaw) = a_(i, yaw) . rho_i,   error_(i, pitch) = a_(i, pitch) . rho_i,
-
-and ``q_dot = gain * error`` (eq. 6; eq. 1 is its Euler step). This is the least-squares joint
-rate for the rotation ``gain * rho_i`` and, for the module's own motion, the gradient descent
-of ``alpha_i^2 / 2``: turning about an axis ``a`` changes ``alpha_i`` at ``-(a . n_i)`` per rad.
-Everything a module needs is in its own frame (its two views and its two axes); the frame's
-rotation cancels in the dot products.
-
-Planar reduction. With every pitch 0 and the goal at z = 0 every view lies in the plane, so
-``n_i = -+z``: the pitch errors are 0 (the motion stays planar) and the yaw error is the signed
-clockwise angle from the effector to the goal, the paper's ``mdc_error``. One exception of
-measure zero: a goal exactly behind the effector (``alpha = pi``) has no axis in space; the law
-then turns about the yaw axis (its component across ``w_i``), as the planar law's wrap to +pi
-does.
-
-Linearisation. ``spatial_matrix`` is the analytic 2n x 2n ``A = d(gain * error)/dq``
-(derivation in its docstring), checked against central differences in the tests. At the goal
-``rho_i ~ w_i x (g - e) / |w_i|^2``, so ``A = -gain D J^T J`` with ``D`` = diag(1/|w_i|^2), each
-twice, and J the 3 x 2n effector Jacobian: real eigenvalues, rank J (3 for a point goal in
-space, against 2 in the plane) stable modes that move the effector, and 2n - rank J marginal
-ones whose eigenvectors span null(J): self-motion. The stable ones lie in [-gain n, 0), so the
-sampled-loop limit ``gain * dt < 2 / n`` and the default period are the planar ones
-(``core.simulate``); the bound is reached at the straight arm.
-
-Singular sets (docs/spatial.md): a module whose closing axis ``n_i`` is its own roll axis
-(perpendicular to both its joint axes) cannot turn towards the goal and commands 0 (no planar
-counterpart); at ``alpha_i = pi`` the law is discontinuous and A is undefined (NaN rows), as
-where a module has no view (goal or effector on its joint, ``DEGENERATE_DISTANCE``); J loses
-rank where the modules' effector velocities lie in one plane, e.g. the straight arm.
+Linearisation: ``spatial_matrix`` is the analytic ``A = d(gain * error)/dq``; at the goal
+``A = -gain D J^T J`` (``D = diag(1/|w_i|^2)``): rank J stable modes in ``[-gain n, 0)``, so the
+planar sampled limit and ``default_dt`` hold, and 2n - rank J self-motions. Derivation, planar
+reduction and singular sets: docs/spatial.md.
 """
 
 from dataclasses import dataclass
@@ -54,7 +24,7 @@ from ._checks import finite_array, positive_scalar
 from .goal import settled
 from .kinematics import Chain
 from .law import DEGENERATE_DISTANCE, _undefined
-from .modes import modes_from_matrices, sorted_eigenvalues
+from .modes import _live_joints, modes_from_matrices, sorted_eigenvalues
 from .simulate import Trajectory, default_dt, euler, run_settings, stable_gain_dt
 
 SMALL_ANGLE = 1e-3
@@ -289,17 +259,9 @@ def numerical_matrix(chain, q, goal, gain=1.0, step=JACOBIAN_STEP):
     return np.stack(columns, axis=-1)
 
 
-def _live(chain, locked):
-    """Live joints when the modules ``locked`` (0-based) are braked: both joints of each."""
-    locked = sorted({int(k) for k in np.atleast_1d(np.asarray(locked, dtype=int))})
-    if any(k < 0 or k >= chain.n for k in locked):
-        raise ValueError(f'locked modules must be indices in 0..{chain.n - 1}, got {locked}')
-    return np.array([j for j in range(chain.joints) if j // 2 not in locked], dtype=int)
-
-
 def reduced_matrix(chain, q, goal, gain=1.0, locked=()):
     """A of the live joints, with the ``locked`` modules' two joints held: ``(A_live, live)``."""
-    live = _live(chain, locked)
+    live = _live_joints(chain, locked)
     a = spatial_matrix(chain, q, goal, gain)
     return a[..., live[:, None], live[None, :]], live
 
@@ -377,7 +339,7 @@ def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, l
         raise ValueError(f'goal must have shape (3,), got {goal.shape}')
     if np.linalg.norm(goal) <= DEGENERATE_DISTANCE * chain.reach:
         raise ValueError('the goal lies on the base: module 1 has no view of it')
-    live = _live(chain, locked)
+    live = _live_joints(chain, locked)
     moving = np.zeros(chain.joints)
     moving[live] = 1.0
 
