@@ -4,6 +4,8 @@
   (``Realtime``, with its backpressure ``Pacer``), with the joining / live / late / braked
   states of a module;
 - ``module``: a module's rules for the joint states it answers (``StateGate``);
+- ``monitor``: the monitor's rules (``MonitorPolicy``): which states it analyses, when it
+  analyses the delayed loop, and what it warns about;
 - ``verdict``: the launcher's verdict on a run (``RunVerdict``): reached, unreachable, every
   joint braked, or running (and what is pending).
 
