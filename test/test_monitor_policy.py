@@ -123,8 +123,10 @@ def test_realtime_a_costly_analysis_spaces_the_next_by_its_cpu_over_the_budget()
 def test_realtime_takes_no_state_while_one_is_being_analysed():
     monitor = Monitor(rate=20.0)
     assert monitor.analyses(monitor.state(at=0))
+    assert not monitor.policy.due(60 * MS)  # a node need not even convert it
     assert not monitor.analyses(monitor.state(at=60 * MS))  # still analysing state 0
     monitor.feed(analysed())
+    assert monitor.policy.due(70 * MS) and not monitor.policy.due(49 * MS)
     assert monitor.analyses(monitor.state(at=70 * MS))
     assert not monitor.analyses(monitor.state(at=200 * MS))
     monitor.feed(AnalysisFailed(1))  # a failed analysis frees it too

@@ -29,6 +29,7 @@ refuses guard conditions; ``create_task`` is thread-safe in both executors and w
 import math
 import re
 import time
+import traceback
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -54,7 +55,7 @@ from ..protocol.monitor import (
 )
 from . import params, qos
 from .common import goal_of, ns_of, theta_by_name, time_of
-from .executors import ends_quietly_at_shutdown, run_nodes
+from .executors import run_nodes
 from .monitor_analysis import Analysis, AnalysisThread, Failure, Job, Settings, key_values
 
 LEVELS = {Level.OK: DiagnosticStatus.OK, Level.WARN: DiagnosticStatus.WARN,
@@ -138,8 +139,11 @@ class MonitorNode(Node):
             self.feed(RateChanged(self.config.analysis_rate))
 
     def on_state(self, msg):
-        theta, problem = theta_by_name(msg, self.names)
-        self.feed(State(ns_of(msg.header.stamp), theta, problem or ''))
+        now = time.monotonic_ns()
+        if self.policy.due(now):
+            theta, problem = theta_by_name(msg, self.names)
+            self.carry_out(self.policy.feed(State(ns_of(msg.header.stamp), theta, problem or ''),
+                                            now))
 
     def on_goal(self, msg):
         goal, reason = goal_of(msg, self.chain)
@@ -181,15 +185,23 @@ class MonitorNode(Node):
             return False
         return True
 
-    @ends_quietly_at_shutdown
     def on_results(self, results):
+        """On the executor thread: each result to the policy, and what it decides carried out.
+        Never raises: rclpy 7.1.6's EventsExecutor kills the process (SIGSEGV) on an exception
+        in a task, so an error is logged here, and at shutdown ignored."""
         for result in results:
-            if isinstance(result, Failure):
-                self.get_logger().error(
-                    f'analysis of {result.count} states failed:\n{result.error}')
-                self.feed(AnalysisFailed(result.count))
-            else:
-                self.carry_out(self.policy.feed(result.event, time.monotonic_ns()), result)
+            try:
+                if isinstance(result, Failure):
+                    self.get_logger().error(
+                        f'analysis of {result.count} states failed:\n{result.error}')
+                    self.feed(AnalysisFailed(result.count))
+                else:
+                    self.carry_out(self.policy.feed(result.event, time.monotonic_ns()), result)
+            except Exception:
+                if not self.context.ok():
+                    return
+                self.get_logger().error(f'publishing an analysis failed:\n'
+                                        f'{traceback.format_exc()}')
 
     def publish(self, result, level):
         if result.eigs is not None:

@@ -166,25 +166,27 @@ class Analysis:
             reachable=not reach,
             settled=is_settled,
         )
-        event = Analysed(Outcome.MODES, a.goal, locked, point_text(goal), names, distance,
-                         is_settled, reach, gain_dt=s.gain * s.dt)
+        said = dict(goal=a.goal, locked=locked, goal_text=point_text(goal), locked_names=names,
+                    distance=distance, settled=is_settled, unreachable=reach,
+                    gain_dt=s.gain * s.dt)
         if len(locked) == self.chain.n:
-            return Result(a.stamp_ns, replace(event, outcome=Outcome.ALL_BRAKED),
-                          'every joint braked', summary)
+            return Result(a.stamp_ns, Analysed(Outcome.ALL_BRAKED, **said), 'every joint braked',
+                          summary)
         if m is None:
-            return Result(a.stamp_ns, replace(event, outcome=Outcome.NO_MODES),
+            return Result(a.stamp_ns, Analysed(Outcome.NO_MODES, **said),
                           self.no_modes(theta, goal), summary)
         lost = bool(np.any((m.stability == 'stable') & (np.abs(m.multipliers) >= 1.0)))
         summary.update(max_multiplier=f'{m.max_multiplier:.9g}',
                        sampled_stable=m.max_multiplier < 1.0, lost_to_sampling=lost)
-        event = replace(event, multiplier=m.max_multiplier, lost_to_sampling=lost)
+        delayed, delay_cost = None, 0
         if a.delays is not None:
             started = time.thread_time_ns()
             delayed = self.delayed_loop(theta, goal, locked, m, a.delays, s.gain)
+            delay_cost = time.thread_time_ns() - started
             summary.update(delays=','.join(map(str, delayed.delays)),
                            delayed_multiplier=f'{delayed.radius:.9g}')
-            event = replace(event, delayed=delayed,
-                            delay_duration_ns=time.thread_time_ns() - started)
+        event = Analysed(Outcome.MODES, **said, multiplier=m.max_multiplier,
+                         lost_to_sampling=lost, delayed=delayed, delay_duration_ns=delay_cost)
         counts = ', '.join(f'{m.count(c)} {c}' for c in ('stable', 'marginal', 'unstable'))
         message = f'{counts}; distance {distance:.4g}'
         return Result(a.stamp_ns, event, f'{reach}; {message}' if reach else message, summary,

@@ -250,12 +250,17 @@ class MonitorPolicy:
     def _period(self, rate):
         return ns(1.0 / rate) if rate > 0.0 and self.realtime else 0
 
+    def due(self, now):
+        """Whether a state arriving at ``now`` would be taken (the realtime throttle); one that
+        is not due need not even be converted. Changes nothing."""
+        if not self.period_ns:
+            return True
+        wait = max(self.period_ns, round(self.cost_ns / BUDGET))
+        return not self.pending and (self.analysed_at is None or now - self.analysed_at >= wait)
+
     def _on_state(self, event, now):
         if self.period_ns:
-            if self.pending:
-                return []
-            wait = max(self.period_ns, round(self.cost_ns / BUDGET))
-            if self.analysed_at is not None and now - self.analysed_at < wait:
+            if not self.due(now):
                 return []
             self.analysed_at = now
         if event.theta is None or self.goal is None:
