@@ -9,6 +9,8 @@
   answers, ``StateGate``; its law and command; the neighbour relay, ``neighbour``);
 - ``neighbour``: one module's side of the neighbour relay (``Neighbourhood``), and ``network``,
   the relay of a whole chain on a simulated bus;
+- ``monitor``: the monitor's rules (``MonitorPolicy``): which states it analyses, when it
+  analyses the delayed loop, and what it warns about;
 - ``report``: what a state machine asks a node to log (``Log``) or report (``Report``);
 - ``clock``: the protocol's one time type, integer ns;
 - ``verdict``: the launcher's verdict on a run (``RunVerdict``, a ``Verdict``): reached,
