@@ -15,7 +15,7 @@ again). Promises:
 - a stall of the physics itself (a tick ``STALL`` past its period) judges nobody: each module
   gets ``command_timeout`` from the physics' return.
 
-The reasons and measurements behind the numbers: docs/design-decisions (Physics).
+The reasons and measurements behind the numbers: docs/design-decisions.md (Physics).
 """
 
 import collections
