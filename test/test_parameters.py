@@ -20,6 +20,7 @@ from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
 
 from mdc_ros.core import Chain, mdc_error
+from mdc_ros.protocol.watchdog import TURNAROUNDS
 
 pytestmark = pytest.mark.ros
 
@@ -167,8 +168,10 @@ def test_the_physics_watchdog_follows_its_command_timeout(system):
                'the change logged')
     pause(1.0)  # 4 times the old timeout, a fifth of the new one: the barrier waits
     count = len(probe.received('/mdc/module_2/command'))
-    wait_until(lambda: len(probe.received('/mdc/module_2/command')) > count + 10, 10,
-               'the arm moving again')
+    # the 1 s step raises the barrier's limit for the next TURNAROUNDS steps (slow is not
+    # dead): wait until it has left that window before the old timeout is asked of it again
+    wait_until(lambda: len(probe.received('/mdc/module_2/command')) > count + 2 * TURNAROUNDS,
+               10, 'the arm moving again')
     assert not [b for b in brakes(log) if b[1] == 3]
     assert params.set('physics', 'command_timeout', 0.25).successful
     wait_until(lambda: 'parameter command_timeout: 5.0 -> 0.25' in launch.log('physics'), 10,
