@@ -32,7 +32,7 @@ from ..interface import params, topics
 from ..interface.params import Mode, Topology
 from ..protocol.clock import ns, seconds
 from ..protocol.module import Answer, ModuleProtocol, Subscribe, Unsubscribe
-from ..protocol.neighbour import EFFECTOR, GOAL, JOINT, Send, frame_before
+from ..protocol.neighbour import JOINT, Send
 from ..protocol.report import Log, Report, Severity
 from . import qos
 from .common import DIAGNOSTIC_LEVELS, goal_of, ns_of, theta_by_name, time_of
@@ -132,12 +132,11 @@ class ModuleNode(Node):
 
     def setup_neighbour(self):
         i = self.index
-        frames = {GOAL: frame_before(i + 1), EFFECTOR: frame_before(i)}
-        relays = [topic for topic, on in ((GOAL, i < self.chain.n), (EFFECTOR, i > 1)) if on]
+        frames = self.protocol.frames  # the relays this module sends, each in its frame
         self.relay_pubs = {topic: self.create_publisher(PointStamped, topics.relay_topic(i, topic),
-                                                        qos.LATCHED) for topic in relays}
-        self.relay_msgs = {topic: PointStamped(header=Header(frame_id=frames[topic]))
-                           for topic in relays}
+                                                        qos.LATCHED) for topic in frames}
+        self.relay_msgs = {topic: PointStamped(header=Header(frame_id=frame))
+                           for topic, frame in frames.items()}
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
                                                      qos.TOOLS_DEFAULT)
         if self.bus is not None and self.bus.joints:  # the container hands it its joint

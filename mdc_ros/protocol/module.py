@@ -174,7 +174,9 @@ class ModuleProtocol:
             chain.lengths, self.index, strict=not realtime, silence=ROUTE_AFTER * self.timeout,
             join_silence=0.5 * join_timeout, limit=DEGENERATE_DISTANCE * chain.reach, now=now,
             spatial=self.dof == 2)
-        self.frames = {GOAL: frame_before(self.index + 1), EFFECTOR: frame_before(self.index)}
+        # the relays this module sends (none upstream from module 1, downstream from module n)
+        self.frames = {topic: frame_before(self.index + 1 if topic == GOAL else self.index)
+                       for topic in self.hood.topics}
         self.subscribed = {}  # (Topic, module) -> None while read, else when it was retired
         self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), ns
         self.next_report = now + REPORT_PERIOD
@@ -316,11 +318,12 @@ class ModuleProtocol:
         return bool(self.held)
 
     # rules ---------------------------------------------------------------------------------
-    def _once(self, key, text, level=Severity.WARN):
+    def _once(self, key, text):
+        """A warning said once per ``key``."""
         if key in self.logged:
             return []
         self.logged.add(key)
-        return [Log(level, text)]
+        return [Log(Severity.WARN, text)]
 
     def _gate(self, stamp, now, clock):
         """The state gate for a state stamped ``stamp``: (decisions, its age in ns), the age
