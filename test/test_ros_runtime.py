@@ -106,13 +106,15 @@ def test_three_modules_reach_the_goal_and_lockstep_equals_core(system):
 def test_monitor_at_the_goal_two_stable_rows_and_n_minus_2_marginal(system):
     probe, _ = system
 
-    def at_goal():
+    def at_goal():  # with the state of its stamp, which the probe may have lost
+        states = {stamp(m): theta_of(m) for m in probe.received('/joint_states')}
         for msg in reversed(probe.received('/mdc/stability')):
-            if summary_of(msg).get('goal_reached') == 'True' and stamp(msg) > 9.0:
-                return msg
+            if (summary_of(msg).get('goal_reached') == 'True' and stamp(msg) > 9.0
+                    and stamp(msg) in states):
+                return msg, states[stamp(msg)]
         return None
 
-    stability = wait_until(at_goal, 30, '/mdc/stability at the goal')
+    stability, theta = wait_until(at_goal, 30, '/mdc/stability at the goal')
     eigs_msg = wait_until(lambda: probe.received('/mdc/eigs')[-1:], 5, '/mdc/eigs')[0]
     assert [d.label for d in eigs_msg.layout.dim] == ['mode', 're_im']
     assert [d.size for d in eigs_msg.layout.dim] == [N, 2]
@@ -133,8 +135,6 @@ def test_monitor_at_the_goal_two_stable_rows_and_n_minus_2_marginal(system):
     assert summary['locked'] == 'none' and summary['live'] == str(N)
     assert float(summary['distance']) <= 1e-3
     assert float(summary['max_multiplier']) < 1.0
-    theta = next(theta_of(m) for m in probe.received('/joint_states')
-                 if m.header.stamp == stability.header.stamp)
     core = modes(CHAIN, theta, GOAL, 1.0, dt=DT, tol=1e-3, motion_tol=1e-3)
     np.testing.assert_allclose(values, core.eigenvalues, atol=1e-6)
 
@@ -167,15 +167,20 @@ def test_every_process_is_on_loopback_udp_with_no_shared_memory(system):
 
 def test_markers_show_links_joints_and_goal(system):
     probe, _ = system
-    markers = wait_until(lambda: probe.received('/mdc/markers')[-1:], 10, '/mdc/markers')[0]
+    # the probe may lose a sample (test above): pair a marker with a state of its stamp
+    def paired():
+        states = {stamp(m): theta_of(m) for m in probe.received('/joint_states')}
+        return [(m, states[stamp(m.markers[0])]) for m in probe.received('/mdc/markers')
+                if stamp(m.markers[0]) in states][-1:]
+
+    [(markers, theta)] = wait_until(paired, 10, 'a marker and the state of its stamp')
     links, joints, goal = markers.markers
     assert links.header.frame_id == 'base_link'
     assert len(links.points) == N + 1 and len(joints.points) == N
     # in metres (REP 103), drawn over the URDF's robot model: the goal (0, 100) mm at 0.1 m,
     # the links' end at the effector of the state they are stamped with
     assert (goal.pose.position.x, goal.pose.position.y) == (0.0, 0.1)
-    states = {stamp(m): theta_of(m) for m in probe.received('/joint_states')}
-    tip = CHAIN.effector(states[stamp(links)]) * 0.001
+    tip = CHAIN.effector(theta) * 0.001
     assert np.allclose((links.points[-1].x, links.points[-1].y), tip, rtol=0, atol=1e-12)
 
 
