@@ -32,6 +32,9 @@
                                      # loop is let to see
     boost_near: 0.1                  # boost: the gate, distance to the goal as a share of the
                                      # reach (full boost within it, none beyond twice it)
+    autostart: true                  # take the lifecycle transitions configure and activate at
+                                     # start (false: the module waits, unconfigured, for `ros2
+                                     # lifecycle set`)
     topology: neighbour              # neighbour: a module reads its own joint and its neighbours'
                                      # relays; global: every module reads /joint_states
     join_timeout: 10.0               # lockstep: a module not heard from since the physics started

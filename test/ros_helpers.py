@@ -207,6 +207,35 @@ class Probe:
         pubs = self.node.get_publisher_names_and_types_by_node(name, namespace)
         return ({topic for topic, _ in subs} - own, {topic for topic, _ in pubs} - own)
 
+    def call(self, srv_type, name, request, timeout=10.0):
+        """Call service ``name`` (created between two spin slices) and return its response;
+        fail after ``timeout`` s."""
+        with self.spin_lock:
+            client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise AssertionError(f'no service {name} within {timeout} s')
+            future = client.call_async(request)
+            wait_until(future.done, timeout, f'the answer of {name}')
+            return future.result()
+        finally:
+            with self.spin_lock:
+                self.node.destroy_client(client)
+
+    def lifecycle(self, node, transition):
+        """Ask ``node`` (``/mdc/module_2``) to take lifecycle ``transition`` (``'deactivate'``):
+        whether it did."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        request = ChangeState.Request(transition=Transition(label=transition))
+        return self.call(ChangeState, f'{node}/change_state', request).success
+
+    def lifecycle_state(self, node):
+        from lifecycle_msgs.srv import GetState
+
+        return self.call(GetState, f'{node}/get_state', GetState.Request()).current_state.label
+
     def close(self):
         # the context first: that ends the spin slices; then executor and node
         self.rclpy.try_shutdown(context=self.context)

@@ -154,6 +154,8 @@ TABLE = {
         # module
         Param('index', 1, 'which module this node is, 1-based from the base', '', 1,
               MAX_MODULES),
+        Param('autostart', True, 'take the lifecycle transitions configure and activate at '
+              'start (false: the module waits, unconfigured, for `ros2 lifecycle set`)'),
         # physics
         Param('initial', list(_PAPER_START), 'initial joint angles, n * dof_per_module entries '
               '(spatial: yaw_1, pitch_1, yaw_2, ...)', 'rad', -1e3, 1e3,
@@ -210,7 +212,8 @@ TABLE = {
 SHARED = ('n_modules', 'dof_per_module', 'lengths', 'gain', 'dt', 'mode', 'command_timeout',
           'goal_tolerance')
 LAW = ('law', 'ki', 'windup', 'kd', 'tau', 'boost_floor', 'boost_near')
-MODULE = SHARED + LAW + ('index', 'topology', 'join_timeout', 'delay_margin', 'relay_hold')
+MODULE = SHARED + LAW + ('index', 'autostart', 'topology', 'join_timeout', 'delay_margin',
+                         'relay_hold')
 PHYSICS = SHARED + ('topology',
     'initial', 'goal', 'state_rate', 'min_state_rate', 'substeps', 'max_joint_speed',
     'max_joint_force', 'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout',

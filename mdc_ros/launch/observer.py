@@ -60,6 +60,7 @@ class Snapshot:
     goal: np.ndarray
     physics: dict = None  # the physics' latest 'mdc/physics' report (its values, 'message',
     # 'level'), or None
+    inactive: tuple = ()  # modules (1-based) their lifecycle took out, sorted
 
 
 class Load:
@@ -180,10 +181,11 @@ class Observer:
         from sensor_msgs.msg import JointState
 
         from ..nodes import qos
-        from ..nodes.common import goal_of, ns_of, theta_by_name, watched_modules
+        from ..nodes.common import goal_of, module_lifecycle, ns_of, theta_by_name, watched_modules
 
         self._rclpy, self._ns_of = rclpy, ns_of
         self._theta_by_name, self._goal_of = theta_by_name, goal_of
+        self._module_lifecycle = module_lifecycle
         self._JointState, self._qos = JointState, qos
         self._deserialize, self._DiagnosticArray = deserialize_message, DiagnosticArray
         self.config = config
@@ -235,6 +237,8 @@ class Observer:
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
                                       self.on_diagnostics, qos.TOOLS_DEFAULT)
         self.physics = None  # the physics' latest report (/diagnostics, 'mdc/physics')
+        self.inactive = set()  # modules their lifecycle took out (their /diagnostics status)
+        self.lifecycle = []  # (module, state, key of the latest state then, or None)
         self.load = Load()
         self.created = time.monotonic_ns()
         self.state_args = (JointState, topics.JOINT_STATES, self.on_state, deep)
@@ -403,12 +407,27 @@ class Observer:
         with self.lock:
             self._catch_up()
             return Snapshot(self.state, self.analysis, dict(self.summary), self.goal.copy(),
-                            None if self.physics is None else dict(self.physics))
+                            None if self.physics is None else dict(self.physics),
+                            tuple(sorted(self.inactive)))
 
     def on_diagnostics(self, msg):
         """The physics' report on /diagnostics ('mdc/physics', once a second): its state rate
-        against state_rate, the share of states answered, the late modules."""
+        against state_rate, the share of states answered, the late modules; and the modules'
+        lifecycle changes (an inactive module is not a fault)."""
         for status in msg.status:
+            lifecycle = self._module_lifecycle(status)
+            if lifecycle is not None:
+                k, state = lifecycle
+                with self.lock:
+                    was = k in self.inactive
+                    if state == 'active':
+                        self.inactive.discard(k)
+                    else:
+                        self.inactive.add(k)
+                    if was != (k in self.inactive):
+                        self.lifecycle.append(
+                            (k, state, None if self.state is None else self.state.t))
+                continue
             if status.name == 'mdc/physics':
                 report = {kv.key: kv.value for kv in status.values}
                 report.update(message=status.message, level=int.from_bytes(status.level, 'little')

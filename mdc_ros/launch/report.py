@@ -39,6 +39,8 @@ def status_line(snapshot, chain, n, elapsed, down, decision, origin=0):
         text += f'  UNREACHABLE{settled}'
     if down:
         text += '  down: ' + ','.join(down)
+    if snapshot.inactive:
+        text += '  inactive: ' + ','.join(f'module_{k}' for k in snapshot.inactive)
     if decision.pending:
         text += '  pending: ' + '; '.join(decision.pending)
     return text
@@ -91,6 +93,7 @@ def summary_lines(launcher, observer, code, result):
     if observer.load.text():
         lines.append(observer.load.text())
     lines += launcher.fault_lines(observer)
+    lines += lifecycle_lines(observer)
     rates = {i: r.hz() for i, r in observer.answer_rates.items()}
     lines.append(f'  rates: /joint_states {observer.state_rate.hz():.1f} Hz; module answers '
                  + ', '.join(f'{r:.1f}' for r in rates.values()) + ' Hz ('
@@ -110,6 +113,19 @@ def summary_lines(launcher, observer, code, result):
         write_plot(args.plot, observer, chain, title)
         lines.append(f'  plot: {args.plot}')
     return lines
+
+
+def lifecycle_lines(observer):
+    """The modules the lifecycle took out and put back (``ros2 lifecycle set``): not faults."""
+    with observer.lock:
+        changes = list(observer.lifecycle)
+    if not changes:
+        return []
+    origin = observer.t0()
+    said = ', '.join(f'module_{k} {state}' + ('' if key is None else
+                                              f' at t={seconds(key - origin):.3f} s')
+                     for k, state, key in changes)
+    return [f'  lifecycle (not faults): {said}']
 
 
 def write_csv(path, observer, chain):

@@ -1,6 +1,7 @@
 """Small helpers the nodes share: reading joint states by name, stamps, goal messages."""
 
 import math
+import re
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -15,6 +16,10 @@ from ..protocol.report import Health
 DIAGNOSTIC_LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
                      Health.ERROR: DiagnosticStatus.ERROR}
 """A protocol report's level as diagnostic_msgs' level byte."""
+LIFECYCLE_KEY = 'lifecycle'
+"""The key of a module's ``/diagnostics`` status (``mdc/module_<i>``) that names the lifecycle
+state it entered: ``active`` or ``inactive``."""
+MODULE_STATUS = re.compile(r'mdc/module_(\d+)')
 WATCHED = 4
 """How many modules an observer (the launcher, the bench) watches the commands of."""
 
@@ -100,3 +105,12 @@ def time_of(stamp_ns):
 def stamp_key(stamp):
     """An exact, hashable key for a stamp."""
     return (stamp.sec, stamp.nanosec)
+
+
+def module_lifecycle(status):
+    """``(module, state)`` a module's DiagnosticStatus tells of its lifecycle, else None."""
+    match = MODULE_STATUS.fullmatch(status.name)
+    if match is None:
+        return None
+    state = next((kv.value for kv in status.values if kv.key == LIFECYCLE_KEY), None)
+    return None if state is None else (int(match[1]), state)

@@ -10,6 +10,13 @@ JointState naming its joint(s), ``velocity`` rad/s, stamped with the state it an
 message is the answer and the proof of life. In the neighbour topology it also publishes its two
 relays and a status on ``/diagnostics``.
 
+It is a managed (lifecycle) node, as ROS 2 drivers are: ``configure`` makes its publishers and
+subscriptions, ``activate`` starts a fresh protocol (it answers), ``deactivate`` stops it (no
+answer, no relay: the physics holds the joint as for a dead module, the neighbours route around
+it), ``cleanup`` undoes ``configure``. With ``autostart`` (the default) it takes configure and
+activate by itself at start; ``ros2 lifecycle set /mdc/module_<i> deactivate`` then
+``activate`` takes it out and puts it back.
+
 Every rule (which states it answers, the law, the relay, routing around dead neighbours, what
 is logged) is ``protocol.module.ModuleProtocol``'s; this node converts messages to numbers,
 calls it, and carries out what it returns. Its periodic checks run on the executor thread:
@@ -24,24 +31,31 @@ import weakref
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ..interface import params, topics
 from ..interface.params import Mode, Topology
 from ..protocol.clock import ns, seconds
-from ..protocol.module import Answer, ModuleProtocol, Subscribe, Unsubscribe
+from ..protocol.module import REPORT_PERIOD, Answer, ModuleProtocol, Subscribe, Unsubscribe
 from ..protocol.neighbour import JOINT, Send
-from ..protocol.report import Log, Report, Severity
+from ..protocol.report import Health, Log, Report, Severity
 from . import qos
-from .common import DIAGNOSTIC_LEVELS, goal_of, ns_of, theta_by_name, time_of
+from .common import DIAGNOSTIC_LEVELS, LIFECYCLE_KEY, goal_of, ns_of, theta_by_name, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
 from .params import declare, follow
 
 HOLD_PERIOD = 0.002
 """s between two looks for held relay values that are due (``relay_hold``, fault injection)."""
+IDLE = ns(0.1)
+"""ns between two looks of the ``Ticker`` when no module is active."""
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+ACTIVE = Report(Health.OK, 'active (lifecycle): answering', ((LIFECYCLE_KEY, 'active'),))
+INACTIVE = Report(Health.WARN, 'inactive (lifecycle): not answering, its joint held',
+                  ((LIFECYCLE_KEY, 'inactive'),))
+"""What a module says on ``/diagnostics`` when its lifecycle takes it in or out."""
 
 
 class Ticker:
@@ -74,17 +88,18 @@ class Ticker:
         while context.ok():
             with cls._lock:
                 nodes = list(cls._nodes)
-            time.sleep(seconds(min([node.protocol.tick_period for node in nodes],
-                                   default=ns(0.1))))
+            time.sleep(seconds(min([node.tick_period() for node in nodes], default=IDLE)))
             for node in nodes:
                 node.schedule_tick()
 
 
-class ModuleNode(Node):
+class ModuleNode(LifecycleNode):
     """One MDC module (run with ``-r __node:=module_<i> -p index:=<i>``).
 
     ``node_options`` go to ``rclpy.node.Node`` (the container passes each module its own
-    ``cli_args``, and the ``LocalBus`` its modules' relays travel on: ``bus``).
+    ``cli_args``, and the ``LocalBus`` its modules' relays travel on: ``bus``). Its parameters
+    are declared and checked here (a bad one ends the process, exit code 2); the rest is made in
+    the lifecycle transitions.
     """
 
     def __init__(self, bus=None, **node_options):
@@ -100,56 +115,163 @@ class ModuleNode(Node):
             self.get_logger().warn(f'node name {self.get_name()} does not match index '
                                    f'{self.index}; run with -r __node:=module_{self.index}')
         self.realtime = c.mode is Mode.REALTIME
-        self.protocol = ModuleProtocol(
+        self.protocol = None  # while active
+        self.closed = False  # destroyed: a tick still queued does nothing
+        self.tick_pending = False
+        self.hold_timer = None
+        self.inactive_timer = None  # the inactive report's repetition
+        self.goal_msg = None  # the latest /mdc/current_goal, for a protocol started later
+        self.layout = None  # the joint names of the last usable /joint_states, as sent
+        self.order = None  # where the chain's joints sit in that layout
+        self.configured = []  # publishers and subscriptions made by configure
+        self.reading = {}  # (Topic, module) -> the protocol's subscriptions (DDS or LocalBus)
+        self.relay_pubs = {}
+        self.own_reader = self.diagnostics_pub = None
+        self.carry = {Answer: self.publish_answer, Send: self.publish_relay, Log: self.log,
+                      Subscribe: self.subscribe, Unsubscribe: self.unsubscribe,
+                      Report: self.publish_report}
+        follow(self, c, self.on_parameters)
+        if c.autostart:
+            self.trigger_configure()
+            if self.configured:
+                self.trigger_activate()
+
+    def make_protocol(self):
+        c = self.config
+        return ModuleProtocol(
             self.chain, self.index, law=params.law_of(c), topology=c.topology,
             realtime=self.realtime, dt=c.dt, gain=c.gain, command_timeout=ns(c.command_timeout),
             join_timeout=ns(c.join_timeout), delay_margin=c.delay_margin,
             relay_hold=ns(c.relay_hold), now=time.monotonic_ns())
-        self.closed = False  # destroyed: a tick still queued does nothing
-        self.tick_pending = False
-        self.hold_timer = None
-        self.layout = None  # the joint names of the last usable /joint_states, as sent
-        self.order = None  # where the chain's joints sit in that layout
+
+    # lifecycle -----------------------------------------------------------------------------
+    def transition(self, name, step):
+        """Run ``step`` of transition ``name``: SUCCESS, or FAILURE with the reason logged
+        (rclpy's state machine would swallow the exception)."""
+        try:
+            step()
+        except Exception as error:
+            self.get_logger().error(f'{name} failed: {error!r}\n{traceback.format_exc()}')
+            return FAILURE
+        return SUCCESS
+
+    def on_configure(self, state):
+        return self.transition('configure', self.configure)
+
+    def on_activate(self, state):
+        return self.transition('activate', self.activate)
+
+    def on_deactivate(self, state):
+        return self.transition('deactivate', self.deactivate)
+
+    def on_cleanup(self, state):
+        return self.transition('cleanup', self.cleanup)
+
+    def on_shutdown(self, state):
+        def shutdown():
+            self.deactivate()
+            self.cleanup()
+
+        return self.transition('shutdown', shutdown)
+
+    def configure(self):
+        """Publishers and the subscriptions every protocol reads (goal, states)."""
+        made = []
         self.command_msg = JointState(header=Header(frame_id=topics.BASE_FRAME),
                                       name=list(self.own), velocity=[0.0] * self.dof)
         self.command_pub = self.create_publisher(JointState, topics.command_topic(self.index),
                                                  qos.EVERY_SAMPLE)
-        self.reading = {}  # (Topic, module) -> subscription (DDS or LocalBus)
-        self.relay_pubs = {}
-        self.carry = {Answer: self.publish_answer, Send: self.publish_relay, Log: self.log,
-                      Subscribe: self.subscribe, Unsubscribe: self.unsubscribe,
-                      Report: self.publish_report}
-        self.create_subscription(PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal,
-                                 qos.LATCHED)
-        if c.topology is Topology.NEIGHBOUR:
-            self.setup_neighbour()
+        made.append(self.command_pub)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                                     qos.TOOLS_DEFAULT)
+        made.append(self.diagnostics_pub)
+        made.append(self.create_subscription(PointStamped, topics.CURRENT_GOAL_TOPIC,
+                                             self.on_goal, qos.LATCHED))
+        if self.config.topology is Topology.NEIGHBOUR:
+            made += self.setup_neighbour()
         else:
-            self.create_subscription(JointState, topics.JOINT_STATES, self.on_state,
-                                     qos.state_reader(c.mode))
-        follow(self, c, self.on_parameters)
+            made.append(self.create_subscription(JointState, topics.JOINT_STATES, self.on_state,
+                                                 qos.state_reader(self.config.mode)))
+        self.configured = made
+
+    def activate(self):
+        """A fresh protocol, as a restarted module has: it answers from the next state on."""
+        self.protocol = self.make_protocol()
         self.carry_out(self.protocol.start())
+        if self.goal_msg is not None:
+            self.on_goal(self.goal_msg)
         Ticker.add(self)
+        if self.inactive_timer is not None:
+            self.destroy_timer(self.inactive_timer)
+            self.inactive_timer = None
+        self.publish_report(ACTIVE)
+        self.get_logger().info('active: answering')
+
+    def deactivate(self):
+        """Stop answering and relaying; drop the protocol and its subscriptions."""
+        if self.protocol is None:
+            return
+        Ticker.remove(self)
+        self.protocol = None
+        for key in list(self.reading):
+            self.unsubscribe(Unsubscribe(key))
+        if self.hold_timer is not None:
+            self.destroy_timer(self.hold_timer)
+            self.hold_timer = None
+        self.forget_relays()
+        self.publish_report(INACTIVE)  # and again each REPORT_PERIOD, for late readers
+        self.inactive_timer = self.create_timer(
+            seconds(REPORT_PERIOD), lambda: self.publish_report(INACTIVE))
+        self.get_logger().info(f'inactive: not answering; the physics holds '
+                               f'{", ".join(self.own)}')
+
+    def cleanup(self):
+        """Undo ``configure``."""
+        if self.inactive_timer is not None:
+            self.destroy_timer(self.inactive_timer)
+            self.inactive_timer = None
+        for entity in self.configured:
+            if isinstance(entity, LocalReader):
+                entity.destroy()
+            elif entity in self.publishers:
+                self.destroy_publisher(entity)
+            else:
+                self.destroy_subscription(entity)
+        self.configured, self.relay_pubs = [], {}
+        self.own_reader = self.diagnostics_pub = None
+
+    def forget_relays(self):
+        """This process's modules stop hearing this one's relays (they route around it)."""
+        if self.bus is not None and self.bus.carries(self.index):
+            for topic in self.relay_pubs:
+                self.bus.forget(topics.relay_topic(self.index, topic))
+
+    def tick_period(self):
+        protocol = self.protocol
+        return IDLE if protocol is None else protocol.tick_period
 
     def setup_neighbour(self):
+        """The relays' publishers and the reader of its own joint."""
         i = self.index
-        frames = self.protocol.frames  # the relays this module sends, each in its frame
+        frames = self.make_protocol().frames  # the relays this module sends, each in its frame
         self.relay_pubs = {topic: self.create_publisher(PointStamped, topics.relay_topic(i, topic),
                                                         qos.LATCHED) for topic in frames}
         self.relay_msgs = {topic: PointStamped(header=Header(frame_id=frame))
                            for topic, frame in frames.items()}
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
-                                                     qos.TOOLS_DEFAULT)
         if self.bus is not None and self.bus.joints:  # the container hands it its joint
             self.own_reader = self.bus.subscribe(
                 topics.joint_state_topic(i),
-                lambda stamp, theta: self.act(self.protocol.on_own_state, ns_of(stamp), theta))
+                lambda stamp, theta: self.act('on_own_state', ns_of(stamp), theta))
         else:
-            self.create_subscription(JointState, topics.joint_state_topic(i), self.on_own_state,
-                                     qos.LATCHED)
+            self.own_reader = self.create_subscription(
+                JointState, topics.joint_state_topic(i), self.on_own_state, qos.LATCHED)
+        return [*self.relay_pubs.values(), self.own_reader]
 
     def on_parameters(self, changed):
         """``ros2 param set``: hand the new values to the protocol."""
         c = self.config
+        if self.protocol is None:  # inactive: the next protocol reads the new values
+            return
         self.protocol.update(
             gain=c.gain, delay_margin=c.delay_margin, relay_hold=ns(c.relay_hold),
             command_timeout=ns(c.command_timeout) if 'command_timeout' in changed else None)
@@ -160,16 +282,25 @@ class ModuleNode(Node):
         return self.get_clock().now().nanoseconds if self.realtime else 0
 
     def act(self, event, *args):
-        """Feed ``event(*args, now, clock)`` to the protocol and carry out what it returns."""
-        if not self.closed:
-            self.carry_out(event(*args, time.monotonic_ns(), self.clock()))
+        """Feed the protocol's ``event(*args, now, clock)`` (a method name) and carry out what
+        it returns; nothing while inactive."""
+        protocol = self.protocol
+        if protocol is not None and not self.closed:
+            self.carry_out(getattr(protocol, event)(*args, time.monotonic_ns(), self.clock()))
+
+    def said(self, event, *args):
+        """The protocol's answer to a message it only judges (no clock); nothing while
+        inactive."""
+        if self.protocol is not None:
+            self.carry_out(getattr(self.protocol, event)(*args))
 
     def on_goal(self, msg):
+        self.goal_msg = msg
         goal, reason = goal_of(msg, self.chain)
         if goal is None:
-            self.carry_out(self.protocol.refuse_goal(reason))
+            self.said('refuse_goal', reason)
         else:
-            self.act(self.protocol.on_goal, goal)
+            self.act('on_goal', goal)
 
     @ends_quietly_at_shutdown
     def on_state(self, msg):
@@ -177,19 +308,19 @@ class ModuleNode(Node):
         if msg.name != self.layout:  # first state, or a new layout: look the names up once
             theta, reason = theta_by_name(msg, self.names)
             if theta is None:
-                self.carry_out(self.protocol.malformed(reason))
+                self.said('malformed', reason)
                 return
             index = {name: k for k, name in enumerate(msg.name)}
             self.layout, self.order = list(msg.name), [index[name] for name in self.names]
             unknown = sorted(set(msg.name) - set(self.names))
             if unknown:
-                self.carry_out(self.protocol.unknown_joints(unknown))
+                self.said('unknown_joints', unknown)
         positions = msg.position
         if len(positions) != len(self.layout):
-            self.carry_out(self.protocol.malformed(
+            self.said('malformed', (
                 f'{len(self.layout)} names but {len(positions)} positions'))
             return
-        self.act(self.protocol.on_chain_state, ns_of(msg.header.stamp),
+        self.act('on_chain_state', ns_of(msg.header.stamp),
                  [positions[k] for k in self.order])
 
     def angles(self, msg, module):
@@ -200,7 +331,7 @@ class ModuleNode(Node):
                 map(math.isfinite, msg.position)):
             what = f'one finite position of {names[0]}' if self.dof == 1 else (
                 f'finite positions of {names}')
-            self.carry_out(self.protocol.malformed(
+            self.said('malformed', (
                 f'expected {what}, got names {list(msg.name)} and positions '
                 f'{list(msg.position)}'))
             return None
@@ -210,24 +341,24 @@ class ModuleNode(Node):
     def on_own_state(self, msg):
         theta = self.angles(msg, self.index)
         if theta is not None:
-            self.act(self.protocol.on_own_state, ns_of(msg.header.stamp), theta)
+            self.act('on_own_state', ns_of(msg.header.stamp), theta)
 
     @ends_quietly_at_shutdown
     def on_joint(self, module, msg):
         theta = self.angles(msg, module)
         if theta is not None:
-            self.act(self.protocol.on_joint, module, ns_of(msg.header.stamp), theta)
+            self.act('on_joint', module, ns_of(msg.header.stamp), theta)
 
     @ends_quietly_at_shutdown
     def on_relay(self, topic, module, msg):
         point = msg.point
-        self.act(self.protocol.on_relay, topic, module, msg.header.frame_id,
+        self.act('on_relay', topic, module, msg.header.frame_id,
                  ns_of(msg.header.stamp), (point.x, point.y, point.z))
 
     def schedule_tick(self):
         """``Ticker``'s call, from its thread: queue one ``tick`` on the executor."""
         executor = self.executor
-        if self.closed or self.tick_pending or executor is None:
+        if self.closed or self.tick_pending or executor is None or self.protocol is None:
             return
         self.tick_pending = True
         try:
@@ -240,20 +371,20 @@ class ModuleNode(Node):
         one escaping a task takes the EventsExecutor down."""
         self.tick_pending = False
         try:
-            self.act(self.protocol.tick)
+            self.act('tick')
         except Exception:
             if self.context.ok() and not self.closed:
                 self.get_logger().error(f'tick failed:\n{traceback.format_exc()}')
 
     def on_hold_timer(self):
-        if not self.closed:
+        if not self.closed and self.protocol is not None:
             self.carry_out(self.protocol.release_held(time.monotonic_ns()))
 
     # messages out --------------------------------------------------------------------------
     def carry_out(self, decisions):
         for decision in decisions:
             self.carry[type(decision)](decision)
-        if self.hold_timer is None and self.protocol.holding:
+        if self.hold_timer is None and self.protocol is not None and self.protocol.holding:
             self.hold_timer = self.create_timer(HOLD_PERIOD, self.on_hold_timer)
         if self.bus is not None:  # hand what went to modules of this process to them
             self.bus.deliver()
@@ -288,7 +419,7 @@ class ModuleNode(Node):
         if topic == JOINT and local_joint:
             self.reading[decision.key] = self.bus.subscribe(
                 topics.joint_state_topic(j),
-                lambda stamp, theta, j=j: self.act(self.protocol.on_joint, j, ns_of(stamp),
+                lambda stamp, theta, j=j: self.act('on_joint', j, ns_of(stamp),
                                                    theta))
         elif topic == JOINT:
             self.reading[decision.key] = self.create_subscription(
@@ -298,7 +429,7 @@ class ModuleNode(Node):
             self.reading[decision.key] = self.bus.subscribe(
                 topics.relay_topic(j, topic),
                 lambda frame, stamp, *point, topic=topic, j=j: self.act(
-                    self.protocol.on_relay, topic, j, frame, stamp, point))
+                    'on_relay', topic, j, frame, stamp, point))
         else:
             self.reading[decision.key] = self.create_subscription(
                 PointStamped, topics.relay_topic(j, topic),
@@ -322,6 +453,8 @@ class ModuleNode(Node):
             logger.error(decision.text)
 
     def publish_report(self, report):
+        if self.diagnostics_pub is None:  # not configured
+            return
         status = DiagnosticStatus(
             level=DIAGNOSTIC_LEVELS[report.level],
             name=f'mdc/module_{self.index}', message=report.message,
@@ -333,13 +466,11 @@ class ModuleNode(Node):
     def destroy_node(self):
         Ticker.remove(self)
         self.closed = True
-        readers = [*self.reading.values(), getattr(self, 'own_reader', None)]
+        readers = [*self.reading.values(), self.own_reader]
         for reader in readers:  # this process's relays: nothing more comes to this node
             if isinstance(reader, LocalReader):
                 reader.destroy()
-        if self.bus is not None and self.bus.carries(self.index):
-            for topic in self.relay_pubs:
-                self.bus.forget(topics.relay_topic(self.index, topic))
+        self.forget_relays()
         super().destroy_node()
 
 

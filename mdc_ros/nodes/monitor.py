@@ -27,7 +27,6 @@ refuses guard conditions; ``create_task`` is thread-safe in both executors and w
 """
 
 import math
-import re
 import time
 import traceback
 
@@ -47,6 +46,7 @@ from ..protocol.monitor import (
     Braked,
     Clear,
     Goal,
+    Lifecycle,
     ModuleReport,
     MonitorPolicy,
     Publish,
@@ -55,7 +55,15 @@ from ..protocol.monitor import (
     Warn,
 )
 from . import qos
-from .common import DIAGNOSTIC_LEVELS, goal_of, ns_of, theta_by_name, time_of
+from .common import (
+    DIAGNOSTIC_LEVELS,
+    MODULE_STATUS,
+    goal_of,
+    module_lifecycle,
+    ns_of,
+    theta_by_name,
+    time_of,
+)
 from .executors import run_nodes
 from .monitor_analysis import Analysis, AnalysisThread, Failure, Job, Settings, key_values
 from .params import declare, follow
@@ -104,9 +112,8 @@ class MonitorNode(Node):
         self.create_subscription(PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal,
                                  qos.LATCHED)
         self.create_subscription(JointState, topics.BRAKED_TOPIC, self.on_braked, qos.LATCHED)
-        if c.mode is Mode.REALTIME:
-            self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
-                                     self.on_diagnostics, qos.TOOLS_DEFAULT)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
+                                 self.on_diagnostics, qos.TOOLS_DEFAULT)
         self.analysis = AnalysisThread(Analysis(chain, law, self.names, c.dof_per_module),
                                        self.deliver)
         follow(self, c, self.on_parameters)
@@ -160,10 +167,17 @@ class MonitorNode(Node):
                                        if name in self.names}))))
 
     def on_diagnostics(self, msg):
-        """Each module's report: its information age (the older of its views' p50), the gain
-        it commands with and the state period it sees."""
+        """Each module's report: its lifecycle state when it changes; in realtime its
+        information age (the older of its views' p50), the gain it commands with and the state
+        period it sees."""
         for status in msg.status:
-            match = re.fullmatch(r'mdc/module_(\d+)', status.name)
+            lifecycle = module_lifecycle(status)
+            if lifecycle is not None:
+                self.feed(Lifecycle(*lifecycle))
+                continue
+            match = MODULE_STATUS.fullmatch(status.name)
+            if self.config.mode is not Mode.REALTIME:
+                continue
             values = {kv.key: kv.value for kv in status.values}
             ages_ms = [_number(values, f'{side}_age_p50_ms') for side in ('goal', 'effector')]
             if not match or None in ages_ms:

@@ -161,6 +161,7 @@ class Analysis:
             goal_reached=bool(goal_reached(distance, s.goal_tolerance)),
             locked=names or 'none',
             live=self.chain.n - len(locked),
+            inactive=','.join(f'module_{k}' for k in a.inactive) or 'none',
             gain_dt=f'{s.gain * s.dt:.6g}',
             law=self.law.describe(),
             reachable=not reach,

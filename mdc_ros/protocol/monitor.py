@@ -1,7 +1,8 @@
 """The monitor's rules, ROS-free: which joint states it analyses, and what it warns about.
 
 ``MonitorPolicy.feed(event, now)`` takes one typed event (a joint state, a goal, the braked
-modules, a module's diagnostics report, a new ``analysis_rate``, an analysis finished or failed)
+modules, a module's lifecycle transition, a module's diagnostics report, a new
+``analysis_rate``, an analysis finished or failed)
 with the monotonic time in integer ns (``clock``) and returns the decisions that follow:
 ``Analyse`` a state (with the snapshot it is analysed under), ``Publish`` an analysis at a
 level, ``Warn`` or ``Clear``. It owns no thread, timer or message: the monitor node feeds it on
@@ -19,7 +20,9 @@ Rules:
 - warnings: the sampled loop's multiplier reaching 1 (each time it does); the delays alone
   taking the loop out of the unit circle (once per episode: an episode ends, ``Clear``, after
   ``DELAY_CLEAR`` stable delayed analyses in a row); an unreachable goal, and the arm settled
-  short of it (once per goal and set of braked modules).
+  short of it (once per goal and set of braked modules);
+- a module taken out by its lifecycle (``deactivate``) is inactive, not a fault: said at info
+  level when it goes and when it comes back, and named in every analysis's ``inactive``.
 """
 
 import enum
@@ -51,13 +54,14 @@ class Outcome(enum.Enum):
 
 
 class Notice(enum.StrEnum):
-    """The kinds of warning the monitor gives."""
+    """The kinds of warning (and notice) the monitor gives."""
 
     NO_ANALYSIS = 'no analysis'
     UNREACHABLE = 'unreachable'
     SETTLED_SHORT = 'settled short'
     SAMPLED_LOOP = 'sampled loop'
     RELAY_DELAY = 'relay delay'
+    LIFECYCLE = 'lifecycle'
 
 
 # --- events ------------------------------------------------------------------------------------
@@ -83,6 +87,15 @@ class Braked:
     """The braked modules, 0-based, sorted."""
 
     locked: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Lifecycle:
+    """Module ``module`` (1-based) reached lifecycle state ``state`` (``'active'``,
+    ``'inactive'``, ``'unconfigured'``, ``'finalized'``: rclpy's labels)."""
+
+    module: int
+    state: str
 
 
 @dataclass(frozen=True)
@@ -166,6 +179,7 @@ class Analyse:
     goal: tuple[float, ...]
     locked: tuple[int, ...]
     delays: Delays | None = None
+    inactive: tuple[int, ...] = ()  # modules (1-based) out by their lifecycle
 
 
 @dataclass(frozen=True)
@@ -201,6 +215,7 @@ class MonitorPolicy:
         self.period_ns = self._period(analysis_rate)
         self.goal = None
         self.locked = ()
+        self.inactive = {}  # module (1-based) -> its lifecycle state, while not active
         self.ages_ns = [0] * n
         self.gains = [None] * n
         self.periods_ns = [None] * n
@@ -234,6 +249,8 @@ class MonitorPolicy:
                 self.locked = tuple(locked)
             case ModuleReport():
                 self._on_report(event)
+            case Lifecycle():
+                return self._on_lifecycle(event)
             case RateChanged(rate_hz=rate):
                 self.period_ns = self._period(rate)
             case _:
@@ -261,7 +278,7 @@ class MonitorPolicy:
             return self._once((Notice.NO_ANALYSIS, reason), f'no analysis: {reason}')
         self.pending += 1
         return [Analyse(event.stamp_ns, event.theta, self.goal, self.locked,
-                        self._delays(now))]
+                        self._delays(now), tuple(sorted(self.inactive)))]
 
     def _delays(self, now):
         """The delays to analyse this state's delayed loop with, or None (and the level it
@@ -276,6 +293,21 @@ class MonitorPolicy:
         known = [p for p in self.periods_ns if p is not None]
         period = round(statistics.median(known)) if known else self.dt_ns
         return Delays(tuple(self.ages_ns), tuple(self.gains), period)
+
+    def _on_lifecycle(self, event):
+        k, state = event.module, event.state
+        if not 1 <= k <= self.n:
+            return []
+        if state == 'active':
+            if self.inactive.pop(k, None) is None:
+                return []
+            return [Clear(Notice.LIFECYCLE, f'module_{k} active again (lifecycle): it answers')]
+        was = self.inactive.get(k)
+        self.inactive[k] = state
+        if was == state:
+            return []
+        return [Clear(Notice.LIFECYCLE, f'module_{k} {state} (lifecycle): its joint is held '
+                                        'until it is activated; not a fault')]
 
     def _on_report(self, report):
         if not 1 <= report.module <= self.n:

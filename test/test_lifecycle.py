@@ -1,0 +1,140 @@
+"""Module nodes are managed (lifecycle) nodes: deactivate takes one out, activate puts it back.
+
+Each case runs ``mdc-launch --keep-running`` with three modules and an independent probe that
+drives the lifecycle services as ``ros2 lifecycle set`` does (``<node>/change_state``). While
+module_2 is inactive its process lives on, it sends no command, the physics holds its joint
+(``/mdc/braked``) and the others go on answering; the monitor names it ``inactive`` and the
+launcher's summary lists it apart from the faults. Activated again it answers, its joint is
+released, and all three reach a new goal. A transition that cannot be taken is refused and
+changes nothing.
+"""
+
+import signal
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import Launch, Probe, alive, free_domain_id, wait_until
+from sensor_msgs.msg import JointState
+
+from mdc_ros.core import Chain
+
+pytestmark = pytest.mark.ros
+
+N = 3
+CHAIN = Chain([100.0] * N)
+NEW_GOAL = np.array([100.0, 150.0])
+TOL = 0.01  # mm
+RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DEFAULT = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+MODULE_2 = '/mdc/module_2'
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def theta_of(msg):
+    index = {name: k for k, name in enumerate(msg.name)}
+    return np.array([msg.position[index[f'joint_{i}']] for i in range(1, N + 1)])
+
+
+def summary_of(msg):
+    status = next(s for s in msg.status if s.name == 'mdc: stability')
+    return {kv.key: kv.value for kv in status.values}
+
+
+def braked(probe):
+    last = probe.received('/mdc/braked')[-1:]
+    return set(last[0].name) if last else set()
+
+
+@pytest.mark.parametrize('mode, isolation, topology', [
+    ('realtime', 'process', 'neighbour'),
+    ('lockstep', 'threads', 'neighbour'),
+    ('lockstep', 'process', 'global'),
+    ('realtime', 'threads', 'global'),
+])
+def test_deactivate_takes_a_module_out_and_activate_puts_it_back(tmp_path, mode, isolation,
+                                                                 topology):
+    domain = free_domain_id()
+    probe = Probe(domain)
+    for i in range(1, N + 1):
+        probe.subscribe(JointState, f'/mdc/module_{i}/command', RELIABLE)
+    probe.subscribe(JointState, '/joint_states', RELIABLE)
+    probe.subscribe(JointState, '/mdc/braked', LATCHED)
+    probe.subscribe(DiagnosticArray, '/mdc/stability', RELIABLE)
+    launch = Launch(tmp_path, domain, '--modules', N, '--mode', mode, '--isolation', isolation,
+                    '--topology', topology, '--tolerance', TOL, '--keep-running',
+                    '--duration', 200, '--wait-for', 'probe', '--command-timeout', 0.5)
+    try:
+        wait_until(lambda: len(probe.received('/mdc/module_2/command')) > 20, 60,
+                   'module_2 answering')
+        assert probe.lifecycle_state(MODULE_2) == 'active'  # autostart, by itself
+        assert not probe.lifecycle(MODULE_2, 'activate')  # refused: it is active already
+        pid = launch.child_pid('modules' if isolation == 'threads' else 'module_2')
+
+        assert probe.lifecycle(MODULE_2, 'deactivate')
+        assert probe.lifecycle_state(MODULE_2) == 'inactive'
+        wait_until(lambda: 'joint_2' in braked(probe), 30, 'joint_2 held by the physics')
+        assert braked(probe) == {'joint_2'}
+        silent_since = len(probe.received('/mdc/module_2/command'))
+        others = [len(probe.received(f'/mdc/module_{i}/command')) for i in (1, 3)]
+        wait_until(lambda: all(len(probe.received(f'/mdc/module_{i}/command')) > n + 50
+                               for i, n in zip((1, 3), others, strict=True)), 30,
+                   'modules 1 and 3 answering on')
+        # at most an answer that was on its way when the module went inactive
+        assert len(probe.received('/mdc/module_2/command')) <= silent_since + 1
+        assert alive(pid)  # out of the loop, not dead
+
+        def inactive_named():
+            last = probe.received('/mdc/stability')[-1:]
+            return last and summary_of(last[0]).get('inactive') == 'module_2'
+
+        wait_until(inactive_named, 30, "the monitor's summary naming module_2 inactive")
+        summary = summary_of(probe.received('/mdc/stability')[-1])
+        assert summary['live'] == str(N - 1) and summary['locked'] == 'joint_2'
+
+        # cleanup goes back to unconfigured: activate cannot be taken from there
+        assert probe.lifecycle(MODULE_2, 'cleanup')
+        assert probe.lifecycle_state(MODULE_2) == 'unconfigured'
+        assert not probe.lifecycle(MODULE_2, 'activate')
+        assert probe.lifecycle(MODULE_2, 'configure')
+        assert probe.lifecycle(MODULE_2, 'activate')
+        assert probe.lifecycle_state(MODULE_2) == 'active'
+        wait_until(lambda: 'joint_2' not in braked(probe), 30, 'joint_2 released')
+        wait_until(lambda: len(probe.received('/mdc/module_2/command')) > silent_since + 20, 30,
+                   'module_2 answering again')
+
+        goal_pub = probe.publisher(PointStamped, '/mdc/goal', DEFAULT)
+        msg = PointStamped()
+        msg.header.frame_id = 'base_link'
+        msg.point.x, msg.point.y = map(float, NEW_GOAL)
+
+        def at_new_goal():
+            goal_pub.publish(msg)  # until the physics takes it (discovery)
+            last = probe.received('/joint_states')[-1:]
+            return last and np.linalg.norm(CHAIN.effector(theta_of(last[0])) - NEW_GOAL) <= TOL
+
+        wait_until(at_new_goal, 90, f'the effector at {NEW_GOAL.tolist()}', interval=0.5)
+        assert braked(probe) == set()
+
+        def all_live():
+            last = probe.received('/mdc/stability')[-1:]
+            return last and summary_of(last[0]).get('inactive') == 'none' and summary_of(
+                last[0]).get('live') == str(N)
+
+        wait_until(all_live, 30, 'the monitor counting every module live again')
+        launch.process.send_signal(signal.SIGINT)
+        launch.wait(30)
+        out = launch.stdout()
+        assert 'lifecycle (not faults): module_2 inactive at t=' in out, out
+        assert 'module_2 active at t=' in out, out
+        assert '  faults:' not in out, out  # no process ended
+    finally:
+        launch.stop()
+        probe.close()
