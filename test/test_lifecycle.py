@@ -135,6 +135,10 @@ def test_deactivate_takes_a_module_out_and_activate_puts_it_back(tmp_path, mode,
         assert 'lifecycle (not faults): module_2 inactive at t=' in out, out
         assert 'module_2 active at t=' in out, out
         assert '  faults:' not in out, out  # no process ended
+        physics = launch.log('physics')
+        assert 'joint_2 held at state' in physics and 'module_2 is inactive (lifecycle)' in physics
+        assert 'joint_2 braked' not in physics, physics  # not taken for a dead module
+        assert 'brakes 0,' in physics, physics
     finally:
         launch.stop()
         probe.close()

@@ -181,6 +181,39 @@ def test_a_restarted_module_is_waited_for_again_and_released_by_its_answer():
     assert barrier.lockstep.status[1] == LIVE
 
 
+def test_a_module_that_leaves_is_held_at_once_not_waited_for_and_back_with_its_next_answer():
+    # its lifecycle took it out (deactivate): no silence to wait for, and not a fault
+    barrier = Barrier()
+    barrier.start()
+    barrier.run(ns(0.5), answers=every(range(N)))
+    others = [0, 2, 3]
+    for i in others:  # the current state is answered by all but module 2 (index 1)
+        barrier.answer(i, barrier.step)
+    step = barrier.step
+    left = barrier.carry_out(barrier.lockstep.on_leave(1, 'module_2 is inactive (lifecycle)'))
+    assert kinds(left) == ['Brake', 'Advance'] and not left[0].fault
+    assert barrier.step == step + 1  # the state it did not answer went on at once
+    assert barrier.answer(1, step) == []  # sent before it left: ignored, it stays out
+    assert barrier.lockstep.status[1] == BRAKED and 1 not in barrier.lockstep.waited_for()
+    assert barrier.lockstep.on_leave(1, 'again') == []  # said once
+    barrier.run(barrier.now + ns(1.0), answers=every(others))
+    assert barrier.step > step + 100  # the others carry on, never waiting for it
+    assert all(c[1] == 0.0 for c in barrier.applied[step:])
+    assert [b for b in barrier.brakes() if b[1] != 1] == []
+    back = barrier.answer(1, barrier.step)  # activated: it answers the state out
+    assert kinds(back) == ['Release'] and barrier.lockstep.status[1] == LIVE
+
+
+def test_a_physics_counts_a_module_that_left_as_held_not_as_a_brake():
+    barrier = Barrier()
+    barrier.start()
+    physics = Physics(barrier.lockstep, 10.0, 400.0, (0.0, 100.0))
+    decisions = physics.on_leave(1, 'module_2 is inactive (lifecycle)', 0)
+    assert kinds(decisions) == ['Brake', 'Held', 'BrakedNow']
+    assert decisions[2].modules == (False, True, False, False)
+    assert physics.brakes == 0 and dict(physics.report(1).values)['brakes'] == 0
+
+
 def test_a_braked_module_heard_again_then_silent_stays_braked_without_a_second_brake():
     # a campaign run: a restarted module's first answer was stale, so the next state waited for
     # it; it did not answer that within command_timeout. The joint was braked all along: the
@@ -351,6 +384,21 @@ def test_realtime_a_killed_module_is_braked_after_command_timeout_and_released_o
     [(t, brake)] = [(t, d) for t, d in clocked.log if isinstance(d, Brake)]
     assert brake.index == 1 and TIMEOUT < t - ns(1.0) <= TIMEOUT + 2 * TICK
     assert clocked.commands[1] == 0.0
+    clocked.tick(ns(2.5), answering=range(N))
+    assert clocked.watchdog.status[1] == LIVE and clocked.commands[1] == 2.0
+
+
+def test_realtime_a_module_that_leaves_is_held_at_once_and_driven_by_its_first_fresh_command():
+    clocked = Clocked()
+    clocked.tick(ns(1.0), answering=range(N))
+    out = clocked.now
+    [brake] = clocked.watchdog.on_leave(1, 'module_2 is inactive (lifecycle)', out)
+    assert not brake.fault and clocked.watchdog.status[1] == BRAKED
+    # an answer to the state out when it left, delivered late: ignored
+    assert clocked.watchdog.on_answer(1, out, 9.0, out + ns(0.003), ns(0.003)) == []
+    clocked.tick(ns(2.0), answering=[0, 2, 3])
+    assert clocked.commands[1] == 0.0 and clocked.watchdog.status[1] == BRAKED
+    assert not [d for _, d in clocked.log if isinstance(d, Brake | Late)]  # no second word
     clocked.tick(ns(2.5), answering=range(N))
     assert clocked.watchdog.status[1] == LIVE and clocked.commands[1] == 2.0
 

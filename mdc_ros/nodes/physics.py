@@ -56,7 +56,16 @@ from ..protocol import (
 from ..protocol.clock import ns, seconds
 from ..sim import ChainWorld
 from . import qos
-from .common import DIAGNOSTIC_LEVELS, command_of, goal_of, ns_of, point_msg, point_text, time_of
+from .common import (
+    DIAGNOSTIC_LEVELS,
+    command_of,
+    goal_of,
+    module_lifecycle,
+    ns_of,
+    point_msg,
+    point_text,
+    time_of,
+)
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .params import declare, follow
 from .schedstat import ThreadClock
@@ -135,6 +144,9 @@ class PhysicsNode(Node):
         self.create_subscription(PointStamped, topics.GOAL_TOPIC, self.on_goal, qos.TOOLS_DEFAULT)
         self.create_subscription(PoseStamped, topics.GOAL_POSE_TOPIC, self.on_goal_pose,
                                  qos.TOOLS_DEFAULT)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, self.on_diagnostics,
+                                 qos.TOOLS_DEFAULT)
+        self.last_key = 0  # stamp of the newest state out, ns
         self.create_timer(ROGUE_CHECK_PERIOD, self.check_command_topics)
         self.create_timer(DIAGNOSTICS_PERIOD, self.report)
         self.publish_goal()
@@ -169,6 +181,17 @@ class PhysicsNode(Node):
     @ends_quietly_at_shutdown
     def on_goal(self, msg, scale=1.0):
         self.carry_out(self.rules.on_goal(*goal_of(msg, self.chain, scale)))
+
+    @ends_quietly_at_shutdown
+    def on_diagnostics(self, msg):
+        """A module that says its lifecycle took it out: its joint is held now."""
+        for status in msg.status:
+            lifecycle = module_lifecycle(status)
+            if lifecycle is None or lifecycle[1] == 'active' or not 1 <= lifecycle[0] <= self.n:
+                continue
+            k, state = lifecycle
+            self.carry_out(self.rules.on_leave(k - 1, f'module_{k} is {state} (lifecycle)',
+                                               self.last_key))
 
     def check_command_topics(self):
         names = [topic for topic, _ in self.get_topic_names_and_types()]
@@ -224,6 +247,8 @@ class PhysicsNode(Node):
         log = self.get_logger()
         for decision in decisions:
             match decision:
+                case Brake(index=i, reason=reason, fault=False):
+                    log.info(f'{self.joint_text(i)} held at state {self.step}: {reason}')
                 case Brake(index=i, reason=reason):
                     log.warn(f'{self.joint_text(i)} braked at state {self.step}: {reason}')
                 case Release(index=i):
@@ -295,6 +320,7 @@ class PhysicsNode(Node):
         if self.lockstep:
             self.clock_pub.publish(Clock(clock=stamp))
         header = Header(stamp=stamp, frame_id=topics.BASE_FRAME)
+        self.last_key = ns_of(stamp)
         self.ticks += 1
         positions, velocities = theta.tolist(), velocity.tolist()
         self.state_pub.publish(JointState(

@@ -123,6 +123,16 @@ class Physics:
             answer = self.watchdog.on_answer(i, stamp, values, now, age)
         return decisions + self._follow(answer)
 
+    def on_leave(self, i, reason, key):
+        """Module ``i`` (0-based) left the loop, for ``reason`` (its lifecycle took it out),
+        when the newest state out was stamped ``key``: its joint is held now, not counted as a
+        brake."""
+        if self.lockstep:
+            decisions = self.watchdog.on_leave(i, reason)
+        else:
+            decisions = self.watchdog.on_leave(i, reason, key)
+        return self._follow(decisions)
+
     def on_bad_command(self, i, reason):
         """Module ``i`` sent a command that cannot be used, for ``reason``."""
         kind = reason.split()[0]  # 'expected ...' (names, length), 'non-finite ...'
@@ -216,7 +226,7 @@ class Physics:
         out = []
         for decision in decisions:
             match decision:
-                case Brake():
+                case Brake(fault=True):
                     self.brakes += 1
                 case Late(index=i):
                     self.lates += 1

@@ -74,10 +74,12 @@ STARTUP_SETTLE = ns(0.3)
 
 @dataclass(frozen=True)
 class Brake:
-    """Hold joint ``index`` (0-based): its module did not answer in time."""
+    """Hold joint ``index`` (0-based): its module did not answer in time (a fault), or it left
+    (``fault`` False: its lifecycle took it out)."""
 
     index: int
     reason: str
+    fault: bool = True
 
 
 @dataclass(frozen=True)
@@ -212,6 +214,7 @@ class Lockstep:
         self.turnarounds = collections.deque(maxlen=TURNAROUNDS)  # ns, of complete steps
         self.was_steady = False  # the step before this one had only live modules
         self.braked_now = False  # a module was braked during the current step
+        self.left = [None] * n  # key of the state out when each module left, or None
 
     def silence_limit(self):
         """ns a waited-for module may take to answer the current state before it is braked:
@@ -256,11 +259,28 @@ class Lockstep:
             decisions.append(Publish(again=True))
         return decisions
 
+    def on_leave(self, i, reason):
+        """Module ``i`` left the loop (its lifecycle took it out): braked now and no longer
+        waited for, not as a fault. An answer it sent before leaving, to this state or an
+        older one, is ignored; its answer to a later state brings it back."""
+        if self.started_at is None or (self.status[i] == BRAKED and not self.returning[i]):
+            return []
+        self.left[i] = self.current
+        decisions = [self._brake(i, reason, fault=False)]
+        waited = self.waited_for()
+        if waited and all(self._has_answered(j) for j in waited):
+            decisions.append(self._advance())
+        return decisions
+
     def on_answer(self, i, key, command, now):
         """Module ``i`` (0-based) answered the state stamped ``key`` with ``command`` rad/s (one
         per joint of the module: a number, or a sequence of ``joints_per_module``)."""
         if self.started_at is None:
             return []
+        if self.left[i] is not None:
+            if key <= self.left[i]:
+                return []  # sent before it left
+            self.left[i] = None
         if self.status[i] == BRAKED:
             self.returning[i] = True  # alive: the next state waits for it again
         if key != self.current:
@@ -321,10 +341,10 @@ class Lockstep:
     def _has_answered(self, i):
         return self.answered[i] == self.current
 
-    def _brake(self, i, reason):
+    def _brake(self, i, reason, fault=True):
         self.status[i], self.returning[i] = BRAKED, False
         self.braked_now = True  # this step waited for a brake: its turnaround is the limit
-        return Brake(i, reason)
+        return Brake(i, reason, fault)
 
     def _limit_text(self, limit):
         timeout = f'command_timeout {seconds(self.timeout):g} s'
@@ -421,6 +441,7 @@ class Realtime:
         self.heard_time = [None] * n  # monotonic arrival of the last answer newer than any before
         self.heard_stamp = [None] * n  # and its stamp
         self.heard_count = [0] * n  # such answers since this physics started
+        self.left = [None] * n  # stamp of the newest state out when each module left
         self.clock = StallClock(now)
         self.stale = 0
         rate = 1.0 / seconds(period)
@@ -434,9 +455,24 @@ class Realtime:
         longest = max(self.period, max(self.gaps, default=0))
         return max(self.timeout, round(SILENT_PERIODS * longest))
 
+    def on_leave(self, i, reason, stamp):
+        """Module ``i`` left (its lifecycle took it out) when the newest state out was stamped
+        ``stamp``: braked now, not as a fault; its answers to that state or older ones, sent
+        before it left, are ignored, and its first fresh command after them brings it back."""
+        if self.status[i] == BRAKED:
+            return []
+        self.status[i], self.left[i] = BRAKED, stamp
+        self.command_time[i] = self.heard_time[i] = None
+        self.heard_count[i] = 0
+        return [Brake(i, reason, fault=False)]
+
     def on_answer(self, i, stamp, command, now, age):
         """Module ``i`` answered the state stamped ``stamp`` with ``command``; ``age`` is how
         old that state is now (on the clock that stamped it)."""
+        if self.left[i] is not None:
+            if stamp <= self.left[i]:
+                return []  # sent before it left
+            self.left[i] = None
         last, heard = self.command_stamp[i], self.heard_stamp[i]
         if heard is not None and stamp == heard:  # the same answer again: blocked, but alive
             self.heard_time[i] = now
