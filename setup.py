@@ -27,6 +27,7 @@ setup(
             'physics_node = mdc_ros.nodes.physics:main',
             'monitor_node = mdc_ros.nodes.monitor:main',
             'recorder_node = mdc_ros.nodes.recorder:main',
+            'foxglove_node = mdc_ros.nodes.foxglove:main',
             # user commands
             'mdc-launch = mdc_ros.launch:main',
             'mdc-goal = mdc_ros.nodes.goal:main',

@@ -26,6 +26,8 @@ def test_config_file_holds_the_table_defaults():
     expected = params.defaults()
     del expected['index']  # one per module node, given by the launcher (-p index:=i)
     del expected['bag']  # the recorder's output directory, one per run (mdc-launch --bag)
+    for name in ('foxglove_host', 'foxglove_port', 'foxglove_rate'):  # the bridge's alone
+        del expected[name]  # (mdc-launch --foxglove PORT, or -p on foxglove_node)
     assert values == expected
     # /** holds the shared table and every module parameter but index (no section name matches
     # the n module nodes alone): what the modules share with the physics (topology,
@@ -47,7 +49,8 @@ def test_the_launcher_options_are_the_tables_and_its_own():
         '--gain', '--dt', '--mode', '--topology', '--law', '--tolerance', '--state-rate',
         '--command-timeout', '--gui', '--isolation', '--domain-id', '--network', '--duration',
         '--keep-running', '--params-file', '--record', '--plot', '--bag', '--log-dir', '--quiet',
-        '--kill-module', '--at', '--respawn', '--respawn-delay', '--transport', '--wait-for'}
+        '--kill-module', '--at', '--respawn', '--respawn-delay', '--transport', '--wait-for',
+        '--foxglove'}
     args = parse_args(['--modules', '2', '--initial', '90', '0', '--tolerance', '0.5', '--gui',
                        '--mode', 'realtime', '--dof-per-module', '1'])
     config, overrides = resolve(args)

@@ -204,6 +204,12 @@ TABLE = {
         # recorder
         Param('bag', '', 'output directory of the rosbag2 recording (MCAP storage); it must '
               'not exist or be empty'),
+        # foxglove bridge
+        Param('foxglove_host', '127.0.0.1', 'address the Foxglove WebSocket server listens on '
+              '(127.0.0.1: this machine only)'),
+        Param('foxglove_port', 8765, 'TCP port of the Foxglove WebSocket server', '', 1, 65535),
+        Param('foxglove_rate', 30.0, 'the live view sends the newest joint state, scene, '
+              'effector and eigenvalues at most this often', 'Hz', 0.1, 1000.0),
     )
 }
 
@@ -218,6 +224,8 @@ PHYSICS = SHARED + ('topology',
 )
 MONITOR = SHARED + LAW + ('classify_tol', 'motion_tol', 'analysis_rate')
 RECORDER = SHARED + ('bag',)
+FOXGLOVE = ('n_modules', 'dof_per_module', 'lengths', 'length_scale', 'foxglove_host',
+            'foxglove_port', 'foxglove_rate')
 MODULE_DYNAMIC = ('gain', 'command_timeout', 'delay_margin', 'relay_hold')
 PHYSICS_DYNAMIC = ('command_timeout', 'join_timeout', 'max_joint_speed', 'state_rate',
                    'min_state_rate', 'marker_rate')

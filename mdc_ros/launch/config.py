@@ -11,6 +11,7 @@ line are passed as ``-p`` overrides, so per-node sections of the file keep their
 import argparse
 import math
 import re
+import socket
 from pathlib import Path
 
 import yaml
@@ -19,6 +20,8 @@ from ..interface import params
 from .supervisor import TRANSPORTS
 
 ISOLATIONS = ('process', 'threads')
+FOXGLOVE_HOST = params.TABLE['foxglove_host'].default
+FOXGLOVE_PORT = params.TABLE['foxglove_port'].default
 LAUNCH_FLAGS = ('n_modules', 'lengths', 'goal', 'initial', 'dof_per_module', 'gain', 'dt', 'mode',
                 'topology', 'law', 'goal_tolerance', 'state_rate', 'command_timeout', 'gui')
 """The table rows ``mdc-launch`` has an option for."""
@@ -105,6 +108,9 @@ def build_parser():
     parser.add_argument('--bag', type=Path, metavar='DIR',
                         help='record the run as a rosbag2 directory (MCAP storage); DIR must '
                         'not exist or be empty (docs/recording.md)')
+    parser.add_argument('--foxglove', type=int, nargs='?', const=FOXGLOVE_PORT, metavar='PORT',
+                        help='serve a live view for Foxglove on ws://127.0.0.1:PORT (default '
+                        f'{FOXGLOVE_PORT}; docs/ros.md, "A live view in Foxglove")')
     parser.add_argument('--log-dir', type=Path, help="children's logs (default a temp dir)")
     parser.add_argument('--quiet', action='store_true', help='no status line')
     parser.add_argument('--kill-module', type=int, action='append', default=[], metavar='K',
@@ -210,7 +216,24 @@ def check_args(args, config):
         raise params.ConfigError(f'--respawn-delay must be >= 0 s, got {args.respawn_delay}')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise params.ConfigError(f'--domain-id must be in 0..232, got {args.domain_id}')
+    if args.foxglove is not None:
+        check_port_free(FOXGLOVE_HOST, args.foxglove, '--foxglove')
     if args.bag is not None:
         from ..nodes.recorder import check_output  # rosbags is loaded only for a recording
 
         check_output(args.bag)
+
+
+def check_port_free(host, port, option):
+    """Raise ``params.ConfigError`` unless ``port`` is a TCP port a server can listen on at
+    ``host`` now (bound with SO_REUSEADDR, as the server binds: a port in TIME_WAIT is free)."""
+    if not 1 <= port <= 65535:
+        raise params.ConfigError(f'{option} must be a TCP port in 1..65535, got {port}')
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+            probe.listen()
+        except OSError as error:
+            raise params.ConfigError(f'{option}: cannot listen on {host}:{port}: '
+                                     f'{error.strerror}') from None

@@ -34,7 +34,7 @@ from ..protocol.supervision import (
     Watch,
 )
 from . import report
-from .config import ros_value
+from .config import FOXGLOVE_HOST, ros_value
 from .observer import Observer
 from .supervisor import Child, ShmSegments, check_no_shared_memory, stop_processes, transport_env
 
@@ -48,6 +48,9 @@ SHM_NOTE_PERIOD = ns(2.0)
 """ns between two looks at the shared-memory segments the children map."""
 POLL_PERIOD = 0.05
 """s between two turns of the loop."""
+OUTSIDE_LOOP = {'recorder': 'unrecorded', 'foxglove': 'without the live view'}
+"""The children that only read (module -> how the run goes on without one): the supervision
+does not watch them, and the physics does not wait for them."""
 
 
 @dataclass
@@ -117,6 +120,14 @@ class Launcher:
             bag = ros_value(str(self.args.bag.resolve()))
             self.children.append(Child(recorder, recorder, [*ros_args, '-p', f'bag:={bag}'],
                                        self.log_dir, env))
+        if self.args.foxglove is not None:  # reads only: not in wait_for
+            self.children.append(Child('foxglove', 'foxglove',
+                                       [*ros_args, '-p', f'foxglove_port:={self.args.foxglove}'],
+                                       self.log_dir, env))
+            if not self.args.quiet:
+                print(f'mdc-launch: live view: open ws://{FOXGLOVE_HOST}:{self.args.foxglove} in '
+                      'Foxglove (Open connection, Foxglove WebSocket)', file=sys.stderr,
+                      flush=True)
         self.children.append(Child('physics', 'physics', physics_args, self.log_dir, env))
         self.children.append(Child('monitor', 'monitor', ros_args, self.log_dir, env))
         indices = range(1, self.config.n_modules + 1)
@@ -160,12 +171,13 @@ class Launcher:
                           flush=True)
 
     def note_exit(self, child, observer, now):
-        """A child found ended during the run: told to the supervision (the recorder is outside
-        the loop: no fault, and its directory is taken)."""
-        if child.module == 'recorder':
-            print(f'mdc-launch: recorder (pid {child.pid}) '
-                  f'{child.cause(child.process.returncode)}; the run goes on unrecorded (see '
-                  f'{child.log_path})', file=sys.stderr, flush=True)
+        """A child found ended during the run: told to the supervision (the recorder and the
+        Foxglove bridge are outside the loop: no fault, and they are not restarted)."""
+        if child.module in OUTSIDE_LOOP:
+            print(f'mdc-launch: {child.name} (pid {child.pid}) '
+                  f'{child.cause(child.process.returncode)}; the run goes on '
+                  f'{OUTSIDE_LOOP[child.module]} (see {child.log_path})', file=sys.stderr,
+                  flush=True)
             return
         self.ended[child.name] = child
         self.carry_out(self.supervision.handle(Exited(child.name, now)), observer)
@@ -239,7 +251,7 @@ class Launcher:
             self.start()
             # a module is joining until the physics drives its joint (realtime holds it until
             # its first answer): no verdict before, however slowly the processes start
-            names = tuple(c.name for c in self.children if c.module != 'recorder')
+            names = tuple(c.name for c in self.children if c.module not in OUTSIDE_LOOP)
             self.carry_out(self.supervision.handle(Started(names, time.monotonic_ns())),
                            observer)
             code, result = self.watch(observer)
