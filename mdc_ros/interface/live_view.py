@@ -31,8 +31,9 @@ from .topics import (
     STABILITY_TOPIC,
 )
 
-SUBPROTOCOL = 'foxglove.websocket.v1'
-"""The WebSocket subprotocol a Foxglove client asks for."""
+SUBPROTOCOL = 'foxglove.sdk.v1'
+"""The WebSocket subprotocol foxglove-sdk 0.30's server answers (a client that offers only the
+older ``foxglove.websocket.v1`` gets HTTP 400)."""
 JSON_SCHEMA = 'jsonschema'
 
 
