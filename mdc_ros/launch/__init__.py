@@ -1,7 +1,8 @@
 """``mdc-launch``: start the distributed MDC system, watch it, stop it, report.
 
 It starts one physics, one monitor and n module processes (each ``python -m mdc_ros.nodes.<x>
---ros-args -r __node:=<name> -r __ns:=/mdc ...``, so ``ps`` shows who is who) or, with
+--ros-args -r __node:=<name> -r __ns:=/mdc ...``, so ``ps`` shows who is who; with ``--bag`` the
+recorder, with ``--foxglove [PORT]`` the Foxglove bridge, both outside the loop) or, with
 ``--isolation threads``, one container process hosting the n module nodes on one executor
 (``mdc_ros.nodes.container``; a module is killed there by ``/mdc/container/kill_module``). It
 joins the graph itself as the observer node ``/mdc/launcher`` (it only subscribes: joint states,

@@ -16,6 +16,7 @@ newest message at the next send, as a late ROS reader gets a latched topic.
 """
 
 import threading
+import xml.etree.ElementTree as ET
 
 import foxglove
 import numpy as np
@@ -155,7 +156,7 @@ class FoxgloveNode(Node):
     def on_description(self, msg):
         try:
             self.urdf_joints = live_view.urdf_joints(msg.data)
-        except Exception as error:  # a URDF we cannot read still goes out as text
+        except (ET.ParseError, AttributeError, ValueError) as error:  # still sent as text
             self.get_logger().warn(f'no frames for the URDF on {topics.DESCRIPTION_TOPIC}: '
                                    f'{error!r}')
             self.urdf_joints = ()
