@@ -12,6 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.rviz')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -27,6 +28,7 @@ setup(
             'physics_node = mdc_ros.nodes.physics:main',
             'monitor_node = mdc_ros.nodes.monitor:main',
             'recorder_node = mdc_ros.nodes.recorder:main',
+            'container_node = mdc_ros.nodes.container:main',
             # user commands
             'mdc-launch = mdc_ros.launch:main',
             'mdc-goal = mdc_ros.nodes.goal:main',

@@ -4,48 +4,23 @@ A copy of the checkout goes to ``src/mdc_ros`` of a temporary workspace (so colc
 ``.venv`` or writes into the checkout), ``colcon build --base-paths src`` builds it with the
 ament_python build type (colcon-ros), and the install space must hold what ``ros2 run``, the
 ament index and ``ros2 launch`` users rely on. The installed ``mdc-launch`` then runs an arm to
-the goal with the environment ``install/setup.sh`` gives.
+the goal with the environment ``install/setup.sh`` gives. The workspace is the session fixture
+``colcon_workspace`` (test/conftest.py), shared with test_ros2_cli.py.
 """
 
 import re
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-from ros_helpers import free_domain_id, ros_env
+from ros_helpers import ROOT, free_domain_id, ros_env
 
 pytestmark = pytest.mark.ros
-
-ROOT = Path(__file__).resolve().parents[1]
-COLCON = Path(sys.executable).parent / 'colcon'
-
-
-def source_files():
-    """The checkout's files as git sees them (tracked, and new ones not ignored)."""
-    listed = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard'], cwd=ROOT,
-                            capture_output=True, text=True, check=True).stdout.split('\n')
-    return [name for name in listed if name and (ROOT / name).is_file()]
 
 
 def console_scripts():
     text = (ROOT / 'setup.py').read_text()
     return re.findall(r"'([\w-]+) = mdc_ros[\w.]*:main'", text)
-
-
-@pytest.fixture(scope='module')
-def workspace(tmp_path_factory):
-    ws = tmp_path_factory.mktemp('colcon-ws')
-    for name in source_files():
-        target = ws / 'src' / 'mdc_ros' / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / name, target)
-    build = subprocess.run([str(COLCON), 'build', '--base-paths', 'src', '--packages-select',
-                            'mdc_ros'], cwd=ws, capture_output=True, text=True, timeout=300)
-    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
-    assert 'Finished <<< mdc_ros' in build.stdout
-    return ws
 
 
 def in_workspace(ws, command, env, timeout):
@@ -54,8 +29,8 @@ def in_workspace(ws, command, env, timeout):
                           capture_output=True, text=True, timeout=timeout)
 
 
-def test_the_install_space_has_the_executables_the_index_marker_and_the_config(workspace):
-    install = workspace / 'install' / 'mdc_ros'
+def test_the_install_space_has_the_executables_the_index_marker_and_the_config(colcon_workspace):
+    install = colcon_workspace / 'install' / 'mdc_ros'
     scripts = console_scripts()
     assert {'module_node', 'physics_node', 'monitor_node', 'mdc-launch'} <= set(scripts)
     for name in scripts:  # where `ros2 run mdc_ros <name>` looks
@@ -66,17 +41,20 @@ def test_the_install_space_has_the_executables_the_index_marker_and_the_config(w
     assert (share / 'mdc_ros' / 'package.xml').is_file()
     assert (share / 'mdc_ros' / 'config' / 'mdc.yaml').is_file()
     assert (share / 'mdc_ros' / 'config' / 'mdc.rviz').is_file()  # rviz2 -d <it>
-    assert not (workspace / 'src' / 'mdc_ros' / 'build').exists()  # built out of the source
+    # where `ros2 launch mdc_ros mdc.launch.py` looks
+    assert (share / 'mdc_ros' / 'launch' / 'mdc.launch.py').is_file()
+    assert {'container_node', 'recorder_node'} <= set(scripts)  # every node the launch file runs
+    assert not (colcon_workspace / 'src' / 'mdc_ros' / 'build').exists()  # built out of the source
 
 
-def test_the_installed_mdc_launch_reaches_the_goal(workspace):
+def test_the_installed_mdc_launch_reaches_the_goal(colcon_workspace):
     env = ros_env(free_domain_id())
     env.pop('PYTHONPATH', None)
-    where = in_workspace(workspace, f'{sys.executable} -c "import mdc_ros; '
+    where = in_workspace(colcon_workspace, f'{sys.executable} -c "import mdc_ros; '
                          'print(mdc_ros.__file__)"', env, 60)
     assert where.returncode == 0, where.stderr
-    assert where.stdout.strip().startswith(str(workspace / 'install')), where.stdout
-    run = in_workspace(workspace, 'exec install/mdc_ros/lib/mdc_ros/mdc-launch --quiet '
+    assert where.stdout.strip().startswith(str(colcon_workspace / 'install')), where.stdout
+    run = in_workspace(colcon_workspace, 'exec install/mdc_ros/lib/mdc_ros/mdc-launch --quiet '
                        '--duration 60', env, 120)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert 'mdc-launch: goal reached (lockstep, 3 modules, law p, exit code 0)' in run.stdout

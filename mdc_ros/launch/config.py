@@ -32,17 +32,22 @@ def add_table_flags(parser, names):
         flag = param.flag
         option = f'--{flag.name}'
         if isinstance(param.default, bool):
-            parser.add_argument(option, action='store_true', help=_flag_help(param))
+            parser.add_argument(option, action='store_true', help=argparse_help(param))
             continue
         kind = str if isinstance(param.default, str) else float if param.is_float else int
         parser.add_argument(
             option, type=None if kind is str else kind, nargs='+' if param.is_array else None,
             choices=flag.choices or param.choices or None, metavar=flag.metavar,
-            help=_flag_help(param),
+            help=argparse_help(param),
         )
 
 
-def _flag_help(param):
+def argparse_help(param):
+    return flag_help(param).replace('%', '%%')
+
+
+def flag_help(param):
+    """The help of a table row's option: its help, unit (the option's) and default."""
     flag = param.flag
     unit = flag.unit or param.unit
     text = f'{param.help} [{unit}]' if unit else param.help
@@ -50,7 +55,7 @@ def _flag_help(param):
         shown = param.default if param.is_array else [param.default]
         text += ' (default ' + ' '.join(f'{v / flag.scale:g}' if isinstance(v, float) else
                                         str(v) for v in shown) + ')'
-    return text.replace('%', '%%')
+    return text
 
 
 def table_flags(args, names):

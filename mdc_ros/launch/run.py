@@ -33,7 +33,7 @@ from ..protocol.supervision import (
     Unwatch,
     Watch,
 )
-from . import report
+from . import report, system
 from .config import ros_value
 from .observer import Observer
 from .supervisor import Child, ShmSegments, check_no_shared_memory, stop_processes, transport_env
@@ -96,37 +96,13 @@ class Launcher:
 
     def start(self):
         env = self.environment()
-        ros_args = []
-        if self.args.params_file is not None:
-            ros_args += ['--params-file', str(self.args.params_file.resolve())]
-        for name, value in self.overrides.items():
-            ros_args += ['-p', f'{name}:={ros_value(value)}']
-        # lockstep: state 0 goes out once these nodes read /joint_states (the recorder's bag
-        # then holds the run from state 0)
-        recorder = 'recorder' if self.args.bag is not None else ''
-        # threads, neighbour: the container reads /joint_states and hands each module its own
-        # joint (nodes.container), so the physics sends one message per state, not n + 1
-        container = self.args.isolation == 'threads' and self.config.topology == 'neighbour'
-        wait_for = ','.join(filter(None, ['monitor', 'launcher', recorder,
-                                          'container' if container else '',
-                                          self.args.wait_for]))
-        physics_args = [*ros_args, '-p', f'wait_for:={wait_for}']
-        if container:
-            physics_args += ['-p', 'joint_state_topics:=false']
-        if recorder:
-            bag = ros_value(str(self.args.bag.resolve()))
-            self.children.append(Child(recorder, recorder, [*ros_args, '-p', f'bag:={bag}'],
-                                       self.log_dir, env))
-        self.children.append(Child('physics', 'physics', physics_args, self.log_dir, env))
-        self.children.append(Child('monitor', 'monitor', ros_args, self.log_dir, env))
-        indices = range(1, self.config.n_modules + 1)
-        if self.args.isolation == 'threads':
-            self.children.append(Child('modules', 'container', ros_args, self.log_dir, env,
-                                       args=[str(i) for i in indices], node_name=False))
-            return
-        for i in indices:
-            self.children.append(Child(f'module_{i}', 'module',
-                                       [*ros_args, '-p', f'index:={i}'], self.log_dir, env))
+        extra = tuple(filter(None, self.args.wait_for.split(',')))
+        for spec in system.nodes(self.config, self.overrides, params_file=self.args.params_file,
+                                 isolation=self.args.isolation, bag=self.args.bag,
+                                 wait_for=('launcher', *extra)):
+            self.children.append(Child(spec.name, spec.kind, spec.ros_args,
+                                       self.log_dir, env, args=spec.arguments,
+                                       node_name=spec.renames))
 
     # the supervision's decisions ------------------------------------------------------------
     def run_time(self, observer):

@@ -1,0 +1,210 @@
+"""The system as a list of node processes: which executables, with which arguments and
+parameters. No ROS here: ``mdc-launch`` (``run.Launcher``) spawns these itself, and
+``launch/mdc.launch.py`` turns each into a ``launch_ros.actions.Node`` for ``ros2 launch``.
+
+The launch file's arguments (``ARGUMENTS``) are ``mdc-launch``'s options of the same name and
+unit (``modules``, ``goal``, ``tolerance``, ...; ``-`` written ``_``), each value YAML as after
+``-p name:=``: ``goal:='[100.0, 150.0]'``. ``resolve_launch`` reads them with the same
+``config.resolve`` and ``params.check`` as ``mdc-launch``.
+
+    >>> config = params.check({**params.defaults(), 'mode': 'realtime'})
+    >>> [spec.name for spec in nodes(config, {})]
+    ['physics', 'monitor', 'module_1', 'module_2', 'module_3']
+"""
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from types import SimpleNamespace
+
+import yaml
+
+from ..interface import params
+from .config import ISOLATIONS, LAUNCH_FLAGS, flag_help, resolve, ros_value, table_flags
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process of the system.
+
+    ``name`` is the node's name in ``NAMESPACE`` (a container hosts several nodes and names
+    them itself: ``renames`` is False, and ``name`` is only the process's label).
+    ``parameters`` are passed after ``params_file``, so they override it.
+    """
+
+    name: str
+    kind: str  # physics, monitor, module, container, recorder: mdc_ros.nodes.<kind>
+    arguments: tuple = ()  # positional, before --ros-args
+    parameters: dict = field(default_factory=dict)
+    params_file: Path | None = None
+    renames: bool = True  # the process has one node, named by `-r __node:=<name>`
+
+    @property
+    def executable(self):
+        """The console_script: ``ros2 run mdc_ros <executable>``."""
+        return f'{self.kind}_node'
+
+    @property
+    def module(self):
+        """The same as a Python module: ``python -m <module>``."""
+        return f'mdc_ros.nodes.{self.kind}'
+
+    @property
+    def ros_args(self):
+        """The ``--ros-args`` part of the command line (without the renames)."""
+        given = [] if self.params_file is None else ['--params-file', str(self.params_file)]
+        for name, value in self.parameters.items():
+            given += ['-p', f'{name}:={ros_value(value)}']
+        return given
+
+
+def spec(name, kind, parameters, params_file, **extra):
+    return NodeSpec(name, kind, parameters=parameters, params_file=params_file, **extra)
+
+
+def nodes(config, overrides, *, params_file=None, isolation='process', bag=None,
+          wait_for=()):
+    """The node processes of one run of ``config`` (a checked ``params.check`` namespace).
+
+    ``overrides`` (``{name: value}``) go to every node, after ``params_file``; ``isolation``
+    is ``process`` (a process per module) or ``threads`` (one container of every module);
+    ``bag`` a directory for the recorder node (None: none); ``wait_for`` names observers the
+    lockstep physics waits for besides the system's own (the monitor, recorder, container):
+    ``mdc-launch`` adds its ``launcher``, a ``ros2 launch`` has none.
+    """
+    params_file = None if params_file is None else Path(params_file).resolve()
+    shared = dict(overrides)
+    # threads, neighbour: the container reads /joint_states and hands each module its own
+    # joint (nodes.container), so the physics sends one message per state, not n + 1
+    container = isolation == 'threads' and config.topology == params.Topology.NEIGHBOUR
+    recorder = bag is not None
+    # lockstep: state 0 goes out once these nodes read /joint_states (the recorder's bag then
+    # holds the run from state 0)
+    waited = ['monitor', *(['recorder'] if recorder else []),
+              *(['container'] if container else []), *wait_for]
+    physics = {**shared, 'wait_for': ','.join(filter(None, waited))}
+    if container:
+        physics['joint_state_topics'] = False
+    specs = []
+    if recorder:
+        specs.append(spec('recorder', 'recorder', {**shared, 'bag': str(Path(bag).resolve())},
+                          params_file))
+    specs.append(spec('physics', 'physics', physics, params_file))
+    specs.append(spec('monitor', 'monitor', shared, params_file))
+    indices = range(1, config.n_modules + 1)
+    if isolation == 'threads':
+        specs.append(spec('modules', 'container', shared, params_file,
+                          arguments=tuple(str(i) for i in indices), renames=False))
+    else:
+        specs += [spec(f'module_{i}', 'module', {**shared, 'index': i}, params_file)
+                  for i in indices]
+    return specs
+
+
+# the launch file's arguments ------------------------------------------------------------------
+@dataclass(frozen=True)
+class Argument:
+    """A launch argument: ``name:=<value>``, ``''`` meaning not given."""
+
+    name: str
+    default: str
+    description: str
+    row: str | None = None  # the table row it sets, in the unit of its mdc-launch option
+
+
+ARGUMENTS = (
+    *(Argument(params.TABLE[row].flag.name.replace('-', '_'), '',
+               flag_help(params.TABLE[row]) + ", YAML; empty: the params_file's or default",
+               row) for row in LAUNCH_FLAGS),
+    Argument('isolation', 'process', 'process: one process per module; threads: every module '
+             'a node of one container process, on one executor'),
+    Argument('params_file', '', 'ROS parameter file for every node (config/mdc.yaml)'),
+    Argument('respawn', 'false', 'restart a node process that ends (a restarted physics '
+             'starts over from initial)'),
+    Argument('respawn_delay', '1.0', 'wait this long before a restart [s]'),
+    Argument('bag', '', 'record the run as a rosbag2 directory (MCAP); empty: no recording'),
+)
+
+
+def launch_value(argument, text):
+    """The value of launch argument ``argument`` given as ``text`` (YAML), shaped as its
+    ``mdc-launch`` option takes it; ConfigError naming the argument when it cannot be."""
+    param = params.TABLE[argument.row]
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise params.ConfigError(f'launch argument {argument.name} must be YAML, got '
+                                 f'{text!r}') from None
+    if param.is_array != isinstance(value, list):
+        shape = 'a list such as [1.0, 2.0]' if param.is_array else 'one value, not a list'
+        raise params.ConfigError(f'launch argument {argument.name} must be {shape}, got '
+                                 f'{text!r}')
+    numbers = value if param.is_array else [value]
+    if param.flag.scale != 1.0 and any(isinstance(v, bool) or not isinstance(v, int | float)
+                                       for v in numbers):
+        raise params.ConfigError(f'launch argument {argument.name} must be numbers, got '
+                                 f'{text!r}')
+    return value
+
+
+def resolve_launch(values):
+    """``(config, overrides, options)`` of the launch arguments ``values`` (``{name: text}``):
+    as ``config.resolve`` for ``mdc-launch``; ``options`` has ``isolation``, ``params_file``,
+    ``respawn``, ``respawn_delay`` and ``bag``.
+
+    Raises
+    ------
+    params.ConfigError
+        Naming the launch argument, its value and what was expected.
+    """
+    values = {a.name: values.get(a.name, a.default) for a in ARGUMENTS}
+    given = {name: text for name, text in values.items() if text != ''}
+    flags = {params.TABLE[row].flag.name.replace('-', '_'): None for row in LAUNCH_FLAGS}
+    for argument in ARGUMENTS:
+        if argument.row is None or argument.name not in given:
+            continue
+        one = {argument.name: launch_value(argument, given[argument.name])}
+        try:  # alone first, so that the error names the argument
+            params.check(table_flags(SimpleNamespace(**{**flags, **one}), LAUNCH_FLAGS))
+        except params.ConfigError as error:
+            raise params.ConfigError(f'launch argument {argument.name}:={given[argument.name]}'
+                                     f' refused: {error}') from None
+        flags.update(one)
+    options = launch_options(values)
+    config, given = resolve(SimpleNamespace(**flags, params_file=options.params_file))
+    # the checked values: typed as the nodes declare them (a YAML 100 is the double 100.0)
+    overrides = {name: plain(getattr(config, name)) for name in given}
+    return config, overrides, options
+
+
+def plain(value):
+    """A checked value as a plain bool, int, float, str or list (a ``Mode`` its string)."""
+    return value.value if isinstance(value, Enum) else value
+
+
+def launch_options(values):
+    """The launch arguments that are not table rows, checked."""
+    isolation = values['isolation']
+    if isolation not in ISOLATIONS:
+        raise params.ConfigError(f'launch argument isolation must be one of '
+                                 f'{", ".join(ISOLATIONS)}, got {isolation!r}')
+    respawn = yaml.safe_load(values['respawn'] or 'false')
+    if not isinstance(respawn, bool):
+        raise params.ConfigError(f'launch argument respawn must be true or false, got '
+                                 f'{values["respawn"]!r}')
+    try:
+        delay = float(values['respawn_delay'])
+    except ValueError:
+        delay = math.nan
+    if not math.isfinite(delay) or delay < 0.0:
+        raise params.ConfigError(f'launch argument respawn_delay must be >= 0 s, got '
+                                 f'{values["respawn_delay"]!r}')
+    params_file = Path(values['params_file']).resolve() if values['params_file'] else None
+    bag = Path(values['bag']).resolve() if values['bag'] else None
+    if bag is not None:
+        from ..nodes.recorder import check_output  # rosbags only for a recording
+
+        check_output(bag)
+    return SimpleNamespace(isolation=isolation, params_file=params_file, respawn=respawn,
+                           respawn_delay=delay, bag=bag)

@@ -1,0 +1,201 @@
+"""The system under the official ROS 2 command-line tools, as a ROS user drives it.
+
+``ros2 launch mdc_ros mdc.launch.py`` starts the colcon-built package (one system for the whole
+module, the ``system`` fixture; the tests run in order on it), and ``ros2 topic``, ``ros2
+param`` and ``ros2 run`` act on it while an independent probe (an rclpy node of this process)
+checks the effect. The tools are ``ros2`` on PATH or ``../shared/ros2-tools``
+(test/cli_helpers.py); without either the module is skipped. Realtime mode: the arm runs
+without waiting for anyone, as a user's would, and reaches a goal whatever the load (only
+later).
+"""
+
+import re
+import signal
+import time
+
+import numpy as np
+import psutil
+import pytest
+import yaml
+from cli_helpers import Ros2, interrupt
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import Probe, alive, free_domain_id, kill_pids, wait_until
+from sensor_msgs.msg import JointState
+
+from mdc_ros.core import Chain
+from mdc_ros.interface import params
+
+pytestmark = pytest.mark.ros
+
+N = 3
+CHAIN = Chain([100.0] * N)
+GOAL = tuple(params.TABLE['goal'].default)
+TOLERANCE = params.TABLE['goal_tolerance'].default  # mm, the launched system's
+NAMES = [f'joint_{i}' for i in range(1, N + 1)]
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LAUNCH_ARGS = ('modules:=3', 'mode:=realtime')
+PARAMETERS = ('n_modules:=3', 'mode:=realtime')
+"""The parameters LAUNCH_ARGS give every node."""
+
+
+def theta_of(msg):
+    index = {name: k for k, name in enumerate(msg.name)}
+    return np.array([msg.position[index[name]] for name in NAMES])
+
+
+class System:
+    """A ``ros2 launch`` of the package, the ``ros2`` runner of its domain, and a probe."""
+
+    def __init__(self, ros2, probe):
+        self.ros2, self.probe = ros2, probe
+        self.launch = ros2.start('launch', 'mdc_ros', 'mdc.launch.py', *LAUNCH_ARGS,
+                                 name='launch')
+
+    def output(self):
+        return self.launch.out_path.read_text(errors='replace')
+
+    def node_pid(self, node):
+        """pid of the launched process whose command line carries ``__node:=<node>``."""
+        for proc in self.ros2.remember(self.launch):
+            try:
+                if f'__node:={node}' in proc.cmdline():
+                    return proc.pid
+            except psutil.NoSuchProcess:
+                continue
+        return None
+
+    def current_goal(self):
+        goals = self.probe.received('/mdc/current_goal')
+        return None if not goals else (goals[-1].point.x, goals[-1].point.y)
+
+
+@pytest.fixture(scope='module')
+def ros2_domain(tmp_path_factory, ros2_tools, colcon_workspace):
+    """``Ros2`` on a free domain with its daemon running (closed: every process reaped)."""
+    ros2 = Ros2(ros2_tools, colcon_workspace, free_domain_id(),
+                tmp_path_factory.mktemp('ros2-cli'))
+    try:
+        ros2.start_daemon()
+        yield ros2
+    finally:
+        ros2.close()
+
+
+@pytest.fixture(scope='module')
+def system(ros2_domain):
+    probe = Probe(ros2_domain.domain)
+    try:
+        probe.subscribe(JointState, '/joint_states', RELIABLE)
+        probe.subscribe(JointState, '/mdc/braked', LATCHED)
+        probe.subscribe(JointState, '/mdc/module_2/command', RELIABLE)
+        probe.subscribe(PointStamped, '/mdc/current_goal', LATCHED)
+        yield System(ros2_domain, probe)
+    finally:
+        probe.close()
+
+
+def test_a_launch_argument_out_of_range_is_refused_by_name_before_any_node_starts(ros2_domain):
+    refused = ros2_domain.run('launch', 'mdc_ros', 'mdc.launch.py', 'modules:=0', 'gain:=2.0')
+    out = refused.stdout + refused.stderr
+    assert refused.returncode != 0, out
+    assert 'launch argument modules:=0 refused: n_modules must be in [1, 128], got 0' in out
+    assert 'process started' not in out
+    wrong_shape = ros2_domain.run('launch', 'mdc_ros', 'mdc.launch.py', 'goal:=100')
+    assert wrong_shape.returncode != 0
+    assert 'launch argument goal must be a list' in wrong_shape.stdout + wrong_shape.stderr
+
+
+def test_ros2_launch_starts_every_node_and_the_arm_reaches_the_goal(system):
+    def effector_error():
+        states = system.probe.received('/joint_states')
+        if not states:
+            return None
+        return float(np.linalg.norm(CHAIN.effector(theta_of(states[-1])) - np.array(GOAL)))
+
+    wait_until(lambda: (error := effector_error()) is not None and error <= TOLERANCE, 90,
+               f'the effector within {TOLERANCE} of {GOAL}:\n{system.output()[-2000:]}')
+    nodes = ros2_text(system.ros2, 'node', 'list')
+    assert {'/mdc/physics', '/mdc/monitor', *(f'/mdc/module_{i}' for i in range(1, N + 1))} \
+        <= set(nodes.split())
+    assert '/mdc/launcher' not in nodes  # ros2 launch has no observer node
+
+
+def ros2_text(ros2, *args, timeout=60):
+    done = ros2.run(*args, timeout=timeout)
+    assert done.returncode == 0, f'ros2 {" ".join(args)}: {done.stdout}{done.stderr}'
+    return done.stdout
+
+
+def test_ros2_topic_echo_prints_the_eigenvalues_one_row_per_module(system):
+    text = ros2_text(system.ros2, 'topic', 'echo', '--once', '/mdc/eigs')
+    msg = yaml.safe_load(text.split('---')[0])
+    [rows, columns] = msg['layout']['dim']
+    assert (rows['label'], rows['size']) == ('mode', N)
+    assert (columns['label'], columns['size']) == ('re_im', 2)
+    assert len(msg['data']) == 2 * N
+    assert all(re <= 1e-6 for re in msg['data'][::2])  # the paper's law is stable here
+
+
+def test_ros2_topic_pub_of_a_goal_and_of_a_goal_pose_moves_the_goal(system):
+    ros2_text(system.ros2, 'topic', 'pub', '--once', '-w', '1', '/mdc/goal',
+              'geometry_msgs/msg/PointStamped',
+              '{header: {frame_id: base_link}, point: {x: 100.0, y: 150.0}}')
+    wait_until(lambda: system.current_goal() == (100.0, 150.0), 20, 'the goal (100, 150)')
+    # /goal_pose is in metres (REP 103), as RViz's "2D Goal Pose" tool sends it
+    ros2_text(system.ros2, 'topic', 'pub', '--once', '-w', '1', '/goal_pose',
+              'geometry_msgs/msg/PoseStamped',
+              '{header: {frame_id: base_link}, pose: {position: {x: 0.05, y: 0.15}}}')
+    wait_until(lambda: system.current_goal() == pytest.approx((50.0, 150.0)), 20,
+               'the goal (50, 150)')
+
+
+def test_ros2_param_set_applies_a_writable_parameter_and_refuses_a_read_only_one(system):
+    out = ros2_text(system.ros2, 'param', 'set', '/mdc/module_2', 'gain', '2.0')
+    assert 'Set parameter successful' in out
+    assert 'Double value is: 2.0' in ros2_text(system.ros2, 'param', 'get', '/mdc/module_2',
+                                                'gain')
+    refused = system.ros2.run('param', 'set', '/mdc/module_2', 'lengths', '[50.0, 50.0, 50.0]')
+    assert 'Setting parameter failed: Trying to set a read-only parameter: lengths.' in \
+        refused.stdout + refused.stderr
+    lengths = ros2_text(system.ros2, 'param', 'get', '/mdc/module_2', 'lengths')
+    assert re.search(r'\[100\.0, 100\.0, 100\.0\]', lengths), lengths
+
+
+def test_a_killed_module_restarted_with_ros2_run_rejoins(system):
+    probe = system.probe
+    pid = system.node_pid('module_2')
+    assert pid is not None, 'module_2 is not among the children of ros2 launch'
+    victim = psutil.Process(pid)
+    victim.send_signal(signal.SIGKILL)
+    wait_until(lambda: not alive(pid), 10, 'module_2 gone')
+    wait_until(lambda: (b := probe.received('/mdc/braked')) and 'joint_2' in b[-1].name, 30,
+               'joint_2 braked')
+    killed = len(probe.received('/mdc/module_2/command'))
+    # by hand, as a user would: the launch file's parameters for module 2
+    restart = system.ros2.start('run', 'mdc_ros', 'module_node', '--ros-args', '-r',
+                                '__node:=module_2', '-r', '__ns:=/mdc', '-p', 'index:=2',
+                                *(x for p in PARAMETERS for x in ('-p', p)), name='module_2')
+    try:
+        wait_until(lambda: (b := probe.received('/mdc/braked')) and 'joint_2' not in b[-1].name,
+                   60, f'joint_2 released:\n{restart.out_path.read_text()[-2000:]}')
+        wait_until(lambda: len(probe.received('/mdc/module_2/command')) > killed + 10, 30,
+                   'commands of the restarted module_2')
+        assert restart.poll() is None
+    finally:
+        tree = system.ros2.remember(restart)
+        kill_pids([*tree, restart])
+    assert 'process has died' in system.output() and 'module_node-' in system.output()
+
+
+def test_sigint_ends_ros2_launch_and_every_process_it_started(system):
+    tree = system.ros2.remember(system.launch)
+    assert len(tree) >= 2 + N - 1  # physics, monitor, the modules (module_2 was killed above)
+    assert all(alive(p.pid) for p in tree)
+    started = time.monotonic()
+    code = interrupt(system.launch, 60)
+    assert code == 0, system.output()[-3000:]
+    wait_until(lambda: not any(alive(p.pid) for p in tree), 10,
+               f'no process left (took {time.monotonic() - started:.1f} s)')
