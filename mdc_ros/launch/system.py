@@ -115,7 +115,7 @@ class Argument:
 
 ARGUMENTS = (
     *(Argument(params.TABLE[row].flag.name.replace('-', '_'), '',
-               flag_help(params.TABLE[row]) + ", YAML; empty: the params_file's or default",
+               flag_help(params.TABLE[row]) + '; YAML; empty: from params_file, else that default',
                row) for row in LAUNCH_FLAGS),
     Argument('isolation', 'process', 'process: one process per module; threads: every module '
              'a node of one container process, on one executor'),
