@@ -199,3 +199,18 @@ def test_sigint_ends_ros2_launch_and_every_process_it_started(system):
     assert code == 0, system.output()[-3000:]
     wait_until(lambda: not any(alive(p.pid) for p in tree), 10,
                f'no process left (took {time.monotonic() - started:.1f} s)')
+
+
+def test_a_sigkilled_ros2_launch_takes_its_nodes_along_here_a_container_of_modules(ros2_domain):
+    # after the system above has ended (same domain): the threads isolation, one process
+    # hosting the module nodes, which names them itself
+    launch = ros2_domain.start('launch', 'mdc_ros', 'mdc.launch.py', 'modules:=2',
+                               'mode:=realtime', 'isolation:=threads', name='launch-threads')
+    wanted = {'/mdc/physics', '/mdc/monitor', '/mdc/container', '/mdc/module_1', '/mdc/module_2'}
+    wait_until(lambda: wanted <= set(ros2_domain.run('node', 'list').stdout.split()), 60,
+               f'the nodes {sorted(wanted)}:\n{launch.out_path.read_text()[-2000:]}')
+    tree = ros2_domain.remember(launch)
+    assert len(tree) == 3  # physics, monitor, container
+    launch.send_signal(signal.SIGKILL)
+    launch.wait(10)
+    wait_until(lambda: not any(alive(p.pid) for p in tree), 15, 'no node left')

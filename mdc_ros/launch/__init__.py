@@ -10,7 +10,8 @@ line, ends on goal reached, ``--duration`` (wall seconds) or Ctrl-C, shuts every
 (SIGINT, then SIGTERM, then SIGKILL, by pid) and prints a summary. Children die with the launcher
 even when it is SIGKILLed (``PR_SET_PDEATHSIG``).
 
-The package, by job: ``config`` (command line, parameter file, checks), ``supervisor`` (start a
+The package, by job: ``config`` (command line, parameter file, checks), ``system`` (the node
+processes of a run, ROS-free: also what ``launch/mdc.launch.py`` starts), ``supervisor`` (start a
 node process; ``stop_processes``, the one stop-and-reap routine; the DDS transport), ``observer``
 (the ``/mdc/launcher`` node, bounded memory, typed snapshots), ``run`` (the loop; it carries out
 ``protocol.Supervision`` and reads ``protocol.RunVerdict``) and ``report`` (status line, summary,
