@@ -59,7 +59,7 @@ class NodeSpec:
         return given
 
 
-def spec(name, kind, parameters, params_file, **extra):
+def _spec(name, kind, parameters, params_file, **extra):
     return NodeSpec(name, kind, parameters=parameters, params_file=params_file, **extra)
 
 
@@ -88,16 +88,16 @@ def nodes(config, overrides, *, params_file=None, isolation='process', bag=None,
         physics['joint_state_topics'] = False
     specs = []
     if recorder:
-        specs.append(spec('recorder', 'recorder', {**shared, 'bag': str(Path(bag).resolve())},
+        specs.append(_spec('recorder', 'recorder', {**shared, 'bag': str(Path(bag).resolve())},
                           params_file))
-    specs.append(spec('physics', 'physics', physics, params_file))
-    specs.append(spec('monitor', 'monitor', shared, params_file))
+    specs.append(_spec('physics', 'physics', physics, params_file))
+    specs.append(_spec('monitor', 'monitor', shared, params_file))
     indices = range(1, config.n_modules + 1)
     if isolation == 'threads':
-        specs.append(spec('modules', 'container', shared, params_file,
+        specs.append(_spec('modules', 'container', shared, params_file,
                           arguments=tuple(str(i) for i in indices), renames=False))
     else:
-        specs += [spec(f'module_{i}', 'module', {**shared, 'index': i}, params_file)
+        specs += [_spec(f'module_{i}', 'module', {**shared, 'index': i}, params_file)
                   for i in indices]
     return specs
 
@@ -113,8 +113,13 @@ class Argument:
     row: str | None = None  # the table row it sets, in the unit of its mdc-launch option
 
 
+def argument_name(row):
+    """The launch argument of table row ``row``: its mdc-launch option, ``_`` for ``-``."""
+    return params.TABLE[row].flag.name.replace('-', '_')
+
+
 ARGUMENTS = (
-    *(Argument(params.TABLE[row].flag.name.replace('-', '_'), '',
+    *(Argument(argument_name(row), '',
                flag_help(params.TABLE[row]) + '; YAML; empty: from params_file, else that default',
                row) for row in LAUNCH_FLAGS),
     Argument('isolation', 'process', 'process: one process per module; threads: every module '
@@ -160,7 +165,7 @@ def resolve_launch(values):
     """
     values = {a.name: values.get(a.name, a.default) for a in ARGUMENTS}
     given = {name: text for name, text in values.items() if text != ''}
-    flags = {params.TABLE[row].flag.name.replace('-', '_'): None for row in LAUNCH_FLAGS}
+    flags = dict.fromkeys(map(argument_name, LAUNCH_FLAGS))
     for argument in ARGUMENTS:
         if argument.row is None or argument.name not in given:
             continue
@@ -172,9 +177,9 @@ def resolve_launch(values):
                                      f' refused: {error}') from None
         flags.update(one)
     options = launch_options(values)
-    config, given = resolve(SimpleNamespace(**flags, params_file=options.params_file))
+    config, set_here = resolve(SimpleNamespace(**flags, params_file=options.params_file))
     # the checked values: typed as the nodes declare them (a YAML 100 is the double 100.0)
-    overrides = {name: plain(getattr(config, name)) for name in given}
+    overrides = {name: plain(getattr(config, name)) for name in set_here}
     return config, overrides, options
 
 
@@ -189,8 +194,8 @@ def launch_options(values):
     if isolation not in ISOLATIONS:
         raise params.ConfigError(f'launch argument isolation must be one of '
                                  f'{", ".join(ISOLATIONS)}, got {isolation!r}')
-    respawn = yaml.safe_load(values['respawn'] or 'false')
-    if not isinstance(respawn, bool):
+    respawn = {'true': True, 'false': False}.get(values['respawn'].lower())
+    if respawn is None:
         raise params.ConfigError(f'launch argument respawn must be true or false, got '
                                  f'{values["respawn"]!r}')
     try:
