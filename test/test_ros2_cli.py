@@ -164,6 +164,42 @@ def test_ros2_param_set_applies_a_writable_parameter_and_refuses_a_read_only_one
     assert re.search(r'\[100\.0, 100\.0, 100\.0\]', lengths), lengths
 
 
+def test_ros2_lifecycle_takes_a_module_out_and_puts_it_back(system):
+    probe = system.probe
+
+    def braked():
+        last = probe.received('/mdc/braked')[-1:]
+        return set(last[0].name) if last else set()
+
+    assert 'active [3]' in ros2_text(system.ros2, 'lifecycle', 'get', '/mdc/module_3')
+    refused = system.ros2.run('lifecycle', 'set', '/mdc/module_3', 'activate')
+    assert refused.returncode != 0  # active already: no such transition from here
+    assert 'Unknown transition requested, available ones are:' in refused.stdout + \
+        refused.stderr and '- deactivate [4]' in refused.stdout + refused.stderr
+    pid = system.node_pid('module_3')
+    out = ros2_text(system.ros2, 'lifecycle', 'set', '/mdc/module_3', 'deactivate')
+    assert 'Transitioning successful' in out
+    assert 'inactive [2]' in ros2_text(system.ros2, 'lifecycle', 'get', '/mdc/module_3')
+    wait_until(lambda: 'joint_3' in braked(), 20, 'joint_3 held')
+    assert alive(pid)  # out of the loop, the same process
+    # the others carry on: a new goal is reached by joints 1 and 2
+    ros2_text(system.ros2, 'topic', 'pub', '--once', '-w', '1', '/mdc/goal',
+              'geometry_msgs/msg/PointStamped',
+              '{header: {frame_id: base_link}, point: {x: 60.0, y: 160.0}}')
+    wait_until(lambda: system.current_goal() == (60.0, 160.0), 20, 'the goal (60, 160)')
+    goal = np.array([60.0, 160.0])
+
+    def at(goal):
+        states = probe.received('/joint_states')
+        return states and np.linalg.norm(CHAIN.effector(theta_of(states[-1])) - goal) <= 0.1
+
+    wait_until(lambda: at(goal), 90, 'joints 1 and 2 at (60, 160)')
+    out = ros2_text(system.ros2, 'lifecycle', 'set', '/mdc/module_3', 'activate')
+    assert 'Transitioning successful' in out
+    wait_until(lambda: 'joint_3' not in braked(), 20, 'joint_3 released')
+    assert 'active [3]' in ros2_text(system.ros2, 'lifecycle', 'get', '/mdc/module_3')
+
+
 def test_a_killed_module_restarted_with_ros2_run_rejoins(system):
     probe = system.probe
     pid = system.node_pid('module_2')
