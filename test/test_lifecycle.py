@@ -10,13 +10,15 @@ changes nothing.
 """
 
 import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_helpers import Launch, Probe, alive, free_domain_id, wait_until
+from ros_helpers import Launch, Probe, alive, free_domain_id, kill_pids, ros_env, wait_until
 from sensor_msgs.msg import JointState
 
 from mdc_ros.core import Chain
@@ -141,4 +143,31 @@ def test_deactivate_takes_a_module_out_and_activate_puts_it_back(tmp_path, mode,
         assert 'brakes 0,' in physics, physics
     finally:
         launch.stop()
+        probe.close()
+
+
+def test_a_module_whose_configuration_is_refused_stays_up_and_refuses_configure(tmp_path):
+    # without autostart the node stays, unconfigured, and says why configure cannot be taken
+    # (with autostart it ends with code 2, test_bad_input_startup.py)
+    domain = free_domain_id()
+    probe = Probe(domain)
+    log = tmp_path / 'module_5.log'
+    with open(log, 'wb') as out:
+        module = subprocess.Popen(
+            [sys.executable, '-m', 'mdc_ros.nodes.module', '--ros-args', '-r',
+             '__node:=module_5', '-r', '__ns:=/mdc', '-p', 'index:=5', '-p', 'autostart:=false'],
+            env=ros_env(domain), stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    try:
+        node = '/mdc/module_5'
+        assert probe.lifecycle_state(node) == 'unconfigured'
+        assert not probe.lifecycle(node, 'configure')
+        assert not probe.lifecycle(node, 'activate')  # no such transition from unconfigured
+        assert probe.lifecycle_state(node) == 'unconfigured' and module.poll() is None
+        text = log.read_text()
+        assert ('configure failed: configuration refused: index must be in 1..n_modules = 3, '
+                'got 5') in text, text
+        module.send_signal(signal.SIGINT)
+        assert module.wait(20) == 0
+    finally:
+        kill_pids([module])
         probe.close()

@@ -31,6 +31,7 @@ import weakref
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -98,23 +99,14 @@ class ModuleNode(LifecycleNode):
 
     ``node_options`` go to ``rclpy.node.Node`` (the container passes each module its own
     ``cli_args``, and the ``LocalBus`` its modules' relays travel on: ``bus``). Its parameters
-    are declared and checked here (a bad one ends the process, exit code 2); the rest is made in
-    the lifecycle transitions.
+    are declared and checked here: with ``autostart`` a bad one ends the process (exit code
+    2); without, the node stays up, unconfigured, and refuses ``configure`` with the reason.
+    The rest is made in the lifecycle transitions.
     """
 
     def __init__(self, bus=None, **node_options):
         super().__init__('module', **node_options)
         self.bus = bus
-        self.config = c = declare(self, params.MODULE, params.MODULE_DYNAMIC)
-        self.index = c.index
-        self.chain = params.chain_of(c)
-        self.dof = c.dof_per_module
-        self.names = topics.joint_names(self.chain.n, self.dof)
-        self.own = topics.module_joints(self.names, self.index, self.dof)
-        if self.get_name() != f'module_{self.index}':
-            self.get_logger().warn(f'node name {self.get_name()} does not match index '
-                                   f'{self.index}; run with -r __node:=module_{self.index}')
-        self.realtime = c.mode is Mode.REALTIME
         self.protocol = None  # while active
         self.closed = False  # destroyed: a tick still queued does nothing
         self.tick_pending = False
@@ -130,11 +122,37 @@ class ModuleNode(LifecycleNode):
         self.carry = {Answer: self.publish_answer, Send: self.publish_relay, Log: self.log,
                       Subscribe: self.subscribe, Unsubscribe: self.unsubscribe,
                       Report: self.publish_report}
-        follow(self, c, self.on_parameters)
-        if c.autostart:
+        values = declare(self, params.MODULE, params.MODULE_DYNAMIC, checked=False)
+        try:
+            self.config = params.check(values)
+        except params.ConfigError as error:
+            if values['autostart']:
+                raise
+            self.refused = f'configuration refused: {error}'
+            self.get_logger().error(f'{self.refused}; configure fails until the node is '
+                                    'started with parameters that pass')
+            self.add_on_set_parameters_callback(
+                lambda _: SetParametersResult(successful=False, reason=self.refused))
+            return
+        self.refused = None
+        self.take(self.config)
+        follow(self, self.config, self.on_parameters)
+        if self.config.autostart:
             self.trigger_configure()
             if self.configured:
                 self.trigger_activate()
+
+    def take(self, c):
+        """What follows from the checked parameters ``c``."""
+        self.index = c.index
+        self.chain = params.chain_of(c)
+        self.dof = c.dof_per_module
+        self.names = topics.joint_names(self.chain.n, self.dof)
+        self.own = topics.module_joints(self.names, self.index, self.dof)
+        if self.get_name() != f'module_{self.index}':
+            self.get_logger().warn(f'node name {self.get_name()} does not match index '
+                                   f'{self.index}; run with -r __node:=module_{self.index}')
+        self.realtime = c.mode is Mode.REALTIME
 
     def make_protocol(self):
         c = self.config
@@ -150,6 +168,9 @@ class ModuleNode(LifecycleNode):
         (rclpy's state machine would swallow the exception)."""
         try:
             step()
+        except params.ConfigError as error:
+            self.get_logger().error(f'{name} failed: {error}')
+            return FAILURE
         except Exception as error:
             self.get_logger().error(f'{name} failed: {error!r}\n{traceback.format_exc()}')
             return FAILURE
@@ -176,6 +197,8 @@ class ModuleNode(LifecycleNode):
 
     def configure(self):
         """Publishers and the subscriptions every protocol reads (goal, states)."""
+        if self.refused:
+            raise params.ConfigError(self.refused)
         made = []
         self.command_msg = JointState(header=Header(frame_id=topics.BASE_FRAME),
                                       name=list(self.own), velocity=[0.0] * self.dof)
@@ -242,7 +265,7 @@ class ModuleNode(LifecycleNode):
 
     def forget_relays(self):
         """This process's modules stop hearing this one's relays (they route around it)."""
-        if self.bus is not None and self.bus.carries(self.index):
+        if self.relay_pubs and self.bus is not None and self.bus.carries(self.index):
             for topic in self.relay_pubs:
                 self.bus.forget(topics.relay_topic(self.index, topic))
 

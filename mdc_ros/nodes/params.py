@@ -43,9 +43,10 @@ def descriptor(param, dynamic=False):
     return described
 
 
-def declare(node, names, dynamic=()):
-    """Declare ``names`` on ``node`` from the table and return their checked values; those not
-    in ``dynamic`` are read-only (see ``follow`` for the others)."""
+def declare(node, names, dynamic=(), checked=True):
+    """Declare ``names`` on ``node`` from the table and return their checked values (or, not
+    ``checked``, the values as declared, a dict, for the caller to ``check``); those not in
+    ``dynamic`` are read-only (see ``follow`` for the others)."""
     values = {}
     for name in names:
         param = TABLE[name]
@@ -63,7 +64,7 @@ def declare(node, names, dynamic=()):
         except ParameterException as error:
             raise ConfigError(f'{name}: {error}') from None
         values[name] = parameter.value
-    return check(values)
+    return check(values) if checked else values
 
 
 def follow(node, config, apply=None, refuse=None):
