@@ -13,6 +13,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import psutil
 
 from mdc_ros.launch.rosenv import free_domain, ros_env
@@ -38,6 +39,18 @@ def wait_until(predicate, timeout, what, interval=0.05):
             return value
         time.sleep(interval)
     raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+
+
+def joint_angles(msg, n):
+    """``joint_1``..``joint_n`` of a JointState, read by name, (n,) rad."""
+    index = {name: k for k, name in enumerate(msg.name)}
+    return np.array([msg.position[index[f'joint_{i}']] for i in range(1, n + 1)])
+
+
+def stability_summary(msg):
+    """The values of ``mdc: stability`` in a /mdc/stability DiagnosticArray, as a dict."""
+    status = next(s for s in msg.status if s.name == 'mdc: stability')
+    return {kv.key: kv.value for kv in status.values}
 
 
 def process_tree(pid):

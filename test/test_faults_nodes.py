@@ -21,7 +21,7 @@ from fault_helpers import (
     restarts,
 )
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_helpers import Launch, Probe, free_domain_id, wait_until
+from ros_helpers import Launch, Probe, free_domain_id, joint_angles, wait_until
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -40,8 +40,7 @@ ARM = ('--modules', N, '--tolerance', TOL, '--quiet', '--wait-for', 'probe')
 
 
 def theta_of(msg):
-    index = {name: k for k, name in enumerate(msg.name)}
-    return np.array([msg.position[index[f'joint_{i}']] for i in range(1, N + 1)])
+    return joint_angles(msg, N)
 
 
 def stamp_of(msg):

@@ -18,7 +18,17 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_helpers import Launch, Probe, alive, free_domain_id, kill_pids, ros_env, wait_until
+from ros_helpers import (
+    Launch,
+    Probe,
+    alive,
+    free_domain_id,
+    joint_angles,
+    kill_pids,
+    ros_env,
+    stability_summary,
+    wait_until,
+)
 from sensor_msgs.msg import JointState
 
 from mdc_ros.core import Chain
@@ -36,18 +46,11 @@ DEFAULT = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MODULE_2 = '/mdc/module_2'
 
 
-def stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 def theta_of(msg):
-    index = {name: k for k, name in enumerate(msg.name)}
-    return np.array([msg.position[index[f'joint_{i}']] for i in range(1, N + 1)])
+    return joint_angles(msg, N)
 
 
-def summary_of(msg):
-    status = next(s for s in msg.status if s.name == 'mdc: stability')
-    return {kv.key: kv.value for kv in status.values}
+summary_of = stability_summary
 
 
 def braked(probe):

@@ -17,7 +17,17 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_helpers import ROOT, Launch, Probe, alive, free_domain_id, ros_env, wait_until
+from ros_helpers import (
+    ROOT,
+    Launch,
+    Probe,
+    alive,
+    free_domain_id,
+    joint_angles,
+    ros_env,
+    stability_summary,
+    wait_until,
+)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
@@ -48,13 +58,10 @@ def step_of(msg):
 
 
 def theta_of(msg):
-    index = {name: k for k, name in enumerate(msg.name)}
-    return np.array([msg.position[index[f'joint_{i}']] for i in range(1, N + 1)])
+    return joint_angles(msg, N)
 
 
-def summary_of(msg):
-    status = next(s for s in msg.status if s.name == 'mdc: stability')
-    return {kv.key: kv.value for kv in status.values}
+summary_of = stability_summary
 
 
 @pytest.fixture(scope='module')
