@@ -25,7 +25,7 @@ DT = 0.01
 
 def neighbour_endpoints(i, n):
     subs = {'/mdc/current_goal', f'/mdc/module_{i}/joint_state'}
-    pubs = {f'/mdc/module_{i}/command', '/diagnostics'}
+    pubs = {f'/mdc/module_{i}/command', '/diagnostics', f'/mdc/module_{i}/transition_event'}
     if i > 1:
         subs.add(f'/mdc/module_{i - 1}/relay/goal')
         pubs.add(f'/mdc/module_{i}/relay/effector')
@@ -36,7 +36,9 @@ def neighbour_endpoints(i, n):
 
 
 def global_endpoints(i, n):
-    return {'/mdc/current_goal', '/joint_states'}, {f'/mdc/module_{i}/command'}
+    # /diagnostics: its lifecycle changes; transition_event: every lifecycle node's
+    return {'/mdc/current_goal', '/joint_states'}, {
+        f'/mdc/module_{i}/command', '/diagnostics', f'/mdc/module_{i}/transition_event'}
 
 
 def graph(probe, n):
