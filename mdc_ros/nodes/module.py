@@ -284,7 +284,7 @@ class ModuleNode(LifecycleNode):
         if self.bus is not None and self.bus.joints:  # the container hands it its joint
             self.own_reader = self.bus.subscribe(
                 topics.joint_state_topic(i),
-                lambda stamp, theta: self.act('on_own_state', ns_of(stamp), theta))
+                lambda stamp, theta: self.act(ModuleProtocol.on_own_state, ns_of(stamp), theta))
         else:
             self.own_reader = self.create_subscription(
                 JointState, topics.joint_state_topic(i), self.on_own_state, qos.LATCHED)
@@ -305,25 +305,25 @@ class ModuleNode(LifecycleNode):
         return self.get_clock().now().nanoseconds if self.realtime else 0
 
     def act(self, event, *args):
-        """Feed the protocol's ``event(*args, now, clock)`` (a method name) and carry out what
-        it returns; nothing while inactive."""
+        """Feed the protocol ``event(protocol, *args, now, clock)`` (a ``ModuleProtocol``
+        method) and carry out what it returns; nothing while inactive."""
         protocol = self.protocol
         if protocol is not None and not self.closed:
-            self.carry_out(getattr(protocol, event)(*args, time.monotonic_ns(), self.clock()))
+            self.carry_out(event(protocol, *args, time.monotonic_ns(), self.clock()))
 
     def said(self, event, *args):
-        """The protocol's answer to a message it only judges (no clock); nothing while
-        inactive."""
+        """The protocol's answer ``event(protocol, *args)`` to a message it only judges (no
+        clock); nothing while inactive."""
         if self.protocol is not None:
-            self.carry_out(getattr(self.protocol, event)(*args))
+            self.carry_out(event(self.protocol, *args))
 
     def on_goal(self, msg):
         self.goal_msg = msg
         goal, reason = goal_of(msg, self.chain)
         if goal is None:
-            self.said('refuse_goal', reason)
+            self.said(ModuleProtocol.refuse_goal, reason)
         else:
-            self.act('on_goal', goal)
+            self.act(ModuleProtocol.on_goal, goal)
 
     @ends_quietly_at_shutdown
     def on_state(self, msg):
@@ -331,19 +331,19 @@ class ModuleNode(LifecycleNode):
         if msg.name != self.layout:  # first state, or a new layout: look the names up once
             theta, reason = theta_by_name(msg, self.names)
             if theta is None:
-                self.said('malformed', reason)
+                self.said(ModuleProtocol.malformed, reason)
                 return
             index = {name: k for k, name in enumerate(msg.name)}
             self.layout, self.order = list(msg.name), [index[name] for name in self.names]
             unknown = sorted(set(msg.name) - set(self.names))
             if unknown:
-                self.said('unknown_joints', unknown)
+                self.said(ModuleProtocol.unknown_joints, unknown)
         positions = msg.position
         if len(positions) != len(self.layout):
-            self.said('malformed', (
-                f'{len(self.layout)} names but {len(positions)} positions'))
+            self.said(ModuleProtocol.malformed,
+                      f'{len(self.layout)} names but {len(positions)} positions')
             return
-        self.act('on_chain_state', ns_of(msg.header.stamp),
+        self.act(ModuleProtocol.on_chain_state, ns_of(msg.header.stamp),
                  [positions[k] for k in self.order])
 
     def angles(self, msg, module):
@@ -354,9 +354,9 @@ class ModuleNode(LifecycleNode):
                 map(math.isfinite, msg.position)):
             what = f'one finite position of {names[0]}' if self.dof == 1 else (
                 f'finite positions of {names}')
-            self.said('malformed', (
-                f'expected {what}, got names {list(msg.name)} and positions '
-                f'{list(msg.position)}'))
+            self.said(ModuleProtocol.malformed,
+                      f'expected {what}, got names {list(msg.name)} and positions '
+                      f'{list(msg.position)}')
             return None
         return float(msg.position[0]) if self.dof == 1 else tuple(map(float, msg.position))
 
@@ -364,18 +364,18 @@ class ModuleNode(LifecycleNode):
     def on_own_state(self, msg):
         theta = self.angles(msg, self.index)
         if theta is not None:
-            self.act('on_own_state', ns_of(msg.header.stamp), theta)
+            self.act(ModuleProtocol.on_own_state, ns_of(msg.header.stamp), theta)
 
     @ends_quietly_at_shutdown
     def on_joint(self, module, msg):
         theta = self.angles(msg, module)
         if theta is not None:
-            self.act('on_joint', module, ns_of(msg.header.stamp), theta)
+            self.act(ModuleProtocol.on_joint, module, ns_of(msg.header.stamp), theta)
 
     @ends_quietly_at_shutdown
     def on_relay(self, topic, module, msg):
         point = msg.point
-        self.act('on_relay', topic, module, msg.header.frame_id,
+        self.act(ModuleProtocol.on_relay, topic, module, msg.header.frame_id,
                  ns_of(msg.header.stamp), (point.x, point.y, point.z))
 
     def schedule_tick(self):
@@ -394,7 +394,7 @@ class ModuleNode(LifecycleNode):
         one escaping a task takes the EventsExecutor down."""
         self.tick_pending = False
         try:
-            self.act('tick')
+            self.act(ModuleProtocol.tick)
         except Exception:
             if self.context.ok() and not self.closed:
                 self.get_logger().error(f'tick failed:\n{traceback.format_exc()}')
@@ -442,7 +442,7 @@ class ModuleNode(LifecycleNode):
         if topic == JOINT and local_joint:
             self.reading[decision.key] = self.bus.subscribe(
                 topics.joint_state_topic(j),
-                lambda stamp, theta, j=j: self.act('on_joint', j, ns_of(stamp),
+                lambda stamp, theta, j=j: self.act(ModuleProtocol.on_joint, j, ns_of(stamp),
                                                    theta))
         elif topic == JOINT:
             self.reading[decision.key] = self.create_subscription(
@@ -452,7 +452,7 @@ class ModuleNode(LifecycleNode):
             self.reading[decision.key] = self.bus.subscribe(
                 topics.relay_topic(j, topic),
                 lambda frame, stamp, *point, topic=topic, j=j: self.act(
-                    'on_relay', topic, j, frame, stamp, point))
+                    ModuleProtocol.on_relay, topic, j, frame, stamp, point))
         else:
             self.reading[decision.key] = self.create_subscription(
                 PointStamped, topics.relay_topic(j, topic),
