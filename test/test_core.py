@@ -312,10 +312,21 @@ def test_locked_joint_keeps_its_angle_and_the_rest_still_reach():
     assert np.all(run.theta[:, 2] == start[2])
 
 
-def test_unreachable_goal_settles_on_the_line_equilibrium():
-    run = simulate(Chain([100.0, 100.0]), [0.3, 0.2], [0.0, 500.0], max_steps=100000)
-    assert run.reason == 'settled'
-    assert np.allclose(wrap_angle(run.final), 0.0, atol=1e-6)
+def test_a_goal_beyond_the_reach_of_the_arm_is_refused_before_any_step():
+    # the law would settle on the line equilibrium, stretched toward it, short of it: no module
+    # can close such a goal, so simulate refuses it (core.reach.goal_refusal), as the runtime
+    chain = Chain([100.0, 100.0])
+    with pytest.raises(ValueError, match=r'goal \(0, 500\) is beyond the reach of the live '
+                       r'joints: 500 from \(0, 0\), outside the workspace: annulus around '
+                       r'\(0, 0\), radii \[0, 200\]'):
+        simulate(chain, [0.3, 0.2], [0.0, 500.0], max_steps=100000)
+    assert np.array_equal(mdc_field(chain, [0.0, 0.0], [0.0, 500.0]), [0.0, 0.0])  # the line
+
+
+def test_a_goal_at_the_base_is_refused_before_any_step_with_the_reason():
+    with pytest.raises(ValueError, match=r'^goal \(0, 0\) is at the base: module 1 has no '
+                       r'view of it$'):
+        simulate(PAPER_ARM, np.radians([-1.0, 0.0, 0.0]), [0.0, 0.0])
 
 
 def test_default_period_shrinks_with_n():

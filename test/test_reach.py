@@ -1,13 +1,21 @@
 """Reachability with braked joints (core.reach): hand cases, sampling, and the law's behaviour."""
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
-from mdc_ros.core import Chain, simulate
-from mdc_ros.core.reach import at_base, joints_at, reachable_with_locked, workspace
+from mdc_ros.core import Chain, SpatialChain, simulate
+from mdc_ros.core.reach import (
+    at_base,
+    goal_refusal,
+    joints_at,
+    reachable_with_locked,
+    workspace,
+)
 
 ARM = Chain([100.0, 100.0, 100.0, 100.0])
 
@@ -111,3 +119,74 @@ def test_where_the_law_converges_with_a_braked_joint_the_goal_was_reachable(seed
             assert reachable_with_locked(ARM, theta, goal, [k], tol=1e-3)
         if not reachable_with_locked(ARM, theta, goal, [k], tol=1e-3):
             assert not run.converged
+
+
+# the one rule for goals no module can close (goal_refusal) ----------------------------------
+THREE = Chain([100.0, 100.0, 100.0])
+
+
+@pytest.mark.parametrize(('goal', 'reason'), [
+    ((np.nan, 100.0), r'^non-finite goal \(nan, 100\)$'),
+    ((np.inf, -np.inf), r'^non-finite goal \(inf, -inf\)$'),
+    ((0.0, 100.0, 5.0), r'^goal \(0, 100, 5\) must have 2 coordinates, got shape \(3,\)$'),
+    ((0.0, 0.0), r'^goal \(0, 0\) is at the base: module 1 has no view of it$'),
+    ((1e-8, -1e-8), r'^goal \(1e-08, -1e-08\) is at the base: module 1 has no view of it$'),
+    ((500.0, 0.0), r'^goal \(500, 0\) is beyond the reach of the live joints: 500 from \(0, 0\), '
+                   r'outside the workspace: annulus around \(0, 0\), radii \[0, 300\]$'),
+])
+def test_a_goal_no_module_can_close_is_refused_with_the_reason(goal, reason):
+    for theta in (None, np.radians([30.0, -20.0, 10.0])):  # these hold at any angles
+        assert re.match(reason, goal_refusal(THREE, goal, theta)), goal
+
+
+def test_a_reachable_goal_passes_up_to_the_tolerance():
+    for goal in ((0.0, 100.0), (100.0, 150.0), (0.0, 300.0), (-299.0, 1.0), (0.0, 1e-3)):
+        assert goal_refusal(THREE, goal) is None, goal
+    assert goal_refusal(THREE, (0.0, 300.5)) is not None
+    assert goal_refusal(THREE, (0.0, 300.5), tol=0.5) is None
+    # links 300, 100: the hole of radius 200 is beyond reach, its rim is not
+    assert goal_refusal(Chain([300.0, 100.0]), (0.0, 200.0)) is None
+    assert re.match(r'goal \(0, 150\) is beyond the reach of the live joints: 150 from \(0, 0\)'
+                    r', outside the workspace: annulus around \(0, 0\), radii \[200, 400\]$',
+                    goal_refusal(Chain([300.0, 100.0]), (0.0, 150.0)))
+
+
+def test_with_braked_joints_the_reach_is_that_of_the_live_ones():
+    theta = np.zeros(3)  # the arm straight along +y
+    # joint 2 braked straight: links 1-2 are one 200 segment, then 100: radii [100, 300]
+    assert goal_refusal(THREE, (0.0, 250.0), theta, locked=[1]) is None
+    assert goal_refusal(THREE, (0.0, 50.0)) is None  # the whole arm reaches it ...
+    assert goal_refusal(THREE, (0.0, 50.0), theta, locked=[1]) == (  # ... not what is left
+        'goal (0, 50) is beyond the reach of the live joints (joint_1, joint_3): 50 from (0, 0),'
+        ' outside the workspace: annulus around (0, 0), radii [100, 300]')
+    # every joint braked: only where the effector is
+    assert goal_refusal(THREE, (0.0, 300.0), theta, locked=[0, 1, 2]) is None
+    assert goal_refusal(THREE, (0.0, 250.0), theta, locked=range(3)) == (
+        'goal (0, 250) is beyond the reach of the live joints: every joint is braked, the '
+        'effector stays at (0, 300)')
+    with pytest.raises(ValueError, match=r'locked modules \[1\] need theta'):
+        goal_refusal(THREE, (0.0, 250.0), locked=[1])
+
+
+def test_a_goal_on_a_joint_that_cannot_move_is_refused_one_a_live_joint_moves_is_not():
+    theta = np.radians([90.0, 0.0, 0.0])  # joint 2 at (100, 0), joint 3 at (200, 0)
+    assert goal_refusal(THREE, (100.0, 0.0), theta, locked=[0]) == (
+        'goal (100, 0) is on the centre of joint_2, which cannot move (joint_1 braked): '
+        'module 2 has no view of it')
+    assert goal_refusal(THREE, (200.0, 0.0), theta, locked=[0, 1]) == (
+        'goal (200, 0) is on the centre of joint_3, which cannot move (joint_1, joint_2 '
+        'braked): module 3 has no view of it')
+    # joint 2 braked but joint 1 live: joint 2's centre moves away as module 1 turns
+    assert goal_refusal(THREE, (100.0, 0.0), theta, locked=[1]) is None
+    assert goal_refusal(THREE, (100.0, 0.0), theta) is None  # nothing braked: module 1 sees it
+
+
+def test_the_spatial_arm_refuses_the_base_and_beyond_its_shell():
+    chain = SpatialChain([100.0, 100.0])
+    assert goal_refusal(chain, (0.0, 0.0, 0.0)) == (
+        'goal (0, 0, 0) is at the base: module 1 has no view of it')
+    assert goal_refusal(chain, (0.0, 120.0, 160.0)) is None  # on the shell, radius 200
+    assert goal_refusal(chain, (0.0, 150.0, 160.0)).startswith(
+        'goal (0, 150, 160) is beyond the reach of the live joints: 219.3 from (0, 0, 0)')
+    assert goal_refusal(chain, (0.0, 100.0, 50.0)) is None
+    assert goal_refusal(chain, (0.0, 100.0)).endswith('must have 3 coordinates, got shape (2,)')

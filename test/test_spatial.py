@@ -241,8 +241,12 @@ def test_bad_input_is_refused_by_name(bad, match):
         sp.spatial_field(chain, args['q'], args['goal'])
     with pytest.raises(ValueError, match='lengths'):
         sp.SpatialChain([1.0, -1.0])
-    with pytest.raises(ValueError, match='on the base'):
+    with pytest.raises(ValueError, match=r'^goal \(0, 0, 0\) is at the base: module 1 has no'):
         sp.simulate(chain, np.zeros(4), [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match=r'^goal \(0, 0, 2.5\) is beyond the reach of the live '
+                       r'joints: 2.5 from \(0, 0, 0\), outside the workspace: shell around '
+                       r'\(0, 0, 0\), radii \[0, 2\]$'):
+        sp.simulate(chain, np.zeros(4), [0.0, 0.0, 2.5])
 
 
 def test_mdc_sim_runs_either_arm_and_refuses_what_does_not_fit(capsys):

@@ -75,15 +75,15 @@ def main(argv=None):
             else:
                 run = simulate(chain, np.radians(initial), goal, args.gain, args.dt,
                                tol=args.tol, max_steps=args.max_steps, law=law)
-    except ValueError as error:
+        if spatial_arm:
+            final = spatial.modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3)
+        else:
+            final = modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3, law=law)
+    except ValueError as error:  # a goal no module can close says why (core.reach)
         print(f'mdc-sim: {error}', file=sys.stderr)
         return 2
     for warning in caught:
         print(f'warning: {warning.message}', file=sys.stderr)
-    if spatial_arm:
-        final = spatial.modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3)
-    else:
-        final = modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3, law=law)
     arm = 'modules' if chain.dim == 2 else 'spatial modules (yaw, pitch)'
     print(f'chain: {chain.n} {arm}, lengths {chain.lengths.tolist()}, goal {goal}')
     print(f'law: {law.describe()}')

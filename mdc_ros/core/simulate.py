@@ -21,6 +21,7 @@ from .goal import goal_reached, settled
 from .law import check_goal, mdc_field
 from .laws import initial_state, law_field, law_of
 from .modes import _live_joints, classify, eigenvalues
+from .reach import goal_refusal
 
 DEFAULT_PERIOD = 0.01
 """Default control period, s (100 Hz), used while it keeps the sampled loop stable."""
@@ -153,6 +154,8 @@ def simulate(
     theta0 : array_like, shape (n,)
         Initial angles, rad.
     goal : array_like, shape (2,)
+        A goal the arm can close (``core.reach.goal_refusal(chain, goal)``): finite, not at
+        the base, within the reach of the whole arm (or ``tol``).
     gain : float
         The paper's r, 1/s.
     dt : float, optional
@@ -162,7 +165,10 @@ def simulate(
     max_steps : int
         Horizon.
     locked : sequence of int
-        0-based joints that are braked: they keep their angle, the others run the law.
+        0-based joints that are braked: they keep their angle, the others run the law. They
+        stand for joints braked after the goal was taken (a fault): the run shows what the law
+        does then, reachable or not (``reach.workspace``); whether a goal given now to an arm
+        with those joints braked is taken is ``goal_refusal(chain, goal, theta, locked)``.
     record_eigs : bool
         Record A's eigenvalues (of the live joints) at every sample.
     settle_speed : float
@@ -177,11 +183,18 @@ def simulate(
     Returns
     -------
     Trajectory
+
+    Raises
+    ------
+    ValueError
+        Before any step, for a goal ``goal_refusal(chain, goal, tol=tol)`` refuses, with its
+        reason.
     """
     gain, dt, theta, max_steps = run_settings(chain, gain, dt, theta0, max_steps, batched=False)
+    refusal = goal_refusal(chain, goal, tol=tol)
+    if refusal is not None:
+        raise ValueError(refusal)
     goal = check_goal(goal)
-    if goal.shape != (2,):
-        raise ValueError(f'goal must have shape (2,), got {goal.shape}')
     live = _live_joints(chain, locked)
     moving = np.zeros(chain.n)
     moving[live] = 1.0

@@ -23,8 +23,9 @@ import numpy as np
 from ._checks import finite_array, positive_scalar
 from .goal import settled
 from .kinematics import Chain
-from .law import DEGENERATE_DISTANCE, _undefined
+from .law import _undefined
 from .modes import _live_joints, modes_from_matrices, sorted_eigenvalues
+from .reach import goal_refusal
 from .simulate import Trajectory, default_dt, euler, run_settings, stable_gain_dt
 
 SMALL_ANGLE = 1e-3
@@ -325,6 +326,8 @@ def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, l
     ``Trajectory`` (effector (T, 3), theta (T, 2n); ``locked`` lists modules, both joints
     held, and the trajectory's ``locked`` their joints). ``dt`` defaults to
     ``default_dt(n, gain)``, which keeps the goal's sampled loop stable (module docstring).
+    A goal ``core.reach.goal_refusal(chain, goal, tol=tol)`` refuses (the base, beyond the
+    whole arm's shell) raises ValueError with its reason, before any step.
 
     Examples
     --------
@@ -334,11 +337,10 @@ def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, l
     (True, 3)
     """
     gain, dt, q, max_steps = run_settings(chain, gain, dt, q0, max_steps, batched=False)
+    refusal = goal_refusal(chain, goal, tol=tol)
+    if refusal is not None:
+        raise ValueError(refusal)
     goal = check_goal3(goal)
-    if goal.shape != (3,):
-        raise ValueError(f'goal must have shape (3,), got {goal.shape}')
-    if np.linalg.norm(goal) <= DEGENERATE_DISTANCE * chain.reach:
-        raise ValueError('the goal lies on the base: module 1 has no view of it')
     live = _live_joints(chain, locked)
     moving = np.zeros(chain.joints)
     moving[live] = 1.0

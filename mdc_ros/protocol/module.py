@@ -18,7 +18,7 @@ import numpy as np
 from ..core.delay import LoopClock
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
-from ..core.reach import joints_at
+from ..core.reach import joints_at, point_text
 from ..core.scalar_view import ScalarView, SpatialView
 from ..interface.params import Topology
 from .clock import SECOND, ns, seconds
@@ -132,11 +132,6 @@ def routing_period(command_timeout):
     """ns between two routing checks: two per base silence limit (``ROUTE_AFTER`` of
     ``command_timeout``, ns), at most ``PHYSICS_CHECK_PERIOD``."""
     return min(PHYSICS_CHECK_PERIOD, round(ROUTE_AFTER * command_timeout / 2.0))
-
-
-def point_text(point):
-    """``(x, y)`` or ``(x, y, z)`` for a log line."""
-    return '(' + ', '.join(f'{float(v):g}' for v in point) + ')'
 
 
 class ModuleProtocol:
