@@ -34,6 +34,18 @@ TOL = 0.05
         (['--dt', '-0.01'], 'dt must be in [0.0001, 1], got -0.01'),
         (['--kill-module', '5', '--at', '1'], '--kill-module must be in 1..3, got [5]'),
         (['--kill-module', '1'], 'every --kill-module needs its --at time'),
+        # a goal no module can close (core.reach.goal_refusal), refused before any node starts
+        (['--goal', '0', '0'], 'goal refused: goal (0, 0) is at the base: module 1 has no view '
+                               'of it'),
+        (['--goal', '1e-8', '0'], 'goal refused: goal (1e-08, 0) is at the base'),
+        (['--goal', '500', '0'], 'goal refused: goal (500, 0) is beyond the reach of the live '
+                                 'joints: 500 from (0, 0), outside the workspace: annulus around '
+                                 '(0, 0), radii [0, 300]'),
+        (['--modules', '2', '--lengths', '300', '100', '--goal', '0', '150'],
+         'goal refused: goal (0, 150) is beyond the reach of the live joints: 150 from (0, 0), '
+         'outside the workspace: annulus around (0, 0), radii [200, 400]'),
+        (['--dof-per-module', '2', '--goal', '0', '0', '0'],
+         'goal refused: goal (0, 0, 0) is at the base'),
     ],
 )
 def test_the_launcher_refuses_a_bad_configuration_before_starting_anything(args, reason,

@@ -190,3 +190,11 @@ def test_the_spatial_arm_refuses_the_base_and_beyond_its_shell():
         'goal (0, 150, 160) is beyond the reach of the live joints: 219.3 from (0, 0, 0)')
     assert goal_refusal(chain, (0.0, 100.0, 50.0)) is None
     assert goal_refusal(chain, (0.0, 100.0)).endswith('must have 3 coordinates, got shape (2,)')
+
+
+def test_doctests():
+    import doctest
+
+    from mdc_ros.core import reach
+
+    assert doctest.testmod(reach).failed == 0

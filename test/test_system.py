@@ -114,6 +114,13 @@ def test_an_empty_argument_is_not_given_and_the_params_file_counts(tmp_path):
     ({'initial': '[a, 0, 0]'}, 'launch argument initial must be numbers'),
     ({'goal': '[1, 2'}, 'launch argument goal must be YAML'),
     ({'lengths': '[100.0, 100.0]'}, 'lengths must have n_modules = 3 entries'),
+    ({'goal': '[0, 0]'}, 'goal refused: goal (0, 0) is at the base: module 1 has no view of it'),
+    ({'goal': '[0.0, 400.0]', 'tolerance': '0.5'},
+     'goal refused: goal (0, 400) is beyond the reach of the live joints: 400 from (0, 0), '
+     'outside the workspace: annulus around (0, 0), radii [0, 300]'),
+    ({'modules': '2', 'lengths': '[300, 100]', 'goal': '[0, 150]'},
+     'goal refused: goal (0, 150) is beyond the reach of the live joints: 150 from (0, 0), '
+     'outside the workspace: annulus around (0, 0), radii [200, 400]'),
     ({'isolation': 'fibres'}, 'launch argument isolation must be one of process, threads'),
     ({'respawn': 'maybe'}, "launch argument respawn must be true or false, got 'maybe'"),
     ({'respawn_delay': '-1'}, "launch argument respawn_delay must be >= 0 s, got '-1'"),
@@ -124,3 +131,12 @@ def test_a_bad_launch_argument_is_refused_by_name(values, message):
     with pytest.raises(params.ConfigError) as refused:
         system.resolve_launch(values)
     assert message in str(refused.value)
+
+
+def test_a_goal_no_module_can_close_in_a_params_file_is_refused(tmp_path):
+    file = tmp_path / 'run.yaml'
+    file.write_text('/**:\n  ros__parameters:\n    goal: [0.0, 0.0]\n')
+    with pytest.raises(params.ConfigError, match=r'^goal refused: goal \(0, 0\) is at the base'):
+        system.resolve_launch({'params_file': str(file)})
+    assert system.resolve_launch({'params_file': str(file), 'goal': '[0, 300]'})[0].goal == [
+        0.0, 300.0]  # the launch argument overrides the file: on the rim, reachable

@@ -3,8 +3,9 @@ checks every side runs on a configuration.
 
 Nodes declare their rows (``mdc_ros.nodes.params.declare``: so ``ros2 param describe`` explains
 them and rclpy refuses a scalar out of range); ``check`` then applies what a descriptor cannot
-say (array lengths, element ranges, choices, agreement between parameters). The launcher runs
-the same ``check`` before starting anything, and builds its options from the rows' ``flag``.
+say (array lengths, element ranges, choices, agreement between parameters, a start goal no
+module can close: ``core.reach.goal_refusal``). The launcher runs the same ``check`` before
+starting anything, and builds its options from the rows' ``flag``.
 A bad value raises ``ConfigError`` naming the parameter, the value and what was expected.
 
 Units: lengths and positions in the chain unit (mm for the paper's arm; the PyBullet world scales
@@ -23,6 +24,7 @@ from types import SimpleNamespace
 
 from ..core import Chain, SpatialChain
 from ..core.laws import LAWS, Law
+from ..core.reach import goal_refusal
 from .topics import DOF_PER_MODULE, NAMESPACE
 
 MAX_MODULES = 128
@@ -289,6 +291,8 @@ def check(values):
     if 'goal' in checked and len(checked['goal']) not in ((2,) if dof == 1 else (2, 3)):
         raise ConfigError(f'goal must be (x, y), 2 entries, got {checked["goal"]}' if dof == 1
                           else f'goal must be (x, y) or (x, y, z), got {checked["goal"]}')
+    if 'goal' in checked and 'lengths' in checked:
+        goal_refusals(checked)
     if dof == 2:
         spatial_refusals(checked)
     if checked.get('law') == 'boost' and checked.get('topology') == Topology.NEIGHBOUR:
@@ -296,6 +300,16 @@ def check(values):
                           'relay does not carry yet (core.relay.alignment_relay is its design): '
                           'run it with topology global (docs/laws.md)')
     return SimpleNamespace(**checked)
+
+
+def goal_refusals(checked):
+    """A start goal no module can close (``core.reach.goal_refusal``, the rule the physics
+    applies to a goal sent later), refused by name."""
+    config = SimpleNamespace(**checked)
+    chain = chain_of(config)
+    reason = goal_refusal(chain, goal_vector(config), tol=checked.get('goal_tolerance', 0.0))
+    if reason is not None:
+        raise ConfigError(f'goal refused: {reason}')
 
 
 def spatial_refusals(checked):
