@@ -8,6 +8,7 @@ No DDS, no sleeps: every scenario of docs/reliability.md on the physics' side is
 import numpy as np
 import pytest
 
+from mdc_ros.core import Chain
 from mdc_ros.protocol import (
     BRAKED,
     JOINING,
@@ -50,6 +51,7 @@ from mdc_ros.protocol.watchdog import (
 )
 
 N, TIMEOUT, JOIN, STARTUP, PERIOD = 4, ns(0.25), ns(10.0), ns(30.0), ns(0.005)
+ARM = Chain([75.0] * N)  # reach 300
 TICK = ns(0.01)
 """The realtime state period of the tests."""
 
@@ -207,7 +209,7 @@ def test_a_module_that_leaves_is_held_at_once_not_waited_for_and_back_with_its_n
 def test_a_physics_counts_a_module_that_left_as_held_not_as_a_brake():
     barrier = Barrier()
     barrier.start()
-    physics = Physics(barrier.lockstep, 10.0, 400.0, (0.0, 100.0))
+    physics = Physics(barrier.lockstep, 10.0, Chain([100.0] * barrier.lockstep.n), (0.0, 100.0))
     decisions = physics.on_leave(1, 'module_2 is inactive (lifecycle)', 0)
     assert kinds(decisions) == ['Brake', 'Held', 'BrakedNow']
     assert decisions[2].modules == (False, True, False, False)
@@ -527,8 +529,8 @@ def test_a_pacer_takes_the_median_so_one_dead_module_does_not_slow_the_others():
 # the physics' rules around the watchdog ----------------------------------------------------------
 def started_physics(max_speed=10.0):
     """A lockstep ``Physics`` past state 0 (state key 0), with its fake clock."""
-    physics = Physics(Lockstep(N, TIMEOUT, JOIN, STARTUP, PERIOD, 0), max_speed, 300.0,
-                      (100.0, 100.0))
+    physics = Physics(Lockstep(N, TIMEOUT, JOIN, STARTUP, PERIOD, 0), max_speed, ARM,
+                      (100.0, 100.0), tol=0.5)
     now = 0
     while not any(isinstance(d, Publish) for d in physics.tick(now, True, [True] * N)):
         now += PERIOD
@@ -578,16 +580,54 @@ def test_a_stall_within_command_timeout_is_not_reported_a_longer_one_is():
     assert stalled == Stalled(2 * TIMEOUT)
 
 
-def test_goals_are_refused_taken_or_taken_out_of_reach_and_a_repeat_says_nothing():
+def taken_goal(decisions):
+    """The goal (a list) of ``decisions``, which must be one GoalTaken."""
+    [taken] = decisions
+    assert isinstance(taken, GoalTaken)
+    return taken.goal.tolist()
+
+
+def test_goals_no_module_can_close_are_refused_the_current_one_kept_a_repeat_says_nothing():
     physics, _ = started_physics()
-    assert physics.on_goal(None, 'goal (0, 0) is at the base') == [
-        GoalRefused('goal (0, 0) is at the base')]
-    assert physics.on_goal((100.0, 100.0)) == []  # the current one
-    [taken] = physics.on_goal((100.0, 150.0))
-    assert isinstance(taken, GoalTaken) and not taken.out_of_reach
-    [far] = physics.on_goal((400.0, 0.0))
-    assert far.out_of_reach and far.distance == 400.0 and far.reach == 300.0
-    np.testing.assert_array_equal(physics.goal, [400.0, 0.0])
+    theta = np.zeros(N)
+    assert physics.on_goal((50.0, 50.0), theta, "goal in frame 'map', expected 'base_link'") == [
+        GoalRefused("goal in frame 'map', expected 'base_link'", (50.0, 50.0))]
+    assert physics.on_goal((0.0, 0.0), theta) == [
+        GoalRefused('goal (0, 0) is at the base: module 1 has no view of it', (0.0, 0.0))]
+    [nan] = physics.on_goal((np.nan, 1.0), theta)
+    assert nan.reason == 'non-finite goal (nan, 1)'
+    [far] = physics.on_goal((400.0, 0.0), theta)
+    assert far == GoalRefused('goal (400, 0) is beyond the reach of the live joints: 400 from '
+                              '(0, 0), outside the workspace: annulus around (0, 0), radii '
+                              '[0, 300]', (400.0, 0.0))
+    np.testing.assert_array_equal(physics.goal, [100.0, 100.0])  # kept
+    assert physics.on_goal((100.0, 100.0), theta) == []  # the current one
+    assert taken_goal(physics.on_goal((0.0, 300.4), theta)) == [0.0, 300.4]  # within tol
+    assert taken_goal(physics.on_goal((0.0, 250.0))) == [0.0, 250.0]  # the whole arm's rule
+
+
+def test_the_keeper_decides_with_the_joints_braked_now_and_keeps_a_goal_that_became_unreachable():
+    physics, now = started_physics()
+    for i in range(N):
+        physics.on_command(i, [1.0], 0, now)
+    physics.published(1, now)
+    for i in (0, 1, 3):  # module 3 (index 2) is dead
+        physics.on_command(i, [1.0], 1, now)
+    for _ in range(round(TIMEOUT / PERIOD) + 2):
+        now += PERIOD
+        physics.tick(now)
+    assert physics.braked == (False, False, True, False)
+    assert taken_goal(physics.on_goal((0.0, 250.0), np.zeros(N))) == [0.0, 250.0]
+    # joint_3 braked folded back: link 3 lies on link 2, and what is left reaches 150 around
+    # the base
+    folded = np.array([0.0, 0.0, np.pi, 0.0])
+    assert physics.on_goal((0.0, 250.0), folded) == []  # the current goal: kept, not refused
+    [refused] = physics.on_goal((0.0, 200.0), folded)
+    assert refused.reason.startswith('goal (0, 200) is beyond the reach of the live joints '
+                                     '(joint_1, joint_2, joint_4): 200 from (0, 0), outside the '
+                                     'workspace: annulus around (0, 0), radii [0, 150]')
+    np.testing.assert_array_equal(physics.goal, [0.0, 250.0])
+    assert taken_goal(physics.on_goal((0.0, 100.0), folded)) == [0.0, 100.0]
 
 
 def test_command_topics_for_joints_the_chain_lacks_are_named_once():

@@ -156,6 +156,26 @@ def point_text(point):
     return '(' + ', '.join(f'{float(v):g}' for v in point) + ')'
 
 
+def view_refusal(chain, goal):
+    """The part of ``goal_refusal`` any module can apply on its own, whatever the angles, the
+    braked joints and the tolerance: why ``goal`` is not a finite point of the chain's space
+    away from the base, or None.
+
+    >>> from mdc_ros.core import Chain
+    >>> view_refusal(Chain([100.0]), [float('nan'), 1.0])
+    'non-finite goal (nan, 1)'
+    """
+    goal = np.asarray(goal, dtype=float)
+    shown = point_text(np.ravel(goal))
+    if goal.shape != (chain.dim,):
+        return f'goal {shown} must have {chain.dim} coordinates, got shape {goal.shape}'
+    if not np.all(np.isfinite(goal)):
+        return f'non-finite goal {shown}'
+    if at_base(chain, goal):
+        return f'goal {shown} is at the base: module 1 has no view of it'
+    return None
+
+
 def goal_refusal(chain, goal, theta=None, locked=(), tol=0.0):
     """Why no module can close ``goal``, in words a user reads, or None when it can be taken.
 
@@ -196,14 +216,11 @@ workspace: annulus around (0, 0), radii [0, 300]'
     'goal (0, 100) is on the centre of joint_2, which cannot move (joint_1 braked): module 2 \
 has no view of it'
     """
-    shown = point_text(np.ravel(np.asarray(goal, dtype=float)))
+    refusal = view_refusal(chain, goal)
+    if refusal is not None:
+        return refusal
     goal = np.asarray(goal, dtype=float)
-    if goal.shape != (chain.dim,):
-        return f'goal {shown} must have {chain.dim} coordinates, got shape {goal.shape}'
-    if not np.all(np.isfinite(goal)):
-        return f'non-finite goal {shown}'
-    if at_base(chain, goal):
-        return f'goal {shown} is at the base: module 1 has no view of it'
+    shown = point_text(goal)
     locked = tuple(sorted({int(k) for k in np.atleast_1d(np.asarray(locked, dtype=int))}))
     if theta is None and locked:
         raise ValueError(f'locked modules {list(locked)} need theta')

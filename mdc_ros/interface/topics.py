@@ -21,6 +21,10 @@ STABILITY_TOPIC = 'stability'
 MARKERS_TOPIC = 'markers'
 BRAKED_TOPIC = 'braked'
 DIAGNOSTICS_TOPIC = '/diagnostics'
+GOAL_STATUS = 'mdc/goal'
+"""The name of the physics' answer to a goal on ``/diagnostics`` (a DiagnosticStatus): level OK
+and ``answer`` ``taken``, or WARN, ``refused`` and ``reason``; ``x``, ``y`` (``z``) the goal as
+sent."""
 DESCRIPTION_TOPIC = '/robot_description'
 BASE_FRAME = 'base_link'
 DOF_PER_MODULE = (1, 2)

@@ -8,9 +8,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
 
-from ..core.reach import at_base
+from ..core.reach import point_text, view_refusal
 from ..protocol.clock import SECOND
-from ..protocol.module import point_text  # noqa: F401 (the nodes' one way to print a point)
 from ..protocol.report import Health
 
 DIAGNOSTIC_LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
@@ -64,25 +63,37 @@ def command_of(msg, joints):
     return values, None
 
 
-def goal_of(msg, chain=None, scale=1.0):
+def goal_point(msg, chain=None, scale=1.0):
     """(x, y) of a geometry_msgs/PointStamped or PoseStamped goal, times ``scale`` (chain units
-    per unit of the message: 1000 for a pose in metres and a chain in mm), or None with a reason
-    when unusable. A pose's z and orientation are not used: the chain is planar and the law
+    per unit of the message: 1000 for a pose in metres and a chain in mm), as floats that may
+    not be finite. A pose's z and orientation are not used: the chain is planar and the law
     places the effector, not its heading. With a spatial ``chain`` (``chain.dim`` 3) the goal is
-    (x, y, z).
-
-    With ``chain``, a goal at the base is refused too: module 1 could never see it.
-    """
+    (x, y, z)."""
     point = msg.pose.position if hasattr(msg, 'pose') else msg.point
     goal = (point.x * scale, point.y * scale)
     if chain is not None and chain.dim == 3:  # the spatial arm places the effector in 3-D
         goal += (point.z * scale,)
-    if not all(math.isfinite(v) for v in goal):
-        return None, f'non-finite goal {goal}'
+    return goal
+
+
+def frame_refusal(msg):
+    """Why a goal message's frame cannot be used, or None (base_link, or no frame)."""
     if msg.header.frame_id not in ('', 'base_link'):
-        return None, f"goal in frame '{msg.header.frame_id}', expected 'base_link'"
-    if chain is not None and at_base(chain, goal):
-        return None, f'goal {goal} is at the base: module 1 has no view of it'
+        return f"goal in frame '{msg.header.frame_id}', expected 'base_link'"
+    return None
+
+
+def goal_of(msg, chain=None, scale=1.0):
+    """``(goal, None)`` of a goal message (``goal_point``) as an array, or ``(None, reason)``
+    when unusable: not finite, in another frame, or, with ``chain``, at the base
+    (``core.reach.view_refusal``: what a module can tell on its own; the physics, the goal
+    keeper, applies the whole ``goal_refusal`` with the angles and the braked joints)."""
+    goal = goal_point(msg, chain, scale)
+    if not all(math.isfinite(v) for v in goal):
+        return None, f'non-finite goal {point_text(goal)}'
+    reason = frame_refusal(msg) or (None if chain is None else view_refusal(chain, goal))
+    if reason is not None:
+        return None, reason
     return np.array(goal, dtype=float), None
 
 

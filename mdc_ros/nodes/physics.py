@@ -7,7 +7,9 @@ standard tools' default QoS. Messages out: ``/joint_states`` (``joint_1``..``joi
 ``joint_<i>_yaw``/``joint_<i>_pitch`` for the spatial arm), in the neighbour topology each
 module's own joint state on ``/mdc/module_<i>/joint_state``, ``/mdc/effector``,
 ``/mdc/markers``, ``/mdc/braked``, in lockstep ``/clock``, ``/mdc/current_goal`` and
-``/robot_description`` (both latched), and the physics' report on ``/diagnostics``.
+``/robot_description`` (both latched), and on ``/diagnostics`` the physics' report
+(``mdc/physics``) and its answer to each goal sent (``mdc/goal``: taken, or refused with the
+reason, ``core.reach.goal_refusal``, decided with the angles and the braked joints now).
 
 Every rule is the protocol's (``protocol.physics.Physics`` around ``protocol.watchdog``'s
 ``Lockstep`` or ``Realtime``): this node converts messages and times (integer ns) into its
@@ -59,7 +61,8 @@ from . import qos
 from .common import (
     DIAGNOSTIC_LEVELS,
     command_of,
-    goal_of,
+    frame_refusal,
+    goal_point,
     module_lifecycle,
     ns_of,
     point_msg,
@@ -106,8 +109,8 @@ class PhysicsNode(Node):
         else:
             watchdog = Realtime(self.n, ns(c.command_timeout), ns(1.0 / c.state_rate), self.dof,
                                 min_rate=c.min_state_rate, now=now)
-        self.rules = Physics(watchdog, c.max_joint_speed, self.chain.reach,
-                             params.goal_vector(c))
+        self.rules = Physics(watchdog, c.max_joint_speed, self.chain, params.goal_vector(c),
+                             c.goal_tolerance)
         self.created, self.started = now, None
         self.clock, self.sched = ThreadClock(), None  # the ticking thread's, for a stall
         self.step = self.ticks = 0
@@ -180,7 +183,10 @@ class PhysicsNode(Node):
 
     @ends_quietly_at_shutdown
     def on_goal(self, msg, scale=1.0):
-        self.carry_out(self.rules.on_goal(*goal_of(msg, self.chain, scale)))
+        """A goal, decided with the angles and the braked joints now (the keeper's rule)."""
+        theta, _ = self.world.measured()
+        self.carry_out(self.rules.on_goal(goal_point(msg, self.chain, scale), theta,
+                                          frame_refusal(msg)))
 
     @ends_quietly_at_shutdown
     def on_diagnostics(self, msg):
@@ -297,17 +303,14 @@ class PhysicsNode(Node):
                     log.warn(f'module_{i + 1} command {shown} rad/s clamped to +-{limit:g}')
                 case BadCommand(index=i, reason=reason):
                     log.error(f'module_{i + 1} command refused: {reason}')
-                case GoalRefused(reason=reason):
+                case GoalRefused(reason=reason, goal=goal):
                     log.error(f'goal refused: {reason}; keeping goal '
                               f'{point_text(self.rules.goal)}')
-                case GoalTaken(goal=goal, distance=distance, reach=reach) if decision.out_of_reach:
-                    log.warn(f'new goal {point_text(goal)} is out of reach ({distance:.4g} '
-                             f'from the base, reach {reach:g}): the arm will stretch toward it '
-                             'and settle')
-                    self.publish_goal()
+                    self.publish_goal_answer(goal, reason)
                 case GoalTaken(goal=goal):
                     log.info(f'new goal {point_text(goal)}')
                     self.publish_goal()
+                    self.publish_goal_answer(goal)
                 case UnknownTopic(topic=topic, joint=joint):
                     log.error(f'command topic {topic} is for joint_{joint}, which this chain '
                               f'does not have (joint_1..joint_{self.n}): ignored')
@@ -348,6 +351,25 @@ class PhysicsNode(Node):
             header=Header(stamp=self.get_clock().now().to_msg(), frame_id=topics.BASE_FRAME),
             point=point_msg(self.rules.goal),
         ))
+
+    def publish_goal_answer(self, goal, refused=None):
+        """The keeper's answer to a goal on /diagnostics (``mdc/goal``): OK taken, or WARN
+        refused with the reason (the current goal kept); ``x``, ``y`` (``z``) are the goal as
+        sent, exact, so that its sender (``mdc-goal``) knows the answer is to its goal."""
+        shown, kept = point_text(goal), point_text(self.rules.goal)
+        values = [KeyValue(key=axis, value=repr(float(v)))
+                  for axis, v in zip('xyz'[:len(goal)], goal, strict=True)]
+        if refused is None:
+            level, message = DiagnosticStatus.OK, f'goal {shown} taken'
+            values.append(KeyValue(key='answer', value='taken'))
+        else:
+            level, message = DiagnosticStatus.WARN, f'goal refused: {refused}; keeping goal {kept}'
+            values += [KeyValue(key='answer', value='refused'),
+                       KeyValue(key='reason', value=refused), KeyValue(key='kept', value=kept)]
+        self.diagnostics_pub.publish(DiagnosticArray(
+            header=Header(stamp=self.get_clock().now().to_msg()),
+            status=[DiagnosticStatus(level=level, name=topics.GOAL_STATUS, message=message,
+                                     values=values)]))
 
     def publish_braked(self, modules):
         braked = self.joints_of(modules)

@@ -6,7 +6,8 @@ order: the watchdog's, each brake, release or late hold followed by what the nod
 for it (``Held``, ``BrakedNow``), and its own. It clamps commands to ``max_speed``, says each
 repeating thing once (a bad or clamped command, a refused answer, a late hold, a command topic
 for a joint the chain does not have), counts brakes, late holds and refused answers, keeps the
-goal, and writes the physics' report. Times are integer ns (``protocol.clock``).
+goal (refusing one no module can close, ``core.reach.goal_refusal``), and writes the physics'
+report. Times are integer ns (``protocol.clock``).
 """
 
 import re
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.reach import goal_refusal
 from .clock import seconds
 from .report import Health, Report
 from .watchdog import BRAKED, JOINING, LATE, Brake, Late, Lockstep, Refused, Release, Stalled
@@ -54,22 +56,18 @@ class BadCommand:
 
 @dataclass(frozen=True)
 class GoalRefused:
-    """A goal that is not taken, and why; the current one is kept."""
+    """The goal ``goal`` (as the message gave it) is not taken, for ``reason``; the current one
+    is kept."""
 
     reason: str
+    goal: tuple
 
 
 @dataclass(frozen=True)
 class GoalTaken:
-    """A new goal, ``distance`` from the base of a chain of ``reach``."""
+    """A new goal, the chain's point."""
 
     goal: np.ndarray
-    distance: float
-    reach: float
-
-    @property
-    def out_of_reach(self):
-        return self.distance > self.reach
 
 
 @dataclass(frozen=True)
@@ -89,14 +87,17 @@ class Physics:
         The barrier or watchdog of the mode; ``watchdog.timeout`` is ``command_timeout``.
     max_speed : float
         rad/s a command is clamped to.
-    reach : float
-        The chain's reach (chain unit): a goal further away is taken and said out of reach.
+    chain : Chain or SpatialChain
+        The arm: a goal no module can close on it (``core.reach.goal_refusal``) is refused.
     goal : array_like
-        The goal at start.
+        The goal at start (checked by the parameter checks, ``interface.params.check``).
+    tol : float
+        The goal tolerance, chain unit: a goal this close to the reach of the live joints is
+        taken.
     """
 
-    def __init__(self, watchdog, max_speed, reach, goal):
-        self.watchdog, self.max_speed, self.reach = watchdog, max_speed, reach
+    def __init__(self, watchdog, max_speed, chain, goal, tol=0.0):
+        self.watchdog, self.max_speed, self.chain, self.tol = watchdog, max_speed, chain, tol
         self.goal = np.asarray(goal, dtype=float)
         self.lockstep = isinstance(watchdog, Lockstep)
         self.brakes = self.lates = self.refused = 0
@@ -149,15 +150,23 @@ class Physics:
         """Lockstep: the node published the state stamped ``key``."""
         self.watchdog.published(key, now)
 
-    def on_goal(self, goal, reason=None):
-        """A goal message: ``goal`` (the chain's point), or None and why it cannot be used."""
-        if goal is None:
-            return [GoalRefused(reason)]
-        goal = np.asarray(goal, dtype=float)
-        if np.array_equal(goal, self.goal):
+    def on_goal(self, goal, theta=None, reason=None):
+        """A goal message's point ``goal`` (the chain's coordinates, as sent: maybe not finite),
+        with the angles ``theta`` (rad) now and, when the message itself cannot be used (its
+        frame), why. The keeper decides with what it knows: a goal no module can close with the
+        joints braked now (``core.reach.goal_refusal``) is refused and the current one kept;
+        the current goal again says nothing (it may have become unreachable since: the
+        monitor's to report). Without ``theta``, only the whole arm's rule."""
+        sent = tuple(float(v) for v in goal)
+        if reason is None and np.array_equal(sent, self.goal):
             return []
-        self.goal = goal
-        return [GoalTaken(goal, float(np.linalg.norm(goal)), self.reach)]
+        if reason is None:
+            braked = [i for i, b in enumerate(self.braked) if b] if theta is not None else ()
+            reason = goal_refusal(self.chain, sent, theta, braked, self.tol)
+        if reason is not None:
+            return [GoalRefused(reason, sent)]
+        self.goal = np.array(sent)
+        return [GoalTaken(self.goal.copy())]
 
     def on_topics(self, topics, namespace):
         """The topic names in the graph: command topics in ``namespace`` for joints past n."""
