@@ -5,16 +5,19 @@ faster than max_joint_speed, and the valid input that follows is served (the arm
 next goal). Goals go where a person sends them, with the standard tools' QoS (reliable,
 volatile): ``/mdc/goal`` (PointStamped, as ``ros2 topic pub`` or ``mdc-goal``) and ``/goal_pose``
 (PoseStamped, as RViz's "2D Goal Pose"); a rogue keeper on ``/mdc/current_goal`` tests the
-modules' and the monitor's own checks.
+modules' and the monitor's own checks. A goal no module can close (``core.reach.goal_refusal``)
+is refused by the keeper, which says why on ``/diagnostics`` (``mdc/goal``) too.
 
 One system serves the whole file (started once, reaped by the fixture); the tests run in order.
 """
 
 import math
+import re
 import time
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fault_helpers import log_events
 from geometry_msgs.msg import Point, PointStamped, Pose, PoseStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -49,6 +52,8 @@ class System:
         self.domain = free_domain_id()
         self.probe = Probe(self.domain)
         self.probe.subscribe(JointState, '/joint_states', RELIABLE)
+        self.probe.subscribe(DiagnosticArray, '/diagnostics', RELIABLE)
+        self.probe.subscribe(PointStamped, '/mdc/current_goal', LATCHED, key='current goal')
         self.launch = Launch(tmp_path, self.domain, '--modules', N, '--gain', 2.0, '--tolerance',
                              TOL, '--keep-running', '--duration', 280, '--wait-for', 'probe',
                              '--topology', 'global', '--quiet')
@@ -105,6 +110,23 @@ class System:
         self.goal = goal
         return sent
 
+    def answered(self, answer, reason, kept, timeout=10):
+        """The keeper's mdc/goal status on /diagnostics: ``answer`` for ``reason`` (a regex),
+        keeping ``kept``."""
+        def found():
+            for msg in self.probe.received('/diagnostics'):
+                for status in msg.status:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if (status.name == 'mdc/goal' and values.get('answer') == answer
+                            and re.fullmatch(reason, values.get('reason', ''))
+                            and values.get('kept') == f'({kept[0]:g}, {kept[1]:g})'):
+                        return [status]
+            return []
+
+        [status] = wait_until(found, timeout, f'the keeper answering {answer}: {reason!r}')
+        assert status.level == (DiagnosticStatus.WARN if answer == 'refused'
+                                else DiagnosticStatus.OK)
+
     def logged(self, node, pattern, after, timeout=10):
         return wait_until(lambda: log_events(self.log(node), pattern) and [
             e for e in log_events(self.log(node), pattern) if e[0] >= after - 0.5], timeout,
@@ -141,11 +163,11 @@ def system(tmp_path_factory):
 @pytest.mark.parametrize(
     ('goal', 'frame', 'reason'),
     [
-        ((math.nan, 100.0), 'base_link', r'non-finite goal \(nan, 100\.0\)'),
-        ((math.inf, 0.0), 'base_link', r'non-finite goal \(inf, 0\.0\)'),
+        ((math.nan, 100.0), 'base_link', r'non-finite goal \(nan, 100\)'),
+        ((math.inf, 0.0), 'base_link', r'non-finite goal \(inf, 0\)'),
         ((-math.inf, math.nan), '', r'non-finite goal \(-inf, nan\)'),
         ((50.0, 50.0), 'world', r"goal in frame 'world', expected 'base_link'"),
-        ((0.0, 0.0), 'base_link', r'goal \(0\.0, 0\.0\) is at the base: module 1 has no view'),
+        ((0.0, 0.0), 'base_link', r'goal \(0, 0\) is at the base: module 1 has no view of it'),
     ],
 )
 def test_a_bad_goal_is_refused_by_name_and_the_current_one_kept(system, goal, frame, reason):
@@ -153,6 +175,7 @@ def test_a_bad_goal_is_refused_by_name_and_the_current_one_kept(system, goal, fr
     sent = system.send_goal(*goal, frame=frame)  # to the keeper, as a person would
     [(_, level, text)] = system.logged('physics', 'goal refused: ' + reason, sent)[-1:]
     assert level == 'ERROR' and f'keeping goal ({kept[0]:g}, {kept[1]:g})' in text
+    system.answered('refused', reason, kept)  # and said on /diagnostics, where a user reads it
     sent = system.send_goal(*goal, frame=frame, to='current')  # past the keeper
     for node in ('module_1', f'module_{N}', 'monitor'):
         system.logged(node, 'goal refused: ' + reason, sent)
@@ -162,19 +185,29 @@ def test_a_bad_goal_is_refused_by_name_and_the_current_one_kept(system, goal, fr
     system.serve((100.0, 150.0) if kept == (0.0, 100.0) else (0.0, 100.0))
 
 
-def test_an_out_of_reach_goal_is_taken_the_arm_stretches_and_says_so(system):
-    sent = system.send_goal(0.0, 500.0)
-    system.logged('physics', r'new goal \(0, 500\) is out of reach \(500 from the base, reach '
-                  r'400\): the arm will stretch toward it and settle', sent)
-    system.logged('monitor', r'unreachable with no joint locked: goal \(0, 500\) outside the '
-                  r'workspace: annulus around \(0, 0\), radii \[0, 400\]', sent, timeout=20)
-    # it stretches toward the goal, monotonically (no oscillation), toward 100 mm short
-    wait_until(lambda: system.effector()[1] > 330.0, 60, 'the arm stretching')
-    tail = np.array([theta_of(m) for m in system.states()[-30:]])  # all after the new goal
-    distance = np.linalg.norm(CHAIN.effector(tail) - [0.0, 500.0], axis=-1)
-    assert np.all(np.diff(distance) <= 1e-9) and distance[-1] < 200.0
+@pytest.mark.parametrize(('goal', 'to'), [((0.0, 500.0), 'goal'),
+                                          ((400.0 + 2 * TOL, 0.0), 'pose')])  # just past it
+def test_a_goal_beyond_reach_is_refused_with_the_reason_and_the_current_one_kept(system, goal,
+                                                                                 to):
+    # the keeper decides (core.reach.goal_refusal with the angles and the braked joints now):
+    # refused, it never reaches /mdc/current_goal, so the modules and the monitor never see it
+    kept = system.goal
+    goals_before = len(system.probe.received('current goal'))
+    sent = system.send_goal(*goal, to=to)
+    distance = math.hypot(*goal)
+    reason = (rf'goal \({goal[0]:g}, {goal[1]:g}\) is beyond the reach of the live joints: '
+              rf'{distance:.4g} from \(0, 0\), outside the workspace: annulus around \(0, 0\), '
+              r'radii \[0, 400\]')
+    [(_, level, text)] = system.logged('physics', 'goal refused: ' + reason, sent)[-1:]
+    assert level == 'ERROR' and text.endswith(f'keeping goal ({kept[0]:g}, {kept[1]:g})')
+    system.answered('refused', reason, kept)
+    time.sleep(0.5)
+    assert len(system.probe.received('current goal')) == goals_before  # not republished
+    assert math.dist(system.effector(), kept) <= TOL  # still holding the previous goal
+    for node in ('monitor', 'module_1'):
+        assert not log_events(system.log(node), rf'goal \({goal[0]:g}, {goal[1]:g}\)')
     system.assert_healthy()
-    system.serve((100.0, 150.0))
+    system.serve((100.0, 150.0) if kept == (0.0, 100.0) else (0.0, 100.0))
 
 
 def test_a_goal_pose_from_rviz_is_taken_and_reached(system):

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import psutil
@@ -218,6 +219,44 @@ def test_mdc_goal_moves_the_goal_and_a_late_joiner_gets_it(system, tmp_path):
     late = probe.subscribe(PointStamped, '/mdc/current_goal', LATCHED, key='late goal')
     msg = wait_until(lambda: probe.received(late)[-1:], 10, 'the latched goal')[0]
     assert (msg.point.x, msg.point.y) == new_goal and msg.header.frame_id == 'base_link'
+
+
+def mdc_goal(domain, *args):
+    """Run ``mdc-goal`` as a user would: ``(result, seconds it took)``."""
+    started = time.monotonic()
+    result = subprocess.run([sys.executable, '-m', 'mdc_ros.nodes.goal', *map(str, args)],
+                            cwd=ROOT, env=ros_env(domain), capture_output=True, text=True,
+                            timeout=90)
+    return result, time.monotonic() - started
+
+
+@pytest.mark.parametrize(('goal', 'reason'), [
+    ((0, 0), 'goal (0, 0) is at the base: module 1 has no view of it'),
+    ((0, 500), 'goal (0, 500) is beyond the reach of the live joints: 500 from (0, 0), outside '
+               'the workspace: annulus around (0, 0), radii [0, 300]'),
+])
+def test_mdc_goal_prints_the_keepers_refusal_and_its_reason_as_soon_as_it_comes(system, goal,
+                                                                               reason):
+    probe, launch = system
+    kept = wait_until(lambda: probe.received('/mdc/effector')[-1:], 10, 'the effector')
+    # without the keeper's answer it would wait --timeout after the keeper matched
+    result, took = mdc_goal(launch.domain, *goal, '--timeout', 30)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr == f'mdc-goal: goal ({goal[0]}, {goal[1]}) mm refused: {reason}\n'
+    assert took < 30.0
+    late = probe.subscribe(PointStamped, '/mdc/current_goal', LATCHED, key=f'kept {goal}')
+    msg = wait_until(lambda: probe.received(late)[-1:], 10, 'the latched goal')[0]
+    assert (msg.point.x, msg.point.y) == (100.0, 150.0)  # the goal taken before, kept
+    assert math.dist((kept[0].point.x, kept[0].point.y), (100.0, 150.0)) < 1.0
+
+
+def test_mdc_goal_with_nobody_listening_names_the_domain_it_used():
+    domain = free_domain_id()  # nobody runs there
+    result, _ = mdc_goal(domain, 0, 100, '--timeout', 1)
+    assert result.returncode == 1, result.stdout + result.stderr
+    used = ros_env(domain)['ROS_AUTOMATIC_DISCOVERY_RANGE']  # the runtime's (SUBNET on loopback)
+    assert (f'not subscribed to /mdc/goal within 1 s on ROS_DOMAIN_ID {domain}, discovery range '
+            f'{used}: is the arm running, in this domain') in result.stderr
 
 
 def test_non_finite_inputs_never_reach_a_joint(system):
