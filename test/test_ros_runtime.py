@@ -238,16 +238,19 @@ def mdc_goal(domain, *args):
 def test_mdc_goal_prints_the_keepers_refusal_and_its_reason_as_soon_as_it_comes(system, goal,
                                                                                reason):
     probe, launch = system
-    kept = wait_until(lambda: probe.received('/mdc/effector')[-1:], 10, 'the effector')
+
+    def current_goal(key):
+        late = probe.subscribe(PointStamped, '/mdc/current_goal', LATCHED, key=key)
+        msg = wait_until(lambda: probe.received(late)[-1:], 10, 'the latched goal')[0]
+        return msg.point.x, msg.point.y
+
+    kept = current_goal(f'before {goal}')
     # without the keeper's answer it would wait --timeout after the keeper matched
     result, took = mdc_goal(launch.domain, *goal, '--timeout', 30)
     assert result.returncode == 2, result.stdout + result.stderr
     assert result.stderr == f'mdc-goal: goal ({goal[0]}, {goal[1]}) mm refused: {reason}\n'
     assert took < 30.0
-    late = probe.subscribe(PointStamped, '/mdc/current_goal', LATCHED, key=f'kept {goal}')
-    msg = wait_until(lambda: probe.received(late)[-1:], 10, 'the latched goal')[0]
-    assert (msg.point.x, msg.point.y) == (100.0, 150.0)  # the goal taken before, kept
-    assert math.dist((kept[0].point.x, kept[0].point.y), (100.0, 150.0)) < 1.0
+    assert current_goal(f'after {goal}') == kept  # the current goal kept, not republished
 
 
 def test_mdc_goal_with_nobody_listening_names_the_domain_it_used():
