@@ -106,7 +106,7 @@ def test_a_launch_argument_out_of_range_is_refused_by_name_before_any_node_start
     wrong_shape = ros2_domain.run('launch', 'mdc_ros', 'mdc.launch.py', 'goal:=100')
     assert wrong_shape.returncode != 0
     assert 'launch argument goal must be a list' in wrong_shape.stdout + wrong_shape.stderr
-    at_base = ros2_domain.run('launch', 'mdc_ros', 'mdc.launch.py', "goal:=[0.0, 0.0]")
+    at_base = ros2_domain.run('launch', 'mdc_ros', 'mdc.launch.py', 'goal:=[0.0, 0.0]')
     out = at_base.stdout + at_base.stderr
     assert at_base.returncode != 0, out
     assert 'goal refused: goal (0, 0) is at the base: module 1 has no view of it' in out

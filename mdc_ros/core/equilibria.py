@@ -33,6 +33,7 @@ from ._checks import positive_scalar
 from .kinematics import bearing
 from .law import DEGENERATE_DISTANCE, _undefined, _views, check_goal, mdc_error, wrap_angle
 from .modes import classify, eigenvalues
+from .reach import view_refusal
 
 ZERO_ERROR = 1e-9
 """A module's error counts as zero below this, rad."""
@@ -172,8 +173,9 @@ def equilibria(chain, goal, gain=1.0, *, box=False, goal_samples=None, seed=0, t
     goal = check_goal(goal)
     if goal.shape != (2,):
         raise ValueError(f'goal must have shape (2,), got {goal.shape}')
-    if np.hypot(*goal) <= DEGENERATE_DISTANCE * chain.reach:
-        raise ValueError(f'goal {goal.tolist()} is at the base: module 1 has no view of it')
+    refusal = view_refusal(chain, goal)  # at the base: module 1 has no view of it
+    if refusal is not None:
+        raise ValueError(refusal)
     candidates = collinear_configurations(chain, goal)
     kinds = _collinear_kinds(chain, candidates, goal)
     samples = 0 if goal_samples is None else int(goal_samples)
