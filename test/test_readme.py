@@ -1,0 +1,447 @@
+"""README.md's examples, run as written against the real commands (sybil) and compared with
+what the README shows.
+
+A fenced block is an example when an HTML comment right before it says so (GitHub shows
+neither the comment nor the rules in it):
+
+``<!-- test: run ... -->`` before a console block
+    Every ``$ command`` line runs in bash in one scratch folder per README (``.venv`` there is
+    this interpreter's venv); the lines up to the next ``$`` are its expected output (stdout and
+    stderr together). A command's exit status must be 0 unless the next command is
+    ``echo $?``, which shows it. Every ROS process of a block runs on a free ROS_DOMAIN_ID with
+    discovery on this host (``ros_env``) and is reaped by pid. Rules, one per line of the
+    comment, for what may differ between runs:
+
+    - ``ignore REGEX``: lines matching it are left out on both sides (progress lines);
+    - ``vary REGEX``: in each match, every group is replaced by ``…`` or, with no group, every
+      number by ``#`` (rates, log folders);
+    - ``range REGEX LO..HI``: the number in the group must lie in [LO, HI] in the run and in the
+      README (realtime runs), then it is ``#``;
+    - ``approx TOL``: the numbers left are compared within TOL (a topic read from a running arm);
+    - ``arm ARGS``: the block runs beside ``mdc-launch ARGS`` (in the background, stopped at
+      the end), and before each command the arm is at its current goal;
+    - a command line ending ``# (excerpt)``: its expected lines are an excerpt, in order, of
+      what it prints.
+``<!-- test: make TARGET -->``
+    As ``run``, with ``$ make TARGET`` standing for the recipe ``make -n`` prints for it.
+``<!-- test: file NAME -->``
+    The block is written to NAME in the scratch folder (for the commands after it).
+``<!-- test: python -->`` then ``<!-- test: output -->``
+    The Python block runs as a script under ``.venv/bin/python``; the next ``output`` block is
+    what it prints.
+
+A failure shows the differing lines with their README line numbers and the raw output, so a
+change in what a command prints names the README lines it makes wrong.
+"""
+
+import difflib
+import math
+import re
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+from ros_helpers import ROOT, Probe, free_domain_id, kill_pids, process_tree, wait_until
+from sybil import Region, Sybil
+from sybil.parsers.markdown.lexers import FencedCodeBlockLexer
+
+from mdc_ros.launch.rosenv import ros_env
+
+README = ROOT / 'README.md'
+MARKER = re.compile(r'<!--\s*test:\s*(?P<kind>[a-z]+)(?P<body>(?:(?!-->).)*)-->\s*\Z', re.DOTALL)
+NUMBER = re.compile(r'(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?')
+COMMAND_TIMEOUT = 120.0  # s, one command (a lockstep run to the goal takes about 10 s here)
+AT_GOAL_TIMEOUT = 60.0  # s, for the arm of an ``arm`` block to reach its goal
+GOAL_TOLERANCE = 1e-3  # mm, the runtime's default goal_tolerance
+AT_GOAL_HOLD = 1.0  # s the arm must stay at one goal before a command of an ``arm`` block runs
+
+
+@dataclass
+class Rules:
+    """How one block's expected output is compared with a run's."""
+
+    ignore: list = field(default_factory=list)
+    vary: list = field(default_factory=list)
+    ranges: list = field(default_factory=list)  # (regex, low, high)
+    approx: float = 0.0
+    arm: list = field(default_factory=list)
+
+    @classmethod
+    def parse(cls, body):
+        rules = cls()
+        for line in filter(None, (raw.strip() for raw in body.splitlines())):
+            name, _, value = line.partition(' ')
+            if name == 'ignore':
+                rules.ignore.append(re.compile(value))
+            elif name == 'vary':
+                rules.vary.append(re.compile(value))
+            elif name == 'range':
+                regex, _, bounds = value.rpartition(' ')
+                low, high = map(float, bounds.split('..'))
+                rules.ranges.append((re.compile(regex), low, high))
+            elif name == 'approx':
+                rules.approx = float(value)
+            elif name == 'arm':
+                rules.arm = shlex.split(value)
+            else:
+                raise ValueError(f'unknown README test rule {name!r} in {line!r}, expected '
+                                 'ignore, vary, range, approx or arm')
+        return rules
+
+
+@dataclass
+class Step:
+    """One ``$ command`` of a block and the output the README shows, line by line with the
+    README line numbers."""
+
+    command: str
+    expected: list = field(default_factory=list)  # (README line number, text)
+
+    @property
+    def excerpt(self):
+        return self.command.rstrip().endswith('# (excerpt)')
+
+
+def console_steps(source, first_line):
+    steps = []
+    for number, line in enumerate(source.splitlines(), start=first_line):
+        if line.startswith('$ '):
+            steps.append(Step(line[2:]))
+        elif not steps:
+            raise ValueError(f'README.md:{number}: output before the first "$ " command')
+        else:
+            steps[-1].expected.append((number, line))
+    return steps
+
+
+def mask_range(line, regex, low, high, errors, where):
+    """``line`` with the number in ``regex``'s group replaced by ``#``; one outside
+    [``low``, ``high``] is appended to ``errors``."""
+    def masked(match):
+        value = float(match.group(1))
+        if not low <= value <= high:
+            errors.append(f'{where}: {regex.pattern!r} is {value:g}, expected {low:g}..{high:g}:'
+                          f' {line!r}')
+        return match.group(0).replace(match.group(1), '#', 1)
+    return regex.sub(masked, line)
+
+
+def mask_vary(line, regex):
+    """``line`` with each group of ``regex`` replaced by ``…`` or, with none, every number in
+    its matches by ``#``."""
+    def masked(match):
+        if not regex.groups:
+            return NUMBER.sub('#', match.group(0))
+        text, start = match.group(0), match.start()
+        for group in reversed(range(1, regex.groups + 1)):
+            if match.start(group) >= 0:
+                text = text[:match.start(group) - start] + '…' + text[match.end(group) - start:]
+        return text
+    return regex.sub(masked, line)
+
+
+def mask(lines, rules, errors, where):
+    """``lines`` with what may vary replaced (``rules``: ignore, range, vary)."""
+    masked = []
+    for line in lines:
+        if any(regex.search(line) for regex in rules.ignore):
+            continue
+        for regex, low, high in rules.ranges:
+            line = mask_range(line, regex, low, high, errors, where)
+        for regex in rules.vary:
+            line = mask_vary(line, regex)
+        masked.append(line.rstrip())
+    return masked
+
+
+def same(expected, actual, tolerance):
+    """Equal lines, numbers within ``tolerance`` when it is not 0."""
+    if not tolerance:
+        return expected == actual
+    if NUMBER.sub('#', expected) != NUMBER.sub('#', actual):
+        return False
+    pairs = zip(NUMBER.findall(expected), NUMBER.findall(actual), strict=True)
+    return all(math.isclose(float(a), float(b), abs_tol=tolerance) for a, b in pairs)
+
+
+def excerpt_of(expected, actual, tolerance):
+    """True when ``expected`` lines appear in ``actual`` in order."""
+    lines = iter(actual)
+    return all(any(same(line, candidate, tolerance) for candidate in lines) for line in expected)
+
+
+def compare(step, output, rules, errors):
+    """Append to ``errors`` how ``output`` differs from what the README shows for ``step``."""
+    numbers = [number for number, _ in step.expected]
+    where = f'README.md:{numbers[0] if numbers else "?"}'
+    expected = mask([text for _, text in step.expected], rules, errors, where)
+    actual = mask(output.splitlines(), rules, errors, f'{where} (the run)')
+    if step.excerpt:
+        if not excerpt_of(expected, actual, rules.approx):
+            errors.append(f'{where}: `{step.command}` printed no lines that match the excerpt '
+                          f'in order:\n' + '\n'.join(actual))
+        return
+    if len(expected) == len(actual) and all(map(same, expected, actual,
+                                                [rules.approx] * len(actual))):
+        return
+    shown = [f'{text}' for text in expected]
+    diff = difflib.unified_diff(shown, actual, 'README.md', 'the run', lineterm='', n=1)
+    kept = [(n, t) for n, t in step.expected
+            if not any(regex.search(t) for regex in rules.ignore)]
+    changed = sorted({kept[i][0] for tag, i1, i2, _, _ in
+                      difflib.SequenceMatcher(None, expected, actual).get_opcodes()
+                      if tag != 'equal' for i in range(i1, min(i2, len(kept)))})
+    errors.append(f'`{step.command}`: README.md lines {changed or "after " + where} differ '
+                  f'(rules applied):\n' + '\n'.join(diff) + '\n--- what it printed:\n' + output)
+
+
+class Shell:
+    """The scratch folder every command of README.md runs in, and the processes it started."""
+
+    def __init__(self, directory):
+        self.directory = directory
+        (directory / '.venv').symlink_to(Path(sys.prefix), target_is_directory=True)
+        self.python_output = None
+
+    def env(self, domain):
+        env = ros_env(domain)
+        env['PYTHONPATH'] = f'{ROOT}:{env["PYTHONPATH"]}' if env.get('PYTHONPATH') else str(ROOT)
+        env['COLUMNS'] = '100'
+        return env
+
+    def start(self, command, env, output):
+        return subprocess.Popen(['bash', '-c', command], cwd=self.directory, env=env,
+                                stdout=output, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL)
+
+    def run(self, command, env, previous_status):
+        """Run ``command`` as bash does after a command that exited ``previous_status`` (so
+        ``echo $?`` shows it); ``(status, output)``. It and its children are reaped by pid."""
+        seen = {}
+        with open(self.directory / '.command-output', 'w+b') as output:
+            process = self.start(f'(exit {previous_status}); {command}', env, output)
+            deadline = time.monotonic() + COMMAND_TIMEOUT
+            try:
+                while process.poll() is None and time.monotonic() < deadline:
+                    seen.update({p.pid: p for p in process_tree(process.pid)})
+                    time.sleep(0.1)
+                if process.poll() is None:
+                    raise AssertionError(f'`{command}` still running after {COMMAND_TIMEOUT} s')
+            finally:
+                kill_pids([process, *seen.values()])
+                process.wait(5)
+            output.seek(0)
+            return process.returncode, output.read().decode(errors='replace')
+
+
+class Arm:
+    """``mdc-launch ARGS`` in the background of a block, and a probe that knows where its
+    effector and its goal are."""
+
+    def __init__(self, shell, args, env, domain):
+        from geometry_msgs.msg import PointStamped
+
+        from mdc_ros.interface import topics
+        from mdc_ros.nodes import qos
+
+        self.log = open(shell.directory / '.arm-output', 'w+b')
+        self.process = shell.start(shlex.join(['.venv/bin/mdc-launch', *args]), env, self.log)
+        self.seen = {}
+        self.there_since = None  # (monotonic s, goal) since when the effector is at the goal
+        self.probe = Probe(domain, name='readme_probe')
+        self.effector = self.probe.subscribe(PointStamped, f'/mdc/{topics.EFFECTOR_TOPIC}',
+                                             qos.NEWEST_ONLY)
+        self.goal = self.probe.subscribe(PointStamped, f'/mdc/{topics.CURRENT_GOAL_TOPIC}',
+                                         qos.LATCHED)
+
+    def at_goal(self):
+        self.seen.update({p.pid: p for p in process_tree(self.process.pid)})
+        if self.process.poll() is not None:
+            self.log.seek(0)
+            raise AssertionError(f'the arm ended with {self.process.returncode}:\n'
+                                 + self.log.read().decode(errors='replace'))
+        effectors, goals = self.probe.received(self.effector), self.probe.received(self.goal)
+        if not effectors or not goals:
+            return False
+        at, goal = effectors[-1].point, goals[-1].point
+        if math.hypot(at.x - goal.x, at.y - goal.y) >= GOAL_TOLERANCE:
+            self.there_since = None
+            return False
+        # there for a while with the same goal: a goal just sent may not have reached the probe
+        since, goal_seen = self.there_since or (time.monotonic(), (goal.x, goal.y))
+        self.there_since = (since, goal_seen) if goal_seen == (goal.x, goal.y) else None
+        return self.there_since is not None and time.monotonic() - since >= AT_GOAL_HOLD
+
+    def wait_at_goal(self):
+        self.there_since = None
+        wait_until(self.at_goal, AT_GOAL_TIMEOUT, 'the arm at its goal', interval=0.1)
+
+    def stop(self):
+        self.probe.close()
+        self.seen.update({p.pid: p for p in process_tree(self.process.pid)})
+        kill_pids([self.process, *self.seen.values()])
+        self.process.wait(5)
+        self.log.close()
+
+
+def run_block(example, steps, rules):
+    shell = example.namespace['shell']
+    domain = free_domain_id()
+    env = shell.env(domain)
+    arm = Arm(shell, rules.arm, env, domain) if rules.arm else None
+    errors = []
+    try:
+        status = 0
+        for index, step in enumerate(steps):
+            if arm:
+                arm.wait_at_goal()
+            status, output = shell.run(step.command, env, status)
+            following = steps[index + 1].command if index + 1 < len(steps) else ''
+            if status != 0 and not following.startswith('echo $?'):
+                errors.append(f'`{step.command}` exited with {status} (the README shows no '
+                              f'`echo $?` after it):\n{output}')
+            compare(step, output, rules, errors)
+    finally:
+        if arm:
+            arm.stop()
+    if errors:
+        raise AssertionError('\n\n'.join(errors))
+
+
+def make_recipe(target):
+    """The command ``make TARGET`` runs, as ``make -n`` prints it (the venv taken as made)."""
+    done = subprocess.run(['make', '--no-print-directory', '-n', '-o', '.venv/.installed-stamp',
+                           target], cwd=ROOT, capture_output=True, text=True, check=True)
+    lines = done.stdout.splitlines()
+    assert len(lines) == 1, f'make -n {target} prints more than one command: {lines}'
+    return lines[0]
+
+
+def evaluate(example):
+    kind, body, source = example.parsed
+    if 'shell' not in example.namespace:
+        example.namespace['shell'] = Shell(example.namespace['directory'])
+    shell = example.namespace['shell']
+    first_line = example.line + 1  # the line after the opening fence
+    if kind == 'file':
+        (shell.directory / body.strip()).write_text(source)
+    elif kind == 'python':
+        script = shell.directory / 'readme_snippet.py'
+        script.write_text(source)
+        done = subprocess.run(['.venv/bin/python', script.name], cwd=shell.directory,
+                              env=shell.env(free_domain_id()), capture_output=True, text=True,
+                              timeout=COMMAND_TIMEOUT)
+        assert done.returncode == 0, f'README.md:{first_line}: the snippet failed:\n{done.stderr}'
+        shell.python_output = done.stdout
+    elif kind == 'output':
+        assert shell.python_output is not None, \
+            f'README.md:{first_line}: an output block with no python block before it'
+        errors = []
+        compare(Step('.venv/bin/python readme_snippet.py',
+                     list(enumerate(source.splitlines(), start=first_line))),
+                shell.python_output, Rules.parse(body), errors)
+        assert not errors, '\n\n'.join(errors)
+    elif kind in ('run', 'make'):
+        steps = console_steps(source, first_line)
+        if kind == 'make':
+            target = body.strip().splitlines()[0]
+            steps[0].command = steps[0].command.replace(f'make {target}', make_recipe(target), 1)
+            body = body.strip().partition('\n')[2]
+        run_block(example, steps, Rules.parse(body))
+    else:
+        raise ValueError(f'README.md:{example.line}: unknown README test kind {kind!r}')
+
+
+def marked_blocks(document):
+    """The fenced blocks of ``document`` right after a ``<!-- test: ... -->`` comment."""
+    for region in FencedCodeBlockLexer(language=r'[\w-]*')(document):
+        marker = MARKER.search(document.text, 0, region.start)
+        if marker is None:
+            continue
+        parsed = (marker['kind'], marker['body'], region.lexemes['source'])
+        yield Region(region.start, region.end, parsed, evaluate)
+
+
+EXAMPLES = list(Sybil(parsers=[marked_blocks], path=str(ROOT)).parse(README).examples())
+
+
+@pytest.fixture(scope='module')
+def readme_directory(tmp_path_factory):
+    return tmp_path_factory.mktemp('readme')
+
+
+def test_readme_marks_examples():
+    """The README has its examples marked: a test that finds none would pass on nothing."""
+    kinds = [example.parsed[0] for example in EXAMPLES]
+    assert {'run', 'make', 'file', 'python', 'output'} <= set(kinds), kinds
+
+
+def example_param(example):
+    kind = example.parsed[0]
+    marks = [pytest.mark.ros] if kind in ('run', 'make') else []
+    return pytest.param(example, marks=marks, id=f'README.md:{example.line}-{kind}')
+
+
+@pytest.mark.parametrize('example', [example_param(e) for e in EXAMPLES])
+def test_readme_example(example, readme_directory):
+    example.namespace['directory'] = readme_directory
+    example.evaluate()
+
+
+def examples_of(tmp_path, text):
+    """The marked examples of a small Markdown document ``text``, ready to evaluate."""
+    directory = Path(tempfile.mkdtemp(dir=tmp_path))
+    path = directory / 'doc.md'
+    path.write_text(text)
+    examples = list(Sybil(parsers=[marked_blocks], path=str(directory)).parse(path).examples())
+    for example in examples:
+        example.namespace['directory'] = directory
+    return examples
+
+
+def test_a_drifted_line_is_named_with_its_line(tmp_path):
+    text = 'Intro.\n\n<!-- test: run -->\n```text\n$ echo one; echo two\none\nthree\n```\n'
+    (example,) = examples_of(tmp_path, text)
+    with pytest.raises(AssertionError, match=r'README.md lines \[7\] differ') as failure:
+        example.evaluate()
+    assert '-three\n+two' in str(failure.value)
+
+
+def test_rules_mask_what_varies_and_keep_what_does_not(tmp_path):
+    rules = ('\n  ignore ^progress\n  vary (\\d+) seen\n  vary ^rate .*\n'
+             '  range steps (\\d+) 10..20\n')
+    block = ('```text\n$ printf "progress 1\\nsteps 15, 7 seen\\nrate 99.5 Hz (module_1)\\n"\n'
+             'steps 12, 8 seen\nrate 100.0 Hz (module_1)\n```\n')
+    (example,) = examples_of(tmp_path, f'<!-- test: run{rules}-->\n{block}')
+    example.evaluate()
+    (outside,) = examples_of(tmp_path, f'<!-- test: run{rules}-->\n'
+                             + block.replace('steps 15', 'steps 25'))
+    with pytest.raises(AssertionError, match=r'is 25, expected 10\.\.20'):
+        outside.evaluate()
+    (renamed,) = examples_of(tmp_path, f'<!-- test: run{rules}-->\n'
+                             + block.replace('(module_1)\\n"', '(module_2)\\n"'))
+    with pytest.raises(AssertionError, match='differ'):
+        renamed.evaluate()
+
+
+def test_approx_and_excerpt(tmp_path):
+    text = ('<!-- test: run\n  approx 0.001\n-->\n```text\n$ printf "a: 1.0004\\nb: 2\\n"\n'
+            'a: 1.0\nb: 2\n$ printf "x\\ny: 3\\nz\\n"  # (excerpt)\ny: 3\n```\n')
+    (example,) = examples_of(tmp_path, text)
+    example.evaluate()
+    (far,) = examples_of(tmp_path, text.replace('1.0004', '1.01'))
+    with pytest.raises(AssertionError, match='differ'):
+        far.evaluate()
+
+
+def test_a_failing_command_needs_its_exit_status_shown(tmp_path):
+    text = '<!-- test: run -->\n```text\n$ (exit 2)\n$ echo $?\n2\n$ false\n```\n'
+    (example,) = examples_of(tmp_path, text)
+    with pytest.raises(AssertionError, match=r'`false` exited with 1') as failure:
+        example.evaluate()
+    assert '(exit 2)' not in str(failure.value)
