@@ -31,11 +31,15 @@ neither the comment nor the rules in it):
     what it prints.
 
 A failure shows the differing lines with their README line numbers and the raw output, so a
-change in what a command prints names the README lines it makes wrong.
+change in what a command prints names the README lines it makes wrong. With
+``MDC_README_UPDATE=1`` the run also writes what the commands printed into those lines (the
+lines that agree under the rules are left as they are): ``git diff README.md`` then shows
+exactly what changed, to be read before it is committed.
 """
 
 import difflib
 import math
+import os
 import re
 import shlex
 import subprocess
@@ -100,6 +104,7 @@ class Step:
     README line numbers."""
 
     command: str
+    line: int  # README line number of the command
     expected: list = field(default_factory=list)  # (README line number, text)
 
     @property
@@ -111,7 +116,7 @@ def console_steps(source, first_line):
     steps = []
     for number, line in enumerate(source.splitlines(), start=first_line):
         if line.startswith('$ '):
-            steps.append(Step(line[2:]))
+            steps.append(Step(line[2:], number))
         elif not steps:
             raise ValueError(f'README.md:{number}: output before the first "$ " command')
         else:
@@ -146,11 +151,9 @@ def mask_vary(line, regex):
 
 
 def mask(lines, rules, errors, where):
-    """``lines`` with what may vary replaced (``rules``: ignore, range, vary)."""
+    """``lines`` with what may vary replaced (``rules``: range, vary)."""
     masked = []
     for line in lines:
-        if any(regex.search(line) for regex in rules.ignore):
-            continue
         for regex, low, high in rules.ranges:
             line = mask_range(line, regex, low, high, errors, where)
         for regex in rules.vary:
@@ -176,28 +179,51 @@ def excerpt_of(expected, actual, tolerance):
 
 
 def compare(step, output, rules, errors):
-    """Append to ``errors`` how ``output`` differs from what the README shows for ``step``."""
+    """Append to ``errors`` how ``output`` differs from what the README shows for ``step``;
+    return the README lines that would make them agree, ``(command line, README line numbers,
+    new lines)``, or None when they do."""
     numbers = [number for number, _ in step.expected]
-    where = f'README.md:{numbers[0] if numbers else "?"}'
-    expected = mask([text for _, text in step.expected], rules, errors, where)
-    actual = mask(output.splitlines(), rules, errors, f'{where} (the run)')
+    where = f'README.md:{numbers[0] if numbers else step.line + 1}'
+    kept = [(n, t) for n, t in step.expected if not ignored(t, rules)]
+    expected = mask([t for _, t in kept], rules, errors, where)
+    shown = [line for line in output.splitlines() if not ignored(line, rules)]
+    actual = mask(shown, rules, errors, f'{where} (the run)')
     if step.excerpt:
         if not excerpt_of(expected, actual, rules.approx):
             errors.append(f'{where}: `{step.command}` printed no lines that match the excerpt '
                           f'in order:\n' + '\n'.join(actual))
-        return
-    if len(expected) == len(actual) and all(map(same, expected, actual,
-                                                [rules.approx] * len(actual))):
-        return
-    shown = [f'{text}' for text in expected]
-    diff = difflib.unified_diff(shown, actual, 'README.md', 'the run', lineterm='', n=1)
-    kept = [(n, t) for n, t in step.expected
-            if not any(regex.search(t) for regex in rules.ignore)]
-    changed = sorted({kept[i][0] for tag, i1, i2, _, _ in
-                      difflib.SequenceMatcher(None, expected, actual).get_opcodes()
-                      if tag != 'equal' for i in range(i1, min(i2, len(kept)))})
-    errors.append(f'`{step.command}`: README.md lines {changed or "after " + where} differ '
-                  f'(rules applied):\n' + '\n'.join(diff) + '\n--- what it printed:\n' + output)
+        return None
+    if len(expected) == len(actual):
+        changed = [i for i, pair in enumerate(zip(expected, actual, strict=True))
+                   if not same(*pair, rules.approx)]
+        if not changed:
+            return None
+        replaced = {kept[i][0]: shown[i] for i in changed}
+        lines = [replaced.get(n, t) for n, t in step.expected]
+    else:
+        changed = sorted({i for tag, i1, i2, _, _ in
+                          difflib.SequenceMatcher(None, expected, actual).get_opcodes()
+                          if tag != 'equal' for i in range(i1, min(max(i2, i1 + 1), len(kept)))})
+        lines = output.splitlines()
+    diff = difflib.unified_diff(expected, actual, 'README.md', 'the run', lineterm='', n=1)
+    names = [kept[i][0] for i in changed] or [f'after {step.line}']
+    errors.append(f'`{step.command}`: README.md lines {names} differ (rules applied):\n'
+                  + '\n'.join(diff) + '\n--- what it printed:\n' + output)
+    return step.line, numbers, lines
+
+
+def ignored(line, rules):
+    return any(regex.search(line) for regex in rules.ignore)
+
+
+def update_document(path, updates):
+    """Write each step's new output lines (``compare``'s answers) into ``path``, from the
+    bottom up."""
+    lines = path.read_text().splitlines(keepends=True)
+    for command_line, numbers, new in sorted(updates, reverse=True):
+        first, last = (numbers[0], numbers[-1]) if numbers else (command_line + 1, command_line)
+        lines[first - 1:last] = [f'{line}\n' for line in new]
+    path.write_text(''.join(lines))
 
 
 class Shell:
@@ -305,7 +331,9 @@ def run_block(example, steps, rules):
             if status != 0 and not following.startswith('echo $?'):
                 errors.append(f'`{step.command}` exited with {status} (the README shows no '
                               f'`echo $?` after it):\n{output}')
-            compare(step, output, rules, errors)
+            update = compare(step, output, rules, errors)
+            if update:
+                example.namespace['updates'].append(update)
     finally:
         if arm:
             arm.stop()
@@ -326,6 +354,7 @@ def evaluate(example):
     kind, body, source = example.parsed
     if 'shell' not in example.namespace:
         example.namespace['shell'] = Shell(example.namespace['directory'])
+        example.namespace['updates'] = []  # what compare() returned for the steps that differ
     shell = example.namespace['shell']
     first_line = example.line + 1  # the line after the opening fence
     if kind == 'file':
@@ -342,9 +371,11 @@ def evaluate(example):
         assert shell.python_output is not None, \
             f'README.md:{first_line}: an output block with no python block before it'
         errors = []
-        compare(Step('.venv/bin/python readme_snippet.py',
-                     list(enumerate(source.splitlines(), start=first_line))),
-                shell.python_output, Rules.parse(body), errors)
+        update = compare(Step('.venv/bin/python readme_snippet.py', example.line - 1,
+                              list(enumerate(source.splitlines(), start=first_line))),
+                         shell.python_output, Rules.parse(body), errors)
+        if update:
+            example.namespace['updates'].append(update)
         assert not errors, '\n\n'.join(errors)
     elif kind in ('run', 'make'):
         steps = console_steps(source, first_line)
@@ -372,7 +403,10 @@ EXAMPLES = list(Sybil(parsers=[marked_blocks], path=str(ROOT)).parse(README).exa
 
 @pytest.fixture(scope='module')
 def readme_directory(tmp_path_factory):
-    return tmp_path_factory.mktemp('readme')
+    yield tmp_path_factory.mktemp('readme')
+    updates = EXAMPLES[0].namespace.get('updates') if EXAMPLES else None
+    if os.environ.get('MDC_README_UPDATE') == '1' and updates:
+        update_document(README, updates)
 
 
 def test_readme_marks_examples():
@@ -445,3 +479,14 @@ def test_a_failing_command_needs_its_exit_status_shown(tmp_path):
     with pytest.raises(AssertionError, match=r'`false` exited with 1') as failure:
         example.evaluate()
     assert '(exit 2)' not in str(failure.value)
+
+
+def test_an_update_rewrites_only_the_lines_that_differ(tmp_path):
+    text = ('<!-- test: run\n  vary (\\d+) Hz\n-->\n```text\n'
+            '$ echo "one"; echo "rate 7 Hz"; echo "new"\none\nrate 9 Hz\nold\n$ true\n```\n')
+    (example,) = examples_of(tmp_path, text)
+    with pytest.raises(AssertionError, match=r'lines \[8\] differ'):
+        example.evaluate()
+    path = Path(example.path)
+    update_document(path, example.namespace['updates'])
+    assert path.read_text() == text.replace('\nold\n', '\nnew\n')
