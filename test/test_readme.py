@@ -17,6 +17,8 @@ neither the comment nor the rules in it):
       number by ``#`` (rates, log folders);
     - ``range REGEX LO..HI``: the number in the group must lie in [LO, HI] in the run and in the
       README (realtime runs), then it is ``#``;
+    - ``unless REGEX``: a run with a line matching it (the launcher saying the machine was
+      overloaded) is not held to the ranges, only to the shape of its output;
     - ``approx TOL``: the numbers left are compared within TOL (a topic read from a running arm);
     - ``arm ARGS``: the block runs beside ``mdc-launch ARGS`` (in the background, stopped at
       the end), and before each command the arm is at its current goal;
@@ -74,6 +76,7 @@ class Rules:
     ranges: list = field(default_factory=list)  # (regex, low, high)
     approx: float = 0.0
     arm: list = field(default_factory=list)
+    unless: list = field(default_factory=list)  # runs matching one of these skip the ranges
 
     @classmethod
     def parse(cls, body):
@@ -92,9 +95,11 @@ class Rules:
                 rules.approx = float(value)
             elif name == 'arm':
                 rules.arm = shlex.split(value)
+            elif name == 'unless':
+                rules.unless.append(re.compile(value))
             else:
                 raise ValueError(f'unknown README test rule {name!r} in {line!r}, expected '
-                                 'ignore, vary, range, approx or arm')
+                                 'ignore, vary, range, unless, approx or arm')
         return rules
 
 
@@ -151,7 +156,8 @@ def mask_vary(line, regex):
 
 
 def mask(lines, rules, errors, where):
-    """``lines`` with what may vary replaced (``rules``: range, vary)."""
+    """``lines`` with what may vary replaced (``rules``: range, vary); a number outside its
+    range is appended to ``errors``."""
     masked = []
     for line in lines:
         for regex, low, high in rules.ranges:
@@ -187,7 +193,8 @@ def compare(step, output, rules, errors):
     kept = [(n, t) for n, t in step.expected if not ignored(t, rules)]
     expected = mask([t for _, t in kept], rules, errors, where)
     shown = [line for line in output.splitlines() if not ignored(line, rules)]
-    actual = mask(shown, rules, errors, f'{where} (the run)')
+    exempt = any(regex.search(line) for regex in rules.unless for line in output.splitlines())
+    actual = mask(shown, rules, [] if exempt else errors, f'{where} (the run)')
     if step.excerpt:
         if not excerpt_of(expected, actual, rules.approx):
             errors.append(f'{where}: `{step.command}` printed no lines that match the excerpt '
@@ -417,7 +424,7 @@ def test_readme_marks_examples():
 
 def example_param(example):
     kind = example.parsed[0]
-    marks = [pytest.mark.ros] if kind in ('run', 'make') else []
+    marks = [pytest.mark.ros] if kind in ('run', 'make', 'file') else []  # files: for the runs
     return pytest.param(example, marks=marks, id=f'README.md:{example.line}-{kind}')
 
 
