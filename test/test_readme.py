@@ -244,7 +244,6 @@ class Shell:
     def env(self, domain):
         env = ros_env(domain)
         env['PYTHONPATH'] = f'{ROOT}:{env["PYTHONPATH"]}' if env.get('PYTHONPATH') else str(ROOT)
-        env['COLUMNS'] = '100'
         return env
 
     def start(self, command, env, output):
@@ -282,15 +281,15 @@ class Arm:
         from mdc_ros.interface import topics
         from mdc_ros.nodes import qos
 
-        self.log = open(shell.directory / '.arm-output', 'w+b')
-        self.process = shell.start(shlex.join(['.venv/bin/mdc-launch', *args]), env, self.log)
-        self.seen = {}
-        self.there_since = None  # (monotonic s, goal) since when the effector is at the goal
         self.probe = Probe(domain, name='readme_probe')
         self.effector = self.probe.subscribe(PointStamped, f'/mdc/{topics.EFFECTOR_TOPIC}',
                                              qos.NEWEST_ONLY)
         self.goal = self.probe.subscribe(PointStamped, f'/mdc/{topics.CURRENT_GOAL_TOPIC}',
                                          qos.LATCHED)
+        self.there_since = None  # (monotonic s, goal) since when the effector is at the goal
+        self.seen = {}
+        self.log = open(shell.directory / '.arm-output', 'w+b')
+        self.process = shell.start(shlex.join(['.venv/bin/mdc-launch', *args]), env, self.log)
 
     def at_goal(self):
         self.seen.update({p.pid: p for p in process_tree(self.process.pid)})
@@ -326,9 +325,9 @@ def run_block(example, steps, rules):
     shell = example.namespace['shell']
     domain = free_domain_id()
     env = shell.env(domain)
-    arm = Arm(shell, rules.arm, env, domain) if rules.arm else None
-    errors = []
+    arm, errors = None, []
     try:
+        arm = Arm(shell, rules.arm, env, domain) if rules.arm else None
         status = 0
         for index, step in enumerate(steps):
             if arm:
