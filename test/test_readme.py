@@ -25,7 +25,8 @@ neither the comment nor the rules in it):
     - a command line ending ``# (excerpt)``: its expected lines are an excerpt, in order, of
       what it prints.
 ``<!-- test: make TARGET -->``
-    As ``run``, with ``$ make TARGET`` standing for the recipe ``make -n`` prints for it.
+    As ``run``, with ``$ make TARGET`` standing for the recipe ``make -n`` prints for it (echoed,
+    as make does, then run), so the test needs no make of the venv.
 ``<!-- test: file NAME -->``
     The block is written to NAME in the scratch folder (for the commands after it).
 ``<!-- test: python -->`` then ``<!-- test: output -->``
@@ -387,7 +388,9 @@ def evaluate(example):
         steps = console_steps(source, first_line)
         if kind == 'make':
             target = body.strip().splitlines()[0]
-            steps[0].command = steps[0].command.replace(f'make {target}', make_recipe(target), 1)
+            recipe = make_recipe(target)  # run as make does: the line echoed, then run
+            steps[0].command = steps[0].command.replace(f'make {target}',
+                                                        f'echo {shlex.quote(recipe)}; {recipe}', 1)
             body = body.strip().partition('\n')[2]
         run_block(example, steps, Rules.parse(body))
     else:
