@@ -209,15 +209,24 @@ def compare(step, output, rules, errors):
         replaced = {kept[i][0]: shown[i] for i in changed}
         lines = [replaced.get(n, t) for n, t in step.expected]
     else:
-        changed = sorted({i for tag, i1, i2, _, _ in
-                          difflib.SequenceMatcher(None, expected, actual).get_opcodes()
-                          if tag != 'equal' for i in range(i1, min(max(i2, i1 + 1), len(kept)))})
+        changed = sorted(differing(expected, actual, rules.approx))
         lines = output.splitlines()
     diff = difflib.unified_diff(expected, actual, 'README.md', 'the run', lineterm='', n=1)
     names = [kept[i][0] for i in changed] or [f'after {step.line}']
     errors.append(f'`{step.command}`: README.md lines {names} differ (rules applied):\n'
                   + '\n'.join(diff) + '\n--- what it printed:\n' + output)
     return step.line, numbers, lines
+
+
+def differing(expected, actual, tolerance):
+    """Indices of the ``expected`` lines that ``actual`` lost or changed (an insertion counts
+    against the line it precedes)."""
+    for tag, i1, i2, j1, j2 in difflib.SequenceMatcher(None, expected, actual).get_opcodes():
+        if tag == 'replace' and i2 - i1 == j2 - j1:
+            yield from (i for i, j in zip(range(i1, i2), range(j1, j2), strict=True)
+                        if not same(expected[i], actual[j], tolerance))
+        elif tag != 'equal':
+            yield from range(i1, min(max(i2, i1 + 1), len(expected)))
 
 
 def ignored(line, rules):
