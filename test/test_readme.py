@@ -195,7 +195,11 @@ def compare(step, output, rules, errors):
     expected = mask([t for _, t in kept], rules, errors, where)
     shown = [line for line in output.splitlines() if not ignored(line, rules)]
     exempt = any(regex.search(line) for regex in rules.unless for line in output.splitlines())
-    actual = mask(shown, rules, [] if exempt else errors, f'{where} (the run)')
+    out_of_range = []
+    actual = mask(shown, rules, out_of_range, f'{where} (the run)')
+    if out_of_range and not exempt:
+        errors.extend(out_of_range)
+        errors.append(f'--- what `{step.command}` printed:\n{output}')
     if step.excerpt:
         if not excerpt_of(expected, actual, rules.approx):
             errors.append(f'{where}: `{step.command}` printed no lines that match the excerpt '
