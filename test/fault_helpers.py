@@ -27,8 +27,10 @@ from mdc_ros.bench.netns import Netns, NetnsUnavailable  # noqa: F401 (tests imp
 
 LOG_LINE = re.compile(r'^\[(?P<level>[A-Z]+)\] \[(?P<time>\d+\.\d+)\] \[(?P<node>[^\]]+)\]: '
                       r'(?P<text>.*)$')
-KILL_LINE = re.compile(r'fault: SIGKILL module_(?P<k>\d+) \(pid (?P<pid>\d+)\) at '
+KILL_LINE = re.compile(r'fault: SIGKILL module_(?P<k>\d+) \(pid (?P<pid>\d+)\), scripted for '
                        r't=(?P<t>[\d.]+) s \(epoch (?P<epoch>[\d.]+)\)')
+END_LINE = re.compile(r'mdc-launch: (?P<name>\S+) \(pid (?P<pid>\d+)\) (?P<cause>[^;]*?), exit '
+                      r'seen at t=(?P<t>[\d.]+) s;')
 # the spatial arm's line names both joints: 'joint_2_yaw, joint_2_pitch braked at state ...'
 BRAKE_TEXT = re.compile(r'joint_(?P<k>\d+)(?:_pitch)? braked at state (?P<step>\d+): module_\d+ ')
 
@@ -60,8 +62,13 @@ def first_event(path, pattern, after=0.0):
     return min(times) if times else None
 
 
+def ends(launcher_stderr):
+    """The ends the launcher saw: ``[(name, pid, run time s its end was seen)]`` in order."""
+    return [(m['name'], int(m['pid']), float(m['t'])) for m in END_LINE.finditer(launcher_stderr)]
+
+
 def kills(launcher_stderr):
-    """The launcher's scripted kills: ``[(k, pid, run_time_s, epoch_s)]`` in order."""
+    """The launcher's scripted kills: ``[(k, pid, scripted run time s, epoch_s)]`` in order."""
     return [(int(m['k']), int(m['pid']), float(m['t']), float(m['epoch']))
             for m in KILL_LINE.finditer(launcher_stderr)]
 

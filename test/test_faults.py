@@ -81,7 +81,7 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     launch, code = launch_and_wait(tmp_path, '--kill-module', k, '--at', at, '--duration', 100)
     out, err = launch.stdout(), launch.stderr()
     [(killed, _, t_kill, kill_epoch)] = kills(err)
-    assert killed == k and t_kill >= at
+    assert killed == k and t_kill == pytest.approx(at)  # the scripted time
     events = brakes(launch.log_dir / 'physics.log')
     [(brake_epoch, _, step)] = [b for b in events if b[1] == k and b[0] >= kill_epoch]
     assert not released_after(launch, k, brake_epoch)  # braked once, and for good
@@ -113,7 +113,7 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     if core.converged:
         assert code == 0, err[-3000:]
         assert 'mdc-launch: goal reached' in out
-        assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+        assert 'faults: 1 (1 scripted kill, 0 other exits), 1 survived' in out
     else:
         assert code == 1 and 'unreachable' in out
     # the monitor analyses the reduced system: n - 1 modes once the brake is known
@@ -123,7 +123,8 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     for name in others:  # every other node kept running to the end (no exit reported)
         assert not re.search(rf'mdc-launch: {name} \(pid \d+\)', err), err[-3000:]
         assert f'{name} ' in out.split('children at shutdown:')[1]
-    assert re.search(rf'module_{k} \(pid \d+\) killed by SIGKILL \(scripted\)', out)
+    assert re.search(rf'module_{k} \(pid \d+\) killed by SIGKILL \(scripted for t={at:.3f} s\), '
+                     r'exit seen at t=\d+\.\d{3} s; not restarted', out)
 
 
 def test_an_unreachable_goal_with_a_braked_joint_settles_and_says_so(tmp_path):
@@ -171,7 +172,7 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
     out, err = launch.stdout(), launch.stderr()
     assert code == 0, out[-3000:] + err[-3000:]
     assert 'mdc-launch: goal reached' in out
-    assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+    assert 'faults: 1 (1 scripted kill, 0 other exits), 1 survived' in out
     assert log_events(launch.log_dir / 'monitor.log', r'unreachable with joint_1 locked')
     [(name, _, restart_epoch)] = restarts(err)
     assert name == 'module_1'

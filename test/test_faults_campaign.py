@@ -89,8 +89,8 @@ def test_campaign_of_kills_and_restarts(tmp_path):
         release_epoch, _, release_step = min(r for r in release_events
                                              if r[1] == k and r[0] > restart_epoch)
         rejoins.append(release_epoch - restart_epoch)
-        assert re.search(rf'module_{k} \(pid {pid}\) killed by SIGKILL \(scripted\) at t=[\d.]+ '
-                         rf's; restarted as pid \d+', out)
+        assert re.search(rf'module_{k} \(pid {pid}\) killed by SIGKILL \(scripted for t=[\d.]+ '
+                         rf's\), exit seen at t=[\d.]+ s; restarted as pid \d+', out)
         # braked between the brake and the release: the joint angle does not move at all
         held = (steps >= brake_step) & (steps < release_step)
         assert held.sum() >= 1 and np.ptp(theta[held, k - 1]) == 0.0

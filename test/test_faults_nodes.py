@@ -13,6 +13,7 @@ from fault_helpers import (
     brakes,
     cpu_percent,
     detection_time,
+    ends,
     kills,
     log_events,
     read_record,
@@ -189,8 +190,11 @@ def test_realtime_a_killed_module_is_braked_within_command_timeout(tmp_path):
     # the last answer came about at the kill
     assert 0.1 < detection - stalled <= COMMAND_TIMEOUT + DETECTION_SLACK
     t, theta, _ = read_record(tmp_path / 'run.csv', N)
-    # realtime stamps are wall clock: the brake happened at run time t_kill + detection
-    held = t >= t_kill + detection + 0.05
+    # realtime stamps are wall clock: the brake happened at run time t_kill + detection, the
+    # kill sent at or after the scripted time and before its end was seen
+    [(_, _, seen)] = ends(launch.stderr())
+    assert seen >= t_kill
+    held = t >= seen + detection + 0.05
     assert held.sum() >= 2 and np.ptp(theta[held, 1]) <= 1e-3  # the motor brake holds it
     assert 'mdc-launch: goal reached' in launch.stdout()
 

@@ -81,7 +81,7 @@ def test_a_killed_module_under_each_law_is_handled_as_under_p(law, tmp_path):
     if reachable_with_locked(chain, start, goal, [killed - 1], tol=tol):
         assert code == 0, err[-3000:]
         assert 'mdc-launch: goal reached' in out
-        assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+        assert 'faults: 1 (1 scripted kill, 0 other exits), 1 survived' in out
     else:
         assert code == 1 and 'unreachable' in out
     # the monitor analyses the reduced augmented system once the brake is known

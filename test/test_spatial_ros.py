@@ -84,7 +84,7 @@ def test_a_killed_spatial_module_holds_both_joints_and_the_rest_reach_the_goal(t
                                    killed, '--at', at, '--duration', 100, '--topology', topology)
     out, err = launch.stdout(), launch.stderr()
     assert code == 0, err[-3000:]
-    assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+    assert 'faults: 1 (1 scripted kill, 0 other exits), 1 survived' in out
     assert f'locked joints: joint_{killed}_yaw,joint_{killed}_pitch' in out
     [(_, _, t_kill, kill_epoch)] = kills(err)
     [(_, _, step)] = [b for b in brakes(launch.log_dir / 'physics.log')

@@ -154,25 +154,66 @@ def section_matches(key, node):
 def read_params_file(path):
     """The values of a ROS parameter file that apply to the physics and the monitor (its
     ``/**`` section and theirs, as rcl matches sections), ``{name: value}``; read with rclpy's
-    own ``parameter_dict_from_yaml_file``."""
+    own ``parameter_dict_from_yaml_file``. Every section that applies to one of the system's
+    nodes must give each table row the ROS type the nodes declare (``check_written_types``)."""
     from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
     try:
         keys = list(yaml.safe_load(Path(path).read_text()) or {})
     except (OSError, yaml.YAMLError, TypeError) as error:
         raise params.ConfigError(f'cannot read params file {path}: {error}') from None
-    values = {}
-    for node in NODES_READ:
-        sections = [k for k in keys if isinstance(k, str) and section_matches(k, node)]
-        if not sections:
-            continue
+
+    def read(sections):
         try:
-            found = parameter_dict_from_yaml_file(str(path), target_nodes=sections)
+            return parameter_dict_from_yaml_file(str(path), target_nodes=sections)
         except (RuntimeError, AttributeError, TypeError) as error:  # not a ROS params file
             raise params.ConfigError(f'params file {path}: {error}') from None
-        values.update({name: parameter_value_to_python(msg.value)
-                       for name, msg in found.items() if name in params.TABLE})
+
+    sections = [k for k in keys if isinstance(k, str)]
+    for section in sections:
+        if any(section_matches(section, node) for node in SYSTEM_NODES):
+            check_written_types(read([section]), f'params file {path}, section {section}')
+    values = {}
+    for node in NODES_READ:
+        applying = [k for k in sections if section_matches(k, node)]
+        if applying:
+            values.update({name: parameter_value_to_python(msg.value)
+                           for name, msg in read(applying).items() if name in params.TABLE})
     return values
+
+
+SYSTEM_NODES = (*NODES_READ, '/mdc/modules', '/mdc/recorder', '/mdc/foxglove',
+                *(f'/mdc/module_{k}' for k in range(1, params.MAX_MODULES + 1)))
+"""The nodes a params file's sections may give table rows to (it is passed to every child)."""
+
+
+def ros_type(param):
+    """The ``rcl_interfaces/ParameterType`` a node declares table row ``param`` with."""
+    from rcl_interfaces.msg import ParameterType
+
+    kind = ('BOOL' if isinstance(param.default, bool) else 'STRING'
+            if isinstance(param.default, str) else 'DOUBLE' if param.is_float else 'INTEGER')
+    return getattr(ParameterType, f'PARAMETER_{kind}{"_ARRAY" if param.is_array else ""}')
+
+
+def check_written_types(found, where):
+    """Raise ``params.ConfigError`` naming the first table row in ``found`` (rclpy's
+    ``{name: Parameter msg}`` of one section, ``where``) written as another type than the one
+    its nodes declare: rclpy would refuse it at the node's start (an integer for a double)."""
+    from rclpy.parameter import parameter_value_to_python
+
+    for name, msg in found.items():
+        param = params.TABLE.get(name)
+        if param is None or msg.value.type == ros_type(param):
+            continue
+        value = parameter_value_to_python(msg.value)
+        hint = ''
+        if param.is_float and all(isinstance(v, int) and not isinstance(v, bool) for v in
+                                  (value if isinstance(value, list) else [value])):
+            hint = ' (write 1.0, not 1, for a double)'
+        article = 'an' if param.type_name[0] in 'aeiou' else 'a'
+        raise params.ConfigError(f'{where}: {name} must be {article} {param.type_name}{hint}, '
+                                 f'got {value!r}')
 
 
 def resolve(args):

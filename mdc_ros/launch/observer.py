@@ -25,6 +25,7 @@ from ..interface.params import Mode
 from ..protocol import Fault, RunVerdict, Summary
 from ..protocol.clock import ns, seconds
 from ..protocol.supervision import Heard
+from .report import plural
 
 STARTUP_WAIT = ns(20.0)
 """ns the observer waits for the monitor's and modules' publishers before reading states."""
@@ -89,27 +90,43 @@ class Load:
         """The summary's line, or '' if the physics never said it was overloaded."""
         if not self.overloaded:
             return ''
-        return (f'  overloaded in {self.overloaded} of {self.reports} physics reports (1 Hz): '
+        reports = plural(self.reports, 'physics report')
+        return (f'  overloaded in {self.overloaded} of {reports} (1 Hz): '
                 f'states paced down to {self.slowest:.1f} Hz of {self.target} (backpressure), '
                 f'the modules answered as little as {100 * self.least_answered:.0f} % of them, '
-                f'up to {self.most_late} module(s) late at once (held, not braked)')
+                f'up to {plural(self.most_late, "module")} late at once (held, not braked)')
 
 
 class Rate:
-    """Arrivals (monotonic ns) counted with their first and last time: the achieved rate."""
+    """Arrivals (monotonic ns) from a source that may die and come back: the achieved rate over
+    the time it was alive, each life from its first arrival to its last (``end`` closes one)."""
 
     def __init__(self):
-        self.count, self.first, self.last = 0, None, None
+        self.count = 0  # arrivals, every life
+        self.intervals, self.span = 0, 0  # gaps between arrivals, and their ns, of closed lives
+        self.life = 0  # arrivals of the life going on
+        self.first = self.last = None  # of the life going on
 
     def add(self, t):
         self.count += 1
+        self.life += 1
         self.first = t if self.first is None else self.first
         self.last = t
 
+    def end(self):
+        """The source died: its life so far counts, the time until it answers again does not."""
+        self.intervals, self.span = self._totals()
+        self.life, self.first, self.last = 0, None, None
+
+    def _totals(self):
+        if self.life < 2:
+            return self.intervals, self.span
+        return self.intervals + self.life - 1, self.span + self.last - self.first
+
     def hz(self):
-        if self.count < 2 or self.last <= self.first:
-            return 0.0
-        return (self.count - 1) / seconds(self.last - self.first)
+        """Arrivals per second of the time alive (0.0 before two arrivals in one life)."""
+        intervals, span = self._totals()
+        return intervals / seconds(span) if span > 0 else 0.0
 
 
 class Record:
@@ -211,6 +228,7 @@ class Observer:
         self.state_rate = Rate()
         self.braked = frozenset()  # joint names the physics holds (/mdc/braked)
         self.braked_at = None  # monotonic ns of the last /mdc/braked
+        self.brakes = []  # (key of the latest state then, or None; joint names newly braked)
         self.rejoin_readers = {}  # k -> reader of a restarted module's commands (watch_rejoin)
         self.answered_at = {}  # k -> monotonic ns of module k's last command seen
         self.offset = 0  # ns added to lockstep stamps: a respawned physics restarts at 0
@@ -318,13 +336,23 @@ class Observer:
             self.answer_rates[i].add(time.monotonic_ns())
             self.latencies.append(latency)
 
+    def module_ended(self, k):
+        """Module k's process ended: its answer rate counts the time it was alive."""
+        with self.lock:
+            if k in self.answer_rates:
+                self.answer_rates[k].end()
+
     def on_rejoin_answer(self, k, _msg):
         with self.lock:
             self.answered_at[k] = time.monotonic_ns()
 
     def on_braked(self, msg):
         with self.lock:
-            self.braked = frozenset(msg.name) & frozenset(self.names)
+            braked = frozenset(msg.name) & frozenset(self.names)
+            if braked - self.braked:
+                self.brakes.append((None if self.state is None else self.state.t,
+                                    tuple(n for n in self.names if n in braked - self.braked)))
+            self.braked = braked
             self.braked_at = time.monotonic_ns()
 
     def on_stability_raw(self, raw):
@@ -369,7 +397,7 @@ class Observer:
                 key, live=int(summary.get('live', -1)),
                 reachable=summary.get('reachable') == 'True',
                 settled=summary.get('settled') == 'True', arrived=now))
-        if values.size:
+        if values.size or summary:  # a summary without modes: none (every joint braked)
             analysis = Analysis(key, values, classes)
             self.analysis = analysis
             self.recent.append(analysis)

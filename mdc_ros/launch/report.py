@@ -10,6 +10,19 @@ from ..nodes.common import point_text
 from ..protocol.clock import seconds
 
 
+def plural(count, word, many=None):
+    """``'1 module'``, ``'3 modules'``: ``count`` and ``word`` in the form the count takes."""
+    return f'{count} {word if count == 1 else many or word + "s"}'
+
+
+def carry_on(others, module):
+    """What follows an end that is not restarted: ``others`` are the names still running (the
+    other modules, for a ``module``; else every other supervised process)."""
+    if not others:
+        return 'no module is left running' if module else 'nothing else is left running'
+    return f'{others[0]} carries on' if len(others) == 1 else 'the others carry on'
+
+
 def format_eigs(values, classes):
     return ', '.join(f'{v.real:+.4f}{v.imag:+.4f}j ({c})' for v, c in zip(values, classes,
                                                                           strict=True))
@@ -23,11 +36,11 @@ def status_line(snapshot, chain, n, elapsed, down, decision, origin=0):
     if state is None:
         return f'[{elapsed:5.1f} s] waiting for /joint_states ...'
     distance = float(np.linalg.norm(chain.effector(state.theta) - snapshot.goal))
-    classes = ' '.join(snapshot.analysis.classes) if snapshot.analysis else '-'
+    classes = ' '.join(snapshot.analysis.classes) if snapshot.analysis else ''
     t = seconds(state.t - origin)
     text = (f'[{elapsed:5.1f} s] t={t:7.2f} s  distance {distance:9.4f} mm  '
             f'live {summary.get("live", "?")}/{n}  locked {summary.get("locked", "?")}  '
-            f'modes: {classes}')
+            f'modes: {classes or "-"}')
     physics = snapshot.physics or {}
     if physics.get('message', '').startswith('overloaded'):
         late = [m for m in physics.get('late', '').split(',') if m]
@@ -58,9 +71,8 @@ def summary_lines(launcher, observer, code, result):
     c, chain = launcher.config, launcher.chain
     snapshot = observer.latest()
     law = params.law_of(c)
-    arm = 'modules' if c.dof_per_module == 1 else 'spatial modules'
-    lines = [f'mdc-launch: {result} ({c.mode}, {c.n_modules} {arm}, law {law.describe()}, '
-             f'exit code {code})']
+    arm = plural(c.n_modules, 'module' if c.dof_per_module == 1 else 'spatial module')
+    lines = [f'mdc-launch: {result} ({c.mode}, {arm}, law {law.describe()}, exit code {code})']
     headline = result
     if snapshot.state is not None:
         state, analysis = snapshot.state, snapshot.analysis
@@ -81,9 +93,7 @@ def summary_lines(launcher, observer, code, result):
             f'  steps {steps}, t = {t:.3f} s ({clock}); {observer.states_seen} states seen',
             '  final angles (deg): ' + ', '.join(f'{v:.4f}' for v in np.degrees(state.theta)),
         ]
-        if analysis is not None:
-            lines.append('  final eigenvalues (1/s): '
-                         f'{format_eigs(analysis.eigenvalues, analysis.classes)}')
+        lines.append(eigenvalue_line(analysis, summary))
         if summary:
             lines.append(f'  locked joints: {summary.get("locked")}; max |1 + gain dt '
                          f'lambda| = {summary.get("max_multiplier", "-")}')
@@ -94,10 +104,7 @@ def summary_lines(launcher, observer, code, result):
         lines.append(observer.load.text())
     lines += launcher.fault_lines(observer)
     lines += lifecycle_lines(observer)
-    rates = {i: r.hz() for i, r in observer.answer_rates.items()}
-    lines.append(f'  rates: /joint_states {observer.state_rate.hz():.1f} Hz; module answers '
-                 + ', '.join(f'{r:.1f}' for r in rates.values()) + ' Hz ('
-                 + ', '.join(f'module_{i}' for i in rates) + ')')
+    lines.append(rates_line(observer, c.n_modules, launcher.dead_since()))
     if c.mode == Mode.REALTIME and observer.latencies:
         latencies = np.array(observer.latencies)  # ns
         lines.append('  state -> command latency: median '
@@ -108,11 +115,50 @@ def summary_lines(launcher, observer, code, result):
         rows = write_csv(args.record, observer, chain)
         lines.append(f'  recorded {rows} samples to {args.record}')
     if args.plot is not None:
-        title = (f'MDC, {c.n_modules} modules ({c.mode}), gain {c.gain:g}, dt {c.dt:g} s, '
+        title = (f'MDC, {arm} ({c.mode}), gain {c.gain:g}, dt {c.dt:g} s, '
                  f'goal {point_text(snapshot.goal)} mm: {headline}')
-        write_plot(args.plot, observer, chain, title)
+        write_plot(args.plot, observer, chain, title, launcher.events(observer))
         lines.append(f'  plot: {args.plot}')
     return lines
+
+
+def eigenvalue_line(analysis, summary):
+    """The final eigenvalues: those of the free joints' A (the monitor leaves the braked ones
+    out), named so when some are locked; none when every joint is."""
+    locked = summary.get('locked', 'none')
+    if analysis is None:
+        return '  final eigenvalues: none, the monitor analysed no state'
+    if not len(analysis.eigenvalues):
+        if summary.get('live') == '0':
+            return f'  final eigenvalues: none, every joint is locked ({locked})'
+        return f'  final eigenvalues: none, the monitor found no modes ({summary.get("message")})'
+    free = '' if locked == 'none' else f' of the free joints ({locked} locked)'
+    return (f'  final eigenvalues (1/s){free}: '
+            f'{format_eigs(analysis.eigenvalues, analysis.classes)}')
+
+
+def rates_line(observer, n, dead_since):
+    """The achieved rates: ``/joint_states``, and the answers of the modules the observer reads
+    (all of them, or which ones it samples), each over the time it was alive; ``dead_since``
+    maps a module that ended for good to the run time its end was seen (ns)."""
+    with observer.lock:
+        rates = {k: r.hz() for k, r in observer.answer_rates.items()}
+        state_hz = observer.state_rate.hz()
+    which = (f'all {plural(n, "module")}' if len(rates) == n else
+             f'{len(rates)} of {n} modules sampled')
+    each = ', '.join(f'module_{k} {hz:.1f}' + died(dead_since, k) for k, hz in rates.items())
+    return (f'  rates: /joint_states {state_hz:.1f} Hz; module answers, {which}, over the time '
+            f'each was alive (Hz): {each}')
+
+
+def died(dead_since, k):
+    """`` (dead since t=...)`` of module k if it ended for good (``dead_since``: k -> run time
+    ns, None before the first state), else ''."""
+    if k not in dead_since:
+        return ''
+    t = dead_since[k]
+    return ' (dead since before the first state)' if t is None else \
+        f' (dead since t={seconds(t):.3f} s)'
 
 
 def lifecycle_lines(observer):
@@ -151,19 +197,38 @@ def write_csv(path, observer, chain):
     return len(rows)
 
 
-def write_plot(path, observer, chain, title):
+EVENT_STYLES = {'end': ('tab:red', '--', 'process ended'),
+                'restart': ('tab:green', '-.', 'process restarted'),
+                'brake': ('tab:orange', ':', 'joint braked')}
+"""How the run plot marks an event on its time axes: colour, line style, legend entry."""
+
+
+def write_plot(path, observer, chain, title, events=()):
+    """A PNG of the run (``run_figure``) at ``path``; nothing when no state was recorded."""
+    rows = observer.record.rows()
+    if not rows:
+        return
+    fig = run_figure(rows, observer.t0(), observer.latest().goal, chain, title, events)
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_figure(rows, origin, goal, chain, title, events=()):
+    """The run's figure: the effector's path, the joint angles and the eigenvalues of A over
+    the run time (the recorded ``rows`` of states and analyses, stamps from ``origin`` ns), the
+    ``events`` (run time ns, kind of ``EVENT_STYLES``, what) marked on both time axes; the
+    eigenvalues' legend names the modes there are at the end only."""
     import matplotlib
 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    rows = observer.record.rows()
-    if not rows:
-        return
-    t = seconds(np.array([s.t for s, _ in rows]) - observer.t0())
+    t = seconds(np.array([s.t for s, _ in rows]) - origin)
     theta = np.array([s.theta for s, _ in rows])
     effector = chain.effector(theta)
-    goal = observer.latest().goal
     fig, (ax_path, ax_angle, ax_eig) = plt.subplots(1, 3, figsize=(16, 5.2))
     if chain.dim == 3:  # the spatial arm: the path in 3-D
         ax_path.remove()
@@ -185,27 +250,37 @@ def write_plot(path, observer, chain, title):
                  rf'$\theta_{{{i // 2 + 1}}}$ {("yaw", "pitch")[i % 2]}')
         ax_angle.plot(t, np.degrees(theta[:, i]), label=label)
     ax_angle.set(xlabel='t (s)', ylabel='joint angle (deg)', title='Joint angles')
-    ax_angle.grid(alpha=0.3)
-    ax_angle.legend(loc='best', fontsize=8)
     analysed = [(s, a) for s, a in rows if a is not None]
     if analysed:
         m = max(len(a.eigenvalues) for _, a in analysed)
-        te = seconds(np.array([s.t for s, _ in analysed]) - observer.t0())
+        at_end = len(analysed[-1][1].eigenvalues)  # the modes that exist at the end
+        te = seconds(np.array([s.t for s, _ in analysed]) - origin)
         values = np.full((len(analysed), m), np.nan + 0j)
         for row, (_, a) in enumerate(analysed):
             values[row, :len(a.eigenvalues)] = a.eigenvalues
         for k in range(m):
-            line, = ax_eig.plot(te, values[:, k].real, label=rf'Re $\lambda_{{{k + 1}}}$')
+            named = k < at_end
+            line, = ax_eig.plot(te, values[:, k].real,
+                                label=rf'Re $\lambda_{{{k + 1}}}$' if named else '_gone')
             if np.nanmax(np.abs(values[:, k].imag)) > 1e-9:
                 ax_eig.plot(te, values[:, k].imag, ls=':', color=line.get_color(),
-                            label=rf'Im $\lambda_{{{k + 1}}}$')
+                            label=rf'Im $\lambda_{{{k + 1}}}$' if named else '_gone')
     ax_eig.axhline(0.0, color='black', lw=0.8)
     ax_eig.set(xlabel='t (s)', ylabel='eigenvalue of A (1/s)',
                title='Eigenvalues of A (rows sorted by Re, descending)')
-    ax_eig.grid(alpha=0.3)
-    ax_eig.legend(loc='best', fontsize=8)
+    for ax in (ax_angle, ax_eig):
+        marked = set()
+        for at, kind, what in events:
+            color, style, label = EVENT_STYLES[kind]
+            ax.axvline(seconds(at), color=color, ls=style, lw=1.2,
+                       label='_' + label if kind in marked else label)
+            marked.add(kind)
+            if ax is ax_angle:
+                ax.annotate(what, (seconds(at), 1.0), xycoords=('data', 'axes fraction'),
+                            rotation=90, va='top', ha='right', fontsize=7, color=color)
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc='best', fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig

@@ -32,6 +32,7 @@ from ..protocol.supervision import (
     Tick,
     Unwatch,
     Watch,
+    module_index,
 )
 from . import report, system
 from .config import FOXGLOVE_HOST, ros_value
@@ -53,15 +54,20 @@ OUTSIDE_LOOP = {'recorder': 'unrecorded', 'foxglove': 'without the live view'}
 does not watch them, and the physics does not wait for them."""
 
 
+def seen_at(t):
+    """``', exit seen at t=... s'`` of a run time (ns), or '' before the first state."""
+    return '' if t is None else f', exit seen at t={seconds(t):.3f} s'
+
+
 @dataclass
 class ExitRecord:
     """A child that ended during the run, for the summary."""
 
     name: str
     pid: int
-    cause: str  # 'killed by SIGKILL (scripted)', 'exited with code 1'
+    cause: str  # 'killed by SIGKILL (scripted for t=1.000 s)', 'exited with code 1'
     scripted: bool  # by the fault schedule
-    t: int | None  # run time, ns (None before state 0)
+    t: int | None  # run time its end was seen, ns (None before state 0)
     epoch: float  # s, wall clock
     respawned: tuple | None = None  # (pid, run time ns or None) of its restart
 
@@ -73,6 +79,7 @@ class Launcher:
         self.children = []
         self.ended = {}  # name -> the Child that ended, until restarted
         self.exits = []  # ExitRecord of every child that ended during the run
+        self.kill_times = {}  # name -> scripted run time (ns) of the SIGKILL sent, until its end
         self.supervision = Supervision(
             config.n_modules, faults=[(ns(t), k) for t, k in zip(args.at, args.kill_module,
                                                                   strict=True)],
@@ -151,19 +158,35 @@ class Launcher:
                   flush=True)
             return
         self.ended[child.name] = child
+        if child.module == 'container':
+            for k in range(1, self.config.n_modules + 1):
+                observer.module_ended(k)
+        elif module_index(child.name) is not None:
+            observer.module_ended(module_index(child.name))
         self.carry_out(self.supervision.handle(Exited(child.name, now)), observer)
 
     def report_end(self, ended, observer):
         child = self.ended[ended.name]
         t = self.run_time(observer)
-        cause = child.cause(child.process.returncode) + (' (scripted)' if ended.scripted else '')
+        cause = child.cause(child.process.returncode)
+        if ended.scripted:
+            cause += f' (scripted for t={seconds(self.kill_times.pop(ended.name)):.3f} s)'
         child.exit = ExitRecord(child.name, child.pid, cause, ended.scripted, t, time.time())
         self.exits.append(child.exit)
-        when = '' if t is None else f' at t={seconds(t):.3f} s'
-        then = ('the others carry on' if ended.restart_in is None
-                else f'restart in {seconds(ended.restart_in):g} s')
-        print(f'mdc-launch: {child.name} (pid {child.pid}) {cause}{when}; {then} '
+        then = (report.carry_on(self.others_running(child),
+                                    child.module in ('module', 'container'))
+                if ended.restart_in is None else f'restart in {seconds(ended.restart_in):g} s')
+        print(f'mdc-launch: {child.name} (pid {child.pid}) {cause}{seen_at(t)}; {then} '
               f'(epoch {child.exit.epoch:.6f})', file=sys.stderr, flush=True)
+
+    def others_running(self, child):
+        """The other modules still running, for a module (or the container); else every other
+        supervised child still running. Those killed and not yet seen ended are left out."""
+        modules = ('module', 'container')
+        return [c.name for c in self.children
+                if c is not child and c.module not in OUTSIDE_LOOP
+                and (c.module in modules or child.module not in modules)
+                and c.name not in self.kill_times and c.process.poll() is None]
 
     def kill(self, kill, observer):
         """SIGKILL a module whose scripted time has come, if it runs."""
@@ -172,10 +195,11 @@ class Launcher:
             print(f'mdc-launch: fault at t={seconds(kill.at):g} s skipped: {kill.name} is not '
                   'running', file=sys.stderr, flush=True)
             return
-        t = self.run_time(observer)
         os.kill(target.pid, signal.SIGKILL)
-        print(f'mdc-launch: fault: SIGKILL {kill.name} (pid {target.pid}) at t={seconds(t):.3f} s '
-              f'(epoch {time.time():.6f})', file=sys.stderr, flush=True)
+        self.kill_times[kill.name] = kill.at
+        print(f'mdc-launch: fault: SIGKILL {kill.name} (pid {target.pid}), scripted for '
+              f't={seconds(kill.at):.3f} s (epoch {time.time():.6f})', file=sys.stderr,
+              flush=True)
         self.carry_out(self.supervision.handle(Killed(kill.name, time.monotonic_ns())), observer)
 
     def respawn(self, child, observer):
@@ -237,7 +261,8 @@ class Launcher:
             lines = report.summary_lines(self, observer, code, result)
             removed = self.shm.clean()
             if removed:
-                lines.append(f'  removed {removed} stale shared-memory file(s) of our processes')
+                lines.append(f'  removed {report.plural(removed, "stale shared-memory file")} '
+                             'of our processes')
             if self.args.bag is not None:
                 from ..nodes.recorder import describe  # rosbags only for a recording
 
@@ -304,6 +329,35 @@ class Launcher:
                                                self.config.n_modules, seconds(now - started),
                                                down, decision, observer.t0()))
 
+    def dead_since(self):
+        """Module k -> run time (ns, None before state 0) its end was seen, of every module
+        that ended and was not restarted (all of them when the container did)."""
+        dead = {}
+        for e in self.exits:
+            if e.respawned is not None:
+                continue
+            if e.name == 'modules':
+                dead.update(dict.fromkeys(range(1, self.config.n_modules + 1), e.t))
+            elif module_index(e.name) is not None:
+                dead[module_index(e.name)] = e.t
+        return dead
+
+    def events(self, observer):
+        """What the run plot marks: ``[(run time ns, kind, what)]`` of every end seen, restart
+        and brake (``report.EVENT_STYLES``), those before state 0 left out."""
+        marks = []
+        for e in self.exits:
+            if e.t is not None:
+                marks.append((e.t, 'end', f'{e.name} {"killed" if e.scripted else "ended"}'))
+            if e.respawned is not None and e.respawned[1] is not None:
+                marks.append((e.respawned[1], 'restart', f'{e.name} restarted'))
+        with observer.lock:
+            brakes = list(observer.brakes)
+        origin = observer.t0()
+        marks += [(key - origin, 'brake', ', '.join(joints) + ' braked')
+                  for key, joints in brakes if key is not None]
+        return sorted(marks, key=lambda mark: mark[0])
+
     def fault_lines(self, observer):
         """The summary's account of every child that ended, during the run and at shutdown."""
         lines = []
@@ -311,17 +365,17 @@ class Launcher:
             reached = None if observer.reached is None else observer.reached[0].t - observer.t0()
             survived = sum(reached is not None and (e.t or 0) <= reached for e in self.exits)
             scripted = sum(e.scripted for e in self.exits)
-            lines.append(f'  faults: {len(self.exits)} ({scripted} scripted kills, '
-                         f'{len(self.exits) - scripted} other exits), {survived} survived '
-                         '(the goal was reached after them)')
+            lines.append(f'  faults: {len(self.exits)} ({report.plural(scripted, "scripted kill")}'
+                         f', {report.plural(len(self.exits) - scripted, "other exit")}), '
+                         f'{survived} survived (the goal was reached after '
+                         f'{"it" if len(self.exits) == 1 else "them"})')
             for e in self.exits:
-                when = '' if e.t is None else f' at t={seconds(e.t):.3f} s'
                 again = 'not restarted'
                 if e.respawned is not None:
                     pid, t = e.respawned
                     again = (f'restarted as pid {pid}'
                              + ('' if t is None else f' at t={seconds(t):.3f} s'))
-                lines.append(f'    {e.name} (pid {e.pid}) {e.cause}{when}; {again}')
+                lines.append(f'    {e.name} (pid {e.pid}) {e.cause}{seen_at(e.t)}; {again}')
         lines.append('  children at shutdown: ' + ', '.join(
             f'{c.name} {c.cause(c.process.returncode)}' for c in self.children))
         return lines

@@ -28,7 +28,7 @@ EXIT_TAKEN, EXIT_NOT_TAKEN, EXIT_BAD_GOAL = 0, 1, 2
 
 
 def parse_args(argv=None):
-    parser = argparse.ArgumentParser(prog='mdc-goal', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='mdc-goal', description=__doc__.split('\n\n')[0])
     parser.add_argument('x', type=float, help='goal x in base_link, mm')
     parser.add_argument('y', type=float, help='goal y in base_link, mm')
     parser.add_argument('z', type=float, nargs='?', default=0.0,

@@ -1,0 +1,352 @@
+"""What ``mdc-launch`` says at the end of a run, built from what was observed: the pure pieces
+(``launch.report``, the launcher's records, ``observer.Rate``) fed a fake observer and fake
+children. No ROS process, no DDS; the launcher's kill targets a ``sleep`` process."""
+
+import subprocess
+import sys
+import threading
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from mdc_ros.interface import params
+from mdc_ros.launch import report
+from mdc_ros.launch.config import parse_args, read_params_file, resolve
+from mdc_ros.launch.observer import Analysis, Observer, Rate, Record, Snapshot, StateSample
+from mdc_ros.launch.run import ExitRecord, Launcher
+from mdc_ros.protocol import RunVerdict
+from mdc_ros.protocol.clock import SECOND, ns
+from mdc_ros.protocol.supervision import Ended, Kill
+
+MS = SECOND // 1000
+
+
+def arrivals(rate, start, count, period=10 * MS):
+    for i in range(count):
+        rate.add(start + i * period)
+
+
+# answer rates over the time alive -----------------------------------------------------------
+def test_a_rate_counts_the_time_its_source_was_alive_only():
+    rate = Rate()
+    assert rate.hz() == 0.0
+    arrivals(rate, 0, 101)  # 100 Hz for 1 s
+    assert rate.hz() == pytest.approx(100.0)
+    rate.end()  # killed; 10 s dead, then back at 50 Hz for 1 s
+    assert rate.hz() == pytest.approx(100.0)
+    arrivals(rate, 11 * SECOND, 51, period=20 * MS)
+    assert rate.hz() == pytest.approx(150 / 2.0)  # 150 intervals in 2 s alive, not over 12 s
+    rate.end()
+    rate.end()  # an end seen twice changes nothing
+    assert rate.hz() == pytest.approx(75.0) and rate.count == 152
+
+
+def test_a_burst_at_startup_is_not_a_rate_of_hundreds_of_hz():
+    rate = Rate()
+    arrivals(rate, 0, 2, period=1 * MS)  # one answer, then a lone one before the kill
+    rate.end()
+    arrivals(rate, 5 * SECOND, 1)  # a single answer of a restart tells no rate
+    assert rate.hz() == pytest.approx(1000.0)  # what was seen, and nothing more
+
+
+class FakeObserver:
+    """What the report reads of ``launch.observer.Observer``."""
+
+    def __init__(self, n, watched, state=None, analysis=None, summary=None, rows=()):
+        self.lock = threading.Lock()
+        self.answer_rates = {k: Rate() for k in watched}
+        for rate in self.answer_rates.values():
+            arrivals(rate, 0, 101)
+        self.state_rate = Rate()
+        arrivals(self.state_rate, 0, 201, period=5 * MS)
+        self.n = n
+        self.snapshot = Snapshot(state, analysis, dict(summary or {}), np.array([100.0, 150.0]))
+        self.states_seen, self.reached, self.reached_analysis = 42, None, None
+        self.load = SimpleNamespace(text=lambda: '')
+        self.lifecycle, self.latencies, self.brakes = [], [], []
+        self.record = SimpleNamespace(rows=lambda: list(rows))
+
+    def latest(self):
+        return self.snapshot
+
+    def t0(self):
+        return 0
+
+
+def test_the_rates_line_names_every_module_it_reads_and_says_when_it_samples():
+    line = report.rates_line(FakeObserver(3, [1, 2, 3]), 3, {})
+    assert line == ('  rates: /joint_states 200.0 Hz; module answers, all 3 modules, over the '
+                    'time each was alive (Hz): module_1 100.0, module_2 100.0, module_3 100.0')
+    line = report.rates_line(FakeObserver(6, [1, 3, 4, 6]), 6, {3: ns(1.07)})
+    assert 'module answers, 4 of 6 modules sampled, over the time each was alive' in line
+    assert line.endswith('module_1 100.0, module_3 100.0 (dead since t=1.070 s), module_4 '
+                         '100.0, module_6 100.0')
+    assert 'all 1 module,' in report.rates_line(FakeObserver(1, [1]), 1, {})
+    assert '(dead since before the first state)' in report.rates_line(
+        FakeObserver(1, [1]), 1, {1: None})
+
+
+# final eigenvalues of the free joints ---------------------------------------------------------
+def analysis(*values):
+    return Analysis(0, np.array(values, dtype=complex), ('stable-real',) * len(values))
+
+
+def test_the_final_eigenvalues_are_those_of_the_free_joints_and_none_when_all_are_locked():
+    free = report.eigenvalue_line(analysis(-1.0, -2.0, 0.0), {'locked': 'none', 'live': '3'})
+    assert free.startswith('  final eigenvalues (1/s): -1.0000+0.0000j (stable-real), ')
+    some = report.eigenvalue_line(analysis(-1.0, -2.0), {'locked': 'joint_2', 'live': '2'})
+    assert some.startswith('  final eigenvalues (1/s) of the free joints (joint_2 locked): -1.0')
+    none = report.eigenvalue_line(analysis(), {'locked': 'joint_1,joint_2,joint_3', 'live': '0'})
+    assert none == ('  final eigenvalues: none, every joint is locked '
+                    '(joint_1,joint_2,joint_3)')
+    assert 'none, the monitor analysed no state' in report.eigenvalue_line(None, {})
+
+
+def bare_observer():
+    """An ``Observer`` without its node: what ``_take`` needs."""
+    observer = Observer.__new__(Observer)
+    observer.summary, observer.analysis, observer.record = {}, None, None
+    observer.verdict, observer.recent = RunVerdict(250 * MS), []
+    observer.reached = observer._reached_analysis = None
+    return observer
+
+
+def stability(live, locked, *modes):
+    """A /mdc/stability DiagnosticArray as the monitor publishes it."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    summary = DiagnosticStatus(name='mdc: stability', message='every joint braked', values=[
+        KeyValue(key='live', value=str(live)), KeyValue(key='locked', value=locked),
+        KeyValue(key='reachable', value='False'), KeyValue(key='settled', value='True')])
+    per_mode = [DiagnosticStatus(name=f'mdc: mode {k}', values=[
+        KeyValue(key='re', value=str(v)), KeyValue(key='im', value='0.0'),
+        KeyValue(key='class', value='stable-real')]) for k, v in enumerate(modes, 1)]
+    return DiagnosticArray(status=[summary, *per_mode])
+
+
+def test_an_analysis_without_modes_replaces_the_last_one_with_modes():
+    observer = bare_observer()
+    observer._take(stability(1, 'joint_1,joint_2', -1.0), 0, 10 * MS)
+    assert len(observer.analysis.eigenvalues) == 1
+    observer._take(stability(0, 'joint_1,joint_2,joint_3'), 0, 20 * MS)
+    assert observer.analysis.t == 20 * MS and not len(observer.analysis.eigenvalues)
+    line = report.eigenvalue_line(observer.analysis, observer.summary)
+    assert line == '  final eigenvalues: none, every joint is locked (joint_1,joint_2,joint_3)'
+
+
+# the launcher's account of its children ---------------------------------------------------------
+class FakeProcess:
+    def __init__(self, returncode=None):
+        self.returncode = returncode
+
+    def poll(self):
+        return self.returncode
+
+
+class FakeChild:
+    def __init__(self, name, module, pid, returncode=None):
+        self.name, self.module, self.pid = name, module, pid
+        self.process, self.exit = FakeProcess(returncode), None
+        self.log_path = f'/logs/{name}.log'
+
+    @staticmethod
+    def cause(code):
+        from mdc_ros.launch.supervisor import Child
+
+        return Child.cause(code)
+
+
+def launcher(tmp_path, *argv):
+    args = parse_args(['--log-dir', str(tmp_path), *map(str, argv)])
+    config, overrides = resolve(args)
+    return Launcher(args, config, overrides)
+
+
+class Clock:
+    """The run time the observer's latest state has."""
+
+    def __init__(self, t):
+        self.state = SimpleNamespace(t=t)
+
+    def latest(self):
+        return SimpleNamespace(state=self.state)
+
+    def t0(self):
+        return 0
+
+
+def end(run, child, observer, scripted=False, restart_in=None):
+    run.ended[child.name] = child
+    run.report_end(Ended(child.name, scripted, restart_in), observer)
+
+
+def test_a_kill_reports_its_scripted_time_and_its_end_the_time_it_was_seen(tmp_path, capfd):
+    run = launcher(tmp_path, '--kill-module', 2, '--at', 0.5)
+    target = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
+    try:
+        others = [FakeChild('physics', 'physics', 11), FakeChild('module_1', 'module', 12),
+                  FakeChild('module_3', 'module', 13)]
+        child = SimpleNamespace(name='module_2', module='module', pid=target.pid,
+                                process=target, cause=FakeChild.cause, exit=None)
+        run.children = [*others, child]
+        told = []
+        observer = SimpleNamespace(tell=told.append, **vars(Clock(ns(0.58))))
+        observer.latest = lambda: SimpleNamespace(state=observer.state)
+        observer.t0 = lambda: 0
+        run.kill(Kill(2, 'module_2', ns(0.5)), observer)
+        assert target.wait(10) == -9 and told  # the verdict heard of the fault
+        said = capfd.readouterr().err
+        assert said.startswith(f'mdc-launch: fault: SIGKILL module_2 (pid {target.pid}), '
+                               'scripted for t=0.500 s (epoch ')
+        assert '0.580' not in said  # one time: the scripted one
+        run.children.remove(child)
+        end(run, child, observer, scripted=True)
+        said = capfd.readouterr().err
+        assert said.startswith(f'mdc-launch: module_2 (pid {target.pid}) killed by SIGKILL '
+                               '(scripted for t=0.500 s), exit seen at t=0.580 s; the others '
+                               'carry on (epoch ')
+        [line] = [x for x in run.fault_lines(SimpleNamespace(reached=None, t0=lambda: 0))
+                  if 'module_2' in x]
+        assert line == (f'    module_2 (pid {target.pid}) killed by SIGKILL (scripted for '
+                        't=0.500 s), exit seen at t=0.580 s; not restarted')
+    finally:
+        target.kill()
+        target.wait()
+
+
+def test_the_others_carry_on_only_when_others_are_running(tmp_path, capfd):
+    run = launcher(tmp_path)
+    modules = [FakeChild(f'module_{k}', 'module', 20 + k, returncode=-9) for k in (1, 2, 3)]
+    physics = FakeChild('physics', 'physics', 30)
+    run.children = [physics, FakeChild('recorder', 'recorder', 31), *modules]
+    observer = Clock(ns(1.07))
+    for child in modules:  # all three died at once, and are seen ended one by one
+        run.children.remove(child)
+        end(run, child, observer)
+    said = capfd.readouterr().err.splitlines()
+    assert all('no module is left running' in line for line in said), said
+    modules[2].process.returncode = None  # module_3 still runs when module_1 ends
+    run.children = [physics, modules[1], modules[2]]
+    end(run, FakeChild('module_1', 'module', 21, returncode=-9), observer)
+    assert 'module_2 carries on' not in capfd.readouterr().err  # module_2 ended, unseen yet
+    modules[1].process.returncode = None
+    end(run, FakeChild('module_1', 'module', 21, returncode=-9), observer)
+    assert '; the others carry on' in capfd.readouterr().err
+    run.children = [FakeChild('recorder', 'recorder', 31)]
+    end(run, physics, observer)
+    assert '; nothing else is left running' in capfd.readouterr().err
+    end(run, physics, observer, restart_in=SECOND)
+    assert '; restart in 1 s' in capfd.readouterr().err
+
+
+def test_the_dead_are_those_not_restarted_and_the_plot_marks_every_event(tmp_path):
+    run = launcher(tmp_path, '--modules', 4)
+    run.exits = [
+        ExitRecord('module_2', 1, 'killed by SIGKILL', True, ns(1.0), 0.0),
+        ExitRecord('module_3', 2, 'killed by SIGKILL', True, ns(1.5), 0.0, (3, ns(2.6))),
+        ExitRecord('physics', 4, 'exited with code 1', False, None, 0.0),
+    ]
+    assert run.dead_since() == {2: ns(1.0)}
+    run.exits.append(ExitRecord('modules', 5, 'killed by SIGKILL', False, ns(3.0), 0.0))
+    assert run.dead_since() == dict.fromkeys((1, 2, 3, 4), ns(3.0))
+    observer = FakeObserver(4, [1, 2, 3, 4])
+    observer.brakes = [(ns(1.25), ('joint_2',)), (None, ('joint_1',))]
+    assert run.events(observer) == [
+        (ns(1.0), 'end', 'module_2 killed'), (ns(1.25), 'brake', 'joint_2 braked'),
+        (ns(1.5), 'end', 'module_3 killed'), (ns(2.6), 'restart', 'module_3 restarted'),
+        (ns(3.0), 'end', 'modules ended')]
+
+
+def test_the_counts_are_in_the_form_their_number_takes(tmp_path):
+    assert [report.plural(k, 'module') for k in (0, 1, 2)] == ['0 modules', '1 module',
+                                                                '2 modules']
+    run = launcher(tmp_path, '--modules', 1, '--kill-module', 1, '--at', 0.5)
+    run.exits = [ExitRecord('module_1', 1, 'killed by SIGKILL', True, ns(0.5), 0.0)]
+    reached = SimpleNamespace(reached=(StateSample(ns(2.0), np.zeros(1)), 9), t0=lambda: 0)
+    assert run.fault_lines(reached)[0] == ('  faults: 1 (1 scripted kill, 0 other exits), '
+                                           '1 survived (the goal was reached after it)')
+    state = StateSample(ns(0.6), np.zeros(1))
+    observer = FakeObserver(1, [1], state=state, analysis=analysis(),
+                            summary={'locked': 'joint_1', 'live': '0'})
+    lines = report.summary_lines(run, observer, 3, 'every joint braked')
+    assert lines[0] == ('mdc-launch: every joint braked (lockstep, 1 module, law p, '
+                        'exit code 3)')
+    assert '  final eigenvalues: none, every joint is locked (joint_1)' in lines
+    assert not any('1 modules' in line or 'eigenvalues (1/s)' in line for line in lines)
+
+
+# the run plot ---------------------------------------------------------------------------------
+def test_the_run_plot_marks_the_events_and_names_only_the_modes_left_at_the_end():
+    import matplotlib.pyplot as plt
+
+    chain = params.chain_of(resolve(parse_args([]))[0])
+    record = Record()
+    for step in range(30):
+        record.add_state(StateSample(step * 100 * MS, np.array([0.1, 0.2, 0.3]) * step / 30))
+        modes = (-1.0, -2.0 + 0.5j, -2.0 - 0.5j) if step < 20 else (-1.0, -3.0)
+        record.add_analysis(Analysis(step * 100 * MS, np.array(modes), ('x',) * len(modes)))
+    events = [(ns(1.0), 'end', 'module_2 killed'), (ns(1.2), 'brake', 'joint_2 braked'),
+              (ns(2.5), 'restart', 'module_2 restarted')]
+    fig = report.run_figure(record.rows(), 0, np.array([100.0, 150.0]), chain, 'run', events)
+    try:
+        _, ax_angle, ax_eig = fig.axes
+        for ax in (ax_angle, ax_eig):
+            marks = sorted(line.get_xdata()[0] for line in ax.get_lines()
+                           if line.get_linestyle() in ('--', '-.', ':')
+                           and len(line.get_xdata()) == 2 and line.get_xdata()[0]
+                           == line.get_xdata()[1])
+            assert marks == pytest.approx([1.0, 1.2, 2.5])
+            legend = [text.get_text() for text in ax.get_legend().get_texts()]
+            assert {'process ended', 'joint braked', 'process restarted'} <= set(legend)
+        legend = [text.get_text() for text in ax_eig.get_legend().get_texts()]
+        modes = [name for name in legend if 'lambda' in name]
+        # lambda_3 (the conjugate of lambda_2 until both turned real) is gone at the end
+        assert modes == [r'Re $\lambda_{1}$', r'Re $\lambda_{2}$', r'Im $\lambda_{2}$']
+        assert len([line for line in ax_eig.get_lines() if len(line.get_xdata()) > 2]) == 5
+    finally:
+        plt.close(fig)
+
+
+# the params file's types, up front --------------------------------------------------------------
+@pytest.mark.parametrize(('text', 'message'), [
+    ('/**:\n  ros__parameters:\n    lengths: [100, 100, 100]\n',
+     'section /**: lengths must be a double array (write 1.0, not 1, for a double), got '
+     '[100, 100, 100]'),
+    ('/mdc/module_2:\n  ros__parameters:\n    gain: 2\n',
+     'section /mdc/module_2: gain must be a double (write 1.0, not 1, for a double), got 2'),
+    ('/**:\n  ros__parameters:\n    n_modules: 3.0\n',
+     'section /**: n_modules must be an int, got 3.0'),
+    ('/**/physics:\n  ros__parameters:\n    mode: 1\n',
+     'section /**/physics: mode must be a string, got 1'),
+])
+def test_a_params_file_value_of_the_wrong_type_is_refused_by_key(tmp_path, text, message):
+    path = tmp_path / 'p.yaml'
+    path.write_text(text)
+    with pytest.raises(params.ConfigError) as refused:
+        read_params_file(path)
+    assert str(refused.value) == f'params file {path}, {message}'
+
+
+def test_a_params_file_section_for_other_nodes_is_not_ours_to_check(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('/elsewhere/node:\n  ros__parameters:\n    gain: 2\n'
+                    '/**:\n  ros__parameters:\n    lengths: [90.0, 100.0, 110.0]\n')
+    assert read_params_file(path) == {'lengths': [90.0, 100.0, 110.0]}
+
+
+# small things ---------------------------------------------------------------------------------
+def test_mdc_goal_help_says_its_first_paragraph_whole(capsys):
+    from mdc_ros.nodes.goal import parse_args as goal_args
+
+    with pytest.raises(SystemExit):
+        goal_args(['--help'])
+    said = ' '.join(capsys.readouterr().out.split())
+    assert 'Z for the spatial arm, docs/spatial.md, 0 by default).' in said
+
+
+def test_gitignore_covers_a_symlinked_venv():
+    from pathlib import Path
+
+    lines = (Path(__file__).parent.parent / '.gitignore').read_text().splitlines()
+    assert '.venv' in lines  # '.venv/' matches a directory only, not a symlink to one
