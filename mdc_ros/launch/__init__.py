@@ -25,7 +25,8 @@ The file is passed to every child, and only the values given on the command line
 default) keeps every process on loopback UDP with no shared memory (docs/reliability.md).
 
 Faults. A child that dies does not end the run: the launcher reports it (name, pid, exit code or
-signal, run time) and the others carry on, the physics braking a dead module's joint. With
+signal, a kill's scripted time, the run time its end was seen) and the others carry on, the
+physics braking a dead module's joint. With
 ``--respawn`` it restarts the child after ``--respawn-delay`` s: a module rejoins from the current
 state, a physics node starts from the last angles the launcher saw (its sim clock continues).
 ``--kill-module K --at T`` (repeatable) SIGKILLs module K at run time T (sim time in lockstep, so a
