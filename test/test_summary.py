@@ -13,7 +13,15 @@ import pytest
 from mdc_ros.interface import params
 from mdc_ros.launch import report
 from mdc_ros.launch.config import parse_args, read_params_file, resolve
-from mdc_ros.launch.observer import Analysis, Observer, Rate, Record, Snapshot, StateSample
+from mdc_ros.launch.observer import (
+    Analysis,
+    Load,
+    Observer,
+    Rate,
+    Record,
+    Snapshot,
+    StateSample,
+)
 from mdc_ros.launch.run import ExitRecord, Launcher
 from mdc_ros.protocol import RunVerdict
 from mdc_ros.protocol.clock import SECOND, ns
@@ -82,7 +90,7 @@ def test_the_rates_line_names_every_module_it_reads_and_says_when_it_samples():
     assert 'module answers, 4 of 6 modules sampled, over the time each was alive' in line
     assert line.endswith('module_1 100.0, module_3 100.0 (dead since t=1.070 s), module_4 '
                          '100.0, module_6 100.0')
-    assert 'all 1 module,' in report.rates_line(FakeObserver(1, [1]), 1, {})
+    assert 'module answers, the one module, over' in report.rates_line(FakeObserver(1, [1]), 1, {})
     assert '(dead since before the first state)' in report.rates_line(
         FakeObserver(1, [1]), 1, {1: None})
 
@@ -261,6 +269,11 @@ def test_the_dead_are_those_not_restarted_and_the_plot_marks_every_event(tmp_pat
 def test_the_counts_are_in_the_form_their_number_takes(tmp_path):
     assert [report.plural(k, 'module') for k in (0, 1, 2)] == ['0 modules', '1 module',
                                                                 '2 modules']
+    load = Load()
+    load.add({'message': 'overloaded', 'late': 'module_2', 'state_rate_hz': '80.0',
+              'answered': '0.9', 'target_rate_hz': '100.0'})
+    assert 'overloaded in 1 of 1 physics report (1 Hz)' in load.text()
+    assert 'up to 1 module late at once' in load.text()
     run = launcher(tmp_path, '--modules', 1, '--kill-module', 1, '--at', 0.5)
     run.exits = [ExitRecord('module_1', 1, 'killed by SIGKILL', True, ns(0.5), 0.0)]
     reached = SimpleNamespace(reached=(StateSample(ns(2.0), np.zeros(1)), 9), t0=lambda: 0)

@@ -34,6 +34,7 @@ from ..interface.params import Mode
 from ..nodes.common import ns_of, point_text, theta_by_name
 from ..nodes.recorder import CUSTOM_DATA_KEY, TYPESTORE, describe
 from ..protocol.clock import ns, seconds
+from ..protocol.report import plural
 from .observer import Analysis, Record, Snapshot, StateSample, summary_of
 from .report import write_plot
 
@@ -163,7 +164,7 @@ def main(argv=None):
     write_plot(output, run, run.chain, title(run))
     rows = run.record.rows()
     analysed = sum(analysis is not None for _, analysis in rows)
-    print(f'mdc-plot: wrote {output}: {len(rows)} states, {analysed} analysed (bag: '
+    print(f'mdc-plot: wrote {output}: {plural(len(rows), "state")}, {analysed} analysed (bag: '
           f'{describe(bag)})')
     return 0
 

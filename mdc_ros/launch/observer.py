@@ -24,8 +24,8 @@ from ..interface import params, topics
 from ..interface.params import Mode
 from ..protocol import Fault, RunVerdict, Summary
 from ..protocol.clock import ns, seconds
+from ..protocol.report import plural
 from ..protocol.supervision import Heard
-from .report import plural
 
 STARTUP_WAIT = ns(20.0)
 """ns the observer waits for the monitor's and modules' publishers before reading states."""

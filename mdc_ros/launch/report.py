@@ -8,11 +8,7 @@ from ..interface import params
 from ..interface.params import Mode
 from ..nodes.common import point_text
 from ..protocol.clock import seconds
-
-
-def plural(count, word, many=None):
-    """``'1 module'``, ``'3 modules'``: ``count`` and ``word`` in the form the count takes."""
-    return f'{count} {word if count == 1 else many or word + "s"}'
+from ..protocol.report import plural
 
 
 def carry_on(others, module):
@@ -113,7 +109,7 @@ def summary_lines(launcher, observer, code, result):
     args = launcher.args
     if args.record is not None:
         rows = write_csv(args.record, observer, chain)
-        lines.append(f'  recorded {rows} samples to {args.record}')
+        lines.append(f'  recorded {plural(rows, "sample")} to {args.record}')
     if args.plot is not None:
         title = (f'MDC, {arm} ({c.mode}), gain {c.gain:g}, dt {c.dt:g} s, '
                  f'goal {point_text(snapshot.goal)} mm: {headline}')
@@ -144,7 +140,7 @@ def rates_line(observer, n, dead_since):
     with observer.lock:
         rates = {k: r.hz() for k, r in observer.answer_rates.items()}
         state_hz = observer.state_rate.hz()
-    which = (f'all {plural(n, "module")}' if len(rates) == n else
+    which = ('the one module' if n == 1 else f'all {n} modules' if len(rates) == n else
              f'{len(rates)} of {n} modules sampled')
     each = ', '.join(f'module_{k} {hz:.1f}' + died(dead_since, k) for k, hz in rates.items())
     return (f'  rates: /joint_states {state_hz:.1f} Hz; module answers, {which}, over the time '

@@ -19,6 +19,7 @@ from ..interface import params
 from ..interface.process import EXIT_BAD_CONFIG, PARENT_ENV
 from ..protocol import ALL_BRAKED, REACHED, RUNNING, UNREACHABLE, Fault, Hold, Resolve
 from ..protocol.clock import ns, seconds
+from ..protocol.report import plural
 from ..protocol.supervision import (
     Ended,
     Exited,
@@ -261,7 +262,7 @@ class Launcher:
             lines = report.summary_lines(self, observer, code, result)
             removed = self.shm.clean()
             if removed:
-                lines.append(f'  removed {report.plural(removed, "stale shared-memory file")} '
+                lines.append(f'  removed {plural(removed, "stale shared-memory file")} '
                              'of our processes')
             if self.args.bag is not None:
                 from ..nodes.recorder import describe  # rosbags only for a recording
@@ -365,8 +366,8 @@ class Launcher:
             reached = None if observer.reached is None else observer.reached[0].t - observer.t0()
             survived = sum(reached is not None and (e.t or 0) <= reached for e in self.exits)
             scripted = sum(e.scripted for e in self.exits)
-            lines.append(f'  faults: {len(self.exits)} ({report.plural(scripted, "scripted kill")}'
-                         f', {report.plural(len(self.exits) - scripted, "other exit")}), '
+            lines.append(f'  faults: {len(self.exits)} ({plural(scripted, "scripted kill")}'
+                         f', {plural(len(self.exits) - scripted, "other exit")}), '
                          f'{survived} survived (the goal was reached after '
                          f'{"it" if len(self.exits) == 1 else "them"})')
             for e in self.exits:

@@ -56,6 +56,7 @@ from std_msgs.msg import Float64MultiArray, String
 from ..interface import params, topics
 from ..interface.params import Mode
 from ..protocol.clock import SECOND
+from ..protocol.report import plural
 from . import qos
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .params import declare
@@ -156,7 +157,8 @@ def describe(path):
     """``'N messages on T topics'`` of the bag at ``path``, or why it cannot be read."""
     try:
         with Reader(Path(path)) as bag:
-            return f'{bag.message_count} messages on {len(bag.topics)} topics'
+            return (f'{plural(bag.message_count, "message")} on '
+                    f'{plural(len(bag.topics), "topic")}')
     except Exception as error:  # no metadata.yaml (a killed recorder), a damaged file
         return f'unreadable: {error}'
 

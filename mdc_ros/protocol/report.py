@@ -38,3 +38,9 @@ class Report:
     level: Health
     message: str
     values: tuple
+
+
+def plural(count, word, many=None):
+    """``'1 module'``, ``'3 modules'``: ``count`` and ``word`` in the form the count takes
+    (``many``, or ``word`` + s)."""
+    return f'{count} {word if count == 1 else many or word + "s"}'
