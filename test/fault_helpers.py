@@ -67,6 +67,20 @@ def ends(launcher_stderr):
     return [(m['name'], int(m['pid']), float(m['t'])) for m in END_LINE.finditer(launcher_stderr)]
 
 
+RATES_LINE = re.compile(r'rates: /joint_states (?P<hz>[\d.]+) Hz; module answers, [^:]*: '
+                        r'(?P<each>.*)$', re.MULTILINE)
+RATE = re.compile(r'module_(?P<k>\d+) (?P<hz>[\d.]+)(?: \(dead since t=(?P<dead>[\d.]+) s\))?')
+
+
+def answer_rates(summary):
+    """The summary's rates line: ``(state rate Hz, {k: (answer rate Hz, dead since t s or
+    None)})``."""
+    line = RATES_LINE.search(summary)
+    rates = {int(m['k']): (float(m['hz']), None if m['dead'] is None else float(m['dead']))
+             for m in RATE.finditer(line['each'])}
+    return float(line['hz']), rates
+
+
 def kills(launcher_stderr):
     """The launcher's scripted kills: ``[(k, pid, scripted run time s, epoch_s)]`` in order."""
     return [(int(m['k']), int(m['pid']), float(m['t']), float(m['epoch']))

@@ -11,8 +11,10 @@ import re
 import numpy as np
 import pytest
 from fault_helpers import (
+    answer_rates,
     brakes,
     detection_time,
+    ends,
     fault_rng,
     kills,
     log_events,
@@ -209,12 +211,29 @@ def test_every_module_killed_is_the_all_braked_fault_state_not_settled(tmp_path)
     # no module answers any more: the arm is held, nothing moves because nothing can; that is a
     # fault state with its own exit code (3), never "settled short of an unreachable goal"
     kills_at = [arg for k in range(1, N + 1) for arg in ('--kill-module', k, '--at', 0.5)]
-    launch, code = launch_and_wait(tmp_path, *kills_at, '--duration', 60)
+    launch, code = launch_and_wait(tmp_path, *kills_at, '--duration', 60,
+                                   '--plot', tmp_path / 'run.png')
     out, err = launch.stdout(), launch.stderr()
     assert code == 3, out[-3000:] + err[-3000:]
     assert 'mdc-launch: every joint braked: no module answers' in out
     assert 'settled short' not in out
     assert sorted(k for k, *_ in kills(err)) == list(range(1, N + 1))
+    # the summary says what happened: one scripted time per kill, and the run time each end
+    # was seen; no "the others carry on" with none left; no eigenvalues of a system with no
+    # free joint; each module's answer rate over its own life, and when it died
+    assert all(t == 0.5 for _, _, t, _ in kills(err))
+    seen = ends(err)
+    assert sorted(name for name, *_ in seen) == [f'module_{k}' for k in range(1, N + 1)]
+    assert all(t >= 0.5 for *_, t in seen)
+    assert 'carry on' not in err and err.count('; no module is left running') == N, err[-3000:]
+    assert '  final eigenvalues: none, every joint is locked (joint_1,' in out, out
+    assert 'final eigenvalues (1/s)' not in out
+    state_hz, rates = answer_rates(out)
+    assert sorted(rates) == list(range(1, N + 1))
+    seen_at = {name: t for name, _, t in seen}
+    for k, (hz, dead) in rates.items():
+        assert 0.0 < hz <= 1.5 * state_hz and dead == seen_at[f'module_{k}'], out
+    assert (tmp_path / 'run.png').stat().st_size > 0
     braked = {k for _, k, _ in brakes(launch.log_dir / 'physics.log')}
     assert braked == set(range(1, N + 1))
     t, theta, _ = read_record(tmp_path / 'run.csv', N)

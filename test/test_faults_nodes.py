@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 from fault_helpers import (
+    answer_rates,
     brakes,
     cpu_percent,
     detection_time,
@@ -197,6 +198,12 @@ def test_realtime_a_killed_module_is_braked_within_command_timeout(tmp_path):
     held = t >= seen + detection + 0.05
     assert held.sum() >= 2 and np.ptp(theta[held, 1]) <= 1e-3  # the motor brake holds it
     assert 'mdc-launch: goal reached' in launch.stdout()
+    # the summary: module_2's answer rate over its life (not inflated by the time it was dead,
+    # nor by a startup burst), and when it died; the others alive to the end
+    assert '; the others carry on' in launch.stderr()
+    state_hz, rates = answer_rates(launch.stdout())
+    assert rates[2][1] == seen and rates[1][1] is None and rates[3][1] is None
+    assert all(0.0 < hz <= 1.2 * 100.0 for hz, _ in rates.values()), launch.stdout()
 
 
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
