@@ -299,8 +299,8 @@ def test_the_run_plot_marks_the_events_and_names_only_the_modes_left_at_the_end(
         record.add_state(StateSample(step * 100 * MS, np.array([0.1, 0.2, 0.3]) * step / 30))
         modes = (-1.0, -2.0 + 0.5j, -2.0 - 0.5j) if step < 20 else (-1.0, -3.0)
         record.add_analysis(Analysis(step * 100 * MS, np.array(modes), ('x',) * len(modes)))
-    events = [(ns(1.0), 'end', 'module_2 killed'), (ns(1.2), 'brake', 'joint_2 braked'),
-              (ns(2.5), 'restart', 'module_2 restarted')]
+    events = [(ns(1.0), 'end', 'module_2 killed'), (ns(1.0), 'end', 'module_3 killed'),
+              (ns(1.2), 'brake', 'joint_2 braked'), (ns(2.5), 'restart', 'module_2 restarted')]
     fig = report.run_figure(record.rows(), 0, np.array([100.0, 150.0]), chain, 'run', events)
     try:
         _, ax_angle, ax_eig = fig.axes
@@ -312,6 +312,8 @@ def test_the_run_plot_marks_the_events_and_names_only_the_modes_left_at_the_end(
             assert marks == pytest.approx([1.0, 1.2, 2.5])
             legend = [text.get_text() for text in ax.get_legend().get_texts()]
             assert {'process ended', 'joint braked', 'process restarted'} <= set(legend)
+        said = [text.get_text() for text in ax_angle.texts]
+        assert said == ['module_2 killed; module_3 killed', 'joint_2 braked', 'module_2 restarted']
         legend = [text.get_text() for text in ax_eig.get_legend().get_texts()]
         modes = [name for name in legend if 'lambda' in name]
         # lambda_3 (the conjugate of lambda_2 until both turned real) is gone at the end

@@ -264,16 +264,20 @@ def run_figure(rows, origin, goal, chain, title, events=()):
     ax_eig.axhline(0.0, color='black', lw=0.8)
     ax_eig.set(xlabel='t (s)', ylabel='eigenvalue of A (1/s)',
                title='Eigenvalues of A (rows sorted by Re, descending)')
+    together = {}  # (time, kind) -> what: events at one time are one mark
+    for at, kind, what in events:
+        together.setdefault((at, kind), []).append(what)
     for ax in (ax_angle, ax_eig):
         marked = set()
-        for at, kind, what in events:
+        for (at, kind), what in together.items():
             color, style, label = EVENT_STYLES[kind]
             ax.axvline(seconds(at), color=color, ls=style, lw=1.2,
                        label='_' + label if kind in marked else label)
             marked.add(kind)
             if ax is ax_angle:
-                ax.annotate(what, (seconds(at), 1.0), xycoords=('data', 'axes fraction'),
-                            rotation=90, va='top', ha='right', fontsize=7, color=color)
+                ax.annotate('; '.join(what), (seconds(at), 1.0), rotation=90, va='top',
+                            xycoords=('data', 'axes fraction'), ha='right', fontsize=7,
+                            color=color)
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc='best', fontsize=8)
