@@ -228,11 +228,14 @@ def test_every_module_killed_is_the_all_braked_fault_state_not_settled(tmp_path)
     assert 'carry on' not in err and err.count('; no module is left running') == N, err[-3000:]
     assert '  final eigenvalues: none, every joint is locked (joint_1,' in out, out
     assert 'final eigenvalues (1/s)' not in out
-    state_hz, rates = answer_rates(out)
+    _, rates = answer_rates(out)
     assert sorted(rates) == list(range(1, N + 1))
     seen_at = {name: t for name, _, t in seen}
-    for k, (hz, dead) in rates.items():
-        assert 0.0 < hz <= 1.5 * state_hz and dead == seen_at[f'module_{k}'], out
+    assert all(dead == seen_at[f'module_{k}'] for k, (_, dead) in rates.items()), out
+    # they answered the same states over the same life (lockstep's pace, faster than the
+    # run's /joint_states rate, which counts the slow steps of the held arm after it too)
+    hz = [rate for rate, _ in rates.values()]
+    assert 0.0 < min(hz) and max(hz) <= 1.25 * min(hz), out
     assert (tmp_path / 'run.png').stat().st_size > 0
     braked = {k for _, k, _ in brakes(launch.log_dir / 'physics.log')}
     assert braked == set(range(1, N + 1))
