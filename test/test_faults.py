@@ -11,8 +11,10 @@ import re
 import numpy as np
 import pytest
 from fault_helpers import (
+    answer_rates,
     brakes,
     detection_time,
+    ends,
     fault_rng,
     kills,
     log_events,
@@ -81,7 +83,7 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     launch, code = launch_and_wait(tmp_path, '--kill-module', k, '--at', at, '--duration', 100)
     out, err = launch.stdout(), launch.stderr()
     [(killed, _, t_kill, kill_epoch)] = kills(err)
-    assert killed == k and t_kill >= at
+    assert killed == k and t_kill == pytest.approx(at)  # the scripted time
     events = brakes(launch.log_dir / 'physics.log')
     [(brake_epoch, _, step)] = [b for b in events if b[1] == k and b[0] >= kill_epoch]
     assert not released_after(launch, k, brake_epoch)  # braked once, and for good
@@ -113,7 +115,7 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     if core.converged:
         assert code == 0, err[-3000:]
         assert 'mdc-launch: goal reached' in out
-        assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+        assert 'faults: 1 (1 scripted kill, 0 other exits), 1 survived' in out
     else:
         assert code == 1 and 'unreachable' in out
     # the monitor analyses the reduced system: n - 1 modes once the brake is known
@@ -123,7 +125,8 @@ def test_a_killed_module_is_braked_and_the_others_reach_the_goal(k, tmp_path):
     for name in others:  # every other node kept running to the end (no exit reported)
         assert not re.search(rf'mdc-launch: {name} \(pid \d+\)', err), err[-3000:]
         assert f'{name} ' in out.split('children at shutdown:')[1]
-    assert re.search(rf'module_{k} \(pid \d+\) killed by SIGKILL \(scripted\)', out)
+    assert re.search(rf'module_{k} \(pid \d+\) killed by SIGKILL \(scripted for t={at:.3f} s\), '
+                     r'exit seen at t=\d+\.\d{3} s; not restarted', out)
 
 
 def test_an_unreachable_goal_with_a_braked_joint_settles_and_says_so(tmp_path):
@@ -171,7 +174,7 @@ def test_a_restarted_module_rejoins_before_the_run_is_called_unreachable(tmp_pat
     out, err = launch.stdout(), launch.stderr()
     assert code == 0, out[-3000:] + err[-3000:]
     assert 'mdc-launch: goal reached' in out
-    assert 'faults: 1 (1 scripted kills, 0 other exits), 1 survived' in out
+    assert 'faults: 1 (1 scripted kill, 0 other exits), 1 survived' in out
     assert log_events(launch.log_dir / 'monitor.log', r'unreachable with joint_1 locked')
     [(name, _, restart_epoch)] = restarts(err)
     assert name == 'module_1'
@@ -208,12 +211,32 @@ def test_every_module_killed_is_the_all_braked_fault_state_not_settled(tmp_path)
     # no module answers any more: the arm is held, nothing moves because nothing can; that is a
     # fault state with its own exit code (3), never "settled short of an unreachable goal"
     kills_at = [arg for k in range(1, N + 1) for arg in ('--kill-module', k, '--at', 0.5)]
-    launch, code = launch_and_wait(tmp_path, *kills_at, '--duration', 60)
+    launch, code = launch_and_wait(tmp_path, *kills_at, '--duration', 60,
+                                   '--plot', tmp_path / 'run.png')
     out, err = launch.stdout(), launch.stderr()
     assert code == 3, out[-3000:] + err[-3000:]
     assert 'mdc-launch: every joint braked: no module answers' in out
     assert 'settled short' not in out
     assert sorted(k for k, *_ in kills(err)) == list(range(1, N + 1))
+    # the summary says what happened: one scripted time per kill, and the run time each end
+    # was seen; no "the others carry on" with none left; no eigenvalues of a system with no
+    # free joint; each module's answer rate over its own life, and when it died
+    assert all(t == 0.5 for _, _, t, _ in kills(err))
+    seen = ends(err)
+    assert sorted(name for name, *_ in seen) == [f'module_{k}' for k in range(1, N + 1)]
+    assert all(t >= 0.5 for *_, t in seen)
+    assert 'carry on' not in err and err.count('; no module is left running') == N, err[-3000:]
+    assert '  final eigenvalues: none, every joint is locked (joint_1,' in out, out
+    assert 'final eigenvalues (1/s)' not in out
+    _, rates = answer_rates(out)
+    assert sorted(rates) == list(range(1, N + 1))
+    seen_at = {name: t for name, _, t in seen}
+    assert all(dead == seen_at[f'module_{k}'] for k, (_, dead) in rates.items()), out
+    # they answered the same states over the same life (lockstep's pace, faster than the
+    # run's /joint_states rate, which counts the slow steps of the held arm after it too)
+    hz = [rate for rate, _ in rates.values()]
+    assert 0.0 < min(hz) and max(hz) <= 1.25 * min(hz), out
+    assert (tmp_path / 'run.png').stat().st_size > 0
     braked = {k for _, k, _ in brakes(launch.log_dir / 'physics.log')}
     assert braked == set(range(1, N + 1))
     t, theta, _ = read_record(tmp_path / 'run.csv', N)

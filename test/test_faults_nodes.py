@@ -10,9 +10,11 @@ import time
 import numpy as np
 import pytest
 from fault_helpers import (
+    answer_rates,
     brakes,
     cpu_percent,
     detection_time,
+    ends,
     kills,
     log_events,
     read_record,
@@ -188,10 +190,19 @@ def test_realtime_a_killed_module_is_braked_within_command_timeout(tmp_path):
     # the last answer came about at the kill
     assert 0.1 < detection - stalled <= COMMAND_TIMEOUT + DETECTION_SLACK
     t, theta, _ = read_record(tmp_path / 'run.csv', N)
-    # realtime stamps are wall clock: the brake happened at run time t_kill + detection
-    held = t >= t_kill + detection + 0.05
+    # realtime stamps are wall clock: the brake happened at run time t_kill + detection, the
+    # kill sent at or after the scripted time and before its end was seen
+    [(_, _, seen)] = ends(launch.stderr())
+    assert seen >= t_kill
+    held = t >= seen + detection + 0.05
     assert held.sum() >= 2 and np.ptp(theta[held, 1]) <= 1e-3  # the motor brake holds it
     assert 'mdc-launch: goal reached' in launch.stdout()
+    # the summary: module_2's answer rate over its life (not inflated by the time it was dead,
+    # nor by a startup burst), and when it died; the others alive to the end
+    assert '; the others carry on' in launch.stderr()
+    state_hz, rates = answer_rates(launch.stdout())
+    assert rates[2][1] == seen and rates[1][1] is None and rates[3][1] is None
+    assert all(0.0 < hz <= 1.2 * 100.0 for hz, _ in rates.values()), launch.stdout()
 
 
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
