@@ -1,6 +1,6 @@
 """``mdc-bench``: the MDC runtime against bare rclpy on this machine, side by side in one run.
 
-    mdc-bench --quick            # under two minutes: a few n of each part
+    mdc-bench --quick            # about 130 s here: a few n of each part
     mdc-bench --out bench-out    # the full run; also writes docs/benchmarks.md
     mdc-bench --systems process,process-global --modules 12,24 --window 4
                                  # those systems at those n only (docs untouched)
@@ -266,7 +266,8 @@ def numbers(text):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog='mdc-bench', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='a short run (under two minutes)')
+    parser.add_argument('--quick', action='store_true',
+                        help='a short run (about 130 s on a 2-core machine)')
     parser.add_argument('--out', type=Path, default=Path('bench-out'), help='output directory')
     parser.add_argument('--docs', type=Path, default=DOCS,
                         help='full run: write DOCS/benchmarks.md and DOCS/figures/bench.png')
