@@ -352,12 +352,13 @@ def test_a_params_file_section_for_other_nodes_is_not_ours_to_check(tmp_path):
 
 # small things ---------------------------------------------------------------------------------
 def test_mdc_goal_help_says_its_first_paragraph_whole(capsys):
-    from mdc_ros.nodes.goal import parse_args as goal_args
+    from mdc_ros.nodes import goal
 
     with pytest.raises(SystemExit):
-        goal_args(['--help'])
+        goal.parse_args(['--help'])
     said = ' '.join(capsys.readouterr().out.split())
-    assert 'Z for the spatial arm, docs/spatial.md, 0 by default).' in said
+    first = ' '.join(goal.__doc__.split('\n\n')[0].split())
+    assert first.endswith('.') and first in said  # the paragraph whole, not cut mid-sentence
 
 
 def test_gitignore_covers_a_symlinked_venv():
