@@ -191,9 +191,8 @@ def ros_type(param):
     """The ``rcl_interfaces/ParameterType`` a node declares table row ``param`` with."""
     from rcl_interfaces.msg import ParameterType
 
-    kind = ('BOOL' if isinstance(param.default, bool) else 'STRING'
-            if isinstance(param.default, str) else 'DOUBLE' if param.is_float else 'INTEGER')
-    return getattr(ParameterType, f'PARAMETER_{kind}{"_ARRAY" if param.is_array else ""}')
+    name = param.type_name.upper().replace('INT', 'INTEGER').replace(' ', '_')
+    return getattr(ParameterType, f'PARAMETER_{name}')  # 'double array': PARAMETER_DOUBLE_ARRAY
 
 
 def check_written_types(found, where):
