@@ -84,8 +84,8 @@ def test_spatial_batch_locks_modules_and_refuses_planar_options():
     np.testing.assert_array_equal(batch.theta[:, 2:4], starts[:, 2:4])
     one = sp.simulate(chain, starts[0], goal, locked=[1], max_steps=3000, record_eigs=False)
     assert (batch.reason[0], batch.steps[0]) == (one.reason, one.steps)
-    for options in ({'law': 'pi'}, {'delay': 2}, {'view_noise': 0.1}):
-        with pytest.raises(ValueError, match='SpatialChain runs law p'):
+    for options in ({'delay': 2}, {'view_noise': 0.1}):
+        with pytest.raises(ValueError, match='SpatialChain runs without delay'):
             simulate_batch(chain, starts, goal, **options)
     with pytest.raises(ValueError, match=r'shape \(2, 6\)'):
         simulate_batch(chain, starts, goal, locked=np.zeros((2, 3), bool))

@@ -11,8 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mdc_ros.core
+from mdc_ros.analysis import spatial
 from mdc_ros.core import Chain, mdc_error, simulate, system_matrix
 from mdc_ros.core import spatial as sp
+from mdc_ros.core.batch import simulate_batch
+from mdc_ros.core.laws import BOOST_CAP_SIGMA, LAWS, Law, alignment, law_field
 from mdc_ros.core.relay import spatial_relay_errors
 from mdc_ros.core.scalar_view import SpatialView
 
@@ -263,3 +266,129 @@ def test_mdc_sim_runs_either_arm_and_refuses_what_does_not_fit(capsys):
                           (['--dof-per-module', '2', '--initial', '0', '0'], 'needs 6 angles')):
         assert cli.main(argv) == 2
         assert message in capsys.readouterr().err
+
+
+# the laws of core.laws, joint by joint
+
+@settings(max_examples=30, deadline=None)
+@given(chains_and_configurations(), st.sampled_from(LAWS), st.booleans())
+def test_in_the_plane_every_law_is_the_planar_one_and_no_pitch_moves(case, name, near):
+    chain, q, goal = case
+    q[1::2] = 0.0
+    goal[2] = 0.0
+    planar = Chain(chain.lengths)
+    if near:  # within boost's gate
+        goal[:2] = planar.effector(q[0::2]) + 0.01 * chain.reach
+    law = Law(name)
+    rng = np.random.default_rng(0)
+    state = np.zeros((chain.joints, law.states))
+    state[0::2] = 1e-5 * rng.normal(size=(chain.n, law.states))
+    speed, rates = sp.spatial_law_field(chain, q, goal, 1.5, law, state)
+    planar_speed, planar_rates = law_field(planar, q[0::2], goal[:2], 1.5, law, state[0::2])
+    assert np.allclose(speed[0::2], planar_speed, atol=1e-10)
+    assert np.allclose(speed[1::2], 0.0, atol=1e-12)
+    assert np.allclose(rates[0::2], planar_rates, atol=1e-10)
+    assert np.allclose(rates[1::2], 0.0, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(chains_and_configurations())
+def test_law_p_is_the_spatial_field(case):
+    chain, q, goal = case
+    speed, rates = sp.spatial_law_field(chain, q, goal, 2.0, 'p')
+    assert np.array_equal(speed, sp.spatial_field(chain, q, goal, 2.0))
+    assert rates.shape == (chain.joints, 0)
+
+
+@settings(max_examples=20, deadline=None)
+@given(chains_and_configurations(), st.sampled_from(['pi', 'pid']))
+def test_the_augmented_matrices_equal_central_differences(case, name):
+    chain, q, goal = case
+    law = Law(name, windup=np.inf)  # the clamp is the one place the law is not linear
+    a = sp.spatial_law_matrix(chain, q, goal, 1.3, law)
+    angles = np.linalg.norm(sp.closing_rotation(chain, q, goal), axis=-1)
+    if not np.all(np.isfinite(a)) or np.max(angles) > np.pi - 1e-3:
+        return
+    joints, m = chain.joints, law.states
+    columns = []
+    for k in range(joints * (1 + m)):
+        pushed = []
+        for sign in (1.0, -1.0):
+            qq, state = q.copy(), np.zeros((joints, m))
+            if k < joints:
+                qq[k] += sign * 1e-6
+            else:
+                state[(k - joints) % joints, (k - joints) // joints] += sign * 1e-6
+            speed, rate = sp.spatial_law_field(chain, qq, goal, 1.3, law, state)
+            pushed.append(np.concatenate([speed, rate.T.reshape(-1)]))
+        columns.append((pushed[0] - pushed[1]) / 2e-6)
+    numeric = np.stack(columns, axis=-1)
+    assert np.allclose(a, numeric, atol=1e-6 * max(1.0, np.max(np.abs(a))))
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 6])
+def test_the_alignment_matrix_is_how_law_p_moves_the_effector(n):
+    chain = sp.SpatialChain(np.full(n, 100.0))
+    qs = sp.goal_configurations(chain, 20, seed=10 + n)
+    goals = chain.effector(qs)
+    s = sp.spatial_alignment(chain, qs, goals)
+    points = chain.points(qs)
+    d = np.repeat(1.0 / np.sum((points[:, -1:] - points[:, :-1]) ** 2, axis=-1), 2, axis=-1)
+    jac = chain.jacobian(qs)
+    assert np.allclose(n * s, jac @ (d[..., None] * np.swapaxes(jac, -1, -2)))  # J D J^T
+    sigma = np.linalg.eigvalsh(s)
+    assert sigma.min() >= -1e-12 and sigma.max() <= 1.0 + 1e-12
+    trace = np.trace(s, axis1=-2, axis2=-1)
+    assert np.all((trace >= 1.0 - 1e-12) & (trace <= 2.0 + 1e-12))
+    flat = qs.copy()
+    flat[:, 1::2] = 0.0
+    in_plane = sp.spatial_alignment(chain, flat, chain.effector(flat))
+    # in the plane: the planar S (trace 1) and, across the plane, what the pitches add
+    to_effector = Chain(chain.lengths).points(flat[:, 0::2])
+    to_effector = to_effector[:, -1:] - to_effector[:, :-1]
+    assert np.allclose(in_plane[:, :2, :2], alignment(to_effector))
+    assert np.allclose(in_plane[:, :2, 2], 0.0)
+
+
+@pytest.mark.parametrize('n', [2, 3, 5])
+def test_boost_lifts_every_weak_effector_mode_at_the_goal_to_the_floor(n):
+    chain = sp.SpatialChain(np.full(n, 100.0))
+    law = Law('boost', floor=0.4)
+    for q in sp.goal_configurations(chain, 10, seed=20 + n):
+        goal = chain.effector(q)
+        analytic = sp.boost_goal_matrix(chain, q, goal, 2.0, law)
+        assert np.allclose(sp.spatial_law_matrix(chain, q, goal, 2.0, law), analytic,
+                           atol=1e-6)
+        sigma = np.linalg.eigvalsh(sp.spatial_alignment(chain, q, goal))
+        expected = -2.0 * n * np.where(sigma >= BOOST_CAP_SIGMA, np.maximum(sigma, 0.4),
+                                       sigma * 0.4 / BOOST_CAP_SIGMA)
+        values = np.sort(np.linalg.eigvals(analytic).real)
+        assert np.allclose(values[:3], np.sort(expected), atol=1e-9)
+        assert np.allclose(values[3:], 0.0, atol=1e-9)  # the self-motions stay marginal
+        assert values.min() >= -2.0 * n * (1.0 + 1e-9)  # default_dt still keeps it stable
+
+
+def test_the_batch_runs_every_law_as_the_single_run_does():
+    chain = sp.SpatialChain([100.0] * 3)
+    starts = np.radians([[10.0, 5.0, -20.0, 10.0, 30.0, 0.0], [-30.0, 20.0, 10.0, -5.0, 0.0,
+                                                                 40.0]])
+    goal = np.array([60.0, 180.0, 80.0])
+    for name in ('pi', 'pid', 'boost'):
+        batch = simulate_batch(chain, starts, goal, law=name, max_steps=1500)
+        for k, start in enumerate(starts):
+            one = sp.simulate(chain, start, goal, law=name, max_steps=1500, record_eigs=False)
+            assert (batch.reason[k], batch.steps[k]) == (one.reason, one.steps), name
+            assert np.allclose(batch.theta[k], one.final, atol=1e-12)
+    locked = sp.simulate(chain, starts[0], goal, law='pid', locked=[1], max_steps=300)
+    assert np.all(locked.theta[:, 2:4] == starts[0, 2:4])
+    assert locked.eigenvalues.shape[1] == 4 * 3  # 4 live joints, an angle and 2 states each
+
+
+def test_boost_reaches_a_goal_that_law_p_creeps_towards():
+    # a two-module problem of mdc-analysis spatial on which p is still 0.15 mm away at 100 s
+    chain, starts, goals = spatial.problems(2, spatial.TRIALS,
+                                            np.random.default_rng(spatial.SEED))
+    runs = {name: sp.simulate(chain, starts[1], goals[1], law=name, max_steps=10000,
+                              record_eigs=False) for name in ('p', 'boost')}
+    assert runs['p'].reason == 'horizon' and runs['p'].distance[-1] > 0.1
+    assert runs['boost'].converged and runs['boost'].t[-1] < 30.0

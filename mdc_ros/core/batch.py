@@ -22,7 +22,7 @@ from .law import _undefined, _views, mdc_field
 from .laws import initial_state, law_of, view_velocity
 from .modes import _live_joints
 from .simulate import run_settings
-from .spatial import SpatialChain, spatial_field
+from .spatial import SpatialChain, spatial_field, spatial_law_field
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,7 +148,7 @@ def simulate_batch(
         Called as ``progress(step, running)`` every 200 steps.
     law : Law or str, optional
         The module law (``core.laws``), default ``p`` (eq. 1); its state is kept per run.
-        Planar chains only; a ``SpatialChain`` runs ``p``.
+        (``SpatialChain``: ``core.spatial.spatial_law_field``, a state per joint).
     delay : int
         The faulty modules act on their view of ``delay`` steps before (a module that answers
         late); before the run has that much history, on the first view. Planar chains only.
@@ -171,9 +171,9 @@ def simulate_batch(
     law = law_of(law)
     plain = law.name == 'p' and not delay and not view_noise
     spatial = isinstance(chain, SpatialChain)
-    if spatial and not plain:
-        raise ValueError(f'a SpatialChain runs law p without delay or view noise, got law '
-                         f'{law.name!r}, delay {delay!r}, view_noise {view_noise!r}')
+    if spatial and (delay or view_noise):
+        raise ValueError(f'a SpatialChain runs without delay or view noise, got delay '
+                         f'{delay!r}, view_noise {view_noise!r}')
     field = spatial_field if spatial else mdc_field
     delay = int(delay)
     if delay < 0:
@@ -206,7 +206,7 @@ def simulate_batch(
         reason[running[arrived]] = 'converged'
         if step == max_steps:
             break
-        if not plain:
+        if not plain and not spatial:
             history.append(_seen(chain, theta, goal, view_noise, faulty, rng))
         running, current = running[~arrived], current[~arrived]
         mask = moving[running] if moving.ndim == 2 else moving
@@ -214,11 +214,15 @@ def simulate_batch(
             velocity = mask * field(chain, current, goal[running], gain)
             still = settled(velocity, settle_speed)
         else:
-            to_goal, to_effector, undefined = (
-                np.where(_along(faulty, late), late, now)[running]
-                for late, now in zip(history[0], history[-1], strict=True))
-            velocity, rates = view_velocity(law, gain, to_goal, to_effector, undefined,
-                                            state[running], chain.reach)
+            if spatial:
+                velocity, rates = spatial_law_field(chain, current, goal[running], gain, law,
+                                                    state[running])
+            else:
+                to_goal, to_effector, undefined = (
+                    np.where(_along(faulty, late), late, now)[running]
+                    for late, now in zip(history[0], history[-1], strict=True))
+                velocity, rates = view_velocity(law, gain, to_goal, to_effector, undefined,
+                                                state[running], chain.reach)
             velocity, rates = mask * velocity, mask[..., None] * rates
             still = settled(np.concatenate([velocity, *np.moveaxis(rates, -1, 0)], axis=-1),
                             settle_speed)

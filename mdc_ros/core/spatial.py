@@ -12,8 +12,16 @@ about the yaw axis, as the planar law's wrap does.
 
 Linearisation: ``spatial_matrix`` is the analytic ``A = d(gain * error)/dq``; at the goal
 ``A = -gain D J^T J`` (``D = diag(1/|w_i|^2)``): rank J stable modes in ``[-gain n, 0)``, so the
-planar sampled limit and ``default_dt`` hold, and 2n - rank J self-motions. Derivation, planar
-reduction and singular sets: docs/spatial.md.
+planar sampled limit and ``default_dt`` hold at every goal configuration, and 2n - rank J
+self-motions. That limit is local: above it a goal configuration is unstable as sampled, and the
+arm may leave it and settle on the goal at another, more stable configuration. Derivation,
+planar reduction and singular sets: docs/spatial.md.
+
+The laws of ``core.laws`` carry over joint by joint: ``pi`` and ``pid`` filter each joint's own
+error (two filters per module), and ``boost`` lifts the weak directions of the spatial alignment
+matrix ``S = (1/n) sum_j u_j u_j^T`` (3 x 3; ``u_j = a_j x w_m / |w_m|``, joint j's effector
+velocity per radian of its error), with which the proportional law moves the effector near the
+goal as ``e_dot = gain n S (g - e)`` (``spatial_law_field``).
 """
 
 from dataclasses import dataclass
@@ -24,6 +32,14 @@ from ._checks import finite_array, positive_scalar
 from .goal import settled
 from .kinematics import Chain
 from .law import _undefined
+from .laws import (
+    _augment,
+    boost_matrix,
+    gate,
+    initial_state,
+    law_of,
+    live_indices,
+)
 from .modes import _live_joints, modes_from_matrices, sorted_eigenvalues
 from .reach import goal_refusal
 from .simulate import Trajectory, default_dt, euler, run_settings, stable_gain_dt
@@ -260,16 +276,133 @@ def numerical_matrix(chain, q, goal, gain=1.0, step=JACOBIAN_STEP):
     return np.stack(columns, axis=-1)
 
 
-def reduced_matrix(chain, q, goal, gain=1.0, locked=()):
-    """A of the live joints, with the ``locked`` modules' two joints held: ``(A_live, live)``."""
+def _effector_directions(chain, q, goal):
+    """Joint j's effector velocity per radian of its error near the goal, ``u_j = a_j x w_m /
+    |w_m|`` (..., 2n, 3), 0 for the joints of a module without a view; and the joints'
+    ``defined`` mask (..., 2n) and ``|w_m|`` (..., 2n)."""
+    _, axes, to_goal, to_effector = _views(chain, q, goal)
+    defined = np.repeat(~_undefined(chain, to_goal, to_effector), 2, axis=-1)
+    w = np.repeat(to_effector, 2, axis=-2)
+    w_norm = np.linalg.norm(w, axis=-1)
+    scale = np.where(defined, 1.0 / np.where(w_norm > 0.0, w_norm, 1.0), 0.0)
+    return np.cross(axes, w) * scale[..., None], defined, w_norm
+
+
+def spatial_alignment(chain, q, goal):
+    """The spatial alignment matrix ``S = (1/n) sum_j u_j u_j^T``, (..., 3, 3).
+
+    Near the goal the proportional law moves the effector as ``e_dot = gain n S (g - e)``
+    (``J D J^T = n S``), the planar ``core.laws.alignment`` with a joint pair per module. Each
+    module adds ``(I - w w^T) - (r x w)(r x w)^T`` (unit ``w``, ``r`` its roll axis), of norm at
+    most 1 and trace ``1 + (r . w)^2``: S's eigenvalues lie in [0, 1] and add up to between 1
+    and 2 (1 exactly in the plane). Modules without a view add nothing.
+
+    Examples
+    --------
+    >>> chain = SpatialChain([1.0, 1.0])
+    >>> np.linalg.eigvalsh(spatial_alignment(chain, np.zeros(4), [0.0, 2.0, 0.0])).round(6)
+    array([0., 1., 1.])
+    """
+    units, _, _ = _effector_directions(chain, q, goal)
+    return np.einsum('...ji,...jk->...ik', units, units) / chain.n
+
+
+def spatial_law_field(chain, q, goal, gain=1.0, law=None, state=None):
+    """Joint speeds and law-state rates of ``law`` (``core.laws.Law``) at ``q`` (..., 2n) with
+    ``state`` (..., 2n, m) (zero if None): ``(q_dot (..., 2n), state_dot (..., 2n, m))``.
+
+    Every joint runs the law's filter (``Law.blocks``) on its own error ``spatial_error``:
+    ``p`` is ``spatial_field``, ``pi`` and ``pid`` keep one or two states per joint. ``boost``
+    adds ``g(d) u_j . (Q - I)(g - e) / |w_m|`` to joint j's error, with ``Q`` the lift
+    ``core.laws.boost_matrix`` of ``spatial_alignment`` and ``g(d)`` the gate
+    ``core.laws.gate``: near the goal ``e_dot = gain n S Q (g - e)``, every eigenvalue of S
+    below ``floor`` lifted to ``floor``. Joints of a module without a view hold and keep their
+    state.
+    """
+    law = law_of(law)
+    q = chain.check_q(q)
+    goal = check_goal3(goal)
+    if state is None:
+        state = initial_state(law, q.shape)
+    error = spatial_error(chain, q, goal)
+    a, b, c, d = law.blocks(gain)
+    speed = d * error
+    state_dot = np.zeros_like(state)
+    if law.name == 'boost':
+        units, defined, w_norm = _effector_directions(chain, q, goal)
+        residual = goal - chain.effector(q)  # g - e, the same vector from every joint
+        lift = boost_matrix(np.einsum('...ji,...jk->...ik', units, units) / chain.n,
+                            law.floor)
+        share = gate(np.linalg.norm(residual, axis=-1), chain.reach, law.near)
+        push = np.einsum('...ij,...j->...i', lift, residual) * share[..., None]
+        extra = np.einsum('...ji,...i->...j', units, push) / np.where(defined, w_norm, 1.0)
+        speed = speed + d * extra
+    elif law.states:
+        _, _, to_goal, to_effector = _views(chain, q, goal)
+        defined = np.repeat(~_undefined(chain, to_goal, to_effector), 2, axis=-1)
+        speed = np.where(defined, speed + state @ c, 0.0)
+        state_dot = (state @ a.T + error[..., None] * b) * defined[..., None]
+    return speed, state_dot
+
+
+def spatial_law_matrix(chain, q, goal, gain=1.0, law=None):
+    """The closed loop's system matrix under ``law``, (..., N, N) with N = 2n (1 + m).
+
+    The state is ordered ``[q_1..q_2n, s_1 of every joint, ..., s_m of every joint]``, as
+    ``core.laws.law_matrix``; for ``p``, ``pi`` and ``pid`` it is that function's augmented
+    matrix of ``spatial_matrix`` (exact where no integral is at its clamp), for ``boost`` the
+    central-difference Jacobian of ``spatial_law_field`` (at the goal it equals
+    ``boost_goal_matrix``). Rows of joints whose A is undefined are NaN.
+    """
+    law = law_of(law)
+    if law.name != 'boost':
+        return _augment(spatial_matrix(chain, q, goal, 1.0), law, gain)
+    q = chain.check_q(q)
+    columns = []
+    for j in range(chain.joints):
+        push = np.zeros(chain.joints)
+        push[j] = JACOBIAN_STEP
+        columns.append((spatial_law_field(chain, q + push, goal, gain, law)[0]
+                        - spatial_law_field(chain, q - push, goal, gain, law)[0])
+                       / (2.0 * JACOBIAN_STEP))
+    bad = ~np.all(np.isfinite(spatial_matrix(chain, q, goal, gain)), axis=-1)
+    return np.where(bad[..., :, None], np.nan, np.stack(columns, axis=-1))
+
+
+def boost_goal_matrix(chain, q, goal, gain=1.0, law='boost'):
+    """``boost``'s system matrix at a goal configuration, analytic: ``-gain D J^T Q J``.
+
+    ``D`` as in ``spatial_matrix`` at the goal; the lift term's own derivatives multiply
+    ``g - e = 0``. Its non-zero eigenvalues are those of ``-gain n S Q``: ``-gain n max(sigma_k,
+    floor)`` for the eigenvalues ``sigma_k`` of S above ``core.laws.BOOST_CAP_SIGMA``.
+    """
+    law = law_of(law)
+    units, _, w_norm = _effector_directions(chain, q, goal)
+    lift = boost_matrix(np.einsum('...ji,...jk->...ik', units, units) / chain.n, law.floor)
+    jac = chain.jacobian(q)
+    q_matrix = lift + np.eye(3)
+    return -positive_scalar('gain', gain) * (np.swapaxes(jac, -1, -2) @ q_matrix @ jac) \
+        / (w_norm[..., :, None] ** 2)
+
+
+def reduced_matrix(chain, q, goal, gain=1.0, locked=(), law=None):
+    """A of the live joints, with the ``locked`` modules' two joints held: ``(A_live, live)``;
+    with a ``law``, its augmented matrix (``spatial_law_matrix``) over the live joints' angles
+    and states (``live`` lists the joints)."""
     live = _live_joints(chain, locked)
-    a = spatial_matrix(chain, q, goal, gain)
-    return a[..., live[:, None], live[None, :]], live
+    law = law_of(law)
+    if law.name == 'p':
+        a, kept = spatial_matrix(chain, q, goal, gain), live
+    else:
+        a, kept = (spatial_law_matrix(chain, q, goal, gain, law),
+                   live_indices(chain.joints, law.states, live))
+    return a[..., kept[:, None], kept[None, :]], live
 
 
-def eigenvalues(chain, q, goal, gain=1.0, locked=()):
-    """Eigenvalues of A, (..., m) complex, sorted as ``core.modes`` (NaN where A is undefined)."""
-    return sorted_eigenvalues(reduced_matrix(chain, q, goal, gain, locked)[0])
+def eigenvalues(chain, q, goal, gain=1.0, locked=(), law=None):
+    """Eigenvalues of A (with a ``law``, of its augmented matrix), (..., m) complex, sorted as
+    ``core.modes`` (NaN where A is undefined)."""
+    return sorted_eigenvalues(reduced_matrix(chain, q, goal, gain, locked, law)[0])
 
 
 def modes_batch(chain, qs, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
@@ -320,12 +453,15 @@ def goal_configurations(chain, samples, seed=None, pitch_limit=np.pi / 2):
 
 
 def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, locked=(),
-             record_eigs=True, settle_speed=1e-9, progress=None):
+             record_eigs=True, settle_speed=1e-9, progress=None, law=None):
     """Run the spatial eq. 1 from ``q0`` (2n,) until the effector is within ``tol`` of ``goal``
     (3,): ``core.simulate.simulate`` for the spatial arm, the same stops and the same
     ``Trajectory`` (effector (T, 3), theta (T, 2n); ``locked`` lists modules, both joints
-    held, and the trajectory's ``locked`` their joints). ``dt`` defaults to
-    ``default_dt(n, gain)``, which keeps the goal's sampled loop stable (module docstring).
+    held, and the trajectory's ``locked`` their joints). ``law`` (``core.laws``, default
+    ``p``) runs ``spatial_law_field``: every joint's angle and law state take one Euler step at
+    once, the eigenvalues are those of ``spatial_law_matrix``, and 'settled' needs the states
+    at rest too. ``dt`` defaults to ``default_dt(n, gain)``, which keeps every goal
+    configuration's sampled loop stable under ``p`` (module docstring).
     A goal ``core.reach.goal_refusal(chain, goal, tol=tol)`` refuses (the base, beyond the
     whole arm's shell) raises ValueError with its reason, before any step.
 
@@ -345,25 +481,37 @@ def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, l
     moving = np.zeros(chain.joints)
     moving[live] = 1.0
 
+    law = law_of(law)
+    state = initial_state(law, q.shape)
+
     def velocity(_step, q):
-        speeds = moving * spatial_field(chain, q, goal, gain)
-        return None if settled(speeds, settle_speed) else speeds
+        nonlocal state
+        if law.name == 'p':
+            speeds = moving * spatial_field(chain, q, goal, gain)
+            return None if settled(speeds, settle_speed) else speeds
+        speeds, rates = spatial_law_field(chain, q, goal, gain, law, state)
+        speeds, rates = moving * speeds, moving[:, None] * rates
+        if settled(np.concatenate([speeds, rates.ravel()]), settle_speed):
+            return None
+        state = law.advance(state, rates, dt)
+        return speeds
 
     qs, reason = euler(chain, q, goal, dt, tol, max_steps, velocity, progress)
     values = multipliers = None
     if record_eigs:
-        values = eigenvalues(chain, qs, goal, gain, locked)
+        values = eigenvalues(chain, qs, goal, gain, locked, law)
         margin = gain * max(1e-6, 10.0 * tol / chain.reach)
         sampled = np.abs(1.0 + dt * values)
         multipliers = np.max(np.where(np.abs(values.real) <= margin, 0.0, sampled), axis=-1)
     return Trajectory.of(chain, qs, goal, dt=dt, gain=gain, reason=reason, eigenvalues=values,
-                         max_multiplier=multipliers,
+                         max_multiplier=multipliers, law=law.name,
                          locked=tuple(sorted(set(range(chain.joints)) - set(live.tolist()))))
 
 
 __all__ = [
-    'SpatialChain', 'check_goal3', 'closing_rotation', 'default_dt', 'eigenvalues',
-    'goal_configurations', 'module_errors', 'modes', 'modes_batch', 'numerical_matrix',
-    'reduced_matrix', 'simulate', 'spatial_error', 'spatial_field', 'spatial_matrix',
+    'SpatialChain', 'boost_goal_matrix', 'check_goal3', 'closing_rotation', 'default_dt',
+    'eigenvalues', 'goal_configurations', 'module_errors', 'modes', 'modes_batch',
+    'numerical_matrix', 'reduced_matrix', 'simulate', 'spatial_alignment', 'spatial_error',
+    'spatial_field', 'spatial_law_field', 'spatial_law_matrix', 'spatial_matrix',
     'spatial_step', 'stable_gain_dt',
 ]
