@@ -110,13 +110,14 @@ def replay(chain, goal, gain, dt, theta0, steps, physics_log, first_step=0, law=
     """
     from mdc_ros.core import mdc_field
     from mdc_ros.core.laws import law_field, law_of
-    from mdc_ros.core.spatial import spatial_field
+    from mdc_ros.core.spatial import spatial_field, spatial_law_field
 
-    field = mdc_field if chain.dim == 2 else spatial_field  # the spatial arm: law p
+    field, law_field = (mdc_field, law_field) if chain.dim == 2 else (spatial_field,
+                                                                      spatial_law_field)
     joints = chain.joints // chain.n  # a held module holds each of its joints
 
     law = law_of(law)
-    state = np.zeros((chain.n, law.states))
+    state = np.zeros((chain.joints, law.states))  # the spatial arm: a state per joint
 
     held = {}
     for _, k, step in brakes(physics_log):

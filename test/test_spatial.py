@@ -259,10 +259,13 @@ def test_mdc_sim_runs_either_arm_and_refuses_what_does_not_fit(capsys):
     out = capsys.readouterr().out
     assert 'converged after 1354 steps' in out and out.count('moves the effector') == 3
     assert out.count('self-motion') == 3
+    assert cli.main(['--dof-per-module', '2', '--goal', '0', '100', '100', '--law', 'pid']) == 0
+    out = capsys.readouterr().out
+    assert 'law: pid' in out and out.count('  eigenvalue ') == 18  # 2n joints, 2 states each
     assert cli.main([]) == 0
     assert 'converged after 807 steps' in capsys.readouterr().out  # the paper's demo
     for argv, message in ((['--goal', '1', '2', '3'], '--goal needs x y, got'),
-                          (['--dof-per-module', '2', '--law', 'pi'], 'runs law p'),
+                          (['--dof-per-module', '2', '--goal', '0', '0', '0'], 'at the base'),
                           (['--dof-per-module', '2', '--initial', '0', '0'], 'needs 6 angles')):
         assert cli.main(argv) == 2
         assert message in capsys.readouterr().err
@@ -392,3 +395,29 @@ def test_boost_reaches_a_goal_that_law_p_creeps_towards():
                               record_eigs=False) for name in ('p', 'boost')}
     assert runs['p'].reason == 'horizon' and runs['p'].distance[-1] > 0.1
     assert runs['boost'].converged and runs['boost'].t[-1] < 30.0
+
+
+@pytest.mark.parametrize('name', ['pi', 'pid', 'boost'])
+def test_global_module_protocols_in_lockstep_run_the_cores_law(name):
+    # what the module nodes of the global topology compute, fed every state in turn: each
+    # module answers with its two joints' commands, and eq. 1 with them is the core's run
+    from mdc_ros.protocol.clock import ns
+    from mdc_ros.protocol.module import Answer, ModuleProtocol
+
+    chain = sp.SpatialChain([100.0] * 3)
+    goal = (60.0, 180.0, 80.0)
+    q = np.radians([10.0, 5.0, -20.0, 10.0, 30.0, 0.0])
+    dt, steps = 0.01, 300
+    core = sp.simulate(chain, q, goal, law=name, dt=dt, max_steps=steps, record_eigs=False)
+    assert core.reason == 'horizon'
+    modules = [ModuleProtocol(chain, i, law=Law(name), topology='global', realtime=False, dt=dt,
+                              gain=1.0, command_timeout=ns(0.25), join_timeout=ns(10.0),
+                              delay_margin=0.5) for i in range(1, chain.n + 1)]
+    for module in modules:
+        module.on_goal(goal, 0, 0)
+    for step in range(steps):
+        stamp = ns(step * dt)
+        commands = [c for module in modules for d in module.on_chain_state(
+            stamp, q.tolist(), stamp, stamp) if isinstance(d, Answer) for c in d.commands]
+        q = q + dt * np.array(commands)
+        assert np.allclose(q, core.theta[step + 1], atol=1e-12, rtol=0.0), step

@@ -2,9 +2,10 @@
 
 Lockstep must be the spatial core's eq. 1 (``core.spatial.simulate``) to 1e-6 rad, with the
 joints held that the physics' log says it braked (``fault_helpers.replay``, as for the planar
-runs); a killed module is braked with both of its joints and the others reach the goal; the
-monitor analyses the 2n x 2n A (2(n - 1) modes once a module is braked); what the spatial arm
-does not run yet is refused at start-up, by name. Both topologies: in the neighbour topology (the
+runs), under law p and under pid and boost (a law per joint); a killed module is braked with
+both of its joints and the others reach the goal; the monitor analyses the 2n x 2n A (2(n - 1)
+modes once a module is braked; under pi and pid the augmented matrix); what the spatial arm
+does not run is refused at start-up, by name. Both topologies: in the neighbour topology (the
 default) the modules relay 3-vectors and route around a dead module through its two held
 angles.
 """
@@ -35,8 +36,9 @@ from test_bag import read_bag
 from test_parameters import Params
 from visualization_msgs.msg import MarkerArray
 
+from mdc_ros.core.laws import Law
 from mdc_ros.core.spatial import SpatialChain
-from mdc_ros.interface import params, process
+from mdc_ros.interface import params
 from mdc_ros.launch.bag import read_run
 
 pytestmark = pytest.mark.ros
@@ -109,8 +111,7 @@ def test_a_killed_spatial_module_holds_both_joints_and_the_rest_reach_the_goal(t
 
 
 @pytest.mark.parametrize('values, match', [
-    ({'law': 'pi'}, 'runs law p'),
-    ({'law': 'boost', 'topology': 'global'}, 'runs law p'),
+    ({'law': 'boost', 'topology': 'neighbour'}, "law boost needs the chain's alignment matrix"),
     ({'initial': [0.0] * 3}, r'initial must have 2 n_modules = 6'),
     ({'goal': [1.0, 2.0, 3.0, 4.0]}, r'goal must be \(x, y\) or'),
 ])
@@ -120,10 +121,25 @@ def test_what_the_spatial_arm_does_not_run_is_refused_by_name(values, match):
         params.check(config)
 
 
-def test_the_launcher_says_why_it_refuses_a_planar_law_for_the_spatial_arm(tmp_path):
-    launch, code = launch_to_end(tmp_path, '--dof-per-module', 2, '--law', 'pid', timeout=30)
-    assert code == process.EXIT_BAD_CONFIG
-    assert 'runs law p, got law pid' in launch.stderr()
+@pytest.mark.parametrize('law, topology', [('pid', 'neighbour'), ('boost', 'global')])
+def test_lockstep_spatial_laws_equal_the_spatial_core(law, topology, tmp_path):
+    # a law per joint (two ModuleLaws per module); boost needs every angle (the global view)
+    goal, n = np.array([0.0, 100.0, 100.0]), 3
+    launch, code = launch_and_wait(tmp_path, '--goal', *goal, '--law', law, '--topology',
+                                   topology, '--command-timeout', 2.0)
+    out = launch.stdout()
+    assert code == 0, launch.stderr()[-3000:]
+    assert f'goal reached (lockstep, {n} spatial modules, law {law}' in out
+    t, q, eigs = read_record(tmp_path / 'run.csv', n)
+    steps = np.round(t / DT).astype(int)
+    chain = SpatialChain([100.0] * n)
+    exact = replay(chain, goal, 1.0, DT, q[0], int(steps.max()), launch.log_dir / 'physics.log',
+                   law=law)
+    deviation = max(np.max(np.abs(q[r] - exact[s])) for r, s in enumerate(steps))
+    print(f'spatial {law} ({topology}): {steps.max()} steps, max |ros - core| {deviation:.3g} rad')
+    assert deviation <= 1e-6
+    # the monitor analyses the law's system: 2n angles and their states
+    assert np.all(eigs[eigs > 0] == 2 * n * (1 + Law(law).states))
 
 
 class SpatialSystem:

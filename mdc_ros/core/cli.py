@@ -65,18 +65,17 @@ def main(argv=None):
             raise ValueError(f'--initial needs {chain.joints} angles, got {len(initial)}')
         law = law_of(args.law, **{name: getattr(args, name) for name in LAW_OPTIONS
                                   if getattr(args, name) is not None})
-        if spatial_arm and law.name != 'p':
-            raise ValueError(f'the spatial arm runs law p, got {law.name} (docs/spatial.md)')
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter('always')
             if spatial_arm:
                 run = spatial.simulate(chain, np.radians(initial), goal, args.gain, args.dt,
-                                       tol=args.tol, max_steps=args.max_steps)
+                                       tol=args.tol, max_steps=args.max_steps, law=law)
             else:
                 run = simulate(chain, np.radians(initial), goal, args.gain, args.dt,
                                tol=args.tol, max_steps=args.max_steps, law=law)
         if spatial_arm:
-            final = spatial.modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3)
+            final = spatial.modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3,
+                                  law=law)
         else:
             final = modes(chain, run.final, goal, args.gain, dt=run.dt, tol=1e-3, law=law)
     except ValueError as error:  # a goal no module can close says why (core.reach)

@@ -345,6 +345,22 @@ def spatial_law_field(chain, q, goal, gain=1.0, law=None, state=None):
     return speed, state_dot
 
 
+def modules_without_view(chain, q, goal):
+    """The 1-based modules of the configuration ``q`` (2n,) that have no view of ``goal`` or of
+    the effector (either within the law's degenerate distance of their joint): they hold."""
+    _, _, to_goal, to_effector = _views(chain, chain.check_q(q), goal)
+    return [int(k) + 1 for k in np.flatnonzero(_undefined(chain, to_goal, to_effector))]
+
+
+def boost_terms(chain, q, goal, law, index):
+    """Module ``index``'s (1-based) two boost terms at ``q`` (2n,): its joints' ``q_dot / gain
+    - error``, rad (``spatial_law_field``), from the whole chain: what a module of the global
+    topology adds to its yaw and pitch errors."""
+    speed, _ = spatial_law_field(chain, q, goal, 1.0, law_of(law))
+    extra = speed - spatial_error(chain, q, goal)
+    return [float(v) for v in extra[2 * int(index) - 2:2 * int(index)]]
+
+
 def spatial_law_matrix(chain, q, goal, gain=1.0, law=None):
     """The closed loop's system matrix under ``law``, (..., N, N) with N = 2n (1 + m).
 
@@ -405,8 +421,10 @@ def eigenvalues(chain, q, goal, gain=1.0, locked=(), law=None):
     return sorted_eigenvalues(reduced_matrix(chain, q, goal, gain, locked, law)[0])
 
 
-def modes_batch(chain, qs, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
-    """``core.modes.Modes`` of K configurations (K, 2n), None where A is undefined.
+def modes_batch(chain, qs, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None,
+                law=None):
+    """``core.modes.Modes`` of K configurations (K, 2n), None where A is undefined; with a
+    ``law``, of its augmented matrix (``spatial_law_matrix``).
 
     Effector motion is ``|J v| / ||J||_2`` with the 3 x 2n Jacobian; ``live`` lists joints.
     """
@@ -414,12 +432,15 @@ def modes_batch(chain, qs, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, moti
     if qs.ndim != 2:
         raise ValueError(f'modes_batch takes configurations of shape (K, {chain.joints}), got '
                          f'{qs.shape}')
-    a, live = reduced_matrix(chain, qs, goal, positive_scalar('gain', gain), locked)
-    return modes_from_matrices(a, live, live, chain.joints, chain.jacobian(qs), gain, dt=dt,
+    law = law_of(law)
+    a, live = reduced_matrix(chain, qs, goal, positive_scalar('gain', gain), locked, law)
+    return modes_from_matrices(a, live, live_indices(chain.joints, law.states, live),
+                               chain.joints * (1 + law.states), chain.jacobian(qs), gain, dt=dt,
                                tol=tol, motion_tol=motion_tol)
 
 
-def modes(chain, q, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None):
+def modes(chain, q, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=None,
+          law=None):
     """The modes of A at one configuration ``q`` (2n,); ValueError where A is undefined.
 
     Examples
@@ -435,7 +456,7 @@ def modes(chain, q, goal, gain=1.0, *, dt=None, locked=(), tol=1e-6, motion_tol=
         raise ValueError(f'modes takes one configuration of shape ({chain.joints},), got '
                          f'{q.shape}')
     [found] = modes_batch(chain, q[None], goal, gain, dt=dt, locked=locked, tol=tol,
-                          motion_tol=motion_tol)
+                          motion_tol=motion_tol, law=law)
     if found is None:
         raise ValueError(f'A does not exist at q={q.tolist()}: a module has no view of the goal '
                          'or the effector, or sees the goal exactly behind the effector')
@@ -509,9 +530,9 @@ def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, l
 
 
 __all__ = [
-    'SpatialChain', 'boost_goal_matrix', 'check_goal3', 'closing_rotation', 'default_dt',
-    'eigenvalues', 'goal_configurations', 'module_errors', 'modes', 'modes_batch',
-    'numerical_matrix', 'reduced_matrix', 'simulate', 'spatial_alignment', 'spatial_error',
-    'spatial_field', 'spatial_law_field', 'spatial_law_matrix', 'spatial_matrix',
+    'SpatialChain', 'boost_goal_matrix', 'boost_terms', 'check_goal3', 'closing_rotation',
+    'default_dt', 'eigenvalues', 'goal_configurations', 'modes', 'modes_batch', 'module_errors',
+    'modules_without_view', 'numerical_matrix', 'reduced_matrix', 'simulate', 'spatial_alignment',
+    'spatial_error', 'spatial_field', 'spatial_law_field', 'spatial_law_matrix', 'spatial_matrix',
     'spatial_step', 'stable_gain_dt',
 ]

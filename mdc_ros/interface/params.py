@@ -135,7 +135,7 @@ TABLE = {
               0.0, 1e9, flag=Flag('tolerance')),
         Param('dof_per_module', 1, 'joints per module: 1 (the planar arm, joint_<i>) or 2 (a '
               'yaw and a pitch, joint_<i>_yaw and joint_<i>_pitch: the spatial arm, '
-              'docs/spatial.md; law p, gravity off)', '', 1, 2,
+              'docs/spatial.md; gravity off)', '', 1, 2,
               flag=Flag('dof-per-module', choices=DOF_PER_MODULE)),
         Param('topology', Topology.NEIGHBOUR.value, "neighbour: a module reads its own joint "
               "and its neighbours' relays; global: every module reads /joint_states",
@@ -293,8 +293,6 @@ def check(values):
                           else f'goal must be (x, y) or (x, y, z), got {checked["goal"]}')
     if 'goal' in checked and 'lengths' in checked:
         goal_refusals(checked)
-    if dof == 2:
-        spatial_refusals(checked)
     if checked.get('law') == 'boost' and checked.get('topology') == Topology.NEIGHBOUR:
         raise ConfigError("law boost needs the chain's alignment matrix, which the neighbour "
                           'relay does not carry yet (core.relay.alignment_relay is its design): '
@@ -310,13 +308,6 @@ def goal_refusals(checked):
     reason = goal_refusal(chain, goal_vector(config), tol=checked.get('goal_tolerance', 0.0))
     if reason is not None:
         raise ConfigError(f'goal refused: {reason}')
-
-
-def spatial_refusals(checked):
-    """What the spatial arm (dof_per_module 2) does not run yet, refused by name."""
-    if checked.get('law', 'p') != 'p':
-        raise ConfigError(f'dof_per_module 2 (the spatial arm) runs law p, got law '
-                          f'{checked["law"]} (the laws of docs/laws.md are planar)')
 
 
 def chain_of(config):

@@ -22,7 +22,6 @@ from ..core import entry_delayed_radius, goal_reached, mdc_error, modes_batch, s
 from ..core.laws import law_field
 from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
-from ..core.spatial import spatial_error
 from ..protocol.clock import seconds
 from ..protocol.monitor import Analyse, Analysed, Delayed, Outcome
 from .common import point_text
@@ -132,10 +131,11 @@ class Analysis:
         live = [j for j in range(self.chain.joints) if j // self.dof not in locked]
         found = [None] * len(jobs)
         options = dict(dt=s.dt, locked=locked, tol=s.classify_tol, motion_tol=s.motion_tol)
-        if self.spatial:
-            speeds = s.gain * spatial_error(self.chain, thetas, goal)
+        if self.spatial:  # the modules' states are theirs: the law's speed with them at zero
+            speeds = spatial.spatial_law_field(self.chain, thetas, goal, s.gain, self.law)[0]
             if live:
-                found = spatial.modes_batch(self.chain, thetas, goal, s.gain, **options)
+                found = spatial.modes_batch(self.chain, thetas, goal, s.gain, law=self.law,
+                                            **options)
         else:
             if self.law.name == 'p':
                 speeds = s.gain * mdc_error(self.chain, thetas, goal)

@@ -20,6 +20,7 @@ from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at, point_text
 from ..core.scalar_view import ScalarView, SpatialView
+from ..core.spatial import boost_terms, modules_without_view
 from ..interface.params import Topology
 from .clock import SECOND, ns, seconds
 from .neighbour import (
@@ -136,7 +137,7 @@ def routing_period(command_timeout):
 
 class ModuleProtocol:
     """Module ``index`` (1-based) of ``chain`` (``core.Chain`` or ``core.spatial.SpatialChain``)
-    with ``law`` (``core.laws.Law``; the spatial arm: p only).
+    with ``law`` (``core.laws.Law``; the spatial arm runs it on each of its two joints).
 
     ``topology`` is a ``Topology``; ``realtime`` False means lockstep (``dt`` s per state).
     ``command_timeout`` and ``join_timeout`` are ns; ``gain`` 1/s; ``delay_margin`` as in
@@ -153,8 +154,9 @@ class ModuleProtocol:
         self.timeout = int(command_timeout)
         self.goal = None  # floats: the law runs on plain floats
         self.gate = StateGate(self.timeout, self.realtime)
-        self.controller = ModuleLaw(law, None if realtime else dt,
-                                    max_step=seconds(self.timeout))
+        self.controllers = [ModuleLaw(law, None if realtime else dt,  # one per joint
+                                      max_step=seconds(self.timeout)) for _ in range(self.dof)]
+        self.controller = self.controllers[0]
         self.loop = LoopClock(chain.n, delay_margin)  # the period and age this module sees
         self.logged = set()
         self.last_answer = None
@@ -194,7 +196,8 @@ class ModuleProtocol:
             self.relay_hold = int(relay_hold)
         if command_timeout is not None:
             self.timeout = self.gate.timeout = int(command_timeout)
-            self.controller.max_step = seconds(self.timeout)  # realtime: the longest step
+            for controller in self.controllers:  # realtime: the longest step
+                controller.max_step = seconds(self.timeout)
             if self.hood is not None:
                 self.hood.silence = ROUTE_AFTER * self.timeout
 
@@ -354,8 +357,15 @@ class ModuleProtocol:
             self.unanswered = (stamp, theta)
             return self._once('goal', 'no goal yet: not answering (the joint stays held)')
         gain = self._gain()
-        if self.dof == 2:  # law p; the errors are 0 where the module has no view
-            return self._answer(stamp, [gain * e for e in self.view.errors(theta, self.goal)])
+        if self.dof == 2:  # a law per joint; the errors are 0 where the module has no view
+            errors = self.view.errors(theta, self.goal)
+            hold = not any(errors) and self.index in modules_without_view(self.chain, theta,
+                                                                          self.goal)
+            extras = boost_terms(self.chain, theta, self.goal, self.law, self.index) if (
+                self.law.name == 'boost' and not hold) else (0.0, 0.0)
+            return self._answer(stamp, [
+                controller.command(error, seconds(stamp), gain, extra, hold) for
+                controller, error, extra in zip(self.controllers, errors, extras, strict=True)])
         error = self.view.error(theta, self.goal[0], self.goal[1])
         hold = error == 0.0 and self.index in joints_at(self.chain, theta, self.goal)
         decisions = self._no_view(f'goal {point_text(self.goal)}') if hold else []
@@ -378,8 +388,11 @@ class ModuleProtocol:
             self.ages.append(ages)
             self.loop.on_view(seconds(max(ages)))
         gain = self._gain()
-        if self.dof == 2:  # law p: the errors are 0 without a view
-            commands = [gain * error for error in decision.error]
+        if self.dof == 2:  # a law per joint: the errors are 0 without a view
+            commands = [controller.command(error, seconds(decision.stamp), gain,
+                                           hold=decision.no_view is not None)
+                        for controller, error in zip(self.controllers, decision.error,
+                                                     strict=True)]
         else:
             commands = [self.controller.command(decision.error, seconds(decision.stamp), gain,
                                                 hold=decision.no_view is not None)]
