@@ -120,3 +120,62 @@ def test_cli(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert 'spatial-results.md' in printed and 'verdicts' in printed
     assert (tmp_path / 'figures' / 'spatial.json').exists()
+
+
+def test_wilson_intervals_and_rates_with_their_counts():
+    assert spatial._wilson(15, 30) == pytest.approx((0.3315, 0.6685), abs=1e-4)
+    assert spatial._wilson(0, 4) == pytest.approx((0.0, 3.8416 / 7.8416), abs=1e-4)
+    low, high = spatial._wilson(30, 30)
+    assert low == pytest.approx(0.8865, abs=1e-4) and high == 1.0
+    assert spatial._wilson(0, 0) == (0.0, 1.0)
+    assert spatial.rate_text(15, 30) == '15/30 (50 %, 95 % CI 33-67 %)'
+
+
+def test_above_its_own_limit_the_arm_leaves_the_goal_configuration(results):
+    rows = results['above_limit']
+    quick = spatial.QUICK['above_limit']
+    assert [r['n'] for r in rows] == [n for n in quick['ns'] for _ in quick['factors']]
+    for row in rows:
+        assert row['stayed'] + row['elsewhere'] + row['off_goal'] == row['runs']
+        assert row['stayed'] == 0  # every goal configuration above its limit is left
+        assert row['gain_dt_over_planar_limit_min'] > 1.0  # above 2/n as well
+        assert row['excursion_mm_median'] > 1.0  # the effector swings away from the goal
+        if row['elsewhere']:  # and where it comes back, it rests where it is stable
+            assert row['elsewhere_margin_min'] > 1.0
+            assert row['elsewhere_moved_deg_median'] > spatial.ABOVE_LIMIT_STAYED_DEG
+            assert row['elsewhere_speed_max'] < 1e-6
+
+
+def test_law_rows_and_their_verdicts_follow_the_numbers(results):
+    rows, law_rows = results['runs'], results['laws']
+    assert {(r['n'], r['law']) for r in law_rows} == {
+        (n, law) for n in spatial.QUICK['run_ns'] for law in spatial.SPATIAL_LAWS}
+    for row in law_rows:
+        assert row['converged'] + row['settled'] + row['horizon'] == row['trials']
+    for row in results['law_multipliers']:
+        assert all(row[f'max_multiplier_{law}'] < 1.0 for law in ('p', *spatial.SPATIAL_LAWS))
+    assert spatial.verdict_law_multipliers(results['law_multipliers'])['verdict'] == 'holds'
+    worse, solved = copy.deepcopy(law_rows), copy.deepcopy(rows)
+    for row in worse:
+        row['converged'] = 0
+    for row in solved:
+        row['mdc_converged'] = row['trials']
+    assert spatial.verdict_boost(solved, worse)['verdict'] == 'does not hold'
+    better = copy.deepcopy(law_rows)
+    for row in better:
+        row['converged'] = row['trials']
+    assert spatial.verdict_boost(rows, better)['verdict'] == 'holds'
+    above = results['above_limit']
+    stayed = copy.deepcopy(above)
+    stayed[0].update(stayed=1)
+    assert spatial.verdict_above_limit(above)['verdict'] == 'holds'
+    assert spatial.verdict_above_limit(stayed)['verdict'] == 'does not hold'
+    back = copy.deepcopy(above)
+    back[0].update(elsewhere=1, elsewhere_margin_min=1.1)
+    assert spatial.verdict_limit_guarantees_the_run(back)['verdict'] == 'does not hold'
+    never = copy.deepcopy(above)
+    for row in never:
+        row.update(elsewhere=0, elsewhere_margin_min=None)
+    assert spatial.verdict_limit_guarantees_the_run(never)['verdict'] == 'holds'
+    text = (results['report'] and open(results['report']).read())
+    assert '95 % CI' in text and '## Above the sampled limit' in text

@@ -20,6 +20,7 @@ from ..core.batch import simulate_batch
 from ..core.simulate import default_dt
 from ..core.spatial import (
     SpatialChain,
+    boost_goal_matrix,
     closing_rotation,
     eigenvalues,
     goal_configurations,
@@ -27,6 +28,7 @@ from ..core.spatial import (
     simulate,
     spatial_error,
     spatial_field,
+    spatial_law_matrix,
     spatial_matrix,
 )
 from .baselines import CLAMP, DAMPING, STALL, damped_least_squares
@@ -43,10 +45,13 @@ from .compare import NEAR_MM
 from .eigen_structure import GOAL_TOL, LINK_MM
 
 SEED = 2024
+ABOVE_LIMIT_SEED = 2124
+"""Seeds of the runs above the limit: this + n (their goal configurations and start noise)."""
 STRUCTURE_NS, STRUCTURE_SAMPLES = tuple(range(1, 13)), 40
 RUN_NS, TRIALS = (2, 3, 4, 6, 8, 12), 30
 QUICK = {'structure_ns': (1, 2, 3, 5), 'structure_samples': 8, 'run_ns': (2, 4), 'trials': 4,
-         'horizon_s': 10.0}
+         'horizon_s': 10.0, 'above_limit': {'ns': (2, 3), 'samples': 4, 'factors': (1.2,),
+                                            'steps': 400}}
 """The settings of ``--quick`` (the tests): not the published numbers."""
 
 STOP = {'gain': 1.0, 'tol_mm': 1e-3, 'horizon_s': 100.0, 'settle_speed_rad_s': 1e-9,
@@ -65,6 +70,17 @@ ALIGNED_RAD = 1e-3
 
 IDLE_RAD = 1e-6
 """A module whose two joint errors are below this (rad) commands nothing."""
+
+SPATIAL_LAWS = ('pi', 'pid', 'boost')
+"""The laws of ``core.laws`` run beside ``p`` on the run problems (their default parameters)."""
+
+ABOVE_LIMIT = {'ns': (2, 3, 6), 'samples': 12, 'factors': (1.05, 1.2, 1.5), 'steps': 3000}
+"""Runs above a goal configuration's own sampled limit: per n, ``samples`` configurations, each
+run at ``factor`` times its limit for ``steps`` steps."""
+
+ABOVE_LIMIT_STAYED_DEG = 0.1
+"""A run above the limit that ends on the goal within this joint distance (deg) of its start
+configuration stayed there."""
 
 FAR_TOL = 1e-3
 """Classification tolerance (1/s, gain 1) of A away from exact goal configurations (the
@@ -339,6 +355,118 @@ def runs_n(chain, starts, goals, horizon_s, progress=None):
     return row, records
 
 
+# Rates with their conditions
+
+def _wilson(successes, trials, z=1.96):
+    """The Wilson score interval of ``successes`` of ``trials`` (95 % for z = 1.96):
+    ``(low, high)``, shares in [0, 1]; ``(0, 1)`` for no trials."""
+    successes, trials = int(successes), int(trials)
+    if trials == 0:
+        return 0.0, 1.0
+    share = successes / trials
+    middle = (share + z**2 / (2 * trials)) / (1 + z**2 / trials)
+    half = z / (1 + z**2 / trials) * np.sqrt(share * (1 - share) / trials
+                                              + z**2 / (4 * trials**2))
+    return max(0.0, middle - half), min(1.0, middle + half)
+
+
+def rate_text(successes, trials):
+    """'15/30 (50 %, 95 % CI 33-67 %)': a rate with its count and Wilson interval."""
+    low, high = _wilson(successes, trials)
+    share = successes / trials if trials else float('nan')
+    return (f'{successes}/{trials} ({share:.0%}, 95 % CI {100 * low:.0f}-{100 * high:.0f} %)'
+            .replace('%,', ' %,'))
+
+
+# Above the sampled limit: the limit is local
+
+def above_limit(n, samples, seed, factors, steps, gain=STOP['gain']):
+    """Eq. 1 started next to random exact goal configurations ``q*`` (``goal_configurations``,
+    1e-4 rad normal noise on every joint) at ``gain dt = factor * 2 / |lambda_min(q*)|``, above
+    that configuration's own sampled limit, for a fixed ``steps`` (no stop at the goal): where
+    each run is at the end. One row per factor."""
+    chain = SpatialChain([LINK_MM] * n)
+    qs = goal_configurations(chain, samples, seed=seed)
+    goals = chain.effector(qs)
+    own = 2.0 / np.abs(eigenvalues(chain, qs, goals, gain).real.min(axis=-1))  # gain*dt limit
+    rows = []
+    for factor in factors:
+        rng = np.random.default_rng(seed)
+        gain_dt = factor * own
+        q = qs + 1e-4 * rng.standard_normal(qs.shape)
+        excursion = np.zeros(samples)
+        for _ in range(steps):
+            q = q + gain_dt[:, None] / gain * spatial_field(chain, q, goals, gain)
+            excursion = np.maximum(excursion, np.linalg.norm(chain.effector(q) - goals, axis=-1))
+        distance = np.linalg.norm(chain.effector(q) - goals, axis=-1)
+        moved = degrees(wrapped_distance(q, qs))
+        speed = np.abs(spatial_field(chain, q, goals, gain)).max(axis=-1)
+        lowest = eigenvalues(chain, q, goals, gain).real.min(axis=-1)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            margin = 2.0 / np.abs(lowest) / gain_dt  # > 1: the end configuration is stable
+        on_goal = distance <= STOP['tol_mm']
+        stayed = on_goal & (moved < ABOVE_LIMIT_STAYED_DEG)
+        elsewhere = on_goal & ~stayed
+        rows.append({
+            'n': n, 'factor': factor, 'runs': samples, 'steps': steps,
+            'gain_dt_over_planar_limit_min': float((gain_dt / (2.0 / n)).min()),
+            'stayed': int(stayed.sum()), 'elsewhere': int(elsewhere.sum()),
+            'off_goal': int((~on_goal).sum()),
+            'elsewhere_moved_deg_median': _median(moved[elsewhere]),
+            'elsewhere_margin_min': float(np.nanmin(margin[elsewhere])) if elsewhere.any()
+            else None,
+            'elsewhere_speed_max': float(speed[elsewhere].max()) if elsewhere.any() else None,
+            'excursion_mm_median': float(np.median(excursion)),
+            'off_goal_distance_mm_median': _median(distance[~on_goal]),
+        })
+    return rows
+
+
+# The laws of core.laws on the spatial arm
+
+def laws_n(chain, starts, goals, horizon_s, progress=None):
+    """``pi``, ``pid`` and ``boost`` (their default parameters) on one problem set, as
+    ``runs_n`` runs ``p``: one row per law."""
+    gain = STOP['gain']
+    dt = default_dt(chain.n, gain)
+    rows = []
+    for law in SPATIAL_LAWS:
+        run = simulate_batch(chain, starts, goals, gain, dt, tol=STOP['tol_mm'],
+                             max_steps=int(round(horizon_s / dt)),
+                             settle_speed=STOP['settle_speed_rad_s'], law=law,
+                             progress=progress)
+        ok = run.converged
+        rows.append({
+            'n': chain.n, 'law': law, 'trials': len(starts), 'converged': int(ok.sum()),
+            'settled': int(np.sum(run.reason == 'settled')),
+            'horizon': int(np.sum(run.reason == 'horizon')),
+            'within_1mm': int(np.sum(run.distance <= NEAR_MM)),
+            'median_time_s': _median(run.steps[ok] * dt),
+            'max_time_s': float(np.max(run.steps[ok] * dt)) if ok.any() else None,
+            'median_travel_deg': _median(degrees(wrapped_distance(run.theta, starts))[ok]),
+        })
+    return rows
+
+
+def law_goal_multipliers(n, samples, seed, gain=STOP['gain']):
+    """The largest sampled multiplier ``|1 + dt lambda|`` at ``default_dt`` of each law's
+    system matrix over random exact goal configurations, the marginal modes left out."""
+    chain = SpatialChain([LINK_MM] * n)
+    qs = goal_configurations(chain, samples, seed=seed)
+    goals = chain.effector(qs)
+    dt = default_dt(n, gain)
+    worst = {}
+    for law in ('p', *SPATIAL_LAWS):
+        if law == 'boost':
+            a = boost_goal_matrix(chain, qs, goals, gain)
+        else:
+            a = spatial_law_matrix(chain, qs, goals, gain, law)
+        values = np.linalg.eigvals(a)
+        moving = np.abs(values) > GOAL_TOL * gain
+        worst[law] = float(np.max(np.where(moving, np.abs(1.0 + dt * values), 0.0)))
+    return {'n': n, **{f'max_multiplier_{law}': v for law, v in worst.items()}}
+
+
 # Verdicts: each takes the result rows and returns {claim, number, verdict}.
 
 def _verdict(claim, number, holds):
@@ -391,7 +519,8 @@ def verdict_sampled_limit(rows, slack=1e-9):
                 and r['stable_gain_dt_min'] >= r['planar_gain_dt_limit'] * (1.0 - slack)
                 for r in rows)
     return _verdict(
-        'sampled limit: gain*dt < 2/n suffices at every goal configuration',
+        'sampled limit at the goal: gain*dt < 2/n keeps every goal configuration stable (a '
+        'local statement: see the runs above the limit)',
         'min over configurations of lambda_min / (gain n): ' + ', '.join(
             f'n = {r["n"]}: {r["lambda_min_over_gain_n_min"]:.3f}' for r in rows)
         + '; smallest 2 / |lambda_min| over 2 / n: '
@@ -400,14 +529,43 @@ def verdict_sampled_limit(rows, slack=1e-9):
         f'{max(straight):.6f}', holds)
 
 
+def verdict_above_limit(rows):
+    """Above a goal configuration's own sampled limit the arm leaves it (no run stays)."""
+    runs = sum(r['runs'] for r in rows)
+    stayed = sum(r['stayed'] for r in rows)
+    return _verdict(
+        "above a goal configuration's own sampled limit 2/|lambda_min| the arm leaves it",
+        f'stayed: {rate_text(stayed, runs)} ' + _above_text(rows), stayed == 0)
+
+
+def verdict_limit_guarantees_the_run(rows):
+    """The limit as a statement about the run: a run above it never ends on the goal."""
+    runs = sum(r['runs'] for r in rows)
+    elsewhere = sum(r['elsewhere'] for r in rows)
+    margins = [r['elsewhere_margin_min'] for r in rows if r['elsewhere_margin_min'] is not None]
+    return _verdict(
+        'a run above the sampled limit does not end on the goal (the limit guarantees the run)',
+        f'on the goal at another configuration: {rate_text(elsewhere, runs)} '
+        + _above_text(rows) + ("; each end configuration is stable at the run's gain*dt: its "
+                               f'own limit over gain*dt at least {min(margins):.3f}'
+                               if margins else ''), elsewhere == 0)
+
+
+def _above_text(rows):
+    return ('(' + ', '.join(f'n = {r["n"]}, {r["factor"]:g} x the limit: {r["stayed"]} / '
+                            f'{r["elsewhere"]} / {r["off_goal"]} of {r["runs"]}' for r in rows)
+            + '; stayed / on the goal elsewhere / off the goal after '
+            f'{rows[0]["steps"]} steps)')
+
+
 def verdict_success(rows):
     """MDC reaches the goal in every run."""
     converged = sum(r['mdc_converged'] for r in rows)
     total = sum(r['trials'] for r in rows)
     return _verdict(
         'MDC reaches the goal from the random starts',
-        f'{converged} of {total} runs ({converged / total:.0%}); ' + ', '.join(
-            f'n = {r["n"]}: {r["mdc_success"]:.0%}' for r in rows)
+        f'{rate_text(converged, total)}; ' + ', '.join(
+            f'n = {r["n"]}: {rate_text(r["mdc_converged"], r["trials"])}' for r in rows)
         + f'; the others: {sum(r["mdc_settled"] for r in rows)} settled away from the goal, '
           f'{sum(r["mdc_horizon"] for r in rows)} at the horizon, of them '
           f'{sum(round(r["mdc_within_1mm"] * r["trials"]) - r["mdc_converged"] for r in rows)}'
@@ -418,7 +576,8 @@ def verdict_dls_success(rows):
     """MDC reaches the goal at least as often as DLS at every n."""
     return _verdict(
         'MDC succeeds at least as often as DLS at every n',
-        ', '.join(f'n = {r["n"]}: MDC {r["mdc_success"]:.0%} / DLS {r["dls_success"]:.0%}'
+        ', '.join(f'n = {r["n"]}: MDC {rate_text(r["mdc_converged"], r["trials"])} / DLS '
+                  f'{rate_text(round(r["dls_success"] * r["trials"]), r["trials"])}'
                   for r in rows),
         all(r['mdc_success'] >= r['dls_success'] for r in rows))
 
@@ -435,12 +594,40 @@ def verdict_dls_travel(rows):
         bool(known) and all(v <= 1.0 for v in known))
 
 
-def verdicts(structure, run_rows):
+def verdict_boost(run_rows, law_rows):
+    """``boost`` reaches the goal at least as often as ``p`` at every n."""
+    boost = {r['n']: r for r in law_rows if r['law'] == 'boost'}
+    return _verdict(
+        'boost reaches the goal at least as often as p at every n (the same problems)',
+        ', '.join(f'n = {r["n"]}: p {rate_text(r["mdc_converged"], r["trials"])}, boost '
+                  f'{rate_text(boost[r["n"]]["converged"], r["trials"])}' for r in run_rows),
+        all(boost[r['n']]['converged'] >= r['mdc_converged'] for r in run_rows))
+
+
+def verdict_law_multipliers(rows):
+    """At ``default_dt`` every law's goal configurations are stable as sampled."""
+    laws = ('p', *SPATIAL_LAWS)
+    worst = {law: max(r[f'max_multiplier_{law}'] for r in rows) for law in laws}
+    return _verdict(
+        "default_dt keeps every law's goal configurations stable as sampled",
+        'largest |1 + dt lambda| (marginal modes aside) over '
+        f'{len(rows)} values of n: ' + ', '.join(f'{law} {v:.6f}' for law, v in worst.items()),
+        all(v < 1.0 for v in worst.values()))
+
+
+def verdicts(structure, run_rows, above=None, law_rows=None, multipliers=None):
     """Every verdict of the report, computed from the rows."""
-    return [verdict_effector_modes(structure), verdict_self_motions(structure),
-            verdict_real(structure), verdict_sampled_limit(structure),
-            verdict_success(run_rows), verdict_dls_success(run_rows),
-            verdict_dls_travel(run_rows)]
+    found = [verdict_effector_modes(structure), verdict_self_motions(structure),
+             verdict_real(structure), verdict_sampled_limit(structure)]
+    if above:
+        found += [verdict_above_limit(above), verdict_limit_guarantees_the_run(above)]
+    found += [verdict_success(run_rows), verdict_dls_success(run_rows),
+              verdict_dls_travel(run_rows)]
+    if law_rows:
+        found.append(verdict_boost(run_rows, law_rows))
+    if multipliers:
+        found.append(verdict_law_multipliers(multipliers))
+    return found
 
 
 def csv_rows(structure, rows):
@@ -660,7 +847,8 @@ def write_markdown(out, results):
         ['n', 'runs', 'MDC reached', 'settled off goal', 'horizon', 'within 1 mm',
          'median time (s)', 'longest (s)', 'median travel (deg)', 'median path (deg)',
          'horizon: median distance (mm)', 'horizon: slowest effector mode (1/s)'],
-        [[x['n'], x['trials'], f'{x["mdc_success"]:.0%}', x['mdc_settled'], x['mdc_horizon'],
+        [[x['n'], x['trials'], rate_text(x['mdc_converged'], x['trials']), x['mdc_settled'],
+          x['mdc_horizon'],
           f'{x["mdc_within_1mm"]:.0%}', x['mdc_median_time_s'], x['mdc_max_time_s'],
           x['mdc_median_travel_deg'], x['mdc_median_path_deg'],
           x['mdc_median_distance_at_horizon_mm'], x['mdc_median_slowest_effector_rate_at_horizon']]
@@ -669,10 +857,38 @@ def write_markdown(out, results):
         ['n', 'MDC reached', 'DLS reached', 'both', 'only MDC', 'only DLS',
          'DLS median iterations', 'MDC median travel (deg)', 'DLS median travel (deg)',
          'travel MDC/DLS (paired median)', 'path MDC/DLS (paired median)'],
-        [[x['n'], f'{x["mdc_success"]:.0%}', f'{x["dls_success"]:.0%}', x['both_solved'],
+        [[x['n'], rate_text(x['mdc_converged'], x['trials']),
+          rate_text(round(x['dls_success'] * x['trials']), x['trials']), x['both_solved'],
           x['only_mdc_solved'], x['only_dls_solved'], x['dls_median_iterations'],
           x['mdc_median_travel_deg'], x['dls_median_travel_deg'],
           x['travel_mdc_over_dls_median'], x['path_mdc_over_dls_median']] for x in r['runs']])
+    order = ('p', *SPATIAL_LAWS)
+    law_rows = [{'n': x['n'], 'law': 'p', 'trials': x['trials'], 'converged': x['mdc_converged'],
+                 'settled': x['mdc_settled'], 'horizon': x['mdc_horizon'],
+                 'within_1mm': round(x['mdc_within_1mm'] * x['trials']),
+                 'median_time_s': x['mdc_median_time_s'], 'max_time_s': x['mdc_max_time_s'],
+                 'median_travel_deg': x['mdc_median_travel_deg']} for x in r['runs']]
+    laws = _table(
+        ['n', 'law', 'reached', 'settled off goal', 'horizon', 'within 1 mm',
+         'median time (s)', 'longest (s)', 'median travel (deg)'],
+        [[x['n'], x['law'], rate_text(x['converged'], x['trials']), x['settled'], x['horizon'],
+          x['within_1mm'], x['median_time_s'], x['max_time_s'], x['median_travel_deg']]
+         for x in sorted(law_rows + r['laws'], key=lambda x: (x['n'], order.index(x['law'])))])
+    multipliers = _table(
+        ['n', *(f'max \\|1 + dt λ\\| {law}' for law in order)],
+        [[x['n'], *(f'{x[f"max_multiplier_{law}"]:.6f}' for law in order)]
+         for x in r['law_multipliers']])
+    above = _table(
+        ['n', 'gain·dt / own limit', 'min gain·dt / (2/n)', 'runs', 'stayed',
+         'on the goal elsewhere', 'off the goal', 'elsewhere: median joint distance (deg)',
+         'elsewhere: min own limit / gain·dt', 'median largest distance on the way (mm)',
+         'off the goal: median distance (mm)'],
+        [[x['n'], x['factor'], x['gain_dt_over_planar_limit_min'], x['runs'],
+          rate_text(x['stayed'], x['runs']), rate_text(x['elsewhere'], x['runs']),
+          rate_text(x['off_goal'], x['runs']), x['elsewhere_moved_deg_median'],
+          x['elsewhere_margin_min'], x['excursion_mm_median'], x['off_goal_distance_mm_median']]
+         for x in r['above_limit']])
+    a = s['above_limit']
     found = _table(['claim', 'our number', 'verdict'],
                    [[v['claim'], v['number'], f'**{v["verdict"]}**'] for v in r['verdicts']])
     t = r['trajectory']
@@ -684,7 +900,11 @@ def write_markdown(out, results):
         trials=s['trials'], limit=START_LIMIT_DEG, clearance=GOAL_CLEARANCE,
         tol=s['tol_mm'], horizon=s['horizon_s'], gain=s['gain'], goal_tol=GOAL_TOL,
         damping=DAMPING, clamp=CLAMP, stall=STALL, iterations=s['dls_max_iterations'],
-        found=found, **_slow_modes(r['structure'], s['run_ns']),
+        found=found, **_slow_modes(r['structure'], s['run_ns']), laws=laws,
+        multipliers=multipliers, above=above, above_ns=', '.join(map(str, a['ns'])),
+        above_samples=a['samples'], above_steps=a['steps'], above_seed=s['above_limit_seed'],
+        above_factors=', '.join(f'{f:g}' for f in a['factors']), stayed=ABOVE_LIMIT_STAYED_DEG,
+        runs_total=sum(x['trials'] for x in r['runs']),
         structure=structure, singular=singular, runs=runs, dls=dls,
         failures=_failures_text(r['records']),
         trajectory_n=t['n'], trajectory=_trajectory_text(t),
@@ -745,6 +965,13 @@ Settings:
 - DLS: dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e with λ = {damping:g} mm, e clamped to {clamp:g} of the reach,
   at most {iterations} iterations, a stop when an iteration moves the effector less than
   {stall:g} of the reach;
+- laws: p and `pi`, `pid`, `boost` of `core.laws` at their default parameters, joint by joint
+  (`core.spatial.spatial_law_field`), on the same {runs_total} problems with the same stops;
+- above the sampled limit: n = {above_ns}; {above_samples} random exact goal configurations
+  q* per n (drawn as at the goal, seed {above_seed} + n), each run from q* + 1e-4 rad normal noise
+  per joint at gain·dt = factor × 2/|λ_min(q*)|, factor {above_factors}, for {above_steps}
+  steps without a stop at the goal;
+- every rate is given as successes/runs with its Wilson 95 % interval;
 - wall time of this run: {wall}.
 
 ## Verdicts
@@ -765,6 +992,23 @@ normal to the arm), so it has only two stable modes, both at -gain n: it attains
 {structure}
 
 ![structure](figures/{structure_png})
+
+## Above the sampled limit: the limit is local
+
+The limit above is a statement about one goal configuration: its sampled loop is stable when
+gain·dt < 2/|λ_min| there, which gain·dt < 2/n ensures at every goal configuration. It says
+nothing about a run above it. These runs start next to a goal configuration q* at gain·dt
+above q*'s own limit (so also above 2/n): q* is unstable as sampled and the arm leaves it, its
+effector swinging away from the goal; where the run ends is not decided by the limit. A run
+"stayed" if it ends on the goal (within {tol:g} mm) within {stayed:g} deg (joint distance,
+wrapped) of q*, is "on the goal elsewhere" if it ends on the goal farther from q*, and "off
+the goal" otherwise; "own limit / gain·dt" of the end
+configuration above 1 means the arm came to rest at a goal configuration that is stable at that
+gain·dt. The self-motion manifold holds configurations whose own limit is larger than q*'s, and
+the runs that end on the goal end on them: the sampled limit is local to a configuration, not a
+guarantee for the run, in either direction.
+
+{above}
 
 ## Singular sets
 
@@ -806,6 +1050,24 @@ the goal, how many modules see the goal on their effector ray (α < 0.06 deg), a
 ## MDC against DLS, the same problems
 
 {dls}
+
+## The laws pi, pid and boost
+
+Each joint runs the law's filter on its own error (`pi`, `pid`: one and two states per joint,
+so 4n and 6n states in all); `boost` lifts the weak directions of the 3 × 3 alignment matrix
+S = (1/n) Σ_j u_j u_jᵀ, u_j = a_j × w_m / |w_m| (joint j's effector velocity per radian of its
+error), with which p moves the effector near the goal as ė = gain n S (g − e). S's eigenvalues
+lie in [0, 1] and add up to between 1 and 2 (each module adds 1 + (roll axis · ŵ)²); below
+`floor` (0.5) boost lifts them to `floor`, so at the goal its effector modes are
+−gain n max(σ_k, floor) (tested), never past −gain n: `default_dt` keeps it stable as sampled.
+Same problems, horizon and stops as above:
+
+{laws}
+
+The largest sampled multiplier of each law's system matrix at `default_dt` over the random
+exact goal configurations of the table "at the goal" (the marginal modes left out):
+
+{multipliers}
 
 ## One run, n = {trajectory_n}
 
@@ -852,6 +1114,26 @@ def run(out, quick=False):
         rows.append(row)
         progress.step(note=f'n = {n}: {row["mdc_success"]:.0%} reached')
     timings['runs and DLS'] = time.perf_counter() - began
+    progress = Progress('spatial: laws pi, pid, boost', len(run_ns))
+    began = time.perf_counter()
+    law_rows = []
+    for n in run_ns:
+        def note(step, going, n=n):
+            progress.bar.set_postfix_str(f'n = {n}, step {step}, {going} runs going')
+
+        law_rows += laws_n(*sets[n], horizon_s, progress=note)
+        progress.step(note=f'n = {n}')
+    multipliers = [law_goal_multipliers(n, samples, seed=SEED + n) for n in structure_ns]
+    timings['laws'] = time.perf_counter() - began
+    above_settings = QUICK['above_limit'] if quick else ABOVE_LIMIT
+    progress = Progress('spatial: above the sampled limit', len(above_settings['ns']))
+    began = time.perf_counter()
+    above = []
+    for n in above_settings['ns']:
+        above += above_limit(n, above_settings['samples'], ABOVE_LIMIT_SEED + n,
+                             above_settings['factors'], above_settings['steps'])
+        progress.step(note=f'n = {n}')
+    timings['above the limit'] = time.perf_counter() - began
     began = time.perf_counter()
     chain, starts, goals = sets[TRAJECTORY_N if TRAJECTORY_N in sets else max(sets)]
     shown = trajectory_run(chain, starts[0], goals[0], horizon_s)
@@ -875,15 +1157,18 @@ def run(out, quick=False):
                      'start_limit_deg': START_LIMIT_DEG, 'goal_clearance': GOAL_CLEARANCE,
                      'goal_tol': GOAL_TOL, 'far_tol': FAR_TOL, 'dls_damping_mm': DAMPING,
                      'dls_clamp_share_of_reach': CLAMP, 'stall_share_of_reach': STALL,
-                     'dt': 'default_dt(n) = min(0.01, 1/(gain n)) s'},
+                     'dt': 'default_dt(n) = min(0.01, 1/(gain n)) s',
+                     'laws': list(SPATIAL_LAWS), 'above_limit': above_settings,
+                     'above_limit_seed': ABOVE_LIMIT_SEED},
         'structure': structure, 'singular': singular, 'runs': rows, 'records': records,
+        'laws': law_rows, 'law_multipliers': multipliers, 'above_limit': above,
         'failure_kinds': failure_kinds(records), 'trajectory': trajectory,
         'timings_s': timings,
         'figures': {'trajectory_png': trajectory_png, 'eigenvalues_png': eigenvalues_png,
                     'success_png': _runs_figure(rows, figures),
                     'structure_png': _structure_figure(structure, figures)},
     }
-    results['verdicts'] = verdicts(structure, rows)
+    results['verdicts'] = verdicts(structure, rows, above, law_rows, multipliers)
     timings['total'] = sum(timings.values())
     write_csv(figures, 'spatial', csv_rows(structure, rows))
     write_json(figures, 'spatial', results)
