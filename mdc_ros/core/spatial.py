@@ -263,16 +263,18 @@ def spatial_matrix(chain, q, goal, gain=1.0):
     return np.where(bad[..., :, None], np.nan, a)
 
 
-def numerical_matrix(chain, q, goal, gain=1.0, step=JACOBIAN_STEP):
-    """Central-difference Jacobian of ``spatial_field``, (..., 2n, 2n): the check of
-    ``spatial_matrix``."""
+def numerical_matrix(chain, q, goal, gain=1.0, step=JACOBIAN_STEP, law=None):
+    """Central-difference Jacobian of the joint speeds of ``spatial_law_field`` under a law
+    without state (``p``, the default: ``spatial_field``; ``boost``) at zero state, (..., 2n,
+    2n): the check of ``spatial_matrix`` and ``boost``'s matrix."""
     q = chain.check_q(q)
+    law = law_of(law)
     columns = []
     for j in range(chain.joints):
         push = np.zeros(chain.joints)
         push[j] = step
-        columns.append((spatial_field(chain, q + push, goal, gain)
-                        - spatial_field(chain, q - push, goal, gain)) / (2.0 * step))
+        columns.append((spatial_law_field(chain, q + push, goal, gain, law)[0]
+                        - spatial_law_field(chain, q - push, goal, gain, law)[0]) / (2.0 * step))
     return np.stack(columns, axis=-1)
 
 
@@ -303,8 +305,12 @@ def spatial_alignment(chain, q, goal):
     >>> np.linalg.eigvalsh(spatial_alignment(chain, np.zeros(4), [0.0, 2.0, 0.0])).round(6)
     array([0., 1., 1.])
     """
-    units, _, _ = _effector_directions(chain, q, goal)
-    return np.einsum('...ji,...jk->...ik', units, units) / chain.n
+    return _alignment(_effector_directions(chain, q, goal)[0], chain.n)
+
+
+def _alignment(units, n):
+    """S from the joints' effector directions ``units`` (..., 2n, 3)."""
+    return np.einsum('...ji,...jk->...ik', units, units) / n
 
 
 def spatial_law_field(chain, q, goal, gain=1.0, law=None, state=None):
@@ -331,8 +337,7 @@ def spatial_law_field(chain, q, goal, gain=1.0, law=None, state=None):
     if law.name == 'boost':
         units, defined, w_norm = _effector_directions(chain, q, goal)
         residual = goal - chain.effector(q)  # g - e, the same vector from every joint
-        lift = boost_matrix(np.einsum('...ji,...jk->...ik', units, units) / chain.n,
-                            law.floor)
+        lift = boost_matrix(_alignment(units, chain.n), law.floor)
         share = gate(np.linalg.norm(residual, axis=-1), chain.reach, law.near)
         push = np.einsum('...ij,...j->...i', lift, residual) * share[..., None]
         extra = np.einsum('...ji,...i->...j', units, push) / np.where(defined, w_norm, 1.0)
@@ -373,16 +378,8 @@ def spatial_law_matrix(chain, q, goal, gain=1.0, law=None):
     law = law_of(law)
     if law.name != 'boost':
         return _augment(spatial_matrix(chain, q, goal, 1.0), law, gain)
-    q = chain.check_q(q)
-    columns = []
-    for j in range(chain.joints):
-        push = np.zeros(chain.joints)
-        push[j] = JACOBIAN_STEP
-        columns.append((spatial_law_field(chain, q + push, goal, gain, law)[0]
-                        - spatial_law_field(chain, q - push, goal, gain, law)[0])
-                       / (2.0 * JACOBIAN_STEP))
     bad = ~np.all(np.isfinite(spatial_matrix(chain, q, goal, gain)), axis=-1)
-    return np.where(bad[..., :, None], np.nan, np.stack(columns, axis=-1))
+    return np.where(bad[..., :, None], np.nan, numerical_matrix(chain, q, goal, gain, law=law))
 
 
 def boost_goal_matrix(chain, q, goal, gain=1.0, law='boost'):
@@ -394,7 +391,7 @@ def boost_goal_matrix(chain, q, goal, gain=1.0, law='boost'):
     """
     law = law_of(law)
     units, _, w_norm = _effector_directions(chain, q, goal)
-    lift = boost_matrix(np.einsum('...ji,...jk->...ik', units, units) / chain.n, law.floor)
+    lift = boost_matrix(_alignment(units, chain.n), law.floor)
     jac = chain.jacobian(q)
     q_matrix = lift + np.eye(3)
     return -positive_scalar('gain', gain) * (np.swapaxes(jac, -1, -2) @ q_matrix @ jac) \
