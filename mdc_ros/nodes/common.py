@@ -7,6 +7,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
+from rclpy.event_handler import PublisherEventCallbacks
 
 from ..core.reach import point_text, view_refusal
 from ..protocol.clock import SECOND
@@ -21,6 +22,28 @@ state it entered: ``active`` or ``inactive``."""
 MODULE_STATUS = re.compile(r'mdc/module_(\d+)')
 WATCHED = 4
 """How many modules an observer (the launcher, the bench) watches the commands of."""
+
+
+def latched_publisher(node, msg_type, topic, profile, last):
+    """A publisher of ``node`` for a latched value that publishes ``last()`` again (unless it
+    is None) whenever a new reader matches it.
+
+    Fast DDS 2.14 does not always hand a late-joining reader the transient-local sample it holds
+    (eProsima/Fast-DDS#3822: 5-10 % of late joiners in its reproducer). A restarted module that
+    missed its joint's state or a neighbour's relay would wait, in lockstep, until the physics
+    brakes it: nothing else publishes that value again. A reader may get the value twice; a
+    second copy of a stamp already heard changes nothing (a module answers each stamp once).
+    """
+    made = []
+
+    def matched(info):
+        message = last() if made and info.current_count_change > 0 else None
+        if message is not None:
+            made[0].publish(message)
+
+    made.append(node.create_publisher(msg_type, topic, profile,
+                                      event_callbacks=PublisherEventCallbacks(matched=matched)))
+    return made[0]
 
 
 def watched_modules(n, limit=WATCHED):

@@ -63,6 +63,7 @@ from .common import (
     command_of,
     frame_refusal,
     goal_point,
+    latched_publisher,
     module_lifecycle,
     ns_of,
     point_msg,
@@ -119,8 +120,9 @@ class PhysicsNode(Node):
         self.neighbour = c.topology is Topology.NEIGHBOUR
         self.joint_pubs, self.joint_msgs = [], []
         if self.neighbour and c.joint_state_topics:
-            self.joint_pubs = [self.create_publisher(JointState, topics.joint_state_topic(i + 1),
-                                                     qos.LATCHED) for i in range(self.n)]
+            self.joint_pubs = [latched_publisher(
+                self, JointState, topics.joint_state_topic(i + 1), qos.LATCHED,
+                lambda i=i: self.joint_msgs[i] if self.ticks else None) for i in range(self.n)]
             self.joint_msgs = [JointState(name=list(own), position=[0.0] * self.dof,
                                           velocity=[0.0] * self.dof) for own in self.own]
         self.effector_pub = self.create_publisher(PointStamped, topics.EFFECTOR_TOPIC,
