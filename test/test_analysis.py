@@ -124,7 +124,8 @@ def test_eigen_structure_two_effector_modes_at_the_goal(results, out):
         assert row['share_exactly_2_stable_moving_and_n_minus_2_marginal'] == 1.0
         assert row['unstable_max'] == 0 and row['oscillatory_max'] == 0
         assert row['most_negative_eigenvalue'] >= -n - 1e-9
-        assert row['trace_error_max'] < 1e-9
+        assert row['marginal_eigenvalue_max'] < 1e-12
+        assert row['effector_matrix_error_max'] < 1e-12
     approach = {row['n']: row for row in r['approach']}
     assert approach[6]['runs_ever_complex_or_positive_and_converged'] > 0
 

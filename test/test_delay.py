@@ -25,6 +25,12 @@ from mdc_ros.core import (
     simulate_delayed,
     system_matrix,
 )
+from mdc_ros.core.delay import (
+    entry_delayed_radius,
+    entry_delays,
+    entry_stable_gain_dt,
+    hop_entry_delays,
+)
 
 
 def uniform_limit(d):
@@ -237,7 +243,6 @@ def test_cli_quick_writes_its_files(tmp_path):
 
 
 def test_the_per_entry_model_with_row_constant_delays_is_the_row_wise_one():
-    from mdc_ros.core.delay import entry_delayed_radius, hop_entry_delays
     rng = np.random.default_rng(5)
     for n in (3, 6, 12):
         chain = Chain([100.0] * n)
@@ -249,11 +254,107 @@ def test_the_per_entry_model_with_row_constant_delays_is_the_row_wise_one():
         got = entry_delayed_radius(a, np.repeat(rows[:, None], n, axis=1), 0.01,
                                    marginal=n - 2)
         assert got == pytest.approx(float(expected), abs=1e-7)
+        # and its largest stable gain*dt is the row-wise one (at gain 1)
+        assert entry_stable_gain_dt(a / 4.0, rows, n - 2) == pytest.approx(
+            float(largest_stable_gain_dt(a / 4.0, rows, n - 2)), rel=1e-6)
+
+
+@pytest.mark.parametrize('d', [0, 1, 3])
+def test_the_hop_model_with_equal_delays_is_the_uniform_closed_form(d):
+    # every joint's information d periods late: ages that make every entry d, whatever the hop
+    n = 8
+    _, _, _, a = goal_matrices(n, 2, seed=d)
+    delays = np.full((n, n), d)
+    largest = np.max(np.abs(np.linalg.eigvals(a)), axis=-1)
+    for matrix, rho in zip(a, largest, strict=True):
+        assert entry_stable_gain_dt(matrix, delays, n - 2) == pytest.approx(
+            uniform_limit(d) / rho, rel=1e-6)
+    same = entry_delays(np.full(n, 0.0123), 0.01, state_latency=0.0123)
+    assert np.all(same == 1)  # the whole age before the first hop: every entry one period
+
+
+def test_hop_entry_delays_bundle_each_angle_with_the_oldest_part():
     delays = hop_entry_delays(6, 0.003, 0.01, 0.0005)
-    assert np.all(np.diag(delays) == 0) and delays[0, 5] == 1 and delays[0, 3] == 0
-    assert np.array_equal(delays, delays.T)
-    # the row-wise model takes each row's oldest entry: never less delayed than this
+    # the row maxima are the row-wise model's, and no entry is fresher than its own hops
     assert np.array_equal(delays.max(axis=1), hop_delays(6, 0.003, 0.01, 0.0005))
+    i = np.arange(6)
+    own_hops = np.floor((np.abs(i[:, None] - i[None, :]) * 0.003 + 0.0005) / 0.01 + 1e-9)
+    assert np.all(delays >= own_hops)
+    # module 1 commands when E_2 of state k arrives, 15 ms after it, and its command acts from
+    # the tick at 20 ms: its own angle is of state k + 1, and so is joint 2's (module 2
+    # composed E_2 at 12 ms, after state k + 1 came at 10 ms); joints 3-6 came composed into
+    # E_3 at 9 ms and before, of state k, one period late
+    assert delays[0].tolist() == [0, 0, 1, 1, 1, 1]
+    assert delays[2].tolist() == [0, 0, 0, 0, 0, 0]  # 3 hops, 9.5 ms: within a period
+    assert np.array_equal(entry_delays(np.maximum(i, 5 - i) * 0.003, 0.01,
+                                       command_latency=0.0005), delays)
+    with pytest.raises(ValueError, match='ages'):
+        entry_delays([0.001, 0.002], 0.01, state_latency=0.0015)
+
+
+def papers_case():
+    """n = 12 modules of 100 mm, h = 3 ms, dt = 10 ms, c = 0.5 ms, two exact configurations
+    of a goal at 30 % of the reach: A at gain 1 and the hop model's delays."""
+    chain = Chain([100.0] * 12)
+    goal = 0.3 * chain.reach * np.array([np.sin(0.4), np.cos(0.4)])
+    thetas = goal_configurations(chain, goal, samples=4, seed=2)[:2]
+    return system_matrix(chain, thetas, goal, 1.0), hop_entry_delays(12, 0.003, 0.01, 0.0005)
+
+
+def test_the_hop_model_limit_lies_below_the_undelayed_one_and_above_the_row_wise():
+    a, delays = papers_case()
+    undelayed = largest_stable_gain_dt(a, np.zeros(12, dtype=int), 10)
+    rowwise = largest_stable_gain_dt(a, delays.max(axis=1), 10)
+    hop = np.array([entry_stable_gain_dt(matrix, delays, 10) for matrix in a])
+    assert np.allclose(undelayed, [0.2238, 0.2029], atol=1e-4)
+    assert np.allclose(hop, [0.1847, 0.1635], atol=1e-4)
+    assert np.allclose(rowwise, [0.0725, 0.0659], atol=1e-4)
+    assert np.all(rowwise < hop) and np.all(hop < undelayed)
+    # Each angle only its own hops late (near joints fresh, the far end late) is not what the
+    # relay delivers, and it puts the limit far above the undelayed one: 0.40 and 0.39.
+    i = np.arange(12)
+    own_hops = np.floor((np.abs(i[:, None] - i[None, :]) * 0.003 + 0.0005) / 0.01 + 1e-9)
+    fresh_near = np.array([entry_stable_gain_dt(matrix, own_hops.astype(int), 10)
+                           for matrix in a])
+    assert np.allclose(fresh_near, [0.4029, 0.3853], atol=1e-3)
+    assert np.all(fresh_near > 1.7 * undelayed)
+
+
+def test_the_protocol_on_a_simulated_bus_goes_unstable_where_the_hop_model_says():
+    # protocol.network: every module's Neighbourhood on a bus with 1.5 ms a message (state to
+    # module, each relay hop, command to physics), a tick every 5 ms applying the newest
+    # commands: the realtime system with constant latencies. The arm: 12 modules of 25 mm on
+    # the goal (30, 290), then a 4.1 mm goal step.
+    from mdc_ros.protocol.network import Network
+    n, dt, hop = 12, 0.005, 0.0015
+    chain, goal = Chain([25.0] * n), np.array([30.0, 290.0])
+    theta = simulate(chain, np.radians([-1.0] + [0.0] * (n - 1)), goal, 5.0, dt, tol=1e-9,
+                     max_steps=40000, record_eigs=False).final
+    a = system_matrix(chain, theta, goal, 1.0)
+    # the oldest part is (H_i + 1) hops old at the command: the state's hop before the relay's
+    index = np.arange(1, n + 1)
+    ages = (np.maximum(index - 1, n - index) + 1) * hop
+    delays = entry_delays(ages, dt, state_latency=hop, command_latency=hop)
+    assert np.array_equal(delays, hop_entry_delays(n, hop, dt, 2 * hop))
+    limit = entry_stable_gain_dt(a, delays, n - 2) / dt
+    undelayed = float(largest_stable_gain_dt(a, np.zeros(n, dtype=int), n - 2)) / dt
+    rowwise = float(largest_stable_gain_dt(a, delays.max(axis=1), n - 2)) / dt
+    assert limit == pytest.approx(15.08, abs=0.01)
+    assert undelayed == pytest.approx(34.84, abs=0.01) and rowwise == pytest.approx(8.83, abs=0.01)
+    second = tuple(goal + (-4.0, 1.0))
+    step = np.hypot(4.0, 1.0)
+    for factor in (0.9, 1.1):
+        net = Network(chain.lengths, theta, second, gain=factor * limit, dt=dt, strict=False,
+                      hop=hop)
+        net.run_realtime(3.0)
+        distance = np.linalg.norm(chain.effector(np.array(net.history)) - second, axis=-1)
+        ages_seen = np.array([np.median(np.array(net.ages[i])[-100:].max(axis=1))
+                              for i in index])
+        assert np.allclose(ages_seen, ages, atol=1e-9)  # the ages the model was given
+        if factor < 1.0:
+            assert distance.max() <= 1.01 * step and distance[-1] < 1e-3 * step
+        else:
+            assert distance.max() > 10.0 * step
 
 
 # the delay-aware law (core.delay.delay_safe_gain, LoopClock) ----------------------------------

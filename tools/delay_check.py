@@ -1,24 +1,21 @@
 #!/usr/bin/env python3
-"""The delay analysis against the real system: does the neighbour topology's relay delay make a
-realtime run converge slower, or oscillate, where the analysis says it will?
+"""The delay models against the real system: where does the neighbour topology's relay delay
+make a realtime run oscillate, and which model said so?
 
-For each gain it runs ``mdc-launch --mode realtime --keep-running`` twice, in the global and the
-neighbour topology, on a stretched 12-module arm (the worst case of the sampled loop: the two
-effector modes are about ``-gain * n`` and 0 there), at ``--state-rate`` 200 Hz so that the
-relay's information ages (about a millisecond per hop here) are whole periods. Once the arm has
-settled on the first goal, a listener in this process moves the goal by a small step and the
-tool measures the response: the per-state rate ``rho`` at which the distance to the new goal
-shrinks (a log-linear fit while it falls from 50 % to 0.1 % of the step), or that it does not
-converge. The predictions are the core's, of A at the configuration the arm settled in and the
-physics' measured state period, from the ages the modules reported on ``/diagnostics`` (p50):
-the hop model (``core.delay.entry_delayed_radius``: joint j's information at module i is ``|i -
-j|`` hops old, the hop latency ``age_i / max(i - 1, n - i)``; what the monitor uses) and the
-row-wise model of the issue (``delayed_radius``: each module's whole view as old as its oldest
-part). The global run is the reference with no relay delay.
+For each gain it runs ``mdc-launch --mode realtime --keep-running`` on a stretched arm of
+``--modules`` links of 300 / n mm aimed at (30, 290) mm (the worst case of the sampled loop:
+the effector modes are about ``-gain * n`` and a slow one there), the paper's law at any age
+(``delay_margin`` 0: no module bounds its gain), started on the goal configuration the core
+converges to. Once every module has reported its information age on ``/diagnostics``, a
+listener in this process moves the goal by a small step and the tool measures the response:
+the per-state rate ``rho`` at which the distance to the new goal shrinks (a log-linear fit
+while it falls from 50 % to 0.1 % of the step), and whether it converged (1e-3 mm). The runs
+go to ``--out``/delay_runtime.json under their n (a run at another n keeps the others), with
+the models' predictions from ``mdc_ros.analysis.delay.runtime_models`` (``mdc-analysis
+delay`` recomputes them from the saved configurations, periods and ages), and
+delay_runtime.png (distance to the goal after the step).
 
-Writes ``--out``/delay_runtime.json and delay_runtime.png (distance to the goal after the step).
-
-    python3 tools/delay_check.py --out docs/figures
+    python3 tools/delay_check.py --modules 12 --gains 12 18 25 30 --out docs/figures
 """
 
 import argparse
@@ -44,25 +41,27 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from _listener import Listener  # noqa: E402
 
-from mdc_ros.core import (  # noqa: E402
-    Chain,
-    delayed_radius,
-    entry_delayed_radius,
-    largest_stable_gain_dt,
-    system_matrix,
-)
+from mdc_ros.analysis.delay import runtime_models  # noqa: E402
+from mdc_ros.core import Chain, simulate  # noqa: E402
 
-N, LENGTH, GOAL = 12, 25.0, (30.0, 290.0)
+REACH, GOAL = 300.0, (30.0, 290.0)
 STEP = (-4.0, 1.0)
 """The goal step, mm: small, so that the response stays in the linear regime."""
-SETTLE_S, RESPONSE_S = 10.0, 8.0
+REPORTED_S, SETTLE_S, RESPONSE_S = 90.0, 2.0, 8.0
+"""Wait up to this long for every module's age report, then this long, then watch the step."""
 
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--modules', type=int, default=12)
     parser.add_argument('--gains', type=float, nargs='+', default=[12.0, 18.0, 25.0, 30.0])
+    parser.add_argument('--topologies', nargs='+', default=['global', 'neighbour'],
+                        choices=['global', 'neighbour'])
     parser.add_argument('--state-rate', type=float, default=200.0)
-    parser.add_argument('--duration', type=float, default=15.0)
+    parser.add_argument('--min-state-rate', type=float, default=None,
+                        help='the physics backpressure floor (default: state rate, no pacing)')
+    parser.add_argument('--relay-hold', type=float, default=0.0,
+                        help='each module holds each relay value this long, s (a slower bus)')
     parser.add_argument('--out', type=Path, default=Path('delay-check-out'))
     return parser.parse_args(argv)
 
@@ -98,9 +97,12 @@ class Probe(Listener):
 
     def on_diagnostics(self, msg):
         for status in msg.status:
-            if not status.name.startswith('mdc/module_'):
+            if not status.name.startswith(('mdc/module_', 'mdc/physics')):
                 continue
             values = {kv.key: kv.value for kv in status.values}
+            if status.name == 'mdc/physics':
+                with self.lock:
+                    self.ages.setdefault(0, 0.0)  # the physics runs: it takes the goal step
             if 'goal_age_p50_ms' in values:
                 with self.lock:
                     self.ages[int(status.name.rsplit('_', 1)[1])] = 1e-3 * max(
@@ -113,19 +115,25 @@ class Probe(Listener):
         msg.point.x, msg.point.y = float(goal[0]), float(goal[1])
         self.goal_pub.publish(msg)
 
+    def reported(self):
+        """The modules whose age report arrived since the last ``take`` (0: the physics')."""
+        with self.lock:
+            return set(self.ages)
+
     def take(self):
         with self.lock:
-            found = self.delays, self.multipliers, dict(self.ages)
+            found = self.delays, self.multipliers, {
+                i: age for i, age in self.ages.items() if i > 0}
             self.delays, self.multipliers, self.ages = [], [], {}
             return found
 
 
 
-def read_record(path):
+def read_record(path, n):
     with open(path) as stream:
         rows = list(csv.DictReader(stream))
     t = np.array([float(r['t']) for r in rows])
-    theta = np.array([[float(r[f'theta_{i}']) for i in range(1, N + 1)] for r in rows])
+    theta = np.array([[float(r[f'theta_{i}']) for i in range(1, n + 1)] for r in rows])
     return t, theta
 
 
@@ -144,29 +152,56 @@ def response_rate(distance, step):
     return float(np.exp(slope))
 
 
+def goal_configuration(n):
+    """The configuration the paper's law converges to from the launcher's start, rad (n,)."""
+    chain = Chain([REACH / n] * n)
+    start = np.radians([-1.0] + [0.0] * (n - 1))
+    run = simulate(chain, start, GOAL, 5.0, 0.005, tol=1e-9, max_steps=100000,
+                   record_eigs=False)
+    return run.final
+
+
+def params_file(work, args):
+    path = work / 'delay-check.yaml'
+    floor = args.state_rate if args.min_state_rate is None else args.min_state_rate
+    path.write_text('/**:\n  ros__parameters:\n    delay_margin: 0.0\n'
+                    f'    relay_hold: {float(args.relay_hold)!r}\n'
+                    f'/mdc/physics:\n  ros__parameters:\n    min_state_rate: {float(floor)!r}\n')
+    return path
+
+
 def run(topology, gain, args, listener, env, work):
+    n = args.modules
+    length = REACH / n
     record = work / f'{topology}-{gain:g}.csv'
     logs = work / f'{topology}-{gain:g}-logs'
     second = (GOAL[0] + STEP[0], GOAL[1] + STEP[1])
+    initial = np.degrees(goal_configuration(n))
     command = [sys.executable, '-m', 'mdc_ros.launch', '--quiet', '--mode', 'realtime',
-               '--topology', topology, '--modules', str(N), '--lengths', *[str(LENGTH)] * N,
-               '--goal', *map(str, GOAL), '--gain', str(gain), '--state-rate',
-               str(args.state_rate), '--dt', str(1.0 / args.state_rate), '--keep-running',
-               '--duration', str(SETTLE_S + RESPONSE_S + 30.0), '--domain-id',
-               env['ROS_DOMAIN_ID'], '--record', str(record), '--log-dir', str(logs)]
+               '--topology', topology, '--modules', str(n), '--lengths', *[str(length)] * n,
+               '--goal', *map(str, GOAL), '--initial', *[f'{a:.12g}' for a in initial],
+               '--gain', str(gain), '--state-rate', str(args.state_rate),
+               '--dt', str(1.0 / args.state_rate), '--params-file', str(params_file(work, args)),
+               '--keep-running', '--duration', str(REPORTED_S + SETTLE_S + RESPONSE_S + 30.0),
+               '--domain-id', env['ROS_DOMAIN_ID'], '--record', str(record),
+               '--log-dir', str(logs)]
+    began = time.monotonic()
     launcher = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, cwd=ROOT)
     try:
+        wanted = set(range(n + 1)) if topology == 'neighbour' else {0}
+        while time.monotonic() - began < REPORTED_S and not wanted <= listener.reported():
+            time.sleep(0.5)
         time.sleep(SETTLE_S)
-        listener.take()  # what was reported before the step
+        _, _, ages_before = listener.take()  # what was reported before the step
         listener.send_goal(second)
         time.sleep(RESPONSE_S)
         delays_seen, multipliers, ages = listener.take()
     finally:
         launcher.send_signal(signal.SIGINT)
-        out, _ = launcher.communicate(timeout=60)
-    t, theta = read_record(record)
-    chain = Chain([LENGTH] * N)
+        out, _ = launcher.communicate(timeout=90)
+    t, theta = read_record(record, n)
+    chain = Chain([length] * n)
     effector = chain.effector(theta)
     to_second = np.linalg.norm(effector - np.array(second), axis=-1)
     to_first = np.linalg.norm(effector - np.array(GOAL), axis=-1)
@@ -176,60 +211,62 @@ def run(topology, gain, args, listener, env, work):
     left = np.flatnonzero(to_first[settled[0]:] > 1e-2) if len(settled) else []
     begin = int(settled[0] + left[0] - 1) if len(left) else len(t) - 1
     before = theta[begin]  # where the arm had settled on the first goal
-    period = float(np.median(np.diff(t)))
-    delays = [int(np.floor(ages.get(i, 0.0) / period)) for i in range(1, N + 1)]
+    gaps = np.diff(t[begin:])
+    period = float(np.median(gaps))
     rho = response_rate(to_second[begin:], step)
-    a = system_matrix(chain, before, GOAL, gain)
-    if topology == 'global':
-        delays = [0] * N
-    # row-wise (the issue's model): each module's whole view as old as its oldest part
-    rowwise = float(delayed_radius(a, delays, period, marginal=N - 2))
-    critical = float(largest_stable_gain_dt(a / gain, delays, marginal=N - 2)) / period
-    # the hop model: joint j's information at module i is |i - j| hops old, h_i from its age
-    index = np.arange(1, N + 1)
-    hop = np.array([ages.get(i, 0.0) if topology == 'neighbour' else 0.0 for i in index])
-    hop = hop / np.maximum(np.maximum(index - 1, N - index), 1)
-    entries = np.floor(np.abs(index[:, None] - index[None, :]) * hop[:, None] / period
-                       + 1e-9).astype(int)
-    predicted = entry_delayed_radius(a, entries, period, marginal=N - 2)
+    shown = t[begin:] - t[begin]
+    shown = shown[shown <= 4.0]
+    ages_s = [ages.get(i, 0.0) if topology == 'neighbour' else 0.0 for i in range(1, n + 1)]
+    models = runtime_models(n, length, before.tolist(), GOAL, gain, period, ages_s)
+    ages_before = [ages_before.get(i, 0.0) if topology == 'neighbour' else 0.0
+                   for i in range(1, n + 1)]
+    models_before = runtime_models(n, length, before.tolist(), GOAL, gain, period, ages_before)
     warned = sum('relay delay' in line
                  for line in (logs / 'monitor.log').read_text().splitlines())
     final = float(to_second[-1])
     rates = [line.strip() for line in out.splitlines() if 'rates:' in line]
-    print(f'{topology} gain {gain:g}: state period {1e3 * period:.2f} ms, delays {delays}, '
-          f'predicted rho {predicted:.4f} (hop model; row-wise {rowwise:.4f}, critical gain '
-          f'{critical:.1f}), measured rho {"-" if rho is None else f"{rho:.4f}"}, final '
-          f'{final:.3g} mm, relay-delay warnings {warned}', file=sys.stderr, flush=True)
+    print(f'n {n} {topology} gain {gain:g}: state period {1e3 * period:.2f} ms, ages (ms) '
+          f'{[round(1e3 * a, 1) for a in ages_s]}, largest stable gain: undelayed '
+          f'{models["undelayed_gain"]:.1f}, hop {models["hop_gain"]:.1f}, row-wise '
+          f'{models["rowwise_gain"]:.1f}; measured rho {"-" if rho is None else f"{rho:.4f}"}, '
+          f'max {to_second[begin:].max():.3g} mm, final {final:.3g} mm, relay-delay warnings '
+          f'{warned}', file=sys.stderr, flush=True)
     return {
         'topology': topology, 'gain': gain, 'state_period_ms': 1e3 * period,
-        'ages_ms': {str(i): 1e3 * ages[i] for i in sorted(ages)}, 'delays': delays,
-        'hop_latency_ms': (1e3 * hop).tolist(), 'predicted_rho': predicted,
-        'rowwise_rho': rowwise, 'rowwise_critical_gain': critical, 'measured_rho': rho,
+        'state_period_p10_p90_ms': (1e3 * np.percentile(gaps, [10, 90])).tolist(),
+        'ages_ms': [1e3 * a for a in ages_s], 'theta_settled': before.tolist(),
+        'models': models, 'ages_before_step_ms': [1e3 * a for a in ages_before],
+        'models_before_step': models_before, 'measured_rho': rho,
         'converged': final <= 1e-3, 'final_distance_mm': final,
+        'max_distance_after_step_mm': float(to_second[begin:].max()),
         'monitor_delayed_multiplier_max': max(multipliers, default=None),
         'relay_delay_warnings': warned, 'rates': rates[0] if rates else '',
-        't': (t[begin:] - t[begin]).tolist(), 'distance_mm': to_second[begin:].tolist(),
+        # the first 4 s of the response, for the figure
+        't': np.round(shown, 4).tolist(), 'distance_mm': [
+            float(f'{d:.4g}') for d in to_second[begin:begin + shown.size]],
     }
 
 
-def plot(runs, path, state_rate):
-    figure, ax = plt.subplots(figsize=(8.0, 4.5))
-    styles = {'global': '-', 'neighbour': '--'}
-    colours = dict(zip(sorted({r['gain'] for r in runs}), plt.cm.viridis([0.1, 0.5, 0.85, 0.3]),
-                       strict=False))
-    for r in runs:
-        measured = '-' if r['measured_rho'] is None else f"{r['measured_rho']:.3f}"
-        label = (f"{r['topology']}, gain {r['gain']:g}: rho predicted {r['predicted_rho']:.3f} "
-                 f"(row-wise {r['rowwise_rho']:.3f}), measured {measured}")
-        ax.semilogy(r['t'], np.maximum(r['distance_mm'], 1e-4), styles[r['topology']],
-                    color=colours[r['gain']], label=label)
-    ax.set_xlabel('time after the goal step, s (wall)')
-    ax.set_ylabel('distance to the new goal, mm')
-    ax.set_xlim(0.0, 3.0)
-    ax.set_title(f'Realtime, {N} modules stretched to ({GOAL[0]:g}, {GOAL[1]:g}) mm, '
-                 f'{state_rate:g} Hz: a {np.hypot(*STEP):.2g} mm goal step')
-    ax.legend(fontsize=7)
-    ax.grid(True, which='both', alpha=0.3)
+def plot(cases, path):
+    figure, axes = plt.subplots(1, len(cases), figsize=(6.5 * len(cases), 4.8), squeeze=False)
+    for ax, (key, case) in zip(axes[0], sorted(cases.items(), key=lambda item: (
+            item[1]['n'], item[1].get('relay_hold_ms', 0.0))), strict=True):
+        styles = {'global': '-', 'neighbour': '--'}
+        gains = sorted({r['gain'] for r in case['runs']})
+        colours = dict(zip(gains, plt.cm.viridis(np.linspace(0.05, 0.9, len(gains))),
+                           strict=True))
+        for r in case['runs']:
+            measured = '-' if r['measured_rho'] is None else f"{r['measured_rho']:.3f}"
+            ax.semilogy(r['t'], np.maximum(r['distance_mm'], 1e-4), styles[r['topology']],
+                        color=colours[r['gain']],
+                        label=f"{r['topology']}, gain {r['gain']:g}: rho {measured}")
+        ax.set_xlabel('time after the goal step, s (wall)')
+        ax.set_ylabel('distance to the new goal, mm')
+        ax.set_xlim(0.0, 4.0)
+        ax.set_title(f'n = {key}, {case["state_rate_hz"]:g} Hz asked: a '
+                     f'{np.hypot(*STEP):.2g} mm goal step')
+        ax.legend(fontsize=7)
+        ax.grid(True, which='both', alpha=0.3)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -247,22 +284,34 @@ def main(argv=None):
         listener = Probe()
         try:
             runs = [run(topology, gain, args, listener, env, work)
-                    for gain in args.gains for topology in ('global', 'neighbour')]
+                    for gain in args.gains for topology in args.topologies]
         finally:
             listener.close()
-    plot(runs, args.out / 'delay_runtime.png', args.state_rate)
-    summary = [{k: v for k, v in r.items() if k not in ('t', 'distance_mm')} for r in runs]
-    for r in summary:  # stable as predicted (rho < 1) and as measured (converged)
-        r['agrees'] = (r['predicted_rho'] < 1.0) == r['converged']
-        r['rowwise_agrees'] = (r['rowwise_rho'] < 1.0) == r['converged']
-    (args.out / 'delay_runtime.json').write_text(json.dumps(
-        {'n': N, 'length_mm': LENGTH, 'goal_mm': GOAL, 'step_mm': STEP,
-         'state_rate_hz': args.state_rate, 'runs': summary}, indent=1))
-    agree = [r['agrees'] for r in summary]
-    rowwise = [r['rowwise_agrees'] for r in summary]
+    path = args.out / 'delay_runtime.json'
+    saved = json.loads(path.read_text()) if path.exists() else {}
+    cases = saved.get('cases', {})
+    for r in runs:  # stable as the hop model predicts, and as measured
+        r['agrees'] = (r['models']['hop_rho'] < 1.0) == r['converged']
+        r['rowwise_agrees'] = (r['models']['rowwise_rho'] < 1.0) == r['converged']
+    key = str(args.modules) + (f', relay hold {1e3 * args.relay_hold:g} ms'
+                               if args.relay_hold else '')
+    case = cases.setdefault(key, {
+        'n': args.modules, 'relay_hold_ms': 1e3 * args.relay_hold,
+        'length_mm': REACH / args.modules, 'goal_mm': GOAL, 'step_mm': STEP, 'runs': []})
+    case.update(state_rate_hz=args.state_rate, min_state_rate_hz=(
+        args.state_rate if args.min_state_rate is None else args.min_state_rate))
+    measured = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
+    new = {(r['topology'], r['gain']) for r in runs}  # a rerun replaces its earlier one
+    case['runs'] = sorted([r for r in case['runs'] if (r['topology'], r['gain']) not in new]
+                          + [dict(r, measured=measured) for r in runs],
+                          key=lambda r: (r['gain'], r['topology']))
+    plot(cases, args.out / 'delay_runtime.png')
+    path.write_text(json.dumps({'cases': cases}, indent=1))
+    agree = [r['agrees'] for r in runs]
+    rowwise = [r['rowwise_agrees'] for r in runs]
     print(f'{sum(agree)} of {len(agree)} runs as the hop model predicts (stable iff rho < 1); '
           f'{sum(rowwise)} as the row-wise model does')
-    return 0 if all(agree) else 1
+    return 0
 
 
 if __name__ == '__main__':

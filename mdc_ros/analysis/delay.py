@@ -25,6 +25,7 @@ from ..core import (
     simulate_delayed,
     system_matrix,
 )
+from ..core.delay import entry_delayed_radius, entry_delays, entry_stable_gain_dt
 from .common import Progress, save_figure, write_json
 from .eigen_structure import random_goals
 
@@ -163,6 +164,38 @@ def check_case(n, hop_latency, goal_share, max_steps, seed):
     return {'n': n, 'hop_latency_ms': 1e3 * hop_latency, 'goal': goal,
             'delays': delays, 'configuration_gain_dt': limit,
             'aligned_gain_dt': aligned_gain_dt(delays), 'runs': runs}
+
+
+def runtime_models(n, length, theta, goal, gain, period, ages):
+    """What each model predicts for a realtime run at a goal configuration, dict.
+
+    ``theta`` (n,) rad is the configuration on ``goal`` of a chain of ``n`` links of
+    ``length``; ``period`` s the measured state period; ``ages`` (n,) s each module's view age
+    (p50 of the oldest part at its commands; zeros in the global topology). For each model the
+    largest stable gain (1/s) and the multiplier radius at ``gain``, the n - 2 self-motions
+    left out: ``undelayed`` (no delay: eq. 1 at this period), ``rowwise`` (``delayed_radius``:
+    each module's whole view ``floor(age / period)`` periods late) and ``hop``
+    (``entry_delays``: each joint's angle as late as the relay made it, with no state or
+    command latency beyond what the ages hold).
+    """
+    chain = Chain([float(length)] * n)
+    a1 = system_matrix(chain, np.asarray(theta, dtype=float), goal, 1.0)
+    marginal = n - 2
+    ages = np.asarray(ages, dtype=float)
+    rows = np.floor(ages / period + 1e-9).astype(int)
+    entries = entry_delays(ages, period)
+    undelayed = float(largest_stable_gain_dt(a1, np.zeros(n, dtype=int), marginal)) / period
+    return {
+        'period_s': period, 'ages_s': ages.tolist(), 'row_delays': rows.tolist(),
+        'entry_delays': entries.tolist(),
+        'undelayed_gain': undelayed,
+        'undelayed_rho': float(delayed_radius(gain * a1, np.zeros(n, dtype=int), period,
+                                              marginal)),
+        'rowwise_gain': float(largest_stable_gain_dt(a1, rows, marginal)) / period,
+        'rowwise_rho': float(delayed_radius(gain * a1, rows, period, marginal)),
+        'hop_gain': entry_stable_gain_dt(a1, entries, marginal) / period,
+        'hop_rho': entry_delayed_radius(gain * a1, entries, period, marginal),
+    }
 
 
 def _plot_region(table, ns, hop_grid, gains, out):

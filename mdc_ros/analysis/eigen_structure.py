@@ -1,8 +1,11 @@
 """``mdc-analysis eigen-structure``: the modes of A at the goal and on the way, n = 2..24.
 
 At the goal (sec. 4.3): on exact goal configurations of seeded random goals, how many modes
-are stable, marginal and unstable and which move the effector, with the trace and the range of
-the non-zero eigenvalues. On the way (abstract, sec. 4.1): runs from seeded random starts to
+are stable, marginal and unstable and which move the effector, how far the marginal
+eigenvalues are from 0, whether the two stable ones are the eigenvalues of the effector's
+2 x 2 matrix ``-sum_i u_i u_i^T`` (``u_i`` the unit vector from joint i to the effector: the
+non-zero spectrum of ``A = -diag(1 / |w_i|^2) W W^T`` at the goal), and the range of the
+non-zero eigenvalues. On the way (abstract, sec. 4.1): runs from seeded random starts to
 seeded random goals, with A's eigenvalues sampled along every run: how often A has complex or
 positive eigenvalues while the goal is still reached, and whether the oscillating modes form a
 harmonic series (the plucked-string remark).
@@ -51,11 +54,13 @@ def at_goal(n, goals, samples, seed):
     chain = Chain([LINK_MM] * n)
     counts = {'stable': [], 'marginal': [], 'unstable': [], 'moves': [], 'stable_moving': [],
               'oscillatory': [], 'marginal_moving': []}
-    traces, extremes, marginal_motion = [], [], []
+    traces, extremes, marginal_motion, marginal_size, effector_error = [], [], [], [], []
     for k, goal in enumerate(goals):
         for theta in goal_configurations(chain, goal, samples=samples, seed=seed + k):
             found = modes(chain, theta, goal, tol=GOAL_TOL, motion_tol=1e-6)
             marginal = found.stability == 'marginal'
+            marginal_size.append(float(np.abs(found.eigenvalues[marginal]).max(initial=0.0)))
+            effector_error.append(effector_matrix_error(chain, theta, found))
             for name in ('stable', 'marginal', 'unstable'):
                 counts[name].append(found.count(name))
             counts['moves'].append(int(found.moves_effector.sum()))
@@ -79,10 +84,27 @@ def at_goal(n, goals, samples, seed):
         'marginal_moving_max': max(counts['marginal_moving']),
         'share_exactly_2_stable_moving_and_n_minus_2_marginal': float(
             np.mean(np.all(structure == [2, n - 2], axis=1))),
+        'marginal_eigenvalue_max': max(marginal_size),
+        'effector_matrix_error_max': max(effector_error),
+        # a check of the matrix, true anywhere: A's diagonal is -1, so its trace is -n
         'trace_error_max': float(np.max(np.abs(np.array(traces) + n))),
         'most_negative_eigenvalue': float(min(extremes)),
         'max_effector_motion_of_marginal_modes': max(marginal_motion, default=0.0),
     }
+
+
+def effector_matrix_error(chain, theta, found):
+    """Largest gap, 1/s, between the stable eigenvalues of ``found`` (modes at gain 1) and the
+    eigenvalues of ``-sum_i u_i u_i^T``, ``u_i`` the unit vector from joint i to the effector;
+    inf unless exactly two modes are stable."""
+    points = chain.points(theta)
+    arms = points[-1] - points[:-1]  # joint i to the effector, (n, 2)
+    units = arms / np.linalg.norm(arms, axis=-1, keepdims=True)
+    expected = np.linalg.eigvalsh(-units.T @ units)  # ascending
+    stable = found.eigenvalues[found.stability == 'stable']
+    if stable.size != 2:
+        return float('inf')
+    return float(np.max(np.abs(np.sort(stable.real) - expected)) + np.max(np.abs(stable.imag)))
 
 
 def harmonic_share(values):

@@ -217,12 +217,17 @@ def claim_two_moving(r):
     share = min(row['share_exactly_2_stable_moving_and_n_minus_2_marginal'] for row in rows)
     configurations = sum(row['configurations'] for row in rows)
     worst = max(row['max_effector_motion_of_marginal_modes'] for row in rows)
+    zero = max(row['marginal_eigenvalue_max'] for row in rows)
+    effector = max(row['effector_matrix_error_max'] for row in rows)
     number = (f'n = {rows[0]["n"]}..{rows[-1]["n"]}, {configurations} exact goal configurations: '
               f'{100 * share:.0f} % have exactly 2 stable effector-moving modes and n - 2 '
-              f'marginal ones (worst marginal effector motion {worst:.1e}); eigenvalue sum = -n '
-              f'to {max(row["trace_error_max"] for row in rows):.0e}')
+              f'marginal ones (worst marginal effector motion {worst:.1e}, largest marginal '
+              f'|eigenvalue| {zero:.0e} /s); the two stable eigenvalues are those of the '
+              f"effector's 2 x 2 matrix -sum u_i u_i^T (u_i: unit vector from joint i to the "
+              f'effector) to {effector:.0e} /s')
     return ('At the goal only two eigenvectors move the effector; n - 2 are marginal '
-            '(paper: up to 6 modules)', 'abstract, 4.2, 4.3', '15', number, _verdict(share == 1.0))
+            '(paper: up to 6 modules)', 'abstract, 4.2, 4.3', '15', number,
+            _verdict(share == 1.0 and effector < 1e-9))
 
 
 def claim_transient(r):

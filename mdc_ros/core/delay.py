@@ -271,12 +271,15 @@ def delayed_radius(a, delays, dt, marginal=None):
     return radii.reshape(a.shape[:-2])[()]
 
 
-def _first_crossing(blocks, start):
-    """Per matrix, the largest s with every gain*dt in (0, s] stable (scan, then bisection)."""
-    count = blocks.shape[0]
+def _first_crossing(radii, start):
+    """Per matrix, the largest s with every gain*dt in (0, s] stable (scan, then bisection).
+
+    ``radii(scales)`` gives the multiplier radius of each matrix at each of its scales, (B, S)
+    for (B, S); ``start`` (B,) is the scan's unit, ``2 / rho(A_1)``.
+    """
+    count = start.size
     grid = np.geomspace(*SCAN_RANGE, SCAN_POINTS)[None, :] * start[:, None]  # (B, S)
-    radii = _radii(np.repeat(blocks, SCAN_POINTS, axis=0), grid.ravel()).reshape(grid.shape)
-    unstable = radii >= 1.0
+    unstable = radii(grid) >= 1.0
     first = np.argmax(unstable, axis=1)
     never = ~unstable.any(axis=1)
     high = grid[np.arange(count), first]
@@ -285,9 +288,17 @@ def _first_crossing(blocks, start):
         if np.all(high - low <= 1e-12 * high):
             break
         middle = 0.5 * (low + high)
-        stable = _radii(blocks, middle) < 1.0
+        stable = radii(middle[:, None])[:, 0] < 1.0
         low, high = np.where(stable, middle, low), np.where(stable, high, middle)
     return np.where(never, np.inf, low)
+
+
+def _block_radii(blocks):
+    """``radii`` of ``_first_crossing`` for the reduced row-wise loops ``blocks``."""
+    def radii(scales):
+        repeated = np.repeat(blocks, scales.shape[1], axis=0)
+        return _radii(repeated, scales.ravel()).reshape(scales.shape)
+    return radii
 
 
 def largest_stable_gain_dt(a, delays, marginal=None):
@@ -313,7 +324,8 @@ def largest_stable_gain_dt(a, delays, marginal=None):
     spectral = np.max(np.abs(np.linalg.eigvals(flat)), axis=-1)
     start = 2.0 / np.where(spectral > 0.0, spectral, 1.0)
     limits = _by_rank(flat, delays, marginal,
-                      lambda blocks, index: _first_crossing(blocks, start[index]))
+                      lambda blocks, index: _first_crossing(_block_radii(blocks),
+                                                           start[index]))
     return limits.reshape(a.shape[:-2])[()]
 
 
@@ -337,7 +349,8 @@ def aligned_gain_dt(delays):
     """
     delays = _check_delays(delays, np.size(delays))
     counts = np.bincount(delays).astype(float)
-    return float(_first_crossing(-counts[None, None, :], np.array([2.0 / delays.size]))[0])
+    return float(_first_crossing(_block_radii(-counts[None, None, :]),
+                                 np.array([2.0 / delays.size]))[0])
 
 
 def safe_gain_dt(delays):
@@ -546,24 +559,78 @@ def simulate_delayed(chain, theta0, goal, gain=1.0, dt=None, delays=None, max_st
 
 
 # the hop model: each joint's information has its own age --------------------------------------
+def entry_delays(ages, dt, state_latency=0.0, command_latency=0.0):
+    """``d_ij`` (n, n) int: periods by which module i's information about joint j is late, from
+    the age of each module's view, under the neighbour relay.
+
+    Module i commands when the oldest part of its view arrives, ``ages[i]`` s after the state
+    it belongs to; that part crossed ``H_i = max(i - 1, n - i)`` hops after ``state_latency``
+    s (the state's way to its module), at ``(ages[i] - state_latency) / H_i`` s a hop. Joint
+    j's angle in the view is the one module j composed into the relay when that oldest part
+    passed through it, ``|i - j|`` hops earlier: the newest state of joint j at
+    ``(ages[i] - state_latency) (1 - |i - j| / H_i)`` s after the oldest part's state. The
+    command reaches the physics ``command_latency`` s later and acts from its next tick, so::
+
+        d_ij = floor((ages[i] + command_latency) / dt)
+               - floor((ages[i] - state_latency) (1 - |i - j| / H_i) / dt)
+
+    Its row maxima (``|i - j| = H_i``) are each module's whole delay, as in ``hop_delays``; the
+    entries nearer the module are as many periods fresher as states left its joint while the
+    oldest part was on its way to module j. A relay value goes out once per state, stamped
+    with its oldest part, so a near joint's angle travels with the far end, not on its own.
+
+    Parameters
+    ----------
+    ages : array_like, shape (n,)
+        Each module's view age at its command (its oldest part), s, >= ``state_latency``.
+    dt : float
+        State period, s.
+    state_latency, command_latency : float
+        State to module and command to physics, s, >= 0.
+
+    Examples
+    --------
+    >>> entry_delays([0.012, 0.008, 0.008, 0.012], 0.01).tolist()
+    [[0, 1, 1, 1], [0, 0, 0, 0], [0, 0, 0, 0], [1, 1, 1, 0]]
+    """
+    try:
+        ages = np.asarray(ages, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'ages must be n finite numbers >= 0 s, got {ages!r}') from None
+    state_latency = _nonnegative('state_latency', state_latency)
+    command_latency = _nonnegative('command_latency', command_latency)
+    if ages.ndim != 1 or ages.size == 0 or not np.all(np.isfinite(ages)) or np.any(
+            ages < state_latency):
+        raise ValueError(f'ages must be n finite numbers >= state_latency '
+                         f'({state_latency:g} s), got {ages!r}')
+    dt = positive_scalar('dt', dt)
+    n = ages.size
+    i = np.arange(n)
+    hops = np.maximum(i, n - 1 - i)
+    distance = np.abs(i[:, None] - i[None, :])
+    share = 1.0 - distance / np.maximum(hops, 1)[:, None]  # of the way, when j composed
+    whole = np.floor((ages + command_latency) / dt + 1e-9).astype(int)
+    fresher = np.floor((ages - state_latency)[:, None] * share / dt + 1e-9).astype(int)
+    return whole[:, None] - fresher
+
+
 def hop_entry_delays(n, hop_latency, dt, command_latency=0.0):
-    """``d_ij`` (n, n) int: periods by which module i's information about joint j is late when
-    it travels ``|i - j|`` hops of ``hop_latency`` s (its own joint: none), plus
-    ``command_latency``. The row-wise ``hop_delays`` takes the oldest entry of each row instead,
-    which is conservative: it delays the module's fresh own angle and near neighbours too.
+    """``d_ij`` (n, n) int when every relay hop takes ``hop_latency`` s and a state in to its
+    command at the physics ``command_latency`` s: ``entry_delays`` of the ages
+    ``max(i - 1, n - i) * hop_latency``, that is ``d_ij = d_i - floor((H_i - |i - j|)
+    hop_latency / dt)`` with ``d_i`` the row-wise ``hop_delays``. Exact for constant latencies:
+    ``protocol.network`` (the protocol on a simulated bus) goes unstable where this model
+    does (``test/test_delay.py``).
 
     >>> hop_entry_delays(4, 0.004, 0.01).tolist()
-    [[0, 0, 0, 1], [0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0]]
+    [[0, 1, 1, 1], [0, 0, 0, 0], [0, 0, 0, 0], [1, 1, 1, 0]]
     """
-    n = int(n)
-    if n < 1:
-        raise ValueError(f'n must be >= 1, got {n}')
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f'n must be an integer >= 1, got {n!r}')
     hop_latency = _nonnegative('hop_latency', hop_latency)
-    command_latency = _nonnegative('command_latency', command_latency)
-    dt = positive_scalar('dt', dt)
-    i = np.arange(n)
-    hops = np.abs(i[:, None] - i[None, :])
-    return np.floor((hops * hop_latency + command_latency) / dt + 1e-9).astype(int)
+    i = np.arange(1, int(n) + 1)
+    return entry_delays(np.maximum(i - 1, int(n) - i) * hop_latency, dt,
+                        command_latency=command_latency)
 
 
 def entry_delayed_matrix(a, delays, dt):
@@ -606,3 +673,25 @@ def entry_delayed_radius(a, delays, dt, marginal=0):
         nearest = np.argsort(np.abs(values - 1.0))[:int(marginal)]
         values = np.delete(values, nearest)
     return float(np.max(np.abs(values))) if values.size else 0.0
+
+
+def entry_stable_gain_dt(a, delays, marginal=0):
+    """The largest ``gain * dt`` keeping the per-entry delayed loop stable, float: the first
+    crossing of ``entry_delayed_radius`` (without its ``marginal`` self-motion multipliers),
+    found as ``largest_stable_gain_dt`` finds it. ``a`` is A at gain 1; ``delays`` (n, n), or
+    (n,) row-wise; ``inf`` when no scanned value is unstable.
+
+    >>> round(entry_stable_gain_dt(-np.ones((4, 4)), np.ones((4, 4), dtype=int), 3), 9)
+    0.25
+    """
+    a = _check_matrix(a)
+    if a.ndim != 2:
+        raise ValueError(f'A must have shape (n, n), got {a.shape}')
+    spectral = float(np.max(np.abs(np.linalg.eigvals(a))))
+    start = np.array([2.0 / spectral if spectral > 0.0 else 1.0])
+
+    def radii(scales):
+        return np.array([[entry_delayed_radius(scale * a, delays, 1.0, marginal)
+                          for scale in row] for row in scales])
+
+    return float(_first_crossing(radii, start)[0])
