@@ -414,3 +414,29 @@ def test_a_loop_clock_measures_its_period_and_age_by_medians():
     assert clock.gain(30.0) == pytest.approx(delay_safe_gain(30.0, 6, 0.02, 0.045))
     clock.on_state(0.0)  # an older stamp (a restarted physics) is no gap
     assert clock.period() == pytest.approx(0.02)
+
+
+def test_runtime_models_from_a_saved_run():
+    from mdc_ros.analysis.delay import runtime_check, runtime_models
+    n, dt = 12, 0.005
+    chain, goal = Chain([25.0] * n), (30.0, 290.0)
+    theta = simulate(chain, np.radians([-1.0] + [0.0] * (n - 1)), goal, 5.0, dt, tol=1e-9,
+                     max_steps=40000, record_eigs=False).final
+    still = runtime_models(n, 25.0, theta, goal, 10.0, dt, np.zeros(n))  # global: no age
+    assert still['undelayed_gain'] == pytest.approx(34.84, abs=0.01)
+    assert still['rowwise_gain'] == pytest.approx(still['undelayed_gain'], rel=1e-9)
+    assert still['hop_gain'] == pytest.approx(still['undelayed_gain'], rel=1e-6)
+    assert still['undelayed_rho'] < 1.0
+    index = np.arange(1, n + 1)
+    ages = 0.0015 * (np.maximum(index - 1, n - index) + 1)  # the bus of 1.5 ms a message
+    late = runtime_models(n, 25.0, theta, goal, 20.0, dt, ages)
+    # the ages alone (no state or command latency): fresher than the bus, so higher than 15.08
+    assert late['rowwise_gain'] < 15.08 < late['hop_gain'] < late['undelayed_gain']
+    assert late['hop_rho'] < 1.0 < late['rowwise_rho']
+    saved = {'cases': {'12': {'n': n, 'length_mm': 25.0, 'goal_mm': goal, 'runs': [{
+        'topology': 'neighbour', 'gain': 20.0, 'converged': True, 'state_period_ms': 5.0,
+        'max_distance_after_step_mm': 4.1, 'theta_settled': theta.tolist(),
+        'ages_ms': (1e3 * ages).tolist()}]}}}
+    row, = runtime_check(saved)
+    assert row['hop_gain'] == pytest.approx(late['hop_gain'], rel=1e-9)
+    assert row['case'] == '12' and row['row_delays'] == late['row_delays']

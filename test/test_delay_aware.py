@@ -5,8 +5,9 @@ goal, and the default law, which bounds each module's gain by the age of its own
 
 The arm: six 50 mm modules stretched towards (20, 290) mm, where the fast effector mode is about
 -5.8 gain (the aligned case the bound is made for). With 20 ms a hop the far end of each view is
-about 100 ms (10 periods) old; the hop model of docs/topology.md puts the paper's law past its
-limit from gain 20 there, and the aware modules command with about 1.2 /s.
+about 100 ms (10 periods) old; the hop model (core.delay.entry_delays) puts the paper's law past
+its limit from about gain 19 there, the row-wise model from 3.4, and the aware modules command
+with about 1.2 /s.
 """
 
 import numpy as np

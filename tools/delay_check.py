@@ -42,13 +42,14 @@ import numpy as np  # noqa: E402
 from _listener import Listener  # noqa: E402
 
 from mdc_ros.analysis.delay import runtime_models  # noqa: E402
-from mdc_ros.core import Chain, simulate  # noqa: E402
+from mdc_ros.core import Chain, simulate, system_matrix  # noqa: E402
 
 REACH, GOAL = 300.0, (30.0, 290.0)
 STEP = (-4.0, 1.0)
 """The goal step, mm: small, so that the response stays in the linear regime."""
-REPORTED_S, SETTLE_S, RESPONSE_S = 90.0, 2.0, 8.0
-"""Wait up to this long for every module's age report, then this long, then watch the step."""
+REPORTED_S, SETTLE_S, RESPONSE_S = 90.0, 2.0, (8.0, 25.0)
+"""Wait up to this long for every module's age report, then this long, then watch the step
+for 12 time constants of the slow effector mode, within these bounds (s)."""
 
 
 def parse_args(argv=None):
@@ -176,13 +177,17 @@ def run(topology, gain, args, listener, env, work):
     record = work / f'{topology}-{gain:g}.csv'
     logs = work / f'{topology}-{gain:g}-logs'
     second = (GOAL[0] + STEP[0], GOAL[1] + STEP[1])
-    initial = np.degrees(goal_configuration(n))
+    theta = goal_configuration(n)
+    initial = np.degrees(theta)
+    values = np.abs(np.linalg.eigvals(system_matrix(Chain([length] * n), theta, GOAL, gain)))
+    slow = np.sort(values[values > 1e-9 * values.max()])[0]
+    watch = float(np.clip(12.0 / slow, *RESPONSE_S))
     command = [sys.executable, '-m', 'mdc_ros.launch', '--quiet', '--mode', 'realtime',
                '--topology', topology, '--modules', str(n), '--lengths', *[str(length)] * n,
                '--goal', *map(str, GOAL), '--initial', *[f'{a:.12g}' for a in initial],
                '--gain', str(gain), '--state-rate', str(args.state_rate),
                '--dt', str(1.0 / args.state_rate), '--params-file', str(params_file(work, args)),
-               '--keep-running', '--duration', str(REPORTED_S + SETTLE_S + RESPONSE_S + 30.0),
+               '--keep-running', '--duration', str(REPORTED_S + SETTLE_S + watch + 30.0),
                '--domain-id', env['ROS_DOMAIN_ID'], '--record', str(record),
                '--log-dir', str(logs)]
     began = time.monotonic()
@@ -195,11 +200,15 @@ def run(topology, gain, args, listener, env, work):
         time.sleep(SETTLE_S)
         _, _, ages_before = listener.take()  # what was reported before the step
         listener.send_goal(second)
-        time.sleep(RESPONSE_S)
+        time.sleep(watch)
         delays_seen, multipliers, ages = listener.take()
     finally:
         launcher.send_signal(signal.SIGINT)
         out, _ = launcher.communicate(timeout=90)
+    if not record.exists() or record.stat().st_size < 100 or len(read_record(record, n)[0]) < 10:
+        print(f'n {n} {topology} gain {gain:g}: no run (the launcher recorded nothing):\n'
+              f'{out[-2000:]}', file=sys.stderr, flush=True)
+        return None
     t, theta = read_record(record, n)
     chain = Chain([length] * n)
     effector = chain.effector(theta)
@@ -241,6 +250,7 @@ def run(topology, gain, args, listener, env, work):
         'max_distance_after_step_mm': float(to_second[begin:].max()),
         'monitor_delayed_multiplier_max': max(multipliers, default=None),
         'relay_delay_warnings': warned, 'rates': rates[0] if rates else '',
+        'watched_s': watch, 'load_average_1min': os.getloadavg()[0],
         # the first 4 s of the response, for the figure
         't': np.round(shown, 4).tolist(), 'distance_mm': [
             float(f'{d:.4g}') for d in to_second[begin:begin + shown.size]],
@@ -285,6 +295,7 @@ def main(argv=None):
         try:
             runs = [run(topology, gain, args, listener, env, work)
                     for gain in args.gains for topology in args.topologies]
+            runs = [r for r in runs if r is not None]
         finally:
             listener.close()
     path = args.out / 'delay_runtime.json'
@@ -301,10 +312,8 @@ def main(argv=None):
     case.update(state_rate_hz=args.state_rate, min_state_rate_hz=(
         args.state_rate if args.min_state_rate is None else args.min_state_rate))
     measured = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
-    new = {(r['topology'], r['gain']) for r in runs}  # a rerun replaces its earlier one
-    case['runs'] = sorted([r for r in case['runs'] if (r['topology'], r['gain']) not in new]
-                          + [dict(r, measured=measured) for r in runs],
-                          key=lambda r: (r['gain'], r['topology']))
+    case['runs'] = sorted(case['runs'] + [dict(r, measured=measured) for r in runs],
+                          key=lambda r: (r['gain'], r['topology'], r.get('measured', '')))
     plot(cases, args.out / 'delay_runtime.png')
     path.write_text(json.dumps({'cases': cases}, indent=1))
     agree = [r['agrees'] for r in runs]

@@ -10,6 +10,9 @@ delayed views (``simulate_delayed``) against the linear prediction, from a small
 of a goal configuration at 0.8 and 1.25 times that configuration's own limit.
 """
 
+import json
+from pathlib import Path
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -358,5 +361,26 @@ def run(out, quick=False):
                                     for r in case['runs']]} for case in checks],
         'figures': figures,
     }
+    runtime = Path(out) / 'delay_runtime.json'
+    if runtime.exists():
+        results['runtime_models'] = runtime_check(json.loads(runtime.read_text()))
     write_json(out, 'delay', results)
     return results
+
+
+def runtime_check(saved):
+    """``runtime_models`` again for every run ``tools/delay_check.py`` saved (its
+    delay_runtime.json), from the configuration, period and ages it recorded (the ages the
+    modules reported while the goal step's response ran), next to what the run did."""
+    rows = []
+    for key, case in saved['cases'].items():
+        for r in case['runs']:
+            ages = 1e-3 * np.array(r['ages_ms'])
+            models = runtime_models(case['n'], case['length_mm'], r['theta_settled'],
+                                    case['goal_mm'], r['gain'], 1e-3 * r['state_period_ms'],
+                                    ages)
+            rows.append({'case': key, 'topology': r['topology'], 'gain': r['gain'],
+                         'converged': r['converged'],
+                         'max_distance_after_step_mm': r['max_distance_after_step_mm'],
+                         **{k: v for k, v in models.items() if k != 'entry_delays'}})
+    return rows
