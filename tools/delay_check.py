@@ -11,9 +11,10 @@ listener in this process moves the goal by a small step and the tool measures th
 the per-state rate ``rho`` at which the distance to the new goal shrinks (a log-linear fit
 while it falls from 50 % to 0.1 % of the step), and whether it converged (1e-3 mm). The runs
 go to ``--out``/delay_runtime.json under their n (a run at another n keeps the others), with
-the models' predictions from ``mdc_ros.analysis.delay.runtime_models`` (``mdc-analysis
-delay`` recomputes them from the saved configurations, periods and ages), and
-delay_runtime.png (distance to the goal after the step).
+the models' predictions from ``mdc_ros.analysis.delay.runtime_models`` at the state period and
+the p50 ages the modules reported during the response (``mdc-analysis delay`` recomputes them
+from the saved configurations, periods and ages), and delay_runtime.png (distance to the goal
+after the step).
 
     python3 tools/delay_check.py --modules 12 --gains 12 18 25 30 --out docs/figures
 """
@@ -229,7 +230,6 @@ def run(topology, gain, args, listener, env, work):
     models = runtime_models(n, length, before.tolist(), GOAL, gain, period, ages_s)
     ages_before = [ages_before.get(i, 0.0) if topology == 'neighbour' else 0.0
                    for i in range(1, n + 1)]
-    models_before = runtime_models(n, length, before.tolist(), GOAL, gain, period, ages_before)
     warned = sum('relay delay' in line
                  for line in (logs / 'monitor.log').read_text().splitlines())
     final = float(to_second[-1])
@@ -245,7 +245,7 @@ def run(topology, gain, args, listener, env, work):
         'state_period_p10_p90_ms': (1e3 * np.percentile(gaps, [10, 90])).tolist(),
         'ages_ms': [1e3 * a for a in ages_s], 'theta_settled': before.tolist(),
         'models': models, 'ages_before_step_ms': [1e3 * a for a in ages_before],
-        'models_before_step': models_before, 'measured_rho': rho,
+        'measured_rho': rho,
         'converged': final <= 1e-3, 'final_distance_mm': final,
         'max_distance_after_step_mm': float(to_second[begin:].max()),
         'monitor_delayed_multiplier_max': max(multipliers, default=None),

@@ -221,8 +221,8 @@ def claim_two_moving(r):
     effector = max(row['effector_matrix_error_max'] for row in rows)
     number = (f'n = {rows[0]["n"]}..{rows[-1]["n"]}, {configurations} exact goal configurations: '
               f'{100 * share:.0f} % have exactly 2 stable effector-moving modes and n - 2 '
-              f'marginal ones (worst marginal effector motion {worst:.1e}, largest marginal '
-              f'|eigenvalue| {zero:.0e} /s); the two stable eigenvalues are those of the '
+              f'marginal ones (worst marginal effector motion {worst:.1e}, largest modulus of '
+              f'a marginal eigenvalue {zero:.0e} /s); the two stable eigenvalues are those of the '
               f"effector's 2 x 2 matrix -sum u_i u_i^T (u_i: unit vector from joint i to the "
               f'effector) to {effector:.0e} /s')
     return ('At the goal only two eigenvectors move the effector; n - 2 are marginal '
