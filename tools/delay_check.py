@@ -22,6 +22,7 @@ after the step).
 import argparse
 import csv
 import json
+import math
 import os
 import signal
 import subprocess
@@ -51,6 +52,8 @@ STEP = (-4.0, 1.0)
 REPORTED_S, SETTLE_S, RESPONSE_S = 90.0, 2.0, (8.0, 25.0)
 """Wait up to this long for every module's age report, then this long, then watch the step
 for 12 time constants of the slow effector mode, within these bounds (s)."""
+CURVE_POINTS = 200
+"""The figure's samples of each response (its first 4 s)."""
 
 
 def parse_args(argv=None):
@@ -224,8 +227,8 @@ def run(topology, gain, args, listener, env, work):
     gaps = np.diff(t[begin:])
     period = float(np.median(gaps))
     rho = response_rate(to_second[begin:], step)
-    shown = t[begin:] - t[begin]
-    shown = shown[shown <= 4.0]
+    shown = np.flatnonzero(t[begin:] - t[begin] <= 4.0)
+    shown = shown[::max(1, math.ceil(shown.size / CURVE_POINTS))]
     ages_s = [ages.get(i, 0.0) if topology == 'neighbour' else 0.0 for i in range(1, n + 1)]
     models = runtime_models(n, length, before.tolist(), GOAL, gain, period, ages_s)
     ages_before = [ages_before.get(i, 0.0) if topology == 'neighbour' else 0.0
@@ -251,14 +254,14 @@ def run(topology, gain, args, listener, env, work):
         'monitor_delayed_multiplier_max': max(multipliers, default=None),
         'relay_delay_warnings': warned, 'rates': rates[0] if rates else '',
         'watched_s': watch, 'load_average_1min': os.getloadavg()[0],
-        # the first 4 s of the response, for the figure
-        't': np.round(shown, 4).tolist(), 'distance_mm': [
-            float(f'{d:.4g}') for d in to_second[begin:begin + shown.size]],
+        # the first 4 s of the response, at most CURVE_POINTS samples, for the figure
+        't': np.round(t[begin + shown] - t[begin], 4).tolist(),
+        'distance_mm': [float(f'{d:.4g}') for d in to_second[begin + shown]],
     }
 
 
 def plot(cases, path):
-    figure, axes = plt.subplots(1, len(cases), figsize=(6.5 * len(cases), 4.8), squeeze=False)
+    figure, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.2), squeeze=False)
     for ax, (key, case) in zip(axes[0], sorted(cases.items(), key=lambda item: (
             item[1]['n'], item[1].get('relay_hold_ms', 0.0))), strict=True):
         styles = {'global': '-', 'neighbour': '--'}
@@ -278,7 +281,7 @@ def plot(cases, path):
         ax.legend(fontsize=7)
         ax.grid(True, which='both', alpha=0.3)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=80)
     plt.close(figure)
 
 
