@@ -10,7 +10,16 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mdc_ros.core import Chain, mdc_error, relay
-from mdc_ros.core.relay import effector_upstream, goal_downstream, relay_errors, view_error
+from mdc_ros.core.law import DEGENERATE_DISTANCE, _views
+from mdc_ros.core.laws import BOOST_CAP_SIGMA, Law, alignment, boost_term
+from mdc_ros.core.relay import (
+    alignment_relay,
+    boost_view_term,
+    effector_upstream,
+    goal_downstream,
+    relay_errors,
+    view_error,
+)
 
 
 @pytest.mark.parametrize('n', [1, 2, 3, 6, 12, 24, 48, 64])
@@ -78,3 +87,52 @@ def test_bad_angles_are_refused_by_name():
 
 def test_the_module_docstring_examples_hold():
     assert doctest.testmod(relay).failed == 0
+
+
+# the boost term from the alignment relay ---------------------------------------------------------
+def relay_boost_terms(chain, theta, goal, law):
+    """Every module's boost term from what the relay gives it: G_i, E_i and Z_i."""
+    lengths = [float(length) for length in chain.lengths]
+    goals = [(float(goal[0]), float(goal[1]))]
+    for t, length in zip(theta[:-1], lengths[:-1], strict=True):
+        goals.append(goal_downstream(goals[-1], float(t), length))
+    effectors = [(0.0, 0.0)]
+    for t, length in zip(reversed(theta), reversed(lengths), strict=True):
+        effectors.insert(0, effector_upstream(effectors[0], float(t), length))
+    limit = DEGENERATE_DISTANCE * chain.reach
+    return [boost_view_term(g, e, z, chain.n, law.floor, law.near, chain.reach, limit)
+            for g, e, z in zip(goals, effectors[:-1], alignment_relay(chain, theta), strict=True)]
+
+
+def smallest_sigma(chain, theta):
+    _, _, to_effector = _views(chain, np.asarray(theta), np.zeros(2))
+    return np.linalg.eigvalsh(alignment(to_effector))[0]
+
+
+def boost_cases(rng, n):
+    """(chain, theta, goal) with the goal where the gate is on, at its two edges and beyond;
+    straight-ish chains (S's small eigenvalue below BOOST_CAP_SIGMA) and bent ones."""
+    law = Law('boost')
+    for spread in (1e-3, 0.05, 0.3, 1.5):
+        chain = Chain(rng.uniform(10.0, 200.0, n))
+        theta = rng.normal(0.0, spread, n)
+        effector = chain.points(theta)[-1]
+        for share in (rng.uniform(0.0, 1.0), 1.0, rng.uniform(1.0, 2.0), 2.0, 2.5):
+            direction = rng.normal(size=2)
+            offset = share * law.near * chain.reach * direction / np.linalg.norm(direction)
+            yield chain, theta, effector + offset
+
+
+@pytest.mark.parametrize('n', [2, 3, 4, 6, 12, 24])
+def test_the_boost_term_from_the_relay_is_the_cores(n):
+    rng = np.random.default_rng(2000 + n)
+    law, worst, below_cap, gated = Law('boost'), 0.0, 0, 0
+    for chain, theta, goal in boost_cases(rng, n):
+        got = relay_boost_terms(chain, theta, goal, law)
+        expected = [boost_term(chain, theta, goal, law, i) for i in range(1, n + 1)]
+        worst = max(worst, float(np.max(np.abs(np.subtract(got, expected)))))
+        below_cap += smallest_sigma(chain, theta) < BOOST_CAP_SIGMA
+        gated += any(expected)
+    print(f'n = {n}: largest |relay - core| {worst:.2g} rad')
+    assert worst <= 1e-12
+    assert below_cap >= 5 and gated >= 10  # the cases reach the cap and the gate

@@ -32,6 +32,7 @@ True
 import math
 
 from .law import DEGENERATE_DISTANCE
+from .laws import BOOST_CAP_SIGMA
 from .spatial import BEHIND, SMALL_ANGLE
 
 
@@ -97,7 +98,16 @@ def relay_errors(chain, theta, goal):
 #   own term in the frame of link i - 1; T_{n+1} = 0), so module 1 holds the total in the base
 #   frame; downstream, with the goal relay: ``Z_{i+1} = exp(-2j theta_i) Z_i``, Z_1 = T_1.
 #
-# Each message is a complex number and a count, whatever n.
+# Each message is a complex number and a count, whatever n. ``alignment_upstream`` and
+# ``alignment_downstream`` are the two steps (the protocol composes with them, so a value
+# composed through a dead module's held joint is the one it would have sent, bit for bit), and
+# ``boost_view_term`` turns module i's view and its Z_i into its boost term.
+#
+# The core's S (``laws.alignment``) leaves out every module without a view, of the goal or of
+# the effector; the relay's own term knows only the effector (the goal reaches module k only
+# after the upstream pass has left it), so it counts a module whose *goal* lies on its joint
+# (within ``DEGENERATE_DISTANCE`` times the reach). A run meets that at isolated instants, if
+# ever; everywhere else the two S are one (test/test_relay.py).
 
 
 def alignment_term(effector, limit):
@@ -107,6 +117,20 @@ def alignment_term(effector, limit):
         return 0j, 0
     x, y = effector[1], -effector[0]  # perp: the effector's velocity for a unit turn
     return complex(math.cos(2.0 * math.atan2(x, y)), math.sin(2.0 * math.atan2(x, y))), 1
+
+
+def alignment_upstream(above, theta, effector, limit):
+    """``T_i`` as ``(total, count)`` from ``above`` = ``T_{i+1}`` (``(0j, 0)`` at the last
+    module), module i's angle ``theta`` and its view of the effector ``effector`` = ``E_i``."""
+    total, count = above
+    term, own = alignment_term(effector, limit)
+    return total * complex(math.cos(2.0 * theta), math.sin(2.0 * theta)) + term, count + own
+
+
+def alignment_downstream(below, theta):
+    """``Z_{i+1}`` as ``(total, count)`` from module i's ``below`` = ``Z_i`` and its angle."""
+    total, count = below
+    return total * complex(math.cos(2.0 * theta), -math.sin(2.0 * theta)), count
 
 
 def alignment_matrix(total, count, n):
@@ -121,19 +145,59 @@ def alignment_relay(chain, theta):
     lengths = [float(length) for length in chain.lengths]
     theta = [float(t) for t in chain.check_theta(theta).reshape(-1)]
     limit = DEGENERATE_DISTANCE * chain.reach
-    effectors = [(0.0, 0.0)] * (chain.n + 1)
-    suffix = [(0j, 0)] * (chain.n + 1)
+    effector, suffix = (0.0, 0.0), (0j, 0)
     for i in reversed(range(chain.n)):
-        effectors[i] = effector_upstream(effectors[i + 1], theta[i], lengths[i])
-        term, count = alignment_term(effectors[i], limit)
-        turned = suffix[i + 1][0] * complex(math.cos(2.0 * theta[i]), math.sin(2.0 * theta[i]))
-        suffix[i] = (turned + term, suffix[i + 1][1] + count)
-    totals = [suffix[0]]
+        effector = effector_upstream(effector, theta[i], lengths[i])
+        suffix = alignment_upstream(suffix, theta[i], effector, limit)
+    totals = [suffix]
     for i in range(chain.n - 1):
-        total, count = totals[-1]
-        totals.append((total * complex(math.cos(2.0 * theta[i]), -math.sin(2.0 * theta[i])),
-                       count))
+        totals.append(alignment_downstream(totals[-1], theta[i]))
     return totals
+
+
+def boost_view_term(goal, effector, alignment, n, floor, near, reach, limit):
+    """Module i's ``boost`` term, rad: the ``extra`` of its command ``gain (error + extra)``.
+
+    ``goal`` and ``effector`` are ``G_i`` and ``E_i`` and ``alignment`` = ``(total, count)`` is
+    ``Z_i``, all in one frame (the frame of link i - 1); ``n`` the modules of the chain,
+    ``floor`` and ``near`` the law's (``core.laws.Law``), ``reach`` the chain's, ``limit`` the
+    distance within which a module has no view (then 0.0). It is ``core.laws.view_velocity``'s
+    term with S from the relay: ``g(|G - E|) perp(E) . (Q - I) (G - E) / |E|^2``, with S's
+    eigenvectors in closed form (the large eigenvalue ``(count + |Z|) / 2n`` along the bearing
+    ``arg(Z) / 2``, the small one ``(count - |Z|) / 2n`` across it).
+
+    >>> from mdc_ros.core import Chain
+    >>> from mdc_ros.core.laws import Law, boost_term
+    >>> chain, theta, goal = Chain([1.0, 1.0, 1.0]), [0.1, 0.05, 0.02], (0.1, 2.9)
+    >>> g, e = [(0.1, 2.9)], [(0.0, 0.0)]
+    >>> for t, length in zip(theta, chain.lengths):
+    ...     g.append(goal_downstream(g[-1], t, length))
+    >>> for t, length in zip(reversed(theta), reversed(chain.lengths)):
+    ...     e.insert(0, effector_upstream(e[0], t, length))
+    >>> z = alignment_relay(chain, theta)[1]
+    >>> term = boost_view_term(g[1], e[1], z, 3, 0.5, 0.1, chain.reach, 1e-9 * chain.reach)
+    >>> round(term, 9), round(boost_term(chain, theta, goal, Law('boost'), 2), 9)
+    (0.008816205, 0.008816205)
+    """
+    if math.hypot(*goal) <= limit or math.hypot(*effector) <= limit:
+        return 0.0
+    rx, ry = goal[0] - effector[0], goal[1] - effector[1]  # g - e as this module sees it
+    share = min(max(2.0 - math.hypot(rx, ry) / (float(near) * float(reach)), 0.0), 1.0)
+    if share == 0.0:
+        return 0.0
+    total, count = alignment
+    size = abs(total)
+    lifts = [max(1.0, floor / max(sigma, BOOST_CAP_SIGMA)) - 1.0
+             for sigma in ((count + size) / (2.0 * n), (count - size) / (2.0 * n))]
+    # S's eigenvector of the large eigenvalue: the unit vector at bearing arg(Z) / 2
+    half = 0.5 * math.atan2(total.imag, total.real)
+    ux, uy = math.sin(half), math.cos(half)
+    along = ux * rx + uy * ry
+    push_x = lifts[1] * rx + (lifts[0] - lifts[1]) * along * ux
+    push_y = lifts[1] * ry + (lifts[0] - lifts[1]) * along * uy
+    # perp(E) = (E_y, -E_x): the effector's velocity for a unit turn of this joint
+    return float(share * (effector[1] * push_x - effector[0] * push_y)
+                 / (effector[0] ** 2 + effector[1] ** 2))
 
 
 # The spatial relay (two joints per module, ``core.spatial``) ---------------------------------

@@ -4,15 +4,22 @@ returns decisions (``Send``, ``Command``, ``Again``, ``Lost``, ``Back``).
 
 What travels (``core.relay``): module i sends module i + 1 ``G_{i+1}`` (the goal relative to
 joint i + 1, in the frame at the tip of link i) and module i - 1 ``E_i`` (the effector relative
-to joint i, in the frame at the tip of link i - 1). Each value is stamped with the oldest joint
+to joint i, in the frame at the tip of link i - 1). With ``alignment`` (law ``boost``) two more
+travel, the alignment relay of ``core.relay``: ``T_i`` upstream with ``E_i`` (``ALIGNMENT_UP``,
+in ``E_i``'s frame) and ``Z_{i+1}`` downstream with ``G_{i+1}`` (``ALIGNMENT_DOWN``, in
+``G_{i+1}``'s frame), each ``(re, im, count)``. Each value is stamped with the oldest joint
 state it was composed from (integer ns on the physics' clock); the goal and the tip's zero
-effector never age (``FRESH``). A value, or the command, goes out when its stamp advances:
+effector (and zero sum) never age (``FRESH``). A value, or the command, goes out when its stamp
+advances:
 
 - lockstep (``strict``): composed only of parts stamped with this module's current state, so
-  the run is eq. 1 exactly; one value and one command per state;
-- realtime: the newest part of each kind, stamped with the oldest; relayed at once.
+  the run is eq. 1 exactly; one value and one command per state (with ``alignment`` the
+  command waits for its ``Z_i`` of that state too: the sum's round trip to module 1 and back);
+- realtime: the newest part of each kind, stamped with the oldest; relayed at once; the
+  command carries the newest ``Z_i`` heard, with its own stamp (None before the first).
 
-Whom it listens to (``wanted``): module i - 1's goal relay and module i + 1's effector relay. A
+Whom it listens to (``wanted``): module i - 1's goal relay and module i + 1's effector relay
+(with ``alignment`` also module i - 1's and i + 1's alignment relays). A
 neighbour silent while this module waits for it for longer than ``silence_limit`` (adaptive:
 ``SUSPECT_FACTOR`` times its longest recent wait, at least ``silence``), or never heard within
 ``join_silence`` (``DISCOVERY`` for one listened to later), is routed around: this module reads
@@ -29,6 +36,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from ..core.relay import (
+    alignment_downstream,
+    alignment_upstream,
     effector_upstream,
     goal_downstream,
     spatial_effector_upstream,
@@ -60,15 +69,26 @@ AGAIN_AFTER = 2.0
 
 
 class Topic(StrEnum):
-    """What a module reads of another: its goal relay, its effector relay, its joint's state."""
+    """What a module reads of another: its goal relay, its effector relay, its joint's state,
+    and (law ``boost``) its two alignment relays."""
 
     GOAL = 'goal'
     EFFECTOR = 'effector'
     JOINT = 'joint'
+    ALIGNMENT_UP = 'alignment_up'
+    ALIGNMENT_DOWN = 'alignment_down'
 
 
-GOAL, EFFECTOR, JOINT = Topic
-"""Short names for the three ``Topic`` members."""
+GOAL, EFFECTOR, JOINT, ALIGNMENT_UP, ALIGNMENT_DOWN = Topic
+"""Short names for the ``Topic`` members."""
+DOWNSTREAM = (GOAL, ALIGNMENT_DOWN)
+"""The relays a module sends to module i + 1 (the others go to module i - 1)."""
+
+
+def relay_frame(topic, index):
+    """The frame of module ``index``'s relay ``topic``: ``frame_before(index + 1)`` for the
+    relays to module i + 1, ``frame_before(index)`` for those to module i - 1."""
+    return frame_before(index + 1 if topic in DOWNSTREAM else index)
 
 
 def frame_before(index):
@@ -79,8 +99,10 @@ def frame_before(index):
 
 @dataclass(frozen=True)
 class Send:
-    """Publish ``vector`` (x, y) stamped ``stamp`` on this module's ``topic`` relay (``GOAL``,
-    to module i + 1, or ``EFFECTOR``, to module i - 1); ``again`` for a keep-alive, which
+    """Publish ``vector`` (x, y; spatial (x, y, z); an alignment relay's (re, im, count))
+    stamped ``stamp`` on this module's ``topic`` relay (``GOAL`` and ``ALIGNMENT_DOWN`` to
+    module i + 1, ``EFFECTOR`` and ``ALIGNMENT_UP`` to module i - 1); ``again`` for a
+    keep-alive, which
     before the first value has no ``vector`` (None) and no ``stamp`` (None): a sign of life."""
 
     topic: Topic
@@ -94,13 +116,20 @@ class Command:
     """Command ``error`` (rad; the node multiplies by the gain) stamped ``stamp``, the oldest
     part of the view. ``goal_stamp`` and ``effector_stamp`` are the stamps of the two relayed
     halves of the view (``FRESH`` when they do not age), for the information ages; ``no_view``
-    names what lies on this joint (``GOAL`` or ``EFFECTOR``: the error is then 0), else None."""
+    names what lies on this joint (``GOAL`` or ``EFFECTOR``: the error is then 0), else None.
+With ``alignment``: ``goal`` and ``effector`` are ``G_i`` and ``E_i``, ``alignment`` is
+``Z_i`` as ``(total, count)`` (a complex sum and an int, ``core.relay.boost_view_term``) or
+None (realtime, none heard yet), ``alignment_stamp`` its stamp (ns, or None)."""
 
     stamp: int
     error: float | tuple  # the spatial arm's: (yaw error, pitch error)
     goal_stamp: float  # ns, or FRESH
     effector_stamp: float
     no_view: Topic | None = None
+    goal: tuple | None = None
+    effector: tuple | None = None
+    alignment: tuple | None = None
+    alignment_stamp: int | None = None
 
 
 @dataclass(frozen=True)
@@ -127,16 +156,28 @@ class Back:
     module: int
 
 
+def _wire(alignment):
+    """An alignment sum ``(total, count)`` as its relay value ``(re, im, count)``."""
+    total, count = alignment
+    return (total.real, total.imag, count)
+
+
+def _sum(value):
+    """An alignment relay value ``(re, im, count)`` as ``(total, count)``."""
+    return complex(value[0], value[1]), int(value[2])
+
+
 class Neighbourhood:
     """Module ``index`` (1-based) of a chain with link ``lengths``.
 
     ``limit`` is the distance within which a module has no view (``DEGENERATE_DISTANCE`` times
     the reach); ``silence`` and ``join_silence`` are the routing limits. Times (``now``) and
-    durations are monotonic integer ns; stamps integer ns on the physics' clock.
+    durations are monotonic integer ns; stamps integer ns on the physics' clock. ``alignment``
+    (planar only): relay the chain's alignment sum too (law ``boost``).
     """
 
     def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0,
-                 spatial=False):
+                 spatial=False, alignment=False):
         self.lengths = [float(length) for length in lengths]
         self.spatial = spatial
         if spatial:  # angles (yaw, pitch), 3-vectors
@@ -152,6 +193,9 @@ class Neighbourhood:
         self.n, self.i = len(self.lengths), int(index)
         if not 1 <= self.i <= self.n:
             raise ValueError(f'module index must be in 1..{self.n}, got {index}')
+        if alignment and spatial:
+            raise ValueError('the alignment relay is planar: alignment needs spatial False')
+        self.alignment = bool(alignment)
         self.strict, self.silence, self.join_silence = strict, silence, join_silence
         self.limit = limit
         self.created = now
@@ -168,9 +212,11 @@ class Neighbourhood:
         self.flaps = set()  # modules routed around and heard again: a longer limit
         self.started = None  # when this module's first own state arrived
         self.waiting = {}  # source module -> since when this module waits for its value
-        self.sent = {GOAL: -math.inf, EFFECTOR: -math.inf}  # the stamp last sent on each relay
         self.commanded = -math.inf  # the stamp last commanded
-        self.topics = [t for t, on in ((GOAL, self.i < self.n), (EFFECTOR, self.i > 1)) if on]
+        self.topics = [t for t, on in ((GOAL, self.i < self.n), (EFFECTOR, self.i > 1),
+                                       (ALIGNMENT_DOWN, self.alignment and self.i < self.n),
+                                       (ALIGNMENT_UP, self.alignment and self.i > 1)) if on]
+        self.sent = dict.fromkeys(self.topics, -math.inf)  # the stamp last sent on each relay
         self.last = {topic: (None, None, now) for topic in self.topics}  # (stamp, vector, sent)
         for module in self.neighbours():
             self.since[module] = now
@@ -195,16 +241,25 @@ class Neighbourhood:
     def wanted(self):
         """Every topic this module must read now besides its own joint state and the goal:
         a set of ``(kind, module)``, kind ``GOAL`` (module j's goal relay), ``EFFECTOR``
-        (its effector relay) or ``JOINT`` (its joint's state, for a dead module)."""
+        (its effector relay), ``JOINT`` (its joint's state, for a dead module) or, with
+        ``alignment``, ``ALIGNMENT_DOWN`` / ``ALIGNMENT_UP`` (its alignment relays)."""
         below, source_below = self._walk(-1)
         above, source_above = self._walk(+1)
-        topics = {(GOAL, j) for j in below} | {(EFFECTOR, j) for j in above}
+        down, up = self._kinds(-1), self._kinds(+1)
+        topics = {(kind, j) for j in below for kind in down}
+        topics |= {(kind, j) for j in above for kind in up}
         topics |= {(JOINT, j) for j in below + above}
         if source_below >= 1:
-            topics.add((GOAL, source_below))
+            topics |= {(kind, source_below) for kind in down}
         if source_above <= self.n:
-            topics.add((EFFECTOR, source_above))
+            topics |= {(kind, source_above) for kind in up}
         return topics
+
+    def _kinds(self, step):
+        """The relays read from the modules on one side (``step`` -1 below, +1 above)."""
+        if step < 0:
+            return (GOAL, ALIGNMENT_DOWN) if self.alignment else (GOAL,)
+        return (EFFECTOR, ALIGNMENT_UP) if self.alignment else (EFFECTOR,)
 
     # events -------------------------------------------------------------------------------
     def on_goal(self, goal, now=0):
@@ -321,9 +376,8 @@ class Neighbourhood:
         if self.own is None:
             return
         for j in self._sources():
-            key = (GOAL, j) if j < self.i else (EFFECTOR, j)
-            value = self.values.get(key)
-            if value is None or value[0] < self.own[0]:
+            values = [self.values.get((kind, j)) for kind in self._kinds(j - self.i)]
+            if any(value is None or value[0] < self.own[0] for value in values):
                 self.waiting.setdefault(j, now)
             else:
                 self.waiting.pop(j, None)
@@ -392,6 +446,61 @@ class Neighbourhood:
             stamp, vector = min(stamp, joint[0]), compose(vector, joint[1], self.lengths[j - 1])
         return stamp, vector
 
+    def _alignment_above(self):
+        """``(stamp, (total, count))`` or None: ``T_{i+1}``, the alignment sum of the modules
+        above in the frame of link i, composed through the dead modules passed there (with
+        their views of the effector, as each would have); ``(0j, 0)`` beyond the tip."""
+        passed, source = self._walk(+1)
+        if 1 <= source <= self.n:
+            part = self._part((ALIGNMENT_UP, source))
+            if part is None:
+                return None
+            stamp, above = part[0], _sum(part[1])
+            if passed:
+                effector = self._part((EFFECTOR, source))
+                if effector is None:
+                    return None
+                stamp, effector = min(stamp, effector[0]), effector[1]
+        else:
+            stamp, above, effector = FRESH, (0j, 0), self.tip
+        for j in reversed(passed):  # from the source towards this module
+            joint = self._part((JOINT, j))
+            if joint is None:
+                return None
+            effector = self.up(effector, joint[1], self.lengths[j - 1])
+            stamp, above = min(stamp, joint[0]), alignment_upstream(above, joint[1], effector,
+                                                                    self.limit)
+        return stamp, above
+
+    def _alignment_below(self, own_sum, mine):
+        """``(stamp, (total, count))`` or None: ``Z_i``, the chain's sum in the frame of link
+        i - 1, from the live module below, composed through the dead ones passed; with no live
+        module below, ``T_1`` composed up from this module's ``own_sum`` (``T_i``, stamped) and
+        ``mine`` (``E_i``) through the held joints below, then turned back down to this one."""
+        passed, source = self._walk(-1)
+        if source >= 1:
+            part = self._part((ALIGNMENT_DOWN, source))
+            if part is None:
+                return None
+            stamp, below = part[0], _sum(part[1])
+        else:
+            if own_sum is None:
+                return None
+            (stamp, below), effector = own_sum, mine
+            for j in passed:  # T_{i-1} .. T_1: up through the dead modules below
+                joint = self._part((JOINT, j))
+                if joint is None:
+                    return None
+                effector = self.up(effector, joint[1], self.lengths[j - 1])
+                stamp, below = min(stamp, joint[0]), alignment_upstream(below, joint[1],
+                                                                        effector, self.limit)
+        for j in reversed(passed):  # from the source (or the base) towards this module
+            joint = self._part((JOINT, j))
+            if joint is None:
+                return None
+            stamp, below = min(stamp, joint[0]), alignment_downstream(below, joint[1])
+        return stamp, below
+
     def _usable(self, stamps):
         """The stamp of a value composed of parts stamped ``stamps``, or None if it may not be
         composed now (lockstep: every part must be of this module's current state)."""
@@ -411,21 +520,57 @@ class Neighbourhood:
             stamp = self._usable([goal[0]])
             if stamp is not None and stamp > self.sent[GOAL]:
                 decisions.append(self._send(GOAL, stamp, self.down(goal[1], theta, length), now))
-        if effector is not None:
-            mine = self.up(effector[1], theta, length)  # E_i
-            if self.i > 1:
-                stamp = self._usable([effector[0]])
-                if stamp is not None and stamp > self.sent[EFFECTOR]:
-                    decisions.append(self._send(EFFECTOR, stamp, mine, now))
-            if goal is not None:
-                stamp = self._usable([goal[0], effector[0]])
-                if stamp is not None and stamp > self.commanded:
-                    self.commanded, self.said = stamp, now
-                    no_view = (GOAL if math.hypot(*goal[1]) <= self.limit else
-                               EFFECTOR if math.hypot(*mine) <= self.limit else None)
-                    decisions.append(Command(stamp, self.view(goal[1], mine, theta), goal[0],
-                                             effector[0], no_view))
+        if effector is None:
+            return decisions
+        mine = self.up(effector[1], theta, length)  # E_i
+        total = None  # (stamp, Z_i), with alignment
+        if self.alignment:  # sent before E_i: a reader composes T_{i-1} when E_i comes
+            sends, total = self._relay_alignment(effector[0], mine, now)
+            decisions += sends
+        if self.i > 1:
+            stamp = self._usable([effector[0]])
+            if stamp is not None and stamp > self.sent[EFFECTOR]:
+                decisions.append(self._send(EFFECTOR, stamp, mine, now))
+        if goal is None:
+            return decisions
+        stamp = self._usable([goal[0], effector[0]])
+        if stamp is None or stamp <= self.commanded:
+            return decisions
+        if total is not None and self._usable([total[0]]) is None:
+            total = None  # lockstep: not of this state
+        if self.alignment and self.strict and total is None:
+            return decisions  # lockstep: the command waits for this state's Z_i
+        self.commanded, self.said = stamp, now
+        no_view = (GOAL if math.hypot(*goal[1]) <= self.limit else
+                   EFFECTOR if math.hypot(*mine) <= self.limit else None)
+        extra = {}
+        if self.alignment:
+            extra = dict(goal=goal[1], effector=mine, alignment=None if total is None else
+                         total[1], alignment_stamp=None if total is None else total[0])
+        decisions.append(Command(stamp, self.view(goal[1], mine, theta), goal[0], effector[0],
+                                 no_view, **extra))
         return decisions
+
+    def _relay_alignment(self, effector_stamp, mine, now):
+        """The alignment relays: ``(sends, Z_i as (stamp, (total, count)) or None)``. ``T_i``
+        goes up (made with ``E_i`` = ``mine``, composed of a value stamped
+        ``effector_stamp``), ``Z_{i+1}`` down."""
+        theta = self.own[1]
+        decisions, own_sum = [], None  # own_sum: (stamp, T_i)
+        above = self._alignment_above()
+        if above is not None:
+            stamp = self._usable([effector_stamp, above[0]])
+            if stamp is not None:
+                own_sum = (stamp, alignment_upstream(above[1], theta, mine, self.limit))
+                if self.i > 1 and stamp > self.sent[ALIGNMENT_UP]:
+                    decisions.append(self._send(ALIGNMENT_UP, stamp, _wire(own_sum[1]), now))
+        below = self._alignment_below(own_sum, mine)
+        if below is not None and self.i < self.n:
+            stamp = self._usable([below[0]])
+            if stamp is not None and stamp > self.sent[ALIGNMENT_DOWN]:
+                decisions.append(self._send(ALIGNMENT_DOWN, stamp,
+                                            _wire(alignment_downstream(below[1], theta)), now))
+        return decisions, below
 
     def _send(self, topic, stamp, vector, now):
         self.sent[topic] = stamp

@@ -8,7 +8,8 @@ and in realtime it shows how old each module's information is when it commands.
 Time is simulated (integer ns, as every protocol's; the constructor takes seconds): every
 message from a module reaches each reader ``hop`` later, every joint state reaches its reader
 ``hop`` after the physics sends it, and a command reaches the physics ``hop`` after it is sent.
-Dead modules send nothing; their joints are held.
+Dead modules send nothing; their joints are held. Under ``law`` ``boost`` the modules relay the
+alignment sum too and command ``gain (error + core.relay.boost_view_term(...))``.
 
 >>> import numpy as np
 >>> from mdc_ros.core import Chain, simulate
@@ -29,9 +30,11 @@ import numpy as np
 
 from ..core.kinematics import Chain
 from ..core.law import DEGENERATE_DISTANCE
+from ..core.laws import law_of
+from ..core.relay import boost_view_term
 from ..core.spatial import SpatialChain
 from .clock import ns, seconds
-from .neighbour import EFFECTOR, GOAL, JOINT, Back, Command, Lost, Neighbourhood, Send
+from .neighbour import JOINT, Back, Command, Lost, Neighbourhood, Send
 
 
 @dataclass(frozen=True)
@@ -74,20 +77,26 @@ class Network:
     ``dead``: modules that never run (their joints held). ``hop``, ``dt``, ``silence`` and
     ``join_silence`` (the routing limits of every module) are seconds. ``spatial``: the
     spatial arm (``theta0`` 2n angles, yaw and pitch of each module; the goal (x, y, z)).
+    ``law``: ``p`` (None) or ``boost`` (a ``core.laws.Law`` or its name; planar).
     """
 
     def __init__(self, lengths, theta0, goal, *, gain, dt, strict, hop=0.0, dead=(),
-                 silence=0.1, join_silence=5.0, spatial=False):
+                 silence=0.1, join_silence=5.0, spatial=False, law=None):
         self.chain = (SpatialChain if spatial else Chain)(lengths)
         self.n, self.spatial = self.chain.n, spatial
         self.theta = np.array(theta0, dtype=float)
         self.gain, self.dt, self.strict, self.hop = float(gain), float(dt), strict, ns(hop)
         self.period = ns(dt)
         self.dead = set(dead)
-        limit = DEGENERATE_DISTANCE * self.chain.reach
+        self.law = law_of(law)
+        if self.law.name not in ('p', 'boost'):
+            raise ValueError(f'law must be p or boost, got {self.law.name!r}')
+        self.alignment = self.law.name == 'boost'
+        self.limit = limit = DEGENERATE_DISTANCE * self.chain.reach
         self.modules = {
             i: Neighbourhood(self.chain.lengths, i, strict=strict, silence=ns(silence),
-                             join_silence=ns(join_silence), limit=limit, spatial=spatial)
+                             join_silence=ns(join_silence), limit=limit, spatial=spatial,
+                             alignment=self.alignment)
             for i in range(1, self.n + 1)
         }
         for module in self.modules.values():
@@ -99,6 +108,7 @@ class Network:
         self.answered = {}  # lockstep: module -> stamp answered
         self.history = [self.theta.copy()]
         self.ages = {i: [] for i in range(1, self.n + 1)}  # (goal age, effector age), s
+        self.alignment_ages = {i: [] for i in range(1, self.n + 1)}  # Z_i's age, s (boost)
         self.decisions = []  # (time, module, decision), for tests
         self.next_check = None
         self.step = 0  # lockstep: the next state
@@ -115,7 +125,7 @@ class Network:
             if isinstance(decision, Lost | Back):
                 self._latch(module)
             if isinstance(decision, Send):
-                kind = GOAL if decision.topic == GOAL else EFFECTOR
+                kind = decision.topic
                 if decision.vector is not None:
                     self.latched[(kind, module)] = (decision.stamp, decision.vector)
                 for reader, other in self.modules.items():
@@ -124,6 +134,12 @@ class Network:
                                                              decision.stamp, decision.vector))
             elif isinstance(decision, Command):
                 value = self.gain * np.asarray(decision.error, dtype=float)
+                if decision.alignment is not None and decision.no_view is None:
+                    value = value + self.gain * boost_view_term(
+                        decision.goal, decision.effector, decision.alignment, self.n,
+                        self.law.floor, self.law.near, self.chain.reach, self.limit)
+                    self.alignment_ages[module].append(
+                        seconds(self.now - decision.alignment_stamp))
                 self._at(self.now + self.hop, _Answer(module, decision.stamp, value))
                 oldest = [min(part, decision.stamp)
                           for part in (decision.goal_stamp, decision.effector_stamp)]
@@ -148,7 +164,8 @@ class Network:
         old = self.modules[module]
         self.modules[module] = Neighbourhood(
             old.lengths, module, strict=self.strict, silence=old.silence,
-            join_silence=old.join_silence, limit=old.limit, now=self.now, spatial=self.spatial)
+            join_silence=old.join_silence, limit=old.limit, now=self.now, spatial=self.spatial,
+            alignment=self.alignment)
         self.reading[module] = set()
         self._latch(module)
         stamp, theta = self.latched[(JOINT, module)]
