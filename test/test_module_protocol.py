@@ -4,13 +4,20 @@ Both topologies go through ``ModuleProtocol``; the node only converts messages. 
 integer ns.
 """
 
+import collections
 import math
 
 import numpy as np
 import pytest
 
 from mdc_ros.core import Chain, mdc_error, simulate
-from mdc_ros.core.laws import Law
+from mdc_ros.core.laws import Law, boost_term
+from mdc_ros.core.relay import (
+    alignment_relay,
+    alignment_upstream,
+    effector_upstream,
+    goal_downstream,
+)
 from mdc_ros.core.spatial import SpatialChain
 from mdc_ros.core.spatial import module_errors as spatial_module_errors
 from mdc_ros.protocol.clock import SECOND, ns
@@ -24,7 +31,14 @@ from mdc_ros.protocol.module import (
     Unsubscribe,
     routing_period,
 )
-from mdc_ros.protocol.neighbour import EFFECTOR, GOAL, JOINT, Send
+from mdc_ros.protocol.neighbour import (
+    ALIGNMENT_DOWN,
+    ALIGNMENT_UP,
+    EFFECTOR,
+    GOAL,
+    JOINT,
+    Send,
+)
 from mdc_ros.protocol.report import Health, Log, Report, Severity
 
 TIMEOUT = ns(0.25)
@@ -238,3 +252,165 @@ def test_neighbour_relay_hold_sends_each_value_late_and_in_order():
 def test_the_tick_period_is_the_routing_period():
     assert module(2).tick_period == PHYSICS_CHECK_PERIOD
     assert module(2, topology='neighbour').tick_period == routing_period(TIMEOUT) == ns(0.05)
+
+
+# law boost in the neighbour topology: the alignment relay ---------------------------------------
+def neighbour_lockstep(chain, theta0, goal, steps, law):
+    """A lockstep run of n neighbour ``ModuleProtocol``s on a breadth-first bus: each state's
+    answers, and per state the number of message hops after which the last answer came."""
+    n = chain.n
+    modules = {i: module(i, topology='neighbour', chain=chain, law=law) for i in range(1, n + 1)}
+    for m in modules.values():
+        m.start()
+        m.on_goal(goal, 0, 0)
+    theta, history, depths = np.array(theta0, dtype=float), [np.array(theta0)], []
+    for k in range(steps):
+        stamp = k * ns(0.01)
+        queue = collections.deque((i, 0, d) for i, m in modules.items()
+                                  for d in m.on_own_state(stamp, float(theta[i - 1]), k, 0))
+        answered, depth = {}, 0
+        while queue:
+            i, hops, decision = queue.popleft()
+            if isinstance(decision, Answer):
+                answered[i], depth = decision, max(depth, hops)
+            elif isinstance(decision, Send):
+                frame = modules[i].frames[decision.topic]
+                point = (*decision.vector, 0.0)[:3]
+                for j, other in modules.items():
+                    if (decision.topic, i) in other.hood.wanted():
+                        queue.extend((j, hops + 1, d) for d in other.on_relay(
+                            decision.topic, i, frame, decision.stamp, point, k, 0))
+        assert sorted(answered) == list(modules) and {a.stamp for a in answered.values()} == {
+            stamp}
+        theta = theta + 0.01 * np.array([answered[i].commands[0] for i in range(1, n + 1)])
+        history.append(theta)
+        depths.append(depth)
+    return np.array(history), depths
+
+
+@pytest.mark.parametrize('n', [3, 8])
+def test_neighbour_boost_a_lockstep_run_is_the_cores_boost_exactly(n):
+    chain = Chain([300.0 / n] * n)
+    theta0 = np.radians(np.linspace(-8.0, 8.0, n))  # nearly straight: S's small eigenvalue
+    goal = tuple(chain.points(theta0)[-1] + [25.0, -20.0])  # near: the gate is open
+    steps = 150
+    got, depths = neighbour_lockstep(chain, theta0, goal, steps, 'boost')
+    core = simulate(chain, theta0, goal, 1.0, 0.01, tol=-1.0, max_steps=steps, law='boost',
+                    record_eigs=False)
+    p = simulate(chain, theta0, goal, 1.0, 0.01, tol=-1.0, max_steps=steps, record_eigs=False)
+    np.testing.assert_allclose(got, core.theta, rtol=0, atol=1e-12)
+    assert np.max(np.abs(core.theta - p.theta)) > 1e-2  # boost is not p here
+    # a lockstep state costs the sum's round trip: up to module 1 and back down, 2 (n - 1)
+    # hops, where p needs n - 1 (the goal down and the effector up, side by side)
+    _, p_depths = neighbour_lockstep(chain, theta0, goal, 3, 'p')
+    assert set(depths) == {2 * (n - 1)} and set(p_depths) == {n - 1}
+
+
+def boost_module(realtime=True):
+    """Module 2 of a nearly straight 3-module arm whose goal is near the effector, its state
+    stamped 0 and its G_2 and E_3 heard: what it commands, and the inputs of that."""
+    theta = np.radians([2.0, -3.0, 4.0])
+    goal = tuple(CHAIN.points(theta)[-1] + [20.0, -15.0])
+    m = module(2, topology='neighbour', realtime=realtime, law='boost', gain=1.0,
+               delay_margin=0.0)
+    m.start()
+    m.on_goal(goal, 0, 0)
+    g, e = [goal], [(0.0, 0.0)]
+    for t, length in zip(theta, CHAIN.lengths, strict=True):
+        g.append(goal_downstream(g[-1], t, float(length)))
+    for t, length in zip(theta[::-1], CHAIN.lengths[::-1], strict=True):
+        e.insert(0, effector_upstream(e[0], t, float(length)))
+    sums = alignment_relay(CHAIN, theta)
+    return m, theta, goal, g, e, sums
+
+
+def wire(alignment):
+    total, count = alignment
+    return (total.real, total.imag, float(count))
+
+
+def test_neighbour_boost_realtime_runs_p_until_a_sum_comes_then_boost_and_p_on_a_stale_one():
+    m, theta, goal, g, e, sums = boost_module()
+    up = alignment_upstream((0j, 0), float(theta[2]), e[2], 1e-9 * CHAIN.reach)  # T_3
+    state = ns(0.01)
+    m.on_own_state(state, float(theta[1]), 0, state)
+    m.on_relay(GOAL, 1, 'link_1_tip', state, (*g[1], 0.0), 1, state)
+    decisions = m.on_relay(EFFECTOR, 3, 'link_2_tip', state, (*e[2], 0.0), 2, state)
+    error = mdc_error(CHAIN, theta, goal)[1]
+    assert answers(decisions) == [Answer(state, (pytest.approx(error, abs=1e-12),))]  # p
+    assert logs(decisions) == ['boost: no alignment sum S from the relay yet: running p until '
+                               'the first arrives']
+    # T_3 from above and Z_2 from below: it relays T_2 up and Z_3 down, and boosts from the
+    # next state on, with the sum's own stamp
+    sends = m.on_relay(ALIGNMENT_UP, 3, 'link_2_tip', state, wire(up), 3, state)
+    sends += m.on_relay(ALIGNMENT_DOWN, 1, 'link_1_tip', state, wire(sums[1]), 4, state)
+    relayed = {d.topic: d for d in sends if isinstance(d, Send)}
+    assert set(relayed) == {ALIGNMENT_UP, ALIGNMENT_DOWN}
+    assert relayed[ALIGNMENT_DOWN].vector == wire(sums[2])
+    later = 2 * state
+    m.on_own_state(later, float(theta[1]), 5, later)
+    m.on_relay(GOAL, 1, 'link_1_tip', later, (*g[1], 0.0), 6, later)
+    [answer] = answers(m.on_relay(EFFECTOR, 3, 'link_2_tip', later, (*e[2], 0.0), 7, later))
+    boost = boost_term(CHAIN, theta, goal, Law('boost'), 2)
+    assert abs(boost) > 1e-3 and answer.commands[0] == pytest.approx(error + boost, abs=1e-12)
+    # the sum's age is its own: 10 ms here, the view's 0
+    values = dict(m.report().values)
+    assert float(values['alignment_age_p50_ms']) == pytest.approx(10.0)
+    # a sum older than command_timeout is not used: p again, said once
+    stale = later + TIMEOUT
+    m.on_own_state(stale, float(theta[1]), 8, stale)
+    m.on_relay(GOAL, 1, 'link_1_tip', stale, (*g[1], 0.0), 9, stale)
+    decisions = m.on_relay(EFFECTOR, 3, 'link_2_tip', stale, (*e[2], 0.0), 10, stale)
+    assert answers(decisions)[0].commands[0] == pytest.approx(error, abs=1e-12)
+    assert logs(decisions) == ['boost: alignment sum S 0.26 s old (command_timeout 0.25 s): '
+                               'running p while it is (said once)']
+
+
+def test_neighbour_boost_lockstep_waits_for_the_sum_of_its_own_state():
+    m, theta, goal, g, e, sums = boost_module(realtime=False)
+    m.on_own_state(0, float(theta[1]), 0, 0)
+    m.on_relay(GOAL, 1, 'link_1_tip', 0, (*g[1], 0.0), 1, 0)
+    assert answers(m.on_relay(EFFECTOR, 3, 'link_2_tip', 0, (*e[2], 0.0), 2, 0)) == []
+    up = alignment_upstream((0j, 0), float(theta[2]), e[2], 1e-9 * CHAIN.reach)
+    assert answers(m.on_relay(ALIGNMENT_UP, 3, 'link_2_tip', 0, wire(up), 3, 0)) == []
+    # a sum of another state does not do
+    assert answers(m.on_relay(ALIGNMENT_DOWN, 1, 'link_1_tip', ns(0.01), wire(sums[1]), 4,
+                              0)) == []
+    [answer] = answers(m.on_relay(ALIGNMENT_DOWN, 1, 'link_1_tip', 0, wire(sums[1]), 5, 0))
+    expected = mdc_error(CHAIN, theta, goal)[1] + boost_term(CHAIN, theta, goal, Law('boost'), 2)
+    assert answer.commands[0] == pytest.approx(expected, abs=1e-12)
+
+
+@pytest.mark.parametrize(('frame', 'point', 'text'), [
+    ('link_2_tip', (0.1, 0.2, 2.0), "module_1 alignment_down relay in frame 'link_2_tip', "
+     "expected 'link_1_tip': ignored"),
+    ('link_1_tip', (math.nan, 0.2, 2.0), 'module_1 alignment_down relay (nan, 0.2, 2.0) is not '
+     'finite: ignored'),
+    ('link_1_tip', (0.1, 0.2, 1.5), 'module_1 alignment_down relay (0.1, 0.2, 1.5) is no sum of '
+     'unit terms (count z a whole number in 0..3, |x + iy| <= z): ignored'),
+    ('link_1_tip', (0.1, 0.2, 4.0), 'module_1 alignment_down relay (0.1, 0.2, 4.0) is no sum of '
+     'unit terms (count z a whole number in 0..3, |x + iy| <= z): ignored'),
+    ('link_1_tip', (2.5, 0.0, 2.0), 'module_1 alignment_down relay (2.5, 0.0, 2.0) is no sum of '
+     'unit terms (count z a whole number in 0..3, |x + iy| <= z): ignored'),
+])
+def test_neighbour_boost_a_malformed_alignment_relay_is_ignored_and_named_once(frame, point,
+                                                                               text):
+    m, theta, goal, g, e, sums = boost_module(realtime=False)
+    m.on_own_state(0, float(theta[1]), 0, 0)
+    assert m.on_relay(ALIGNMENT_DOWN, 1, frame, 0, point, 1, 0) == logs_of(text)
+    assert m.on_relay(ALIGNMENT_DOWN, 1, frame, 0, point, 2, 0) == []  # said once
+    assert (ALIGNMENT_DOWN, 1) not in m.hood.values
+
+
+def test_neighbour_boost_reads_and_sends_the_alignment_relays_and_p_does_not():
+    boost = module(2, topology='neighbour', law='boost')
+    assert set(boost.start()) == {Subscribe((GOAL, 1)), Subscribe((EFFECTOR, 3)),
+                                  Subscribe((ALIGNMENT_DOWN, 1)), Subscribe((ALIGNMENT_UP, 3))}
+    assert boost.frames == {GOAL: 'link_2_tip', EFFECTOR: 'link_1_tip',
+                            ALIGNMENT_DOWN: 'link_2_tip', ALIGNMENT_UP: 'link_1_tip'}
+    assert module(1, topology='neighbour', law='boost').frames == {
+        GOAL: 'link_1_tip', ALIGNMENT_DOWN: 'link_1_tip'}
+    for law in ('p', 'pi', 'pid'):
+        m = module(2, topology='neighbour', law=law)
+        assert set(m.start()) == {Subscribe((GOAL, 1)), Subscribe((EFFECTOR, 3))}
+        assert set(m.frames) == {GOAL, EFFECTOR}

@@ -11,11 +11,14 @@ import pytest
 
 from mdc_ros.core import Chain, mdc_error, simulate
 from mdc_ros.core.law import DEGENERATE_DISTANCE
+from mdc_ros.core.relay import alignment_relay
 from mdc_ros.core.spatial import SpatialChain
 from mdc_ros.core.spatial import simulate as spatial_simulate
 from mdc_ros.protocol import neighbour, network
 from mdc_ros.protocol.clock import ns
 from mdc_ros.protocol.neighbour import (
+    ALIGNMENT_DOWN,
+    ALIGNMENT_UP,
     EFFECTOR,
     FRESH,
     GOAL,
@@ -346,3 +349,47 @@ def test_a_neighbour_back_with_only_a_sign_of_life_stays_routed_around(spatial):
     assert first[1] - began < ns(0.01)  # module 1 at once, as before the restart
     assert not any(isinstance(d, Back) and m == 1 and t > began and t < first[2]
                    for t, m, d in net.decisions)
+
+
+# law boost: the alignment relay --------------------------------------------------------------
+@pytest.mark.parametrize('dead', [set(), {1}, {3}, {6}, {1, 2}, {2, 4}, {5, 6}, {1, 2, 3, 4, 5}])
+def test_boost_routed_around_dead_modules_gives_the_sums_of_the_relay_bit_for_bit(dead):
+    chain = Chain([50.0] * 6)
+    theta0 = np.radians([10.0, -20.0, 15.0, 5.0, -10.0, 20.0])
+    goal = tuple(chain.points(theta0)[-1] + [20.0, -25.0])
+    net = Network(chain.lengths, theta0, goal, gain=1.0, dt=0.01, strict=True, hop=1e-4,
+                  dead=dead, law='boost')
+    net.run_lockstep(40)
+    commands = [(m, d) for _, m, d in net.decisions if isinstance(d, Command)]
+    assert len(commands) == 40 * (6 - len(dead))
+    for m, d in commands:  # the sum the dead modules would have sent, composed by a live one
+        assert d.alignment == alignment_relay(chain, net.history[d.stamp // ns(0.01)])[m - 1]
+    locked = [j - 1 for j in sorted(dead)]
+    core = simulate(chain, theta0, goal, 1.0, 0.01, tol=-1.0, max_steps=40, locked=locked,
+                    record_eigs=False, law='boost')
+    np.testing.assert_allclose(np.array(net.history), core.theta, rtol=0, atol=1e-12)
+    assert {d.module for _, _, d in net.decisions if isinstance(d, Lost)} == dead
+    relays = {d.topic for _, m, d in net.decisions if isinstance(d, Send)}
+    assert ALIGNMENT_UP in relays and (ALIGNMENT_DOWN in relays or 6 - len(dead) == 1)
+
+
+def test_boost_realtime_sums_age_by_the_round_trip_and_the_run_reaches_the_goal():
+    n, hop, dt = 12, 2e-4, 0.01
+    chain = Chain([25.0] * n)
+    theta0 = np.radians(np.linspace(-5.0, 5.0, n))
+    goal = tuple(chain.points(theta0)[-1] + [20.0, -15.0])
+    net = Network(chain.lengths, theta0, goal, gain=1.0, dt=dt, strict=False, hop=hop,
+                  law='boost')
+    net.run_realtime(3.0)
+    # module 1 holds the total n hops after a state (T_1 is sent up before E_i, so it comes
+    # with the view); module i > 1 hears Z_i after its view of the same state: it boosts with
+    # the previous state's sum, a period and max(i, n - i + 1) hops old
+    assert np.median(net.alignment_ages[1][5:]) == pytest.approx(n * hop, abs=1e-9)
+    for i in range(2, n + 1):
+        assert np.median(net.alignment_ages[i][5:]) == pytest.approx(
+            dt + max(i, n - i + 1) * hop, abs=1e-9), i
+    # the first state's commands: module 1's has the sum, the others' none yet (they run p)
+    first = {m: d for _, m, d in net.decisions if isinstance(d, Command) and d.stamp == 0}
+    assert sorted(first) == list(range(1, n + 1))
+    assert [m for m, d in first.items() if d.alignment is not None] == [1]
+    assert np.linalg.norm(chain.points(net.history[-1])[-1] - goal) < 1e-3

@@ -142,13 +142,16 @@ def run(command, domain, timeout=60):
                           text=True, timeout=timeout)
 
 
-def test_the_launcher_refuses_boost_in_the_neighbour_topology(tmp_path):
-    result = run([sys.executable, '-m', 'mdc_ros.launch', '--law', 'boost'], 0, 20)
+def test_the_launcher_takes_boost_in_either_topology_but_not_on_the_spatial_arm(tmp_path):
+    for topology in Topology:
+        config, overrides = resolve(parse_args(['--law', 'boost', '--topology', topology]))
+        assert config.law == 'boost' and config.topology is topology
+        assert overrides == {'law': 'boost', 'topology': topology.value}
+        assert params.law_of(config) == params.Law('boost')
+    result = run([sys.executable, '-m', 'mdc_ros.launch', '--law', 'boost', '--dof-per-module',
+                  '2', '--goal', '0', '100', '100'], 0, 20)
     assert result.returncode == 2
-    assert "law boost needs the chain's alignment matrix" in result.stderr
-    config, overrides = resolve(parse_args(['--law', 'boost', '--topology', 'global']))
-    assert config.law == 'boost' and overrides == {'law': 'boost', 'topology': 'global'}
-    assert params.law_of(config) == params.Law('boost')
+    assert 'dof_per_module 2 (the spatial arm) runs law p, got law boost' in result.stderr
 
 
 def test_launcher_refuses_a_bad_parameter_file_before_starting_anything(tmp_path):
@@ -187,7 +190,6 @@ def test_a_node_refuses_a_bad_value_and_the_launcher_fails_fast(tmp_path):
         ('monitor', ['-p', 'n_modules:=0'], 'n_modules must be in [1, 128], got 0'),
         ('physics', ['-p', 'lengths:=[100.0,-1.0,100.0]'], 'lengths must have entries in'),
         ('module', ['-p', 'law:=pd'], "law must be one of p, pi, pid, boost, got 'pd'"),
-        ('module', ['-p', 'law:=boost'], "law boost needs the chain's alignment matrix"),
         ('monitor', ['-p', 'ki:=-1.0'], 'ki must be in [0, 1000], got -1.0'),
     ],
 )

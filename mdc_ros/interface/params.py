@@ -142,7 +142,8 @@ TABLE = {
               choices=TOPOLOGIES, flag=Flag('topology')),
         # the module law (modules and monitor; docs/laws.md)
         Param('law', 'p', "the module's law: p (the paper's proportional law), pi, pid, or "
-              'boost (p with the alignment boost near the goal, topology global)', choices=LAWS,
+              'boost (p with the alignment boost near the goal; in the neighbour topology its '
+              'alignment sum S travels on two more relays)', choices=LAWS,
               flag=Flag('law')),
         Param('ki', _LAW.ki, 'pi, pid: integral gain (relative to gain)', '1/s', 0.0, 1e3),
         Param('windup', _LAW.windup, 'pi, pid: the integral term ki z is kept within +- this '
@@ -295,10 +296,6 @@ def check(values):
         goal_refusals(checked)
     if dof == 2:
         spatial_refusals(checked)
-    if checked.get('law') == 'boost' and checked.get('topology') == Topology.NEIGHBOUR:
-        raise ConfigError("law boost needs the chain's alignment matrix, which the neighbour "
-                          'relay does not carry yet (core.relay.alignment_relay is its design): '
-                          'run it with topology global (docs/laws.md)')
     return SimpleNamespace(**checked)
 
 

@@ -44,8 +44,10 @@ def joint_state_topic(index):
 
 
 def relay_topic(index, kind):
-    """Module ``index``'s relay of ``kind`` (``goal``: to module index + 1; ``effector``: to
-    module index - 1), a geometry_msgs/PointStamped (``protocol.neighbour``)."""
+    """Module ``index``'s relay of ``kind`` (``goal``, and under law ``boost``
+    ``alignment_down``: to module index + 1; ``effector``, and ``alignment_up``: to module
+    index - 1), a geometry_msgs/PointStamped (``protocol.neighbour``; an alignment relay's
+    point is the sum's real and imaginary parts and its count)."""
     return f'module_{int(index)}/relay/{kind}'
 
 

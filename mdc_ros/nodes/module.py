@@ -5,10 +5,12 @@ name (``global``: ``/joint_states``) or its own joint's state and its neighbours
 (``neighbour``: ``module_<i>/joint_state``, ``module_<j>/relay/{goal,effector}``,
 geometry_msgs/PointStamped with ``frame_id`` the frame the value is relative to and
 ``header.stamp`` the oldest joint state it was composed from; an empty ``frame_id`` is a sign of
-life without a value). It publishes its command on ``module_<i>/command``: a sensor_msgs/
-JointState naming its joint(s), ``velocity`` rad/s, stamped with the state it answers; that one
-message is the answer and the proof of life. In the neighbour topology it also publishes its two
-relays and a status on ``/diagnostics``.
+life without a value; under law ``boost`` also ``module_<j>/relay/alignment_{up,down}``, the
+chain's alignment sum as x + iy with the count in z). It publishes its command on
+``module_<i>/command``: a sensor_msgs/JointState naming its joint(s), ``velocity`` rad/s,
+stamped with the state it answers; that one message is the answer and the proof of life. In the
+neighbour topology it also publishes its relays (two; four under ``boost``) and a status on
+``/diagnostics``.
 
 It is a managed (lifecycle) node, as ROS 2 drivers are: ``configure`` makes its publishers and
 subscriptions, ``activate`` starts a fresh protocol (it answers), ``deactivate`` stops it (no

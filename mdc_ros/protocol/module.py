@@ -19,11 +19,13 @@ from ..core.delay import LoopClock
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.reach import joints_at, point_text
+from ..core.relay import boost_view_term
 from ..core.scalar_view import ScalarView, SpatialView
 from ..interface.params import Topology
 from .clock import SECOND, ns, seconds
 from .neighbour import (
-    EFFECTOR,
+    ALIGNMENT_DOWN,
+    ALIGNMENT_UP,
     GOAL,
     JOINT,
     ROUTE_AFTER,
@@ -33,7 +35,7 @@ from .neighbour import (
     Lost,
     Neighbourhood,
     Send,
-    frame_before,
+    relay_frame,
 )
 from .report import Health, Log, Report, Severity
 
@@ -139,6 +141,9 @@ class ModuleProtocol:
     with ``law`` (``core.laws.Law``; the spatial arm: p only).
 
     ``topology`` is a ``Topology``; ``realtime`` False means lockstep (``dt`` s per state).
+    In the neighbour topology law ``boost`` relays the chain's alignment sum too: a lockstep
+    command waits for the sum of its own state; a realtime one uses the newest sum heard, and
+    runs ``p`` while it has none, or only one older than ``command_timeout``.
     ``command_timeout`` and ``join_timeout`` are ns; ``gain`` 1/s; ``delay_margin`` as in
     ``core.delay.delay_safe_gain`` (realtime; 0: the gain as set); ``relay_hold`` ns
     (fault injection: each relay value is held that long before it is sent).
@@ -168,12 +173,12 @@ class ModuleProtocol:
         self.hood = Neighbourhood(
             chain.lengths, self.index, strict=not realtime, silence=ROUTE_AFTER * self.timeout,
             join_silence=0.5 * join_timeout, limit=DEGENERATE_DISTANCE * chain.reach, now=now,
-            spatial=self.dof == 2)
+            spatial=self.dof == 2, alignment=self.law.name == 'boost' and self.dof == 1)
         # the relays this module sends (none upstream from module 1, downstream from module n)
-        self.frames = {topic: frame_before(self.index + 1 if topic == GOAL else self.index)
-                       for topic in self.hood.topics}
+        self.frames = {topic: relay_frame(topic, self.index) for topic in self.hood.topics}
         self.subscribed = {}  # (Topic, module) -> None while read, else when it was retired
         self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), ns
+        self.alignment_ages = collections.deque(maxlen=AGES_KEPT)  # Z_i's age, ns (boost)
         self.next_report = now + REPORT_PERIOD
 
     # configuration -------------------------------------------------------------------------
@@ -253,10 +258,12 @@ class ModuleProtocol:
         return decisions + self._carry(self.hood.on_own(stamp, theta, now), now, clock)
 
     def on_relay(self, topic, module, frame, stamp, point, now, clock):
-        """Module ``module``'s relay on ``topic`` (GOAL or EFFECTOR): ``frame`` (its frame_id,
-        '' for a sign of life without a value), ``stamp`` and ``point`` (x, y, z)."""
-        expected = frame_before(module + 1) if topic == GOAL else frame_before(module)
-        value = tuple(point[:self.chain.dim])
+        """Module ``module``'s relay on ``topic`` (a ``Topic`` other than JOINT): ``frame`` (its
+        frame_id, '' for a sign of life without a value), ``stamp`` and ``point`` (x, y, z;
+        an alignment relay's (re, im, count))."""
+        expected = relay_frame(topic, module)
+        alignment = topic in (ALIGNMENT_UP, ALIGNMENT_DOWN)
+        value = tuple(point[:3 if alignment else self.chain.dim])
         if frame == '':
             value = None
         elif frame != expected:
@@ -265,6 +272,11 @@ class ModuleProtocol:
         elif not all(map(math.isfinite, value)):
             return self._once(('relay nan', topic, module),
                               f'module_{module} {topic} relay {value} is not finite: ignored')
+        elif alignment and not (value[2] == int(value[2]) and 0 <= value[2] <= self.chain.n
+                                and abs(complex(value[0], value[1])) <= value[2] * (1 + 1e-9)):
+            return self._once(('relay count', topic, module), (
+                f'module_{module} {topic} relay {value} is no sum of unit terms (count z a '
+                f'whole number in 0..{self.chain.n}, |x + iy| <= z): ignored'))
         return self._carry(self.hood.on_value(topic, module, stamp, value, now), now, clock)
 
     def on_joint(self, module, stamp, theta, now, clock):
@@ -381,9 +393,32 @@ class ModuleProtocol:
         if self.dof == 2:  # law p: the errors are 0 without a view
             commands = [gain * error for error in decision.error]
         else:
+            hold = decision.no_view is not None
+            extra = 0.0
+            if self.hood.alignment and not hold:
+                extra, said = self._boost(decision, clock)
+                decisions += said
             commands = [self.controller.command(decision.error, seconds(decision.stamp), gain,
-                                                hold=decision.no_view is not None)]
+                                                extra, hold=hold)]
         return decisions + self._answer(decision.stamp, commands)
+
+    def _boost(self, decision, clock):
+        """``boost``'s term of a neighbour command, rad, and what to log: 0.0 (law ``p``) while
+        the relay has given no sum, or (realtime) only one older than ``command_timeout``."""
+        if decision.alignment is None:
+            return 0.0, self._once('no sum', 'boost: no alignment sum S from the relay yet: '
+                                   'running p until the first arrives')
+        if self.realtime:
+            age = clock - min(decision.alignment_stamp, clock)
+            self.alignment_ages.append(age)
+            if age > self.timeout:
+                return 0.0, self._once('old sum', (
+                    f'boost: alignment sum S {seconds(age):.3g} s old (command_timeout '
+                    f'{seconds(self.timeout):g} s): running p while it is (said once)'))
+        law = self.law
+        return boost_view_term(decision.goal, decision.effector, decision.alignment,
+                               self.chain.n, law.floor, law.near, self.chain.reach,
+                               self.hood.limit), []
 
     def _carry(self, decisions, now, clock):
         """The relay's decisions as the node's: commands computed, relay values held
@@ -432,8 +467,8 @@ class ModuleProtocol:
         return decisions
 
     def reading_text(self):
-        names = {GOAL: 'relay/goal', EFFECTOR: 'relay/effector', JOINT: 'joint_state'}
-        return ', '.join(f'module_{j}/{names[kind]}' for kind, j in sorted(
+        return ', '.join(f'module_{j}/{"joint_state" if kind == JOINT else "relay/" + kind}'
+                         for kind, j in sorted(
             self.hood.wanted(), key=lambda key: (key[1], key[0])))
 
     def report(self):
@@ -455,6 +490,10 @@ class ModuleProtocol:
                 values += [(f'{side}_age_p50_ms', f'{p50:.3f}'),
                            (f'{side}_age_p99_ms', f'{p99:.3f}')]
             values.append(('age_samples', str(len(self.ages))))
+        if self.alignment_ages:
+            p50, p99 = np.percentile(np.array(self.alignment_ages) / ns(1e-3), [50, 99])
+            values += [('alignment_age_p50_ms', f'{p50:.3f}'),
+                       ('alignment_age_p99_ms', f'{p99:.3f}')]
         message = (f'routing around {", ".join(f"module_{j}" for j in dead)}' if dead
                    else 'neighbours heard')
         return Report(Health.WARN if dead else Health.OK, message, tuple(values))

@@ -159,7 +159,7 @@ class Back:
 def _wire(alignment):
     """An alignment sum ``(total, count)`` as its relay value ``(re, im, count)``."""
     total, count = alignment
-    return (total.real, total.imag, count)
+    return (total.real, total.imag, float(count))
 
 
 def _sum(value):
