@@ -3,8 +3,10 @@
 ``mdc-launch --law pid`` in lockstep must be the core's Euler step of the PID law
 (``core.laws``) to 1e-6 rad, with the joints held that the physics' log says it braked (a slow
 module on a loaded machine included: its law still runs on every state it answers, see
-``fault_helpers.replay``). Under every law a killed module is braked once and for good, the
-others go on, and the monitor analyses the reduced augmented system.
+``fault_helpers.replay``); so must ``--law boost`` in the neighbour topology, whose modules
+relay the chain's alignment sum, one process per module or all in one container. Under every
+law a killed module is braked once and for good, the others go on, and the monitor analyses the
+reduced augmented system.
 """
 
 import re
@@ -53,16 +55,55 @@ def test_lockstep_pid_equals_the_cores_pid(tmp_path):
     assert eigs.max() == 9 and np.all(eigs[eigs > 0] == 9)
 
 
-@pytest.mark.parametrize('law', ['pi', 'pid', 'boost'])
-def test_a_killed_module_under_each_law_is_handled_as_under_p(law, tmp_path):
+@pytest.mark.parametrize('isolation', ['process', 'threads'])
+def test_lockstep_boost_in_the_neighbour_topology_equals_the_cores_boost(isolation, tmp_path):
+    chain, goal, theta0 = Chain([100.0] * 3), np.array([0.0, 100.0]), np.radians([-1.0, 0, 0])
+    launch, code = launch_and_wait(tmp_path, '--law', 'boost', '--topology', 'neighbour',
+                                   '--isolation', isolation, '--command-timeout', 2.0,
+                                   '--duration', 120)
+    out = launch.stdout()
+    assert code == 0, launch.stderr()[-3000:]
+    assert 'mdc-launch: goal reached (lockstep, 3 modules, law boost' in out
+    t, theta, _ = read_record(tmp_path / 'run.csv', 3)
+    steps = np.round(t / DT).astype(int)
+    exact = replay(chain, goal, 1.0, DT, theta0, int(steps.max()), launch.log_dir / 'physics.log',
+                   law='boost')
+    deviation = max(np.max(np.abs(theta[r] - exact[s])) for r, s in enumerate(steps))
+    print(f'lockstep boost, neighbour, {isolation}: max |theta_ros - theta_core| over '
+          f'{len(steps)} steps: {deviation:.3g} rad')
+    assert deviation <= 1e-6
+    core = simulate(chain, theta0, goal, 1.0, DT, law='boost', record_eigs=False)
+    p = simulate(chain, theta0, goal, 1.0, DT, record_eigs=False)
+    assert core.steps != p.steps  # boost is not p on this run
+    if not brakes(launch.log_dir / 'physics.log'):
+        assert f'steps {core.steps}, ' in out
+    logs = '\n'.join(path.read_text() for path in launch.log_dir.glob('*.log'))
+    assert 'running p' not in logs  # lockstep: every command had its state's sum
+
+
+def test_realtime_boost_in_the_neighbour_topology_reaches_the_goal(tmp_path):
+    launch, code = launch_and_wait(tmp_path, '--law', 'boost', '--mode', 'realtime',
+                                   '--tolerance', 0.01, '--duration', 60)
+    assert code == 0, launch.stderr()[-3000:]
+    assert 'mdc-launch: goal reached (realtime, 3 modules, law boost' in launch.stdout()
+    _, theta, _ = read_record(tmp_path / 'run.csv', 3)
+    assert np.all(np.isfinite(theta))
+    for i in (1, 2, 3):
+        log = (launch.log_dir / f'module_{i}.log').read_text()
+        assert 'non-finite' not in log and 'ignored' not in log
+        assert log.count('running p until the first arrives') <= 1
+
+
+@pytest.mark.parametrize(('law', 'topology'), [('pi', 'neighbour'), ('pid', 'neighbour'),
+                                               ('boost', 'global'), ('boost', 'neighbour')])
+def test_a_killed_module_under_each_law_is_handled_as_under_p(law, topology, tmp_path):
     n, killed, at = 4, 2, 0.5
     chain, goal = Chain([100.0] * n), np.array([0.0, 100.0])
     theta0 = np.radians([-1.0, 0.0, 0.0, 0.0])
     gain, tol = 2.0, 0.05
-    topology = ['--topology', 'global'] if law == 'boost' else []
     launch, code = launch_and_wait(tmp_path, '--law', law, '--modules', n, '--gain', gain,
                                    '--tolerance', tol, '--kill-module', killed, '--at', at,
-                                   '--duration', 100, *topology)
+                                   '--duration', 100, '--topology', topology)
     out, err = launch.stdout(), launch.stderr()
     [(k, _, t_kill, kill_epoch)] = kills(err)
     events = brakes(launch.log_dir / 'physics.log')
