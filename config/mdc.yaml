@@ -21,8 +21,9 @@
     goal_tolerance: 0.001            # goal reached when the effector is this close [chain unit
                                      # (mm)]
     law: p                           # the module's law: p (the paper's proportional law), pi, pid,
-                                     # or boost (p with the alignment boost near the goal, topology
-                                     # global)
+                                     # or boost (p with the alignment boost near the goal; in the
+                                     # neighbour topology its alignment sum S travels on two more
+                                     # relays)
     ki: 3.0                          # pi, pid: integral gain (relative to gain) [1/s]
     windup: 0.0001                   # pi, pid: the integral term ki z is kept within +- this
                                      # (anti-windup) [rad/s]
