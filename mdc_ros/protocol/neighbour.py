@@ -19,8 +19,8 @@ advances:
   command carries the newest ``Z_i`` heard, with its own stamp (None before the first).
 
 Whom it listens to (``wanted``): module i - 1's goal relay and module i + 1's effector relay
-(with ``alignment`` also module i - 1's and i + 1's alignment relays). A
-neighbour silent while this module waits for it for longer than ``silence_limit`` (adaptive:
+(with ``alignment`` their alignment relays too). A neighbour silent while this module waits for
+the values of its state from it for longer than ``silence_limit`` (adaptive:
 ``SUSPECT_FACTOR`` times its longest recent wait, at least ``silence``), or never heard within
 ``join_silence`` (``DISCOVERY`` for one listened to later), is routed around: this module reads
 its joint state and the next module beyond, and composes through the held joint, which gives
@@ -102,8 +102,8 @@ class Send:
     """Publish ``vector`` (x, y; spatial (x, y, z); an alignment relay's (re, im, count))
     stamped ``stamp`` on this module's ``topic`` relay (``GOAL`` and ``ALIGNMENT_DOWN`` to
     module i + 1, ``EFFECTOR`` and ``ALIGNMENT_UP`` to module i - 1); ``again`` for a
-    keep-alive, which
-    before the first value has no ``vector`` (None) and no ``stamp`` (None): a sign of life."""
+    keep-alive, which before the first value has no ``vector`` (None) and no ``stamp`` (None):
+    a sign of life."""
 
     topic: Topic
     stamp: int | None
@@ -117,9 +117,9 @@ class Command:
     part of the view. ``goal_stamp`` and ``effector_stamp`` are the stamps of the two relayed
     halves of the view (``FRESH`` when they do not age), for the information ages; ``no_view``
     names what lies on this joint (``GOAL`` or ``EFFECTOR``: the error is then 0), else None.
-With ``alignment``: ``goal`` and ``effector`` are ``G_i`` and ``E_i``, ``alignment`` is
-``Z_i`` as ``(total, count)`` (a complex sum and an int, ``core.relay.boost_view_term``) or
-None (realtime, none heard yet), ``alignment_stamp`` its stamp (ns, or None)."""
+    With ``alignment``: ``goal`` and ``effector`` are ``G_i`` and ``E_i``, ``alignment`` is
+    ``Z_i`` as ``(total, count)`` (a complex sum and an int, ``core.relay.boost_view_term``) or
+    None (realtime, none heard yet), ``alignment_stamp`` its stamp (ns, or None)."""
 
     stamp: int
     error: float | tuple  # the spatial arm's: (yaw error, pitch error)
