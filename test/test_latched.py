@@ -14,7 +14,7 @@ from ros_helpers import ROOT, free_domain_id
 
 from mdc_ros.launch.rosenv import ros_env
 
-SCRIPT = r'''
+SCRIPT = r"""
 import json, time
 import rclpy
 from std_msgs.msg import String
@@ -46,7 +46,7 @@ while time.monotonic() < end:
     executor.spin_once(timeout_sec=0.05)
 print(json.dumps({'asked_before': before, 'asked': len(asked), 'heard': heard}))
 rclpy.try_shutdown()
-'''
+"""
 
 
 def test_a_late_reader_is_sent_the_latched_value_again():

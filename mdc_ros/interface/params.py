@@ -142,7 +142,8 @@ TABLE = {
               choices=TOPOLOGIES, flag=Flag('topology')),
         # the module law (modules and monitor; docs/laws.md)
         Param('law', 'p', "the module's law: p (the paper's proportional law), pi, pid, or "
-              'boost (p with the alignment boost near the goal, topology global)', choices=LAWS,
+              'boost (p with the alignment boost near the goal; in the neighbour topology its '
+              'alignment sum S travels on two more relays)', choices=LAWS,
               flag=Flag('law')),
         Param('ki', _LAW.ki, 'pi, pid: integral gain (relative to gain)', '1/s', 0.0, 1e3),
         Param('windup', _LAW.windup, 'pi, pid: the integral term ki z is kept within +- this '
@@ -293,10 +294,11 @@ def check(values):
                           else f'goal must be (x, y) or (x, y, z), got {checked["goal"]}')
     if 'goal' in checked and 'lengths' in checked:
         goal_refusals(checked)
-    if checked.get('law') == 'boost' and checked.get('topology') == Topology.NEIGHBOUR:
-        raise ConfigError("law boost needs the chain's alignment matrix, which the neighbour "
-                          'relay does not carry yet (core.relay.alignment_relay is its design): '
-                          'run it with topology global (docs/laws.md)')
+    if (checked.get('law') == 'boost' and dof == 2
+            and checked.get('topology') == Topology.NEIGHBOUR):
+        raise ConfigError('law boost on the spatial arm (dof_per_module 2) needs its 3 x 3 '
+                          'alignment matrix, which the neighbour relay carries only for the '
+                          'planar arm: run it with topology global (docs/spatial.md)')
     return SimpleNamespace(**checked)
 
 
