@@ -45,7 +45,15 @@ from ..protocol.module import REPORT_PERIOD, Answer, ModuleProtocol, Subscribe, 
 from ..protocol.neighbour import JOINT, Send
 from ..protocol.report import Health, Log, Report, Severity
 from . import qos
-from .common import DIAGNOSTIC_LEVELS, LIFECYCLE_KEY, goal_of, ns_of, theta_by_name, time_of
+from .common import (
+    DIAGNOSTIC_LEVELS,
+    LIFECYCLE_KEY,
+    goal_of,
+    latched_publisher,
+    ns_of,
+    theta_by_name,
+    time_of,
+)
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .local_bus import LocalReader
 from .params import declare, follow
@@ -279,10 +287,12 @@ class ModuleNode(LifecycleNode):
         """The relays' publishers and the reader of its own joint."""
         i = self.index
         frames = self.make_protocol().frames  # the relays this module sends, each in its frame
-        self.relay_pubs = {topic: self.create_publisher(PointStamped, topics.relay_topic(i, topic),
-                                                        qos.LATCHED) for topic in frames}
         self.relay_msgs = {topic: PointStamped(header=Header(frame_id=frame))
                            for topic, frame in frames.items()}
+        self.relay_sent = set()  # the relays that have sent a value (in relay_msgs)
+        self.relay_pubs = {topic: latched_publisher(
+            self, PointStamped, topics.relay_topic(i, topic), qos.LATCHED,
+            lambda topic=topic: self.last_relay(topic)) for topic in frames}
         if self.bus is not None and self.bus.joints:  # the container hands it its joint
             self.own_reader = self.bus.subscribe(
                 topics.joint_state_topic(i),
@@ -420,6 +430,12 @@ class ModuleNode(LifecycleNode):
             self.command_msg.velocity[k] = value
         self.command_pub.publish(self.command_msg)
 
+    def last_relay(self, topic):
+        """The last value sent on the ``topic`` relay, for a reader that has just matched; None
+        before the first or while inactive (an inactive module is not to be heard)."""
+        return self.relay_msgs[topic] if (self.protocol is not None
+                                          and topic in self.relay_sent) else None
+
     def publish_relay(self, send):
         """One relay value, or a sign of life (no frame, no value): to the modules of this
         process through the ``LocalBus``, and on DDS unless only the bus's readers read it."""
@@ -431,6 +447,7 @@ class ModuleNode(LifecycleNode):
             msg = self.relay_msgs[send.topic]
             msg.header.stamp = time_of(send.stamp)
             msg.point.x, msg.point.y, msg.point.z = (*send.vector, 0.0)[:3]  # planar: z = 0
+            self.relay_sent.add(send.topic)
             value = (msg.header.frame_id, send.stamp, *send.vector)
         if self.bus is not None and self.bus.carries(self.index):
             self.bus.post(topics.relay_topic(self.index, send.topic), value)

@@ -19,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from ..core import entry_delayed_radius, goal_reached, mdc_error, modes_batch, settled, spatial
+from ..core.delay import entry_delays
 from ..core.laws import law_field
 from ..core.modes import reduced_matrix
 from ..core.reach import joints_at, workspace
@@ -245,18 +246,14 @@ class Analysis:
                 f'outside the {space.describe()}')
 
     def delayed_loop(self, theta, goal, locked, m, delays, gain):
-        """The delayed sampled loop of the hop model: module i's hop latency is its reported
-        age over the ``max(i - 1, n - i)`` hops it crossed, its entries ``d_ij = floor(|i - j|
-        h_i / dt)`` periods late, each row at the gain that module reports."""
-        n = self.chain.n
+        """The delayed sampled loop of the hop model: each module's entries ``d_ij`` from its
+        reported view age (``core.delay.entry_delays``: each angle bundled with the oldest part
+        of its relay), each row at the gain that module reports."""
         a, live = reduced_matrix(self.chain, theta, goal, 1.0, locked)
         gains = np.array([gain if g is None else g for g in delays.gains])
         a = gains[live][:, None] * a
         dt, ages = seconds(delays.period_ns), seconds(np.array(delays.ages_ns))
-        index = np.arange(1, n + 1)
-        hop = ages / np.maximum(np.maximum(index - 1, n - index), 1)
-        entries = np.floor(np.abs(index[:, None] - index[None, :]) * hop[:, None] / dt
-                           + 1e-9).astype(int)
+        entries = entry_delays(ages, dt)
         radius = entry_delayed_radius(a, entries[np.ix_(live, live)], dt,
                                       marginal=m.count('marginal'))
         periods = np.floor(ages / dt + 1e-9).astype(int)
