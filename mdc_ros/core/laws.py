@@ -1,9 +1,29 @@
 """The module's law as a choice: the paper's proportional law, PI, PID, and the alignment boost.
 
-Every law is decentralised. Module i knows its own view (the goal and the effector seen from
-its joint, ``v_i`` and ``w_i``), its own history (the law's state, a few numbers per module) and,
-for ``boost`` only, one thing its neighbours pass along the chain: the chain's alignment matrix
-``S`` (below; ``core.relay.alignment_relay`` computes it with one pass each way, O(1) per module).
+No law needs a central controller, but they do not all need the same things. What module i
+needs to know, and from whom (``NEEDS``; ``needs_text`` renders it; x: the law needs it):
+
+    needs                                   from                               p  pi  pid  boost
+    own angle theta_i                       its joint state                    x  x   x    x
+    own link length l_i                     configuration                      x  x   x    x
+    G_i, the goal from joint i              module i - 1 (module 1: the goal)  x  x   x    x
+    E_(i+1), the effector from joint i + 1  module i + 1 (module n: none)      x  x   x    x
+    view error e_i                          itself, from G_i and E_i           x  x   x    x
+    v_i and w_i as vectors                  itself: G_i and E_i                -  -   -    x
+    the gain r                              configuration                      x  x   x    x
+    n, the number of modules                configuration                      -  -   -    x
+    the reach, sum of l_k (boost's gate)    configuration                      -  -   -    x
+    S, a sum over all n modules             the alignment relay (2 more)       -  -   -    x
+    the law's own state                     itself (pi: z_i; pid: z_i, f_i)    -  x   x    -
+
+``G_i`` and ``E_i`` are the neighbour relay's vectors (``core.relay``): ``v_i = G_i`` and
+``w_i = E_i`` in the frame of link i - 1. ``p``, ``pi`` and ``pid`` use only the bearing
+difference of the two; ``boost`` uses them as vectors, and S is the one thing no module can
+compute from its neighbourhood: it is a sum over every module. ``core.relay.alignment_relay``
+carries it, a complex number and a count up the chain to module 1 and the total back down:
+two more O(1) messages per module per state, and module i's S is (n - 1) + (i - 1) hops old
+when it arrives, older than its view (``analysis.alignment_age`` measures what that costs).
+In the global topology a module reads every angle and sums S itself.
 
 With the view error ``e_i`` of ``mdc_error`` and the gain ``r``:
 
@@ -23,8 +43,10 @@ With the view error ``e_i`` of ``mdc_error`` and the gain ``r``:
   and where every joint sees the effector in nearly one direction the small one vanishes and the
   effector creeps (issue 15's misses). ``Q = U diag(max(1, floor / max(sigma_k, cap))) U^T``
   (``cap = BOOST_CAP_SIGMA``) lifts every eigenvalue of S below ``floor`` to ``floor`` (those
-  below the cap by ``floor / cap``) and leaves the others alone, so where S is well
-  conditioned ``boost`` *is* ``p``. The gate ``g(d)`` is 1 within ``near`` of the reach of the
+  below the cap by ``floor / cap``) and leaves the others alone. S's eigenvalues add up to 1,
+  so ``sigma_min <= 0.5`` and with the tuned floor 0.5 the lift ``floor / sigma_min - 1`` is
+  positive everywhere but where ``sigma_min = 0.5`` exactly: within the gate ``boost`` is
+  never ``p``. {lift} The gate ``g(d)`` is 1 within ``near`` of the reach of the
   goal, falls linearly to 0 at twice that, and is 0 beyond: far from the goal the linear picture
   does not hold and the module runs the paper's law.
 
@@ -48,6 +70,34 @@ from .law import _undefined, _views, check_goal, system_matrix, wrap_angle
 
 LAWS = ('p', 'pi', 'pid', 'boost')
 """The laws a module can run; ``p`` (the paper's) is the default."""
+
+NEEDS = (
+    ('own angle theta_i', 'its joint state', LAWS),
+    ('own link length l_i', 'configuration', LAWS),
+    ('G_i, the goal from joint i', 'module i - 1 (module 1: the goal)', LAWS),
+    ('E_(i+1), the effector from joint i + 1', 'module i + 1 (module n: none)', LAWS),
+    ('view error e_i', 'itself, from G_i and E_i', LAWS),
+    ('v_i and w_i as vectors', 'itself: G_i and E_i', ('boost',)),
+    ('the gain r', 'configuration', LAWS),
+    ('n, the number of modules', 'configuration', ('boost',)),
+    ("the reach, sum of l_k (boost's gate)", 'configuration', ('boost',)),
+    ('S, a sum over all n modules', 'the alignment relay (2 more)', ('boost',)),
+    ("the law's own state", 'itself (pi: z_i; pid: z_i, f_i)', ('pi', 'pid')),
+)
+"""What module i needs to know, from whom, and which laws need it: ``(what, from, laws)``.
+"The alignment relay (2 more)": ``T_(i+1)`` from module i + 1 and ``Z_i`` from module i - 1,
+two more O(1) messages per module per state (``core.relay.alignment_relay``)."""
+
+
+def needs_text():
+    """``NEEDS`` as the plain-text table of the module docstring."""
+    widths = (max(len(w) for w, _, _ in NEEDS), max(len(f) for _, f, _ in NEEDS))
+    head = f'{"needs":<{widths[0]}}  {"from":<{widths[1]}}  ' + '  '.join(LAWS)
+    rows = [f'{what:<{widths[0]}}  {source:<{widths[1]}}  ' + '  '.join(
+        f'{"x" if law in laws else "-":<{len(law)}}' for law in LAWS).rstrip()
+        for what, source, laws in NEEDS]
+    return '\n'.join([head, *rows])
+
 
 BOOST_CAP_SIGMA = 1e-2
 """``boost`` treats an eigenvalue of S below this as this: the largest lift is floor / 1e-2. On
@@ -177,12 +227,16 @@ def gate(distance, reach, near):
     return np.clip(2.0 - np.asarray(distance) / (near * reach), 0.0, 1.0)
 
 
-def view_velocity(law, gain, to_goal, to_effector, undefined, state, reach, error=None):
+def view_velocity(law, gain, to_goal, to_effector, undefined, state, reach, error=None,
+                  alignment_matrix=None):
     """Every module's law from its view: ``(theta_dot (..., n), state_dot (..., n, m))``.
 
     ``to_goal``, ``to_effector`` (..., n, 2) are the views ``v_i``, ``w_i`` (one frame for the
     chain), ``undefined`` (..., n) marks the modules without a view (they hold, their state
     stays), ``state`` (..., n, m) the law's state; ``error`` the view errors if already known.
+    ``alignment_matrix`` is the S ``boost`` uses, in the views' frame: (..., 2, 2) one for the
+    chain or (..., n, 2, 2) one per module (an S from elsewhere, a stale one); None: the
+    chain's S of these views (``alignment``).
     """
     law = law_of(law)
     if error is None:
@@ -196,10 +250,14 @@ def view_velocity(law, gain, to_goal, to_effector, undefined, state, reach, erro
         speed = speed + state @ c
         state_dot = (state @ a.T + error[..., None] * b) * defined[..., None]
     if law.name == 'boost':
-        lift = boost_matrix(alignment(to_effector, defined), law.floor)
+        s = alignment(to_effector, defined) if alignment_matrix is None else np.asarray(
+            alignment_matrix, dtype=float)
+        lift = boost_matrix(s, law.floor)
         residual = to_goal - to_effector  # g - e as each module sees it, (..., n, 2)
         share = gate(np.linalg.norm(residual, axis=-1), reach, law.near)
-        push = np.einsum('...ij,...nj->...ni', lift, residual) * share[..., None]
+        per_module = lift.ndim == to_effector.ndim + 1
+        push = np.einsum('...nij,...nj->...ni' if per_module else '...ij,...nj->...ni', lift,
+                         residual) * share[..., None]
         with np.errstate(divide='ignore', invalid='ignore'):
             extra = (np.sum(perp(to_effector) * push, axis=-1)
                      / np.sum(to_effector**2, axis=-1))
