@@ -240,3 +240,54 @@ def test_law_of_takes_names_laws_and_none():
         law_of(3)
     assert Law('pid').describe().startswith('pid (ki ')
     assert Law('p').describe() == 'p' and Law('boost').parameters().keys() == {'floor', 'near'}
+
+
+def test_needs_names_what_every_law_needs_and_the_docstring_shows_the_table():
+    from mdc_ros.core import laws
+    from mdc_ros.core.laws import NEEDS, needs_text
+    assert all(set(needs) <= set(LAWS) for _, _, needs in NEEDS)
+    assert all(any(law in needs for _, _, needs in NEEDS) for law in LAWS)
+    assert [what for what, _, needs in NEEDS if needs == ('boost',)][-1].startswith('S,')
+    shown = [' '.join(line.split()) for line in laws.__doc__.splitlines()]
+    assert all(' '.join(line.split()) in shown for line in needs_text().splitlines())
+
+
+def test_boost_on_a_given_s_is_boost_when_it_is_the_chains_and_per_module_when_it_is_not():
+    from mdc_ros.core.law import _undefined
+    from mdc_ros.core.laws import view_velocity
+    chain = Chain([100.0] * 6)
+    rng = np.random.default_rng(11)
+    theta = rng.uniform(-2, 2, (20, 6))
+    goal = chain.effector(theta) + rng.normal(0.0, 10.0, (20, 2))  # within the gate
+    _, to_goal, to_effector = _views(chain, theta, goal)
+    undefined = _undefined(chain, to_goal, to_effector)
+    args = ('boost', 1.0, to_goal, to_effector, undefined, np.zeros((20, 6, 0)), chain.reach)
+    own = view_velocity(*args)[0]
+    s = alignment(to_effector, ~undefined)
+    assert np.array_equal(view_velocity(*args, alignment_matrix=s)[0], own)
+    per_module = np.repeat(s[:, None], 6, axis=1)
+    assert np.allclose(view_velocity(*args, alignment_matrix=per_module)[0], own, atol=1e-12)
+    per_module[:, 2] = np.eye(2) / 2.0  # module 3 alone sees a balanced S: it runs p
+    other = view_velocity(*args, alignment_matrix=per_module)[0]
+    p = mdc_field(chain, theta, goal)
+    assert np.allclose(other[:, 2], p[:, 2], atol=1e-12) and not np.allclose(own[:, 2], p[:, 2])
+    assert np.array_equal(np.delete(other, 2, axis=1), np.delete(own, 2, axis=1))
+
+
+def test_with_the_tuned_floor_boost_lifts_everywhere_in_the_gate_a_low_floor_does_not():
+    chain = Chain([100.0] * 5)
+    rng = np.random.default_rng(8)
+    theta = rng.uniform(-2, 2, (200, 5))
+    goal = chain.effector(theta) + rng.normal(0.0, 5.0, (200, 2))  # within the gate
+    _, _, to_effector = _views(chain, theta, goal)
+    sigma = np.linalg.eigvalsh(alignment(to_effector))[:, 0]
+    assert np.all(sigma < 0.5)  # S's eigenvalues add up to 1: sigma_min <= 0.5
+    p = mdc_field(chain, theta, goal)
+    tuned = law_field(chain, theta, goal, 1.0, Law('boost'))[0]
+    assert not np.any(np.all(np.isclose(tuned, p, rtol=0.0, atol=1e-12), axis=-1))
+    low = Law('boost', floor=0.1)
+    balanced = sigma >= low.floor
+    assert balanced.any() and (~balanced).any()
+    lowered = law_field(chain, theta, goal, 1.0, low)[0]
+    assert np.array_equal(lowered[balanced], p[balanced])
+    assert not np.allclose(lowered[~balanced], p[~balanced])

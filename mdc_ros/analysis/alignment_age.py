@@ -26,6 +26,7 @@ on up to ``SAMPLES[n]`` samples of each path up to its stop.
 """
 
 import textwrap
+import time
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -60,7 +61,7 @@ SWEEP = (0, 1, 5, 20, 46, 100)
 HOP_S = 1.5e-3
 """One relay hop, s: the age per hop docs/topology.md measures under load."""
 
-SAMPLES = {24: 40, 48: 30, 121: 12}
+SAMPLES = {24: 40, 48: 20, 121: 4}
 """Path samples per run that get the Jacobian's eigenvalues (the multiplier)."""
 
 FROZEN = None
@@ -77,7 +78,7 @@ def _wilson(successes, trials, z=1.96):
     centre = rate + z * z / (2.0 * trials)
     spread = z * np.sqrt(rate * (1.0 - rate) / trials + z * z / (4.0 * trials * trials))
     scale = 1.0 + z * z / trials
-    return max(0.0, (centre - spread) / scale), min(1.0, (centre + spread) / scale)
+    return float(max(0.0, (centre - spread) / scale)), float(min(1.0, (centre + spread) / scale))
 
 
 def relay_ages(n, hop_latency, dt):
@@ -342,10 +343,12 @@ def run(out, quick=False):
     ns = QUICK_NS if quick else NS
     seconds = QUICK_SECONDS if quick else STOP['mdc_horizon_s']
     progress = Progress('alignment-age', len(ns) * (len(SWEEP) + 3))
-    rows, lifts, horizons = [], [], {}
+    rows, lifts, horizons, cpu = [], [], {}, {}
     for n in ns:
+        began = time.process_time()
         mine, lift, horizons[n] = study(n, QUICK_TRIALS if quick else TRIALS[n], seconds,
                                         SAMPLES.get(n, 10), progress)
+        cpu[n] = time.process_time() - began
         rows.extend(mine)
         lifts.append(lift)
     results = {
@@ -353,7 +356,7 @@ def run(out, quick=False):
                      'trials': {n: QUICK_TRIALS if quick else TRIALS[n] for n in ns},
                      'hop_s': HOP_S, 'law': LAW.describe(), 'gain': STOP['gain'],
                      'tol_mm': STOP['tol_mm'], 'horizons': horizons,
-                     'samples': {n: SAMPLES.get(n, 10) for n in ns}},
+                     'samples': {n: SAMPLES.get(n, 10) for n in ns}, 'cpu_s': cpu},
         'rows': rows, 'lift': lifts, 'needs': needs_rows(),
         'figures': {'alignment_age': _plot(rows, ns, figures)},
     }

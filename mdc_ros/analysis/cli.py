@@ -9,11 +9,12 @@ import argparse
 import sys
 import time
 
-from . import delay, laws, spatial
+from . import alignment_age, delay, laws, spatial
 from .report import SUBCOMMANDS
 from .report import run as run_report
 
-EXTRA = {'delay': delay.run, 'laws': laws.run, 'spatial': spatial.run}
+EXTRA = {'alignment-age': alignment_age.run, 'delay': delay.run, 'laws': laws.run,
+         'spatial': spatial.run}
 """Subcommands outside the report (``report`` runs only ``report.SUBCOMMANDS``)."""
 
 HELP = {
@@ -26,10 +27,12 @@ HELP = {
     'delay': 'the neighbour topology: delays, largest stable gain*dt, n = 2..48',
     'laws': 'the module laws p, pi, pid, boost: tuned, compared, judged; DIR/laws.md '
             '(use --out docs)',
+    'alignment-age': 'law boost with a stale alignment matrix S: success, time and multiplier '
+                     'against its age, n = 24, 48, 121; DIR/figures (use --out docs)',
     'spatial': 'the 2-DOF-per-module spatial arm: modes at the goal, singular sets, runs '
                'against DLS, n = 1..12; DIR/spatial-results.md (use --out docs)',
-    'report': 'all of the above but delay, laws and spatial, then DIR/paper-reproduction.md '
-              '(use --out docs)',
+    'report': 'all of the above but delay, laws, alignment-age and spatial, then '
+              'DIR/paper-reproduction.md (use --out docs)',
 }
 
 

@@ -22,7 +22,8 @@ difference of the two; ``boost`` uses them as vectors, and S is the one thing no
 compute from its neighbourhood: it is a sum over every module. ``core.relay.alignment_relay``
 carries it, a complex number and a count up the chain to module 1 and the total back down:
 two more O(1) messages per module per state, and module i's S is (n - 1) + (i - 1) hops old
-when it arrives, older than its view (``analysis.alignment_age`` measures what that costs).
+when it arrives, older than its view (docs/laws.md, "boost with a stale S", measures what
+that costs).
 In the global topology a module reads every angle and sums S itself.
 
 With the view error ``e_i`` of ``mdc_error`` and the gain ``r``:
