@@ -1,5 +1,8 @@
 """``mdc-analysis alignment-age``: law ``boost`` with a stale alignment matrix S."""
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -144,3 +147,18 @@ def test_alignment_age_is_an_mdc_analysis_subcommand():
     assert 'alignment-age' in cli.HELP
     args = cli.build_parser().parse_args(['alignment-age', '--out', 'x', '--quick'])
     assert args.command == 'alignment-age' and args.quick
+
+
+def test_the_section_renders_from_the_saved_json_as_from_the_run(quick):
+    out, results = quick
+    saved = json.loads((out / 'figures' / 'alignment_age.json').read_text())
+    assert alignment_age.markdown(saved) == alignment_age.markdown(results)
+
+
+def test_the_laws_page_shows_the_needs_table_in_its_introduction():
+    from mdc_ros.analysis import laws as page
+    intro = page.TEMPLATE[page.TEMPLATE.index('## The laws'):page.TEMPLATE.index('Tuned')]
+    assert alignment_age.needs_markdown() in intro
+    docs = (Path(__file__).parents[1] / 'docs' / 'laws.md').read_text()
+    assert intro in docs  # docs/laws.md's introduction is the template's
+    assert docs.count('## boost with a stale S\n') == 1

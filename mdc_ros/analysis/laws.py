@@ -37,6 +37,7 @@ from ..core.batch import simulate_batch
 from ..core.equilibria import goal_configurations
 from ..core.laws import LAWS, Law, law_field, law_matrix
 from ..core.simulate import default_dt
+from .alignment_age import needs_markdown
 from .baselines import SOLVERS
 from .common import (
     Progress,
@@ -541,19 +542,30 @@ what its neighbours pass it. r is the gain.
 | `pid` | θ̇_i = r (e_i + ki z_i + kd (e_i - f_i) / τ), ż_i = e_i, ḟ_i = (e_i - f_i) / τ | 2 |
 | `boost` (ours) | θ̇_i = r (e_i + g(d) J_iᵀ (Q - I)(v_i - w_i) / \|w_i\|²) | none |
 
+What each law needs to know, and from whom (`core.laws.NEEDS`; G_i and E_i are the neighbour
+relay's vectors, [topology.md](topology.md); x: the law needs it):
+
+""" + needs_markdown() + r"""
+
 `boost` is aimed at the slow creep of long chains. Near the goal the proportional law moves the
 effector as ė = r n S (g - e) with S = (1/n) Σ u_i u_iᵀ, u_i = perp(w_i) / |w_i|: S's two
 eigenvalues are σ = (1 ± |Σ exp(2jα_i)| / n) / 2 (α_i: the bearing of the effector from joint i).
 When every joint sees the effector in nearly one direction the small σ vanishes, and so does
 the effector's speed along that direction. `boost` lifts every σ below `floor` to `floor`
-(Q = U diag(max(1, floor / max(σ_k, 0.01))) Uᵀ, J_i = perp(w_i)) and leaves the rest alone:
-where S is well conditioned, `boost` is `p`. The gate g(d) is 1 within `near` of the reach of
-the goal and 0 beyond twice that, so far from the goal a module runs the paper's law. The one
-thing a module cannot see itself is S: it is a sum over the modules, and
-`core.relay.alignment_relay` computes it with one pass each way along the chain, three numbers
-per message, O(1) per module.
-The runtime does not carry that relay yet, so `boost` runs with `--topology global` (every
-module reads `/joint_states` and sums S itself); the neighbour topology refuses it at start-up.
+(Q = U diag(max(1, floor / max(σ_k, 0.01))) Uᵀ, J_i = perp(w_i)) and leaves the rest alone.
+S's two eigenvalues add up to 1, so σ_min <= 0.5: with the tuned floor 0.5 the lift
+floor / σ_min − 1 is positive everywhere but where σ_min = 0.5 exactly, and within the gate
+`boost` is never `p` (how large the lift is at the goals the runs reach: "boost with a stale S"
+below). The gate g(d) is 1 within `near` of the reach of the goal and 0 beyond twice that, so
+far from the goal a module runs the paper's law.
+
+The one thing a module cannot see itself is S: it is a sum over every module. `boost` runs in
+both topologies. In the global topology every module reads `/joint_states` and sums S itself.
+In the neighbour topology `core.relay.alignment_relay` carries it: a complex number and a count
+travel up the chain to module 1 and the total comes back down, two more O(1) messages per
+module per state, so module i's S is (n − 1) + (i − 1) hops old, older than its view
+([topology.md](topology.md), "boost in the neighbour topology"; what that age costs: "boost
+with a stale S" below).
 
 Tuned parameters:
 

@@ -13,7 +13,7 @@ needs to know, and from whom (``NEEDS``; ``needs_text`` renders it; x: the law n
     the gain r                              configuration                      x  x   x    x
     n, the number of modules                configuration                      -  -   -    x
     the reach, sum of l_k (boost's gate)    configuration                      -  -   -    x
-    S, a sum over all n modules             the alignment relay (2 more)       -  -   -    x
+    S, a sum over all n modules             alignment relay: T_(i+1), Z_i      -  -   -    x
     the law's own state                     itself (pi: z_i; pid: z_i, f_i)    -  x   x    -
 
 ``G_i`` and ``E_i`` are the neighbour relay's vectors (``core.relay``): ``v_i = G_i`` and
@@ -82,12 +82,12 @@ NEEDS = (
     ('the gain r', 'configuration', LAWS),
     ('n, the number of modules', 'configuration', ('boost',)),
     ("the reach, sum of l_k (boost's gate)", 'configuration', ('boost',)),
-    ('S, a sum over all n modules', 'the alignment relay (2 more)', ('boost',)),
+    ('S, a sum over all n modules', 'alignment relay: T_(i+1), Z_i', ('boost',)),
     ("the law's own state", 'itself (pi: z_i; pid: z_i, f_i)', ('pi', 'pid')),
 )
 """What module i needs to know, from whom, and which laws need it: ``(what, from, laws)``.
-"The alignment relay (2 more)": ``T_(i+1)`` from module i + 1 and ``Z_i`` from module i - 1,
-two more O(1) messages per module per state (``core.relay.alignment_relay``)."""
+The alignment relay (``core.relay.alignment_relay``) brings ``T_(i+1)`` from module i + 1 and
+``Z_i`` from module i - 1: two more O(1) messages per module per state."""
 
 
 def needs_text():
