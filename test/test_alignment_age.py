@@ -133,10 +133,14 @@ def test_the_quick_run_is_consistent(quick):
         if r['median_time_s'] is not None:
             assert 0.0 < r['median_time_s'] <= r['max_time_s'] <= (
                 results['settings']['horizons'][r['n']]['horizon_s'])
+        assert (r['missed_median_distance_mm'] is None) == (r['reached'] == r['trials'])
+        if r['missed_median_distance_mm'] is not None:
+            assert r['missed_median_distance_mm'] > results['settings']['tol_mm']
         if r['case'] == 'p':
-            assert r['worst_multiplier'] is None
-        elif r['reached'] == r['trials']:  # every run on its goal: the sampled loop contracts
-            assert 0.0 < r['multiplier_at_stop'] < 1.0 and r['worst_multiplier'] > 0.0
+            assert r['worst_multiplier'] is None and r['missed_multiplier_at_stop'] is None
+        else:
+            assert r['worst_multiplier'] > 0.0
+            assert (r['missed_multiplier_at_stop'] is None) == (r['reached'] == r['trials'])
     text = alignment_age.markdown(results)
     assert text.startswith('## boost with a stale S (quick settings')
     assert alignment_age.needs_markdown() in text and 'figures/alignment_age.png' in text

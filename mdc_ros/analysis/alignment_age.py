@@ -22,7 +22,10 @@ the success rate with a Wilson 95 % interval, the median and largest time to the
 worst sampled multiplier: the largest ``|1 + dt lambda|`` of a non-marginal eigenvalue of the
 loop's Jacobian with every module's S held at the one it used (the stale S's own sensitivity
 acts on old states and multiplies ``v_i - w_i``, which vanishes at the goal; it is left out),
-on up to ``SAMPLES[n]`` samples of each path up to its stop.
+on up to ``SAMPLES[n]`` samples of each path up to its stop; for the runs that miss, their
+median final distance and the same multiplier at their final angles (above 1: they end
+oscillating, not creeping). ``run`` writes ``OUT/figures/alignment_age.json`` and ``.png``;
+``markdown`` renders the section of docs/laws.md.
 """
 
 import textwrap
@@ -269,8 +272,10 @@ def _row(n, case, label, ages, converged, times, distance, worst=None, at_stop=N
             'median_time_s': _median(times[converged]),
             'max_time_s': float(times[converged].max()) if converged.any() else None,
             'median_distance_mm': float(np.median(distance)),
+            'missed_median_distance_mm': _median(distance[~converged]),
             'worst_multiplier': None if worst is None else float(np.max(worst)),
-            'multiplier_at_stop': None if at_stop is None else float(np.max(at_stop)),
+            'missed_multiplier_at_stop': None if at_stop is None or converged.all()
+            else float(np.max(at_stop[~converged])),
             'worst_multiplier_fresh': None}
 
 
@@ -377,11 +382,13 @@ def markdown(results):
     s = results['settings']
     rows = markdown_table(
         ['n', 'case', 'ages', 'reached', 'success (Wilson 95 %)', 'median time (s)',
-         'longest time (s)', 'median distance (mm)', 'worst multiplier', 'at the stop'],
+         'longest time (s)', 'worst multiplier', 'missed: median distance (mm)',
+         'missed: multiplier at the stop'],
         [[r['n'], r['case'], r['ages'], f'{r["reached"]}/{r["trials"]}',
           f'{r["success_rate"]:.0%} ({r["wilson_low"]:.0%}-{r["wilson_high"]:.0%})',
-          r['median_time_s'], r['max_time_s'], r['median_distance_mm'],
-          r['worst_multiplier'], r['multiplier_at_stop']] for r in results['rows']], _fmt)
+          r['median_time_s'], r['max_time_s'], r['worst_multiplier'],
+          r['missed_median_distance_mm'], r['missed_multiplier_at_stop']]
+         for r in results['rows']], _fmt)
     lift = markdown_table(
         ['n', 'goals', 'σ_min: min / median / max', 'lift floor / σ_min − 1: min / median / max'],
         [[x['n'], x['goals'],
@@ -409,10 +416,11 @@ def markdown(results):
         f"{s['seed']} + n, {trials}; horizon {seconds:g} s ({horizons}), tolerance "
         f"{s['tol_mm']:g} mm. The worst multiplier is the largest |1 + dt λ| of a "
         "non-marginal eigenvalue of the loop's Jacobian with every module's S held at the one "
-        f"it used, on up to {samples} samples of each path; \"at the stop\" is the same at "
-        "the runs' final angles, exact where a run reached its goal (the stale S's own "
-        "sensitivity, left out, "
-        "acts on old states and multiplies v_i − w_i, which vanishes at the goal).")
+        f"it used, on up to {samples} samples of each path (the stale S's own sensitivity, "
+        "left out, acts on old states and multiplies v_i − w_i, which vanishes at the goal). "
+        "For the runs that missed the goal, the median final distance and the largest such "
+        "multiplier at their final angles: above 1, the sampled loop there is unstable (the "
+        "run ended oscillating); at or below 1, it ended creeping.")
     fresh = _fill(
         "At k = 0 the same samples with S moving with the angles (`boost`'s own matrix, "
         "the comparison's worst multiplier) give " + '; '.join(
