@@ -141,6 +141,8 @@ def test_the_quick_run_is_consistent(quick):
         else:
             assert r['worst_multiplier'] > 0.0
             assert (r['missed_multiplier_at_stop'] is None) == (r['reached'] == r['trials'])
+    found = alignment_age.verdicts(results['rows'])
+    assert [v.split(':')[0] for v in found] == [f'n = {n}' for n in results['settings']['ns']]
     text = alignment_age.markdown(results)
     assert text.startswith('## boost with a stale S (quick settings')
     assert alignment_age.needs_markdown() in text and 'figures/alignment_age.png' in text

@@ -309,10 +309,10 @@ def study(n, trials, seconds, samples, progress):
 
 def _plot(rows, ns, out):
     fig, axes = plt.subplots(1, 3, figsize=(16.0, 4.6), layout='constrained')
+    far = 2.0 * max(r['k_max'] for r in rows if r['k_max'] is not None)  # where frozen sits
     for n, colour in zip(ns, ('C0', 'C1', 'C3', 'C2'), strict=False):
         mine = [r for r in rows if r['n'] == n and r['case'] == 'sweep']
         ks = np.array([r['k_max'] for r in mine], dtype=float)
-        far = 2.0 * max(SWEEP)
         frozen = next(r for r in rows if r['n'] == n and r['case'] == 'frozen')
         for ax, key in zip(axes, ('success_rate', 'median_time_s', 'worst_multiplier'),
                            strict=True):
@@ -337,6 +337,11 @@ def _plot(rows, ns, out):
         ax.set(xlabel='age of S, steps (x: frozen; open markers: relay models at their '
                       'oldest k_i)', title=title)
     axes[0].set_ylim(-0.02, 1.02)
+    axes[2].set_yscale('log')
+    for ax in axes:
+        ax.axvline(far, color='0.8', lw=0.8)
+        ax.annotate('frozen', (far, 0.02), xycoords=('data', 'axes fraction'), ha='right',
+                    fontsize=8, color='0.4')
     axes[0].legend()
     fig.suptitle('boost with a stale alignment matrix S')
     return save_figure(fig, out, 'alignment_age')
@@ -441,6 +446,10 @@ What each law needs to know, and from whom (`core.laws.NEEDS`):
 
 {rows}
 
+Where a stale S stops being harmless (a success rate below the Wilson interval of k = 0's):
+
+{chr(10).join('- ' + _fill(v).replace(chr(10), chr(10) + '  ') for v in verdicts(results['rows']))}
+
 {fresh}
 
 At the goal configurations these runs reached (k = 0), S's smallest eigenvalue and the lift
@@ -449,6 +458,29 @@ boost applies to the slow effector mode (floor 0.5; S's eigenvalues add up to 1,
 
 {lift}
 """
+
+
+def verdicts(rows):
+    """Per n, where staleness stops being harmless: the cases (swept ages in order, then
+    the relay models) whose success rate falls below the Wilson 95 % interval of k = 0's, and
+    frozen against ``p``; a list of sentences."""
+    found = []
+    for n in sorted({r['n'] for r in rows}):
+        mine = {(r['case'], r['k_max']): r for r in rows if r['n'] == n}
+        fresh, plain = mine[('sweep', 0)], mine[('p', None)]
+        worse = [r for r in rows if r['n'] == n and r['case'] not in ('p', 'frozen')
+                 and r['success_rate'] < fresh['wilson_low']]
+        frozen = mine[('frozen', None)]
+        head = (f'n = {n}: k = 0 reaches {fresh["success_rate"]:.0%} '
+                f'({fresh["wilson_low"]:.0%}-{fresh["wilson_high"]:.0%}); ')
+        if worse:
+            tail = 'below that: ' + ', '.join(
+                f'{r["ages"]} ({r["case"]}) {r["success_rate"]:.0%}' for r in worse)
+        else:
+            tail = 'no finite age falls below that'
+        found.append(f'{head}{tail}; S frozen at the start {frozen["success_rate"]:.0%}, '
+                     f'against p\'s {plain["success_rate"]:.0%}.')
+    return found
 
 
 def _fill(text):
