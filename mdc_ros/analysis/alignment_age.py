@@ -395,7 +395,8 @@ def markdown(results):
           r['missed_median_distance_mm'], r['missed_multiplier_at_stop']]
          for r in results['rows']], _fmt)
     lift = markdown_table(
-        ['n', 'goals', 'σ_min: min / median / max', 'lift floor / σ_min − 1: min / median / max'],
+        ['n', 'goals', 'σ_min: min / median / max',
+         'lift floor / max(σ_min, 0.01) − 1: min / median / max'],
         [[x['n'], x['goals'],
           f'{x["sigma_min_0"]:.3g} / {x["sigma_min_50"]:.3g} / {x["sigma_min_100"]:.3g}',
           f'{x["lift_0"]:.3g} / {x["lift_50"]:.3g} / {x["lift_100"]:.3g}']

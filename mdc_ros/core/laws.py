@@ -23,8 +23,7 @@ compute from its neighbourhood: it is a sum over every module. ``core.relay.alig
 carries it, a complex number and a count up the chain to module 1 and the total back down:
 two more O(1) messages per module per state, and module i's S is (n - 1) + (i - 1) hops old
 when it arrives, older than its view (docs/laws.md, "boost with a stale S", measures what
-that costs).
-In the global topology a module reads every angle and sums S itself.
+that costs). In the global topology a module reads every angle and sums S itself.
 
 With the view error ``e_i`` of ``mdc_error`` and the gain ``r``:
 
@@ -45,14 +44,15 @@ With the view error ``e_i`` of ``mdc_error`` and the gain ``r``:
   effector creeps (issue 15's misses). ``Q = U diag(max(1, floor / max(sigma_k, cap))) U^T``
   (``cap = BOOST_CAP_SIGMA``) lifts every eigenvalue of S below ``floor`` to ``floor`` (those
   below the cap by ``floor / cap``) and leaves the others alone. S's eigenvalues add up to 1,
-  so ``sigma_min <= 0.5`` and with the tuned floor 0.5 the lift ``floor / sigma_min - 1`` is
-  positive everywhere but where ``sigma_min = 0.5`` exactly: within the gate ``boost`` is
-  never ``p``. Nor is the lift small: at the goals ``boost`` reached from ``compare.problems``
-  (docs/laws.md, "boost with a stale S", k = 0) the median ``sigma_min`` was 0.0049 at n = 24,
-  0.0018 at n = 48 and 0.00014 at n = 121, below the cap, so the median lift is the cap's
-  ``floor / cap - 1 = 49`` (the smallest, 0.54 at n = 24). The gate ``g(d)`` is 1 within
-  ``near`` of the reach of the goal, falls linearly to 0 at twice that, and is 0 beyond: far
-  from the goal the linear picture does not hold and the module runs the paper's law.
+  so ``sigma_min <= 0.5`` and with the tuned floor 0.5 the lift ``floor / sigma_min - 1`` (at
+  most ``floor / cap - 1``) is positive everywhere but where ``sigma_min = 0.5`` exactly:
+  within the gate ``boost`` is never ``p``. Nor is the lift small: at the goals ``boost`` reached
+  from ``compare.problems`` (docs/laws.md, "boost with a stale S", k = 0) the median
+  ``sigma_min`` was 0.0049 at n = 24, 0.0018 at n = 48 and 0.00014 at n = 121, below the cap, so
+  the median lift is the cap's ``floor / cap - 1 = 49`` (the smallest, 0.54 at n = 24). The gate
+  ``g(d)`` is 1 within ``near`` of the reach of the goal, falls linearly to 0 at twice that, and
+  is 0 beyond: far from the goal the linear picture does not hold and the module runs the paper's
+  law.
 
 The linear laws are one per-module state-space filter from error to speed,
 ``s_dot = a s + b e``, ``theta_dot = c . s + d e`` (``Law.blocks``), so the closed loop of the
