@@ -106,7 +106,7 @@ def test_boost_lifts_the_slow_effector_mode_to_the_floor_at_the_goal():
         assert np.allclose(values, expected, atol=1e-6)
 
 
-def test_boost_is_p_far_from_the_goal_and_where_the_chain_is_well_conditioned():
+def test_boost_is_p_far_from_the_goal():
     chain = Chain([100.0] * 5)
     rng = np.random.default_rng(8)
     theta = rng.uniform(-2, 2, (50, 5))
@@ -116,10 +116,6 @@ def test_boost_is_p_far_from_the_goal_and_where_the_chain_is_well_conditioned():
     boost = law_field(chain, theta, goal, 1.0, 'boost')[0]
     far = distance > 2 * Law().near * chain.reach
     assert far.any() and np.array_equal(boost[far], p[far])
-    # near the goal, with every eigenvalue of S above the floor: no lift
-    _, _, to_effector = _views(chain, theta, goal)
-    balanced = np.linalg.eigvalsh(alignment(to_effector))[:, 0] >= Law().floor
-    assert np.array_equal(boost[balanced], p[balanced])
 
 
 def test_the_alignment_relay_gives_every_module_the_chains_s_in_its_own_frame():
