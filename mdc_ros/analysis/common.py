@@ -16,6 +16,7 @@ matplotlib.use('Agg')
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy.stats import binomtest  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 LINKS = (100.0, 100.0)
@@ -146,6 +147,31 @@ def wrapped_distance(first, second):
     """Joint-space distance on the torus between configurations, rad; broadcasts (..., n)."""
     difference = np.angle(np.exp(1j * (np.asarray(first) - np.asarray(second))))
     return np.linalg.norm(difference, axis=-1)
+
+
+def wilson_interval(successes, trials, confidence=0.95):
+    """The Wilson score interval ``(low, high)`` of a success rate of ``successes`` in ``trials``.
+
+    >>> [round(x, 3) for x in wilson_interval(26, 40)]
+    [0.495, 0.779]
+    """
+    successes, trials = int(successes), int(trials)
+    if trials < 1 or not 0 <= successes <= trials:
+        raise ValueError(f'need 0 <= successes <= trials and trials >= 1, got {successes} of '
+                         f'{trials}')
+    interval = binomtest(successes, trials).proportion_ci(confidence, method='wilson')
+    return float(interval.low), float(interval.high)
+
+
+def rate_text(successes, trials, confidence=0.95):
+    """A success rate with its count and Wilson interval: ``65 % (26/40, 95 % CI 49-78 %)``.
+
+    The interval's ends are rounded outwards (down and up) to whole percent.
+    """
+    low, high = wilson_interval(successes, trials, confidence)
+    return (f'{100 * successes / trials:.0f} % ({int(successes)}/{int(trials)}, '
+            f'{100 * confidence:.0f} % CI {np.floor(100 * low + 1e-9):.0f}-'
+            f'{np.ceil(100 * high - 1e-9):.0f} %)')
 
 
 def markdown_table(head, rows, fmt=str):

@@ -23,7 +23,7 @@ from ..core.batch import simulate_batch
 from ..core.simulate import default_dt
 from .baselines import CLAMP, DAMPING, SOLVERS, STALL
 from .common import Progress, degrees, save_figure, wrapped_distance, write_csv, write_json
-from .eigen_structure import LINK_MM, random_goals
+from .eigen_structure import GOAL_DISTANCE, LINK_MM, random_goals
 
 STOP = {'tol_mm': 1e-3, 'mdc_horizon_s': 100.0, 'baseline_max_iterations': 1000, 'gain': 1.0}
 
@@ -89,13 +89,24 @@ def solve_baseline(method, chain, starts, goals, locks):
             np.array(distance))
 
 
-def problems(n, trials, rng):
+def problems(n, trials, rng, share=GOAL_DISTANCE):
     """``trials`` seeded problems with n modules: ``(chain, goals, starts, locked_joint)``, the
-    goals (trials, 2) mm, starts (trials, n) rad and the joint locked in the locked variant."""
+    goals (trials, 2) mm, starts (trials, n) rad and the joint locked in the locked variant.
+
+    The draw is the one ``problem_distribution`` describes, goals at ``share`` of the reach.
+    """
     chain = Chain([LINK_MM] * n)
-    goals = random_goals(rng, chain, trials)
+    goals = random_goals(rng, chain, trials, share)
     starts = rng.uniform(-np.pi, np.pi, (trials, n))
     return chain, goals, starts, rng.integers(0, n, trials)
+
+
+def problem_distribution(share=GOAL_DISTANCE):
+    """How ``problems`` draws a problem, in one sentence for the pages."""
+    return (f'{LINK_MM:g} mm modules; goals at a uniform bearing and a uniform distance of '
+            f'{share[0]:g}-{share[1]:g} of the reach from the base; starts uniform in '
+            '[-180, 180) deg per joint; in the locked variant one uniformly drawn joint held at '
+            'its start angle')
 
 
 def compare_n(n, trials, rng):
@@ -118,6 +129,8 @@ def compare_n(n, trials, rng):
                 'variant': variant,
                 'method': method,
                 'trials': trials,
+                'reached': int(ok.sum()),
+                'within_1mm': int(np.sum(distance <= NEAR_MM)),
                 'success_rate': float(ok.mean()),
                 'within_1mm_rate': float(np.mean(distance <= NEAR_MM)),
                 'median_iterations': float(np.median(iterations[ok])) if ok.any() else None,
@@ -177,7 +190,8 @@ def run(out, quick=False):
         'settings': {'quick': quick, 'ns': ns, 'trials_per_n': trials, 'seed': 7, **STOP,
                      'dls_damping_mm': DAMPING, 'error_clamp_share_of_reach': CLAMP,
                      'stall_share_of_reach': STALL, 'link_mm': LINK_MM,
-                     'mdc_dt': 'default_dt(n) = min(0.01, 1/(gain n)) s'},
+                     'mdc_dt': 'default_dt(n) = min(0.01, 1/(gain n)) s',
+                     'problems': problem_distribution()},
         'rows': rows,
         'figures': {'compare': _plot(rows, out)},
     }

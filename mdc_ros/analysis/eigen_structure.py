@@ -39,9 +39,10 @@ HARMONIC_TOL = 0.05
 """Imaginary parts are harmonic when each ratio to the smallest is this close to an integer."""
 
 
-def random_goals(rng, chain, count):
-    """``count`` goals (count, 2) at a uniform bearing and ``GOAL_DISTANCE`` of the reach."""
-    distance = rng.uniform(*GOAL_DISTANCE, count) * chain.reach
+def random_goals(rng, chain, count, share=GOAL_DISTANCE):
+    """``count`` goals (count, 2) at a uniform bearing and a uniform distance in ``share`` of
+    the reach."""
+    distance = rng.uniform(*share, count) * chain.reach
     bearing = rng.uniform(-np.pi, np.pi, count)
     return distance[:, None] * np.stack([np.sin(bearing), np.cos(bearing)], axis=-1)
 

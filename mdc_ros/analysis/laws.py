@@ -14,10 +14,17 @@
    none, their iterations are given), joint travel, overshoot, the worst sampled multiplier
    ``|1 + dt lambda|`` of the law's augmented matrix along the way, and the joint speed left at
    the stop.
-3. **Robustness.** At n = 12 and 24, one seeded module per run answers ``LATE_STEPS`` steps
+3. **Rates on other sets and horizons.** The same rates on a second report set (seed
+   ``REPORT_SEED``, ``REPORT_TRIALS`` problems per n of ``REPORT_NS``, free chains), on a
+   near-reach set (goals at ``NEAR_SHARE`` of the reach, seed ``NEAR_SEED``), and against the
+   horizon: one run of ``HORIZONS_S[-1]`` s per law on the second set, the share within tol by
+   each of ``HORIZONS_S`` read off each run's first time within tol, and what the misses at
+   the comparison's budget are doing (distance still falling, the small eigenvalue of S).
+   Every rate is given with its count and 95 % Wilson interval.
+4. **Robustness.** At n = 12 and 24, one seeded module per run answers ``LATE_STEPS`` steps
    late, or sees its views with normal noise of ``NOISE_RAD`` (``core.batch.simulate_batch``'s
    ``delay``, ``view_noise``, ``faulty``).
-4. **Structure at the goal.** The eigenvalues of each law's augmented matrix on exact goal
+5. **Structure at the goal.** The eigenvalues of each law's augmented matrix on exact goal
    configurations (``core.equilibria.goal_configurations``): how many move the effector, how
    many are marginal, how many of those are defective (a Jordan block: a drift, not a rest).
 
@@ -35,7 +42,7 @@ from matplotlib.ticker import MaxNLocator
 from ..core import Chain, classify, eigenvalues, simulate
 from ..core.batch import simulate_batch
 from ..core.equilibria import goal_configurations
-from ..core.laws import LAWS, Law, law_field, law_matrix
+from ..core.laws import LAWS, Law, alignment, law_field, law_matrix
 from ..core.simulate import default_dt
 from .baselines import SOLVERS
 from .common import (
@@ -43,15 +50,27 @@ from .common import (
     degrees,
     draw_arm,
     markdown_table,
+    rate_text,
     save_figure,
+    wilson_interval,
     wrapped_distance,
     write_csv,
     write_json,
 )
-from .compare import NEAR_MM, STOP, problems, solve_baseline
+from .compare import NEAR_MM, STOP, problem_distribution, problems, solve_baseline
 
 SEED, TRIALS, NS = 7, 40, (2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24)
 TRAIN_SEED, TRAIN_TRIALS, TRAIN_NS = 1507, 20, (6, 12, 24)
+REPORT_SEED, REPORT_TRIALS, REPORT_NS = 2611, 200, (12, 24)
+"""The second report set: drawn as the comparison's (``compare.problems``), its own seed."""
+
+NEAR_SEED, NEAR_TRIALS, NEAR_NS, NEAR_SHARE = 2612, 100, (12, 24), (0.8, 0.95)
+"""The near-reach set: goals at ``NEAR_SHARE`` of the reach, starts as in ``compare.problems``."""
+
+HORIZONS_S = (10.0, 100.0, 1000.0)
+"""Simulated seconds at which the share reached is read off one long run per law; the middle
+one is the comparison's budget."""
+
 ROBUST_NS, LATE_STEPS, NOISE_RAD = (12, 24), 5, 0.01
 DEMO = {'lengths': (100.0, 100.0, 100.0), 'start_deg': (-1.0, 0.0, 0.0), 'goal': (0.0, 100.0)}
 DEMO_DEG = 0.1
@@ -84,6 +103,11 @@ QUICK_SECONDS = 10.0
 def budget(quick):
     """Simulated seconds a run may take."""
     return QUICK_SECONDS if quick else STOP['mdc_horizon_s']
+
+
+def horizons(quick):
+    """The horizons the share reached is read at, s; the middle one is ``budget(quick)``."""
+    return (1.0, QUICK_SECONDS, 2.0 * QUICK_SECONDS) if quick else HORIZONS_S
 
 
 def horizon(n, seconds):
@@ -129,7 +153,8 @@ def score(law, sets, seconds):
         times.append(run.steps[run.converged] * run.dt)
         distances.append(run.distance)
     ok = np.concatenate(ok)
-    return {'success': float(ok.mean()), 'median_time_s': _median(np.concatenate(times)),
+    return {'reached': int(ok.sum()), 'trials': int(ok.size), 'success': float(ok.mean()),
+            'median_time_s': _median(np.concatenate(times)),
             'median_distance_mm': _median(np.concatenate(distances))}
 
 
@@ -211,6 +236,8 @@ def law_rows(law, chain, goals, starts, locks, variant, dls_travel, seconds):
         speed[np.arange(len(locks)), locks] = 0.0
     both = ok & np.isfinite(dls_travel)
     return {
+        'reached': int(ok.sum()),
+        'within_1mm': int(np.sum(run.distance <= NEAR_MM)),
         'success_rate': float(ok.mean()),
         'within_1mm_rate': float(np.mean(run.distance <= NEAR_MM)),
         'median_time_s': _median(run.steps[ok] * run.dt),
@@ -241,7 +268,9 @@ def compare_laws(laws, quick, progress):
                 travel = degrees(wrapped_distance(theta, starts))
                 if method == 'DLS':
                     dls_travel = np.where(ok, travel, np.nan)
-                rows.append({**base, 'method': method, 'success_rate': float(ok.mean()),
+                rows.append({**base, 'method': method, 'reached': int(ok.sum()),
+                             'within_1mm': int(np.sum(distance <= NEAR_MM)),
+                             'success_rate': float(ok.mean()),
                              'within_1mm_rate': float(np.mean(distance <= NEAR_MM)),
                              'median_time_s': None, 'median_iterations': _median(iterations[ok]),
                              'median_joint_travel_deg': _median(travel[ok]),
@@ -268,11 +297,105 @@ def robustness(laws, quick, progress):
             for name, law in laws.items():
                 run = run_law(law, chain, starts, goals, record=False, faulty=faulty, seed=n,
                               seconds=budget(quick), **options)
-                rows.append({'n': n, 'fault': fault, 'law': name,
+                rows.append({'n': n, 'fault': fault, 'law': name, 'trials': trials,
+                             'reached': int(run.converged.sum()),
+                             'within_1mm': int(np.sum(run.distance <= NEAR_MM)),
                              'success_rate': float(run.converged.mean()),
                              'within_1mm_rate': float(np.mean(run.distance <= NEAR_MM)),
                              'median_distance_mm': float(np.median(run.distance))})
             progress.step(note=f'robustness n = {n} {fault}')
+    return rows
+
+
+def solver_rows(chain, goals, starts, base):
+    """The classical solvers' reached and within-1-mm counts on free chains."""
+    rows = []
+    for method in SOLVERS:
+        _, _, ok, _, distance = solve_baseline(method, chain, starts, goals,
+                                               np.full(len(goals), -1))
+        rows.append({**base, 'method': method, 'reached': int(ok.sum()),
+                     'within_1mm': int(np.sum(distance <= NEAR_MM)), 'median_time_s': None})
+    return rows
+
+
+def reached_within(first_step, dt, limits):
+    """(L,) int: how many runs had reached the goal by each of ``limits`` (s), from each run's
+    first step within tol ``first_step`` (B,), inf for a run that never got there."""
+    steps = np.round(np.asarray(limits, dtype=float) / dt)
+    return np.sum(np.asarray(first_step, dtype=float)[None, :] <= steps[:, None], axis=1)
+
+
+def long_run(law, chain, starts, goals, limits):
+    """One run of ``limits[-1]`` s per problem under ``law``, sampled every ``limits[0]`` s.
+
+    Returns ``(run, first_step, distance, sigma)``: the ``BatchRun``, each run's first step
+    within tol (inf if none), and on every sample (S, B) the effector's distance to the goal,
+    mm, and the small eigenvalue of the chain's alignment matrix S (``core.laws.alignment``),
+    whose r n sigma is the rate of the effector's slow direction near the goal.
+    """
+    dt, _ = horizon(chain.n, limits[-1])
+    run = run_law(law, chain, starts, goals, seconds=limits[-1],
+                  every=int(round(limits[0] / dt)))
+    first = np.where(run.converged, run.steps, np.inf)
+    points = chain.points(run.path)  # (S, B, n + 1, 2)
+    distance = np.linalg.norm(points[..., -1, :] - goals[None], axis=-1)
+    sigma = np.linalg.eigvalsh(alignment(points[..., -1:, :] - points[..., :-1, :]))[..., 0]
+    return run, first, distance, sigma
+
+
+def second_set(laws, quick, progress):
+    """The second report set, free chains: the solvers, and per law one long run read at every
+    horizon. Returns ``(rows, first_times)``, the latter {``'n law'``: sorted times within tol,
+    s} for the figure."""
+    rng = np.random.default_rng(REPORT_SEED)
+    ns, trials = ((4,), 3) if quick else (REPORT_NS, REPORT_TRIALS)
+    limits = horizons(quick)
+    rows, first_times = [], {}
+    for n in ns:
+        chain, goals, starts, _ = problems(n, trials, rng)
+        base = {'n': n, 'trials': trials}
+        rows += solver_rows(chain, goals, starts, base)
+        for name, law in laws.items():
+            run, first, distance, sigma = long_run(law, chain, starts, goals, limits)
+            at = int(round(limits[1] / limits[0]))  # the sample at the comparison's budget
+            by = reached_within(first, run.dt, limits)
+            missed = first > round(limits[1] / run.dt)
+            never = ~run.converged
+            rows.append({
+                **base, 'method': name, 'reached': int(by[1]),
+                'within_1mm': int(np.sum(distance[at] <= NEAR_MM)),
+                'median_time_s': _median(first[run.converged] * run.dt),
+                'horizons_s': list(limits), 'reached_by': by.tolist(),
+                'misses': int(missed.sum()),
+                'misses_reached_later': int(np.sum(missed & run.converged)),
+                'misses_still_closing_in': int(np.sum(never & (run.reason == 'horizon')
+                                                      & (distance[-1] < distance[-2]))),
+                'misses_settled': int(np.sum(missed & (run.reason == 'settled'))),
+                'median_miss_distance_mm': _median(distance[at][missed]),
+                'median_miss_sigma': _median(sigma[at][missed]),
+                'median_reached_sigma': _median(sigma[at][~missed]),
+            })
+            first_times[f'{n} {name}'] = np.sort(first[run.converged] * run.dt).tolist()
+            progress.step(note=f'long runs n = {n} {name}')
+    return rows, first_times
+
+
+def near_reach(laws, quick, progress):
+    """Rates on the near-reach set (goals at ``NEAR_SHARE`` of the reach), free chains, the
+    comparison's budget."""
+    rng = np.random.default_rng(NEAR_SEED)
+    ns, trials = ((4,), 3) if quick else (NEAR_NS, NEAR_TRIALS)
+    rows = []
+    for n in ns:
+        chain, goals, starts, _ = problems(n, trials, rng, NEAR_SHARE)
+        base = {'n': n, 'trials': trials}
+        rows += solver_rows(chain, goals, starts, base)
+        for name, law in laws.items():
+            run = run_law(law, chain, starts, goals, record=False, seconds=budget(quick))
+            rows.append({**base, 'method': name, 'reached': int(run.converged.sum()),
+                         'within_1mm': int(np.sum(run.distance <= NEAR_MM)),
+                         'median_time_s': _median(run.steps[run.converged] * run.dt)})
+        progress.step(note=f'near reach n = {n}')
     return rows
 
 
@@ -357,6 +480,33 @@ def _trajectory_figure(laws, quick, out):
     return save_figure(fig, out, 'laws_trajectory'), {'n': chain.n, 'problem': k, **summary}
 
 
+def _horizon_figure(rows, first_times, out):
+    """Share of the second set's problems within tol against the simulated time, per n."""
+    ns = sorted({r['n'] for r in rows if 'reached_by' in r})
+    fig, axes = plt.subplots(1, len(ns), figsize=(6.5 * len(ns), 4.8), layout='constrained',
+                             squeeze=False)
+    for ax, n in zip(axes[0], ns, strict=True):
+        for row in (r for r in rows if r['n'] == n and 'reached_by' in r):
+            times = np.asarray(first_times[f'{n} {row["method"]}'])
+            limits = row['horizons_s']
+            line, = ax.step(np.concatenate([[limits[0] / 100.0], times, [limits[-1]]]),
+                            np.arange(times.size + 2).clip(max=times.size) / row['trials'],
+                            LINE[row['method']], where='post', label=row['method'])
+            low, high = np.transpose([wilson_interval(k, row['trials'])
+                                      for k in row['reached_by']])
+            share = np.asarray(row['reached_by']) / row['trials']
+            ax.errorbar(limits, share, yerr=[share - low, high - share], fmt='none',
+                        ecolor=line.get_color(), capsize=3)
+        for limit in limits:
+            ax.axvline(limit, color='0.6', lw=0.8, ls=':')
+        ax.set(xscale='log', xlabel='simulated time t (s)', ylabel='share within tol by t',
+               title=f'n = {n}, {row["trials"]} problems', ylim=(0.0, 1.02))
+        ax.legend(loc='lower right')
+    fig.suptitle(f'Goal reached within {STOP["tol_mm"]:g} mm by time t (one run of '
+                 f'{limits[-1]:g} s per law; bars: 95 % Wilson intervals)')
+    return save_figure(fig, out, 'laws_horizon')
+
+
 def _against_n(rows, panels, title, out, name):
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.8),
                              layout='constrained')
@@ -380,31 +530,86 @@ def _against_n(rows, panels, title, out, name):
     return save_figure(fig, out, name)
 
 
-def verdicts(laws, rows, tuning, robust, shape):
+def _rate(row):
+    """A row's reached count as ``65 % (26/40, 95 % CI 49-78 %)``."""
+    return rate_text(row['reached'], row['trials'])
+
+
+def target_verdict(counts, ratio, keeps_demo):
+    """Issue 15's verdict on success counts ``[(reached, trials), ...]`` of the report sets.
+
+    Met: every set's rate at or above the target, travel and demo kept. Missed: travel or demo
+    not kept, or some set's 95 % interval wholly below the target. Else unresolved: an interval
+    spans the target.
+    """
+    if ratio is None or ratio > TARGET['travel_vs_dls'] or not keeps_demo:
+        return 'misses the target'
+    if all(k >= TARGET['success'] * t for k, t in counts):
+        return 'meets the target'
+    if any(wilson_interval(k, t)[1] < TARGET['success'] for k, t in counts):
+        return 'misses the target'
+    return 'unresolved: an interval spans the target'
+
+
+def verdicts(laws, settings, rows, tuning, robust, shape, second, near):
     """Each finding as ``{claim, number, verdict}``, computed from the results."""
     def row(n, variant, method):
         return next((r for r in rows if r['n'] == n and r['variant'] == variant
                      and r['method'] == method), None)
 
+    def other(table, n, method):
+        return next((r for r in table if r['n'] == n and r['method'] == method), None)
+
     n = max(r['n'] for r in rows)
     found = []
-    dls = row(n, 'free', 'DLS')
+    dls, dls_b = row(n, 'free', 'DLS'), other(second, n, 'DLS')
     best = max(LAWS, key=lambda m: (row(n, 'free', m)['success_rate'],
                                     -(row(n, 'free', m)['median_time_s'] or np.inf)))
+    budget_s = settings['budget_s']
     for name in LAWS:
-        r = row(n, 'free', name)
+        r, b = row(n, 'free', name), other(second, n, name)
         picked = next(t for t in tuning if t['law'] == name and t['picked'])
         ratio = r['travel_vs_dls']
-        holds = (r['success_rate'] >= TARGET['success'] and ratio is not None
-                 and ratio <= TARGET['travel_vs_dls'] and picked['keeps_demo'])
+        sets = [(r['reached'], r['trials'])] + ([(b['reached'], b['trials'])] if b else [])
+        rates = (f'seed {settings["seed"]}: {_rate(r)}, DLS {_rate(dls)}' + (
+            f'; seed {settings["report_seed"]}: {_rate(b)}, DLS {_rate(dls_b)}' if b else ''))
         found.append({
-            'claim': f'{laws[name].describe()} reaches the goal in >= '
-                     f'{TARGET["success"]:.0%} of the free runs at n = {n}, with joint travel '
-                     f'within {TARGET["travel_vs_dls"]:g} of DLS and the demo kept',
-            'number': f'{r["success_rate"]:.0%} reached (DLS {dls["success_rate"]:.0%}); '
-                      f"travel {_fmt(ratio)} of DLS's (paired median); demo ends "
-                      f'{picked["demo_off_deg"]:.3g} deg from p\'s answer',
-            'verdict': 'meets the target' if holds else 'misses the target'})
+            'claim': f'{laws[name].describe()} reaches the goal (within {STOP["tol_mm"]:g} mm, '
+                     f'{budget_s:g} s of simulated time) in >= {TARGET["success"]:.0%} of the '
+                     f'free runs at n = {n}, with joint travel within '
+                     f'{TARGET["travel_vs_dls"]:g} of DLS and the demo kept',
+            'number': f"{rates}; travel {_fmt(ratio)} of DLS's (paired median, seed "
+                      f'{settings["seed"]}); demo ends {picked["demo_off_deg"]:.3g} deg from '
+                      f"p's answer",
+            'verdict': target_verdict(sets, ratio, picked['keeps_demo'])})
+    for name in LAWS:
+        b = other(second, n, name)
+        if b is None:
+            continue
+        creep = b['misses_reached_later'] + b['misses_still_closing_in']
+        found.append({
+            'claim': f'{name}: what its misses at {budget_s:g} s are (n = {n}, seed '
+                     f'{settings["report_seed"]}, run on to {b["horizons_s"][-1]:g} s)',
+            'number': f'{b["misses"]} of {b["trials"]} missed at {budget_s:g} s; '
+                      f'{b["misses_reached_later"]} of them reach the goal by '
+                      f'{b["horizons_s"][-1]:g} s ({rate_text(b["reached_by"][-1], b["trials"])}'
+                      f' overall); {b["misses_still_closing_in"]} still closing in at the end, '
+                      f'{b["misses_settled"]} settled; at {budget_s:g} s the misses were a median '
+                      f'{_fmt(b["median_miss_distance_mm"])} mm away with the small eigenvalue '
+                      f'of S at {_fmt(b["median_miss_sigma"])} (the runs already there: '
+                      f'{_fmt(b["median_reached_sigma"])})',
+            'verdict': 'creep, not failure' if creep == b['misses'] else 'partly stuck'})
+    near_n = max((r['n'] for r in near), default=None)
+    if near_n is not None:
+        share = settings['near_share']
+        found.append({
+            'claim': f'goals near the edge of the workspace ({share[0]:g}-{share[1]:g} of the '
+                     f'reach), n = {near_n}, seed {settings["near_seed"]}, within '
+                     f'{STOP["tol_mm"]:g} mm in {budget_s:g} s',
+            'number': '; '.join(f'{r["method"]} {_rate(r)}, within 1 mm '
+                                f'{rate_text(r["within_1mm"], r["trials"])}'
+                                for r in near if r['n'] == near_n),
+            'verdict': 'measured'})
     for name in LAWS:
         mine = [s for s in shape if s['law'] == name]
         moving = sorted({m for s in mine for m in s['moving']})
@@ -422,7 +627,7 @@ def verdicts(laws, rows, tuning, robust, shape):
     if windup:
         found.append({
             'claim': 'pi without anti-windup (integral unclamped)',
-            'number': ', '.join(f'{t["parameters"]}: {t["success"]:.0%} of the training runs, '
+            'number': ', '.join(f'{t["parameters"]}: {_rate(t)} of the training runs, '
                                 f'demo ends at {t["demo_deg"]} deg' for t in windup),
             'verdict': 'fails'})
     for fault, what in (('late', f'{LATE_STEPS} steps late'),
@@ -430,8 +635,9 @@ def verdicts(laws, rows, tuning, robust, shape):
         mine = [r for r in robust if r['fault'] == fault]
         found.append({
             'claim': f'one {fault} module per run ({what})',
-            'number': '; '.join(f'n = {r["n"]} {r["law"]}: {r["success_rate"]:.0%} reached, '
-                                f'{r["within_1mm_rate"]:.0%} within 1 mm' for r in mine),
+            'number': '; '.join(f'n = {r["n"]} {r["law"]}: {_rate(r)} reached, '
+                                f'{rate_text(r["within_1mm"], r["trials"])} within 1 mm'
+                                for r in mine),
             'verdict': 'measured'})
     found.append({'claim': 'the law that reaches the goal most often at the largest n',
                   'number': best, 'verdict': 'measured'})
@@ -473,8 +679,41 @@ def _trajectory_text(t):
             f'{outcomes}.')
 
 
-def percent(value):
-    return '-' if value is None else f'{value:.0%}'
+def _sets_table(r):
+    """The laws and the solvers on each report set side by side, free chains."""
+    settings = r['settings']
+    ns = sorted({x['n'] for x in r['second']} | {x['n'] for x in r['near']})
+
+    def cell(table, n, method, key='reached'):
+        x = next((x for x in table if x['n'] == n and x['method'] == method
+                  and x.get('variant', 'free') == 'free'), None)
+        return '-' if x is None else rate_text(x[key], x['trials'])
+
+    return _table(
+        ['n', 'method', f'seed {settings["seed"]}', f'seed {settings["report_seed"]}',
+         f'near reach, seed {settings["near_seed"]}', 'near reach, within 1 mm'],
+        [[n, method, cell(r['rows'], n, method), cell(r['second'], n, method),
+          cell(r['near'], n, method), cell(r['near'], n, method, 'within_1mm')]
+         for n in ns for method in (*SOLVERS, *LAWS)])
+
+
+def _horizon_table(r):
+    """Per law and n of the second set: the share reached by each horizon, and the misses."""
+    rows = [x for x in r['second'] if 'reached_by' in x]
+    if not rows:
+        return ''
+    limits = rows[0]['horizons_s']
+    budget_s = limits[1]
+    return _table(
+        ['n', 'law', *[f'within {t:g} s' for t in limits], f'missed at {budget_s:g} s',
+         f'of them reached by {limits[-1]:g} s', f'still closing in at {limits[-1]:g} s',
+         'settled', f'misses: median distance at {budget_s:g} s (mm)',
+         f'misses: median small σ of S at {budget_s:g} s',
+         f'reached: median small σ of S at {budget_s:g} s'],
+        [[x['n'], x['method'], *[rate_text(k, x['trials']) for k in x['reached_by']],
+          x['misses'], x['misses_reached_later'], x['misses_still_closing_in'],
+          x['misses_settled'], x['median_miss_distance_mm'], x['median_miss_sigma'],
+          x['median_reached_sigma']] for x in rows])
 
 
 def write_markdown(out, results):
@@ -486,19 +725,19 @@ def write_markdown(out, results):
         ['n', 'variant', 'method', 'success', 'within 1 mm', 'time to goal (s)', 'iterations',
          'joint travel (deg)', 'travel / DLS', 'overshoot (mm)', 'worst multiplier',
          'speed at stop (deg/s)'],
-        [[x['n'], x['variant'], x['method'], percent(x['success_rate']),
-          percent(x['within_1mm_rate']), x['median_time_s'], x['median_iterations'],
+        [[x['n'], x['variant'], x['method'], _rate(x),
+          rate_text(x['within_1mm'], x['trials']), x['median_time_s'], x['median_iterations'],
           x['median_joint_travel_deg'], x['travel_vs_dls'], x['median_overshoot_mm'],
           x['worst_multiplier'], x['max_speed_at_stop_deg_s']]
          for x in r['rows'] if x['n'] in show_ns])
     tuning = _table(['law', 'parameters', 'success', 'median time (s)', 'demo ends (deg)',
                      'demo off p (deg)', 'picked'],
-                    [[t['law'], t['parameters'], percent(t['success']), t['median_time_s'],
+                    [[t['law'], t['parameters'], _rate(t), t['median_time_s'],
                       t['demo_deg'], t['demo_off_deg'], 'yes' if t['picked'] else '']
                      for t in r['tuning']])
     robust = _table(['n', 'fault', 'law', 'success', 'within 1 mm', 'median distance (mm)'],
-                    [[x['n'], x['fault'], x['law'], percent(x['success_rate']),
-                      percent(x['within_1mm_rate']), x['median_distance_mm']]
+                    [[x['n'], x['fault'], x['law'], _rate(x),
+                      rate_text(x['within_1mm'], x['trials']), x['median_distance_mm']]
                      for x in r['robustness']])
     shape = _table(['law', 'n', 'matrix size', 'stable effector modes', 'marginal',
                     'of them defective', 'unstable', 'slowest effector mode (1/s)'],
@@ -511,6 +750,17 @@ def write_markdown(out, results):
         laws='\n'.join(f'- `{name}`: ' + (law if law != name else 'no parameters')
                        for name, law in r['laws'].items()),
         found=found, tuning=tuning, table=table, robust=robust, shape=shape,
+        sets=_sets_table(r), horizon_table=_horizon_table(r),
+        problems=settings['problems'], near_problems=settings['near_problems'],
+        budget=f'{settings["budget_s"]:g}', tol=f'{settings["tol_mm"]:g}',
+        horizons=', '.join(f'{t:g}' for t in settings['horizons_s']),
+        long=f'{settings["horizons_s"][-1]:g}',
+        second=f'seed {settings["report_seed"]}, n = {settings["report_ns"]}, '
+               f'{settings["report_trials"]} problems each',
+        near=f'seed {settings["near_seed"]}, n = {settings["near_ns"]}, '
+             f'{settings["near_trials"]} problems each',
+        robust_set=f'seed {settings["seed"] + 1}, n = {settings["robust_ns"]}, '
+                   f'{settings["trials"]} problems each',
         train=f'seed {settings["train_seed"]}, n = {settings["train_ns"]}, '
               f'{settings["train_trials"]} problems each',
         compare=f'seed {settings["seed"]}, n = {settings["ns"]}, {settings["trials"]} problems '
@@ -583,22 +833,29 @@ a Jordan block: the linear loop drifts there at constant speed instead of restin
 
 ## Findings
 
+Unless a finding says otherwise, a run succeeds when the effector comes within {tol} mm of the
+goal within {budget} s of simulated time, on free chains; problems: {problems}. Every rate comes
+with its count and its 95 % Wilson interval. The target's verdict needs every report set's rate
+at or above the target; it is missed when an interval lies wholly below it.
+
 {found}
 
 ## Tuning
 
 Each law's parameters come from a grid on training problems that the comparison never uses
-({train}). The rule, in order: keep the candidates whose three-module demo ends within {demo} deg
-of `p`'s answer, if any does; then the highest success; then the shortest median time to the
-goal; then the smallest median final distance. `pid` starts from `pi`'s pick.
+({train}; drawn as the comparison's, {budget} s each). The rule, in order: keep the
+candidates whose three-module demo ends within {demo} deg of `p`'s answer, if any does; then the
+highest success; then the shortest median time to the goal; then the smallest median final
+distance. `pid` starts from `pi`'s pick.
 
 {tuning}
 
 ## Comparison
 
-The same seeded problems for every method ({compare}), `compare`'s budget (100 s of simulated
-time at `default_dt`, 0.001 mm). Time to goal is the simulated time of the controller; the
-classical solvers are not controllers and are given by their iterations. Travel / DLS is the
+The same seeded problems for every method ({compare}; {problems}), `compare`'s budget
+({budget} s of simulated time at `default_dt`, {tol} mm). Time to goal is the simulated time
+of the controller; the classical solvers are not controllers and are given by their
+iterations. Travel / DLS is the
 median, over the runs both solved, of the law's joint travel over DLS's. Overshoot: how far the
 effector went past the goal along its start-to-goal line (path sampled 400 times per run). The
 worst multiplier is the largest |1 + dt λ| of a non-marginal mode of the law's augmented matrix
@@ -612,6 +869,30 @@ The full table (every n) is `docs/figures/laws.csv`.
 
 {table}
 
+## Rates on every problem set
+
+Tuning on one set and reporting on others: beside the comparison set ({compare}), a second
+report set drawn the same way from a seed of its own ({second}) and a near-reach set
+({near}; {near_problems}). Free chains, {budget} s, {tol} mm; the classical solvers with
+`compare`'s 1000 iterations. On the second set the laws' rates are read off the long runs of
+the next section at {budget} s (they equal a run of {budget} s: the law is deterministic).
+
+{sets}
+
+## Rates against the horizon
+
+On the second report set, one run of {long} s per law and problem; the share within {tol} mm
+by each of {horizons} s is read off each run's first time within tol. A miss at {budget} s
+"still closing in" had not reached the goal at {long} s but was nearer than one sample (the
+first horizon) before; "settled" stopped with every joint still. σ is the small eigenvalue of
+the chain's alignment matrix S (see the laws above): near the goal the effector moves along
+that direction at the rate r n σ, so a small σ is the stiff pair's slow mode and the miss is
+a creep along it.
+
+![horizon](figures/laws_horizon.png)
+
+{horizon_table}
+
 ## A long chain, law by law
 
 {trajectory}
@@ -622,7 +903,8 @@ The full table (every n) is `docs/figures/laws.csv`.
 
 One seeded module per run answers {late} steps late (it acts on its view of {late} steps
 before), or sees the goal and the effector with normal angle noise of {noise} rad (each view
-turned independently every step). Free chains, the same budget.
+turned independently every step). Free chains, the same budget, problems drawn as the
+comparison's ({robust_set}).
 
 {robust}
 """
@@ -636,9 +918,11 @@ def run(out, quick=False):
                     for g in GRIDS.values())
     ns = (2, 4) if quick else NS
     progress = Progress('laws', grid_size + 2 * len(ns) + 3 * len(
-        (4,) if quick else ROBUST_NS))
+        (4,) if quick else ROBUST_NS) + (len(LAWS) + 1) * len((4,) if quick else REPORT_NS))
     laws, tuning = tune(quick, progress)
     rows = compare_laws(laws, quick, progress)
+    second, first_times = second_set(laws, quick, progress)
+    near = near_reach(laws, quick, progress)
     robust = robustness(laws, quick, progress)
     shape = structure(laws, quick)
     write_csv(figures, 'laws', rows)
@@ -648,10 +932,19 @@ def run(out, quick=False):
                      'trials': 3 if quick else TRIALS, 'train_seed': TRAIN_SEED,
                      'train_ns': [4] if quick else list(TRAIN_NS),
                      'train_trials': 3 if quick else TRAIN_TRIALS, **STOP,
-                     'late_steps': LATE_STEPS, 'noise_rad': NOISE_RAD, 'grids': GRIDS},
+                     'late_steps': LATE_STEPS, 'noise_rad': NOISE_RAD, 'grids': GRIDS,
+                     'problems': problem_distribution(), 'budget_s': budget(quick),
+                     'report_seed': REPORT_SEED, 'report_ns': [4] if quick else list(REPORT_NS),
+                     'report_trials': 3 if quick else REPORT_TRIALS,
+                     'horizons_s': list(horizons(quick)),
+                     'near_seed': NEAR_SEED, 'near_ns': [4] if quick else list(NEAR_NS),
+                     'near_trials': 3 if quick else NEAR_TRIALS, 'near_share': NEAR_SHARE,
+                     'near_problems': problem_distribution(NEAR_SHARE),
+                     'robust_ns': [4] if quick else list(ROBUST_NS)},
         'laws': {name: law.describe() for name, law in laws.items()},
         'law_parameters': {name: law.parameters() for name, law in laws.items()},
         'tuning': tuning, 'rows': rows, 'robustness': robust, 'structure': shape,
+        'second': second, 'near': near, 'first_times_s': first_times,
         'trajectory': trajectory,
         'figures': {
             'success': _against_n(rows, [('free', 'success_rate', 'success', False),
@@ -664,9 +957,11 @@ def run(out, quick=False):
                                'Time to the goal and joint travel (median, solved runs)',
                                figures, 'laws_time'),
             'trajectory': trajectory_png,
+            'horizon': _horizon_figure(second, first_times, figures),
         },
     }
-    results['verdicts'] = verdicts(laws, rows, tuning, robust, shape)
+    results['verdicts'] = verdicts(laws, results['settings'], rows, tuning, robust, shape,
+                                   second, near)
     write_json(figures, 'laws', results)
     results['report'] = write_markdown(out, results)
     return results
