@@ -200,6 +200,19 @@ def test_laws_tunes_compares_and_judges_every_law(tmp_path):
             assert row['defective'] == [row['n'] - 2]
     verdicts = {v['claim'].split(' ')[0]: v['verdict'] for v in r['verdicts']}
     assert verdicts['p:'] == 'survives' and verdicts['pi:'] == 'changes'
+    # the second report set: every law read at every horizon, its misses accounted for
+    for row in (x for x in r['second'] if x['method'] in laws.LAWS):
+        by = row['reached_by']
+        assert by == sorted(by) and row['reached'] == by[1] <= row['trials']
+        assert row['misses'] == row['trials'] - by[1]
+        assert row['misses_reached_later'] == by[-1] - by[1]
+        assert row['misses_reached_later'] + row['misses_still_closing_in'] + row[
+            'misses_settled'] <= row['misses']
+        assert len(r['first_times_s'][f'{row["n"]} {row["method"]}']) == by[-1]
+    assert {x['method'] for x in r['near']} == set(laws.LAWS) | set(laws.SOLVERS)
+    for x in r['rows'] + r['second'] + r['near'] + r['robustness']:
+        assert 0 <= x['reached'] <= x['within_1mm'] <= x['trials']
+    assert '95 % CI' in text and 'laws_horizon.png' in text
 
 
 def test_the_runtime_defaults_are_the_laws_the_published_tuning_picked():
@@ -212,3 +225,38 @@ def test_the_runtime_defaults_are_the_laws_the_published_tuning_picked():
                        .read_text())
     assert saved['settings']['quick'] is False
     assert saved['law_parameters'] == {name: Law(name).parameters() for name in LAWS}
+
+
+def test_wilson_interval_has_the_textbook_values_and_the_rate_text_shows_it():
+    from mdc_ros.analysis.common import rate_text, wilson_interval
+
+    # closed form (Wilson 1927, z = 1.959964): 5/10 -> 0.2366-0.7634, 0/10 -> 0-0.2775
+    assert np.allclose(wilson_interval(5, 10), (0.236593, 0.763407), atol=1e-6)
+    assert np.allclose(wilson_interval(0, 10), (0.0, 0.277533), atol=1e-6)
+    assert np.allclose(wilson_interval(26, 40), (0.495059, 0.778655), atol=1e-6)
+    low, high = wilson_interval(110, 200)
+    assert low < 0.55 < high and 0.13 < high - low < 0.14  # 200 problems: about +-7 %
+    assert rate_text(26, 40) == '65 % (26/40, 95 % CI 49-78 %)'
+    assert rate_text(40, 40) == '100 % (40/40, 95 % CI 91-100 %)'
+    with pytest.raises(ValueError, match='successes'):
+        wilson_interval(3, 2)
+
+
+def test_the_share_reached_by_each_horizon_is_read_off_one_long_run():
+    from mdc_ros.analysis import laws
+    from mdc_ros.core.laws import Law
+
+    # a run that gets there on the horizon's own step counts (100 steps of 0.01 s = 1 s)
+    assert laws.reached_within([5, 120, np.inf, 100], 0.01, (0.5, 1.0, 2.0)).tolist() == [1, 2, 3]
+    chain, goals, starts, _ = compare.problems(4, 8, np.random.default_rng(3))
+    limits = (2.0, 6.0, 12.0)
+    for name in ('p', 'boost'):
+        run, first, distance, _ = laws.long_run(Law(name), chain, starts, goals, limits)
+        by = laws.reached_within(first, run.dt, limits)
+        assert np.all(np.diff(by) >= 0) and by[-1] == run.converged.sum()
+        for k, limit in enumerate(limits):  # the same count as a run cut at that horizon
+            short = laws.run_law(Law(name), chain, starts, goals, record=False, seconds=limit)
+            assert short.converged.sum() == by[k]
+            sample = int(round(limit / limits[0]))
+            assert np.allclose(distance[sample], short.distance)
+    assert by[0] < by[1] < by[2]  # boost: each horizon counts more of these problems

@@ -101,12 +101,12 @@ def problems(n, trials, rng, share=GOAL_DISTANCE):
     return chain, goals, starts, rng.integers(0, n, trials)
 
 
-def problem_distribution(share=GOAL_DISTANCE):
-    """How ``problems`` draws a problem, in one sentence for the pages."""
+def problem_distribution(share=GOAL_DISTANCE, locked=True):
+    """How ``problems`` draws a problem (and, if ``locked``, the locked joint), for the pages."""
     return (f'{LINK_MM:g} mm modules; goals at a uniform bearing and a uniform distance of '
             f'{share[0]:g}-{share[1]:g} of the reach from the base; starts uniform in '
-            '[-180, 180) deg per joint; in the locked variant one uniformly drawn joint held at '
-            'its start angle')
+            '[-180, 180) deg per joint' + ('; in the locked variant one uniformly drawn joint '
+                                            'held at its start angle' if locked else ''))
 
 
 def compare_n(n, trials, rng):

@@ -333,11 +333,14 @@ def long_run(law, chain, starts, goals, limits):
     mm, and the small eigenvalue of the chain's alignment matrix S (``core.laws.alignment``),
     whose r n sigma is the rate of the effector's slow direction near the goal.
     """
-    dt, _ = horizon(chain.n, limits[-1])
-    run = run_law(law, chain, starts, goals, seconds=limits[-1],
-                  every=int(round(limits[0] / dt)))
+    dt, steps = horizon(chain.n, limits[-1])
+    every = int(round(limits[0] / dt))
+    run = run_law(law, chain, starts, goals, seconds=limits[-1], every=every)
     first = np.where(run.converged, run.steps, np.inf)
-    points = chain.points(run.path)  # (S, B, n + 1, 2)
+    # the recording ends when every run has stopped; later samples repeat the final angles
+    path = np.concatenate([run.path, np.repeat(run.theta[None], steps // every + 1
+                                               - len(run.path), axis=0)])
+    points = chain.points(path)  # (S, B, n + 1, 2)
     distance = np.linalg.norm(points[..., -1, :] - goals[None], axis=-1)
     sigma = np.linalg.eigvalsh(alignment(points[..., -1:, :] - points[..., :-1, :]))[..., 0]
     return run, first, distance, sigma
@@ -939,7 +942,7 @@ def run(out, quick=False):
                      'horizons_s': list(horizons(quick)),
                      'near_seed': NEAR_SEED, 'near_ns': [4] if quick else list(NEAR_NS),
                      'near_trials': 3 if quick else NEAR_TRIALS, 'near_share': NEAR_SHARE,
-                     'near_problems': problem_distribution(NEAR_SHARE),
+                     'near_problems': problem_distribution(NEAR_SHARE, locked=False),
                      'robust_ns': [4] if quick else list(ROBUST_NS)},
         'laws': {name: law.describe() for name, law in laws.items()},
         'law_parameters': {name: law.parameters() for name, law in laws.items()},

@@ -14,7 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import compare, eigen_structure, equilibria, profile, solution_curve, trajectories
-from .common import write_json
+from .common import rate_text, write_json
 
 SUBCOMMANDS = {
     'equilibria': equilibria.run,
@@ -241,9 +241,11 @@ def claim_transient(r):
               f'goal and {horizon} were still moving at the horizon, every module error there '
               f'below {creep:.2g} deg'
               + (': a slow creep, not a divergence' if creep < 1.0 else ''))
-    number = (f'n = 3..{rows[-1]["n"]}: {converged} of {runs} random runs reach the goal '
-              f'within {stop["tol_mm"]:g} mm in {stop["horizon_s"]:g} s; {near} stop within 1 mm '
-              f'({misses}); {unstable} of the runs that reached it had Re lambda > {limit:g} /s '
+    number = (f'n = 3..{rows[-1]["n"]}: {rate_text(converged, runs)} of the random runs '
+              f'({compare.problem_distribution(locked=False)}, free chains) '
+              f'reach the goal within {stop["tol_mm"]:g} mm in {stop["horizon_s"]:g} s of '
+              f'simulated time; {rate_text(near, runs)} stop within 1 mm ({misses}); '
+              f'{unstable} of the runs that reached it had Re lambda > {limit:g} /s '
               f'on the way, {complex_} runs had complex eigenvalues')
     return ('Eigenvalues may be unstable or oscillatory on the way, yet the goal is reached',
             'abstract, 4.1, 5', '12, 15', number, _verdict(unstable > 0 and complex_ > 0,
@@ -301,17 +303,21 @@ def claim_string(r):
 
 def claim_degradation(r):
     rows = [row for row in r['compare']['rows'] if row['n'] >= 4]
-    rate = {(row['method'], row['variant']): [] for row in rows}
+    count = {(row['method'], row['variant']): [0, 0] for row in rows}
     for row in rows:
-        rate[row['method'], row['variant']].append(row['success_rate'])
-    mean = {key: float(np.mean(value)) for key, value in rate.items()}
+        count[row['method'], row['variant']][0] += row['reached']
+        count[row['method'], row['variant']][1] += row['trials']
+    mean = {key: reached / trials for key, (reached, trials) in count.items()}
     ratio = mean['MDC', 'locked'] / max(mean['MDC', 'free'], 1e-12)
-    others = ', '.join(f'{m} {100 * mean[m, "free"]:.0f} / {100 * mean[m, "locked"]:.0f} %'
+    others = '; '.join(f'{m} {rate_text(*count[m, "free"])} / {rate_text(*count[m, "locked"])}'
                        for m in compare.METHODS)
-    number = (f'goals reached (within {compare.STOP["tol_mm"]:g} mm and the budget), free / one '
-              f'random joint locked, n = 4..{rows[-1]["n"]}: {others}; MDC keeps '
-              f'{100 * ratio:.0f} % of its free success when a joint is locked (the within 1 mm '
-              f'column of the compare table shows how near the misses stop)')
+    number = (f'goals reached (within {compare.STOP["tol_mm"]:g} mm, MDC in '
+              f'{compare.STOP["mdc_horizon_s"]:g} s of simulated time, the solvers in '
+              f'{compare.STOP["baseline_max_iterations"]} iterations), free / one random joint '
+              f'locked, n = 4..{rows[-1]["n"]} pooled, seed {r["compare"]["settings"]["seed"]}: '
+              f'{others}; MDC keeps {100 * ratio:.0f} % of its free success when a joint is '
+              f'locked (the within 1 mm column of the compare table shows how near the misses '
+              f'stop)')
     return ('Incremental degradation: the goal is still reached when modules fail', '1',
             '-', number, _verdict(ratio >= LOCKED_KEEPS, caveat=mean['MDC', 'locked'] < 1.0))
 
@@ -448,9 +454,14 @@ def markdown(results, claims, seconds, timing=None, figures_dir='figures'):
         '',
         f'![eigen]({fig["eigen-structure:eigen_structure"]})',
         '',
+        f'On the way: {results["eigen-structure"]["approach"][0]["runs"]} runs per n, '
+        f'{compare.problem_distribution(locked=False)}; reached: within '
+        f'{eigen_structure.STOP["tol_mm"]:g} mm in {eigen_structure.STOP["horizon_s"]:g} s of '
+        'simulated time, with the 95 % Wilson interval.',
+        '',
         _table(results['eigen-structure']['approach'], [
             ('n', lambda r: str(r['n'])), ('dt (s)', lambda r: f'{r["dt_s"]:.3g}'),
-            ('reached', lambda r: f'{r["converged"]}/{r["runs"]}'),
+            ('reached', lambda r: rate_text(r['converged'], r['runs'])),
             ('within 1 mm at stop', lambda r: f'{100 * r["share_within_1mm_at_stop"]:.0f} %'),
             ('settled off goal / at horizon', lambda r: f'{r["runs_settled_off_goal"]} / '
                                                         f'{r["runs_at_horizon"]}'),
@@ -467,13 +478,15 @@ def markdown(results, claims, seconds, timing=None, figures_dir='figures'):
         'compare the work. "MDC dt=1/n" runs the same law at the largest period that keeps every '
         'goal multiplier in [0, 1].',
         '',
+        _compare_conditions(results['compare']['settings']),
+        '',
         f'![compare]({fig["compare:compare"]})',
         '',
         _table([row for row in results['compare']['rows'] if row['n'] in (2, 3, 6, 12, 24)], [
             ('n', lambda r: str(r['n'])), ('variant', lambda r: r['variant']),
             ('method', lambda r: r['method']),
-            ('success', lambda r: f'{100 * r["success_rate"]:.0f} %'),
-            ('within 1 mm', lambda r: f'{100 * r["within_1mm_rate"]:.0f} %'),
+            ('success', lambda r: rate_text(r['reached'], r['trials'])),
+            ('within 1 mm', lambda r: rate_text(r['within_1mm'], r['trials'])),
             ('iterations', lambda r: _number(r['median_iterations'])),
             ('us / iteration', lambda r: _number(r['median_us_per_iteration'])),
             ('ms / solve', lambda r: _number(r['median_ms_per_solve'])),
@@ -484,6 +497,17 @@ def markdown(results, claims, seconds, timing=None, figures_dir='figures'):
         '',
     ]
     return '\n'.join(parts)
+
+
+def _compare_conditions(settings):
+    """The sentence that names the comparison's problems, budget and intervals."""
+    return (f'Problems: seed {settings["seed"]}, {settings["trials_per_n"]} per n; '
+            f'{settings["problems"]}. Success: within {settings["tol_mm"]:g} mm, MDC in '
+            f'{settings["mdc_horizon_s"]:g} s of simulated time, the solvers in '
+            f'{settings["baseline_max_iterations"]} iterations; rates with their counts and '
+            '95 % Wilson intervals (10 problems per n give wide intervals: a difference of a '
+            'few problems is not a finding); `docs/laws.md` runs the laws on 40 and 200 '
+            'problems per n.')
 
 
 def _curve_notes(curve):
