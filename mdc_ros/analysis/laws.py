@@ -757,7 +757,7 @@ def write_markdown(out, results):
         problems=settings['problems'], near_problems=settings['near_problems'],
         budget=f'{settings["budget_s"]:g}', tol=f'{settings["tol_mm"]:g}',
         horizons=', '.join(f'{t:g}' for t in settings['horizons_s']),
-        long=f'{settings["horizons_s"][-1]:g}',
+        long=f'{settings["horizons_s"][-1]:g}', first=f'{settings["horizons_s"][0]:g}',
         second=f'seed {settings["report_seed"]}, n = {settings["report_ns"]}, '
                f'{settings["report_trials"]} problems each',
         near=f'seed {settings["near_seed"]}, n = {settings["near_ns"]}, '
@@ -886,11 +886,11 @@ the next section at {budget} s (they equal a run of {budget} s: the law is deter
 
 On the second report set, one run of {long} s per law and problem; the share within {tol} mm
 by each of {horizons} s is read off each run's first time within tol. A miss at {budget} s
-"still closing in" had not reached the goal at {long} s but was nearer than one sample (the
-first horizon) before; "settled" stopped with every joint still. σ is the small eigenvalue of
-the chain's alignment matrix S (see the laws above): near the goal the effector moves along
-that direction at the rate r n σ, so a small σ is the stiff pair's slow mode and the miss is
-a creep along it.
+"still closing in" had not reached the goal by {long} s but was nearer to it than {first} s
+before; "settled" stopped short with every joint still. σ is the small eigenvalue of the
+chain's alignment matrix S (see the laws above): near the goal the two effector modes run at
+r n σ and r n (1 - σ), so a small σ makes the pair stiff and the effector creeps along the slow
+direction. A miss whose σ is small and whose distance is still falling is slow, not stuck.
 
 ![horizon](figures/laws_horizon.png)
 

@@ -462,7 +462,8 @@ def markdown(results, claims, seconds, timing=None, figures_dir='figures'):
         _table(results['eigen-structure']['approach'], [
             ('n', lambda r: str(r['n'])), ('dt (s)', lambda r: f'{r["dt_s"]:.3g}'),
             ('reached', lambda r: rate_text(r['converged'], r['runs'])),
-            ('within 1 mm at stop', lambda r: f'{100 * r["share_within_1mm_at_stop"]:.0f} %'),
+            ('within 1 mm at stop', lambda r: rate_text(
+                round(r['share_within_1mm_at_stop'] * r['runs']), r['runs'])),
             ('settled off goal / at horizon', lambda r: f'{r["runs_settled_off_goal"]} / '
                                                         f'{r["runs_at_horizon"]}'),
             ('samples complex', lambda r: f'{100 * r["share_samples_complex"]:.1f} %'),
