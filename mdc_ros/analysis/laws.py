@@ -31,6 +31,7 @@
 ``run`` writes ``OUT/laws.md`` and its figures and data into ``OUT/figures``.
 """
 
+import time
 from dataclasses import replace
 from itertools import product
 from pathlib import Path
@@ -757,6 +758,9 @@ def write_markdown(out, results):
         problems=settings['problems'], near_problems=settings['near_problems'],
         budget=f'{settings["budget_s"]:g}', tol=f'{settings["tol_mm"]:g}',
         horizons=', '.join(f'{t:g}' for t in settings['horizons_s']),
+        cost=f'the second set with its long runs '
+             f'{settings["cpu_s"]["second_set_with_long_runs"]:.0f} s of CPU, the near-reach '
+             f'set {settings["cpu_s"]["near_reach"]:.0f} s',
         long=f'{settings["horizons_s"][-1]:g}', first=f'{settings["horizons_s"][0]:g}',
         second=f'seed {settings["report_seed"]}, n = {settings["report_ns"]}, '
                f'{settings["report_trials"]} problems each',
@@ -879,6 +883,7 @@ report set drawn the same way from a seed of its own ({second}) and a near-reach
 ({near}; {near_problems}). Free chains, {budget} s, {tol} mm; the classical solvers with
 `compare`'s 1000 iterations. On the second set the laws' rates are read off the long runs of
 the next section at {budget} s (they equal a run of {budget} s: the law is deterministic).
+What these sets cost on this run: {cost}.
 
 {sets}
 
@@ -924,8 +929,11 @@ def run(out, quick=False):
         (4,) if quick else ROBUST_NS) + (len(LAWS) + 1) * len((4,) if quick else REPORT_NS))
     laws, tuning = tune(quick, progress)
     rows = compare_laws(laws, quick, progress)
+    began = time.process_time()
     second, first_times = second_set(laws, quick, progress)
+    cpu_s = {'second_set_with_long_runs': time.process_time() - began}
     near = near_reach(laws, quick, progress)
+    cpu_s['near_reach'] = time.process_time() - began - cpu_s['second_set_with_long_runs']
     robust = robustness(laws, quick, progress)
     shape = structure(laws, quick)
     write_csv(figures, 'laws', rows)
@@ -943,7 +951,7 @@ def run(out, quick=False):
                      'near_seed': NEAR_SEED, 'near_ns': [4] if quick else list(NEAR_NS),
                      'near_trials': 3 if quick else NEAR_TRIALS, 'near_share': NEAR_SHARE,
                      'near_problems': problem_distribution(NEAR_SHARE, locked=False),
-                     'robust_ns': [4] if quick else list(ROBUST_NS)},
+                     'robust_ns': [4] if quick else list(ROBUST_NS), 'cpu_s': cpu_s},
         'laws': {name: law.describe() for name, law in laws.items()},
         'law_parameters': {name: law.parameters() for name, law in laws.items()},
         'tuning': tuning, 'rows': rows, 'robustness': robust, 'structure': shape,
