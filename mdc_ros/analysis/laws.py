@@ -591,9 +591,14 @@ def verdicts(laws, settings, rows, tuning, robust, shape, second, near):
         if b is None:
             continue
         creep = b['misses_reached_later'] + b['misses_still_closing_in']
+        claim = (f'{name}: what its misses at {budget_s:g} s are (n = {n}, seed '
+                 f'{settings["report_seed"]}, run on to {b["horizons_s"][-1]:g} s)')
+        if not b['misses']:
+            found.append({'claim': claim, 'number': f'none of {b["trials"]} missed at '
+                          f'{budget_s:g} s', 'verdict': 'no misses'})
+            continue
         found.append({
-            'claim': f'{name}: what its misses at {budget_s:g} s are (n = {n}, seed '
-                     f'{settings["report_seed"]}, run on to {b["horizons_s"][-1]:g} s)',
+            'claim': claim,
             'number': f'{b["misses"]} of {b["trials"]} missed at {budget_s:g} s; '
                       f'{b["misses_reached_later"]} of them reach the goal by '
                       f'{b["horizons_s"][-1]:g} s ({rate_text(b["reached_by"][-1], b["trials"])}'
