@@ -80,17 +80,6 @@ def test_relay_ages_count_the_hops_up_to_module_1_and_back():
     assert np.all(np.diff(ages) >= 0)
 
 
-def test_wilson_interval():
-    low, high = alignment_age._wilson(100, 100)
-    assert high == pytest.approx(1.0) and low == pytest.approx(0.963, abs=1e-3)
-    low, high = alignment_age._wilson(0, 10)
-    assert low == 0.0 and high == pytest.approx(0.2775, abs=1e-3)
-    low, high = alignment_age._wilson(20, 40)
-    assert low < 0.5 < high and (0.5 - low) == pytest.approx(high - 0.5)
-    with pytest.raises(ValueError, match='trials'):
-        alignment_age._wilson(0, 0)
-
-
 def test_the_needs_table_lists_every_law_and_renders_every_need():
     rows = alignment_age.needs_rows()
     assert len(rows) == len(NEEDS) and all(len(row) == 2 + len(LAWS) for row in rows)

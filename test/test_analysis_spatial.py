@@ -122,15 +122,6 @@ def test_cli(tmp_path, capsys):
     assert (tmp_path / 'figures' / 'spatial.json').exists()
 
 
-def test_wilson_intervals_and_rates_with_their_counts():
-    assert spatial._wilson(15, 30) == pytest.approx((0.3315, 0.6685), abs=1e-4)
-    assert spatial._wilson(0, 4) == pytest.approx((0.0, 3.8416 / 7.8416), abs=1e-4)
-    low, high = spatial._wilson(30, 30)
-    assert low == pytest.approx(0.8865, abs=1e-4) and high == 1.0
-    assert spatial._wilson(0, 0) == (0.0, 1.0)
-    assert spatial.rate_text(15, 30) == '15/30 (50 %, 95 % CI 33-67 %)'
-
-
 def test_above_its_own_limit_the_arm_leaves_the_goal_configuration(results):
     rows = results['above_limit']
     quick = spatial.QUICK['above_limit']

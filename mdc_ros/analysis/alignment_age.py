@@ -49,7 +49,7 @@ from ..core.laws import (
     view_velocity,
 )
 from ..core.simulate import default_dt
-from .common import Progress, markdown_table, save_figure, write_json
+from .common import Progress, markdown_table, save_figure, wilson_interval, write_json
 from .compare import STOP, problems
 
 NS = (24, 48, 121)
@@ -71,17 +71,6 @@ FROZEN = None
 """The age of a frozen S: the start's, for ever."""
 
 LAW = Law('boost')
-
-
-def _wilson(successes, trials, z=1.96):
-    """The Wilson score interval ``(low, high)`` of a success rate, 95 % by default."""
-    if trials <= 0:
-        raise ValueError(f'trials must be > 0, got {trials!r}')
-    rate = successes / trials
-    centre = rate + z * z / (2.0 * trials)
-    spread = z * np.sqrt(rate * (1.0 - rate) / trials + z * z / (4.0 * trials * trials))
-    scale = 1.0 + z * z / trials
-    return float(max(0.0, (centre - spread) / scale)), float(min(1.0, (centre + spread) / scale))
 
 
 def relay_ages(n, hop_latency, dt):
@@ -263,7 +252,7 @@ def _median(values):
 
 
 def _row(n, case, label, ages, converged, times, distance, worst=None, at_stop=None):
-    low, high = _wilson(int(converged.sum()), converged.size)
+    low, high = wilson_interval(int(converged.sum()), converged.size)
     ages_range = (None, None) if ages is FROZEN else (int(np.min(ages)), int(np.max(ages)))
     return {'n': n, 'case': case, 'ages': label, 'k_min': ages_range[0],
             'k_max': ages_range[1], 'trials': int(converged.size),

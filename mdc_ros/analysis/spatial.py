@@ -36,6 +36,7 @@ from .common import (
     Progress,
     degrees,
     markdown_table,
+    rate_text,
     save_figure,
     wrapped_distance,
     write_csv,
@@ -356,27 +357,6 @@ def runs_n(chain, starts, goals, horizon_s, progress=None):
 
 
 # Rates with their conditions
-
-def _wilson(successes, trials, z=1.96):
-    """The Wilson score interval of ``successes`` of ``trials`` (95 % for z = 1.96):
-    ``(low, high)``, shares in [0, 1]; ``(0, 1)`` for no trials."""
-    successes, trials = int(successes), int(trials)
-    if trials == 0:
-        return 0.0, 1.0
-    share = successes / trials
-    middle = (share + z**2 / (2 * trials)) / (1 + z**2 / trials)
-    half = z / (1 + z**2 / trials) * np.sqrt(share * (1 - share) / trials
-                                              + z**2 / (4 * trials**2))
-    return max(0.0, middle - half), min(1.0, middle + half)
-
-
-def rate_text(successes, trials):
-    """'15/30 (50 %, 95 % CI 33-67 %)': a rate with its count and Wilson interval."""
-    low, high = _wilson(successes, trials)
-    share = successes / trials if trials else float('nan')
-    return (f'{successes}/{trials} ({share:.0%}, 95 % CI {100 * low:.0f}-{100 * high:.0f} %)'
-            .replace('%,', ' %,'))
-
 
 # Above the sampled limit: the limit is local
 
