@@ -106,6 +106,29 @@ class Trajectory:
         return self.theta[-1]
 
 
+def law_velocity(law, moving, dt, settle_speed, field, law_field):
+    """``euler``'s ``velocity`` for a module ``law`` (``core.laws.Law``) on a single run: the
+    joints' speeds (``moving``, 1.0 for a live joint, 0.0 for a braked one), or None once every
+    live joint, and the law's state, moves slower than ``settle_speed``. ``field(x)`` gives law
+    ``p``'s speeds, ``law_field(x, state)`` the other laws' ``(speeds, state rates)``; the law
+    state takes one Euler step of ``dt`` with the angles, as eq. 1 does."""
+    state = initial_state(law, moving.shape)
+
+    def velocity(_step, x):
+        nonlocal state
+        if law.name == 'p':
+            speeds = moving * field(x)
+            return None if settled(speeds, settle_speed) else speeds
+        speeds, rates = law_field(x, state)
+        speeds, rates = moving * speeds, moving[:, None] * rates
+        if settled(np.concatenate([speeds, rates.ravel()]), settle_speed):
+            return None
+        state = law.advance(state, rates, dt)
+        return speeds
+
+    return velocity
+
+
 def euler(chain, theta, goal, dt, tol, max_steps, velocity, progress=None):
     """Eq. 1's loop, ``theta += dt * velocity(step, theta)``, from ``theta`` until the effector
     is within ``tol`` of ``goal`` ('converged'), ``velocity`` returns None (the arm has settled:
@@ -200,20 +223,9 @@ def simulate(
     moving[live] = 1.0
 
     law = law_of(law)
-    state = initial_state(law, theta.shape)
-
-    def velocity(step, theta):
-        nonlocal state
-        if law.name == 'p':
-            speeds = moving * mdc_field(chain, theta, goal, gain)
-            return None if settled(speeds, settle_speed) else speeds
-        speeds, rates = law_field(chain, theta, goal, gain, law, state)
-        speeds, rates = moving * speeds, moving[:, None] * rates
-        if settled(np.concatenate([speeds, rates.ravel()]), settle_speed):
-            return None
-        state = law.advance(state, rates, dt)
-        return speeds
-
+    velocity = law_velocity(
+        law, moving, dt, settle_speed, lambda theta: mdc_field(chain, theta, goal, gain),
+        lambda theta, state: law_field(chain, theta, goal, gain, law, state))
     thetas, reason = euler(chain, theta, goal, dt, tol, max_steps, velocity, progress)
     values = multipliers = None
     if record_eigs:

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import finite_array, positive_scalar
-from .goal import settled
 from .kinematics import Chain
 from .law import _undefined
 from .laws import (
@@ -42,7 +41,14 @@ from .laws import (
 )
 from .modes import _live_joints, modes_from_matrices, sorted_eigenvalues
 from .reach import goal_refusal
-from .simulate import Trajectory, default_dt, euler, run_settings, stable_gain_dt
+from .simulate import (
+    Trajectory,
+    default_dt,
+    euler,
+    law_velocity,
+    run_settings,
+    stable_gain_dt,
+)
 
 SMALL_ANGLE = 1e-3
 """rad below which the rotation vector's coefficients use their Taylor series (error < 1e-13)."""
@@ -500,20 +506,9 @@ def simulate(chain, q0, goal, gain=1.0, dt=None, *, tol=1e-3, max_steps=20000, l
     moving[live] = 1.0
 
     law = law_of(law)
-    state = initial_state(law, q.shape)
-
-    def velocity(_step, q):
-        nonlocal state
-        if law.name == 'p':
-            speeds = moving * spatial_field(chain, q, goal, gain)
-            return None if settled(speeds, settle_speed) else speeds
-        speeds, rates = spatial_law_field(chain, q, goal, gain, law, state)
-        speeds, rates = moving * speeds, moving[:, None] * rates
-        if settled(np.concatenate([speeds, rates.ravel()]), settle_speed):
-            return None
-        state = law.advance(state, rates, dt)
-        return speeds
-
+    velocity = law_velocity(
+        law, moving, dt, settle_speed, lambda q: spatial_field(chain, q, goal, gain),
+        lambda q, state: spatial_law_field(chain, q, goal, gain, law, state))
     qs, reason = euler(chain, q, goal, dt, tol, max_steps, velocity, progress)
     values = multipliers = None
     if record_eigs:
