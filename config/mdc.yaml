@@ -12,7 +12,7 @@
     n_modules: 3                     # number of modules n, one module node each
     dof_per_module: 1                # joints per module: 1 (the planar arm, joint_<i>) or 2 (a yaw
                                      # and a pitch, joint_<i>_yaw and joint_<i>_pitch: the spatial
-                                     # arm, docs/spatial.md; law p, gravity off)
+                                     # arm, docs/spatial.md; gravity off)
     lengths: [100.0, 100.0, 100.0]   # link lengths, n entries [chain unit (mm)]
     gain: 1.0                        # the paper's gain r: command = gain * view error [1/s]
     dt: 0.01                         # control period (the lockstep step of eq. 1) [s]

@@ -110,6 +110,7 @@ class Ros2:
         env['AMENT_PREFIX_PATH'] = ':'.join([str(prefix), *tools.prefixes])
         env['ROS_LOG_DIR'] = str(scratch / 'ros-log')
         env['TMPDIR'] = str(scratch)  # launch_ros writes its parameter files there
+        env['PYTHONFAULTHANDLER'] = '1'  # a process sent SIGABRT writes every thread's stack
         self.env = env
         self.started = []  # (Popen, psutil.Process of its tree, seen while it ran)
         self.daemon = None
@@ -164,6 +165,13 @@ def listener(port):
 
 
 def interrupt(process, timeout):
-    """SIGINT ``process`` (a Popen) as Ctrl-C would, and wait for its end: its exit code."""
+    """SIGINT ``process`` (a Popen) as Ctrl-C would, and wait for its end: its exit code. One
+    still running after ``timeout`` is sent SIGABRT, which makes Python write every thread's
+    stack to its output (``PYTHONFAULTHANDLER``), and the wait fails with the timeout."""
     process.send_signal(signal.SIGINT)
-    return process.wait(timeout)
+    try:
+        return process.wait(timeout)
+    except subprocess.TimeoutExpired:
+        process.send_signal(signal.SIGABRT)
+        process.wait(10)
+        raise

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 
-from mdc_ros.launch.rosenv import free_domain, ros_env
+from mdc_ros.launch.rosenv import DOMAINS, free_domain, ros_env
 from mdc_ros.launch.supervisor import PROFILE_VARIABLES, stop_processes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,8 +24,16 @@ _used_domains = set()
 
 
 def free_domain_id():
-    """A random free ROS_DOMAIN_ID (``launch.rosenv.free_domain``) that no test used yet."""
-    domain = free_domain(exclude=_used_domains)
+    """A random free ROS_DOMAIN_ID (``launch.rosenv.free_domain``: no local process uses it),
+    one that no test of this session used yet while there is one; then any free one again (a
+    session has more ROS tests than the 101 ids)."""
+    if _used_domains.issuperset(DOMAINS):
+        _used_domains.clear()
+    try:
+        domain = free_domain(exclude=_used_domains)
+    except RuntimeError:  # the unused ones are all busy: reuse one no process holds
+        _used_domains.clear()
+        domain = free_domain()
     _used_domains.add(domain)
     return domain
 

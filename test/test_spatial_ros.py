@@ -111,7 +111,8 @@ def test_a_killed_spatial_module_holds_both_joints_and_the_rest_reach_the_goal(t
 
 
 @pytest.mark.parametrize('values, match', [
-    ({'law': 'boost', 'topology': 'neighbour'}, "law boost needs the chain's alignment matrix"),
+    ({'law': 'boost', 'topology': 'neighbour'},
+     r'law boost on the spatial arm \(dof_per_module 2\) needs its 3 x 3'),
     ({'initial': [0.0] * 3}, r'initial must have 2 n_modules = 6'),
     ({'goal': [1.0, 2.0, 3.0, 4.0]}, r'goal must be \(x, y\) or'),
 ])
