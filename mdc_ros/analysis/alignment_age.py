@@ -399,8 +399,9 @@ def markdown(results):
     quick = ' (quick settings: not the real numbers)' if s['quick'] else ''
     method = _fill(
         "In the neighbour topology S comes through the alignment relay: up to module 1 and "
-        "back down, so module i's S holds joint states (n − 1) + (i − 1) hops old, older than "
-        f"its view. Here every module of `{s['law']}` acts on the chain's S of the state k_i "
+        "back down: the S of a state reaches module i (n − 1) + (i − 1) hops after the "
+        f"state, later than its view. Here every module of `{s['law']}` acts on the "
+        "chain's S of the state k_i "
         "steps before (its views fresh; before a run has k_i steps of history, on the first "
         "S): one k for every module (the sweep); the relay forwarding on arrival at "
         f"{hop} per hop (docs/topology.md), k_i = floor(((n − 1) + (i − 1)) · {hop} / dt); "

@@ -828,9 +828,10 @@ The one thing a module cannot see itself is S: it is a sum over every module. `b
 both topologies. In the global topology every module reads `/joint_states` and sums S itself.
 In the neighbour topology `core.relay.alignment_relay` carries it: a complex number and a count
 travel up the chain to module 1 and the total comes back down, two more O(1) messages per
-module per state, so module i's S is (n − 1) + (i − 1) hops old, older than its view
-([topology.md](topology.md), "boost in the neighbour topology"; what that age costs: "boost
-with a stale S" below).
+module per state. The S of a state reaches module i (n − 1) + (i − 1) hops after the state,
+its view after max(i − 1, n − i), so a module commands with an older S than its view (the
+ages measured: [topology.md](topology.md), "boost in the neighbour topology"; what that age
+costs: "boost with a stale S" below).
 
 Tuned parameters:
 
