@@ -126,7 +126,8 @@ class Ros2:
         path = self.scratch / f'{name}.out'
         with open(path, 'wb') as out:
             process = subprocess.Popen(self.command(*args), env=self.env, stdout=out,
-                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                       preexec_fn=default_sigint)
         process.out_path = path
         self.started.append((process, {}))
         return process
@@ -162,6 +163,15 @@ def listener(port):
                 and connection.status == psutil.CONN_LISTEN):
             return psutil.Process(connection.pid)
     return None
+
+
+def default_sigint():
+    """In a child before exec: SIGINT back to its default, as a terminal's foreground job has it.
+    A test session started in the background of a shell without job control (``make test &``
+    in a script) ignores SIGINT, and its children inherit that; ``ros2 launch`` installs no
+    SIGINT handler of its own (launch reads the signal from Python's wakeup fd), so it would
+    ignore Ctrl-C for ever. Our nodes and ``mdc-launch`` set their own handlers."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def interrupt(process, timeout):
