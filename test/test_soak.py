@@ -32,4 +32,4 @@ def test_restarts_after_kill_9_are_never_deaf(tmp_path):
     assert all(c['new_pid'] != c['old_pid'] for c in cycles)
     assert (out / 'soak.png').stat().st_size > 10_000
     # no live module braked: at most one brake per module kill (issue 21)
-    assert summary['false_brakes_at_least'] == 0, summary['runtime_actions']
+    assert summary['false_brakes'] == 0, summary['runtime_actions']

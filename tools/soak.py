@@ -15,7 +15,7 @@ restart issue looks like that: the new participant never receives a sample). Eve
 JSON line in ``--out``/soak.jsonl; the summary goes to stdout and soak.json, the figure to
 soak.png. The summary also counts the runtime's actions against modules in the run's logs
 (``bench.harness.runtime_actions``: route-arounds, brakes, late holds, refused answers) and the
-brakes beyond one per module kill (``false_brakes_at_least``: brakes of live modules). Exit code
+brakes of live modules (``false_brakes``: outside every killed module's dead time). Exit code
 0 when no restart was deaf, 1 otherwise.
 
     python3 tools/soak.py --transport udp --out out/soak-udp
@@ -25,6 +25,7 @@ import argparse
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -131,12 +132,32 @@ def heard(ear, kind, index, restarted, n):
         return all(a is not None and a > restarted for a, _ in ear.commands.values())
 
 
+BRAKE = re.compile(r'\[(\d+\.\d+)\] \[[\w.]*physics\]: joint_(\d+) braked at state \d+')
+DEAD_MARGIN = 1.0
+"""s after a killed module's restart was heard within which a brake of its joint is still its
+kill's (the physics judges by the age of the last answer it applied)."""
+
+
+def false_brakes(log_dir, results):
+    """Brakes of live modules in the physics' logs of ``log_dir``: a brake of joint j is module
+    j's kill's when it falls between a kill of module j and its restart's first command heard
+    (plus ``DEAD_MARGIN``), however often the joint was braked in between (an answer sent just
+    before the kill and applied late releases it once more). Returns the others' (epoch, j)."""
+    dead = [(r['killed_epoch'], r['killed_epoch'] + r['restart_s']
+             + (r['heard_after_s'] if r['heard_after_s'] is not None else 1e9) + DEAD_MARGIN,
+             r['index']) for r in results if r['kind'] == 'module' and 'deaf' in r]
+    brakes = [(float(t), int(j)) for path in sorted(Path(log_dir).glob('physics*.log'))
+              for t, j in BRAKE.findall(path.read_text(errors='replace'))]
+    return [(t, j) for t, j in brakes
+            if not any(begin <= t <= end and j == index for begin, end, index in dead)]
+
+
 def cycle(ear, launcher, kind, index, args):
     name = 'physics' if kind == 'physics' else f'module_{index}'
     old = child_pid(launcher.pid, name)
     if old is None:
         return dict(kind=kind, index=index, error=f'{name} not running')
-    killed = time.monotonic()
+    killed, epoch = time.monotonic(), time.time()
     os.kill(old, signal.SIGKILL)
     new = None
 
@@ -150,7 +171,7 @@ def cycle(ear, launcher, kind, index, args):
     if started is None:
         return dict(kind=kind, index=index, error='the launcher did not restart it')
     when = wait_for(lambda: heard(ear, kind, index, started, args.modules), args.deaf_after)
-    return dict(kind=kind, index=index, old_pid=old, new_pid=new,
+    return dict(kind=kind, index=index, old_pid=old, new_pid=new, killed_epoch=epoch,
                 restart_s=round(started - killed, 3), deaf=when is None,
                 heard_after_s=None if when is None else round(when - started, 3))
 
@@ -226,18 +247,16 @@ def main(argv=None):
         stop_processes([launcher])
         stop_processes([p.pid for p in psutil.Process().children(recursive=True)])
     done = [r for r in results if 'deaf' in r]
-    # every module kill brakes its joint once; a brake beyond those was taken against a live
-    # module (at least that many false brakes; route-arounds of live modules are not told
-    # apart from those of killed ones here)
+    # a brake outside every killed module's dead time was taken against a live module
+    # (route-arounds of live modules are not told apart from those of killed ones here)
     actions = runtime_actions([log_dir])
-    module_kills = sum(r['kind'] == 'module' for r in done)
     summary = dict(
         seed=seed, mode=args.mode, transport=args.transport, modules=args.modules,
         module_kills=sum(r['kind'] == 'module' for r in done),
         physics_kills=sum(r['kind'] == 'physics' for r in done),
         deaf=sum(r['deaf'] for r in done), errors=[r for r in results if 'error' in r],
         runtime_actions=actions,
-        false_brakes_at_least=max(0, actions['brakes'] - module_kills),
+        false_brakes=len(false_brakes(log_dir, done)),
         heard_after_s={kind: {q: round(float(np.percentile(v, p)), 3)
                               for q, p in (('p50', 50), ('p95', 95), ('max', 100))}
                        for kind in ('module', 'physics')
