@@ -26,8 +26,9 @@ writer, reader = rclpy.create_node('latched_writer'), rclpy.create_node('late_re
 asked, heard = [], []
 value = String(data='the last value')
 ready = []
+again = String(data='sent again')
 pub = latched_publisher(writer, String, 'latched_probe', qos.LATCHED,
-                        lambda: asked.append(1) or (value if ready else None))
+                        lambda: asked.append(1) or (again if ready else None))
 ready.append(1)
 pub.publish(value)
 executor = rclpy.executors.SingleThreadedExecutor()
@@ -58,6 +59,7 @@ def test_a_late_reader_is_sent_the_latched_value_again():
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result['asked_before'] == 0  # no reader yet: nothing to send again
     assert result['asked'] == 1  # one reader matched: asked once
-    # the copy from the writer's history (when Fast DDS delivers it) and the one sent again
-    assert 1 <= len(result['heard']) <= 2
-    assert set(result['heard']) == {'the last value'}
+    # the one sent again always arrives; the copy from the writer's history when Fast DDS
+    # delivers it, before it
+    assert result['heard'][-1] == 'sent again'
+    assert result['heard'][:-1] in ([], ['the last value'])
