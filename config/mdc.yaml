@@ -62,7 +62,11 @@
                                      # backpressure) [Hz]
     substeps: 1                      # engine steps per physics step (docs/benchmarks.md, "engine")
     max_joint_speed: 10.0            # commands are clamped to +- this [rad/s]
-    max_joint_force: 10.0            # motor and brake torque limit [N m]
+    max_joint_acceleration: 1000.0   # the joint servos' torque limit (also when braking): each
+                                     # motor can accelerate the inertia its joint carries, and its
+                                     # own rotor, at this (sim.servo) [rad/s^2]
+    servo_time_constant: 0.001       # the joint servos' velocity-loop time constant (sim.servo)
+                                     # [s]
     link_mass: 0.1                   # mass of every link [kg]
     length_scale: 0.001              # metres per chain unit in the PyBullet world [m]
     gravity: 9.81                    # gravity along -z (the joint axes); the spatial arm

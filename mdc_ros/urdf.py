@@ -10,8 +10,9 @@ a run would have (docs/urdf.md).
 - Convention (the paper's): every joint axis is ``0 0 -1``, so a positive angle turns clockwise
   seen from +z and the straight arm points along +y (``core.kinematics``).
 - Units: SI; lengths in the chain unit times ``length_scale`` (m per unit).
-- Joints are ``continuous`` with ``<limit effort=max_joint_force velocity=max_joint_speed>``
-  and no damping or friction.
+- Joints are ``continuous`` with ``<limit effort=... velocity=max_joint_speed>`` and no damping
+  or friction; the effort is one value for every joint or one per joint (the stand-in's servos
+  size each motor to what its joint carries: ``carried_inertia``, ``sim.servo``).
 - Links are boxes of length ``l_i`` and width ``2 * WIDTH_SHARE * min(l)``, their mass at their
   joint with the box's own inertia; tip frames carry an explicit zero ``<inertial>``.
 - Spatial: each module has ``joint_<i>_yaw`` (axis ``0 0 -1``) turning ``link_<i>_gimbal``
@@ -29,6 +30,7 @@ import numpy as np
 
 from .core import Chain
 from .interface.topics import check_dof_per_module, joint_names
+from .sim.servo import Servo
 
 WIDTH_SHARE = 0.08
 """A link's half width, as a share of the shortest link."""
@@ -51,6 +53,48 @@ def _positive(name, value, unit, n=None):
     ):
         raise ValueError(f'{name} must be {expected}, got {value!r}')
     return float(array) if n is None else np.broadcast_to(array, (n,)).copy()
+
+
+def _bodies(masses, metres, width, dof):
+    """Every body with mass, base first: ``(module, turned_by_pitch, y, mass, (ixx, iyy,
+    izz))``, with ``y`` the distance along the straight arm (m) of its inertial origin (its
+    joint), and ``turned_by_pitch`` whether module ``module``'s pitch joint turns it."""
+    bodies, y = [], 0.0
+    for i, (length, mass) in enumerate(zip(metres, masses, strict=True)):
+        if dof == 2:
+            share = GIMBAL_SHARE * mass
+            bodies.append((i, False, y, share, _box_inertia(share, (width, width, width))))
+        bodies.append((i, True, y, mass, _box_inertia(mass, (width, length, width))))
+        y += length
+    return bodies
+
+
+def carried_inertia(lengths, masses=0.1, length_scale=0.001, dof_per_module=1):
+    """The inertia each joint carries, kg m^2, shape (n * dof_per_module,): the links and
+    gimbals beyond it about its axis, the arm straight (the diagonal of the mass matrix at zero
+    angles, the most it carries in any pose of the planar arm).
+
+    Examples
+    --------
+    Two links of 0.1 kg, 100 mm, the mass at each joint: joint 1 carries link 2 at 0.1 m.
+
+    >>> carried_inertia([100.0, 100.0]).round(6).tolist()
+    [0.001171, 8.5e-05]
+    """
+    chain = Chain(lengths)
+    masses = _positive('link masses', masses, 'kg', chain.n)
+    metres = chain.lengths * _positive('length_scale', length_scale, 'm per chain unit')
+    dof = check_dof_per_module(dof_per_module)
+    bodies = _bodies(masses, metres, 2.0 * WIDTH_SHARE * float(metres.min()), dof)
+    carried = []
+    for i in range(chain.n):
+        at = float(np.sum(metres[:i]))
+        for pitch in ((False, True) if dof == 2 else (False,)):
+            axis = 0 if pitch else 2  # pitch turns about x, yaw (and the planar joint) about z
+            carried.append(sum(mass * (y - at) ** 2 + moments[axis]
+                               for module, by_pitch, y, mass, moments in bodies
+                               if module > i or (module == i and (by_pitch or not pitch))))
+    return np.array(carried)
 
 
 def _text(*values):
@@ -94,7 +138,7 @@ def _turning(robot, name, parent, child, y, axis, force, speed):
 
 
 def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
-               max_joint_force=10.0, name='mdc_chain', dof_per_module=1):
+               max_joint_force=None, name='mdc_chain', dof_per_module=1):
     """The URDF of the planar (or the spatial) chain, as text.
 
     Parameters
@@ -107,8 +151,9 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
         Metres per chain unit (0.001 for mm).
     max_joint_speed : float
         Every joint's velocity limit, rad/s.
-    max_joint_force : float
-        Every joint's effort limit, N m.
+    max_joint_force : float or sequence of float, shape (n * dof_per_module,), optional
+        The joints' effort limits, N m (one for all, or one per joint); default, the
+        stand-in's servos' at their default acceleration (``sim.servo.Servo.limit``).
     name : str
         The robot's name.
     dof_per_module : {1, 2}
@@ -159,14 +204,16 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
     masses = _positive('link masses', masses, 'kg', chain.n)
     scale = _positive('length_scale', length_scale, 'm per chain unit')
     speed = _positive('max_joint_speed', max_joint_speed, 'rad/s')
-    force = _positive('max_joint_force', max_joint_force, 'N m')
+    dof = check_dof_per_module(dof_per_module)
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f'the robot name must be a non-empty string, got {name!r}')
-    dof = check_dof_per_module(dof_per_module)
     metres = chain.lengths * scale
     if not np.all(np.isfinite(metres)) or np.any(metres <= 0.0):
         raise ValueError(f'link lengths times length_scale must be finite and > 0 m, got '
                          f'{metres.tolist()}')
+    if max_joint_force is None:
+        max_joint_force = Servo(carried_inertia(lengths, masses, length_scale, dof)).limit
+    forces = iter(_positive('max_joint_force', max_joint_force, 'N m', chain.n * dof))
     width = 2.0 * WIDTH_SHARE * float(metres.min())
 
     robot = ET.Element('robot', name=name)
@@ -182,7 +229,7 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
             gimbal, share = f'link_{i}_gimbal', GIMBAL_SHARE * mass
             _inertial(ET.SubElement(robot, 'link', name=gimbal),
                       share, _box_inertia(share, (width, width, width)))
-            _turning(robot, next(names), parent, gimbal, before, axis, force, speed)
+            _turning(robot, next(names), parent, gimbal, before, axis, next(forces), speed)
             parent, before = gimbal, 0.0
             axis = (1.0, 0.0, 0.0)  # positive lifts the link toward its local +z
         link = ET.SubElement(robot, 'link', name=f'link_{i}')
@@ -194,7 +241,8 @@ def chain_urdf(lengths, masses=0.1, length_scale=0.001, max_joint_speed=10.0,
             ET.SubElement(ET.SubElement(shape, 'geometry'), 'box', size=_text(*size))
             if kind == 'visual':
                 ET.SubElement(shape, 'material', name=COLOURS[(i - 1) % len(COLOURS)][0])
-        _turning(robot, next(names), parent, f'link_{i}', before, axis, force, speed)
+        _turning(robot, next(names), parent, f'link_{i}', before, axis, next(forces),
+                 speed)
         _inertial(ET.SubElement(robot, 'link', name=f'link_{i}_tip'), 0.0, (0.0, 0.0, 0.0))
         _joint(robot, f'link_{i}_tip_joint', 'fixed', f'link_{i}', f'link_{i}_tip', length)
         parent, before = f'link_{i}', length

@@ -34,12 +34,13 @@ def test_positive_angle_is_clockwise_seen_from_above(world):
 def test_exact_stepping_reproduces_eq1_bit_for_bit(world):
     chain, goal = Chain([100.0] * 3), [0.0, 100.0]
     run = simulate(chain, np.radians([-1.0, 0.0, 0.0]), goal, 1.0, 0.01, record_eigs=False)
-    gaps = []
+    gaps = []  # each step's engine gap, as a share of the step commanded
     for k in range(run.steps):
-        gaps.append(world.step_exact(mdc_field(chain, world.theta, goal), 0.01))
+        command = mdc_field(chain, world.theta, goal)
+        gaps.append(world.step_exact(command, 0.01) / (0.01 * np.max(np.abs(command))))
         assert np.array_equal(world.theta, run.theta[k + 1])
     assert np.array_equal(world.measured()[0], run.theta[-1])
-    assert 0.0 < max(gaps) < 1e-3  # the motors alone would drift: that is why we pin
+    assert 0.0 < max(gaps) <= TRACKING[0]  # the servos alone lag: that is why we pin
 
 
 def test_velocity_motors_track_a_constant_command(world):
@@ -63,6 +64,71 @@ def test_brake_holds_a_joint(world):
     before = world.theta[1]
     world.step_exact([1.0, 1.0, 1.0], 0.01)
     assert world.theta[1] == pytest.approx(before + 0.01)
+
+
+TRACKING = (0.15, 0.03, 0.01)
+"""The servos' tracking figure: from rest, a constant command's step realised to within these
+shares (relative error of the joint vector's step) in the first, second and third period."""
+
+
+@pytest.mark.parametrize('n', [6, 24, 48])
+def test_the_servos_track_a_command_within_a_period_or_two_at_every_size(n):
+    commands = np.random.default_rng(n).uniform(-1.0, 1.0, n)  # rad/s, as the law commands
+    with ChainWorld([100.0] * n) as world:
+        errors = []
+        for _ in TRACKING:
+            before = world.theta.copy()
+            world.step_velocity(commands, 0.01)
+            errors.append(np.linalg.norm(world.theta - before - 0.01 * commands)
+                          / np.linalg.norm(0.01 * commands))
+    assert np.all(np.array(errors) <= TRACKING), errors
+    assert errors[0] > 0.01  # a servo, not a pin: the first period lags
+
+
+BRAKE_HOLD = 1e-3
+"""rad: a braked planar joint keeps its angle to within this (a real brake's play), every other
+joint driven at full speed."""
+
+
+@pytest.mark.parametrize('n', [6, 24, 48])
+def test_a_braked_joint_holds_its_angle_while_the_others_move_at_full_speed(n):
+    full = 10.0  # rad/s, max_speed
+    with ChainWorld([100.0] * n, initial=np.full(n, 0.2)) as world:
+        held = n // 2
+        world.brake([held])
+        commands = np.where(np.arange(n) % 2 == 0, full, -full)
+        slip = 0.0
+        for k in range(200):  # 2 s, with some long periods among them (a loaded physics)
+            world.step_velocity(commands, 0.035 if k % 7 == 0 else 0.01)
+            slip = max(slip, abs(world.theta[held] - 0.2))
+        assert slip < BRAKE_HOLD
+        assert np.all(np.abs(world.measured()[1][np.arange(n) != held]) > 0.9 * full)
+
+
+def test_a_brake_holds_the_angle_it_was_braked_at_not_a_later_one():
+    with ChainWorld([100.0, 100.0]) as world:
+        world.step_velocity([1.0, 1.0], 0.1)
+        world.brake([0])
+        angle = world.theta[0]
+        for _ in range(20):
+            world.brake([0])  # braked again: still the first angle
+            world.step_velocity([1.0, 1.0], 0.01)
+        assert abs(world.theta[0] - angle) < 1e-4
+
+
+def test_a_saturated_servo_gives_its_torque_limit_and_no_more():
+    from mdc_ros.sim.servo import Servo
+
+    servo = Servo([0.01, 0.01], max_acceleration=10.0)
+    mass = np.diag([0.01, 0.01])
+    qddot, saturated = servo.accelerations(mass, np.zeros(2), np.zeros(2),
+                                           np.array([5.0, 0.001]), 0.01)
+    assert saturated.tolist() == [True, False]
+    assert qddot[0] == pytest.approx(servo.limit[0] / (0.01 + servo.rotor[0]))  # 10 rad/s^2
+    with pytest.raises(ValueError, match=r'carried inertia must be finite and > 0'):
+        Servo([0.01, 0.0])
+    with pytest.raises(ValueError, match=r'servo time constant must be finite and > 0'):
+        Servo([0.01], time_constant=0.0)
 
 
 def test_world_refuses_bad_input():
@@ -178,7 +244,7 @@ def test_spatial_exact_stepping_pins_to_eq1(spatial):
         q = q + 0.01 * commands
         assert np.array_equal(spatial.theta, q)
         assert np.array_equal(spatial.measured()[0], q)
-    assert 0.0 < max(gaps) < 1e-4  # what the motors alone would have drifted
+    assert 0.0 < max(gaps) <= TRACKING[0]  # what the servos alone would have lagged
 
 
 def test_spatial_velocity_motors_track_a_constant_command(spatial):

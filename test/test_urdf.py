@@ -16,7 +16,8 @@ from mdc_ros.core import Chain
 from mdc_ros.launch.urdf_cli import main
 from mdc_ros.protocol.neighbour import frame_before
 from mdc_ros.sim import ChainWorld
-from mdc_ros.urdf import GIMBAL_SHARE, WIDTH_SHARE, chain_urdf, joint_names
+from mdc_ros.sim.servo import GEARING
+from mdc_ros.urdf import GIMBAL_SHARE, WIDTH_SHARE, carried_inertia, chain_urdf, joint_names
 
 
 def parse(text):
@@ -270,6 +271,8 @@ def test_links_are_boxes_with_their_mass_at_the_joint():
     ({'lengths': [1e-300], 'length_scale': 1e-300}, r'times length_scale must be finite and > 0'),
     ({'lengths': [1.0], 'max_joint_speed': -1.0}, r'max_joint_speed must be finite and > 0 rad/s'),
     ({'lengths': [1.0], 'max_joint_force': 'strong'}, r"max_joint_force must be .* 'strong'"),
+    ({'lengths': [1.0, 2.0], 'max_joint_force': [1.0, 2.0, 3.0]},
+     r'max_joint_force must be finite and > 0 N m, one value or 2, got \[1.0, 2.0, 3.0\]'),
     ({'lengths': [1.0], 'name': ' '}, r'robot name must be a non-empty string'),
 ])
 def test_bad_input_is_refused_by_name(kwargs, message):
@@ -328,8 +331,11 @@ def test_the_command_reads_a_ros_params_file(tmp_path):
 def test_the_world_is_loaded_from_the_urdf():
     lengths, masses = [100.0, 60.0, 30.0, 10.0], [0.1, 0.2, 0.3, 0.4]
     chain = Chain(lengths)
-    with ChainWorld(lengths, masses, max_force=4.0, max_speed=2.5) as world:
-        assert world.urdf == chain_urdf(lengths, masses, 0.001, 2.5, 4.0)
+    with ChainWorld(lengths, masses, max_acceleration=400.0, max_speed=2.5) as world:
+        efforts = world.servo.limit
+        np.testing.assert_allclose(efforts, 400.0 * (1 + GEARING) * carried_inertia(lengths,
+                                                                                     masses))
+        assert world.urdf == chain_urdf(lengths, masses, 0.001, 2.5, efforts)
         c, body = world.client, world.body
         info = [c.getJointInfo(body, j) for j in range(c.getNumJoints(body))]
         assert [i[1].decode() for i in info] == joint_names(4)  # the tips merged into links
@@ -354,8 +360,10 @@ def test_the_world_is_loaded_from_the_urdf():
 
 def test_the_spatial_world_is_loaded_from_the_urdf():
     lengths, masses = [100.0, 60.0, 30.0], [0.1, 0.2, 0.3]
-    with ChainWorld(lengths, masses, max_force=4.0, max_speed=2.5, dof_per_module=2) as world:
-        assert world.urdf == chain_urdf(lengths, masses, 0.001, 2.5, 4.0, dof_per_module=2)
+    with ChainWorld(lengths, masses, max_acceleration=400.0, max_speed=2.5,
+                    dof_per_module=2) as world:
+        assert world.urdf == chain_urdf(lengths, masses, 0.001, 2.5, world.servo.limit,
+                                        dof_per_module=2)
         c, body = world.client, world.body
         info = [c.getJointInfo(body, j) for j in range(c.getNumJoints(body))]
         assert [i[1].decode() for i in info] == joint_names(3, 2)  # the gimbals stay links
@@ -379,3 +387,26 @@ def test_the_module_loads_neither_ros_nor_pybullet():
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           timeout=60, check=False)
     assert done.returncode == 0, f'importing mdc_ros.urdf loads {done.stdout}{done.stderr}'
+
+
+@pytest.mark.parametrize('dof', [1, 2])
+def test_the_carried_inertia_is_the_engines_mass_matrix_diagonal_at_zero(dof):
+    lengths, masses = [100.0, 60.0, 30.0, 10.0], [0.1, 0.2, 0.3, 0.4]
+    with ChainWorld(lengths, masses, dof_per_module=dof) as world:
+        engine = np.diag(world.client.calculateMassMatrix(world.body, [0.0] * world.joints))
+    np.testing.assert_allclose(carried_inertia(lengths, masses, dof_per_module=dof), engine,
+                               rtol=1e-10)
+
+
+def test_each_joints_effort_is_what_its_servo_can_give():
+    lengths = [100.0, 50.0, 20.0]
+    robot = parse(chain_urdf(lengths, 0.1, 0.001, 3.0, [3.0, 2.0, 1.0]))
+    assert [robot.joint_map[name].limit.effort for name in joint_names(3)] == [3.0, 2.0, 1.0]
+    done = subprocess.run(
+        [sys.executable, '-m', 'mdc_ros.launch.urdf_cli', '--lengths', *map(str, lengths)],
+        capture_output=True, text=True, timeout=60, check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    efforts = [parse(done.stdout).joint_map[name].limit.effort for name in joint_names(3)]
+    np.testing.assert_allclose(efforts, 1000.0 * (1 + GEARING) * carried_inertia(lengths),
+                               rtol=1e-12)

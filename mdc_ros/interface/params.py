@@ -179,7 +179,11 @@ TABLE = {
         Param('substeps', 1, 'engine steps per physics step (docs/benchmarks.md, "engine")', '',
               1, 100),
         Param('max_joint_speed', 10.0, 'commands are clamped to +- this', 'rad/s', 1e-3, 1e3),
-        Param('max_joint_force', 10.0, 'motor and brake torque limit', 'N m', 1e-6, 1e6),
+        Param('max_joint_acceleration', 1000.0, "the joint servos' torque limit (also when "
+              'braking): each motor can accelerate the inertia its joint carries, and its own '
+              'rotor, at this (sim.servo)', 'rad/s^2', 1e-3, 1e7),
+        Param('servo_time_constant', 0.001, "the joint servos' velocity-loop time constant "
+              '(sim.servo)', 's', 1e-5, 1.0),
         Param('link_mass', 0.1, 'mass of every link', 'kg', 1e-6, 1e3, flag=Flag('link-mass')),
         Param('length_scale', 0.001, 'metres per chain unit in the PyBullet world', 'm',
               1e-9, 1e3, flag=Flag('length-scale')),
@@ -225,8 +229,8 @@ MODULE = SHARED + LAW + ('index', 'autostart', 'topology', 'join_timeout', 'dela
                          'relay_hold')
 PHYSICS = SHARED + ('topology',
     'initial', 'goal', 'state_rate', 'min_state_rate', 'substeps', 'max_joint_speed',
-    'max_joint_force', 'link_mass', 'length_scale', 'gravity', 'gui', 'startup_timeout',
-    'join_timeout', 'marker_rate', 'wait_for', 'joint_state_topics',
+    'max_joint_acceleration', 'servo_time_constant', 'link_mass', 'length_scale', 'gravity',
+    'gui', 'startup_timeout', 'join_timeout', 'marker_rate', 'wait_for', 'joint_state_topics',
 )
 MONITOR = SHARED + LAW + ('classify_tol', 'motion_tol', 'analysis_rate')
 RECORDER = SHARED + ('bag',)

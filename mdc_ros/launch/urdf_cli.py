@@ -10,12 +10,13 @@ import sys
 from pathlib import Path
 
 from ..interface import params
-from ..urdf import chain_urdf
+from ..sim.servo import Servo
+from ..urdf import carried_inertia, chain_urdf
 from .config import add_table_flags, fit_lengths, read_params_file, table_flags
 
 FLAGS = ('n_modules', 'lengths', 'link_mass', 'length_scale', 'dof_per_module')
 """The table rows ``mdc-urdf`` has an option for."""
-WANTED = FLAGS + ('max_joint_speed', 'max_joint_force')
+WANTED = FLAGS + ('max_joint_speed', 'max_joint_acceleration')
 """The table rows the URDF is written from."""
 
 
@@ -44,9 +45,11 @@ def main(argv=None):
             given['n_modules'] = len(given['lengths'])
         values.update(given)
         config = params.check({name: values[name] for name in WANTED})
+        carried = carried_inertia(config.lengths, config.link_mass, config.length_scale,
+                                  config.dof_per_module)
+        efforts = Servo(carried, max_acceleration=config.max_joint_acceleration).limit
         text = chain_urdf(config.lengths, config.link_mass, config.length_scale,
-                          config.max_joint_speed, config.max_joint_force, args.name,
-                          config.dof_per_module)
+                          config.max_joint_speed, efforts, args.name, config.dof_per_module)
     except ValueError as error:  # params.ConfigError is one
         print(f'mdc-urdf: {error}', file=sys.stderr)
         return 2

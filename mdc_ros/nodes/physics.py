@@ -95,7 +95,8 @@ class PhysicsNode(Node):
         try:
             self.world = ChainWorld(
                 c.lengths, c.link_mass, length_scale=c.length_scale, gui=c.gui,
-                substeps=c.substeps, max_force=c.max_joint_force,
+                substeps=c.substeps, max_acceleration=c.max_joint_acceleration,
+                servo_time_constant=c.servo_time_constant,
                 gravity=c.gravity if self.dof == 1 else 0.0,  # spatial: off (docs/spatial.md)
                 initial=c.initial, max_speed=c.max_joint_speed, dof_per_module=self.dof,
             )

@@ -10,15 +10,18 @@ gravity is off unless given.
 Units: SI inside; lengths in the chain unit (mm for the paper's arm) times ``length_scale``;
 every position returned is in the chain unit.
 
-Two ways to move the joints:
+Each joint is driven by a geared servo with its own velocity loop and torque limit
+(``sim.servo.Servo``, sized to what the joint carries: ``urdf.carried_inertia``); the engine
+integrates the arm's rigid-body dynamics under the servos' torques. Two ways to move the joints:
 
-- ``step_velocity(commands, duration)``: force-limited velocity motors track the commands while
-  the world steps (realtime mode, as hardware would);
+- ``step_velocity(commands, duration)``: the servos track the commands while the world steps
+  (realtime mode, as hardware would);
 - ``step_exact(commands, duration)``: the same, then each joint is pinned to
   ``theta + duration * command`` (eq. 1 exactly); the gap to what the engine integrated is
   returned.
 
-A braked joint (``brake``) is held at zero speed with ``max_force``. The body is loaded from
+A braked joint (``brake``) holds the angle it was braked at: its servo lands it there every
+step, within its torque limit. The body is loaded from
 ``urdf.chain_urdf`` (``description``) with its tip frames merged; a chain of more than
 ``MAX_LINKS`` (121) links is refused. PyBullet's own C output is shown only when a call fails.
 docs/design-decisions.md says why.
@@ -37,7 +40,8 @@ import numpy as np
 from ..core import Chain, SpatialChain
 from ..core._checks import finite_array
 from ..interface.topics import check_dof_per_module, joint_names
-from ..urdf import chain_urdf
+from ..urdf import carried_inertia, chain_urdf
+from .servo import MAX_ACCELERATION, TIME_CONSTANT, Servo
 
 
 def _flush_c_stdio():
@@ -105,9 +109,12 @@ class ChainWorld:
     gui : bool
         Open the PyBullet GUI instead of the headless DIRECT engine.
     substeps : int
-        Engine steps per ``step_*`` call.
-    max_force : float
-        Motor torque limit, N m (also the brake torque).
+        Engine steps (and servo updates) per ``step_*`` call.
+    max_acceleration : float
+        rad/s^2: each joint's torque limit is this times the inertia it carries and its
+        rotor's (``sim.servo``), also when it brakes.
+    servo_time_constant : float
+        The servos' velocity-loop time constant, s.
     max_speed : float
         The joints' velocity limit in the URDF, rad/s (the engine does not clamp by it: the
         caller clamps its commands).
@@ -127,6 +134,8 @@ class ChainWorld:
         The joint angles, rad, as last set or stepped.
     braked : numpy.ndarray of bool, shape (joints,)
         The joints ``brake`` holds.
+    servo : sim.servo.Servo
+        The joints' servos (their gains and torque limits, which the URDF's efforts state).
 
     Examples
     --------
@@ -148,7 +157,8 @@ class ChainWorld:
         length_scale=0.001,
         gui=False,
         substeps=1,
-        max_force=10.0,
+        max_acceleration=MAX_ACCELERATION,
+        servo_time_constant=TIME_CONSTANT,
         max_speed=10.0,
         gravity=None,
         initial=None,
@@ -166,13 +176,15 @@ class ChainWorld:
             raise ValueError(f'substeps must be >= 1, got {substeps!r}')
         if gravity is None:
             gravity = 9.81 if self.dof_per_module == 1 else 0.0  # see Spatial above
+        self.servo = Servo(carried_inertia(self.chain.lengths, masses, length_scale,
+                                           self.dof_per_module),
+                           servo_time_constant, max_acceleration)
         self._urdf_of = functools.partial(chain_urdf, self.chain.lengths, masses, length_scale,
-                                          max_joint_force=max_force,
+                                          max_joint_force=self.servo.limit,
                                           dof_per_module=self.dof_per_module)
         self.urdf = self.description(max_speed)
         self.length_scale = float(length_scale)
         self.substeps = int(substeps)
-        self.max_force = float(max_force)
         self.client = None
         if gui:
             self.client = BulletClient(connection_mode=pybullet.GUI)
@@ -187,6 +199,7 @@ class ChainWorld:
             raise
         self.braked = np.zeros(self.joints, dtype=bool)
         self.theta = np.zeros(self.joints)
+        self.held_at = np.zeros(self.joints)  # rad, where each braked joint is held
         self.reset(np.zeros(self.joints) if initial is None else initial)
 
     def description(self, max_speed):
@@ -217,6 +230,9 @@ class ChainWorld:
             raise RuntimeError(f'PyBullet loaded the joints {loaded}, expected {expected}')
         for j in range(self.joints):
             c.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        # the engine's own velocity motors off: the servos' torques drive the joints
+        c.setJointMotorControlArray(body, list(range(self.joints)), pybullet.VELOCITY_CONTROL,
+                                    forces=[0.0] * self.joints)
         return body
 
     def reset(self, theta, velocity=None):
@@ -228,36 +244,44 @@ class ChainWorld:
         for j in range(self.joints):
             self.client.resetJointState(self.body, j, float(theta[j]), float(velocity[j]))
         self.theta = theta.copy()
+        self.held_at = theta.copy()
 
     def brake(self, joints):
-        """Hold the given 0-based joints (brake) and release every other one."""
-        self.braked[:] = False
-        self.braked[list(joints)] = True
+        """Hold the given 0-based joints (brake) at their angles now, and release every other
+        one; a joint braked already keeps the angle it was braked at."""
+        braked = np.zeros(self.joints, dtype=bool)
+        braked[list(joints)] = True
+        newly = braked & ~self.braked
+        self.held_at[newly] = self.measured()[0][newly]
+        self.braked = braked
 
-    def _drive(self, commands):
+    def _commands(self, commands):
         commands = np.asarray(commands, dtype=float)
         if commands.shape != (self.joints,) or not np.all(np.isfinite(commands)):
             raise ValueError(f'commands must be {self.joints} finite rad/s, got '
                              f'{commands.tolist()}')
-        commands = np.where(self.braked, 0.0, commands)
-        self.client.setJointMotorControlArray(
-            self.body,
-            list(range(self.joints)),
-            pybullet.VELOCITY_CONTROL,
-            targetVelocities=commands.tolist(),
-            forces=[self.max_force] * self.joints,
-        )
-        return commands
+        return np.where(self.braked, 0.0, commands)
 
-    def _advance(self, duration):
-        self.client.setTimeStep(float(duration) / self.substeps)
+    def _advance(self, commands, duration):
+        """Step the engine ``substeps`` times over ``duration`` s, the servos driving towards
+        ``commands`` (a braked joint towards its held angle)."""
+        c, joints, h = self.client, list(range(self.joints)), float(duration) / self.substeps
+        c.setTimeStep(h)
         for _ in range(self.substeps):
-            self.client.stepSimulation()
+            theta, velocity = self.measured()
+            target = np.where(self.braked, (self.held_at - theta) / h, commands)
+            q, qdot = theta.tolist(), velocity.tolist()
+            mass = np.array(c.calculateMassMatrix(self.body, q))
+            bias = np.array(c.calculateInverseDynamics(self.body, q, qdot, [0.0] * self.joints))
+            qddot, _ = self.servo.accelerations(mass, bias, velocity, target, h)
+            # the engine's own M and bias: the torque that realises qddot in its next step
+            c.setJointMotorControlArray(self.body, joints, pybullet.TORQUE_CONTROL,
+                                        forces=(mass @ qddot + bias).tolist())
+            c.stepSimulation()
 
     def step_velocity(self, commands, duration):
-        """Drive the joints at ``commands`` (rad/s) with the motors for ``duration`` s."""
-        self._drive(commands)
-        self._advance(duration)
+        """Drive the joints at ``commands`` (rad/s) with the servos for ``duration`` s."""
+        self._advance(self._commands(commands), duration)
         self.theta = self.measured()[0]
         return self.theta.copy()
 
@@ -266,11 +290,13 @@ class ChainWorld:
 
         Returns the engine's integration gap ``max |theta_engine - theta_eq1|``, rad.
         """
-        commands = self._drive(commands)
+        commands = self._commands(commands)
         target = self.theta + duration * commands
-        self._advance(duration)
+        held = self.held_at.copy()
+        self._advance(commands, duration)
         gap = float(np.max(np.abs(self.measured()[0] - target)))
         self.reset(target, commands)
+        self.held_at = np.where(self.braked, held, target)
         return gap
 
     def measured(self):
