@@ -44,7 +44,8 @@ def node_actions(context):
              respawn=options.respawn, respawn_delay=options.respawn_delay,
              additional_env=env, output='screen')
         for spec in system.nodes(config, overrides, params_file=options.params_file,
-                                 isolation=options.isolation, bag=options.bag,
+                                 isolation=options.isolation, containers=options.containers,
+                                 bag=options.bag,
                                  foxglove=options.foxglove)
     ]
 

@@ -201,7 +201,7 @@ def test_the_robot_description_is_the_urdf_the_physics_loaded(system, tmp_path):
     probe, _ = system
     key = probe.subscribe(String, '/robot_description', LATCHED)
     [msg] = wait_until(lambda: probe.received(key)[-1:], 10, '/robot_description')
-    assert msg.data == chain_urdf([100.0] * N, 0.1, 0.001, 10.0, 10.0)
+    assert msg.data == chain_urdf([100.0] * N, 0.1, 0.001, 10.0)  # the servos' efforts
     path = tmp_path / 'chain.urdf'
     path.write_text(msg.data)
     robot = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)

@@ -121,7 +121,8 @@ def test_an_empty_argument_is_not_given_and_the_params_file_counts(tmp_path):
     ({'modules': '2', 'lengths': '[300, 100]', 'goal': '[0, 150]'},
      'goal refused: goal (0, 150) is beyond the reach of the live joints: 150 from (0, 0), '
      'outside the workspace: annulus around (0, 0), radii [200, 400]'),
-    ({'isolation': 'fibres'}, 'launch argument isolation must be one of process, threads'),
+    ({'isolation': 'fibres'}, 'launch argument isolation must be one of process, threads, '
+     'containers'),
     ({'respawn': 'maybe'}, "launch argument respawn must be true or false, got 'maybe'"),
     ({'respawn_delay': '-1'}, "launch argument respawn_delay must be >= 0 s, got '-1'"),
     ({'foxglove': '70000'}, "launch argument foxglove must be a port in 1..65535, got '70000'"),
@@ -140,3 +141,68 @@ def test_a_goal_no_module_can_close_in_a_params_file_is_refused(tmp_path):
         system.resolve_launch({'params_file': str(file)})
     assert system.resolve_launch({'params_file': str(file), 'goal': '[0, 300]'})[0].goal == [
         0.0, 300.0]  # the launch argument overrides the file: on the rim, reachable
+
+
+@pytest.mark.parametrize('n, k', [(7, 2), (24, 3), (5, 5), (121, 2)])
+def test_containers_host_contiguous_runs_of_every_module_once(n, k):
+    runs = system.container_runs(n, k)
+    assert [m for run in runs for m in run] == list(range(1, n + 1))
+    assert max(map(len, runs)) - min(map(len, runs)) <= 1
+
+
+@pytest.mark.parametrize('topology', ['neighbour', 'global'])
+def test_several_containers_each_its_run_and_the_physics_waits_for_every_one(topology):
+    specs = system.nodes(checked(n_modules=5, lengths=[50.0] * 5, initial=[0.0] * 5,
+                                 topology=topology), {}, isolation='containers', containers=2)
+    named = by_name(specs)
+    assert [s.name for s in specs] == ['physics', 'monitor', 'modules_1', 'modules_2']
+    assert named['modules_1'].arguments == ('--name', 'container_1', '1', '2', '3')
+    assert named['modules_2'].arguments == ('--name', 'container_2', '4', '5')
+    assert not named['modules_2'].renames
+    physics = named['physics'].parameters
+    if topology == 'neighbour':
+        assert physics == {'wait_for': 'monitor,container_1,container_2',
+                           'joint_state_topics': False}
+    else:
+        assert physics == {'wait_for': 'monitor'}
+
+
+def test_one_container_of_containers_is_threads():
+    assert system.nodes(checked(), {}, isolation='containers', containers=1) == system.nodes(
+        checked(), {}, isolation='threads')
+
+
+@pytest.mark.parametrize('isolation, containers, message', [
+    ('containers', 0, '--containers must be >= 1, got 0'),
+    ('containers', -2, '--containers must be >= 1, got -2'),
+    ('containers', 4, '--containers 4 is more containers than modules \\(3\\)'),
+    ('process', 2, '--containers goes with isolation containers, not process'),
+    ('threads', 1, '--containers goes with isolation containers, not threads'),
+])
+def test_a_container_count_that_does_not_fit_is_refused_by_name(isolation, containers, message):
+    from mdc_ros.launch.config import container_count
+
+    with pytest.raises(params.ConfigError, match=message):
+        container_count(isolation, containers, 3)
+
+
+def test_the_default_container_count_is_the_cores_at_most_one_per_module():
+    from mdc_ros.launch.config import container_count, cores
+
+    assert container_count('containers', None, 100) == min(cores(), 100)
+    assert container_count('containers', None, 1) == 1
+    assert (container_count('process', None, 9), container_count('threads', None, 9)) == (0, 1)
+
+
+def test_the_launch_file_takes_a_container_count_and_refuses_a_bad_one():
+    _, _, options = system.resolve_launch({'modules': '6', 'isolation': 'containers',
+                                           'containers': '3'})
+    assert (options.isolation, options.containers) == ('containers', 3)
+    for text, message in (('x', 'launch argument containers must be a whole number'),
+                          ('9', 'launch argument containers 9 is more containers than modules'),
+                          ('0', 'launch argument containers must be >= 1')):
+        with pytest.raises(params.ConfigError, match=message):
+            system.resolve_launch({'modules': '6', 'isolation': 'containers',
+                                   'containers': text})
+    with pytest.raises(params.ConfigError, match='containers goes with isolation containers'):
+        system.resolve_launch({'containers': '2'})

@@ -10,6 +10,7 @@ line are passed as ``-p`` overrides, so per-node sections of the file keep their
 
 import argparse
 import math
+import os
 import re
 import socket
 from pathlib import Path
@@ -19,7 +20,7 @@ import yaml
 from ..interface import params
 from .supervisor import TRANSPORTS
 
-ISOLATIONS = ('process', 'threads')
+ISOLATIONS = ('process', 'threads', 'containers')
 FOXGLOVE_HOST = params.TABLE['foxglove_host'].default
 FOXGLOVE_PORT = params.TABLE['foxglove_port'].default
 LAUNCH_FLAGS = ('n_modules', 'lengths', 'goal', 'initial', 'dof_per_module', 'gain', 'dt', 'mode',
@@ -99,7 +100,12 @@ def build_parser():
     add_table_flags(parser, LAUNCH_FLAGS)
     parser.add_argument('--isolation', choices=ISOLATIONS, default='process',
                         help='process: one process per module (default); threads: every module '
-                        'a node of one container process, on one executor')
+                        'a node of one container process, on one executor; containers: the '
+                        'modules split into --containers runs, a container process each')
+    parser.add_argument('--containers', type=int, metavar='K',
+                        help='with --isolation containers: how many container processes, each '
+                        'hosting a contiguous run of modules (default: the cores this process '
+                        'may use, at most one per module)')
     parser.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for every process')
     parser.add_argument('--network', action='store_true',
                         help='discover beyond this host (default: localhost only)')
@@ -244,8 +250,37 @@ def ros_value(value):
     return repr(value) if isinstance(value, float) else str(value)
 
 
+def cores():
+    """The CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def container_count(isolation, containers, n, option='--containers'):
+    """How many container processes ``isolation`` runs for ``n`` modules, with ``containers``
+    asked for (None: not given; ``containers`` isolation then takes ``cores()``, at most
+    ``n``): 0 for ``process``, 1 for ``threads``. ``params.ConfigError`` naming ``option`` for
+    a count below 1, more containers than modules, or a count with another isolation."""
+    if containers is not None and isolation != 'containers':
+        raise params.ConfigError(f'{option} goes with isolation containers, not {isolation} '
+                                 '(threads is one container)')
+    if isolation != 'containers':
+        return 1 if isolation == 'threads' else 0
+    if containers is None:
+        return min(cores(), n)
+    if containers < 1:
+        raise params.ConfigError(f'{option} must be >= 1, got {containers}')
+    if containers > n:
+        raise params.ConfigError(f'{option} {containers} is more containers than modules ({n}):'
+                                 ' each container hosts one module at least')
+    return containers
+
+
 def check_args(args, config):
     """Raise ``params.ConfigError`` for launcher options that make no sense with ``config``."""
+    container_count(args.isolation, args.containers, config.n_modules)
     if args.duration <= 0:
         raise params.ConfigError(f'--duration must be > 0 s, got {args.duration}')
     if len(args.kill_module) != len(args.at):

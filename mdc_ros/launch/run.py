@@ -36,7 +36,7 @@ from ..protocol.supervision import (
     module_index,
 )
 from . import report, system
-from .config import FOXGLOVE_HOST, ros_value
+from .config import FOXGLOVE_HOST, container_count, ros_value
 from .observer import Observer
 from .supervisor import Child, ShmSegments, check_no_shared_memory, stop_processes, transport_env
 
@@ -81,10 +81,16 @@ class Launcher:
         self.ended = {}  # name -> the Child that ended, until restarted
         self.exits = []  # ExitRecord of every child that ended during the run
         self.kill_times = {}  # name -> scripted run time (ns) of the SIGKILL sent, until its end
+        self.containers = container_count(args.isolation, args.containers, config.n_modules)
+        self.hosts = {}  # container process name -> the modules it hosts
+        if self.containers:
+            names = system.container_names(self.containers)
+            runs = system.container_runs(config.n_modules, self.containers)
+            self.hosts = {process: run for (process, _), run in zip(names, runs, strict=True)}
         self.supervision = Supervision(
             config.n_modules, faults=[(ns(t), k) for t, k in zip(args.at, args.kill_module,
                                                                   strict=True)],
-            respawn_delay=ns(args.respawn_delay) if args.respawn else None)
+            respawn_delay=ns(args.respawn_delay) if args.respawn else None, hosts=self.hosts)
         self.signal = None
         self.log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='mdc-launch-'))
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -109,7 +115,8 @@ class Launcher:
         env = self.environment()
         extra = tuple(filter(None, self.args.wait_for.split(',')))
         for spec in system.nodes(self.config, self.overrides, params_file=self.args.params_file,
-                                 isolation=self.args.isolation, bag=self.args.bag,
+                                 isolation=self.args.isolation, containers=self.containers,
+                                 bag=self.args.bag,
                                  foxglove=self.args.foxglove, wait_for=('launcher', *extra)):
             self.children.append(Child(spec.name, spec.kind, spec.ros_args,
                                        self.log_dir, env, args=spec.arguments,
@@ -160,7 +167,7 @@ class Launcher:
             return
         self.ended[child.name] = child
         if child.module == 'container':
-            for k in range(1, self.config.n_modules + 1):
+            for k in self.hosts[child.name]:
                 observer.module_ended(k)
         elif module_index(child.name) is not None:
             observer.module_ended(module_index(child.name))
@@ -332,13 +339,13 @@ class Launcher:
 
     def dead_since(self):
         """Module k -> run time (ns, None before state 0) its end was seen, of every module
-        that ended and was not restarted (all of them when the container did)."""
+        that ended and was not restarted (all those it hosted, for a container)."""
         dead = {}
         for e in self.exits:
             if e.respawned is not None:
                 continue
-            if e.name == 'modules':
-                dead.update(dict.fromkeys(range(1, self.config.n_modules + 1), e.t))
+            if e.name in self.hosts:
+                dead.update(dict.fromkeys(self.hosts[e.name], e.t))
             elif module_index(e.name) is not None:
                 dead[module_index(e.name)] = e.t
         return dead

@@ -21,7 +21,15 @@ from types import SimpleNamespace
 import yaml
 
 from ..interface import params
-from .config import ISOLATIONS, LAUNCH_FLAGS, flag_help, resolve, ros_value, table_flags
+from .config import (
+    ISOLATIONS,
+    LAUNCH_FLAGS,
+    container_count,
+    flag_help,
+    resolve,
+    ros_value,
+    table_flags,
+)
 
 
 @dataclass(frozen=True)
@@ -63,28 +71,55 @@ def _spec(name, kind, parameters, params_file, **extra):
     return NodeSpec(name, kind, parameters=parameters, params_file=params_file, **extra)
 
 
-def nodes(config, overrides, *, params_file=None, isolation='process', bag=None,
+def container_runs(n, containers):
+    """The modules (1-based) each of ``containers`` containers hosts: contiguous runs of
+    ``n``, their sizes differing by one at most, the longer ones first.
+
+    >>> container_runs(5, 2)
+    [(1, 2, 3), (4, 5)]
+    """
+    size, extra = divmod(n, containers)
+    runs, first = [], 1
+    for c in range(containers):
+        length = size + (c < extra)
+        runs.append(tuple(range(first, first + length)))
+        first += length
+    return runs
+
+
+def container_names(containers):
+    """``(process, node)`` names of each container: ``('modules', 'container')`` for the one
+    container (``--isolation threads``), else ``('modules_<c>', 'container_<c>')``."""
+    if containers == 1:
+        return [('modules', 'container')]
+    return [(f'modules_{c}', f'container_{c}') for c in range(1, containers + 1)]
+
+
+def nodes(config, overrides, *, params_file=None, isolation='process', containers=1, bag=None,
           foxglove=None, wait_for=()):
     """The node processes of one run of ``config`` (a checked ``params.check`` namespace).
 
     ``overrides`` (``{name: value}``) go to every node, after ``params_file``; ``isolation``
-    is ``process`` (a process per module) or ``threads`` (one container of every module);
-    ``bag`` a directory for the recorder node (None: none); ``foxglove`` the port of the
-    Foxglove bridge (None: none; it only reads, so nobody waits for it); ``wait_for`` names
-    observers the
-    lockstep physics waits for besides the system's own (the monitor, recorder, container):
-    ``mdc-launch`` adds its ``launcher``, a ``ros2 launch`` has none.
+    is ``process`` (a process per module), ``threads`` (one container of every module) or
+    ``containers`` (``containers`` containers, each hosting a contiguous run of modules:
+    ``container_runs``); ``bag`` a directory for the recorder node (None: none); ``foxglove``
+    the port of the Foxglove bridge (None: none; it only reads, so nobody waits for it);
+    ``wait_for`` names observers the lockstep physics waits for besides the system's own (the
+    monitor, recorder, containers): ``mdc-launch`` adds its ``launcher``, a ``ros2 launch``
+    has none.
     """
     params_file = None if params_file is None else Path(params_file).resolve()
     shared = dict(overrides)
-    # threads, neighbour: the container reads /joint_states and hands each module its own
-    # joint (nodes.container), so the physics sends one message per state, not n + 1
-    container = isolation == 'threads' and config.topology == params.Topology.NEIGHBOUR
+    containers = 1 if isolation == 'threads' else containers if isolation == 'containers' else 0
+    names = container_names(containers) if containers else []
+    # in containers, neighbour: each container reads /joint_states and hands its modules their
+    # joints (nodes.container), so the physics sends one message per state, not n + 1
+    container = containers > 0 and config.topology == params.Topology.NEIGHBOUR
     recorder = bag is not None
     # lockstep: state 0 goes out once these nodes read /joint_states (the recorder's bag then
     # holds the run from state 0)
     waited = ['monitor', *(['recorder'] if recorder else []),
-              *(['container'] if container else []), *wait_for]
+              *([node for _, node in names] if container else []), *wait_for]
     physics = {**shared, 'wait_for': ','.join(filter(None, waited))}
     if container:
         physics['joint_state_topics'] = False
@@ -98,9 +133,12 @@ def nodes(config, overrides, *, params_file=None, isolation='process', bag=None,
     specs.append(_spec('physics', 'physics', physics, params_file))
     specs.append(_spec('monitor', 'monitor', shared, params_file))
     indices = range(1, config.n_modules + 1)
-    if isolation == 'threads':
-        specs.append(_spec('modules', 'container', shared, params_file,
-                          arguments=tuple(str(i) for i in indices), renames=False))
+    if containers:
+        for (process, node), run in zip(names, container_runs(config.n_modules, containers),
+                                        strict=True):
+            name = () if containers == 1 else ('--name', node)
+            specs.append(_spec(process, 'container', shared, params_file,
+                               arguments=(*name, *map(str, run)), renames=False))
     else:
         specs += [_spec(f'module_{i}', 'module', {**shared, 'index': i}, params_file)
                   for i in indices]
@@ -128,7 +166,10 @@ ARGUMENTS = (
                flag_help(params.TABLE[row]) + '; YAML; empty: from params_file, else that default',
                row) for row in LAUNCH_FLAGS),
     Argument('isolation', 'process', 'process: one process per module; threads: every module '
-             'a node of one container process, on one executor'),
+             'a node of one container process, on one executor; containers: the modules split '
+             'over several container processes (containers:=K)'),
+    Argument('containers', '', 'with isolation:=containers: how many container processes '
+             '(default: the cores of this machine, at most one per module)'),
     Argument('params_file', '', 'ROS parameter file for every node (config/mdc.yaml)'),
     Argument('respawn', 'false', 'restart a node process that ends (a restarted physics '
              'starts over from initial)'),
@@ -162,8 +203,9 @@ def launch_value(argument, text):
 
 def resolve_launch(values):
     """``(config, overrides, options)`` of the launch arguments ``values`` (``{name: text}``):
-    as ``config.resolve`` for ``mdc-launch``; ``options`` has ``isolation``, ``params_file``,
-    ``respawn``, ``respawn_delay``, ``bag`` and ``foxglove``.
+    as ``config.resolve`` for ``mdc-launch``; ``options`` has ``isolation``, ``containers``
+    (the count ``nodes`` takes), ``params_file``, ``respawn``, ``respawn_delay``, ``bag`` and
+    ``foxglove``.
 
     Raises
     ------
@@ -185,6 +227,8 @@ def resolve_launch(values):
         flags.update(one)
     options = launch_options(values)
     config, set_here = resolve(SimpleNamespace(**flags, params_file=options.params_file))
+    options.containers = container_count(options.isolation, options.containers,
+                                         config.n_modules, 'launch argument containers')
     # the checked values: typed as the nodes declare them (a YAML 100 is the double 100.0)
     overrides = {name: plain(getattr(config, name)) for name in set_here}
     return config, overrides, options
@@ -212,6 +256,13 @@ def launch_options(values):
     if not math.isfinite(delay) or delay < 0.0:
         raise params.ConfigError(f'launch argument respawn_delay must be >= 0 s, got '
                                  f'{values["respawn_delay"]!r}')
+    containers = None
+    if values['containers']:
+        try:
+            containers = int(values['containers'])
+        except ValueError:
+            raise params.ConfigError(f'launch argument containers must be a whole number, got '
+                                     f'{values["containers"]!r}') from None
     params_file = Path(values['params_file']).resolve() if values['params_file'] else None
     bag = Path(values['bag']).resolve() if values['bag'] else None
     foxglove = None
@@ -227,5 +278,5 @@ def launch_options(values):
         from ..nodes.recorder import check_output  # rosbags only for a recording
 
         check_output(bag)
-    return SimpleNamespace(isolation=isolation, params_file=params_file, respawn=respawn,
-                           respawn_delay=delay, bag=bag, foxglove=foxglove)
+    return SimpleNamespace(isolation=isolation, containers=containers, params_file=params_file,
+                           respawn=respawn, respawn_delay=delay, bag=bag, foxglove=foxglove)

@@ -1,4 +1,5 @@
-"""Module container: k module nodes in one process on one executor (``--isolation threads``).
+"""Module container: k module nodes in one process on one executor (``--isolation threads``:
+one container of every module; ``--isolation containers``: several, each a contiguous run).
 
 The Python analogue of a ROS 2 component container. Every module is still its own rclpy
 ``Node`` (``/mdc/module_<i>``, its own subscriptions, publishers, parameters and law) and sees
@@ -7,14 +8,17 @@ callbacks. A module can be killed alone: ``/mdc/container/kill_module`` (std_msg
 module index) destroys that node and leaves the others running, which is how degradation is
 tested in this mode (in process mode the launcher kills the module's process instead), and
 ``/mdc/container/start_module`` creates a killed one again, in-process (a restart without a
-new process, DDS participant or discovery).
+new process, DDS participant or discovery). With several containers each reads those two topics
+and acts on the modules it hosts only, so a user need not know which container hosts which.
 
 In the neighbour topology the hosted modules' relays to each other do not go through DDS:
 ``local_bus.LocalBus`` hands each one to its reader's callback in-process (with DDS's
 transient-local depth-1 semantics), as rclcpp's intra-process communication does; a relay is
-also published on DDS while something outside the container reads it.
+also published on DDS while something outside the container reads it, and between containers
+(the neighbours at the ends of a run) the relays travel on DDS as between module processes.
 
     python -m mdc_ros.nodes.container 1 2 3 --executor events --ros-args --params-file run.yaml
+    python -m mdc_ros.nodes.container --name container_2 4 5 6 --ros-args ...
 
 Arguments after ``--ros-args`` apply to every hosted module (the shared parameters); each module
 also gets its own ``-r __node:=module_<i> -p index:=<i>``, as ``module_node`` would on its
@@ -54,16 +58,17 @@ class ContainerControl(Node):
     ``bus`` (``module_<i>/joint_state``), where its module (and a neighbour routing around it)
     reads it."""
 
-    def __init__(self, nodes, bus=None):
-        super().__init__('container', namespace='/mdc')
+    def __init__(self, nodes, bus=None, name='container'):
+        super().__init__(name, namespace='/mdc')
         self.nodes = nodes  # every node of the process, this one included
         self.bus = bus
         self.create_subscription(UInt32, KILL_TOPIC, self.on_kill, 10)
         self.create_subscription(UInt32, START_TOPIC, self.on_start, 10)
         self.hosted = frozenset(node.index for node in nodes)
+        config = nodes[0].config
+        self.n = config.n_modules
         self.layout, self.topics, self.warned = None, [], set()
         if bus is not None and bus.joints:
-            config = nodes[0].config
             self.dof = config.dof_per_module
             self.names = topics.joint_names(config.n_modules, self.dof)
             self.create_subscription(JointState, topics.JOINT_STATES, self.on_states,
@@ -99,11 +104,19 @@ class ContainerControl(Node):
             self.warned.add(key)
             self.get_logger().warn(text)
 
+    def for_another(self, index):
+        """True when module ``index`` is another container's (of 1..n, not hosted here): a
+        request for it is not this container's to answer. The container of module 1 answers
+        for the indices no module has."""
+        return index not in self.hosted and (1 <= index <= self.n or 1 not in self.hosted)
+
     def on_kill(self, msg):
-        self.kill(msg.data)
+        if not self.for_another(msg.data):
+            self.kill(msg.data)
 
     def on_start(self, msg):
-        self.start(msg.data)
+        if not self.for_another(msg.data):
+            self.start(msg.data)
 
     def start(self, index):
         """Create module ``index`` again (one this container hosted and that was killed) and
@@ -132,14 +145,14 @@ class ContainerControl(Node):
         return True
 
 
-def build(indices):
-    """The hosted module nodes and the control node, as one list; the modules' relays to
-    each other travel in-process (``LocalBus``)."""
+def build(indices, name='container'):
+    """The hosted module nodes and the control node ``name``, as one list; the modules' relays
+    to each other travel in-process (``LocalBus``)."""
     bus = LocalBus(indices, joints=True)
     nodes = [ModuleNode(bus=bus, cli_args=module_args(i)) for i in indices]
     if nodes[0].config.topology != Topology.NEIGHBOUR:
         bus.joints = False  # global: every module reads /joint_states itself
-    nodes.append(ContainerControl(nodes, bus))
+    nodes.append(ContainerControl(nodes, bus, name))
     return nodes
 
 
@@ -147,13 +160,17 @@ def main(args=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('indices', type=int, nargs='+', help='host these modules, 1-based')
     parser.add_argument('--executor', choices=EXECUTORS, default='events')
+    parser.add_argument('--name', default='container',
+                        help="the control node's name (default container; container_<c> when "
+                        'there are several)')
     args = sys.argv[1:] if args is None else list(args)
     options = parser.parse_args(remove_ros_args(['container', *args])[1:])
     ros_args = args  # rcl takes what follows --ros-args
     indices = options.indices
     if len(set(indices)) != len(indices) or min(indices) < 1:
         parser.error(f'module indices must be distinct and >= 1, got {indices}')
-    run_nodes(lambda: build(indices), options.executor, ros_args, name='container')
+    run_nodes(lambda: build(indices, options.name), options.executor, ros_args,
+              name=options.name)
 
 
 if __name__ == '__main__':

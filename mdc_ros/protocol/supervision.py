@@ -16,7 +16,8 @@ is integer ns (monotonic, or run time where named so). The rules:
 - a running module is joining (held) until it is heard driving its joint: the physics does not
   brake it, and released it or heard its module answer after the (re)start; a restarted
   physics rejoined once a state newer than its first arrived, a restarted monitor or container
-  at once; a restarted physics or container makes every running module join again;
+  at once; a restarted physics makes every running module join again, a restarted container
+  the modules it hosts;
 - nothing waits more than ``rejoin_wait`` after a (re)start: ``GaveUp``, resolved.
 """
 
@@ -37,7 +38,7 @@ class Role(enum.Enum):
 
     PHYSICS = 'physics'
     MONITOR = 'monitor'
-    CONTAINER = 'modules'  # every module in one process (``--isolation threads``)
+    CONTAINER = 'modules'  # a container process of modules (``hosts``)
     MODULE = 'module'  # module_K
     OTHER = 'other'
 
@@ -52,10 +53,14 @@ def module_index(name):
     return int(k) if prefix == 'module' and k.isdigit() else None
 
 
-def role_of(name):
+def role_of(name, hosts=()):
+    """The role of process ``name``; ``hosts`` names the container processes."""
     if module_index(name) is not None:
         return Role.MODULE
-    return next((r for r in Role if r.value == name and r is not Role.MODULE), Role.OTHER)
+    if name in hosts:
+        return Role.CONTAINER
+    return next((r for r in Role if r.value == name and r not in (Role.MODULE, Role.CONTAINER)),
+                Role.OTHER)
 
 
 # events: what the launcher saw or did ------------------------------------------------------------
@@ -172,10 +177,16 @@ class Supervision:
         ns from a process's end to its restart; None: no restarts.
     rejoin_wait : int
         ns a (re)started process may take to rejoin.
+    hosts : mapping of str to tuple of int, optional
+        Each container process's name -> the modules (1-based) it hosts; default, one
+        container ``modules`` of every module (``--isolation threads``).
     """
 
-    def __init__(self, n_modules, faults=(), respawn_delay=None, rejoin_wait=REJOIN_WAIT):
+    def __init__(self, n_modules, faults=(), respawn_delay=None, rejoin_wait=REJOIN_WAIT,
+                 hosts=None):
         self.n_modules = n_modules
+        self.hosts = ({Role.CONTAINER.value: tuple(range(1, n_modules + 1))} if hosts is None
+                      else {name: tuple(run) for name, run in hosts.items()})
         self.schedule = sorted(faults)
         self.respawn_delay, self.rejoin_wait = respawn_delay, rejoin_wait
         self.up = set()  # names of the processes running
@@ -189,11 +200,17 @@ class Supervision:
         """Scripted faults not yet due."""
         return len(self.schedule)
 
-    def running_modules(self):
-        """Names of the modules whose process runs (every one while the container runs)."""
-        if any(role_of(name) is Role.CONTAINER for name in self.up):
-            return [module_name(k) for k in range(1, self.n_modules + 1)]
-        return sorted((n for n in self.up if role_of(n) is Role.MODULE), key=module_index)
+    def role(self, name):
+        return role_of(name, self.hosts)
+
+    def running_modules(self, among=None):
+        """Names of the modules whose process runs (a module process, or a container hosting
+        it), of ``among`` (module indices; default every module)."""
+        running = {k for name in self.up for k in self.hosts.get(name, ())}
+        running |= {module_index(n) for n in self.up if role_of(n) is Role.MODULE}
+        if among is not None:
+            running &= set(among)
+        return [module_name(k) for k in sorted(running)]
 
     def handle(self, event):
         """The decisions that follow ``event``, in order (a list)."""
@@ -209,7 +226,7 @@ class Supervision:
             case Restarted(name=name, at=at, first_key=first_key):
                 self.up.add(name)
                 self.rejoining[name] = at
-                if role_of(name) is Role.PHYSICS:
+                if self.role(name) is Role.PHYSICS:
                     self.physics_first = first_key
                 k = module_index(name)
                 return [*([Watch(k)] if k is not None else []), Hold(name, Pending.RESTARTED)]
@@ -218,10 +235,11 @@ class Supervision:
         raise TypeError(f'not a supervision event: {event!r}')
 
     # the rules ------------------------------------------------------------------------------
-    def _join(self, since, why):
-        """Every running module joins (held) until it is heard, from ``since`` on."""
+    def _join(self, since, why, among=None):
+        """Every running module (of ``among``) joins (held) until it is heard, from ``since``
+        on."""
         out = []
-        for name in self.running_modules():
+        for name in self.running_modules(among):
             if name not in self.rejoining:
                 self.rejoining[name] = since
                 out += [Watch(module_index(name)), Hold(name, why)]
@@ -258,14 +276,14 @@ class Supervision:
             out += [*([Unwatch(k)] if k is not None else []), Resolve(name, tick.at)]
             if not rejoined:
                 out.append(GaveUp(name, self.rejoin_wait))
-            elif role_of(name) is Role.PHYSICS:
+            elif self.role(name) is Role.PHYSICS:
                 out += self._join(since, Pending.JOINING_PHYSICS)
-            elif role_of(name) is Role.CONTAINER:
-                out += self._join(since, Pending.JOINING_CONTAINER)
+            elif self.role(name) is Role.CONTAINER:
+                out += self._join(since, Pending.JOINING_CONTAINER, self.hosts[name])
         return out
 
     def _rejoined(self, name, since, tick):
-        role = role_of(name)
+        role = self.role(name)
         if role is Role.PHYSICS:
             return tick.latest_key is not None and self.physics_first is not None \
                 and tick.latest_key > self.physics_first
