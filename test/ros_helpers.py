@@ -70,6 +70,8 @@ def process_tree(pid):
 
 
 def alive(pid):
+    if pid is None:  # psutil.Process(None) is this process: always alive
+        raise ValueError('alive(None): no such child was found')
     try:
         return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
     except psutil.NoSuchProcess:
@@ -114,6 +116,21 @@ class Launch:
                     return pid
             except psutil.NoSuchProcess:
                 continue
+        return None
+
+    def container_pid(self, name='container'):
+        """pid of the container process whose control node is ``name`` (``container``: the one
+        container of ``--isolation threads``; ``container_<c>``: one of several)."""
+        for pid in self.remember_children():
+            try:
+                command = psutil.Process(pid).cmdline()
+            except psutil.NoSuchProcess:
+                continue
+            if 'mdc_ros.nodes.container' in command and (
+                    name == 'container' and '--name' not in command
+                    or f'--name={name}' in command
+                    or name in command and command[command.index(name) - 1] == '--name'):
+                return pid
         return None
 
     def wait(self, timeout):

@@ -81,7 +81,8 @@ def test_deactivate_takes_a_module_out_and_activate_puts_it_back(tmp_path, mode,
                    'module_2 answering')
         assert probe.lifecycle_state(MODULE_2) == 'active'  # autostart, by itself
         assert not probe.lifecycle(MODULE_2, 'activate')  # refused: it is active already
-        pid = launch.child_pid('modules' if isolation == 'threads' else 'module_2')
+        pid = launch.container_pid() if isolation == 'threads' else launch.child_pid('module_2')
+        assert pid is not None
 
         assert probe.lifecycle(MODULE_2, 'deactivate')
         assert probe.lifecycle_state(MODULE_2) == 'inactive'

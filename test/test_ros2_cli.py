@@ -255,3 +255,33 @@ def test_a_sigkilled_ros2_launch_takes_its_nodes_along_here_a_container_of_modul
     launch.send_signal(signal.SIGKILL)
     launch.wait(10)
     wait_until(lambda: not any(alive(p.pid) for p in tree), 15, 'no node left')
+
+
+def test_ros2_launch_splits_the_modules_over_containers_and_they_reach_the_goal(ros2_domain):
+    # containers:=2 of 4 modules: two container processes, each naming its control node
+    launch = ros2_domain.start('launch', 'mdc_ros', 'mdc.launch.py', 'modules:=4',
+                               'mode:=realtime', 'isolation:=containers', 'containers:=2',
+                               name='launch-containers')
+    wanted = {'/mdc/physics', '/mdc/monitor', '/mdc/container_1', '/mdc/container_2',
+              *(f'/mdc/module_{i}' for i in range(1, 5))}
+    try:
+        wait_until(lambda: wanted <= set(ros2_domain.run('node', 'list').stdout.split()), 60,
+                   f'the nodes {sorted(wanted)}:\n{launch.out_path.read_text()[-2000:]}')
+        tree = ros2_domain.remember(launch)
+        assert len(tree) == 4  # physics, monitor, two containers
+
+        def at_the_goal():  # the default goal (0, 100), as `ros2 topic echo` shows the effector
+            shown = yaml.safe_load(ros2_domain.run('topic', 'echo', '--once',
+                                                   '/mdc/effector').stdout.split('---')[0])
+            point = shown['point']
+            return np.hypot(point['x'], point['y'] - 100.0) < 0.01
+
+        wait_until(at_the_goal, 90, 'the effector at the goal', interval=1.0)
+    finally:
+        tree = ros2_domain.remember(launch)
+        kill_pids([launch, *tree])
+    refused = ros2_domain.run('launch', 'mdc_ros', 'mdc.launch.py', 'modules:=2',
+                              'isolation:=containers', 'containers:=3')
+    assert refused.returncode != 0
+    assert 'launch argument containers 3 is more containers than modules (2)' in (
+        refused.stdout + refused.stderr)
