@@ -1,8 +1,8 @@
 """Two hosts on one machine: physics and monitor in one network namespace, the four modules in
-another, DDS between them over a veth pair the test creates (10.231.0.1 <-> 10.231.0.2, unicast
-discovery to those two addresses only, UDPv4 only: no shared memory, nothing leaves the pair).
-Then the link is cut: the far modules are braked as dead; restored: they rejoin and the arm
-reaches the goal.
+another (as four processes, or as two containers, one on each host), DDS between them over a
+veth pair the test creates (10.231.0.1 <-> 10.231.0.2, unicast discovery to those two addresses
+only, UDPv4 only: no shared memory, nothing leaves the pair). Then the link is cut: the far
+modules are braked as dead; restored: they rejoin and the arm reaches the goal.
 
 Skipped, with the reason, where the test may not create network namespaces (not root, no
 iproute2, a container without CAP_NET_ADMIN).
@@ -26,7 +26,7 @@ from fault_helpers import (
 )
 from ros_helpers import ROOT, free_domain_id, kill_pids, wait_until
 
-from mdc_ros.core import Chain
+from mdc_ros.core import Chain, mdc_field
 
 pytestmark = pytest.mark.ros
 
@@ -162,3 +162,41 @@ def test_physics_and_modules_on_two_hosts_the_link_cut_and_restored(hosts, tmp_p
            restore_to_release_s=[round(t - restored, 3) for t in released_at],
            states_while_cut=len(during))
     assert detection - stalled <= COMMAND_TIMEOUT + DETECTION_SLACK
+
+
+def test_containers_on_two_hosts_relay_across_the_link_and_reach_the_goal(hosts, tmp_path):
+    # modules 1-2 in a container beside the physics on host a, modules 3-4 in one on host b:
+    # module 2's and module 3's relays cross the link, and each container hands its modules
+    # their joints from /joint_states (the physics sends no per-joint state)
+    netns, processes = hosts
+    domain = free_domain_id()
+    script = tmp_path / 'recorder.py'
+    script.write_text(RECORDER)
+    record_path = tmp_path / 'states.txt'
+    logs = {name: tmp_path / f'{name}.log' for name in
+            ('physics', 'monitor', 'recorder', 'container_1', 'container_2')}
+    start(netns, processes, 'a', domain, logs['recorder'], [str(script), str(record_path)])
+    start(netns, processes, 'a', domain, logs['monitor'], node('monitor', 'monitor'))
+    for side, name, run in (('a', 'container_1', ('1', '2')), ('b', 'container_2', ('3', '4'))):
+        start(netns, processes, side, domain, logs[name],
+              ['-m', 'mdc_ros.nodes.container', '--name', name, *run, '--ros-args',
+               '-r', '__ns:=/mdc', *SHARED])
+    start(netns, processes, 'a', domain, logs['physics'],
+          node('physics', 'physics', '-p', 'initial:=[-0.017453292519943295,0.0,0.0,0.0]',
+               '-p', 'joint_state_topics:=false',
+               '-p', 'wait_for:=monitor,recorder,container_1,container_2'))
+
+    def at_goal():
+        states = read_states(record_path) if record_path.exists() else []
+        return states and math.dist(CHAIN.effector(states[-1][2]), GOAL) <= TOL
+
+    wait_until(at_goal, 120, 'the arm at the goal, its modules on two hosts')
+    assert not brakes(logs['physics']), 'a module was braked'
+    states = read_states(record_path)
+    reference = Chain([100.0] * N)
+    theta = np.radians([-1.0, 0.0, 0.0, 0.0])
+    by_step = {k: angles for _, k, angles in states}  # lockstep: eq. 1 from the same start
+    for k in range(max(by_step) + 1):
+        if k in by_step:
+            assert np.allclose(by_step[k], theta, atol=1e-9), k
+        theta = theta + 0.01 * mdc_field(reference, theta, GOAL)
