@@ -31,6 +31,7 @@ from .scenarios import SYSTEMS, Settings, measure
 PROCESS_TRIO = ('baseline', 'modules-process', 'process')
 THREADS_TRIO = ('baseline-threads', 'modules-threads', 'threads')
 LOCKSTEP_TRIO = ('baseline-lockstep', 'modules-physics-lockstep', 'lockstep')
+CONTAINERS_PAIR = ('baseline-threads', 'baseline-containers', 'containers')
 def transport_pairs(n_realtime, n_lockstep):
     """The runtime on both transports at one n of each mode, next to each other."""
     return [('process', n_realtime), ('process-shm', n_realtime),
@@ -52,7 +53,8 @@ PLANS = {
     # that system held HOLD_HZ at that n ("and more if it holds").
     'quick': {
         'realtime': [*[(s, n) for n in (6, 12) for s in ('baseline', 'process')],
-                     *[(s, 24) for s in ('baseline-threads', 'threads')],
+                     *[(s, 24) for s in ('baseline-threads', 'threads', 'baseline-containers',
+                                         'containers')],
                      *[(s, 3) for s in LOCKSTEP_TRIO],
                      *transport_pairs(6, 3), *topology_pairs([6], [3])],
         'extend': {},
@@ -67,6 +69,7 @@ PLANS = {
             *[(s, n) for n in (3, 6, 12, 24, 48) for s in PROCESS_TRIO],
             *[('modules-physics', n) for n in (12, 24)],
             *[(s, n) for n in (6, 24, 64, 121) for s in THREADS_TRIO],
+            *[(s, n) for n in (24, 48, 121) for s in CONTAINERS_PAIR],
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
             *transport_pairs(6, 3), *transport_pairs(24, 12),
             *topology_pairs([3, 6, 12, 24, 48], [3, 6, 12, 24, 48]),

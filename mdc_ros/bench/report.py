@@ -24,6 +24,19 @@ TARGETS = (
     ('threads mode: a killed module node recreated in-process (largest n)', 'startup-threads',
      None, 'restart', '<=', 0.3, 's'),
     ('core A + eig at n = 6, vectorised', 'core', 6, 'vectorised', '>=', 50000.0, '/s'),
+    # the scale-out targets (issue 30)
+    ('process n = 6: CPU per state per module against a bare echo process', 'process', 6,
+     'cpu_state', '<=', 2.0, 'x baseline'),
+    ('process n = 24, neighbour: the slowest module against bare rclpy', 'process', 24, 'rate',
+     '>=', 0.7, 'x baseline'),
+    ('containers n = 48 against bare rclpy threads', 'containers', 48, 'rate', '>=', 0.9,
+     'x baseline-threads'),
+    ('containers n = 121 against bare rclpy threads', 'containers', 121, 'rate', '>=', 0.8,
+     'x baseline-threads'),
+    ('threads n = 24 against bare rclpy threads', 'threads', 24, 'rate', '>=', 0.95,
+     'x baseline-threads'),
+    ('lockstep n = 48 steps/s against global lockstep', 'lockstep', 48, 'rate', '>=', 0.5,
+     'x lockstep-global'),
 )
 
 CONCURRENT_SHOWN = 15
@@ -40,6 +53,8 @@ def figure(record, name):
         return record.get('latency_ms', {}).get('publish', {}).get(name)
     if name == 'cpu':
         return record.get('cpu_percent', {}).get('per_module')
+    if name == 'cpu_state':  # ms of CPU per state per module
+        return record.get('cpu_ms_per_state_per_module')
     if name == 'rss':
         return record.get('rss_mb', {}).get('per_module')
     if name == 'state':
@@ -108,13 +123,17 @@ ROWS_OF = {
     'threads': (('baseline-threads', 'bare rclpy echo'),
                 ('modules-threads', 'MDC modules, bare source'),
                 ('threads', 'MDC runtime (mdc-launch)')),
+    'containers': (('baseline-threads', 'bare rclpy echo, one process'),
+                   ('baseline-containers', 'bare rclpy echo, K processes'),
+                   ('containers', 'MDC runtime (mdc-launch --isolation containers)')),
 }
 
 
 def realtime_table(results, mode):
     """One row per n and system (baseline first); ratios are to the baseline of that n."""
     head = ('| n | system | rate Hz (slowest) | ratio | states Hz | p50 ms | p99 ms | ratio | '
-            'CPU %/module | ratio | RSS MB/module | ratio | USS MB/process |')
+            'CPU %/module | ratio | CPU ms/state/module | ratio | RSS MB/module | ratio | '
+            'USS MB/process |')
     lines = [head, '|' + '---|' * (head.count('|') - 1)]
     rows = ROWS_OF[mode]
     ns = sorted({r['n'] for r in results['scenarios'] if r['system'] in dict(rows)})
@@ -133,9 +152,9 @@ def realtime_table(results, mode):
                       _cell(figure(rec, 'p50'), 2)]
             v, b = figure(rec, 'p99'), figure(base, 'p99')
             cells += [_cell(v, 2), _ratio_cell(v, b)]
-            for fig in ('cpu', 'rss'):
+            for fig, digits in (('cpu', 1), ('cpu_state', 3), ('rss', 1)):
                 v, b = figure(rec, fig), figure(base, fig)
-                cells += [_cell(v), _ratio_cell(v, b)]
+                cells += [_cell(v, digits), _ratio_cell(v, b)]
             cells.append(_cell(rec['rss_mb'].get('uss_per_process')))
             lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
@@ -376,6 +395,11 @@ def markdown(results):
         '## Threads mode (every module a node in one process, one executor)',
         '',
         realtime_table(results, 'threads'),
+        '',
+        '## Containers (the modules split over K container processes, relays in-process '
+        'inside one)',
+        '',
+        realtime_table(results, 'containers'),
         '',
         '## Start and restart (realtime, module k = n // 2 + 1 killed)',
         '',

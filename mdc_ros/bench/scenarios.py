@@ -9,9 +9,13 @@ measured too.
 - ``baseline``: ``bench.source`` (joint states at 100 Hz) and n ``bench.echo`` processes;
 - ``baseline-threads``: the same source and one ``bench.echo`` process hosting n echo nodes;
 - ``baseline-lockstep``: the source in lockstep with n echo processes;
+- ``baseline-containers``: the same source and K ``bench.echo`` processes, each hosting a
+  contiguous run of the n echo nodes (K = ``CONTAINERS``, the cores here): the ceiling of
+  ``containers``;
 - ``process`` / ``threads`` / ``lockstep``: ``mdc-launch`` (physics, monitor, modules) in realtime
   with one process per module, in realtime with every module in one container, and in lockstep,
-  on its default transport (loopback UDP, no shared memory); ``process-shm`` and ``lockstep-shm``
+  on its default transport (loopback UDP, no shared memory); ``containers`` the runtime with
+  ``--isolation containers`` (K = ``CONTAINERS`` containers); ``process-shm`` and ``lockstep-shm``
   the same with ``--transport shm`` (Fast DDS shared memory), the cost of the transport choice;
   all of them in the neighbour topology (the default); ``process-global`` and
   ``lockstep-global`` are ``process`` and ``lockstep`` with ``--topology global`` (every module
@@ -39,7 +43,9 @@ from pathlib import Path
 import numpy as np
 
 from ..interface import params
+from ..launch.config import cores
 from ..launch.rosenv import free_domain, ros_env
+from ..launch.system import container_runs
 from ..nodes.common import watched_modules
 from ..sim.world import MAX_LINKS
 from .harness import (
@@ -58,6 +64,9 @@ from .netns import Netns, NetnsUnavailable
 
 STATE_RATE = 100.0
 """Target rate of ``/joint_states`` and so of every module's commands, Hz."""
+CONTAINERS = cores()
+"""K, the container processes of ``containers`` and ``baseline-containers``: the launcher's
+default, one per core."""
 
 ROLES = (
     ('observer', 'mdc_ros.bench.observer'),
@@ -94,12 +103,13 @@ def role_of(proc):
 
 
 # the systems -------------------------------------------------------------------------------------
-def start_baseline(group, n, settings, threads=False, lockstep=False):
+def start_baseline(group, n, settings, threads=False, lockstep=False, containers=0):
     source = ['--lockstep'] if lockstep else ['--rate', STATE_RATE]
     group.start(python_module('mdc_ros.bench.source', n, *source))
-    if threads:
-        group.start(python_module('mdc_ros.bench.echo', *range(1, n + 1),
-                                  '--executor', settings.executor))
+    if threads or containers:
+        for run in container_runs(n, min(containers, n)) if containers else [range(1, n + 1)]:
+            group.start(python_module('mdc_ros.bench.echo', *run,
+                                      '--executor', settings.executor))
     else:
         for i in range(1, n + 1):
             group.start(python_module('mdc_ros.bench.echo', i, '--executor', settings.executor))
@@ -138,6 +148,8 @@ def start_modules(group, n, settings, threads=False, physics=None, mode='realtim
 def start_runtime(group, n, settings, mode='realtime', isolation='process', domain_id=0,
                   transport='udp', topology='neighbour', dof=1):
     isolation_args = [] if isolation == 'process' else ['--isolation', isolation]
+    if isolation == 'containers':
+        isolation_args += ['--containers', min(CONTAINERS, n)]
     arm = f'-dof{dof}' if dof != 1 else ''
     log_dir = settings.log_dir / f'launch-{mode}-{isolation}-{transport}-{topology}{arm}-{n}'
     group.log_dirs.append(log_dir)
@@ -193,6 +205,7 @@ SYSTEMS = {
     'baseline': lambda g, n, s, d: start_baseline(g, n, s),
     'baseline-threads': lambda g, n, s, d: start_baseline(g, n, s, threads=True),
     'baseline-lockstep': lambda g, n, s, d: start_baseline(g, n, s, lockstep=True),
+    'baseline-containers': lambda g, n, s, d: start_baseline(g, n, s, containers=CONTAINERS),
     'modules-process': lambda g, n, s, d: start_modules(g, n, s),
     'modules-threads': lambda g, n, s, d: start_modules(g, n, s, threads=True),
     'modules-physics': lambda g, n, s, d: start_modules(g, n, s, physics='mdc_ros.nodes.physics'),
@@ -200,6 +213,8 @@ SYSTEMS = {
         g, n, s, physics='mdc_ros.nodes.physics', mode='lockstep'),
     'process': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d),
     'threads': lambda g, n, s, d: start_runtime(g, n, s, isolation='threads', domain_id=d),
+    'containers': lambda g, n, s, d: start_runtime(g, n, s, isolation='containers',
+                                                   domain_id=d),
     'lockstep': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d),
     'process-shm': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d, transport='shm'),
     'lockstep-shm': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
@@ -218,6 +233,7 @@ HOSTS_SYSTEMS = ('hosts-1', 'hosts-2')
 
 
 PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
+                   'containers',
                    'lockstep', 'process-shm', 'lockstep-shm', 'process-global', 'lockstep-global',
                    *HOSTS_SYSTEMS, 'process-spatial', 'lockstep-spatial')
 """The systems that run the PyBullet physics node (and so its size limit)."""
@@ -243,6 +259,8 @@ def measure(system, n, settings, progress=print):
     settings.log_dir.mkdir(parents=True, exist_ok=True)
     watched = watched_modules(n)
     record = {'system': system, 'n': n, 'domain_id': domain_id, 'observed': watched}
+    if system.endswith('containers'):
+        record['containers'] = min(CONTAINERS, n)
     started = time.monotonic()
     log_path = settings.log_dir / f'{system}-{n}.log'
     if system in HOSTS_SYSTEMS:
@@ -319,15 +337,18 @@ def summarize(event, processes, cpu, n):
     turnaround = [v for m in modules.values() for v in m['turnaround_ns']]
     module_procs = processes.get('modules', [])
     module_cpu = [cpu.get(p.pid) for p in module_procs]
+    modules_total = float(sum(c or 0.0 for c in module_cpu))
     memory = [rss_mb(p) for p in module_procs]
-    per_process = len(module_procs) > 1 or n == 1
-    share = 1 if per_process else max(n, 1)  # threads: one process for n modules
+    share = max(n, 1) / max(len(module_procs), 1)  # modules per process
     rss = [m[0] for m in memory]
     uss = [m[1] for m in memory]
     role_cpu = {
         role: round(sum(cpu.get(p.pid) or 0.0 for p in procs), 1)
         for role, procs in processes.items() if role != 'modules'
     }
+    states = event['states']['rate_hz']
+    # ms of CPU per state and module: what one module costs for one state it answers
+    per_state = (10.0 * modules_total / n / states) if module_cpu and states else None
     return {
         'window_s': event['window_s'],
         'ages_ms': event.get('ages_ms', {}),
@@ -347,11 +368,12 @@ def summarize(event, processes, cpu, n):
             'samples': len(publish),
         },
         'cpu_percent': {
-            'per_module': _mean(module_cpu) / share if module_cpu else None,
+            'per_module': modules_total / n if module_cpu else None,
             'per_process': _mean(module_cpu),
-            'modules_total': float(sum(c or 0.0 for c in module_cpu)),
+            'modules_total': modules_total,
             **role_cpu,
         },
+        'cpu_ms_per_state_per_module': per_state,
         'rss_mb': {
             'per_process': _mean(rss),
             'max_process': _max(rss),

@@ -9,6 +9,8 @@ Time is integer ns of the monotonic clock inside, seconds only where printed.
 import math
 import os
 import signal
+
+import psutil
 import sys
 import tempfile
 import time
@@ -19,7 +21,8 @@ from ..interface import params
 from ..interface.process import EXIT_BAD_CONFIG, PARENT_ENV
 from ..protocol import ALL_BRAKED, REACHED, RUNNING, UNREACHABLE, Fault, Hold, Resolve
 from ..protocol.clock import ns, seconds
-from ..protocol.report import plural
+from ..protocol.fit import FitCheck, Sample
+from ..protocol.report import Severity, plural
 from ..protocol.supervision import (
     Ended,
     Exited,
@@ -36,7 +39,7 @@ from ..protocol.supervision import (
     module_index,
 )
 from . import report, system
-from .config import FOXGLOVE_HOST, container_count, ros_value
+from .config import FOXGLOVE_HOST, container_count, cores, ros_value
 from .observer import Observer
 from .supervisor import Child, ShmSegments, check_no_shared_memory, stop_processes, transport_env
 
@@ -96,6 +99,10 @@ class Launcher:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.shm = ShmSegments()
         self.env = None
+        self.fit = None
+        if config.mode is params.Mode.REALTIME:
+            self.fit = FitCheck(config.n_modules, args.isolation, config.state_rate, cores(),
+                                self.containers)
 
     def environment(self):
         if self.env is None:
@@ -229,6 +236,25 @@ class Launcher:
         print(f'mdc-launch: {child.name} restarted (pid {new.pid}) (epoch {time.time():.6f})',
               file=sys.stderr, flush=True)
 
+    def children_cpu(self):
+        """ns of CPU every running child has used (by pid, psutil)."""
+        total = 0.0
+        for child in self.children:
+            try:
+                times = psutil.Process(child.pid).cpu_times()
+            except psutil.Error:  # ended meanwhile
+                continue
+            total += times.user + times.system
+        return ns(total)
+
+    def check_fit(self, observer, now):
+        """Feed the fit check what this run's children cost; say its line once."""
+        if self.fit is None or self.fit.done or observer.latest().state is None:
+            return
+        for log in self.fit.sample(Sample(now, self.children_cpu(), observer.states_seen)):
+            if log.level is Severity.WARN or not self.args.quiet:
+                print(f'mdc-launch: {log.text}', file=sys.stderr, flush=True)
+
     def on_signal(self, signum, _frame):
         self.signal = signum
 
@@ -310,6 +336,7 @@ class Launcher:
                 self.children.remove(child)
                 self.note_exit(child, observer, now)
             self.carry_out(self.supervision.handle(self.tick(observer, now)), observer)
+            self.check_fit(observer, now)
             with observer.lock:
                 decision = observer.verdict.decide(
                     now, faults_to_come=self.supervision.faults_to_come)
