@@ -41,12 +41,15 @@ from mdc_ros.protocol.clock import ns
 from mdc_ros.protocol.watchdog import (
     CATCH_UP,
     KEEP_UP,
+    LIFETIME_PERIODS,
     PACE_WINDOW,
     RATE_STEP,
     SHED,
+    SILENT_PERIODS,
     STALL,
     STARTUP_SETTLE,
     TURNAROUND_FACTOR,
+    WARMUP_ANSWERS,
     WARMUP_TIMEOUTS,
 )
 
@@ -54,6 +57,9 @@ N, TIMEOUT, JOIN, STARTUP, PERIOD = 4, ns(0.25), ns(10.0), ns(30.0), ns(0.005)
 ARM = Chain([75.0] * N)  # reach 300
 TICK = ns(0.01)
 """The realtime state period of the tests."""
+LATE_TICK = 8 * TICK
+"""A physics that ticks late on a loaded machine: 80 ms apart, no stall (< TICK + STALL), so
+the silence limit adapts to ``SILENT_PERIODS`` x 80 ms = 0.4 s."""
 
 
 def kinds(decisions):
@@ -236,6 +242,30 @@ def test_a_braked_module_heard_again_then_silent_stays_braked_without_a_second_b
     assert kinds(decisions)[0] == 'Release' and barrier.lockstep.status[1] == LIVE
 
 
+def test_a_dead_modules_answer_to_the_state_out_at_its_brake_neither_releases_nor_waits():
+    # module 2 (index 1) dies with its answer to the state out in flight; delayed, it arrives
+    # after the brake. It is refused and no sign of life: the next states do not wait for the
+    # module (before, the barrier waited a silence limit for it), its joint stays held; an
+    # answer to a later state brings it back
+    barrier = Barrier()
+    barrier.start()
+    barrier.run(ns(0.5), answers=every(range(N)))
+    in_flight = barrier.step
+    barrier.run(ns(1.0), answers=every([0, 2, 3]))
+    [(_, index)] = barrier.brakes()
+    assert index == 1 and barrier.lockstep.cut[1] == (in_flight, True)
+    braked_from = in_flight
+    late = barrier.answer(1, in_flight, 9.0)
+    assert kinds(late) == ['Refused'] and 'the state out at its brake' in late[0].reason
+    assert not barrier.lockstep.returning[1] and 1 not in barrier.lockstep.waited_for()
+    step = barrier.step
+    barrier.run(barrier.now + ns(0.1), answers=every([0, 2, 3]))
+    assert barrier.step >= step + ns(0.1) // PERIOD - 1  # a step per tick: nobody waits
+    assert all(c[1] == 0.0 for c in barrier.applied[braked_from:])
+    back = barrier.answer(1, barrier.step)
+    assert kinds(back) == ['Release'] and barrier.lockstep.status[1] == LIVE
+
+
 def test_an_answer_to_an_older_state_is_never_applied_to_a_newer_one():
     barrier = Barrier()
     barrier.start()
@@ -350,20 +380,25 @@ def test_a_slow_machine_is_waited_for_longer_and_a_dead_module_is_still_braked()
 
 # realtime ----------------------------------------------------------------------------------------
 class Clocked:
-    """A ``Realtime`` watchdog with a fake clock; states are stamped with it."""
+    """A ``Realtime`` watchdog with a fake clock, ticked every ``every`` ns (its period unless
+    told: longer is a physics that ticks late); each Drive publishes a state stamped with the
+    clock, and every Drive is kept (``drives``: time, commands)."""
 
-    def __init__(self):
+    def __init__(self, period=TICK):
         self.now = 0
-        self.watchdog = Realtime(N, TIMEOUT, TICK)
+        self.watchdog = Realtime(N, TIMEOUT, period)
         self.log = []
+        self.drives = []
 
-    def tick(self, until, answering=()):
+    def tick(self, until, answering=(), every=None):
         while self.now < until:
-            self.now += TICK
+            self.now += every or self.watchdog.period
             *decisions, drive = self.watchdog.tick(self.now)
             assert isinstance(drive, Drive)
             self.log += [(self.now, d) for d in decisions]
             self.commands = drive.commands
+            self.drives.append((self.now, drive.commands.copy()))
+            self.watchdog.published(self.now, self.now)
             for i in answering:  # each answers the state just published, 2 ms later
                 self.log += [(self.now, d) for d in self.watchdog.on_answer(
                     i, self.now, float(i + 1), self.now + ns(0.002), ns(0.002))]
@@ -420,11 +455,16 @@ def test_realtime_old_or_replayed_commands_are_refused():
 
 
 def test_realtime_a_stall_brakes_nobody_until_command_timeout_after_it():
+    # the commands from before the stall outlived their lifetime: the joints are held (late,
+    # not judged yet), and the world's catch-up moves none of them
     clocked = Clocked()
     clocked.tick(ns(1.0), answering=range(N))
     clocked.now += ns(0.6)
     decisions = clocked.watchdog.tick(clocked.now)
-    assert kinds(decisions) == ['Stalled', 'Drive'] and decisions[-1].elapsed == CATCH_UP * TICK
+    assert kinds(decisions) == ['Stalled'] + ['Late'] * N + ['Drive']
+    assert decisions[-1].elapsed == CATCH_UP * TICK
+    np.testing.assert_array_equal(decisions[-1].commands, 0.0)
+    assert 'is not judged yet' in decisions[1].reason
     clocked.tick(clocked.now + TIMEOUT - 2 * TICK)  # nobody answers yet: within the grace
     assert not [d for _, d in clocked.log if isinstance(d, Brake)]
     clocked.tick(clocked.now + ns(0.5))
@@ -469,6 +509,122 @@ def test_realtime_a_module_still_starting_is_given_longer_before_it_counts_as_de
     [(t, brake)] = [(t, d) for t, d in clocked.log if isinstance(d, Brake)]
     assert brake.index == 2
     assert t == pytest.approx(ns(0.05) + WARMUP_TIMEOUTS * TIMEOUT, abs=2 * TICK)
+
+
+@pytest.mark.parametrize(('period', 'every'), [(TICK, TICK), (TICK, LATE_TICK),
+                                               (ns(0.5), ns(0.5))],
+                         ids=['unloaded', 'late ticks', 'paced to 2 Hz'])
+def test_realtime_a_killed_modules_last_command_drives_its_joint_for_its_lifetime_only(period,
+                                                                                     every):
+    # unloaded; a physics ticking late (the silence limit adapts to 0.4 s: slow is not dead);
+    # states paced down to 2 Hz (the lifetime is then 2 periods, 1 s). In every case the dead
+    # module's last command expires its lifetime after it arrived, and its joint is held (late)
+    # from then until the silence limit brakes it; before the kill, no live joint was held
+    clocked = Clocked(period)
+    lifetime = max(TIMEOUT, LIFETIME_PERIODS * period)
+    assert clocked.watchdog.lifetime() == lifetime
+    clocked.tick(WARMUP_ANSWERS * every + ns(1.0), answering=range(N), every=every)
+    assert not [d for _, d in clocked.log if isinstance(d, Late | Brake)]
+    last = clocked.now + ns(0.002)  # module 2's last answer arrived then
+    silence = clocked.watchdog.silence_limit()
+    assert silence == max(TIMEOUT, SILENT_PERIODS * every) >= lifetime
+    clocked.tick(last + silence + ns(1.0), answering=[0, 2, 3], every=every)
+    driven = [t for t, commands in clocked.drives if t > last and commands[1] != 0.0]
+    assert driven and max(driven) <= last + lifetime  # never past its lifetime
+    [(t, brake)] = [(t, d) for t, d in clocked.log if isinstance(d, Brake)]
+    assert brake.index == 1 and silence < t - last <= silence + every
+    lates = [(t, d.index) for t, d in clocked.log if isinstance(d, Late)]
+    if silence > lifetime:  # held between the two, not braked yet
+        [(held, index)] = lates
+        assert index == 1 and lifetime < held - last <= lifetime + every
+    else:
+        assert lates == []  # unloaded: the lifetime and the silence limit end together
+    assert all(commands[1] == 0.0 for t, commands in clocked.drives if t > last + lifetime)
+
+
+@pytest.mark.parametrize('every', [TICK, LATE_TICK], ids=['unloaded', 'late ticks'])
+def test_realtime_a_module_killed_while_starting_is_held_after_its_lifetime_braked_later(every):
+    # module 2 answers five states and dies before WARMUP_ANSWERS: a starting module is given
+    # WARMUP_TIMEOUTS command timeouts before it counts as dead, but its command's lifetime is
+    # not lengthened: its joint is held (late) from command_timeout after its last answer on
+    clocked = Clocked()
+    clocked.tick(5 * every, answering=range(N), every=every)
+    assert clocked.watchdog.heard_count[1] == 5 < WARMUP_ANSWERS
+    last = clocked.now + ns(0.002)
+    clocked.tick(last + WARMUP_TIMEOUTS * TIMEOUT + ns(0.5), answering=[0, 2, 3], every=every)
+    driven = [t for t, commands in clocked.drives if t > last and commands[1] != 0.0]
+    assert driven and max(driven) <= last + TIMEOUT
+    [(held, late)] = [(t, d) for t, d in clocked.log if isinstance(d, Late)]
+    assert late.index == 1 and TIMEOUT < held - last <= TIMEOUT + every
+    [(t, brake)] = [(t, d) for t, d in clocked.log if isinstance(d, Brake)]
+    assert brake.index == 1
+    assert WARMUP_TIMEOUTS * TIMEOUT < t - last <= WARMUP_TIMEOUTS * TIMEOUT + every
+
+
+def test_realtime_a_slow_but_alive_module_is_held_late_not_braked_nor_driven_by_an_old_command():
+    # ticks 80 ms apart (silence limit 0.4 s); module 2 is silent for 0.3 s (descheduled), then
+    # answers again. Past command_timeout its joint is held, as LATE: not braked, not a fault,
+    # not driven by its expired command; its next answer drives it again
+    clocked = Clocked()
+    watchdog = clocked.watchdog
+    physics = Physics(watchdog, 10.0, ARM, (100.0, 100.0))
+    clocked.tick(ns(2.0), answering=range(N), every=LATE_TICK)
+    last = clocked.now + ns(0.002)
+    clocked.tick(last + ns(0.3), answering=[0, 2, 3], every=LATE_TICK)
+    assert watchdog.status[1] == LATE and watchdog.held()[1] and not watchdog.braked()[1]
+    assert all(commands[1] == 0.0 for t, commands in clocked.drives if t > last + TIMEOUT)
+    clocked.tick(clocked.now + ns(0.5), answering=range(N), every=LATE_TICK)
+    assert watchdog.status[1] == LIVE and clocked.commands[1] == 2.0
+    assert not [d for _, d in clocked.log if isinstance(d, Brake)]
+    assert [kinds([d])[0] for _, d in clocked.log if d.index == 1] == ['Release', 'Late',
+                                                                         'Release']
+    assert physics.report(0).values[2] == ('brakes', 0)
+
+
+def test_realtime_an_answer_sent_before_the_brake_never_releases_the_joint():
+    # the soak's case: module 2 answers a state and dies, and that answer, delayed, arrives
+    # after the brake, young enough to apply. It is refused: no release, no second brake
+    # later, no late hold (it is no sign of life)
+    clocked = Clocked()
+    watchdog = clocked.watchdog
+    physics = Physics(watchdog, 10.0, ARM, (100.0, 100.0))
+    clocked.tick(ns(1.0), answering=range(N))
+    clocked.tick(ns(1.1), answering=[0, 2, 3])  # module 2 descheduled
+    in_flight = clocked.now  # it answers this state, then dies; the answer is delayed
+    clocked.tick(ns(1.0) + TIMEOUT + TICK, answering=[0, 2, 3])
+    [(braked_at, brake)] = [(t, d) for t, d in clocked.log if isinstance(d, Brake)]
+    assert brake.index == 1 and watchdog.cut[1] == (braked_at - TICK, True)
+    now = clocked.now + ns(0.002)
+    assert now - in_flight <= watchdog.lifetime()  # the age alone would let it through
+    late = physics.on_command(1, [9.0], in_flight, now, now - in_flight)
+    assert kinds(late) == ['Refused'] and 'not newer than the newest one out at its brake' in (
+        late[0].reason)
+    # the newest state out at the brake itself, answered: refused too (said once)
+    cut = braked_at - TICK
+    assert physics.on_command(1, [9.0], cut, now, now - cut) == []
+    assert physics.refused == 2 and watchdog.heard_stamp[1] < in_flight
+    clocked.tick(ns(2.5), answering=[0, 2, 3])
+    assert [kinds([d])[0] for t, d in clocked.log if d.index == 1 and t > ns(1.0)] == ['Brake']
+    assert all(commands[1] == 0.0 for t, commands in clocked.drives if t > braked_at)
+
+
+def test_realtime_an_answer_to_a_state_out_after_the_brake_releases_the_joint():
+    clocked = Clocked()
+    watchdog = clocked.watchdog
+    physics = Physics(watchdog, 10.0, ARM, (100.0, 100.0))
+    clocked.tick(ns(1.0), answering=range(N))
+    clocked.tick(ns(1.5), answering=[0, 2, 3])
+    [(braked_at, brake)] = [(t, d) for t, d in clocked.log if isinstance(d, Brake)]
+    assert clocked.drives[-1][0] > braked_at  # states went out after the brake
+    # the first of them (published right after the brake's tick): the module is alive
+    now = clocked.now + ns(0.002)
+    stamp = braked_at
+    assert physics.on_command(1, [2.0], stamp, now, now - stamp) == []
+    physics.published(clocked.now + TICK, clocked.now + TICK)  # realtime learns it too
+    assert watchdog.newest == clocked.now + TICK
+    released = physics.tick(clocked.now + TICK)
+    assert kinds(released)[0] == 'Release' and released[-1].commands[1] == 2.0
+    assert watchdog.status[1] == LIVE and watchdog.cut[1] is None
 
 
 def paced_run(answer_every, until, rate=100.0, min_rate=10.0):

@@ -341,8 +341,7 @@ class PhysicsNode(Node):
                                                point=point_msg(self.world.effector())))
         if self.step % self.marker_every == 0:
             self.marker_pub.publish(self.markers(header, theta))
-        if self.lockstep:
-            self.rules.published(ns_of(stamp), time.monotonic_ns())
+        self.rules.published(ns_of(stamp), time.monotonic_ns())
 
     def publish_description(self):
         """The chain's URDF (latched), as loaded into the engine, with today's speed limit."""

@@ -147,7 +147,8 @@ class Physics:
         return self._follow(self.watchdog.tick(now))
 
     def published(self, key, now):
-        """Lockstep: the node published the state stamped ``key``."""
+        """The node published the state stamped ``key`` (either mode: realtime learns from it
+        which answers were sent before a brake)."""
         self.watchdog.published(key, now)
 
     def on_goal(self, goal, theta=None, reason=None):

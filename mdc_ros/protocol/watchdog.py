@@ -7,13 +7,22 @@ time, stamp and duration is integer ns (``protocol.clock``); rates are Hz.
 Each module is in one ``Status``: ``JOINING`` (not heard since this physics started), ``LIVE``
 (its commands drive its joint), ``LATE`` (realtime: it answers, but too late to drive its
 joint: held, not braked) or ``BRAKED`` (silent for its silence limit: held until it answers
-again). Promises:
+again). Two limits, kept apart: a command's *lifetime* decides whether it drives its joint or
+the joint is held, and is fixed; the *silence limit* decides whether a module is dead (braked, a
+fault) or late (held), and adapts to the load. Promises:
 
+- a command drives its joint for at most its lifetime after it arrived (realtime:
+  ``command_timeout``, or ``LIFETIME_PERIODS`` state periods of the current pace when that is
+  longer; never stretched by late ticks), then the joint is held; in lockstep a command drives
+  exactly the one step of the state it answers;
 - a killed module is braked ``command_timeout`` after its last answer on an unloaded machine,
   and after the adapted silence limit on a loaded one (``silence_limit``): later, never wrongly;
-- an answer to an older state is never applied to a newer one;
+  its joint is held from the end of its last command's lifetime on;
+- an answer to an older state is never applied to a newer one, and only an answer to a state
+  newer than the brake (or leave) releases a braked joint: one sent before it is refused;
 - a stall of the physics itself (a tick ``STALL`` past its period) judges nobody: each module
-  gets ``command_timeout`` from the physics' return.
+  gets ``command_timeout`` from the physics' return (its joint is held meanwhile if its last
+  command outlived its lifetime).
 
 The reasons and measurements behind the numbers: docs/design-decisions.md (Physics).
 """
@@ -47,6 +56,10 @@ TURNAROUND_FACTOR = 5.0
 ``command_timeout``)."""
 SILENT_PERIODS = 5.0
 """Realtime: the silence limit is this many state periods (at least ``command_timeout``)."""
+LIFETIME_PERIODS = 2
+"""Realtime: a command's lifetime is this many state periods of the current pace (at least
+``command_timeout``): a paced-down module's answer to one state drives its joint until the next
+one's arrives, with a period to spare."""
 TICK_GAPS = 50
 """Realtime: how many gaps between the physics' own ticks are kept (``silence_limit``)."""
 WARMUP_ANSWERS = 20
@@ -175,8 +188,10 @@ class Lockstep:
 
     A joining module is waited for up to ``join_timeout`` (the state is sent again every
     ``command_timeout`` meanwhile); a live one up to ``silence_limit``, then braked and no
-    longer waited for until it is heard again. With nobody to wait for, the held arm steps once
-    per ``command_timeout``.
+    longer waited for until it is heard from with an answer to a state newer than the one out
+    at its brake. With nobody to wait for, the held arm steps once per ``command_timeout``.
+    Every step applies the answers to the state it steps from, so a command never outlives its
+    step: a slow machine makes the barrier wait longer, never drive with an old command.
 
     Parameters
     ----------
@@ -214,7 +229,7 @@ class Lockstep:
         self.turnarounds = collections.deque(maxlen=TURNAROUNDS)  # ns, of complete steps
         self.was_steady = False  # the step before this one had only live modules
         self.braked_now = False  # a module was braked during the current step
-        self.left = [None] * n  # key of the state out when each module left, or None
+        self.cut = [None] * n  # (key of the state out at its brake or leave, fault), or None
 
     def silence_limit(self):
         """ns a waited-for module may take to answer the current state before it is braked:
@@ -265,7 +280,6 @@ class Lockstep:
         older one, is ignored; its answer to a later state brings it back."""
         if self.started_at is None or (self.status[i] == BRAKED and not self.returning[i]):
             return []
-        self.left[i] = self.current
         decisions = [self._brake(i, reason, fault=False)]
         waited = self.waited_for()
         if waited and all(self._has_answered(j) for j in waited):
@@ -274,13 +288,20 @@ class Lockstep:
 
     def on_answer(self, i, key, command, now):
         """Module ``i`` (0-based) answered the state stamped ``key`` with ``command`` rad/s (one
-        per joint of the module: a number, or a sequence of ``joints_per_module``)."""
+        per joint of the module: a number, or a sequence of ``joints_per_module``). One to the
+        state out at its brake or an older one is no sign of life: refused (ignored after a
+        leave)."""
         if self.started_at is None:
             return []
-        if self.left[i] is not None:
-            if key <= self.left[i]:
-                return []  # sent before it left
-            self.left[i] = None
+        if self.cut[i] is not None:
+            cut, fault = self.cut[i]
+            if key <= cut:
+                if not fault:
+                    return []  # sent before it left
+                self.stale += 1
+                return [Refused(i, f'answer to {self.label(key)}, not newer than '
+                                   f'{self.label(cut)}, the state out at its brake')]
+            self.cut[i] = None
         if self.status[i] == BRAKED:
             self.returning[i] = True  # alive: the next state waits for it again
         if key != self.current:
@@ -343,6 +364,7 @@ class Lockstep:
 
     def _brake(self, i, reason, fault=True):
         self.status[i], self.returning[i] = BRAKED, False
+        self.cut[i] = None if self.current is None else (self.current, fault)
         self.braked_now = True  # this step waited for a brake: its turnaround is the limit
         return Brake(i, reason, fault)
 
@@ -424,9 +446,11 @@ class Pacer:
 
 class Realtime:
     """The realtime watchdog: the world runs at its own rate, and a joint whose last applied
-    command is older than the silence limit is held: braked when its module is silent (dead),
-    ``LATE`` when it answers with states too old to apply (alive, behind). Every joint starts
-    held (``JOINING``) until its module's first fresh command.
+    command is older than its ``lifetime`` is held: braked when its module is silent for its
+    ``silence_limit`` (dead), ``LATE`` while it is not (alive, behind: it answers with states
+    too old to apply, or was briefly silent). Every joint starts held (``JOINING``) until its
+    module's first fresh command. A braked joint is released only by an answer to a state newer
+    than the newest one out at its brake (the node calls ``published`` for every state).
 
     ``command_timeout`` and ``period`` are ns; ``min_rate`` (Hz) turns on the backpressure
     (``Pacer``) down to that rate (at most the state rate); None keeps ``period``.
@@ -441,19 +465,31 @@ class Realtime:
         self.heard_time = [None] * n  # monotonic arrival of the last answer newer than any before
         self.heard_stamp = [None] * n  # and its stamp
         self.heard_count = [0] * n  # such answers since this physics started
-        self.left = [None] * n  # stamp of the newest state out when each module left
+        self.cut = [None] * n  # (stamp of the newest state out at its brake or leave, fault)
+        self.newest = None  # stamp of the newest state out
         self.clock = StallClock(now)
         self.stale = 0
         rate = 1.0 / seconds(period)
         self.pacer = None if min_rate is None else Pacer(n, rate, min(min_rate, rate), now)
         self.gaps = collections.deque(maxlen=TICK_GAPS)  # ns between the last ticks
 
+    def lifetime(self):
+        """ns a command drives its joint after it arrived (and the oldest state an applied
+        command may answer): ``command_timeout``, or ``LIFETIME_PERIODS`` periods of the
+        current pace when that is longer. Late ticks do not stretch it."""
+        return max(self.timeout, LIFETIME_PERIODS * self.period)
+
     def silence_limit(self):
         """ns of silence after which a module counts as dead: ``command_timeout``, or
         ``SILENT_PERIODS`` state periods when the states come that far apart (paced down, or a
-        physics that ticks late: the longest of the last ``TICK_GAPS`` gaps, stalls excluded)."""
+        physics that ticks late: the longest of the last ``TICK_GAPS`` gaps, stalls excluded).
+        Never shorter than ``lifetime``."""
         longest = max(self.period, max(self.gaps, default=0))
         return max(self.timeout, round(SILENT_PERIODS * longest))
+
+    def published(self, stamp, now=None):
+        """The node published the state stamped ``stamp`` (after each ``Drive``)."""
+        self.newest = stamp
 
     def on_leave(self, i, reason, stamp):
         """Module ``i`` left (its lifecycle took it out) when the newest state out was stamped
@@ -461,18 +497,25 @@ class Realtime:
         before it left, are ignored, and its first fresh command after them brings it back."""
         if self.status[i] == BRAKED:
             return []
-        self.status[i], self.left[i] = BRAKED, stamp
+        self.status[i], self.cut[i] = BRAKED, (stamp, False)
         self.command_time[i] = self.heard_time[i] = None
         self.heard_count[i] = 0
         return [Brake(i, reason, fault=False)]
 
     def on_answer(self, i, stamp, command, now, age):
         """Module ``i`` answered the state stamped ``stamp`` with ``command``; ``age`` is how
-        old that state is now (on the clock that stamped it)."""
-        if self.left[i] is not None:
-            if stamp <= self.left[i]:
-                return []  # sent before it left
-            self.left[i] = None
+        old that state is now (on the clock that stamped it). One to the newest state out at its
+        brake or an older one is no sign of life: refused (ignored after a leave)."""
+        if self.cut[i] is not None:
+            cut, fault = self.cut[i]
+            if stamp <= cut:
+                if not fault:
+                    return []  # sent before it left
+                self.stale += 1
+                return [Refused(i, f'answer to a state stamped {seconds(stamp):.9g} s, not '
+                                   f'newer than the newest one out at its brake '
+                                   f'({seconds(cut):.9g} s)')]
+            self.cut[i] = None
         last, heard = self.command_stamp[i], self.heard_stamp[i]
         if heard is not None and stamp == heard:  # the same answer again: blocked, but alive
             self.heard_time[i] = now
@@ -484,12 +527,10 @@ class Realtime:
         if heard is None or stamp > heard:  # progress: a sign of life, even when too old to use
             self.heard_time[i], self.heard_stamp[i] = now, stamp
             self.heard_count[i] += 1
-        limit = self.silence_limit()
-        if age > limit:
+        if age > self.lifetime():
             self.stale += 1
-            return [Refused(i, f'answer to a state {seconds(age):.3g} s old (limit '
-                               f'{seconds(limit):.3g} s; command_timeout '
-                               f'{seconds(self.timeout):g} s)')]
+            return [Refused(i, f'answer to a state {seconds(age):.3g} s old '
+                               f'({self._lifetime_text()})')]
         self.commands[i], self.command_stamp[i], self.command_time[i] = command, stamp, now
         if self.pacer is not None:
             self.pacer.on_answer(i)
@@ -504,7 +545,7 @@ class Realtime:
         decisions = [] if gap is None else [Stalled(gap)]
         if gap is None and last is not None:
             self.gaps.append(now - last)
-        silence = self.silence_limit()
+        lifetime, silence = self.lifetime(), self.silence_limit()
         judge = now - self.clock.resumed_at > silence
         starting = max(silence, round(WARMUP_TIMEOUTS * self.timeout))
         for i in range(self.n):
@@ -512,19 +553,21 @@ class Realtime:
             if heard is None:
                 continue  # joining: held until its first fresh command
             alive = silence if self.heard_count[i] >= WARMUP_ANSWERS else starting
-            if applied is not None and now - applied <= silence:
+            silent = now - heard > alive
+            if applied is not None and now - applied <= lifetime:
                 if self.status[i] != LIVE:  # a fresh command: a held joint is driven again
                     self.status[i] = LIVE
                     decisions.append(Release(i))
-            elif now - heard <= alive:
-                if self.status[i] != LATE:  # alive, behind: held, not braked
+            elif not silent or (not judge and self.status[i] == LIVE):
+                if self.status[i] != LATE:  # alive, behind, or not judged yet: held, not braked
                     self.status[i] = LATE
-                    decisions.append(Late(i, f'module_{i + 1} answers late or was briefly '
-                                             f'silent (its last command is older than '
-                                             f'{seconds(silence):.3g} s; command_timeout '
-                                             f'{seconds(self.timeout):g} s)'))
+                    why = ('is not judged yet: the physics stalled' if silent
+                           else 'answers late or was briefly silent')
+                    decisions.append(Late(i, f'module_{i + 1} {why} (its last command is older '
+                                             f'than the {self._lifetime_text()})'))
             elif judge and self.status[i] != BRAKED:
                 self.status[i] = BRAKED
+                self.cut[i] = None if self.newest is None else (self.newest, True)
                 decisions.append(Brake(i, f'module_{i + 1} command is '
                                           f'{seconds(now - heard):.3f} s old (silence limit '
                                           f'{seconds(alive):.3g} s)'))
@@ -536,6 +579,13 @@ class Realtime:
                 decisions.append(paced)
         commands = np.where(self.held()[:, None], 0.0, self.commands).ravel()
         return [*decisions, Drive(commands, elapsed)]
+
+    def _lifetime_text(self):
+        lifetime = self.lifetime()
+        if lifetime == self.timeout:
+            return f'command lifetime {seconds(lifetime):g} s = command_timeout'
+        return (f'command lifetime {seconds(lifetime):.3g} s = {LIFETIME_PERIODS} state periods; '
+                f'command_timeout {seconds(self.timeout):g} s')
 
     def retarget(self, rate, min_rate):
         """New state rate and floor (Hz): states at ``rate`` from now."""
