@@ -15,14 +15,15 @@ restart issue looks like that: the new participant never receives a sample). Eve
 JSON line in ``--out``/soak.jsonl; the summary goes to stdout and soak.json, the figure to
 soak.png. The summary also counts the runtime's actions against modules in the run's logs
 (``bench.harness.runtime_actions``: route-arounds, brakes, late holds, refused answers) and the
-brakes of live modules (``false_brakes``: outside every killed module's dead time). Exit code
-0 when no restart was deaf, 1 otherwise.
+false brakes (``false_brakes``: every brake but the one of each module kill, see
+``false_brakes``). Exit code 0 when no restart was deaf, 1 otherwise.
 
     python3 tools/soak.py --transport udp --out out/soak-udp
 """
 
 import argparse
 import json
+import math
 import os
 import random
 import re
@@ -133,23 +134,28 @@ def heard(ear, kind, index, restarted, n):
 
 
 BRAKE = re.compile(r'\[(\d+\.\d+)\] \[[\w.]*physics\]: joint_(\d+) braked at state \d+')
-DEAD_MARGIN = 1.0
-"""s after a killed module's restart was heard within which a brake of its joint is still its
-kill's (the physics judges by the age of the last answer it applied)."""
 
 
 def false_brakes(log_dir, results):
-    """Brakes of live modules in the physics' logs of ``log_dir``: a brake of joint j is module
-    j's kill's when it falls between a kill of module j and its restart's first command heard
-    (plus ``DEAD_MARGIN``), however often the joint was braked in between (an answer sent just
-    before the kill and applied late releases it once more). Returns the others' (epoch, j)."""
+    """Brakes of live modules in the physics' logs of ``log_dir``: each kill of module j accounts
+    for one brake of joint j, the first between the kill and its restart's first command heard;
+    every other brake is false: a second one in that time (the joint was released by an answer
+    sent before the brake), or one of a module whose restart was heard (alive). Returns them,
+    (epoch, j)."""
     dead = [(r['killed_epoch'], r['killed_epoch'] + r['restart_s']
-             + (r['heard_after_s'] if r['heard_after_s'] is not None else 1e9) + DEAD_MARGIN,
+             + (r['heard_after_s'] if r['heard_after_s'] is not None else math.inf),
              r['index']) for r in results if r['kind'] == 'module' and 'deaf' in r]
-    brakes = [(float(t), int(j)) for path in sorted(Path(log_dir).glob('physics*.log'))
-              for t, j in BRAKE.findall(path.read_text(errors='replace'))]
-    return [(t, j) for t, j in brakes
-            if not any(begin <= t <= end and j == index for begin, end, index in dead)]
+    brakes = sorted((float(t), int(j)) for path in sorted(Path(log_dir).glob('physics*.log'))
+                    for t, j in BRAKE.findall(path.read_text(errors='replace')))
+    accounted, false = set(), []
+    for t, j in brakes:
+        kill = next((k for k, (begin, end, index) in enumerate(dead)
+                     if index == j and begin <= t <= end and k not in accounted), None)
+        if kill is None:
+            false.append((t, j))
+        else:
+            accounted.add(kill)
+    return false
 
 
 def cycle(ear, launcher, kind, index, args):
@@ -247,8 +253,8 @@ def main(argv=None):
         stop_processes([launcher])
         stop_processes([p.pid for p in psutil.Process().children(recursive=True)])
     done = [r for r in results if 'deaf' in r]
-    # a brake outside every killed module's dead time was taken against a live module
-    # (route-arounds of live modules are not told apart from those of killed ones here)
+    # a brake beyond the one of each module kill was taken against a live module (route-arounds
+    # of live modules are not told apart from those of killed ones here)
     actions = runtime_actions([log_dir])
     summary = dict(
         seed=seed, mode=args.mode, transport=args.transport, modules=args.modules,
