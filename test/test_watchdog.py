@@ -608,6 +608,22 @@ def test_realtime_an_answer_sent_before_the_brake_never_releases_the_joint():
     assert all(commands[1] == 0.0 for t, commands in clocked.drives if t > braked_at)
 
 
+def test_realtime_a_braked_module_stays_braked_when_the_silence_limit_then_grows():
+    # the soak's second brake: module 2 dies and is braked at command_timeout; then the physics
+    # ticks late, and the silence limit grows to 0.4 s, past the silence it judged. The joint
+    # stays braked (not late, then braked again) until the module is heard again
+    clocked = Clocked()
+    clocked.tick(ns(1.0), answering=range(N))
+    clocked.tick(ns(1.0) + TIMEOUT + TICK, answering=[0, 2, 3])
+    assert clocked.watchdog.status[1] == BRAKED
+    clocked.tick(ns(3.0), answering=[0, 2, 3], every=LATE_TICK)
+    assert clocked.watchdog.silence_limit() == SILENT_PERIODS * LATE_TICK
+    assert [kinds([d])[0] for t, d in clocked.log if d.index == 1 and t > ns(1.0)] == ['Brake']
+    assert clocked.watchdog.status[1] == BRAKED
+    clocked.tick(ns(3.5), answering=range(N), every=LATE_TICK)
+    assert clocked.watchdog.status[1] == LIVE and clocked.commands[1] == 2.0
+
+
 def test_realtime_an_answer_to_a_state_out_after_the_brake_releases_the_joint():
     clocked = Clocked()
     watchdog = clocked.watchdog

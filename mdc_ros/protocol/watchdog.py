@@ -566,8 +566,11 @@ class Realtime:
                     decisions.append(Late(i, f'module_{i + 1} {why} (its last command is older '
                                              f'than the {self._lifetime_text()})'))
             elif judge and self.status[i] != BRAKED:
+                # braked until heard again: a silence limit that grows later (a slower
+                # physics) does not make the silence it judged a late one
                 self.status[i] = BRAKED
                 self.cut[i] = None if self.newest is None else (self.newest, True)
+                self.command_time[i] = self.heard_time[i] = None
                 decisions.append(Brake(i, f'module_{i + 1} command is '
                                           f'{seconds(now - heard):.3f} s old (silence limit '
                                           f'{seconds(alive):.3g} s)'))
