@@ -98,7 +98,7 @@ def run_paths(cases, runs, duration=60.0, progress=print):
 def table(records):
     """A markdown table of the runs, one row per case (median and range over its runs)."""
     lines = ['| n | isolation | reached | time to goal s (median, range) | eq. 1 s | '
-             'largest distance at the same time mm (median, max) | largest off eq. 1\'s path mm '
+             "largest distance at the same time mm (median, max) | largest off eq. 1's path mm "
              '(median, max) |', '|---|---|---|---|---|---|---|']
     cases = sorted({(r['n'], r['isolation']) for r in records})
     for n, isolation in cases:

@@ -9,13 +9,13 @@ Time is integer ns of the monotonic clock inside, seconds only where printed.
 import math
 import os
 import signal
-
-import psutil
 import sys
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+import psutil
 
 from ..interface import params
 from ..interface.process import EXIT_BAD_CONFIG, PARENT_ENV

@@ -82,7 +82,7 @@ class FitCheck:
         measured = (f'measured {used:.2f} cores at {achieved:.0f} states/s over '
                     f'{seconds(span):.0f} s')
         if needed <= HEADROOM * self.cores:
-            return [Log(Severity.INFO, f'{what} need about {needed:.1f} of this machine\'s '
+            return [Log(Severity.INFO, f"{what} need about {needed:.1f} of this machine's "
                                        f'{self.cores} cores at {self.rate:g} Hz ({measured})')]
         option = option_for(self.isolation, self.cores, self.modules)
         advice = (f': {option}' if option else
