@@ -70,6 +70,8 @@ PLANS = {
             *[('modules-physics', n) for n in (12, 24)],
             *[(s, n) for n in (6, 24, 64, 121) for s in THREADS_TRIO],
             *[(s, n) for n in (24, 48, 121) for s in CONTAINERS_PAIR],
+            *[(s, n) for n in (24, 48) for s in ('lockstep-global', 'lockstep',
+                                                  'lockstep-containers')],
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
             *transport_pairs(6, 3), *transport_pairs(24, 12),
             *topology_pairs([3, 6, 12, 24, 48], [3, 6, 12, 24, 48]),

@@ -37,6 +37,8 @@ TARGETS = (
      'x baseline-threads'),
     ('lockstep n = 48 steps/s against global lockstep', 'lockstep', 48, 'rate', '>=', 0.5,
      'x lockstep-global'),
+    ('lockstep n = 48 in containers against global lockstep', 'lockstep-containers', 48,
+     'rate', '>=', 0.5, 'x lockstep-global'),
 )
 
 CONCURRENT_SHOWN = 15

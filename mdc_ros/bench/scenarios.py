@@ -19,7 +19,8 @@ measured too.
   the same with ``--transport shm`` (Fast DDS shared memory), the cost of the transport choice;
   all of them in the neighbour topology (the default); ``process-global`` and
   ``lockstep-global`` are ``process`` and ``lockstep`` with ``--topology global`` (every module
-  reads ``/joint_states``), the cost of the topology choice;
+  reads ``/joint_states``), the cost of the topology choice; ``lockstep-containers`` lockstep
+  with ``--isolation containers``;
 - ``modules-process`` / ``modules-threads``: the MDC module nodes alone (one process each, or one
   container) fed by the bare source instead of the physics node, which tells the modules' limit
   from the physics node's (global topology: the source publishes ``/joint_states`` only);
@@ -216,6 +217,8 @@ SYSTEMS = {
     'containers': lambda g, n, s, d: start_runtime(g, n, s, isolation='containers',
                                                    domain_id=d),
     'lockstep': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d),
+    'lockstep-containers': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep',
+                                                            isolation='containers', domain_id=d),
     'process-shm': lambda g, n, s, d: start_runtime(g, n, s, domain_id=d, transport='shm'),
     'lockstep-shm': lambda g, n, s, d: start_runtime(g, n, s, mode='lockstep', domain_id=d,
                                                      transport='shm'),
@@ -233,11 +236,12 @@ HOSTS_SYSTEMS = ('hosts-1', 'hosts-2')
 
 
 PHYSICS_SYSTEMS = ('modules-physics', 'modules-physics-lockstep', 'process', 'threads',
-                   'containers',
+                   'containers', 'lockstep-containers',
                    'lockstep', 'process-shm', 'lockstep-shm', 'process-global', 'lockstep-global',
                    *HOSTS_SYSTEMS, 'process-spatial', 'lockstep-spatial')
 """The systems that run the PyBullet physics node (and so its size limit)."""
 SIM_TIME_SYSTEMS = ('modules-physics-lockstep', 'lockstep', 'lockstep-shm', 'lockstep-global',
+                    'lockstep-containers',
                     'lockstep-spatial')
 """The systems whose states are stamped with sim time: no wall-clock latency from the stamps."""
 
