@@ -22,8 +22,14 @@ from mdc_ros.core import (
     system_matrix,
     wrap_angle,
 )
+from mdc_ros.core import spatial as sp
 from mdc_ros.core.kinematics import bearing
+from mdc_ros.core.law import BEHIND
+from mdc_ros.core.laws import law_field
 from mdc_ros.core.paper import appendix_a, printed_errors
+from mdc_ros.core.relay import relay_errors, spatial_relay_errors
+from mdc_ros.core.scalar_view import ScalarView, SpatialView
+from mdc_ros.core.view import module_error
 
 PAPER_ARM = Chain([100.0, 100.0, 100.0])
 
@@ -134,6 +140,24 @@ def test_module_seeing_goal_straight_behind_gets_plus_pi():
     # straight arm, goal at the base side of joint 2: module 2 sees it exactly behind
     errors = mdc_error(Chain([100.0, 100.0]), [0.0, 0.0], [0.0, 50.0])
     assert errors == pytest.approx([0.0, np.pi])
+
+
+def test_a_goal_behind_up_to_rounding_is_plus_pi_in_every_form_of_the_law():
+    # module 2 of the straight arm sees the goal 5e-12 mm to either side of straight behind
+    # (1e-13 rad, within BEHIND): rounding must not pick the turn, every form says +pi; 5e-9 mm
+    # off (1e-10 rad) the side decides again
+    chain, spatial, theta = Chain([100.0, 100.0]), sp.SpatialChain([100.0, 100.0]), [0.0, 0.0]
+    for offset, expected in ((-5e-12, np.pi), (5e-12, np.pi), (-5e-9, -np.pi + 1e-10),
+                             (5e-9, np.pi - 1e-10)):
+        goal = (offset, 50.0)
+        assert (abs(expected) == np.pi) == (np.pi - abs(expected) <= BEHIND)
+        errors = [mdc_error(chain, theta, goal)[1], module_error(chain, theta, goal, 2),
+                  relay_errors(chain, theta, goal)[1], ScalarView(chain, 2).error(theta, *goal),
+                  law_field(chain, theta, goal, 1.0, 'pi')[0][1],
+                  sp.spatial_error(spatial, np.zeros(4), (*goal, 0.0))[2],
+                  spatial_relay_errors(spatial, np.zeros(4), (*goal, 0.0))[2],
+                  SpatialView(spatial, 2).errors([0.0] * 4, (*goal, 0.0))[0]]
+        assert errors == pytest.approx([expected] * len(errors), abs=1e-13), offset
 
 
 def test_module_without_a_view_holds_its_joint():

@@ -7,7 +7,7 @@ import pkgutil
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import mdc_ros.core
@@ -275,6 +275,10 @@ def test_mdc_sim_runs_either_arm_and_refuses_what_does_not_fit(capsys):
 
 @settings(max_examples=30, deadline=None)
 @given(chains_and_configurations(), st.sampled_from(LAWS), st.booleans())
+# the goal 1.6e-14 off the base of a straight 2-module chain (found by hypothesis in CI): module
+# 1 has no view, module 2 sees the goal behind the effector, and rounding put it on the side the
+# planar wrap made -pi while the spatial law's tie-break made +pi (now both law.is_behind: +pi)
+@example((sp.SpatialChain([20.0, 20.0]), np.zeros(4), np.array([-1.6e-14, 0.0, 0.0])), 'p', False)
 def test_in_the_plane_every_law_is_the_planar_one_and_no_pitch_moves(case, name, near):
     chain, q, goal = case
     q[1::2] = 0.0

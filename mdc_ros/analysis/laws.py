@@ -807,6 +807,14 @@ what its neighbours pass it. r is the gain.
 | `pid` | θ̇_i = r (e_i + ki z_i + kd (e_i - f_i) / τ), ż_i = e_i, ḟ_i = (e_i - f_i) / τ | 2 |
 | `boost` (ours) | θ̇_i = r (e_i + g(d) J_iᵀ (Q - I)(v_i - w_i) / \|w_i\|²) | none |
 
+Two degenerate views have one rule in every law and in every form of it (the core, the relays,
+the per-message scalar views; planar and spatial). *No view*: the goal or the effector lies on
+the module's own joint, within `DEGENERATE_DISTANCE` = 1e-9 of the reach (`core.law.no_view`,
+the rule the relay and the protocol apply too): e_i = 0, the module holds its joint, its law
+state stays and `boost` adds nothing. *Exactly behind*: the angle between the two views is within
+`BEHIND` = 1e-12 rad of π (`core.law.is_behind`): e_i = +π on whichever side of the line
+rounding put the goal (in space, π about the yaw axis: the same +π in the plane).
+
 What each law needs to know, and from whom (`core.laws.NEEDS`; G_i and E_i are the neighbour
 relay's vectors, [topology.md](topology.md); x: the law needs it):
 

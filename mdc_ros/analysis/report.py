@@ -144,11 +144,15 @@ def claim_saddles(r):
 def claim_periodic(r):
     p = r['trajectories']['periodic']
     share = min(p['share_same_after_360_theta1'], p['share_same_after_360_theta2'])
-    number = (f'{100 * share:.2f} % of cells of the [-360, 360]^2 map repeat after 360 deg; '
-              f'{p["differing_pairs"]} pairs differ, and '
-              f'{p["differing_starts_with_a_module_error_of_180deg"]} of their '
-              f'{p["differing_starts"]} starts have a module seeing the goal exactly behind the '
-              f'effector (error 180 deg), where rounding decides the turn direction')
+    number = f'{100 * share:.2f} % of cells of the [-360, 360]^2 map repeat after 360 deg; '
+    if p['differing_pairs']:
+        number += (f'{p["differing_pairs"]} pairs differ, and '
+                   f'{p["differing_starts_with_a_module_error_of_180deg"]} of their '
+                   f'{p["differing_starts"]} starts have a module seeing the goal exactly behind '
+                   'the effector (error 180 deg)')
+    else:  # the starts at +-180 deg see the goal behind up to rounding: +180 deg either way
+        number += ('no pair differs (a goal exactly behind the effector is +180 deg on either '
+                   'side of the line rounding puts it, core.law.is_behind)')
     return ('The motion map is periodic, extendable in both axes', '4.1', '11', number,
             _verdict(share >= PERIODIC_SHARE,
                      caveat=p['differing_starts_with_a_module_error_of_180deg']

@@ -6,10 +6,19 @@ from the effector direction to the goal direction, wrapped to (-pi, pi] (the pap
 ``iθ_g - iθ_e``; the module's own frame rotation cancels in the difference). The law turns the
 joint to close that angle: ``theta_dot_i = gain * error_i``.
 
-Where a module has no view (the goal or the effector lies on its own joint, within
-``DEGENERATE_DISTANCE * reach``) its error is defined as 0: the module holds its joint, since no
-direction can be compared. ``system_matrix`` marks such rows with NaN, because A does not exist
-there.
+Two degenerate views have one rule each, the same in every form of the law (the numpy core, the
+relay's and the scalar per-message forms, planar and spatial):
+
+- **no view** (``no_view``): the goal or the effector lies on the module's own joint, within
+  ``DEGENERATE_DISTANCE * reach``. The error is defined as 0: the module holds its joint, since
+  no direction can be compared. ``system_matrix`` marks such rows with NaN, because A does not
+  exist there.
+- **exactly behind** (``is_behind``): the goal lies behind the effector, the angle between the
+  two views within ``BEHIND`` of pi. The error is +pi, the closed end of (-pi, pi], on whichever
+  side of the line rounding put the goal (the spatial law turns by pi about the yaw axis: the
+  same +pi in the plane).
+
+No view comes first: a module without one holds whatever its views' angle.
 """
 
 import numpy as np
@@ -19,6 +28,31 @@ from .kinematics import bearing
 
 DEGENERATE_DISTANCE = 1e-9
 """A view is undefined when goal or effector is closer than this times the reach to the joint."""
+BEHIND = 1e-12
+"""rad: a goal seen within this of pi from the effector (the angle between the two views) counts
+as exactly behind it."""
+
+
+def no_view(goal_distance, effector_distance, limit):
+    """True where a module has no view: its goal or its effector at most ``limit`` (the
+    chain's ``DEGENERATE_DISTANCE * reach``) from its joint. Floats or arrays alike: the core
+    and the relay's per-message forms decide with this one rule.
+
+    >>> no_view(0.0, 1.0, 1e-9), no_view(1.0, 1.0, 1e-9)
+    (True, False)
+    """
+    return (goal_distance <= limit) | (effector_distance <= limit)
+
+
+def is_behind(angle):
+    """True where the goal is exactly behind the effector: ``angle``, the unsigned angle between
+    the two views (rad, [0, pi]; float or array), within ``BEHIND`` of pi. There the error is +pi
+    (planar) or pi about the yaw axis (spatial), on whichever side rounding put the goal.
+
+    >>> is_behind(np.pi - 1e-13), is_behind(np.pi - 1e-9)
+    (True, False)
+    """
+    return np.pi - angle <= BEHIND
 
 
 def wrap_angle(angle):
@@ -45,15 +79,26 @@ def _views(chain, theta, goal):
 
 
 def _undefined(chain, to_goal, to_effector):
-    """(..., n) True where module i has no view of the goal or of the effector."""
-    limit = DEGENERATE_DISTANCE * chain.reach
-    return (np.linalg.norm(to_goal, axis=-1) <= limit) | (
-        np.linalg.norm(to_effector, axis=-1) <= limit
-    )
+    """(..., n) True where module i has no view of the goal or of the effector (``no_view``)."""
+    return no_view(np.linalg.norm(to_goal, axis=-1), np.linalg.norm(to_effector, axis=-1),
+                   DEGENERATE_DISTANCE * chain.reach)
+
+
+def view_angle(to_goal, to_effector):
+    """The signed angle from the effector view to the goal view (each (..., 2)), rad, wrapped to
+    (-pi, pi]; +pi where the goal is exactly behind (``is_behind``), whichever side of the line
+    rounding put it. Views of length 0 give a number too (the caller's ``no_view`` replaces it).
+
+    >>> float(view_angle(np.array([-1e-13, -1.0]), np.array([0.0, 1.0])))   # 1e-13 off behind
+    3.141592653589793
+    """
+    error = wrap_angle(bearing(to_goal) - bearing(to_effector))
+    return np.where(is_behind(np.abs(error)), np.pi, error)
 
 
 def mdc_error(chain, theta, goal):
-    """Each module's own view error, rad, wrapped to (-pi, pi]; shape (..., n).
+    """Each module's own view error, rad, wrapped to (-pi, pi]; shape (..., n): 0 where the
+    module has no view (``no_view``), +pi where the goal is exactly behind (``is_behind``).
 
     Parameters
     ----------
@@ -70,7 +115,7 @@ def mdc_error(chain, theta, goal):
     array([1.57079633])
     """
     _, to_goal, to_effector = _views(chain, theta, goal)
-    error = wrap_angle(bearing(to_goal) - bearing(to_effector))
+    error = view_angle(to_goal, to_effector)
     return np.where(_undefined(chain, to_goal, to_effector), 0.0, error)
 
 

@@ -69,8 +69,8 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from ._checks import positive_scalar
-from .kinematics import bearing, perp
-from .law import _undefined, _views, check_goal, system_matrix, wrap_angle
+from .kinematics import perp
+from .law import _undefined, _views, check_goal, system_matrix, view_angle
 
 LAWS = ('p', 'pi', 'pid', 'boost')
 """The laws a module can run; ``p`` (the paper's) is the default."""
@@ -244,7 +244,7 @@ def view_velocity(law, gain, to_goal, to_effector, undefined, state, reach, erro
     """
     law = law_of(law)
     if error is None:
-        error = wrap_angle(bearing(to_goal) - bearing(to_effector))
+        error = view_angle(to_goal, to_effector)
     error = np.where(undefined, 0.0, error)
     defined = ~undefined
     a, b, c, d = law.blocks(gain)

@@ -31,9 +31,9 @@ True
 
 import math
 
-from .law import DEGENERATE_DISTANCE
+from .law import DEGENERATE_DISTANCE, is_behind, no_view
 from .laws import BOOST_CAP_SIGMA
-from .spatial import BEHIND, SMALL_ANGLE
+from .spatial import SMALL_ANGLE
 
 
 def rotate(vector, angle):
@@ -60,12 +60,14 @@ def effector_upstream(effector, theta, length):
 
 
 def view_error(goal, effector, limit):
-    """Module i's view error, rad in (-pi, pi], from ``G_i`` and ``E_i``; 0.0 when either is
-    within ``limit`` of the joint (no view)."""
-    if math.hypot(*goal) <= limit or math.hypot(*effector) <= limit:
+    """Module i's view error, rad in (-pi, pi], from ``G_i`` and ``E_i``: ``law.view_angle``,
+    0.0 when either is within ``limit`` of the joint (``law.no_view``), +pi when the goal is
+    exactly behind (``law.is_behind``)."""
+    if no_view(math.hypot(*goal), math.hypot(*effector), limit):
         return 0.0
     error = math.atan2(goal[0], goal[1]) - math.atan2(effector[0], effector[1])
-    return math.pi - (math.pi - error) % (2.0 * math.pi)
+    error = math.pi - (math.pi - error) % (2.0 * math.pi)
+    return math.pi if is_behind(abs(error)) else error
 
 
 def relay_errors(chain, theta, goal):
@@ -179,7 +181,7 @@ def boost_view_term(goal, effector, alignment, n, floor, near, reach, limit):
     >>> round(term, 9), round(boost_term(chain, theta, goal, Law('boost'), 2), 9)
     (0.008816205, 0.008816205)
     """
-    if math.hypot(*goal) <= limit or math.hypot(*effector) <= limit:
+    if no_view(math.hypot(*goal), math.hypot(*effector), limit):
         return 0.0
     rx, ry = goal[0] - effector[0], goal[1] - effector[1]  # g - e as this module sees it
     share = min(max(2.0 - math.hypot(rx, ry) / (float(near) * float(reach)), 0.0), 1.0)
@@ -242,7 +244,7 @@ def closing_errors(effector, goal, yaw_axis, pitch_axis, limit):
     projected on its two axes (``spatial.closing_rotation``: the series near 0, the tie-break
     exactly behind); ``[0.0, 0.0]`` when either view is within ``limit`` of the joint."""
     w_norm, v_norm = math.hypot(*effector), math.hypot(*goal)
-    if w_norm <= limit or v_norm <= limit:
+    if no_view(v_norm, w_norm, limit):
         return [0.0, 0.0]
     u = [a / w_norm for a in effector]
     t = [a / v_norm for a in goal]
@@ -250,7 +252,7 @@ def closing_errors(effector, goal, yaw_axis, pitch_axis, limit):
     cosine = u[0] * t[0] + u[1] * t[1] + u[2] * t[2]
     sine = math.hypot(*s)
     angle = math.atan2(sine, cosine)
-    if sine <= BEHIND and cosine < 0.0:  # exactly behind: pi about the yaw axis's part
+    if is_behind(angle):  # exactly behind: pi about the yaw axis's part
         for axis in (yaw_axis, pitch_axis):  # across the view (or the pitch axis's)
             along = sum(a * b for a, b in zip(axis, u, strict=True))
             across = [a - along * b for a, b in zip(axis, u, strict=True)]

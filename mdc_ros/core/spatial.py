@@ -7,8 +7,9 @@ the arm is the planar ``Chain`` in the plane z = 0.
 The law: module i turns its view of the effector ``w_i = e - p_{i-1}`` towards its view of the
 goal ``v_i = g - p_{i-1}`` by the rotation vector ``rho_i = alpha_i n_i`` (angle and axis from
 ``w_i`` to ``v_i``); each joint's error is ``axis_j . rho_i`` and ``q_dot = gain * error``
-(eq. 6; eq. 1 its Euler step). A goal exactly behind the effector (``alpha = pi``) turns by pi
-about the yaw axis, as the planar law's wrap does.
+(eq. 6; eq. 1 its Euler step). A module without a view holds and a goal exactly behind the
+effector (``alpha`` within ``law.BEHIND`` of pi) turns by pi about the yaw axis: the rules of
+the planar law (``law.no_view``, ``law.is_behind``), its +pi in the plane.
 
 Linearisation: ``spatial_matrix`` is the analytic ``A = d(gain * error)/dq``; at the goal
 ``A = -gain D J^T J`` (``D = diag(1/|w_i|^2)``): rank J stable modes in ``[-gain n, 0)``, so the
@@ -30,7 +31,7 @@ import numpy as np
 
 from ._checks import finite_array, positive_scalar
 from .kinematics import Chain
-from .law import _undefined
+from .law import _undefined, is_behind
 from .laws import (
     _augment,
     boost_matrix,
@@ -52,8 +53,6 @@ from .simulate import (
 
 SMALL_ANGLE = 1e-3
 """rad below which the rotation vector's coefficients use their Taylor series (error < 1e-13)."""
-BEHIND = 1e-12
-"""|w x v| (unit vectors) below which a goal with w . v < 0 counts as exactly behind."""
 JACOBIAN_STEP = 1e-6
 """rad, the central-difference step of ``numerical_matrix``."""
 
@@ -140,10 +139,10 @@ def _views(chain, q, goal):
     return points, axes, to_goal, to_effector
 
 
-def _coefficients(alpha, sine):
+def _coefficients(alpha, sine, behind):
     """``f = alpha / sin alpha`` and ``h = (1 - alpha cot alpha) / sin^2 alpha``, series near 0."""
     small = alpha < SMALL_ANGLE
-    sine = np.where(sine > BEHIND, sine, 1.0)  # small angles take the series, pi is singular
+    sine = np.where(small | behind, 1.0, sine)  # small angles take the series, pi is singular
     f = np.where(small, 1.0 + alpha**2 / 6.0, alpha / sine)
     h = np.where(small, 1.0 / 3.0 + 2.0 * alpha**2 / 15.0,
                  (1.0 - alpha * np.cos(alpha) / sine) / sine**2)
@@ -162,8 +161,8 @@ def _rotation(to_effector, to_goal, axes):
     c = np.sum(u * t, axis=-1)
     sine = np.linalg.norm(s, axis=-1)
     alpha = np.arctan2(sine, c)
-    f, h = _coefficients(alpha, sine)
-    behind = (sine <= BEHIND) & (c < 0.0)
+    behind = is_behind(alpha)
+    f, h = _coefficients(alpha, sine, behind)
     # exactly behind: pi about the yaw axis's part across the effector view (the planar +pi),
     # or the pitch axis's where the yaw axis is along the view
     across = [axis - np.sum(axis * u, axis=-1, keepdims=True) * u

@@ -7,8 +7,7 @@ bit for bit.
 
 import numpy as np
 
-from .kinematics import bearing
-from .law import DEGENERATE_DISTANCE, check_goal, wrap_angle
+from .law import DEGENERATE_DISTANCE, check_goal, no_view, view_angle
 
 
 def module_error(chain, theta, goal, index):
@@ -29,7 +28,8 @@ def module_error(chain, theta, goal, index):
     -------
     float
         The signed angle from the effector direction to the goal direction seen from joint
-        ``index``; 0.0 where the module has no view (goal or effector on its joint).
+        ``index``; 0.0 where the module has no view (goal or effector on its joint), +pi where
+        the goal is exactly behind (``law.no_view``, ``law.is_behind``).
 
     Examples
     --------
@@ -47,7 +47,7 @@ def module_error(chain, theta, goal, index):
     joint = points[index - 1]
     to_goal = check_goal(goal) - joint
     to_effector = points[-1] - joint
-    limit = DEGENERATE_DISTANCE * chain.reach
-    if np.linalg.norm(to_goal) <= limit or np.linalg.norm(to_effector) <= limit:
+    if no_view(np.linalg.norm(to_goal), np.linalg.norm(to_effector),
+               DEGENERATE_DISTANCE * chain.reach):
         return 0.0
-    return float(wrap_angle(bearing(to_goal) - bearing(to_effector)))
+    return float(view_angle(to_goal, to_effector))
