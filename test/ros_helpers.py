@@ -170,6 +170,7 @@ class Probe:
         self.node = rclpy.create_node(name, namespace=namespace, context=self.context)
         self.lock = threading.Lock()
         self.messages = {}
+        self.readers = {}  # key -> its Subscription
         self.error = None  # what ended the spin thread before close, if anything
         self.spin_lock = threading.Lock()
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -197,8 +198,12 @@ class Probe:
                 self.messages[key].append((time.monotonic(), msg))
 
         with self.spin_lock:
-            self.node.create_subscription(msg_type, topic, keep, qos)
+            self.readers[key] = self.node.create_subscription(msg_type, topic, keep, qos)
         return key
+
+    def matched(self, key):
+        """How many writers the reader ``key`` is matched with (its own side of the match)."""
+        return self.readers[key].get_publisher_count()
 
     def publisher(self, msg_type, topic, qos):
         """A publisher of the probe's node, created between two spin slices."""

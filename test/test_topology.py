@@ -9,17 +9,19 @@ run is eq. 1 exactly (``core.simulate``), n = 3 and n = 12. ``global``: every mo
 import numpy as np
 import pytest
 from geometry_msgs.msg import PointStamped
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import Launch, Probe, free_domain_id, wait_until
 from sensor_msgs.msg import JointState
 
 from mdc_ros.core import Chain, simulate
 from mdc_ros.core.relay import goal_downstream
-from mdc_ros.nodes import qos
 
 pytestmark = pytest.mark.ros
 
 RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+EVERY = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+"""The probe's reader of a relay: it keeps every sample until the test takes it (a keep-last 1
+reader, the relays' own LATCHED profile, lost a fifth of them on a slow machine)."""
 DT = 0.01
 
 
@@ -62,21 +64,30 @@ def threads_endpoints(i, n):
     return {'/mdc/current_goal'}, pubs
 
 
-def run_system(tmp_path, n, goal, topology, steps, expected, *extra, probe_topics=()):
+def run_system(tmp_path, n, goal, topology, steps, expected, *extra, probe_topics=(),
+               probe_complete=None):
     """Run ``mdc-launch`` (lockstep) until the probe has seen state ``steps`` and its graph
     shows each module with ``expected(i, n)`` endpoints (or 30 s have passed); return the
     states by step, the graph's endpoints of every module and of the physics, the chain and
-    the probe's messages on ``probe_topics`` ((type, topic) pairs, read with ``qos.LATCHED``)."""
+    the probe's messages on ``probe_topics`` ((type, topic) pairs, read with ``EVERY``).
+
+    The probe's readers of ``probe_topics`` are matched with a writer before it reads
+    ``/joint_states``, and the physics sends state 0 only once that reader is matched
+    (``--wait-for probe``): the probe hears every sample of the run. ``probe_complete(probed)``
+    says when they have all arrived (waited for up to 10 s before the system stops)."""
     domain = free_domain_id()
     probe = Probe(domain)
-    probe.subscribe(JointState, '/joint_states', RELIABLE)
     for msg_type, topic in probe_topics:
-        probe.subscribe(msg_type, topic, qos.LATCHED)
+        probe.subscribe(msg_type, topic, EVERY)
     lengths = [300.0 / n] * n
     launch = Launch(tmp_path, domain, '--modules', n, '--lengths', *lengths, '--goal', *goal,
                     '--topology', topology, '--keep-running', '--duration', 200,
                     '--wait-for', 'probe', '--command-timeout', 2.0, *extra)
     try:
+        for _, topic in probe_topics:  # within the physics' startup_timeout (30 s)
+            wait_until(lambda topic=topic: probe.matched(topic), 25, f'a writer of {topic}')
+        probe.subscribe(JointState, '/joint_states', RELIABLE)
+
         def seen():
             return {round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / DT):
                     np.array(m.position) for m in probe.received('/joint_states')}
@@ -93,8 +104,16 @@ def run_system(tmp_path, n, goal, topology, steps, expected, *extra, probe_topic
             pass  # the assertions below name what differs
         found = graph(probe, n)
         assert found is not None, 'a node never appeared in the graph'
-        probed = {topic: probe.received(topic) for _, topic in probe_topics}
-        return seen(), *found, Chain(lengths), probed
+
+        def probed():
+            return {topic: probe.received(topic) for _, topic in probe_topics}
+
+        if probe_complete is not None:
+            try:
+                wait_until(lambda: probe_complete(probed()), 10, 'every probed sample')
+            except AssertionError:
+                pass  # the test's assertions name what is missing
+        return seen(), *found, Chain(lengths), probed()
     finally:
         launch.stop()
         probe.close()
@@ -104,7 +123,10 @@ def assert_lockstep_is_eq_1(states, chain, goal, steps):
     theta0 = np.radians([-1.0] + [0.0] * (chain.n - 1))
     core = simulate(chain, theta0, goal, 1.0, DT, tol=-1.0, max_steps=steps, settle_speed=-1.0,
                     record_eigs=False)
-    assert 0 in states and len(states) >= 0.95 * (steps + 1)
+    # the physics sends state 0 once the probe's reader is matched, and keeps 1000 states for
+    # it (qos.EVERY_SAMPLE): every state of the run reaches it, in order
+    missing = sorted(set(range(steps + 1)) - set(states))
+    assert not missing, f'states the probe did not get: {missing[:10]} ({len(missing)})'
     deviation = max(np.max(np.abs(theta - core.theta[k])) for k, theta in states.items()
                     if k <= steps)
     print(f'n = {chain.n}: max |theta_ros - theta_core| over {len(states)} states '
@@ -141,22 +163,27 @@ def test_modules_of_one_container_relay_in_process_and_lockstep_is_eq_1(tmp_path
     # per state, in its frame
     n, goal, steps = 6, (60.0, 200.0), 400
     topic = '/mdc/module_1/relay/goal'
+
+    def by_state(messages):  # the relays with a value (not signs of life), by state
+        return {round(1e-9 * (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) / DT): m
+                for m in messages if m.header.frame_id}
+
     states, modules, physics, chain, probed = run_system(
         tmp_path, n, goal, 'neighbour', steps, threads_endpoints, '--isolation', 'threads',
-        probe_topics=[(PointStamped, topic)])
+        probe_topics=[(PointStamped, topic)],
+        probe_complete=lambda probed: set(range(steps + 1)) <= set(by_state(probed[topic])))
     for i, (subs, pubs) in modules.items():
         assert (subs, pubs) == threads_endpoints(i, n), f'module_{i}'
     # the physics sends /joint_states alone: the container hands out the joints
     assert not any('/joint_state' in topic and topic != '/joint_states' for topic in physics[1])
     assert_lockstep_is_eq_1(states, chain, goal, steps)
-    relays = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m for m in probed[topic]
-              if m.header.frame_id}
+    relays = by_state(probed[topic])
     assert {m.header.frame_id for m in relays.values()} == {'link_1_tip'}
-    checked = 0
-    for stamp, msg in relays.items():
-        k = round(1e-9 * stamp / DT)
-        if k in states:  # G_2 = R(-theta_1) G_1 - (0, l_1): the goal seen from joint 2
-            expected = goal_downstream(goal, states[k][0], chain.lengths[0])
-            assert np.allclose([msg.point.x, msg.point.y], expected, atol=1e-9), k
-            checked += 1
-    assert checked >= 0.9 * steps, checked
+    # module_1 relays each state once, and its writer met the probe's reader before state 0:
+    # every relay of the run must arrive
+    missing = sorted(set(range(steps + 1)) - set(relays))
+    print(f'relays: {len(relays)} states relayed, {len(missing)} of 0..{steps} missing')
+    assert not missing, f'relays the probe did not get: {missing[:10]} ({len(missing)})'
+    for k in range(steps + 1):  # G_2 = R(-theta_1) G_1 - (0, l_1): the goal seen from joint 2
+        expected = goal_downstream(goal, states[k][0], chain.lengths[0])
+        assert np.allclose([relays[k].point.x, relays[k].point.y], expected, atol=1e-9), k
