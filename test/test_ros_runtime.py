@@ -97,7 +97,10 @@ def test_three_modules_reach_the_goal_and_lockstep_equals_core(system):
     longer = simulate(CHAIN, THETA0, GOAL, 1.0, DT, tol=-1.0, max_steps=max(states),
                       settle_speed=-1.0, record_eigs=False)
     assert 0 in states and core.steps in states
-    assert len(states) >= 0.95 * (max(states) + 1)  # the probe may lose a sample, not more
+    # the physics sends state 0 once the probe's reader is matched (--wait-for probe) and keeps
+    # 1000 states for it (qos.EVERY_SAMPLE): every state up to the newest seen has reached it
+    missing = sorted(set(range(max(states) + 1)) - set(states))
+    assert not missing, f'states the probe did not get: {missing[:10]} ({len(missing)})'
     deviation = max(np.max(np.abs(theta - longer.theta[k])) for k, theta in states.items())
     print(f'lockstep max |theta_ros - theta_core| over {len(states)} steps: {deviation:.3g} rad')
     assert deviation <= 1e-6
