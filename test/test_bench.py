@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from mdc_ros.bench import cli, report
@@ -208,3 +209,22 @@ print(json.dumps({'before': before, 'after': counts}), flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
 """
+
+
+def test_the_path_comparison_against_eq_1_measures_what_it_says():
+    from mdc_ros.bench.paths import compare, distance_to_polyline, eq1_path
+
+    reference, seconds = eq1_path(6)
+    assert seconds == pytest.approx(0.01 * (len(reference) - 1))
+    t = 0.01 * np.arange(len(reference))
+    assert compare(t, reference, reference) == (pytest.approx(0.0, abs=1e-9), 0.0, 0.0)
+    # a path between eq. 1's steps is on it; one 2 mm beside it is 2 mm off
+    middle = 0.5 * (reference[:-1] + reference[1:])
+    assert distance_to_polyline(middle, reference).max() < 1e-9
+    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]])
+    np.testing.assert_allclose(distance_to_polyline(np.array([[5.0, 2.0], [12.0, 5.0]]), square),
+                               [2.0, 2.0])
+    # standing still for three states first: the clock starts at the first motion
+    held = np.vstack([reference[:1]] * 3 + [reference[1:]])
+    same, off, start = compare(0.01 * np.arange(len(held)), held, reference)
+    assert (same, off, start) == (pytest.approx(0.0, abs=1e-9), 0.0, pytest.approx(0.02))

@@ -71,14 +71,17 @@ INACTIVE = Report(Health.WARN, 'inactive (lifecycle): not answering, its joint h
 
 class Ticker:
     """One daemon thread per process that times every live module node's ``tick``: each
-    ``tick_period`` it hands the tick to the node's executor (``executor.create_task``), so the
-    tick runs on the executor thread like every other callback. Not a guard condition (rclpy
-    7.1.6's EventsExecutor refuses them) nor an executor timer (its timers were seen to stall
-    2-3 s when no other event came); docs/design-decisions.md has the measurements."""
+    ``tick_period`` it hands one task per executor (``executor.create_task``) that ticks every
+    live module of that executor in turn, so the ticks run on the executor thread like every
+    other callback (a container of 61 modules queues one task a period, not 61). Not a guard
+    condition (rclpy 7.1.6's EventsExecutor refuses them) nor an executor timer (its timers
+    were seen to stall 2-3 s when no other event came); docs/design-decisions.md has the
+    measurements. What is queued is kept under the lock: no flag is shared unlocked."""
 
     _nodes = weakref.WeakSet()
     _lock = threading.Lock()
     _thread = None
+    _queued = set()  # the executors with a tick task queued and not yet run
 
     @classmethod
     def add(cls, node):
@@ -100,8 +103,33 @@ class Ticker:
             with cls._lock:
                 nodes = list(cls._nodes)
             time.sleep(seconds(min([node.tick_period() for node in nodes], default=IDLE)))
+            groups = {}
             for node in nodes:
-                node.schedule_tick()
+                executor = node.executor
+                if executor is not None and node.ticking():
+                    groups.setdefault(executor, []).append(node)
+            for executor, group in groups.items():
+                cls._queue(executor, group)
+
+    @classmethod
+    def _queue(cls, executor, group):
+        """One task on ``executor`` ticking ``group``, unless one is queued there already."""
+        with cls._lock:
+            if executor in cls._queued:
+                return
+            cls._queued.add(executor)
+        try:
+            executor.create_task(lambda: cls._tick(executor, group))
+        except Exception:  # the executor is shutting down
+            with cls._lock:
+                cls._queued.discard(executor)
+
+    @classmethod
+    def _tick(cls, executor, group):
+        with cls._lock:
+            cls._queued.discard(executor)
+        for node in group:
+            node.tick()
 
 
 class ModuleNode(LifecycleNode):
@@ -119,7 +147,6 @@ class ModuleNode(LifecycleNode):
         self.bus = bus
         self.protocol = None  # while active
         self.closed = False  # destroyed: a tick still queued does nothing
-        self.tick_pending = False
         self.hold_timer = None
         self.inactive_timer = None  # the inactive report's repetition
         self.goal_msg = None  # the latest /mdc/current_goal, for a protocol started later
@@ -390,21 +417,13 @@ class ModuleNode(LifecycleNode):
         self.act(ModuleProtocol.on_relay, topic, module, msg.header.frame_id,
                  ns_of(msg.header.stamp), (point.x, point.y, point.z))
 
-    def schedule_tick(self):
-        """``Ticker``'s call, from its thread: queue one ``tick`` on the executor."""
-        executor = self.executor
-        if self.closed or self.tick_pending or executor is None or self.protocol is None:
-            return
-        self.tick_pending = True
-        try:
-            executor.create_task(self.tick)
-        except Exception:  # the executor is shutting down
-            self.tick_pending = False
+    def ticking(self):
+        """Whether ``Ticker`` is to tick this node (active, not destroyed)."""
+        return not self.closed and self.protocol is not None
 
     def tick(self):
         """The protocol's periodic checks, on the executor thread. An exception is logged here:
         one escaping a task takes the EventsExecutor down."""
-        self.tick_pending = False
         try:
             self.act(ModuleProtocol.tick)
         except Exception:
