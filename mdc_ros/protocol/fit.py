@@ -12,8 +12,9 @@ from dataclasses import dataclass
 from .clock import SECOND, seconds
 from .report import Log, Severity
 
-WINDOW = 3 * SECOND
-"""ns of states over which the need is measured, from the first state on."""
+WINDOW = SECOND
+"""ns of states over which the need is measured, from the first state on (at the slowest pace,
+10 Hz, that is ``MIN_STATES``)."""
 MIN_STATES = 10
 """States the window must hold: fewer tell nothing of a rate."""
 HEADROOM = 0.9
