@@ -219,3 +219,17 @@ def test_children_die_when_the_launcher_is_killed(tmp_path):
         wait_until(lambda: not any(alive(p) for p in children), 15, 'no orphan left')
     finally:
         launch.stop()
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--isolation', 'containers', '--containers', '0'], '--containers must be >= 1, got 0'),
+    (['--isolation', 'containers', '--containers', '4'],
+     '--containers 4 is more containers than modules (3)'),
+    (['--containers', '2'], '--containers goes with isolation containers, not process'),
+])
+def test_the_launcher_refuses_a_container_count_that_does_not_fit_before_starting(args,
+                                                                                 message):
+    result = run([sys.executable, '-m', 'mdc_ros.launch', *args], 0, 20)
+    assert result.returncode == 2
+    assert message in result.stderr, result.stderr
+    assert 'physics' not in result.stderr  # nothing was started
