@@ -55,6 +55,28 @@ def joint_angles(msg, n):
     return np.array([msg.position[index[f'joint_{i}']] for i in range(1, n + 1)])
 
 
+def reach_goal(probe, chain, goal, tol, timeout=90):
+    """Send ``goal`` (x, y) on ``/mdc/goal`` with the standard tools' default QoS until the
+    probe's newest ``/joint_states`` (which it must read) puts the effector within ``tol`` of
+    it: the physics takes a goal once it has discovered the probe's writer."""
+    from geometry_msgs.msg import PointStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    publisher = probe.publisher(PointStamped, '/mdc/goal',
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    msg = PointStamped()
+    msg.header.frame_id = 'base_link'
+    msg.point.x, msg.point.y = map(float, goal)
+
+    def there():
+        publisher.publish(msg)
+        last = probe.received('/joint_states')[-1:]
+        return bool(last) and np.linalg.norm(
+            chain.effector(joint_angles(last[0], chain.n)) - np.asarray(goal)) <= tol
+
+    wait_until(there, timeout, f'the effector at {list(map(float, goal))}', interval=0.5)
+
+
 def stability_summary(msg):
     """The values of ``mdc: stability`` in a /mdc/stability DiagnosticArray, as a dict."""
     status = next(s for s in msg.status if s.name == 'mdc: stability')

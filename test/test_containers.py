@@ -6,12 +6,10 @@ supervision restarts the container and its modules rejoin."""
 import os
 import signal
 
-import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_helpers import Launch, Probe, alive, free_domain_id, wait_until
+from ros_helpers import Launch, Probe, alive, free_domain_id, reach_goal, wait_until
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 from test_topology import assert_lockstep_is_eq_1, neighbour_endpoints, run_system
@@ -118,19 +116,7 @@ def test_a_killed_container_takes_its_run_the_rest_route_around_it_and_it_rejoin
         start.publish(UInt32(data=5))
         wait_until(lambda: braked(probe) == set(), 30, 'module_5 back')
 
-        goal = np.array([100.0, 150.0])
-        goal_pub = probe.publisher(PointStamped, '/mdc/goal', DEFAULT)
-        msg = PointStamped()
-        msg.header.frame_id = 'base_link'
-        msg.point.x, msg.point.y = map(float, goal)
-
-        def at_goal():
-            goal_pub.publish(msg)  # until the physics takes it (discovery)
-            last = probe.received('/joint_states')[-1:]
-            theta = np.array(last[0].position) if last else None
-            return last and np.linalg.norm(chain.effector(theta) - goal) <= tol
-
-        wait_until(at_goal, 90, f'the effector at {goal.tolist()}', interval=0.5)
+        reach_goal(probe, chain, (100.0, 150.0), tol)
         log = launch.stderr()
         assert 'modules_2 (pid' in log and 'modules_2 restarted' in log, log[-2000:]
     finally:

@@ -16,15 +16,14 @@ import sys
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import (
     Launch,
     Probe,
     alive,
     free_domain_id,
-    joint_angles,
     kill_pids,
+    reach_goal,
     ros_env,
     stability_summary,
     wait_until,
@@ -42,12 +41,7 @@ TOL = 0.01  # mm
 RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DEFAULT = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MODULE_2 = '/mdc/module_2'
-
-
-def theta_of(msg):
-    return joint_angles(msg, N)
 
 
 summary_of = stability_summary
@@ -116,17 +110,7 @@ def test_deactivate_takes_a_module_out_and_activate_puts_it_back(tmp_path, mode,
         wait_until(lambda: len(probe.received('/mdc/module_2/command')) > silent_since + 20, 30,
                    'module_2 answering again')
 
-        goal_pub = probe.publisher(PointStamped, '/mdc/goal', DEFAULT)
-        msg = PointStamped()
-        msg.header.frame_id = 'base_link'
-        msg.point.x, msg.point.y = map(float, NEW_GOAL)
-
-        def at_new_goal():
-            goal_pub.publish(msg)  # until the physics takes it (discovery)
-            last = probe.received('/joint_states')[-1:]
-            return last and np.linalg.norm(CHAIN.effector(theta_of(last[0])) - NEW_GOAL) <= TOL
-
-        wait_until(at_new_goal, 90, f'the effector at {NEW_GOAL.tolist()}', interval=0.5)
+        reach_goal(probe, CHAIN, NEW_GOAL, TOL)
         assert braked(probe) == set()
 
         def all_live():

@@ -24,7 +24,7 @@ from pathlib import Path
 import psutil
 from tqdm import tqdm
 
-from . import core_bench, report, startup
+from . import core_bench, paths, report, startup
 from .harness import memory_floor
 from .scenarios import SYSTEMS, Settings, measure
 
@@ -44,6 +44,8 @@ def topology_pairs(ns_realtime, ns_lockstep):
             *[(s, n) for n in ns_lockstep for s in ('lockstep', 'lockstep-global')]]
 
 
+PATH_RUNS = 5
+"""Realtime runs of each paths case (``bench.paths``: the realtime path against eq. 1's)."""
 HOLD_HZ = 95.0
 """A realtime system holds its 100 Hz target at this rate (the issue's 95 %)."""
 
@@ -61,6 +63,7 @@ PLANS = {
         'core': [3, 6, 24],
         'engine': [3, 24],
         'startup': [3],
+        'paths': [],
         'settings': Settings(warmup=1.0, window=2.5, ready_timeout=40.0),
         'core_seconds': 0.3,
     },
@@ -81,6 +84,7 @@ PLANS = {
         'core': [3, 6, 24],
         'engine': [3, 6, 12, 24, 64, 121],
         'startup': [3, 24, 48],
+        'paths': [(24, 'process'), (24, 'containers'), (48, 'containers')],
         'settings': Settings(warmup=2.0, window=6.0, ready_timeout=60.0),
         'core_seconds': 1.5,
     },
@@ -117,7 +121,7 @@ def select(plan, systems=None, modules=None, window=None):
                            if (systems is None or s in systems)
                            and (modules is None or n in modules)]
     if systems is not None or modules is not None:
-        cut.update(extend={}, core=[], engine=[], startup=[])
+        cut.update(extend={}, core=[], engine=[], startup=[], paths=[])
     if window is not None:
         cut['settings'] = replace(plan['settings'], window=window)
     if not cut['realtime'] and not cut['core']:
@@ -202,8 +206,10 @@ def run(plan, out, settings=None, docs=None):
     }
     queue = list(plan['realtime'])
     starts = [(s, n) for n in plan.get('startup', []) for s in startup.SYSTEMS]
-    bar = tqdm(total=len(queue) + len(plan['core']) + len(starts), desc='mdc-bench', unit='part',
-               file=sys.stderr, disable=None)  # no bar when stderr is no terminal
+    cases = plan.get('paths', [])
+    bar = tqdm(total=len(queue) + len(plan['core']) + len(starts) + PATH_RUNS * len(cases),
+               desc='mdc-bench', unit='part', file=sys.stderr,
+               disable=None)  # no bar when stderr is no terminal
     while queue:
         system, n = queue.pop(0)
         bar.set_postfix_str(f'{system} n={n}')
@@ -225,6 +231,15 @@ def run(plan, out, settings=None, docs=None):
                  f"first state {record['first_state_s']:.2f} s, all answered "
                  f"{record['answered_s']:.2f} s, restart {record['restart_s']:.3f} s"), bar)
         bar.update()
+    results['paths'] = []
+    for case in cases:
+        bar.set_postfix_str(f'paths n={case[0]} {case[1]}')
+
+        def said(text):
+            progress(text, bar)
+            bar.update()
+
+        results['paths'] += paths.run_paths([case], PATH_RUNS, progress=said)
     for n in plan['core']:
         bar.set_postfix_str(f'core n={n}')
         record = core_bench.measure(n, plan['core_seconds'])

@@ -1,6 +1,9 @@
 """The bench's results as tables (markdown, with ratios to the baseline), targets, and a plot."""
 
 import math
+import statistics
+
+from .paths import table as paths_table
 
 TARGETS = (
     # (name, system, n, figure, comparison, value, unit); unit 'x <baseline>': a ratio to that
@@ -39,6 +42,14 @@ TARGETS = (
      'x lockstep-global'),
     ('lockstep n = 48 in containers against global lockstep', 'lockstep-containers', 48,
      'rate', '>=', 0.5, 'x lockstep-global'),
+    ('mdc-launch --modules 24 --mode realtime (processes) reaches the goal', 'paths-process',
+     24, 'reached', '>=', 5.0, 'of 5 runs'),
+    ('mdc-launch --modules 24 --mode realtime --isolation containers reaches the goal',
+     'paths-containers', 24, 'reached', '>=', 5.0, 'of 5 runs'),
+    ('... its median time to goal against eq. 1', 'paths-containers', 24, 'time', '<=', 3.0,
+     'x eq. 1'),
+    ('mdc-launch --modules 48 --mode realtime --isolation containers reaches the goal',
+     'paths-containers', 48, 'reached', '>=', 5.0, 'of 5 runs'),
 )
 
 CONCURRENT_SHOWN = 15
@@ -84,6 +95,15 @@ def evaluate_targets(results):
         if system == 'core':
             core = next((c for c in results.get('core', []) if c['n'] == n), None)
             value = core['per_s'][fig] if core else None
+        elif system.startswith('paths-'):
+            runs = [r for r in results.get('paths', [])
+                    if (r['n'], r['isolation']) == (n, system[6:])]
+            times = [r['time_to_goal_s'] for r in runs if r.get('time_to_goal_s') is not None]
+            value = None
+            if runs and fig == 'reached':
+                value = float(sum(r.get('reached', False) for r in runs))
+            elif times:
+                value = statistics.median(times) / runs[0]['eq1_time_s']
         elif system.startswith('startup-'):
             runs = [r for r in results.get('startup', []) if r['system'] == system[8:]
                     and r.get(f'{fig}_s') is not None]
@@ -398,6 +418,8 @@ def markdown(results):
         '',
         realtime_table(results, 'threads'),
         '',
+        *(['## Realtime against eq. 1 (bench.paths: the default problem, from the same start)',
+           '', paths_table(results['paths']), ''] if results.get('paths') else []),
         '## Containers (the modules split over K container processes, relays in-process '
         'inside one)',
         '',

@@ -134,6 +134,8 @@ class ChainWorld:
         The joint angles, rad, as last set or stepped.
     braked : numpy.ndarray of bool, shape (joints,)
         The joints ``brake`` holds.
+    held_at : numpy.ndarray, shape (joints,)
+        rad, the angle each braked joint is held at (the one it had when braked).
     servo : sim.servo.Servo
         The joints' servos (their gains and torque limits, which the URDF's efforts state).
 
@@ -265,6 +267,8 @@ class ChainWorld:
     def _advance(self, commands, duration):
         """Step the engine ``substeps`` times over ``duration`` s, the servos driving towards
         ``commands`` (a braked joint towards its held angle)."""
+        if not duration > 0.0:  # no time: nothing moves (and the servo's 1 / h stays finite)
+            return
         c, joints, h = self.client, list(range(self.joints)), float(duration) / self.substeps
         c.setTimeStep(h)
         for _ in range(self.substeps):
