@@ -256,7 +256,8 @@ def test_a_dead_modules_answer_to_the_state_out_at_its_brake_neither_releases_no
     assert index == 1 and barrier.lockstep.cut[1] == (in_flight, True)
     braked_from = in_flight
     late = barrier.answer(1, in_flight, 9.0)
-    assert kinds(late) == ['Refused'] and 'the state out at its brake' in late[0].reason
+    assert kinds(late) == ['Refused'] and late[0].reason == (
+        'answer to 38, not newer than 38, the newest state out at its brake')
     assert not barrier.lockstep.returning[1] and 1 not in barrier.lockstep.waited_for()
     step = barrier.step
     barrier.run(barrier.now + ns(0.1), answers=every([0, 2, 3]))
@@ -597,8 +598,9 @@ def test_realtime_an_answer_sent_before_the_brake_never_releases_the_joint():
     now = clocked.now + ns(0.002)
     assert now - in_flight <= watchdog.lifetime()  # the age alone would let it through
     late = physics.on_command(1, [9.0], in_flight, now, now - in_flight)
-    assert kinds(late) == ['Refused'] and 'not newer than the newest one out at its brake' in (
-        late[0].reason)
+    assert kinds(late) == ['Refused']
+    assert ('not newer than the state stamped 1.25 s, the newest state out at its brake'
+            in late[0].reason)
     # the newest state out at the brake itself, answered: refused too (said once)
     cut = braked_at - TICK
     assert physics.on_command(1, [9.0], cut, now, now - cut) == []

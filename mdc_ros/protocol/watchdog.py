@@ -293,15 +293,11 @@ class Lockstep:
         leave)."""
         if self.started_at is None:
             return []
-        if self.cut[i] is not None:
-            cut, fault = self.cut[i]
-            if key <= cut:
-                if not fault:
-                    return []  # sent before it left
-                self.stale += 1
-                return [Refused(i, f'answer to {self.label(key)}, not newer than '
-                                   f'{self.label(cut)}, the state out at its brake')]
-            self.cut[i] = None
+        before = before_cut(self.cut[i], i, key, self.label)
+        if before is not None:
+            self.stale += len(before)
+            return before
+        self.cut[i] = None
         if self.status[i] == BRAKED:
             self.returning[i] = True  # alive: the next state waits for it again
         if key != self.current:
@@ -444,6 +440,23 @@ class Pacer:
         self.min_rate = min(float(min_rate), self.target)
 
 
+def stamp_text(stamp):
+    """A realtime stamp (ns) as a log reads it."""
+    return f'the state stamped {seconds(stamp):.9g} s'
+
+
+def before_cut(cut, i, key, label):
+    """The decisions for module ``i``'s answer to the state ``key`` when that is not newer
+    than its ``cut`` (``(key of the state out at its brake or leave, fault)``): ignored after a
+    leave (sent before it left), refused after a brake; None when it is newer (or no cut)."""
+    if cut is None or key > cut[0]:
+        return None
+    if not cut[1]:
+        return []
+    return [Refused(i, f'answer to {label(key)}, not newer than {label(cut[0])}, the newest '
+                       'state out at its brake')]
+
+
 class Realtime:
     """The realtime watchdog: the world runs at its own rate, and a joint whose last applied
     command is older than its ``lifetime`` is held: braked when its module is silent for its
@@ -506,16 +519,11 @@ class Realtime:
         """Module ``i`` answered the state stamped ``stamp`` with ``command``; ``age`` is how
         old that state is now (on the clock that stamped it). One to the newest state out at its
         brake or an older one is no sign of life: refused (ignored after a leave)."""
-        if self.cut[i] is not None:
-            cut, fault = self.cut[i]
-            if stamp <= cut:
-                if not fault:
-                    return []  # sent before it left
-                self.stale += 1
-                return [Refused(i, f'answer to a state stamped {seconds(stamp):.9g} s, not '
-                                   f'newer than the newest one out at its brake '
-                                   f'({seconds(cut):.9g} s)')]
-            self.cut[i] = None
+        before = before_cut(self.cut[i], i, stamp, stamp_text)
+        if before is not None:
+            self.stale += len(before)
+            return before
+        self.cut[i] = None
         last, heard = self.command_stamp[i], self.heard_stamp[i]
         if heard is not None and stamp == heard:  # the same answer again: blocked, but alive
             self.heard_time[i] = now
