@@ -47,10 +47,10 @@ def test_the_launcher_options_are_the_tables_and_its_own():
     assert options == {
         '-h', '--help', '--modules', '--lengths', '--goal', '--initial', '--dof-per-module',
         '--gain', '--dt', '--mode', '--topology', '--law', '--tolerance', '--state-rate',
-        '--command-timeout', '--gui', '--isolation', '--domain-id', '--network', '--duration',
-        '--keep-running', '--params-file', '--record', '--plot', '--bag', '--log-dir', '--quiet',
-        '--kill-module', '--at', '--respawn', '--respawn-delay', '--transport', '--wait-for',
-        '--foxglove'}
+        '--command-timeout', '--gui', '--isolation', '--containers', '--domain-id', '--network',
+        '--duration', '--keep-running', '--params-file', '--record', '--plot', '--bag',
+        '--log-dir', '--quiet', '--kill-module', '--at', '--respawn', '--respawn-delay',
+        '--transport', '--wait-for', '--foxglove'}
     args = parse_args(['--modules', '2', '--initial', '90', '0', '--tolerance', '0.5', '--gui',
                        '--mode', 'realtime', '--dof-per-module', '1'])
     config, overrides = resolve(args)

@@ -249,7 +249,7 @@ def test_the_others_carry_on_only_when_others_are_running(tmp_path, capfd):
 
 
 def test_the_dead_are_those_not_restarted_and_the_plot_marks_every_event(tmp_path):
-    run = launcher(tmp_path, '--modules', 4)
+    run = launcher(tmp_path, '--modules', 4, '--isolation', 'threads')  # `modules`: all four
     run.exits = [
         ExitRecord('module_2', 1, 'killed by SIGKILL', True, ns(1.0), 0.0),
         ExitRecord('module_3', 2, 'killed by SIGKILL', True, ns(1.5), 0.0, (3, ns(2.6))),
