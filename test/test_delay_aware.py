@@ -43,8 +43,11 @@ def test_a_slow_bus_makes_the_papers_law_swing_and_the_delay_aware_one_converge(
     assert 'fault injection: each relay value held 0.02 s' in unaware.log('module_3')
     t, distance = distances(tmp_path, 'unaware.csv')
     start = distance[0]
-    assert distance[t > t[0] + 1.0].max() > 5.0 * start  # it swings away
-    assert distance[t > t[-1] - 1.0].min() > 1.0  # and does not settle
+    # on the servo plant (docs/design-decisions.md) it swings out to 4.7-5.8 times its start
+    # distance and goes on swinging: its median distance over the last 5 s was 3.0-3.1 times
+    # the start in the runs measured (a single closest approach came to within 1.6 mm)
+    assert distance[t > t[0] + 1.0].max() > 3.0 * start  # it swings away
+    assert np.median(distance[t > t[-1] - 5.0]) > 2.0 * start  # and stays away
 
     aware, code = launch_to_end(
         tmp_path, *ARM, '--params-file', params_file(tmp_path, 0.5), '--tolerance', 0.2,

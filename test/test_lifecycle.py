@@ -12,6 +12,7 @@ changes nothing.
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -45,6 +46,23 @@ MODULE_2 = '/mdc/module_2'
 
 
 summary_of = stability_summary
+
+
+QUIET = 1.0
+"""s a topic must go without a message, while the others still answer, to count as silent."""
+
+
+def quiet(probe, topic, others):
+    """The count on ``topic`` once it has had no new message for ``QUIET`` s while modules
+    ``others`` answered on; None (not yet) otherwise."""
+    before = len(probe.received(topic))
+    answered = [len(probe.received(f'/mdc/module_{i}/command')) for i in others]
+    time.sleep(QUIET)
+    now = [len(probe.received(f'/mdc/module_{i}/command')) for i in others]
+    if len(probe.received(topic)) == before and all(
+            b > a for a, b in zip(answered, now, strict=True)):
+        return before
+    return None
 
 
 def braked(probe):
@@ -82,13 +100,16 @@ def test_deactivate_takes_a_module_out_and_activate_puts_it_back(tmp_path, mode,
         assert probe.lifecycle_state(MODULE_2) == 'inactive'
         wait_until(lambda: 'joint_2' in braked(probe), 30, 'joint_2 held by the physics')
         assert braked(probe) == {'joint_2'}
-        silent_since = len(probe.received('/mdc/module_2/command'))
+        # what module_2 sent before it went inactive may still be on its way to the probe (a
+        # writer of its own, delivered apart from /mdc/braked): wait until it has been silent
+        # for QUIET while the others answer, then it must stay silent
+        silent_since = wait_until(lambda: quiet(probe, '/mdc/module_2/command', (1, 3)), 30,
+                                  'module_2 silent')
         others = [len(probe.received(f'/mdc/module_{i}/command')) for i in (1, 3)]
         wait_until(lambda: all(len(probe.received(f'/mdc/module_{i}/command')) > n + 50
                                for i, n in zip((1, 3), others, strict=True)), 30,
                    'modules 1 and 3 answering on')
-        # at most an answer that was on its way when the module went inactive
-        assert len(probe.received('/mdc/module_2/command')) <= silent_since + 1
+        assert len(probe.received('/mdc/module_2/command')) == silent_since
         assert alive(pid)  # out of the loop, not dead
 
         def inactive_named():
