@@ -77,11 +77,8 @@
     marker_rate: 10.0                # rate of /mdc/markers [Hz of (sim) time]
     wait_for: ''                     # lockstep: comma-separated names of nodes (besides the
                                      # modules) whose /joint_states subscription must be matched
-                                     # before state 0
-    joint_state_topics: true         # neighbour: publish each joint's state on
-                                     # module_<i>/joint_state (false when one container hands every
-                                     # module its joint from /joint_states; the container node must
-                                     # then be in wait_for)
+                                     # before state 0 (neighbour: a container named here reads it
+                                     # for the modules it hosts)
 
 # /mdc/module_<i>: index (1..n) is set per module by the launcher (-p index:=<i>); a section
 # such as /mdc/module_2: ros__parameters: {gain: 0.5} would give that module its own values.

@@ -1,6 +1,7 @@
 """Bad input in the neighbour topology (the default), on a running 4-module arm in lockstep:
-relays in the wrong frame or with non-finite values, and malformed joint states on a module's
-own joint topic. Each is named once in the reading module's log and ignored; the run stays
+relays in the wrong frame or with non-finite values, and joint states (``/joint_states``, from
+which each module takes its own joint) that lack a module's joint or give it a non-finite one.
+Each is named once in the reading module's log and ignored; the run stays
 eq. 1 exactly, with the brakes the physics logged (nothing it ignored reached a joint; a bad
 sample that displaced a genuine one costs its reader that state: braked, then released), and
 the next goal is reached.
@@ -83,18 +84,22 @@ def test_a_bad_relay_is_named_and_ignored(system, topic, frame, point, reader, p
     probe.destroy(publisher)
 
 
-def test_a_malformed_own_joint_state_is_named_and_ignored(system):
+def test_joint_states_without_a_finite_own_joint_are_named_and_ignored(system):
+    # a rogue writer of /joint_states (frame 'rogue', stamp 0): module_3 finds no joint_3 in
+    # one, a non-finite one in the other; the others find a stale stamp (skipped, not named
+    # here); nothing reaches a joint
     probe, launch = system
-    publisher = probe.publisher(JointState, '/mdc/module_3/joint_state', LATCHED)
-    wait_until(lambda: publisher.get_subscription_count() >= 1, 20, 'module_3 reading')
-    named_once(launch, publisher, JointState(header=Header(frame_id='base_link'),
-                                             name=['joint_3', 'joint_4'], position=[0.0, 0.0]),
-               'module_3', r"expected one finite position of joint_3, got names "
-                           r"\['joint_3', 'joint_4'\]")
-    named_once(launch, publisher, JointState(header=Header(frame_id='base_link'),
-                                             name=['joint_3'], position=[math.inf]),
-               'module_3', r"expected one finite position of joint_3, got names "
-                           r"\['joint_3'\] and positions \[inf\]")
+    publisher = probe.publisher(JointState, '/joint_states', RELIABLE)
+    wait_until(lambda: publisher.get_subscription_count() >= N, 20, 'the modules reading')
+    named_once(launch, publisher, JointState(header=Header(frame_id='rogue'),
+                                             name=['joint_1', 'joint_2', 'joint_4'],
+                                             position=[0.0, 0.0, 0.0]),
+               'module_3', r"joint state skipped: /joint_states has no position for "
+                           r"\['joint_3'\]")
+    named_once(launch, publisher, JointState(header=Header(frame_id='rogue'),
+                                             name=['joint_1', 'joint_2', 'joint_3', 'joint_4'],
+                                             position=[0.0, 0.0, math.inf, 0.0]),
+               'module_3', r'joint state skipped: non-finite position \[inf\] of joint_3')
     probe.destroy(publisher)
 
 
@@ -103,7 +108,8 @@ def test_after_it_all_the_run_is_eq_1_and_reaches_the_goal(system):
 
     def states():
         return {round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / DT):
-                np.array(m.position) for m in probe.received('/joint_states')}
+                np.array(m.position) for m in probe.received('/joint_states')
+                if m.header.frame_id == 'base_link'}  # the physics', not the rogue ones
 
     def reached():
         seen = states()

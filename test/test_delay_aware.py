@@ -24,6 +24,11 @@ ARM = ('--modules', N, '--lengths', *[50.0] * N, '--goal', *GOAL, '--mode', 'rea
        '--gain', 30, '--quiet')
 
 
+START = float(np.linalg.norm(Chain([50.0] * N).effector(np.radians([-1.0] + [0.0] * (N - 1)))
+                             - np.array(GOAL)))
+"""The effector's distance to the goal at the default start (-1 deg at the base), mm."""
+
+
 def params_file(tmp_path, margin):
     path = tmp_path / f'hold-{margin}.yaml'
     path.write_text('/**:\n  ros__parameters:\n'
@@ -42,7 +47,8 @@ def test_a_slow_bus_makes_the_papers_law_swing_and_the_delay_aware_one_converge(
         '--duration', 15, '--record', tmp_path / 'unaware.csv', timeout=90)
     assert 'fault injection: each relay value held 0.02 s' in unaware.log('module_3')
     t, distance = distances(tmp_path, 'unaware.csv')
-    start = distance[0]
+    start = START  # not distance[0]: in realtime the physics does not wait for the launcher's
+    # recorder, whose first state can come after the arm moved (seen: 46.7 mm instead of 27.1)
     # on the servo plant (docs/design-decisions.md) it swings out to 4.7-5.8 times its start
     # distance and goes on swinging: its median distance over the last 5 s was 3.0-3.1 times
     # the start in the runs measured (a single closest approach came to within 1.6 mm)
@@ -55,4 +61,4 @@ def test_a_slow_bus_makes_the_papers_law_swing_and_the_delay_aware_one_converge(
     assert code == 0, aware.stdout()[-3000:] + aware.stderr()[-2000:]
     assert 'mdc-launch: goal reached' in aware.stdout()
     t, distance = distances(tmp_path, 'aware.csv')
-    assert distance.max() <= 1.5 * distance[0]  # no swing on the way
+    assert distance.max() <= 1.5 * START  # no swing on the way

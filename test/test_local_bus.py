@@ -3,17 +3,20 @@
 ``LocalBus`` must deliver what a reliable, transient-local, depth-1 DDS reader would: every
 value in order, the last one to a new reader, nothing after ``destroy``; and never inside the
 poster's lock (a reader that posts in turn is delivered after it returns). ``header_stamp`` must
-read the stamp rclpy serialized.
+read the stamp rclpy serialized. ``JointFeed`` must hand each module its own joint's state out of
+``/joint_states``, whatever the layout, and name what it cannot hand out.
 """
 
+import math
 import threading
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import serialize_message
 
+from mdc_ros.interface.topics import joint_state_topic
 from mdc_ros.launch.observer import header_stamp
-from mdc_ros.nodes.local_bus import LocalBus
+from mdc_ros.nodes.local_bus import JointFeed, LocalBus
 from mdc_ros.protocol.clock import SECOND
 
 
@@ -113,3 +116,51 @@ def test_header_stamp_reads_the_serialized_stamp(sec, nanosec):
 def test_header_stamp_refuses_what_is_not_little_endian_cdr():
     assert header_stamp(b'') is None
     assert header_stamp(b'\x00\x00' + bytes(10)) is None  # big-endian CDR: not read
+
+
+def _states(names, positions, stamp=7):
+    from builtin_interfaces.msg import Time
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Header
+
+    return JointState(header=Header(stamp=Time(sec=stamp)), name=names, position=positions)
+
+
+def test_the_joint_feed_hands_each_module_its_own_joint_whatever_the_layout():
+    bus, warned = LocalBus(()), []
+    feed = JointFeed(bus, 3, 1, lambda key, text: warned.append((key, text)), watched=(2,))
+    heard = {j: [] for j in (1, 2, 3)}
+    for j in heard:
+        bus.subscribe(joint_state_topic(j), lambda stamp, theta, j=j: heard[j].append(
+            (stamp.sec, theta)))
+    feed.on_states(_states(['joint_3', 'joint_1', 'joint_2'], [0.3, 0.1, 0.2]))
+    feed.on_states(_states(['joint_1', 'joint_2', 'joint_3'], [1.1, 1.2, 1.3], stamp=8))
+    assert heard == {1: [(7, 0.1), (8, 1.1)], 2: [(7, 0.2), (8, 1.2)], 3: [(7, 0.3), (8, 1.3)]}
+    late = []  # a reader that starts routing around a module now: its joint's last state at once
+    bus.subscribe(joint_state_topic(3), lambda stamp, theta: late.append(theta))
+    bus.deliver()
+    assert late == [1.3] and warned == []
+
+
+def test_the_joint_feed_names_what_it_cannot_hand_out_once_and_passes_values_as_sent():
+    bus, warned = LocalBus(()), []
+    feed = JointFeed(bus, 3, 1, lambda key, text: warned.append(text), watched=(2,))
+    heard = []
+    bus.subscribe(joint_state_topic(2), lambda stamp, theta: heard.append(theta))
+    for _ in range(2):
+        feed.on_states(_states(['joint_1', 'joint_3'], [0.1, 0.3]))
+        feed.on_states(_states(['joint_1', 'joint_2', 'joint_3'], [0.1, 0.2]))
+    assert warned == ["/joint_states has no position for ['joint_2']",
+                      '/joint_states has 3 names but 2 positions']
+    feed.on_states(_states(['joint_1', 'joint_2', 'joint_3'], [0.1, math.inf, 0.3]))
+    assert heard == [math.inf]  # the module's protocol judges it (and names it)
+
+
+def test_the_joint_feed_of_the_spatial_arm_hands_each_module_its_yaw_and_pitch():
+    bus = LocalBus(())
+    feed = JointFeed(bus, 2, 2, lambda key, text: pytest.fail(text))
+    heard = []
+    bus.subscribe(joint_state_topic(2), lambda stamp, theta: heard.append(theta))
+    feed.on_states(_states(['joint_2_pitch', 'joint_1_yaw', 'joint_1_pitch', 'joint_2_yaw'],
+                           [0.4, 0.1, 0.2, 0.3]))
+    assert heard == [(0.3, 0.4)]

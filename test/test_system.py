@@ -50,7 +50,7 @@ def test_threads_is_one_container_which_in_the_neighbour_topology_hands_out_the_
         'container_node', ('1', '2', '3'), False)
     physics = named['physics'].parameters
     if topology == 'neighbour':
-        assert physics == {'wait_for': 'monitor,container', 'joint_state_topics': False}
+        assert physics == {'wait_for': 'monitor,container'}
     else:
         assert physics == {'wait_for': 'monitor'}
 
@@ -161,8 +161,7 @@ def test_several_containers_each_its_run_and_the_physics_waits_for_every_one(top
     assert not named['modules_2'].renames
     physics = named['physics'].parameters
     if topology == 'neighbour':
-        assert physics == {'wait_for': 'monitor,container_1,container_2',
-                           'joint_state_topics': False}
+        assert physics == {'wait_for': 'monitor,container_1,container_2'}
     else:
         assert physics == {'wait_for': 'monitor'}
 

@@ -183,7 +183,6 @@ def test_containers_on_two_hosts_relay_across_the_link_and_reach_the_goal(hosts,
                '-r', '__ns:=/mdc', *SHARED])
     start(netns, processes, 'a', domain, logs['physics'],
           node('physics', 'physics', '-p', 'initial:=[-0.017453292519943295,0.0,0.0,0.0]',
-               '-p', 'joint_state_topics:=false',
                '-p', 'wait_for:=monitor,recorder,container_1,container_2'))
 
     def at_goal():

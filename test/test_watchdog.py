@@ -712,6 +712,28 @@ def started_physics(max_speed=10.0):
     return physics, now
 
 
+def test_a_reader_of_the_states_that_matches_while_the_state_waits_gets_it_again():
+    # a module (or container) restarted in lockstep reads /joint_states, volatile: the state
+    # out is published again for it, but only while that state still waits for an answer
+    physics = Physics(Lockstep(N, TIMEOUT, JOIN, STARTUP, PERIOD, 0), 10.0, ARM, (100.0, 100.0),
+                      tol=0.5)
+    assert physics.on_state_reader() == []  # before state 0: state 0 waits for the readers
+    physics, now = started_physics()
+    assert physics.on_state_reader() == [Publish(again=True)]  # nobody answered state 0 yet
+    for i in range(N - 1):
+        physics.on_command(i, [0.1], 0, now)
+    assert physics.on_state_reader() == [Publish(again=True)]  # module N still to answer
+    assert any(isinstance(d, Advance) for d in physics.on_command(N - 1, [0.1], 0, now))
+    physics.published(1, now)
+    assert physics.on_state_reader() == [Publish(again=True)]  # state 1, not answered yet
+    for i in range(N):
+        physics.on_command(i, [0.1], 1, now)
+    assert physics.on_state_reader() == []  # answered by all: the next state comes anyway
+    realtime = Physics(Realtime(N, TIMEOUT, ns(0.01), 1, min_rate=10.0, now=0), 10.0, ARM,
+                       (100.0, 100.0))
+    assert realtime.on_state_reader() == []  # realtime: the next state comes in a period
+
+
 def test_commands_are_clamped_and_each_thing_that_repeats_is_said_once():
     physics, now = started_physics(max_speed=2.0)
     said = physics.on_command(0, [5.0], 0, now)

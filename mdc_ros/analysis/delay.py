@@ -270,8 +270,8 @@ def plot_topology(out, n=5, dead=3):
                  f'module {killed} dead: modules {killed - 1} and {killed + 1} route around it')
         ax.set_title(title, fontsize=10)
         ax.add_patch(plt.Rectangle((-0.6, -1.5), n + 1.2, 0.45, color='0.9'))
-        ax.text(n / 2 + 0.5, -1.28, 'physics (the hardware): module_<i>/joint_state, one joint '
-                'each (braked ones too)', ha='center', va='center', fontsize=8)
+        ax.text(n / 2 + 0.5, -1.28, 'physics (the hardware): /joint_states, each module takes '
+                'its own joint (braked ones too)', ha='center', va='center', fontsize=8)
         ax.text(-0.45, 0.0, 'goal\n/mdc/goal', ha='center', va='center', fontsize=8)
         for i in range(1, n + 1):
             alive = i != killed

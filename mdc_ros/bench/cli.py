@@ -28,7 +28,7 @@ from . import core_bench, paths, report, startup
 from .harness import memory_floor
 from .scenarios import SYSTEMS, Settings, measure
 
-PROCESS_TRIO = ('baseline', 'modules-process', 'process')
+PROCESS_TRIO = ('baseline', 'baseline-relay', 'modules-process', 'process')
 THREADS_TRIO = ('baseline-threads', 'modules-threads', 'threads')
 LOCKSTEP_TRIO = ('baseline-lockstep', 'modules-physics-lockstep', 'lockstep')
 CONTAINERS_PAIR = ('baseline-threads', 'baseline-containers', 'containers')
@@ -73,7 +73,8 @@ PLANS = {
             *[('modules-physics', n) for n in (12, 24)],
             *[(s, n) for n in (6, 24, 64, 121) for s in THREADS_TRIO],
             *[(s, n) for n in (24, 48, 121) for s in CONTAINERS_PAIR],
-            *[(s, n) for n in (24, 48) for s in ('lockstep-global', 'lockstep',
+            *[(s, n) for n in (24, 48) for s in ('baseline-lockstep', 'baseline-relay-lockstep',
+                                                  'lockstep-global', 'lockstep',
                                                   'lockstep-containers')],
             *[(s, n) for n in (3, 6, 12) for s in LOCKSTEP_TRIO],
             *transport_pairs(6, 3), *transport_pairs(24, 12),

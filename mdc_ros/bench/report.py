@@ -32,6 +32,15 @@ TARGETS = (
      'cpu_state', '<=', 2.0, 'x baseline'),
     ('process n = 24, neighbour: the slowest module against bare rclpy', 'process', 24, 'rate',
      '>=', 0.7, 'x baseline'),
+    # their ceilings: bare rclpy sending what a neighbour module sends (bench.echo --relay)
+    ('ceiling: bare relaying n = 6, CPU per state per module against a bare echo',
+     'baseline-relay', 6, 'cpu_state', '<=', 2.0, 'x baseline'),
+    ('process n = 6: CPU per state per module against bare relaying', 'process', 6,
+     'cpu_state', '<=', 1.5, 'x baseline-relay'),
+    ('ceiling: bare relaying n = 24, the slowest module against bare rclpy', 'baseline-relay',
+     24, 'rate', '>=', 0.7, 'x baseline'),
+    ('process n = 24: the slowest module against bare relaying', 'process', 24, 'rate', '>=',
+     0.9, 'x baseline-relay'),
     ('containers n = 48 against bare rclpy threads', 'containers', 48, 'rate', '>=', 0.9,
      'x baseline-threads'),
     ('containers n = 121 against bare rclpy threads', 'containers', 121, 'rate', '>=', 0.8,
@@ -42,6 +51,10 @@ TARGETS = (
      'x lockstep-global'),
     ('lockstep n = 48 in containers against global lockstep', 'lockstep-containers', 48,
      'rate', '>=', 0.5, 'x lockstep-global'),
+    ('ceiling: bare relaying in lockstep n = 48 against the bare lockstep loop',
+     'baseline-relay-lockstep', 48, 'rate', '>=', 0.5, 'x baseline-lockstep'),
+    ('lockstep n = 48 against bare relaying in lockstep', 'lockstep', 48, 'rate', '>=', 0.9,
+     'x baseline-relay-lockstep'),
     ('mdc-launch --modules 24 --mode realtime (processes) reaches the goal', 'paths-process',
      24, 'reached', '>=', 5.0, 'of 5 runs'),
     ('mdc-launch --modules 24 --mode realtime --isolation containers reaches the goal',
@@ -139,7 +152,9 @@ def _ratio_cell(value, base):
 
 
 ROWS_OF = {
-    'process': (('baseline', 'bare rclpy echo'), ('modules-process', 'MDC modules, bare source'),
+    'process': (('baseline', 'bare rclpy echo'),
+                ('baseline-relay', 'bare rclpy relaying as the neighbour topology'),
+                ('modules-process', 'MDC modules, bare source'),
                 ('modules-physics', 'MDC modules + physics node (no monitor, no launcher)'),
                 ('process', 'MDC runtime (mdc-launch)')),
     'threads': (('baseline-threads', 'bare rclpy echo'),
@@ -201,14 +216,16 @@ def cpu_table(results):
 
 
 def lockstep_table(results):
-    lines = ['| n | steps/s | baseline steps/s | ratio | loop alone steps/s (physics + modules) | '
+    lines = ['| n | steps/s | baseline steps/s | ratio | bare relaying steps/s | ratio | '
+             'loop alone steps/s (physics + modules) | '
              'module turnaround p50 / p99 ms | baseline p50 / p99 ms | CPU ms per step: '
              'modules / physics / monitor / launcher |',
-             '|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|']
     ns = sorted({r['n'] for r in results['scenarios'] if r['system'] == 'lockstep'})
     for n in ns:
         rec, base = find(results, 'lockstep', n), find(results, 'baseline-lockstep', n)
         v, b = figure(rec, 'rate'), figure(base, 'rate')
+        relay = figure(find(results, 'baseline-relay-lockstep', n), 'rate')
         loop = figure(find(results, 'modules-physics-lockstep', n), 'rate')
         turns = []
         for r in (rec, base):
@@ -220,7 +237,8 @@ def lockstep_table(results):
             per_step = ' / '.join(_cell(None if cpu.get(role) is None else
                                         10.0 * cpu[role] / v, 2)
                                   for role in ('modules_total', 'state', 'monitor', 'launcher'))
-        lines.append(f'| {n} | {_cell(v)} | {_cell(b)} | {_ratio_cell(v, b)} | {_cell(loop)} | '
+        lines.append(f'| {n} | {_cell(v)} | {_cell(b)} | {_ratio_cell(v, b)} | {_cell(relay)} | '
+                     f'{_ratio_cell(v, relay)} | {_cell(loop)} | '
                      f'{turns[0]} | {turns[1]} | {per_step} |')
     return '\n'.join(lines)
 

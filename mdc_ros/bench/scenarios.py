@@ -12,6 +12,11 @@ measured too.
 - ``baseline-containers``: the same source and K ``bench.echo`` processes, each hosting a
   contiguous run of the n echo nodes (K = ``CONTAINERS``, the cores here): the ceiling of
   ``containers``;
+- ``baseline-relay`` / ``baseline-relay-lockstep``: the source (at 100 Hz, or in lockstep) and n
+  ``bench.echo --relay`` processes, bare rclpy nodes that send and read what a
+  neighbour-topology module does (its joint, two relays in, two relays and the command out, by
+  the runtime's stamp rule) with no maths: the ceiling of ``process`` and ``lockstep``, what
+  bare rclpy does with the same number of messages and processes;
 - ``process`` / ``threads`` / ``lockstep``: ``mdc-launch`` (physics, monitor, modules) in realtime
   with one process per module, in realtime with every module in one container, and in lockstep,
   on its default transport (loopback UDP, no shared memory); ``containers`` the runtime with
@@ -104,10 +109,15 @@ def role_of(proc):
 
 
 # the systems -------------------------------------------------------------------------------------
-def start_baseline(group, n, settings, threads=False, lockstep=False, containers=0):
+def start_baseline(group, n, settings, threads=False, lockstep=False, containers=0,
+                   relay=False):
     source = ['--lockstep'] if lockstep else ['--rate', STATE_RATE]
     group.start(python_module('mdc_ros.bench.source', n, *source))
-    if threads or containers:
+    if relay:  # one process each, on the runtime modules' executor
+        for i in range(1, n + 1):
+            group.start(python_module('mdc_ros.bench.echo', i, '--relay', n,
+                                      '--executor', settings.executor))
+    elif threads or containers:
         for run in container_runs(n, min(containers, n)) if containers else [range(1, n + 1)]:
             group.start(python_module('mdc_ros.bench.echo', *run,
                                       '--executor', settings.executor))
@@ -207,6 +217,9 @@ SYSTEMS = {
     'baseline-threads': lambda g, n, s, d: start_baseline(g, n, s, threads=True),
     'baseline-lockstep': lambda g, n, s, d: start_baseline(g, n, s, lockstep=True),
     'baseline-containers': lambda g, n, s, d: start_baseline(g, n, s, containers=CONTAINERS),
+    'baseline-relay': lambda g, n, s, d: start_baseline(g, n, s, relay=True),
+    'baseline-relay-lockstep': lambda g, n, s, d: start_baseline(g, n, s, lockstep=True,
+                                                                 relay=True),
     'modules-process': lambda g, n, s, d: start_modules(g, n, s),
     'modules-threads': lambda g, n, s, d: start_modules(g, n, s, threads=True),
     'modules-physics': lambda g, n, s, d: start_modules(g, n, s, physics='mdc_ros.nodes.physics'),

@@ -198,11 +198,9 @@ TABLE = {
               'started may take this long to answer its first state before its joint is '
               'braked', 's', 1e-3, 3600.0),
         Param('wait_for', '', 'lockstep: comma-separated names of nodes (besides the modules) '
-              'whose /joint_states subscription must be matched before state 0'),
+              'whose /joint_states subscription must be matched before state 0 (neighbour: a '
+              'container named here reads it for the modules it hosts)'),
         Param('marker_rate', 10.0, 'rate of /mdc/markers', 'Hz of (sim) time', 0.1, 1000.0),
-        Param('joint_state_topics', True, "neighbour: publish each joint's state on "
-              'module_<i>/joint_state (false when one container hands every module its joint '
-              'from /joint_states; the container node must then be in wait_for)'),
         # monitor
         Param('classify_tol', 1e-3, 'a mode is marginal when |re| <= this * gain, and '
               'oscillatory when |im| > this * gain', '', 0.0, 1.0),
@@ -230,7 +228,7 @@ MODULE = SHARED + LAW + ('index', 'autostart', 'topology', 'join_timeout', 'dela
 PHYSICS = SHARED + ('topology',
     'initial', 'goal', 'state_rate', 'min_state_rate', 'substeps', 'max_joint_speed',
     'max_joint_acceleration', 'servo_time_constant', 'link_mass', 'length_scale', 'gravity',
-    'gui', 'startup_timeout', 'join_timeout', 'marker_rate', 'wait_for', 'joint_state_topics',
+    'gui', 'startup_timeout', 'join_timeout', 'marker_rate', 'wait_for',
 )
 MONITOR = SHARED + LAW + ('classify_tol', 'motion_tol', 'analysis_rate')
 RECORDER = SHARED + ('bag',)

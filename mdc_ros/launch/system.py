@@ -113,7 +113,7 @@ def nodes(config, overrides, *, params_file=None, isolation='process', container
     containers = 1 if isolation == 'threads' else containers if isolation == 'containers' else 0
     names = container_names(containers) if containers else []
     # in containers, neighbour: each container reads /joint_states and hands its modules their
-    # joints (nodes.container), so the physics sends one message per state, not n + 1
+    # joints (nodes.container); state 0 waits for it
     container = containers > 0 and config.topology == params.Topology.NEIGHBOUR
     recorder = bag is not None
     # lockstep: state 0 goes out once these nodes read /joint_states (the recorder's bag then
@@ -121,8 +121,6 @@ def nodes(config, overrides, *, params_file=None, isolation='process', container
     waited = ['monitor', *(['recorder'] if recorder else []),
               *([node for _, node in names] if container else []), *wait_for]
     physics = {**shared, 'wait_for': ','.join(filter(None, waited))}
-    if container:
-        physics['joint_state_topics'] = False
     specs = []
     if recorder:
         specs.append(_spec('recorder', 'recorder', {**shared, 'bag': str(Path(bag).resolve())},

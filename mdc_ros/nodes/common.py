@@ -26,7 +26,9 @@ WATCHED = 4
 
 def latched_publisher(node, msg_type, topic, profile, last):
     """A publisher of ``node`` for a latched value that publishes ``last()`` again (unless it
-    is None) whenever a new reader matches it.
+    is None) whenever a new reader matches it. Its ``readers`` attribute is the number of
+    readers matched, as the last matched event said (``get_subscription_count()`` asks the
+    middleware each time: 3 % of a 48-module container's time, asked once per relay).
 
     Fast DDS 2.14 does not always hand a late-joining reader the transient-local sample it holds
     (eProsima/Fast-DDS#3822: 5-10 % of late joiners in its reproducer). A restarted module that
@@ -37,12 +39,16 @@ def latched_publisher(node, msg_type, topic, profile, last):
     made = []
 
     def matched(info):
-        message = last() if made and info.current_count_change > 0 else None
+        if not made:
+            return
+        made[0].readers = info.current_count
+        message = last() if info.current_count_change > 0 else None
         if message is not None:
             made[0].publish(message)
 
     made.append(node.create_publisher(msg_type, topic, profile,
                                       event_callbacks=PublisherEventCallbacks(matched=matched)))
+    made[0].readers = made[0].get_subscription_count()
     return made[0]
 
 

@@ -28,7 +28,6 @@ The executor is chosen with ``--executor`` (see ``executors``).
 """
 
 import argparse
-import math
 import sys
 
 from rclpy.node import Node
@@ -40,7 +39,7 @@ from ..interface import topics
 from ..interface.params import Topology
 from . import qos
 from .executors import EXECUTORS, ends_quietly_at_shutdown, run_nodes
-from .local_bus import LocalBus
+from .local_bus import JointFeed, LocalBus
 from .module import ModuleNode
 
 KILL_TOPIC = 'container/kill_module'
@@ -54,9 +53,9 @@ def module_args(index):
 
 class ContainerControl(Node):
     """``/mdc/container``: destroys a hosted module's node on request, the others run on; in
-    the neighbour topology it also reads ``/joint_states`` and hands each joint's state to the
-    ``bus`` (``module_<i>/joint_state``), where its module (and a neighbour routing around it)
-    reads it."""
+    the neighbour topology it also reads ``/joint_states`` once for them all and hands each
+    joint's state to the ``bus`` (``local_bus.JointFeed``), where its module (and a neighbour
+    routing around it) reads it."""
 
     def __init__(self, nodes, bus=None, name='container'):
         super().__init__(name, namespace='/mdc')
@@ -67,42 +66,18 @@ class ContainerControl(Node):
         self.hosted = frozenset(node.index for node in nodes)
         config = nodes[0].config
         self.n = config.n_modules
-        self.layout, self.topics, self.warned = None, [], set()
         if bus is not None and bus.joints:
-            self.dof = config.dof_per_module
-            self.names = topics.joint_names(config.n_modules, self.dof)
+            self.feed = JointFeed(
+                bus, self.n, config.dof_per_module, watched=self.hosted,
+                warn=lambda _key, text: self.get_logger().warn(
+                    f'{text}: not handed to the modules'))
             self.create_subscription(JointState, topics.JOINT_STATES, self.on_states,
                                      qos.state_reader(config.mode))
 
     @ends_quietly_at_shutdown
     def on_states(self, msg):
-        """Post each joint of the chain on the bus, then deliver (the modules answer here)."""
-        if msg.name != self.layout:  # look the names up once per layout
-            index = {name: k for k, name in enumerate(msg.name)}
-            self.layout = list(msg.name)
-            self.topics = [
-                ([index[name] for name in topics.module_joints(self.names, j, self.dof)],
-                 topics.joint_state_topic(j)) for j in range(1, len(self.names) // self.dof + 1)
-                if all(name in index for name in topics.module_joints(self.names, j, self.dof))]
-        positions = msg.position
-        if len(positions) != len(self.layout):
-            self.warn_once('layout', f'/joint_states with {len(self.layout)} names and '
-                           f'{len(positions)} positions: skipped')
-            return
-        for ks, topic in self.topics:
-            angles = [positions[k] for k in ks]
-            if all(map(math.isfinite, angles)):  # one angle, or the spatial arm's (yaw, pitch)
-                self.bus.post(topic, (msg.header.stamp, angles[0] if self.dof == 1 else
-                                      tuple(angles)))
-            else:
-                self.warn_once(topic, f'non-finite position {angles} of '
-                               f'{[self.layout[k] for k in ks]}: not handed to its module')
-        self.bus.deliver()
-
-    def warn_once(self, key, text):
-        if key not in self.warned:
-            self.warned.add(key)
-            self.get_logger().warn(text)
+        """Hand each joint to the bus, then deliver (the modules answer here)."""
+        self.feed.on_states(msg)
 
     def for_another(self, index):
         """True when module ``index`` is another container's (of 1..n, not hosted here): a

@@ -2,7 +2,8 @@
 
 It reads the goal (``current_goal``) and, by ``topology``, either the chain's joint states by
 name (``global``: ``/joint_states``) or its own joint's state and its neighbours' relays
-(``neighbour``: ``module_<i>/joint_state``, ``module_<j>/relay/{goal,effector}``,
+(``neighbour``: its own joint's entry of ``/joint_states``, read once per process and handed
+to each module by ``local_bus.JointFeed``; ``module_<j>/relay/{goal,effector}``,
 geometry_msgs/PointStamped with ``frame_id`` the frame the value is relative to and
 ``header.stamp`` the oldest joint state it was composed from; an empty ``frame_id`` is a sign of
 life without a value; under law ``boost`` also ``module_<j>/relay/alignment_{up,down}``, the
@@ -25,7 +26,6 @@ calls it, and carries out what it returns. Its periodic checks run on the execut
 ``Ticker`` only times them.
 """
 
-import math
 import threading
 import time
 import traceback
@@ -55,7 +55,7 @@ from .common import (
     time_of,
 )
 from .executors import ends_quietly_at_shutdown, run_nodes
-from .local_bus import LocalReader
+from .local_bus import JointFeed, LocalBus, LocalReader
 from .params import declare, follow
 
 HOLD_PERIOD = 0.002
@@ -156,6 +156,8 @@ class ModuleNode(LifecycleNode):
         self.reading = {}  # (Topic, module) -> the protocol's subscriptions (DDS or LocalBus)
         self.relay_pubs = {}
         self.own_reader = self.diagnostics_pub = None
+        self.joints = self.feed = None  # neighbour: the bus its joint states come on; its feed
+        self.wall_clock = True  # the ROS clock is the system clock (no sim time)
         self.carry = {Answer: self.publish_answer, Send: self.publish_relay, Log: self.log,
                       Subscribe: self.subscribe, Unsubscribe: self.unsubscribe,
                       Report: self.publish_report}
@@ -256,6 +258,7 @@ class ModuleNode(LifecycleNode):
 
     def activate(self):
         """A fresh protocol, as a restarted module has: it answers from the next state on."""
+        self.wall_clock = not self.get_clock().ros_time_is_active
         self.protocol = self.make_protocol()
         self.carry_out(self.protocol.start())
         if self.goal_msg is not None:
@@ -311,23 +314,31 @@ class ModuleNode(LifecycleNode):
         return IDLE if protocol is None else protocol.tick_period
 
     def setup_neighbour(self):
-        """The relays' publishers and the reader of its own joint."""
+        """The relays' publishers and the reader of its own joint: the container's bus, or in a
+        process of its own a bus of its joints fed by its own reader of ``/joint_states``."""
         i = self.index
         frames = self.make_protocol().frames  # the relays this module sends, each in its frame
         self.relay_msgs = {topic: PointStamped(header=Header(frame_id=frame))
                            for topic, frame in frames.items()}
-        self.relay_sent = set()  # the relays that have sent a value (in relay_msgs)
+        self.relay_values = {}  # topic -> (stamp, vector) last sent (its message filled lazily)
         self.relay_pubs = {topic: latched_publisher(
             self, PointStamped, topics.relay_topic(i, topic), qos.LATCHED,
             lambda topic=topic: self.last_relay(topic)) for topic in frames}
+        made = list(self.relay_pubs.values())
         if self.bus is not None and self.bus.joints:  # the container hands it its joint
-            self.own_reader = self.bus.subscribe(
-                topics.joint_state_topic(i),
-                lambda stamp, theta: self.act(ModuleProtocol.on_own_state, ns_of(stamp), theta))
+            self.joints = self.bus
         else:
-            self.own_reader = self.create_subscription(
-                JointState, topics.joint_state_topic(i), self.on_own_state, qos.LATCHED)
-        return [*self.relay_pubs.values(), self.own_reader]
+            self.joints = LocalBus((), joints=True)
+            self.feed = JointFeed(self.joints, self.chain.n, self.dof,
+                                  lambda _key, text: self.said(ModuleProtocol.malformed, text),
+                                  watched=(i,))
+            made.append(self.create_subscription(JointState, topics.JOINT_STATES,
+                                                 self.on_states, qos.state_reader(
+                                                     self.config.mode)))
+        self.own_reader = self.joints.subscribe(
+            topics.joint_state_topic(i),
+            lambda stamp, theta: self.act(ModuleProtocol.on_own_state, ns_of(stamp), theta))
+        return [*made, self.own_reader]
 
     def on_parameters(self, changed):
         """``ros2 param set``: hand the new values to the protocol."""
@@ -340,8 +351,13 @@ class ModuleNode(LifecycleNode):
 
     # messages in ---------------------------------------------------------------------------
     def clock(self):
-        """The stamping clock's time, ns (realtime: the ages of views; lockstep: unused)."""
-        return self.get_clock().now().nanoseconds if self.realtime else 0
+        """The stamping clock's time, ns (realtime: the ages of views; lockstep: unused): the
+        system clock, which the ROS clock reads unless sim time drives it (``wall_clock``,
+        looked at on each tick; ``now()`` makes a Time object per call, 3 % of a container's
+        time)."""
+        if not self.realtime:
+            return 0
+        return time.time_ns() if self.wall_clock else self.get_clock().now().nanoseconds
 
     def act(self, event, *args):
         """Feed the protocol ``event(protocol, *args, now, clock)`` (a ``ModuleProtocol``
@@ -385,31 +401,11 @@ class ModuleNode(LifecycleNode):
         self.act(ModuleProtocol.on_chain_state, ns_of(msg.header.stamp),
                  [positions[k] for k in self.order])
 
-    def angles(self, msg, module):
-        """Module ``module``'s joint state: its angle, or the spatial arm's (yaw, pitch); None
-        (said once) when the message is not that."""
-        names = topics.module_joints(self.names, module, self.dof)
-        if list(msg.name) != names or len(msg.position) != len(names) or not all(
-                map(math.isfinite, msg.position)):
-            what = f'one finite position of {names[0]}' if self.dof == 1 else (
-                f'finite positions of {names}')
-            self.said(ModuleProtocol.malformed,
-                      f'expected {what}, got names {list(msg.name)} and positions '
-                      f'{list(msg.position)}')
-            return None
-        return float(msg.position[0]) if self.dof == 1 else tuple(map(float, msg.position))
-
     @ends_quietly_at_shutdown
-    def on_own_state(self, msg):
-        theta = self.angles(msg, self.index)
-        if theta is not None:
-            self.act(ModuleProtocol.on_own_state, ns_of(msg.header.stamp), theta)
-
-    @ends_quietly_at_shutdown
-    def on_joint(self, module, msg):
-        theta = self.angles(msg, module)
-        if theta is not None:
-            self.act(ModuleProtocol.on_joint, module, ns_of(msg.header.stamp), theta)
+    def on_states(self, msg):
+        """``/joint_states`` (neighbour topology, a process of its own): onto its bus of joints,
+        from which it reads its own (``local_bus.JointFeed``)."""
+        self.feed.on_states(msg)
 
     @ends_quietly_at_shutdown
     def on_relay(self, topic, module, msg):
@@ -425,6 +421,7 @@ class ModuleNode(LifecycleNode):
         """The protocol's periodic checks, on the executor thread. An exception is logged here:
         one escaping a task takes the EventsExecutor down."""
         try:
+            self.wall_clock = not self.get_clock().ros_time_is_active
             self.act(ModuleProtocol.tick)
         except Exception:
             if self.context.ok() and not self.closed:
@@ -442,6 +439,8 @@ class ModuleNode(LifecycleNode):
             self.hold_timer = self.create_timer(HOLD_PERIOD, self.on_hold_timer)
         if self.bus is not None:  # hand what went to modules of this process to them
             self.bus.deliver()
+        if self.joints is not None and self.joints is not self.bus:
+            self.joints.deliver()  # a joint just subscribed to (a route around): its last state
 
     def publish_answer(self, answer):
         self.command_msg.header.stamp = time_of(answer.stamp)
@@ -452,40 +451,43 @@ class ModuleNode(LifecycleNode):
     def last_relay(self, topic):
         """The last value sent on the ``topic`` relay, for a reader that has just matched; None
         before the first or while inactive (an inactive module is not to be heard)."""
-        return self.relay_msgs[topic] if (self.protocol is not None
-                                          and topic in self.relay_sent) else None
+        if self.protocol is None or topic not in self.relay_values:
+            return None
+        return self.relay_msg(topic)
+
+    def relay_msg(self, topic):
+        """The ``topic`` relay's message, filled with the last value sent on it."""
+        msg = self.relay_msgs[topic]
+        stamp, vector = self.relay_values[topic]
+        msg.header.stamp = time_of(stamp)
+        msg.point.x, msg.point.y, msg.point.z = (*vector, 0.0)[:3]  # planar: z = 0
+        return msg
 
     def publish_relay(self, send):
         """One relay value, or a sign of life (no frame, no value): to the modules of this
-        process through the ``LocalBus``, and on DDS unless only the bus's readers read it."""
+        process through the ``LocalBus``, and on DDS unless only the bus's readers read it
+        (the message is filled only then: most relays of a container never leave it)."""
         publisher = self.relay_pubs[send.topic]
+        msg = None
         if send.vector is None:
             msg = PointStamped(header=Header(stamp=self.get_clock().now().to_msg()))
             value = ('', ns_of(msg.header.stamp), *(0.0,) * self.chain.dim)
         else:
-            msg = self.relay_msgs[send.topic]
-            msg.header.stamp = time_of(send.stamp)
-            msg.point.x, msg.point.y, msg.point.z = (*send.vector, 0.0)[:3]  # planar: z = 0
-            self.relay_sent.add(send.topic)
-            value = (msg.header.frame_id, send.stamp, *send.vector)
+            self.relay_values[send.topic] = (send.stamp, send.vector)
+            value = (self.relay_msgs[send.topic].header.frame_id, send.stamp, *send.vector)
         if self.bus is not None and self.bus.carries(self.index):
             self.bus.post(topics.relay_topic(self.index, send.topic), value)
-            if publisher.get_subscription_count() == 0:
-                return
-        publisher.publish(msg)
+            if publisher.readers == 0:  # as of the last matched event: a reader just
+                return  # matched gets the last value from that event (latched_publisher)
+        publisher.publish(msg if msg is not None else self.relay_msg(send.topic))
 
     def subscribe(self, decision):
         topic, j = decision.key
-        local_joint = self.bus is not None and self.bus.joints
-        if topic == JOINT and local_joint:
-            self.reading[decision.key] = self.bus.subscribe(
+        if topic == JOINT:  # a dead neighbour's joint: from the joint states it reads already
+            self.reading[decision.key] = self.joints.subscribe(
                 topics.joint_state_topic(j),
                 lambda stamp, theta, j=j: self.act(ModuleProtocol.on_joint, j, ns_of(stamp),
                                                    theta))
-        elif topic == JOINT:
-            self.reading[decision.key] = self.create_subscription(
-                JointState, topics.joint_state_topic(j), lambda m, j=j: self.on_joint(j, m),
-                qos.LATCHED)
         elif self.bus is not None and self.bus.carries(j):  # in this process
             self.reading[decision.key] = self.bus.subscribe(
                 topics.relay_topic(j, topic),

@@ -4,8 +4,8 @@ Messages in: each module's command on ``/mdc/module_<i>/command`` (a sensor_msgs
 its joints' velocities, stamped with the state it answers), goals on ``/mdc/goal``
 (PointStamped) and ``/goal_pose`` (PoseStamped in metres, RViz's "2D Goal Pose"), with the
 standard tools' default QoS. Messages out: ``/joint_states`` (``joint_1``..``joint_n``, or
-``joint_<i>_yaw``/``joint_<i>_pitch`` for the spatial arm), in the neighbour topology each
-module's own joint state on ``/mdc/module_<i>/joint_state``, ``/mdc/effector``,
+``joint_<i>_yaw``/``joint_<i>_pitch`` for the spatial arm; one message per state, from which
+each module takes its own joint), ``/mdc/effector``,
 ``/mdc/markers``, ``/mdc/braked``, in lockstep ``/clock``, ``/mdc/current_goal`` and
 ``/robot_description`` (both latched), and on ``/diagnostics`` the physics' report
 (``mdc/physics``) and its answer to each goal sent (``mdc/goal``: taken, or refused with the
@@ -25,6 +25,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -63,7 +64,6 @@ from .common import (
     command_of,
     frame_refusal,
     goal_point,
-    latched_publisher,
     module_lifecycle,
     ns_of,
     point_msg,
@@ -117,15 +117,10 @@ class PhysicsNode(Node):
         self.clock, self.sched = ThreadClock(), None  # the ticking thread's, for a stall
         self.step = self.ticks = 0
         self.max_gap = 0.0
-        self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, qos.EVERY_SAMPLE)
+        self.state_pub = self.create_publisher(
+            JointState, topics.JOINT_STATES, qos.EVERY_SAMPLE,
+            event_callbacks=PublisherEventCallbacks(matched=self.on_state_reader))
         self.neighbour = c.topology is Topology.NEIGHBOUR
-        self.joint_pubs, self.joint_msgs = [], []
-        if self.neighbour and c.joint_state_topics:
-            self.joint_pubs = [latched_publisher(
-                self, JointState, topics.joint_state_topic(i + 1), qos.LATCHED,
-                lambda i=i: self.joint_msgs[i] if self.ticks else None) for i in range(self.n)]
-            self.joint_msgs = [JointState(name=list(own), position=[0.0] * self.dof,
-                                          velocity=[0.0] * self.dof) for own in self.own]
         self.effector_pub = self.create_publisher(PointStamped, topics.EFFECTOR_TOPIC,
                                                   qos.EVERY_SAMPLE)
         self.marker_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC,
@@ -179,6 +174,11 @@ class PhysicsNode(Node):
             age = self.get_clock().now().nanoseconds - stamp
         self.carry_out(self.rules.on_command(i, values, stamp, time.monotonic_ns(), age))
 
+    def on_state_reader(self, info):
+        """A reader of ``/joint_states`` matched (``Physics.on_state_reader``)."""
+        if info.current_count_change > 0:
+            self.carry_out(self.rules.on_state_reader())
+
     @ends_quietly_at_shutdown
     def on_goal_pose(self, msg):
         """RViz's "2D Goal Pose": a PoseStamped in metres (REP 103), taken in the chain unit."""
@@ -231,22 +231,18 @@ class PhysicsNode(Node):
 
     def endpoints(self):
         """``(ready, present)``: every endpoint state 0 needs is matched; per module, its own
-        (its command, and its reader of ``/joint_states`` or of its own joint's state)."""
+        (its command, and a reader of ``/joint_states``: its own, or in the neighbour topology
+        its container's, named in ``wait_for``)."""
         readers = {
             info.node_name for info in self.get_subscriptions_info_by_topic(topics.JOINT_STATES)
         }
         others = [name.strip() for name in self.config.wait_for.split(',') if name.strip()]
-        if self.neighbour and self.joint_pubs:
-            reads = [pub.get_subscription_count() > 0 for pub in self.joint_pubs]
-        elif self.neighbour:  # one container reads /joint_states for them all (in wait_for)
-            reads = [True] * self.n
-        else:
-            reads = [f'module_{i + 1}' in readers for i in range(self.n)]
-        present = [reads[i] and self.command_subs[i].get_publisher_count() > 0
-                   for i in range(self.n)]
+        handed = self.neighbour and any(name.startswith('container') for name in others)
+        present = [(handed or f'module_{i + 1}' in readers)
+                   and self.command_subs[i].get_publisher_count() > 0 for i in range(self.n)]
         # the graph can name a reader before our state writer has matched it (seen across two
         # hosts): state 0 would then be lost to it, so count the matched readers too
-        wanted = len(others) + (0 if self.neighbour else self.n)
+        wanted = len(others) + (0 if handed else self.n)
         matched = self.state_pub.get_subscription_count() >= wanted
         return matched and all(present) and all(name in readers for name in others), present
 
@@ -332,11 +328,6 @@ class PhysicsNode(Node):
         self.state_pub.publish(JointState(
             header=header, name=self.names, position=positions, velocity=velocities
         ))
-        for i, (pub, msg) in enumerate(zip(self.joint_pubs, self.joint_msgs, strict=False)):
-            msg.header = header  # the fields set in place: cheaper than new lists each time
-            for k, j in enumerate(range(self.dof * i, self.dof * (i + 1))):
-                msg.position[k], msg.velocity[k] = positions[j], velocities[j]
-            pub.publish(msg)
         self.effector_pub.publish(PointStamped(header=header,
                                                point=point_msg(self.world.effector())))
         if self.step % self.marker_every == 0:

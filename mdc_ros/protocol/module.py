@@ -13,8 +13,6 @@ import collections
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..core.delay import LoopClock
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
@@ -38,7 +36,7 @@ from .neighbour import (
     Send,
     relay_frame,
 )
-from .report import Health, Log, Report, Severity
+from .report import Health, Log, Report, Severity, Window
 
 PHYSICS_SILENCE = 2.0
 """command_timeouts without a joint state before the physics counts as gone."""
@@ -179,8 +177,8 @@ class ModuleProtocol:
         # the relays this module sends (none upstream from module 1, downstream from module n)
         self.frames = {topic: relay_frame(topic, self.index) for topic in self.hood.topics}
         self.subscribed = {}  # (Topic, module) -> None while read, else when it was retired
-        self.ages = collections.deque(maxlen=AGES_KEPT)  # (goal age, effector age), ns
-        self.alignment_ages = collections.deque(maxlen=AGES_KEPT)  # Z_i's age, ns (boost)
+        self.ages = Window(2, AGES_KEPT)  # (goal age, effector age), ns
+        self.alignment_ages = Window(1, AGES_KEPT)  # Z_i's age, ns (boost)
         self.next_report = now + REPORT_PERIOD
 
     # configuration -------------------------------------------------------------------------
@@ -423,7 +421,7 @@ class ModuleProtocol:
                                    'running p until the first arrives')
         if self.realtime:
             age = clock - min(decision.alignment_stamp, clock)
-            self.alignment_ages.append(age)
+            self.alignment_ages.append((age,))
             if age > self.timeout:
                 return 0.0, self._once('old sum', (
                     f'boost: alignment sum S {seconds(age):.3g} s old (command_timeout '
@@ -497,14 +495,15 @@ class ModuleProtocol:
                        ('view_delay_periods', str(self.loop.delay())),
                        ('gain_in_use', f'{self.loop.gain(self.gain):.6g}')]
         if self.ages:
-            ages = np.array(self.ages) / ns(1e-3)
-            for column, side in enumerate(('goal', 'effector')):
-                p50, p99 = np.percentile(ages[:, column], [50, 99])
-                values += [(f'{side}_age_p50_ms', f'{p50:.3f}'),
-                           (f'{side}_age_p99_ms', f'{p99:.3f}')]
+            (goal_p50, effector_p50), (goal_p99, effector_p99) = (
+                self.ages.percentiles([50, 99]) / ns(1e-3))
+            values += [('goal_age_p50_ms', f'{goal_p50:.3f}'),
+                       ('goal_age_p99_ms', f'{goal_p99:.3f}'),
+                       ('effector_age_p50_ms', f'{effector_p50:.3f}'),
+                       ('effector_age_p99_ms', f'{effector_p99:.3f}')]
             values.append(('age_samples', str(len(self.ages))))
         if self.alignment_ages:
-            p50, p99 = np.percentile(np.array(self.alignment_ages) / ns(1e-3), [50, 99])
+            (p50,), (p99,) = self.alignment_ages.percentiles([50, 99]) / ns(1e-3)
             values += [('alignment_age_p50_ms', f'{p50:.3f}'),
                        ('alignment_age_p99_ms', f'{p99:.3f}')]
         message = (f'routing around {", ".join(f"module_{j}" for j in dead)}' if dead

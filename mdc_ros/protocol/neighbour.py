@@ -209,6 +209,7 @@ class Neighbourhood:
         self.route_arounds = 0  # how often a neighbour was taken for dead
         self.since = {}  # module j -> when this module began listening to it
         self.dead = set()
+        self.walks = {}  # step -> _walk(step), while dead is unchanged
         self.flaps = set()  # modules routed around and heard again: a longer limit
         self.started = None  # when this module's first own state arrived
         self.waiting = {}  # source module -> since when this module waits for its value
@@ -225,18 +226,30 @@ class Neighbourhood:
     # who is read --------------------------------------------------------------------------
     def _walk(self, step):
         """The modules from the neighbour on one side (``step`` -1 below, +1 above) to the
-        first live one, and that source (0 / n + 1 for the base / beyond the tip)."""
-        passed, j = [], self.i + step
-        while 1 <= j <= self.n and j in self.dead:
-            passed.append(j)
-            j += step
-        return passed, j
+        first live one, and that source (0 / n + 1 for the base / beyond the tip); kept until
+        ``dead`` changes (``_routed``): every event asks it, few change it."""
+        walk = self.walks.get(step)
+        if walk is None:
+            passed, j = [], self.i + step
+            while 1 <= j <= self.n and j in self.dead:
+                passed.append(j)
+                j += step
+            walk = self.walks[step] = (tuple(passed), j)
+        return walk
+
+    def _routed(self, module, dead):
+        """Module ``module`` counts as dead (``dead``) or as live again."""
+        if dead:
+            self.dead.add(module)
+        else:
+            self.dead.discard(module)
+        self.walks.clear()
 
     def neighbours(self):
         """Every module read now: the dead ones passed on each side and the live source."""
         below, source_below = self._walk(-1)
         above, source_above = self._walk(+1)
-        return [j for j in below + [source_below] + above + [source_above] if 1 <= j <= self.n]
+        return [j for j in (*below, source_below, *above, source_above) if 1 <= j <= self.n]
 
     def wanted(self):
         """Every topic this module must read now besides its own joint state and the goal:
@@ -248,7 +261,7 @@ class Neighbourhood:
         down, up = self._kinds(-1), self._kinds(+1)
         topics = {(kind, j) for j in below for kind in down}
         topics |= {(kind, j) for j in above for kind in up}
-        topics |= {(JOINT, j) for j in below + above}
+        topics |= {(JOINT, j) for j in (*below, *above)}
         if source_below >= 1:
             topics |= {(kind, source_below) for kind in down}
         if source_above <= self.n:
@@ -313,7 +326,7 @@ class Neighbourhood:
             # would leave this one waiting, where routing around it still gives the view
             if module in self.dead and value is not None:
                 before = set(self.neighbours())
-                self.dead.discard(module)
+                self._routed(module, False)
                 self.flaps.add(module)
                 self._relisten(before, now)
                 decisions.append(Back(module))
@@ -329,7 +342,7 @@ class Neighbourhood:
                 lost = self._silent(j, now)
                 if lost is not None:
                     before = set(self.neighbours())
-                    self.dead.add(j)
+                    self._routed(j, True)
                     self.route_arounds += 1
                     self._relisten(before, now)
                     decisions.append(lost)

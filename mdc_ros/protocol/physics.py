@@ -18,7 +18,18 @@ import numpy as np
 from ..core.reach import goal_refusal
 from .clock import seconds
 from .report import Health, Report
-from .watchdog import BRAKED, JOINING, LATE, Brake, Late, Lockstep, Refused, Release, Stalled
+from .watchdog import (
+    BRAKED,
+    JOINING,
+    LATE,
+    Brake,
+    Late,
+    Lockstep,
+    Publish,
+    Refused,
+    Release,
+    Stalled,
+)
 
 COMMAND_TOPIC = re.compile(r'/module_(\d+)/command$')
 
@@ -123,6 +134,15 @@ class Physics:
         else:
             answer = self.watchdog.on_answer(i, stamp, values, now, age)
         return decisions + self._follow(answer)
+
+    def on_state_reader(self):
+        """A reader of the joint states matched. In lockstep, after state 0, while the state out
+        waits for an answer: that state again. A module or container that (re)starts reads
+        ``/joint_states`` (volatile) and would otherwise wait for a state that waits for it,
+        until its joint is braked."""
+        if self.lockstep and self.watchdog.awaits_answer():
+            return [Publish(again=True)]
+        return []
 
     def on_leave(self, i, reason, key):
         """Module ``i`` (0-based) left the loop, for ``reason`` (its lifecycle took it out),

@@ -321,6 +321,11 @@ class Lockstep:
         self.sent_at = now
 
     # queries --------------------------------------------------------------------------------
+    def awaits_answer(self):
+        """After state 0: a module the state out waits for has not answered it yet."""
+        return self.started_at is not None and not all(
+            self._has_answered(i) for i in self.waited_for())
+
     def waited_for(self):
         """0-based modules the current state waits for: live, joining, and braked ones that
         were heard from again."""
