@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mdc_ros.protocol import (
@@ -21,6 +22,7 @@ from mdc_ros.protocol import (
     Summary,
 )
 from mdc_ros.protocol.clock import ns, seconds
+from mdc_ros.protocol.report import Window
 from mdc_ros.protocol.verdict import Fault, Hold, Pending, Resolve
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,3 +177,13 @@ def test_core_protocol_and_interface_import_neither_ros_nor_pybullet(package):
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             cwd=ROOT, timeout=60)
     assert result.returncode == 0, f'importing mdc_ros.{package} loads {result.stdout}'
+
+
+def test_a_report_window_keeps_the_last_samples_and_their_percentiles():
+    window = Window(2, 5)
+    assert len(window) == 0 and not window
+    for k in range(12):  # 12 samples into 5 rows: the last 5 count
+        window.append((k, 100 * k))
+    assert len(window) == 5
+    kept = np.array([(k, 100 * k) for k in range(7, 12)])
+    assert np.array_equal(window.percentiles([50, 99]), np.percentile(kept, [50, 99], axis=0))
