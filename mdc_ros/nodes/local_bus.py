@@ -124,9 +124,8 @@ class JointFeed:
     ``topics.joint_state_topic(j)``, then delivers. The names are looked up once per layout.
     ``warn(key, text)`` hears what is wrong with a message, once per key: a layout whose names
     and positions differ in number (the message is skipped), a ``watched`` module's joints it
-    lacks. Values are
-    posted as sent, finite or not: the module's protocol judges them (and names a non-finite
-    one)."""
+    lacks. Values are posted as sent, finite or not: the module's protocol judges them (and
+    names a non-finite one)."""
 
     def __init__(self, bus, n, dof, warn, watched=()):
         self.bus, self.dof, self._warn = bus, dof, warn
