@@ -156,7 +156,7 @@ class ModuleNode(LifecycleNode):
         self.reading = {}  # (Topic, module) -> the protocol's subscriptions (DDS or LocalBus)
         self.relay_pubs = {}
         self.own_reader = self.diagnostics_pub = None
-        self.joints = self.feed = None  # neighbour: the bus its joint states come on; its feed
+        self.feed = None  # neighbour, a process of its own: its reader of /joint_states' feed
         self.wall_clock = True  # the ROS clock is the system clock (no sim time)
         self.carry = {Answer: self.publish_answer, Send: self.publish_relay, Log: self.log,
                       Subscribe: self.subscribe, Unsubscribe: self.unsubscribe,
@@ -325,17 +325,16 @@ class ModuleNode(LifecycleNode):
             self, PointStamped, topics.relay_topic(i, topic), qos.LATCHED,
             lambda topic=topic: self.last_relay(topic)) for topic in frames}
         made = list(self.relay_pubs.values())
-        if self.bus is not None and self.bus.joints:  # the container hands it its joint
-            self.joints = self.bus
-        else:
-            self.joints = LocalBus((), joints=True)
-            self.feed = JointFeed(self.joints, self.chain.n, self.dof,
+        if self.bus is None:  # a process of its own: a bus that carries its joints alone
+            self.bus = LocalBus((), joints=True)
+            self.feed = JointFeed(self.bus, self.chain.n, self.dof,
                                   lambda _key, text: self.said(ModuleProtocol.malformed, text),
                                   watched=(i,))
+        if self.feed is not None:  # else the container hands it its joint
             made.append(self.create_subscription(JointState, topics.JOINT_STATES,
                                                  self.on_states, qos.state_reader(
                                                      self.config.mode)))
-        self.own_reader = self.joints.subscribe(
+        self.own_reader = self.bus.subscribe(
             topics.joint_state_topic(i),
             lambda stamp, theta: self.act(ModuleProtocol.on_own_state, ns_of(stamp), theta))
         return [*made, self.own_reader]
@@ -439,8 +438,6 @@ class ModuleNode(LifecycleNode):
             self.hold_timer = self.create_timer(HOLD_PERIOD, self.on_hold_timer)
         if self.bus is not None:  # hand what went to modules of this process to them
             self.bus.deliver()
-        if self.joints is not None and self.joints is not self.bus:
-            self.joints.deliver()  # a joint just subscribed to (a route around): its last state
 
     def publish_answer(self, answer):
         self.command_msg.header.stamp = time_of(answer.stamp)
@@ -484,7 +481,7 @@ class ModuleNode(LifecycleNode):
     def subscribe(self, decision):
         topic, j = decision.key
         if topic == JOINT:  # a dead neighbour's joint: from the joint states it reads already
-            self.reading[decision.key] = self.joints.subscribe(
+            self.reading[decision.key] = self.bus.subscribe(
                 topics.joint_state_topic(j),
                 lambda stamp, theta, j=j: self.act(ModuleProtocol.on_joint, j, ns_of(stamp),
                                                    theta))
