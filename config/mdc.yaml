@@ -53,6 +53,16 @@
                                      # none. No command drives a joint past them: each module
                                      # saturates its own, the physics clamps what it is sent (and
                                      # says so once), the URDF has them (core.limits) [rad]
+    # obstacles: (none)              # obstacles, circles in the plane: 3 entries each (x, y, r:
+                                     # centre and radius in base_link); empty: none. The physics
+                                     # puts them in its world and counts every contact; the modules
+                                     # keep clear of them through the self-motion (k_null); the
+                                     # physics publishes the set on /mdc/obstacles, and takes a new
+                                     # one at run time (core.obstacles) [chain unit (mm)]
+    k_null: 2.0                      # the secondary term's gain: each module adds k_null times its
+                                     # share of the joint-limit and clearance descent, projected
+                                     # into the self-motion (core.secondary; it acts only near a
+                                     # limit or an obstacle; 0: off, saturation only) [1/s]
 
 /mdc/physics:
   ros__parameters:

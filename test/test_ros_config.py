@@ -29,15 +29,16 @@ def test_config_file_holds_the_table_defaults():
     for name in ('foxglove_host', 'foxglove_port', 'foxglove_rate'):  # the bridge's alone
         del expected[name]  # (mdc-launch --foxglove PORT, or -p on foxglove_node)
     # an empty default (none) is a comment: rcl's parser gives `[]` no type an array takes
-    assert expected.pop('joint_limits') == [] and '# joint_limits: (none)' in (
-        ROOT / 'config' / 'mdc.yaml').read_text()
+    for name in ('joint_limits', 'obstacles'):
+        assert expected.pop(name) == [] and f'# {name}: (none)' in (
+            ROOT / 'config' / 'mdc.yaml').read_text()
     assert values == expected
     # /** holds the shared table and every module parameter but index (no section name matches
     # the n module nodes alone): what the modules share with the physics (topology,
     # join_timeout), with the monitor (the law and its parameters), and their own
     # (delay_margin)
-    shared = set(params.SHARED) | set(params.MODULE) - {'index', 'joint_limits'}
-    assert set(document['/**']['ros__parameters']) == shared  # joint_limits: a comment there
+    shared = set(params.SHARED) | set(params.MODULE) - {'index', 'joint_limits', 'obstacles'}
+    assert set(document['/**']['ros__parameters']) == shared  # the empty ones: comments there
 
 
 def test_the_shipped_config_file_is_the_generated_one():
@@ -50,7 +51,8 @@ def test_the_launcher_options_are_the_tables_and_its_own():
     assert options == {
         '-h', '--help', '--modules', '--lengths', '--goal', '--initial', '--dof-per-module',
         '--gain', '--dt', '--mode', '--topology', '--law', '--tolerance', '--state-rate',
-        '--command-timeout', '--gui', '--joint-limits', '--isolation', '--containers',
+        '--command-timeout', '--gui', '--joint-limits', '--obstacles', '--k-null', '--isolation',
+        '--containers',
         '--domain-id', '--network',
         '--duration', '--keep-running', '--params-file', '--record', '--plot', '--bag',
         '--log-dir', '--quiet', '--kill-module', '--at', '--respawn', '--respawn-delay',

@@ -50,6 +50,7 @@ from .goal import Outcome, goal_reached, settled
 from .kinematics import perp
 from .law import check_goal, mdc_field
 from .limits import limits_of, saturate
+from .obstacles import check_obstacles, link_clearance, obstacle_refusal
 from .simulate import default_dt
 
 SINGULAR_SHARE = 1e-3
@@ -139,57 +140,6 @@ def check_limits(chain, limits):
     if limits is None:
         return np.full(chain.n, -np.inf), np.full(chain.n, np.inf)
     return limits_of(np.asarray(limits, dtype=float).ravel().tolist(), chain.n)
-
-
-def check_obstacles(obstacles, padded=False):
-    """``obstacles`` as a float array (..., K, 3) of circles ``(x, y, r)``, r > 0, finite; with
-    ``padded``, rows of NaN (no obstacle: a batch's shorter lists) are let through."""
-    obstacles = np.asarray(np.zeros((0, 3)) if obstacles is None else obstacles, dtype=float)
-    if obstacles.ndim < 2 or obstacles.shape[-1] != 3:
-        raise ValueError(f'obstacles must be circles (x, y, r), shape (K, 3), got shape '
-                         f'{obstacles.shape}')
-    absent = np.all(np.isnan(obstacles), axis=-1) if padded else np.zeros(obstacles.shape[:-1],
-                                                                           bool)
-    present = obstacles[~absent]
-    if not np.all(np.isfinite(present)) or np.any(present[:, 2] <= 0.0):
-        raise ValueError(f'obstacles must be finite circles (x, y, r) with r > 0, got '
-                         f'{present.tolist()}')
-    return obstacles
-
-
-def link_clearance(chain, theta, obstacles):
-    """Every link's signed distance to its nearest obstacle and where: ``(distance (..., n),
-    closest (..., n, 2) the point on the link, normal (..., n, 2) unit, from the circle's centre
-    to that point)``. ``obstacles`` (K, 3) or (..., K, 3), rows of NaN absent; no obstacle:
-    distance inf, closest the link's joint, normal 0."""
-    points = chain.points(theta)
-    start, end = points[..., :-1, :], points[..., 1:, :]
-    obstacles = np.asarray(obstacles, dtype=float)
-    centre = obstacles[..., None, :, :2]  # (..., 1, K, 2) against links (..., n, 1, 2)
-    radius = obstacles[..., None, :, 2]
-    link = (end - start)[..., :, None, :]
-    along = np.clip(np.sum((centre - start[..., :, None, :]) * link, axis=-1)
-                    / np.sum(link**2, axis=-1), 0.0, 1.0)
-    closest = start[..., :, None, :] + along[..., None] * link
-    offset = closest - centre
-    gap = np.linalg.norm(offset, axis=-1)
-    distance = np.where(np.isnan(radius), np.inf, gap - radius)
-    if distance.shape[-1] == 0:
-        shape = points.shape[:-2] + (chain.n,)
-        return np.full(shape, np.inf), start.copy(), np.zeros(shape + (2,))
-    nearest = np.argmin(distance, axis=-1)[..., None]
-    pick = np.take_along_axis
-    distance = pick(distance, nearest, axis=-1)[..., 0]
-    closest = pick(closest, nearest[..., None], axis=-2)[..., 0, :]
-    offset = pick(offset, nearest[..., None], axis=-2)[..., 0, :]
-    gap = pick(gap, nearest, axis=-1)[..., 0]
-    # A centre on the link itself has no direction: push along the link's normal.
-    fallback = perp(end - start) / chain.lengths[:, None]
-    with np.errstate(invalid='ignore', divide='ignore'):
-        normal = np.where((gap > 1e-12 * chain.reach)[..., None], offset / gap[..., None],
-                          fallback)
-    present = np.isfinite(distance)[..., None]
-    return distance, np.where(present, closest, start), np.where(present, normal, 0.0)
 
 
 def limit_share(theta, lower, upper, band=BAND):
@@ -400,15 +350,10 @@ def command_matrix(chain, theta, goal, gain, secondary, step=1e-6):
 
 def check_problem(chain, theta0, goal, secondary, margin=0.0):
     """The refusal of a problem, by name, or None: a start outside the limits, an obstacle over
-    the base or within ``margin`` of the goal (the analysis draws none of these)."""
+    the base or within ``margin`` of the goal (``core.obstacles.obstacle_refusal``; the analysis
+    draws none of these)."""
     lower, upper = check_limits(chain, secondary.limits)
     theta0 = finite_array('theta0', theta0, chain.n, allow_batch=False)
     if np.any((theta0 < lower) | (theta0 > upper)):
         return 'start outside the joint limits'
-    goal = check_goal(goal)
-    for x, y, r in check_obstacles(secondary.obstacles):
-        if np.hypot(x, y) <= r:
-            return f'obstacle {(x, y, r)} covers the base'
-        if np.hypot(goal[0] - x, goal[1] - y) <= r + margin:
-            return f'obstacle {(x, y, r)} covers the goal'
-    return None
+    return obstacle_refusal(chain, secondary.obstacles, goal=goal, margin=margin)

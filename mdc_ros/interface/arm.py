@@ -22,7 +22,7 @@ MUST_AGREE = ('n_modules', 'dof_per_module', 'lengths', 'mode', 'topology', 'dt'
 analyses."""
 SHOWN = MUST_AGREE + ('gain', 'command_timeout', 'goal_tolerance', 'join_timeout',
                       'delay_margin', 'ki', 'windup', 'kd', 'tau', 'boost_floor', 'boost_near',
-                      'joint_limits')
+                      'joint_limits', 'k_null', 'obstacles')
 """What the physics publishes: ``MUST_AGREE`` and the values a module takes from it when it was
 not given them."""
 NEEDED = ('n_modules', 'lengths')

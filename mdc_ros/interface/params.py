@@ -25,6 +25,7 @@ from types import SimpleNamespace
 from ..core import Chain, SpatialChain
 from ..core.laws import LAWS, Law
 from ..core.limits import limits_of, outside
+from ..core.obstacles import obstacle_refusal, obstacles_of
 from ..core.reach import goal_refusal
 from .topics import DOF_PER_MODULE, NAMESPACE
 
@@ -186,6 +187,16 @@ TABLE = {
               'what it is sent (and says so once), the URDF has them (core.limits)', 'rad',
               -1e3, 1e3, element=float,
               flag=Flag('joint-limits', metavar='DEG', unit='deg', scale=math.pi / 180.0)),
+        Param('obstacles', [], 'obstacles, circles in the plane: 3 entries each (x, y, r: '
+              'centre and radius in base_link); empty: none. The physics puts them in its world '
+              'and counts every contact; the modules keep clear of them through the self-motion '
+              '(k_null); the physics publishes the set on /mdc/obstacles, and takes a new one at '
+              'run time (core.obstacles)', MM, -1e9, 1e9, element=float,
+              flag=Flag('obstacles', metavar='X Y R')),
+        Param('k_null', 2.0, "the secondary term's gain: each module adds k_null times its share "
+              'of the joint-limit and clearance descent, projected into the self-motion '
+              '(core.secondary; it acts only near a limit or an obstacle; 0: off, saturation '
+              'only)', '1/s', 0.0, 1e3, flag=Flag('k-null')),
         Param('substeps', 1, 'engine steps per physics step (docs/benchmarks.md, "engine")', '',
               1, 100),
         Param('max_joint_speed', 10.0, 'commands are clamped to +- this', 'rad/s', 1e-3, 1e3),
@@ -234,9 +245,9 @@ SHARED = ('n_modules', 'dof_per_module', 'lengths', 'gain', 'dt', 'mode', 'comma
           'goal_tolerance')
 LAW = ('law', 'ki', 'windup', 'kd', 'tau', 'boost_floor', 'boost_near')
 MODULE = SHARED + LAW + ('index', 'autostart', 'topology', 'join_timeout', 'delay_margin',
-                         'relay_hold', 'joint_limits')
-PHYSICS = SHARED + LAW + ('topology', 'delay_margin',  # law, delay_margin: for /mdc/arm
-    'joint_limits', 'initial', 'goal', 'state_rate', 'min_state_rate', 'substeps',
+                         'relay_hold', 'joint_limits', 'obstacles', 'k_null')
+PHYSICS = SHARED + LAW + ('topology', 'delay_margin', 'k_null',  # law ... k_null: for /mdc/arm
+    'joint_limits', 'obstacles', 'initial', 'goal', 'state_rate', 'min_state_rate', 'substeps',
     'max_joint_speed', 'max_joint_acceleration', 'servo_time_constant', 'link_mass',
     'length_scale', 'gravity', 'gui', 'startup_timeout', 'join_timeout', 'marker_rate', 'wait_for',
 )
@@ -244,9 +255,9 @@ MONITOR = SHARED + LAW + ('classify_tol', 'motion_tol', 'analysis_rate')
 RECORDER = SHARED + ('bag',)
 FOXGLOVE = ('n_modules', 'dof_per_module', 'lengths', 'length_scale', 'foxglove_host',
             'foxglove_port', 'foxglove_rate')
-MODULE_DYNAMIC = ('gain', 'command_timeout', 'delay_margin', 'relay_hold')
+MODULE_DYNAMIC = ('gain', 'command_timeout', 'delay_margin', 'relay_hold', 'k_null')
 PHYSICS_DYNAMIC = ('command_timeout', 'join_timeout', 'max_joint_speed', 'state_rate',
-                   'min_state_rate', 'marker_rate')
+                   'min_state_rate', 'marker_rate', 'obstacles')
 MONITOR_DYNAMIC = ('gain', 'goal_tolerance', 'classify_tol', 'motion_tol', 'analysis_rate')
 
 
@@ -308,6 +319,8 @@ def check(values):
                           else f'goal must be (x, y) or (x, y, z), got {checked["goal"]}')
     if 'goal' in checked and 'lengths' in checked:
         goal_refusals(checked)
+    if checked.get('obstacles'):
+        obstacle_refusals(checked)
     if (checked.get('law') == 'boost' and dof == 2
             and checked.get('topology') == Topology.NEIGHBOUR):
         raise ConfigError('law boost on the spatial arm (dof_per_module 2) needs its 3 x 3 '
@@ -329,6 +342,26 @@ def limit_refusals(checked, joints):
             k = int(out[0])
             raise ConfigError(f'initial joint {k + 1} = {checked["initial"][k]!r} rad is outside '
                               f'its joint_limits [{float(lower[k])!r}, {float(upper[k])!r}]')
+
+
+def obstacle_refusals(checked):
+    """Obstacles that cannot be, or that leave the arm no run (``core.obstacles.refusal``: over
+    the base, around the goal, touching the start arm), refused by name."""
+    if checked.get('dof_per_module', 1) != 1:
+        raise ConfigError('obstacles are circles in the plane: the planar arm (dof_per_module 1) '
+                          'only')
+    try:
+        circles = obstacles_of(checked['obstacles'])
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    if 'lengths' not in checked:
+        return
+    config = SimpleNamespace(**checked)
+    reason = obstacle_refusal(chain_of(config), circles,
+                              goal=checked.get('goal'), theta=checked.get('initial'),
+                              tol=checked.get('goal_tolerance', 0.0))
+    if reason is not None:
+        raise ConfigError(f'obstacles refused: {reason}')
 
 
 def limits(config):

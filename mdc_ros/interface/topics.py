@@ -20,6 +20,10 @@ EIGS_TOPIC = 'eigs'
 STABILITY_TOPIC = 'stability'
 MARKERS_TOPIC = 'markers'
 BRAKED_TOPIC = 'braked'
+OBSTACLES_TOPIC = 'obstacles'
+"""The obstacles the physics has (a std_msgs/Float64MultiArray, latched: ``x_1, y_1, r_1, x_2,
+...`` in base_link, the chain unit; ``core.obstacles``), published at its start and whenever
+its ``obstacles`` parameter takes a new set; every module keeps clear of these."""
 DIAGNOSTICS_TOPIC = '/diagnostics'
 GOAL_STATUS = 'mdc/goal'
 """The name of the physics' answer to a goal on ``/diagnostics`` (a DiagnosticStatus): level OK

@@ -25,7 +25,7 @@ FOXGLOVE_HOST = params.TABLE['foxglove_host'].default
 FOXGLOVE_PORT = params.TABLE['foxglove_port'].default
 LAUNCH_FLAGS = ('n_modules', 'lengths', 'goal', 'initial', 'dof_per_module', 'gain', 'dt', 'mode',
                 'topology', 'law', 'goal_tolerance', 'state_rate', 'command_timeout', 'gui',
-                'joint_limits')
+                'joint_limits', 'obstacles', 'k_null')
 """The table rows ``mdc-launch`` has an option for."""
 
 
