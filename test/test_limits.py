@@ -134,7 +134,7 @@ def eq1_saturated(chain, theta, goal, dt, lower, upper, steps):
 def test_a_lockstep_arm_with_limits_stays_within_them_and_is_eq1_saturated(tmp_path):
     # three modules, +-100 deg: eq. 1 alone ends joint 3 at 134.98 deg; within the limits the
     # arm reaches the goal with joint 3 held at 100 deg (3204 steps of eq. 1 saturated)
-    launch = Launch(tmp_path, free_domain_id(), '--joint-limits', -100, 100,
+    launch = Launch(tmp_path, free_domain_id(), '--joint-limits', -100, 100, '--k-null', 0,
                     '--record', tmp_path / 'run.csv', '--duration', 120)
     try:
         assert launch.wait(150) == 0, launch.stderr()[-3000:]

@@ -18,14 +18,15 @@ from .kinematics import perp
 
 
 def obstacles_of(values):
-    """The circles (K, 3) of the flat list ``values`` (3 entries each: x, y, r), or a
+    """The circles (K, 3) of the flat list ``values`` (3 entries each: x, y, r; or circles
+    (K, 3) already), or a
     ValueError naming what is wrong: a count not a multiple of 3, a non-finite entry, a radius
     not above 0."""
-    values = [] if values is None else [float(v) for v in values]
-    if len(values) % 3:
+    values = np.asarray([] if values is None else values, dtype=float).ravel()
+    if values.size % 3:
         raise ValueError(f'obstacles must have 3 entries per circle (x, y, r), got '
-                         f'{len(values)}: {values}')
-    circles = np.array(values, dtype=float).reshape(-1, 3)
+                         f'{values.size}: {values.tolist()}')
+    circles = values.reshape(-1, 3)
     bad = np.flatnonzero(~np.all(np.isfinite(circles), axis=1) | ~(circles[:, 2] > 0.0))
     if bad.size:
         k = int(bad[0])

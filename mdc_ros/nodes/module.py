@@ -30,8 +30,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header, String
+from std_msgs.msg import Float64MultiArray, Header, String
 
+from ..core.obstacles import obstacles_of
 from ..interface import params, topics
 from ..interface.arm import (
     ARM_TOPIC,
@@ -124,6 +125,7 @@ class ModuleNode(ManagedNode):
             self.refuse(f'configuration refused: {error}', values['index'])
             return
         self.index, self.chain, self.dof = c.index, params.chain_of(c), c.dof_per_module
+        self.obstacles = obstacles_of(c.obstacles)  # then /mdc/obstacles' (``on_obstacles``)
         self.names = topics.joint_names(self.chain.n, self.dof)
         self.realtime = c.mode is Mode.REALTIME
         self.own = topics.module_joints(self.names, self.index, self.dof)
@@ -189,7 +191,8 @@ class ModuleNode(ManagedNode):
             self.chain, self.index, law=params.law_of(c), topology=c.topology,
             realtime=self.realtime, dt=c.dt, gain=c.gain, command_timeout=ns(c.command_timeout),
             join_timeout=ns(c.join_timeout), delay_margin=c.delay_margin,
-            relay_hold=ns(c.relay_hold), now=time.monotonic_ns(), limits=params.limits(c))
+            relay_hold=ns(c.relay_hold), now=time.monotonic_ns(), limits=params.limits(c),
+            k_null=c.k_null, obstacles=self.obstacles)
 
     # lifecycle (``ManagedNode`` makes each a transition) ----------------------------------
     def configure(self):
@@ -202,7 +205,9 @@ class ModuleNode(ManagedNode):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
                                                      qos.TOOLS_DEFAULT)
         made = [self.command_pub, self.diagnostics_pub, self.create_subscription(
-            PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal, qos.LATCHED)]
+            PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal, qos.LATCHED),
+            self.create_subscription(Float64MultiArray, topics.OBSTACLES_TOPIC,
+                                     self.on_obstacles, qos.LATCHED)]
         states = qos.state_reader(self.config.mode)
         if self.config.topology is Topology.GLOBAL:
             self.by_name = ChainReader(self.names)
@@ -268,6 +273,7 @@ class ModuleNode(ManagedNode):
         if self.protocol is not None:
             self.protocol.update(
                 gain=c.gain, delay_margin=c.delay_margin, relay_hold=ns(c.relay_hold),
+                k_null=c.k_null,
                 command_timeout=ns(c.command_timeout) if 'command_timeout' in changed else None)
 
     # messages in ---------------------------------------------------------------------------
@@ -299,6 +305,18 @@ class ModuleNode(ManagedNode):
             self.said('refuse_goal', reason)
         else:
             self.act('on_goal', goal)
+
+    def on_obstacles(self, msg):
+        """``/mdc/obstacles``: the physics' obstacles, for this protocol and the next."""
+        if self.protocol is not None:
+            self.said('on_obstacles', list(msg.data))
+            self.obstacles = self.protocol.obstacles
+            return
+        try:
+            self.obstacles = obstacles_of(list(msg.data))
+        except ValueError as error:
+            self.get_logger().error(f'obstacles refused: {error}; keeping '
+                                    f'{len(self.obstacles)} obstacle(s)')
 
     @ends_quietly_at_shutdown
     def on_state(self, msg):

@@ -16,12 +16,16 @@ import collections
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..core.law import DEGENERATE_DISTANCE
 from ..core.laws import ModuleLaw, boost_term
 from ..core.limits import saturate
+from ..core.obstacles import obstacles_of
 from ..core.reach import joints_at, point_text
 from ..core.relay import boost_view_term
 from ..core.scalar_view import ScalarView, SpatialView
+from ..core.secondary import Secondary, descent, null_space_command
 from ..core.spatial import boost_terms, modules_without_view
 from ..interface.params import Topology
 from .clock import SECOND, ns, seconds
@@ -158,12 +162,16 @@ class ModuleProtocol:
     topology = None
 
     def __init__(self, chain, index, *, law, realtime, dt, gain, command_timeout,
-                 join_timeout, delay_margin, relay_hold=0, now=0, trace=None, limits=None):
+                 join_timeout, delay_margin, relay_hold=0, now=0, trace=None, limits=None,
+                 k_null=0.0, obstacles=()):
         self.chain, self.index, self.law = chain, int(index), law
         self.dof = 2 if chain.dim == 3 else 1
         self.dt = float(dt)
         own = slice(self.dof * (self.index - 1), self.dof * self.index)
         self.limits = None if limits is None else (limits[0][own], limits[1][own])
+        self.chain_limits = limits  # every joint's (lower, upper), for the secondary term
+        self.k_null = float(k_null)
+        self.secondary = self._secondary(obstacles_of(obstacles))
         self.own_theta = None  # its joint's angle(s) at the state it answers, for the limits
         self.realtime = bool(realtime)
         self.gain, self.relay_hold = float(gain), int(relay_hold)
@@ -185,10 +193,14 @@ class ModuleProtocol:
         """ns between two calls of ``tick`` the protocol needs."""
         return PHYSICS_CHECK_PERIOD
 
-    def update(self, *, gain=None, command_timeout=None, delay_margin=None, relay_hold=None):
+    def update(self, *, gain=None, command_timeout=None, delay_margin=None, relay_hold=None,
+               k_null=None):
         """Parameters set at run time (``command_timeout`` and ``relay_hold`` ns)."""
         if gain is not None:
             self.gain = float(gain)
+        if k_null is not None and float(k_null) != self.k_null:
+            self.k_null = float(k_null)
+            self.secondary = self._secondary(self.secondary.obstacles)
         if delay_margin is not None:
             self.loop.margin = delay_margin
         if relay_hold is not None:
@@ -201,6 +213,48 @@ class ModuleProtocol:
     def start(self):
         """The decisions to carry out once, at the start."""
         return []
+
+    def _secondary(self, obstacles):
+        """The secondary term's settings (``core.secondary.Secondary``; its k_null 0 when it has
+        nothing to do: k_null 0, the spatial arm (its limits saturate only), or neither joint
+        limits nor obstacles). A module of the global topology reads every joint, so it takes
+        the clearance's exact gradient (``relayed``: every link downstream of its joint, not its
+        own link alone)."""
+        if self.k_null == 0.0 or self.dof != 1 or (self.chain_limits is None
+                                                  and not len(obstacles)):
+            return Secondary(limits=None, obstacles=obstacles, k_null=0.0)
+        limits = None if self.chain_limits is None else list(zip(*self.chain_limits, strict=True))
+        return Secondary(limits=limits, obstacles=obstacles, k_null=self.k_null, relayed=True)
+
+    @property
+    def obstacles(self):
+        """The obstacles this module keeps clear of, (K, 3)."""
+        return self.secondary.obstacles
+
+    def on_obstacles(self, values):
+        """The physics' obstacles (``/mdc/obstacles``, the flat list x, y, r, ...): taken, or
+        refused by name with the current ones kept."""
+        try:
+            circles = obstacles_of(values)
+        except ValueError as error:
+            return [Log(Severity.ERROR, f'obstacles refused: {error}; keeping '
+                                        f'{len(self.obstacles)} obstacle(s)')]
+        if circles.shape == self.obstacles.shape and (circles == self.obstacles).all():
+            return []
+        self.secondary = self._secondary(circles)
+        return [Log(Severity.INFO, f'obstacles: {len(circles)} circle(s) (x, y, r) '
+                                   f'{circles.tolist()}')]
+
+    def _null_space(self, theta):
+        """``k_null q_i``, the secondary term of this module's command at the chain's angles
+        ``theta`` (``core.secondary``: its share of the descent, projected into the
+        self-motion), rad/s; 0.0 when there is nothing to do."""
+        if not self.secondary.k_null:
+            return 0.0
+        share = descent(self.chain, theta, self.secondary)
+        if not share.any():
+            return 0.0
+        return self.k_null * float(null_space_command(self.chain, theta, share)[self.index - 1])
 
     @property
     def holding(self):
@@ -350,6 +404,8 @@ class GlobalModule(ModuleProtocol):
         extra = boost_term(self.chain, theta, self.goal, self.law, self.index) if (
             self.law.name.relays_alignment and not hold) else 0.0
         command = self.controller.command(error, seconds(stamp), gain, extra, hold)
+        if not hold:
+            command += self._null_space(np.asarray(theta, dtype=float))
         return decisions + self._answer(stamp, [command])
 
 
@@ -493,6 +549,12 @@ class NeighbourModule(ModuleProtocol):
                 decisions += said
             commands = [self.controller.command(decision.error, seconds(decision.stamp), gain,
                                                 extra, hold=hold)]
+        if self.secondary.k_null:
+            decisions += self._once('no null space', (
+                'k_null: the neighbour relay does not carry the sums M = J J^T and b = J s the '
+                'secondary term needs (docs/nullspace.md): this module saturates at its joint '
+                'limits only and does not steer clear of obstacles; topology global has the '
+                'term (said once)'))
         return decisions + self._answer(decision.stamp, commands)
 
     def _boost(self, decision, clock):
