@@ -22,8 +22,10 @@ from mdc_ros.core.secondary import (
     limit_share,
     link_clearance,
     module_projection,
+    null_relay,
     null_space_command,
     projection_sums,
+    relay_matrix,
     simulate_secondary,
 )
 
@@ -55,6 +57,26 @@ def test_secondary_command_does_not_move_the_effector(arm):
     jac = chain.jacobian(theta)
     central = (np.eye(chain.n) - np.linalg.pinv(jac) @ jac) @ share
     assert np.allclose(q, central, atol=1e-9 * np.linalg.norm(share))
+
+
+@settings(max_examples=60, deadline=None)
+@given(arms)
+def test_the_neighbour_relay_of_m_and_b_gives_every_module_its_projection(arm):
+    # Partial sums up from the tip, the total back down, each in the module's own frame
+    # (as law boost's alignment sum travels): every q_i is the centralised one to rounding,
+    # damped or not (the damping reads M's trace and eigenvalues, the same in every frame).
+    lengths, theta, share = (np.array(v) for v in arm)
+    chain = Chain(lengths)
+    q = [module_projection(np.array(column), s, relay_matrix(total), np.array(total[3:]))
+         for (column, total), s in zip(null_relay(chain, theta, share), share, strict=True)]
+    central = null_space_command(chain, theta, share)
+    scale = chain.reach * np.abs(share).max() + 1e-12
+    assert np.allclose(q, central, rtol=1e-9, atol=1e-9 * scale / chain.reach)
+    # module 1's total is M and b of the base frame
+    [(_, first), *_] = null_relay(chain, theta, share)
+    jjt, js = projection_sums(columns(chain, theta), share)
+    assert np.allclose(relay_matrix(first), jjt, rtol=1e-12, atol=1e-9 * chain.reach ** 2)
+    assert np.allclose(first[3:], js, rtol=1e-12, atol=1e-9 * scale)
 
 
 def test_each_module_alone_computes_its_own_entry():

@@ -41,6 +41,7 @@ the closest point's place along the link and the normal's direction in the link'
 proximity sensor on the module), and the relayed sums M and b.
 """
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -51,6 +52,7 @@ from .kinematics import perp
 from .law import check_goal, mdc_field
 from .limits import limits_of, saturate
 from .obstacles import check_obstacles, link_clearance, obstacle_refusal
+from .relay import effector_upstream, rotate
 from .simulate import default_dt
 
 SINGULAR_SHARE = 1e-3
@@ -131,6 +133,78 @@ def null_space_command(chain, theta, share, singular_share=SINGULAR_SHARE):
     column = columns(chain, theta)
     share = np.asarray(share, dtype=float)
     return module_projection(column, share, *projection_sums(column, share), singular_share)
+
+
+NULL_ZERO = (0.0, 0.0, 0.0, 0.0, 0.0)
+"""The null relay's sum beyond the tip (and of no module): ``(Mxx, Mxy, Myy, bx, by)``."""
+
+
+def _turn_sum(total, angle):
+    """A null relay sum ``(Mxx, Mxy, Myy, bx, by)`` of a frame turned clockwise by ``angle``,
+    in the unturned frame: ``R M R^T`` and ``R b`` with ``R`` as ``core.relay.rotate``."""
+    mxx, mxy, myy, bx, by = total
+    c, s = math.cos(angle), math.sin(angle)
+    # R = [[c, s], [-s, c]] (rotate: (x, y) -> (x c + y s, y c - x s))
+    return (c * c * mxx + 2 * c * s * mxy + s * s * myy,
+            -c * s * mxx + (c * c - s * s) * mxy + c * s * myy,
+            s * s * mxx - 2 * c * s * mxy + c * c * myy,
+            *rotate((bx, by), angle))
+
+
+def null_term(effector, share):
+    """Module i's own part of the null relay, in its frame (the frame of link i - 1): its
+    column ``j_i = perp(E_i)`` from its view of the effector ``effector`` = ``E_i``, and its
+    share ``s_i``: ``(jx^2, jx jy, jy^2, jx s_i, jy s_i)``."""
+    jx, jy = effector[1], -effector[0]
+    return (jx * jx, jx * jy, jy * jy, jx * share, jy * share)
+
+
+def null_upstream(above, theta, effector, share):
+    """The partial sums ``(M, b)`` of modules i..n in the frame of link i - 1, from ``above``
+    (those of modules i + 1..n in the frame of link i; ``NULL_ZERO`` at the last module),
+    module i's angle ``theta``, its view of the effector ``effector`` = ``E_i`` and its share
+    ``share`` = ``s_i``: what module i sends module i - 1, as law ``boost``'s ``T_i``."""
+    turned = _turn_sum(above, theta)
+    return tuple(a + b for a, b in zip(turned, null_term(effector, share), strict=True))
+
+
+def null_downstream(total, theta):
+    """The chain's sums ``(M, b)`` in the frame of link i, from module i's ``total`` (in the
+    frame of link i - 1) and its angle: what module i sends module i + 1."""
+    return _turn_sum(total, -theta)
+
+
+def null_relay(chain, theta, share):
+    """Every module's ``(column j_i, total (Mxx, Mxy, Myy, bx, by))`` in its own frame (the
+    frame of link i - 1), through the two passes of the relay: partial sums up from the tip,
+    the chain's total (module 1's) back down. ``share`` (n,) every module's ``s_i``. Module
+    i's ``q_i = module_projection(j_i, s_i, M, b)`` is then ``null_space_command``'s to rounding
+    (``test/test_secondary.py``): the projection is the same in every frame.
+
+    >>> from mdc_ros.core import Chain
+    >>> chain, theta, share = Chain([1.0, 1.0, 1.0]), np.array([0.3, 0.9, -0.4]), [1.0, 0, 0]
+    >>> q = [module_projection(np.array(j), s, relay_matrix(t), np.array(t[3:]))
+    ...      for (j, t), s in zip(null_relay(chain, theta, share), share)]
+    >>> bool(np.allclose(q, null_space_command(chain, theta, np.array(share)), atol=1e-12))
+    True
+    """
+    lengths = [float(length) for length in chain.lengths]
+    theta = [float(t) for t in chain.check_theta(theta).reshape(-1)]
+    share = [float(s) for s in share]
+    effector, suffix, views = (0.0, 0.0), NULL_ZERO, [None] * chain.n
+    partial = [None] * chain.n
+    for i in reversed(range(chain.n)):
+        effector = views[i] = effector_upstream(effector, theta[i], lengths[i])
+        suffix = partial[i] = null_upstream(suffix, theta[i], effector, share[i])
+    totals = [suffix]
+    for i in range(chain.n - 1):
+        totals.append(null_downstream(totals[-1], theta[i]))
+    return [((view[1], -view[0]), total) for view, total in zip(views, totals, strict=True)]
+
+
+def relay_matrix(total):
+    """M (2, 2) of a null relay sum ``(Mxx, Mxy, Myy, bx, by)``."""
+    return np.array([[total[0], total[1]], [total[1], total[2]]])
 
 
 def check_limits(chain, limits):
