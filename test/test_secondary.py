@@ -19,13 +19,13 @@ from mdc_ros.core.secondary import (
     columns,
     command_matrix,
     damped_inverse,
+    descent,
     limit_share,
     link_clearance,
     module_projection,
-    null_relay,
+    neighbour_null,
     null_space_command,
     projection_sums,
-    relay_matrix,
     simulate_secondary,
 )
 
@@ -60,23 +60,24 @@ def test_secondary_command_does_not_move_the_effector(arm):
 
 
 @settings(max_examples=60, deadline=None)
-@given(arms)
-def test_the_neighbour_relay_of_m_and_b_gives_every_module_its_projection(arm):
-    # Partial sums up from the tip, the total back down, each in the module's own frame
-    # (as law boost's alignment sum travels): every q_i is the centralised one to rounding,
-    # damped or not (the damping reads M's trace and eigenvalues, the same in every frame).
-    lengths, theta, share = (np.array(v) for v in arm)
+@given(arms, st.integers(0, 3), st.booleans(), st.integers(0, 10**6))
+def test_the_neighbour_relay_gives_every_module_its_projection(arm, k, relayed, seed):
+    # Poses down, partial sums (M, b, and the clearance's F, T) up from the tip, w = M^-1 b
+    # down from module 1: every q_i is the centralised projection of descent to rounding,
+    # damped or not, near a limit or an obstacle or not.
+    lengths, theta, _ = (np.array(v) for v in arm)
     chain = Chain(lengths)
-    q = [module_projection(np.array(column), s, relay_matrix(total), np.array(total[3:]))
-         for (column, total), s in zip(null_relay(chain, theta, share), share, strict=True)]
+    rng = np.random.default_rng(seed)
+    points = chain.points(theta)
+    near = points[rng.integers(1, chain.n + 1, k)] + rng.normal(0.0, 20.0, (k, 2))
+    obstacles = np.column_stack([near, rng.uniform(5.0, 40.0, k)])
+    rule = Secondary(limits=[-2.5, 2.5] if seed % 2 else None, obstacles=obstacles,
+                     relayed=relayed, influence=60.0)
+    share = descent(chain, theta, rule)
     central = null_space_command(chain, theta, share)
-    scale = chain.reach * np.abs(share).max() + 1e-12
-    assert np.allclose(q, central, rtol=1e-9, atol=1e-9 * scale / chain.reach)
-    # module 1's total is M and b of the base frame
-    [(_, first), *_] = null_relay(chain, theta, share)
-    jjt, js = projection_sums(columns(chain, theta), share)
-    assert np.allclose(relay_matrix(first), jjt, rtol=1e-12, atol=1e-9 * chain.reach ** 2)
-    assert np.allclose(first[3:], js, rtol=1e-12, atol=1e-9 * scale)
+    scale = np.abs(share).max() + 1e-300
+    assert np.allclose(neighbour_null(chain, theta, rule), central, rtol=1e-9,
+                       atol=1e-9 * scale)
 
 
 def test_each_module_alone_computes_its_own_entry():

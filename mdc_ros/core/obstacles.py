@@ -80,9 +80,16 @@ def link_clearance(chain, theta, obstacles):
     to that point)``. ``obstacles`` (K, 3) or (..., K, 3), rows of NaN absent; no obstacle:
     distance inf, closest the link's joint, normal 0."""
     points = chain.points(theta)
-    start, end = points[..., :-1, :], points[..., 1:, :]
+    return segment_clearance(points[..., :-1, :], points[..., 1:, :], chain.lengths, obstacles,
+                             chain.reach)
+
+
+def segment_clearance(start, end, lengths, obstacles, reach):
+    """``link_clearance`` of links from ``start`` to ``end`` (..., m, 2) of ``lengths`` (m,)
+    on a chain of ``reach`` (the scale below which a circle's centre counts as on the link):
+    what a module that knows where its own link is computes for it alone (m = 1)."""
     obstacles = np.asarray(obstacles, dtype=float)
-    centre = obstacles[..., None, :, :2]  # (..., 1, K, 2) against links (..., n, 1, 2)
+    centre = obstacles[..., None, :, :2]  # (..., 1, K, 2) against links (..., m, 1, 2)
     radius = obstacles[..., None, :, 2]
     link = (end - start)[..., :, None, :]
     along = np.clip(np.sum((centre - start[..., :, None, :]) * link, axis=-1)
@@ -92,7 +99,7 @@ def link_clearance(chain, theta, obstacles):
     gap = np.linalg.norm(offset, axis=-1)
     distance = np.where(np.isnan(radius), np.inf, gap - radius)
     if distance.shape[-1] == 0:
-        shape = points.shape[:-2] + (chain.n,)
+        shape = start.shape[:-1]
         return np.full(shape, np.inf), start.copy(), np.zeros(shape + (2,))
     nearest = np.argmin(distance, axis=-1)[..., None]
     pick = np.take_along_axis
@@ -101,9 +108,8 @@ def link_clearance(chain, theta, obstacles):
     offset = pick(offset, nearest[..., None], axis=-2)[..., 0, :]
     gap = pick(gap, nearest, axis=-1)[..., 0]
     # A centre on the link itself has no direction: push along the link's normal.
-    fallback = perp(end - start) / chain.lengths[:, None]
+    fallback = perp(end - start) / np.asarray(lengths, dtype=float)[:, None]
     with np.errstate(invalid='ignore', divide='ignore'):
-        normal = np.where((gap > 1e-12 * chain.reach)[..., None], offset / gap[..., None],
-                          fallback)
+        normal = np.where((gap > 1e-12 * reach)[..., None], offset / gap[..., None], fallback)
     present = np.isfinite(distance)[..., None]
     return distance, np.where(present, closest, start), np.where(present, normal, 0.0)

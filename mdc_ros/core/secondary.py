@@ -51,7 +51,7 @@ from .goal import Outcome, goal_reached, settled
 from .kinematics import perp
 from .law import check_goal, mdc_field
 from .limits import limits_of, saturate
-from .obstacles import check_obstacles, link_clearance, obstacle_refusal
+from .obstacles import check_obstacles, link_clearance, obstacle_refusal, segment_clearance
 from .relay import effector_upstream, rotate
 from .simulate import default_dt
 
@@ -135,76 +135,116 @@ def null_space_command(chain, theta, share, singular_share=SINGULAR_SHARE):
     return module_projection(column, share, *projection_sums(column, share), singular_share)
 
 
-NULL_ZERO = (0.0, 0.0, 0.0, 0.0, 0.0)
-"""The null relay's sum beyond the tip (and of no module): ``(Mxx, Mxy, Myy, bx, by)``."""
+NULL_ZERO = (0.0,) * 8
+"""The null relay's partial sums beyond the tip: ``(Mxx, Mxy, Myy, bx, by, Fx, Fy, T)``."""
+NULL_NAMES = ('m_xx', 'm_xy', 'm_yy', 'b_x', 'b_y', 'f_x', 'f_y', 't')
+"""The names of the null relay's eight partial sums, as ``/mdc/module_<i>/relay/null_up``
+carries them."""
+BASE_POSE = (0.0, 0.0, 0.0)
+"""Joint 1's pose ``(x, y, bearing)`` in base_link: at the base, its link 0 along +y."""
 
 
-def _turn_sum(total, angle):
-    """A null relay sum ``(Mxx, Mxy, Myy, bx, by)`` of a frame turned clockwise by ``angle``,
-    in the unturned frame: ``R M R^T`` and ``R b`` with ``R`` as ``core.relay.rotate``."""
-    mxx, mxy, myy, bx, by = total
-    c, s = math.cos(angle), math.sin(angle)
-    # R = [[c, s], [-s, c]] (rotate: (x, y) -> (x c + y s, y c - x s))
-    return (c * c * mxx + 2 * c * s * mxy + s * s * myy,
-            -c * s * mxx + (c * c - s * s) * mxy + c * s * myy,
-            s * s * mxx - 2 * c * s * mxy + c * c * myy,
-            *rotate((bx, by), angle))
+@dataclass(frozen=True)
+class ModuleCost:
+    """What module i knows of the secondary cost: its joint's limits ``lower``, ``upper``
+    (rad; +-inf: none), the ``band``, the ``obstacles`` (K, 3), their ``influence`` D, whether
+    its clearance share takes the links downstream too (``relayed``), the chain's ``reach``
+    (a length scale) and the ``weight`` of the clearance share."""
+
+    lower: float
+    upper: float
+    band: float
+    obstacles: np.ndarray
+    influence: float
+    relayed: bool
+    reach: float
+    weight: float = 1.0
 
 
-def null_term(effector, share):
-    """Module i's own part of the null relay, in its frame (the frame of link i - 1): its
-    column ``j_i = perp(E_i)`` from its view of the effector ``effector`` = ``E_i``, and its
-    share ``s_i``: ``(jx^2, jx jy, jy^2, jx s_i, jy s_i)``."""
-    jx, jy = effector[1], -effector[0]
-    return (jx * jx, jx * jy, jy * jy, jx * share, jy * share)
+def module_cost(chain, index, secondary):
+    """Module ``index``'s ``ModuleCost`` of ``secondary`` on ``chain``."""
+    lower, upper = check_limits(chain, secondary.limits)
+    influence = (INFLUENCE * chain.reach / chain.n if secondary.influence is None
+                 else positive_scalar('influence', secondary.influence))
+    return ModuleCost(float(lower[index - 1]), float(upper[index - 1]), secondary.band,
+                      check_obstacles(secondary.obstacles), influence, secondary.relayed,
+                      chain.reach, secondary.clearance_weight)
 
 
-def null_upstream(above, theta, effector, share):
-    """The partial sums ``(M, b)`` of modules i..n in the frame of link i - 1, from ``above``
-    (those of modules i + 1..n in the frame of link i; ``NULL_ZERO`` at the last module),
-    module i's angle ``theta``, its view of the effector ``effector`` = ``E_i`` and its share
-    ``share`` = ``s_i``: what module i sends module i - 1, as law ``boost``'s ``T_i``."""
-    turned = _turn_sum(above, theta)
-    return tuple(a + b for a, b in zip(turned, null_term(effector, share), strict=True))
+def pose_downstream(pose, theta, length):
+    """Joint i + 1's pose ``(x, y, bearing)`` in base_link from joint i's ``pose``, module i's
+    angle ``theta`` and its link ``length``: what module i sends module i + 1, as the goal."""
+    x, y, bearing = pose
+    bearing = bearing + theta
+    return (x + length * math.sin(bearing), y + length * math.cos(bearing), bearing)
 
 
-def null_downstream(total, theta):
-    """The chain's sums ``(M, b)`` in the frame of link i, from module i's ``total`` (in the
-    frame of link i - 1) and its angle: what module i sends module i + 1."""
-    return _turn_sum(total, -theta)
+def module_null(pose, theta, length, effector, above, cost):
+    """Module i's step of the null relay, in base_link: ``(s_i, j_i, partial)`` from its
+    joint's ``pose`` (relayed down), its angle, its link ``length``, its view of the effector
+    ``effector`` = ``E_i`` (the law's relay, in the frame of link i - 1), the partial sums of
+    the modules above ``above`` (``NULL_ZERO`` at the tip) and its ``cost``
+    (``ModuleCost``). ``s_i`` is its share of the descent (``descent``'s entry i), ``j_i`` its
+    column of J, ``partial`` the sums ``(M, b, F, T)`` of modules i..n that it sends module
+    i - 1 (``F``, ``T``: the clearance's downstream sums, ``clearance_share``)."""
+    mxx, mxy, myy, bx, by, fx, fy, moment = above
+    joint = np.array(pose[:2])
+    bearing = pose[2] + theta
+    end = joint + length * np.array([math.sin(bearing), math.cos(bearing)])
+    view = rotate(effector, pose[2])  # e - p_(i-1), in base_link
+    jx, jy = view[1], -view[0]  # perp
+    share = float(limit_share(np.array([theta]), cost.lower, cost.upper, cost.band)[0])
+    if len(cost.obstacles) and cost.weight:
+        distance, closest, normal = segment_clearance(joint[None], end[None], [length],
+                                                      cost.obstacles, cost.reach)
+        rho = max(0.0, 1.0 - float(distance[0]) / cost.influence) if np.isfinite(
+            distance[0]) else 0.0
+        push = rho * normal[0] / length  # f_i
+        if cost.relayed:
+            fx, fy = fx + push[0], fy + push[1]
+            moment = moment + float(np.sum(push * perp(closest[0])))
+            clearance = moment - float(np.sum(np.array([fx, fy]) * perp(joint)))
+        else:
+            clearance = float(np.sum(push * perp(closest[0] - joint)))
+        share = share + cost.weight * clearance
+    return share, (jx, jy), (mxx + jx * jx, mxy + jx * jy, myy + jy * jy, bx + jx * share,
+                             by + jy * share, fx, fy, moment)
 
 
-def null_relay(chain, theta, share):
-    """Every module's ``(column j_i, total (Mxx, Mxy, Myy, bx, by))`` in its own frame (the
-    frame of link i - 1), through the two passes of the relay: partial sums up from the tip,
-    the chain's total (module 1's) back down. ``share`` (n,) every module's ``s_i``. Module
-    i's ``q_i = module_projection(j_i, s_i, M, b)`` is then ``null_space_command``'s to rounding
-    (``test/test_secondary.py``): the projection is the same in every frame.
+def null_weights(total, singular_share=SINGULAR_SHARE):
+    """``w = (M + lambda^2 I)^-1 b`` (base_link) from the chain's sums ``total`` (module 1's
+    partial, or the lowest live module's): what travels down, so that module i's secondary
+    command is ``q_i = s_i - j_i . w`` (``module_projection``)."""
+    jjt = np.array([[total[0], total[1]], [total[1], total[2]]])
+    return tuple(float(v) for v in damped_inverse(jjt, singular_share) @ np.array(total[3:5]))
+
+
+def neighbour_null(chain, theta, secondary):
+    """Every module's ``q_i`` as the neighbour relay gives it (``pose_downstream``,
+    ``module_null`` up from the tip, ``null_weights`` at module 1, down again): equal to
+    ``null_space_command(chain, theta, descent(chain, theta, secondary))`` to rounding
+    (``test/test_secondary.py``).
 
     >>> from mdc_ros.core import Chain
-    >>> chain, theta, share = Chain([1.0, 1.0, 1.0]), np.array([0.3, 0.9, -0.4]), [1.0, 0, 0]
-    >>> q = [module_projection(np.array(j), s, relay_matrix(t), np.array(t[3:]))
-    ...      for (j, t), s in zip(null_relay(chain, theta, share), share)]
-    >>> bool(np.allclose(q, null_space_command(chain, theta, np.array(share)), atol=1e-12))
+    >>> chain, theta = Chain([1.0, 1.0, 1.0]), np.array([0.3, 0.9, 2.6])
+    >>> rule = Secondary(limits=[-2.7, 2.7], obstacles=[[1.2, 1.5, 0.3]])
+    >>> bool(np.allclose(neighbour_null(chain, theta, rule), null_space_command(
+    ...     chain, theta, descent(chain, theta, rule)), rtol=1e-12, atol=1e-12))
     True
     """
     lengths = [float(length) for length in chain.lengths]
     theta = [float(t) for t in chain.check_theta(theta).reshape(-1)]
-    share = [float(s) for s in share]
-    effector, suffix, views = (0.0, 0.0), NULL_ZERO, [None] * chain.n
-    partial = [None] * chain.n
-    for i in reversed(range(chain.n)):
-        effector = views[i] = effector_upstream(effector, theta[i], lengths[i])
-        suffix = partial[i] = null_upstream(suffix, theta[i], effector, share[i])
-    totals = [suffix]
+    poses = [BASE_POSE]
     for i in range(chain.n - 1):
-        totals.append(null_downstream(totals[-1], theta[i]))
-    return [((view[1], -view[0]), total) for view, total in zip(views, totals, strict=True)]
-
-
-def relay_matrix(total):
-    """M (2, 2) of a null relay sum ``(Mxx, Mxy, Myy, bx, by)``."""
-    return np.array([[total[0], total[1]], [total[1], total[2]]])
+        poses.append(pose_downstream(poses[-1], theta[i], lengths[i]))
+    effector, above, steps = (0.0, 0.0), NULL_ZERO, [None] * chain.n
+    for i in reversed(range(chain.n)):
+        effector = effector_upstream(effector, theta[i], lengths[i])
+        share, column, above = module_null(poses[i], theta[i], lengths[i], effector, above,
+                                           module_cost(chain, i + 1, secondary))
+        steps[i] = (share, column)
+    w = null_weights(above)
+    return np.array([share - (column[0] * w[0] + column[1] * w[1]) for share, column in steps])
 
 
 def check_limits(chain, limits):
