@@ -25,7 +25,7 @@ from ..core.obstacles import obstacles_of
 from ..core.reach import joints_at, point_text
 from ..core.relay import boost_view_term
 from ..core.scalar_view import ScalarView, SpatialView
-from ..core.secondary import Secondary, descent, null_space_command
+from ..core.secondary import Secondary, descent, module_cost, null_space_command
 from ..core.spatial import boost_terms, modules_without_view
 from ..interface.params import Topology
 from .clock import SECOND, ns, seconds
@@ -36,6 +36,7 @@ from .neighbour import (
     GOAL,
     JOINT,
     ROUTE_AFTER,
+    SIZES,
     Again,
     Back,
     Command,
@@ -201,6 +202,7 @@ class ModuleProtocol:
         if k_null is not None and float(k_null) != self.k_null:
             self.k_null = float(k_null)
             self.secondary = self._secondary(self.secondary.obstacles)
+            self._cost_changed()
         if delay_margin is not None:
             self.loop.margin = delay_margin
         if relay_hold is not None:
@@ -242,8 +244,13 @@ class ModuleProtocol:
         if circles.shape == self.obstacles.shape and (circles == self.obstacles).all():
             return []
         self.secondary = self._secondary(circles)
+        self._cost_changed()
         return [Log(Severity.INFO, f'obstacles: {len(circles)} circle(s) (x, y, r) '
                                    f'{circles.tolist()}')]
+
+    def _cost_changed(self):
+        """The secondary term's settings changed (obstacles, k_null): the neighbour relay's
+        cost follows."""
 
     def _null_space(self, theta):
         """``k_null q_i``, the secondary term of this module's command at the chain's angles
@@ -427,7 +434,9 @@ class NeighbourModule(ModuleProtocol):
             chain.lengths, self.index, strict=not self.realtime,
             silence=round(ROUTE_AFTER * self.timeout), join_silence=join_timeout // 2,
             limit=DEGENERATE_DISTANCE * chain.reach, now=now, spatial=self.dof == 2,
-            alignment=self.law.name.relays_alignment and self.dof == 1)
+            alignment=self.law.name.relays_alignment and self.dof == 1,
+            cost=module_cost(chain, self.index, self.secondary) if self.secondary.k_null
+            else None)
         # the relays this module sends (none upstream from module 1, downstream from module n)
         self.frames = {topic: relay_frame(topic, self.index) for topic in self.hood.topics}
         self.subscribed = {}  # (Topic, module) -> None while read, else when it was retired
@@ -438,6 +447,10 @@ class NeighbourModule(ModuleProtocol):
     @property
     def tick_period(self):
         return routing_period(self.timeout)
+
+    def _cost_changed(self):
+        if self.hood.null and self.secondary.k_null:
+            self.hood.cost = module_cost(self.chain, self.index, self.secondary)
 
     def update(self, *, command_timeout=None, **changed):
         super().update(command_timeout=command_timeout, **changed)
@@ -481,9 +494,14 @@ class NeighbourModule(ModuleProtocol):
         an alignment relay's (re, im, count))."""
         expected = relay_frame(topic, module)
         alignment = topic in (ALIGNMENT_UP, ALIGNMENT_DOWN)
-        value = tuple(point[:3 if alignment else self.chain.dim])
+        size = SIZES.get(topic, self.chain.dim)
+        value = tuple(point[:size])
         if frame == '':
             value = None
+        elif len(value) != size:
+            return self._once(('relay size', topic, module), (
+                f'module_{module} {topic} relay has {len(value)} values, expected {size}: '
+                'ignored'))
         elif frame != expected:
             return self._once(('frame', topic, module), f"module_{module} {topic} relay in "
                               f"frame '{frame}', expected '{expected}': ignored")
@@ -549,13 +567,33 @@ class NeighbourModule(ModuleProtocol):
                 decisions += said
             commands = [self.controller.command(decision.error, seconds(decision.stamp), gain,
                                                 extra, hold=hold)]
-        if self.secondary.k_null:
-            decisions += self._once('no null space', (
-                'k_null: the neighbour relay does not carry the sums M = J J^T and b = J s the '
-                'secondary term needs (docs/nullspace.md): this module saturates at its joint '
-                'limits only and does not steer clear of obstacles; topology global has the '
-                'term (said once)'))
+        if self.dof == 1 and not hold:
+            term, said = self._null_term(decision, clock)
+            commands[0] += term
+            decisions += said
         return decisions + self._answer(decision.stamp, commands)
+
+    def _null_term(self, decision, clock):
+        """The secondary term of a neighbour command, ``k_null q_i`` rad/s with ``q_i = s_i -
+        j_i . w`` (``core.secondary``), and what to log: 0.0 while the null relay has given
+        no w, or (realtime) only one older than ``command_timeout``."""
+        if not self.secondary.k_null:
+            return 0.0, []
+        if not self.hood.null:
+            return 0.0, self._once('null off', (
+                'k_null: the null relay is off (this module started without joint limits and '
+                'obstacles): no secondary term until the modules are restarted with them'))
+        if decision.null is None or decision.null[2] is None:
+            return 0.0, self._once('no w', 'k_null: no w = M^-1 b from the null relay yet: '
+                                   'no secondary term until the first arrives')
+        if self.realtime:
+            age = clock - min(decision.null_stamp, clock)
+            if age > self.timeout:
+                return 0.0, self._once('old w', (
+                    f'k_null: w {seconds(age):.3g} s old (command_timeout '
+                    f'{seconds(self.timeout):g} s): no secondary term while it is (said once)'))
+        share, column, weights = decision.null
+        return self.k_null * (share - (column[0] * weights[0] + column[1] * weights[1])), []
 
     def _boost(self, decision, clock):
         """``boost``'s term of a neighbour command, rad, and what to log: 0.0 (law ``p``) while

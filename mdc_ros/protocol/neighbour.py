@@ -49,6 +49,13 @@ from ..core.relay import (
     spatial_view_errors,
     view_error,
 )
+from ..core.secondary import (
+    BASE_POSE,
+    NULL_ZERO,
+    module_null,
+    null_weights,
+    pose_downstream,
+)
 from .clock import ns
 
 FRESH = math.inf
@@ -81,17 +88,27 @@ class Topic(StrEnum):
     JOINT = 'joint'
     ALIGNMENT_UP = 'alignment_up'
     ALIGNMENT_DOWN = 'alignment_down'
+    POSE = 'pose'
+    NULL_UP = 'null_up'
+    NULL_DOWN = 'null_down'
 
 
-GOAL, EFFECTOR, JOINT, ALIGNMENT_UP, ALIGNMENT_DOWN = Topic
+GOAL, EFFECTOR, JOINT, ALIGNMENT_UP, ALIGNMENT_DOWN, POSE, NULL_UP, NULL_DOWN = Topic
 """Short names for the ``Topic`` members."""
-DOWNSTREAM = (GOAL, ALIGNMENT_DOWN)
+DOWNSTREAM = (GOAL, ALIGNMENT_DOWN, POSE, NULL_DOWN)
 """The relays a module sends to module i + 1 (the others go to module i - 1)."""
+NULL_TOPICS = (POSE, NULL_UP, NULL_DOWN)
+"""The null relay's (the secondary term's, ``core.secondary``): values in base_link."""
+SIZES = {ALIGNMENT_UP: 3, ALIGNMENT_DOWN: 3, POSE: 3, NULL_UP: 8, NULL_DOWN: 2}
+"""Floats a value of each relay has (the goal's and the effector's: the chain's dimension)."""
 
 
 def relay_frame(topic, index):
     """The frame of module ``index``'s relay ``topic``: ``frame_before(index + 1)`` for the
-    relays to module i + 1, ``frame_before(index)`` for those to module i - 1."""
+    relays to module i + 1, ``frame_before(index)`` for those to module i - 1; base_link for
+    the null relay's."""
+    if topic in NULL_TOPICS:
+        return 'base_link'
     return frame_before(index + 1 if topic in DOWNSTREAM else index)
 
 
@@ -134,6 +151,8 @@ class Command:
     effector: tuple | None = None
     alignment: tuple | None = None
     alignment_stamp: int | None = None
+    null: tuple | None = None  # (s_i, j_i, w): the secondary term's parts (core.secondary)
+    null_stamp: int | None = None  # the stamp of w
 
 
 @dataclass(frozen=True)
@@ -179,8 +198,10 @@ class Router:
     yet of this module's current state (or not there), which is what a wait is. Times are
     monotonic integer ns."""
 
-    def __init__(self, n, index, *, strict, silence, join_silence, alignment, missing, now=0):
+    def __init__(self, n, index, *, strict, silence, join_silence, alignment, missing, now=0,
+                 null=False):
         self.n, self.i, self.alignment, self.missing = n, index, alignment, missing
+        self.null = null
         self.strict, self.silence, self.join_silence = strict, silence, join_silence
         self.created = now
         self.heard = {}  # module j -> monotonic time last heard on any topic read
@@ -237,8 +258,10 @@ class Router:
     def kinds(self, step):
         """The relays read from the modules on one side (``step`` -1 below, +1 above)."""
         if step < 0:
-            return (GOAL, ALIGNMENT_DOWN) if self.alignment else (GOAL,)
-        return (EFFECTOR, ALIGNMENT_UP) if self.alignment else (EFFECTOR,)
+            return ((GOAL,) + ((ALIGNMENT_DOWN,) if self.alignment else ())
+                    + ((POSE, NULL_DOWN) if self.null else ()))
+        return ((EFFECTOR,) + ((ALIGNMENT_UP,) if self.alignment else ())
+                + ((NULL_UP,) if self.null else ()))
 
     def sources(self):
         """The live modules read on each side (none beyond the base or the tip)."""
@@ -369,7 +392,7 @@ class Neighbourhood:
     """
 
     def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0,
-                 spatial=False, alignment=False):
+                 spatial=False, alignment=False, cost=None):
         self.lengths = [float(length) for length in lengths]
         self.spatial = spatial
         if spatial:  # angles (yaw, pitch), 3-vectors
@@ -388,6 +411,10 @@ class Neighbourhood:
         if alignment and spatial:
             raise ValueError('the alignment relay is planar: alignment needs spatial False')
         self.alignment = bool(alignment)
+        if cost is not None and spatial:
+            raise ValueError('the null relay is planar: a cost needs spatial False')
+        self.cost = cost  # core.secondary.ModuleCost: the null relay runs (None: it does not)
+        self.null = cost is not None
         self.strict, self.limit = strict, limit
         self.goal = None  # (x, y) or (x, y, z) in base_link: the goal, when no module is below
         self.own = None  # (stamp, theta) of this module's joint (spatial: (yaw, pitch))
@@ -396,11 +423,15 @@ class Neighbourhood:
         self.commanded = None  # the stamp last commanded (None: never)
         self.topics = [t for t, on in ((GOAL, self.i < self.n), (EFFECTOR, self.i > 1),
                                        (ALIGNMENT_DOWN, self.alignment and self.i < self.n),
-                                       (ALIGNMENT_UP, self.alignment and self.i > 1)) if on]
+                                       (ALIGNMENT_UP, self.alignment and self.i > 1),
+                                       (POSE, self.null and self.i < self.n),
+                                       (NULL_DOWN, self.null and self.i < self.n),
+                                       (NULL_UP, self.null and self.i > 1)) if on]
         self.sent = dict.fromkeys(self.topics)  # the stamp last sent on each relay (None: never)
         self.last = {topic: (None, None, now) for topic in self.topics}  # (stamp, vector, sent)
         self.router = Router(self.n, self.i, strict=strict, silence=silence,
                              join_silence=join_silence, alignment=self.alignment,
+                             null=self.null,
                              missing=self._missing, now=now)
 
     # the router's, as the module protocol and the tests ask them ---------------------------
@@ -605,12 +636,18 @@ class Neighbourhood:
             stamp = self._usable([goal[0]])
             if stamp is not None and ((sent := self.sent[GOAL]) is None or stamp > sent):
                 decisions.append(self._send(GOAL, stamp, self.down(goal[1], theta, length), now))
+        if self.null:
+            decisions += self._send_pose(now)
         if effector is None:
             return decisions
         mine = self.up(effector[1], theta, length)  # E_i
         total = None  # (stamp, Z_i), with alignment
         if self.alignment:  # sent before E_i: a reader composes T_{i-1} when E_i comes
             sends, total = self._relay_alignment(effector[0], mine, now)
+            decisions += sends
+        null = None  # ((stamp, s_i, j_i), (stamp, w) or None), with the null relay
+        if self.null:  # sent before E_i, as the alignment sum
+            sends, null = self._relay_null(effector[0], mine, now)
             decisions += sends
         if self.i > 1:
             stamp = self._usable([effector[0]])
@@ -625,6 +662,10 @@ class Neighbourhood:
             total = None  # lockstep: not of this state
         if self.alignment and self.strict and total is None:
             return decisions  # lockstep: the command waits for this state's Z_i
+        if null is not None and (null[1] is None or self._usable([null[1][0]]) is None):
+            null = (null[0], None)  # lockstep: w not of this state
+        if self.null and self.strict and (null is None or null[1] is None):
+            return decisions  # lockstep: the command waits for this state's w
         self.commanded, self.said = stamp, now
         no_view = (GOAL if math.hypot(*goal[1]) <= self.limit else
                    EFFECTOR if math.hypot(*mine) <= self.limit else None)
@@ -632,9 +673,112 @@ class Neighbourhood:
         if self.alignment:
             extra = dict(goal=goal[1], effector=mine, alignment=None if total is None else
                          total[1], alignment_stamp=None if total is None else total[0])
+        if null is not None:
+            (_, share, column), weights = null
+            extra.update(null=(share, column, None if weights is None else weights[1]),
+                         null_stamp=None if weights is None else weights[0])
         decisions.append(Command(stamp, self.view(goal[1], mine, theta), goal[0], effector[0],
                                  no_view, **extra))
         return decisions
+
+    def _pose_view(self):
+        """``(stamp, pose)`` or None: this joint's pose (x, y, bearing) in base_link, from the
+        live module below, composed through the dead ones passed (``BASE_POSE`` at the
+        base)."""
+        passed, source = self.router.walk(-1)
+        if source >= 1:
+            part = self._part((POSE, source))
+            if part is None:
+                return None
+            stamp, pose = part
+        else:
+            stamp, pose = FRESH, BASE_POSE
+        for j in reversed(passed):
+            joint = self._part((JOINT, j))
+            if joint is None:
+                return None
+            stamp, pose = min(stamp, joint[0]), pose_downstream(pose, joint[1],
+                                                                self.lengths[j - 1])
+        return stamp, pose
+
+    def _send_pose(self, now):
+        """The pose of the next joint, to module i + 1 (the null relay), when it advances."""
+        pose = self._pose_view()
+        if pose is None or self.i == self.n:
+            return []
+        stamp = self._usable([pose[0]])
+        if stamp is None or ((sent := self.sent[POSE]) is not None and stamp <= sent):
+            return []
+        return [self._send(POSE, stamp, pose_downstream(pose[1], self.own[1],
+                                                        self.lengths[self.i - 1]), now)]
+
+    def _null_above(self):
+        """``(stamp, partial)`` or None: the null relay's partial sums of the live modules
+        above (``NULL_ZERO`` beyond the tip). A dead module's joint is braked: it adds nothing,
+        and its sums pass it unchanged (its joint's state stamps them)."""
+        passed, source = self.router.walk(+1)
+        stamp, partial = FRESH, NULL_ZERO
+        if 1 <= source <= self.n:
+            part = self._part((NULL_UP, source))
+            if part is None:
+                return None
+            stamp, partial = part
+        for j in passed:
+            joint = self._part((JOINT, j))
+            if joint is None:
+                return None
+            stamp = min(stamp, joint[0])
+        return stamp, partial
+
+    def _null_below(self, own):
+        """``(stamp, w)`` or None: ``w = (M + lambda^2 I)^-1 b`` of the chain, from the live
+        module below (through the dead ones passed, unchanged) or, with none below, from this
+        module's own partial sums ``own`` = ``(stamp, partial)``: it is the lowest live
+        module."""
+        passed, source = self.router.walk(-1)
+        if source >= 1:
+            part = self._part((NULL_DOWN, source))
+            if part is None:
+                return None
+            stamp, weights = part
+        elif own is None:
+            return None
+        else:
+            stamp, weights = own[0], null_weights(own[1])
+        for j in passed:
+            joint = self._part((JOINT, j))
+            if joint is None:
+                return None
+            stamp = min(stamp, joint[0])
+        return stamp, weights
+
+    def _relay_null(self, effector_stamp, mine, now):
+        """The null relay (the secondary term, ``core.secondary``): ``(sends, ((stamp, s_i,
+        j_i), (stamp, w) or None))``, or ``(sends, None)`` before this module's share can be
+        composed. The pose goes down, the partial sums up (made with ``E_i`` = ``mine``,
+        composed of a value stamped ``effector_stamp``), w down; the pose went down already
+        (``_send_pose``)."""
+        own_stamp, theta = self.own
+        length = self.lengths[self.i - 1]
+        decisions = []
+        pose = self._pose_view()
+        if pose is None:
+            return decisions, None
+        above = self._null_above()
+        if above is None:
+            return decisions, None
+        stamp = self._usable([effector_stamp, above[0], pose[0]])
+        if stamp is None:
+            return decisions, None
+        share, column, partial = module_null(pose[1], theta, length, mine, above[1], self.cost)
+        if self.i > 1 and ((sent := self.sent[NULL_UP]) is None or stamp > sent):
+            decisions.append(self._send(NULL_UP, stamp, partial, now))
+        below = self._null_below((stamp, partial))
+        if below is not None and self.i < self.n:
+            down = self._usable([below[0]])
+            if down is not None and ((sent := self.sent[NULL_DOWN]) is None or down > sent):
+                decisions.append(self._send(NULL_DOWN, down, below[1], now))
+        return decisions, ((stamp, share, column), below)
 
     def _relay_alignment(self, effector_stamp, mine, now):
         """The alignment relays: ``(sends, Z_i as (stamp, (total, count)) or None)``. ``T_i``
