@@ -10,6 +10,7 @@ from ..core.reach import point_text
 from ..interface import params
 from ..interface.params import Mode
 from ..protocol.clock import seconds
+from ..protocol.physics import contact_text
 from ..protocol.report import plural
 
 
@@ -132,6 +133,8 @@ def summary_lines(launcher, observer, code, result):
                              f'{summary.get("settled")}')
     if observer.load.text():
         lines.append(observer.load.text())
+    if contact_line(snapshot.physics):
+        lines.append(contact_line(snapshot.physics))
     lines += launcher.fault_lines(observer)
     lines += lifecycle_lines(observer)
     lines.append(rates_line(observer, c.n_modules, launcher.dead_since(observer)))
@@ -150,6 +153,17 @@ def summary_lines(launcher, observer, code, result):
         write_plot(args.plot, observer, chain, title, launcher.events(observer))
         lines.append(f'  plot: {args.plot}')
     return lines
+
+
+def contact_line(report):
+    """The summary's line on the obstacles from the physics' latest report (``report``, its
+    values; sent at once after each contact, so it has every one), or '' (no obstacle, no
+    report)."""
+    if not report or report.get('min_clearance_mm', 'none') == 'none':
+        return ''
+    text = contact_text(int(report.get('contacts', 0)), report.get('first_contact', ''),
+                        float(report['min_clearance_mm']))
+    return f'  {text}' if text else ''
 
 
 def eigenvalue_line(analysis, summary):

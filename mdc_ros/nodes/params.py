@@ -73,10 +73,11 @@ def declare(node, names, dynamic=(), checked=True, defaults=None):
     return check(values) if checked else values
 
 
-def follow(node, config, apply=None, refuse=None):
+def follow(node, config, apply=None, refuse=None, context=None):
     """Keep ``config`` (from ``declare``) in step with the node's writable parameters.
 
-    A change is checked as at start-up (``check``, with every other value as it is), then
+    A change is checked as at start-up (``check``, with every other value as it is, or as
+    ``context()`` says it is now: ``{name: value}``, the physics' goal and angles), then
     ``refuse(name, value)`` may still refuse it with a reason (a change this node cannot make in
     its mode, say); a refused change leaves everything as it was and the caller gets the reason.
     An accepted one is written into ``config``, logged, and ``apply(names)`` is called with the
@@ -84,8 +85,9 @@ def follow(node, config, apply=None, refuse=None):
     """
     def validate(parameters):
         values = {p.name: p.value for p in parameters}
+        now = context() if context is not None else {}
         try:
-            check({**vars(config), **values})
+            check({**vars(config), **now, **values})
         except ConfigError as error:
             return SetParametersResult(successful=False, reason=str(error))
         for name, value in values.items():

@@ -5,9 +5,11 @@ joints' velocities, stamped with the state it answers), goals on ``/mdc/goal`` (
 and ``/goal_pose`` (PoseStamped in metres, RViz's "2D Goal Pose"), the modules' lifecycle on
 ``/diagnostics``. Out: ``/joint_states`` (one message per state, from which each module takes
 its own joint), ``/mdc/effector``, ``/mdc/markers``, ``/mdc/braked``, in lockstep ``/clock``,
-``/mdc/current_goal``, ``/mdc/arm`` (the arm's configuration, ``interface.arm``) and
-``/robot_description`` (all latched), and on ``/diagnostics`` the
-physics' report (``mdc/physics``) and its answer to each goal (``mdc/goal``).
+``/mdc/current_goal``, ``/mdc/arm`` (the arm's configuration, ``interface.arm``),
+``/mdc/obstacles`` (the obstacles it has: a new set comes as the ``obstacles`` parameter) and
+``/robot_description`` (all latched), and on ``/diagnostics`` the physics' report
+(``mdc/physics``, also at once after each contact with an obstacle) and its answer to each goal
+(``mdc/goal``).
 
 Every rule is ``protocol.physics.Physics``'s (around ``protocol.watchdog``'s ``Lockstep`` or
 ``Realtime``), every log line too: this node converts messages and times (integer ns) into its
@@ -27,7 +29,7 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header, String
+from std_msgs.msg import Float64MultiArray, Header, String
 from visualization_msgs.msg import MarkerArray
 
 from ..core.reach import point_text
@@ -56,7 +58,7 @@ from ..sim.world import world_of
 from . import qos
 from .common import goal_point, log, module_lifecycle, ns_of, point_msg, status_array, time_of
 from .executors import ends_quietly_at_shutdown, run_nodes
-from .markers import chain_markers
+from .markers import chain_markers, obstacle_markers
 from .params import declare, follow
 from .schedstat import ThreadClock
 
@@ -102,6 +104,10 @@ class PhysicsNode(Node):
         self.publish_description()
         self.arm_pub = self.create_publisher(String, ARM_TOPIC, qos.LATCHED)
         self.publish_arm()
+        self.obstacles_pub = self.create_publisher(Float64MultiArray, topics.OBSTACLES_TOPIC,
+                                                   qos.LATCHED)
+        self.publish_obstacles()
+        self.drawn = 0  # obstacle markers shown (a smaller set deletes the rest)
         self.marker_every = markers_every(self.config)
         self.world.brake(self.joints_of(self.rules.held))  # realtime: held until answered
         self.command_subs = [
@@ -118,15 +124,15 @@ class PhysicsNode(Node):
                                  qos.TOOLS_DEFAULT)
         self.last_key = 0  # stamp of the newest state out, ns
         self.create_timer(seconds(ROGUE_CHECK_PERIOD), self.check_command_topics)
-        self.create_timer(seconds(REPORT_PERIOD), lambda: self.publish_status(
-            self.rules.report(), 'mdc/physics'))
+        self.create_timer(seconds(REPORT_PERIOD), self.publish_report)
         self.publish_goal()
         self.publish_braked(self.rules.braked)
         self.tick_timer = self.create_timer(seconds(WATCHDOG_PERIOD) if self.lockstep
                                             else 1.0 / c.state_rate, self.tick)
         follow(self, self.config, lambda changed: (
             self.carry_out(self.rules.on_parameters(changed, self.config)), self.publish_arm()),
-            lambda name, _value: self.rules.refuse(name))
+            lambda name, _value: self.rules.refuse(name),
+            lambda: self.rules.parameter_context(self.world.measured()[0]))
         arm = '' if self.dof == 1 else ', spatial (yaw and pitch per module, gravity off)'
         self.get_logger().info(f'{self.n} links {c.lengths} (x {c.length_scale} m){arm}, '
                                f'{c.mode}, dt {c.dt} s, goal {point_text(self.rules.goal)}')
@@ -213,11 +219,13 @@ class PhysicsNode(Node):
                     self.max_gap = max(self.max_gap,
                                        self.world.step_exact(commands, self.config.dt))
                     self.follow_limits()
+                    self.follow_contacts()
                     self.publish_state()
                 case Drive(commands=commands, elapsed=elapsed):
                     self.started = self.started or time.monotonic_ns()
                     self.world.step_velocity(commands, seconds(elapsed))
                     self.follow_limits()
+                    self.follow_contacts()
                     self.publish_state()
                 case Publish(again=again):
                     if not again:
@@ -228,18 +236,29 @@ class PhysicsNode(Node):
                 case GoalTaken(answer=answer):
                     self.publish_goal()
                     self.publish_status(answer, topics.GOAL_STATUS)
-                case Derived(description=description, period=period, markers=markers):
+                case Derived(description=description, period=period, markers=markers,
+                             obstacles=obstacles):
                     if description:  # the URDF's velocity limit says it too
                         self.publish_description()
                     if period:
                         self.follow_period()
                     if markers:
                         self.marker_every = markers_every(self.config)
+                    if obstacles:
+                        self.world.set_obstacles(self.rules.obstacles)
+                        self.publish_obstacles()
 
     def follow_limits(self):
         """Say what the world's joint limits clamped in the step just taken."""
         if self.world.limited.any():
             self.carry_out(self.rules.on_limited(np.flatnonzero(self.world.limited)))
+
+    def follow_contacts(self):
+        """Say the contacts with the obstacles that began in the step just taken, and report
+        at once (so that the last report has every contact)."""
+        if self.world.onsets:
+            self.carry_out(self.rules.on_contacts(self.world.onsets))
+            self.publish_report()
 
     # messages out ---------------------------------------------------------------------------
     def publish_state(self):
@@ -258,9 +277,13 @@ class PhysicsNode(Node):
         self.effector_pub.publish(PointStamped(header=header,
                                                point=point_msg(self.world.effector())))
         if self.rules.step % self.marker_every == 0:
+            scale, circles = self.config.length_scale, self.rules.obstacles
             self.marker_pub.publish(MarkerArray(markers=chain_markers(
-                header, self.chain.points(theta), self.rules.goal, self.rules.held,
-                self.config.length_scale, self.chain.reach)))
+                header, self.chain.points(theta), self.rules.goal, self.rules.held, scale,
+                self.chain.reach) + obstacle_markers(header, circles, scale,
+                                                     0.1 * self.chain.reach * scale,
+                                                     self.drawn)))
+            self.drawn = len(circles)
         self.rules.published(ns_of(stamp), time.monotonic_ns())
 
     def publish_description(self):
@@ -272,6 +295,15 @@ class PhysicsNode(Node):
         """The arm's configuration (latched, ``interface.arm``): what a module started without
         it takes, and checks its own against."""
         self.arm_pub.publish(String(data=arm_text(self.config)))
+
+    def publish_obstacles(self):
+        """The obstacles the physics has (latched, ``topics.OBSTACLES_TOPIC``): the flat list
+        ``x_1, y_1, r_1, ...``, chain unit."""
+        self.obstacles_pub.publish(Float64MultiArray(
+            data=[float(v) for v in self.rules.obstacles.ravel()]))
+
+    def publish_report(self):
+        self.publish_status(self.rules.report(self.world.contacts), 'mdc/physics')
 
     def publish_goal(self):
         self.goal_pub.publish(PointStamped(header=Header(
@@ -302,8 +334,8 @@ class PhysicsNode(Node):
     def destroy_node(self):
         if self.started is not None:  # print: after a SIGINT /rosout is already shut down
             elapsed = time.monotonic_ns() - self.started
-            print(f'[physics] {self.rules.summary(elapsed, self.ticks, self.max_gap)}',
-                  file=sys.stderr, flush=True)
+            summary = self.rules.summary(elapsed, self.ticks, self.max_gap, self.world.contacts)
+            print(f'[physics] {summary}', file=sys.stderr, flush=True)
         self.world.close()
         super().destroy_node()
 

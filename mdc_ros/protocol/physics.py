@@ -7,8 +7,11 @@ node must show for it (``Held``, ``BrakedNow``) and its ``Log`` line, and its ow
 commands to ``max_speed``, says each repeating thing once (a bad or clamped command, a refused
 answer, a late hold, a command topic for a joint the chain does not have), counts steps, brakes,
 late holds and refused answers, keeps the goal (refusing one no module can close,
-``core.reach.goal_refusal``), decides when state 0 may go out (``startup_endpoints``), and
-writes every log line, the physics' report and its answer to a goal. Times are integer ns
+``core.reach.goal_refusal``, or inside an obstacle) and the obstacles (a new set is checked
+against the goal and the angles now: ``parameter_context``), says each contact of a link with
+an obstacle once per link and obstacle, decides when state 0 may go out
+(``startup_endpoints``), and writes every log line, the physics' report and its answer to a
+goal. Times are integer ns
 (``protocol.clock``).
 """
 
@@ -19,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.obstacles import check_obstacles, obstacle_refusal, obstacles_of
 from ..core.reach import goal_refusal, point_text
 from ..interface.arm import MUST_AGREE, arm_text, arm_values, contradictions
 from ..interface.params import ConfigError, Mode, goal_vector
@@ -80,11 +84,13 @@ class GoalTaken:
 @dataclass(frozen=True)
 class Derived:
     """What the node must derive again after a parameter change: the URDF it publishes (its
-    speed limit), its tick period (realtime: the watchdog's), the states per marker message."""
+    speed limit), its tick period (realtime: the watchdog's), the states per marker message,
+    the obstacles (its world's bodies, ``/mdc/obstacles``, the markers: ``Physics.obstacles``)."""
 
     description: bool
     period: bool
     markers: bool
+    obstacles: bool = False
 
 
 class CommandFault(enum.Enum):
@@ -161,11 +167,16 @@ class Physics:
     arm : dict, optional
         The arm's values of ``interface.arm.MUST_AGREE``: a module whose status says other
         values has its answers refused (``on_lifecycle``). None: every module is taken as it is.
+    obstacles : array_like, shape (K, 3), optional
+        The obstacles at start (checked by the parameter checks), circles (x, y, r), chain
+        unit: a goal inside one is refused. Default none.
     """
 
-    def __init__(self, watchdog, max_speed, chain, goal, tol=0.0, joints=None, now=0, arm=None):
+    def __init__(self, watchdog, max_speed, chain, goal, tol=0.0, joints=None, now=0, arm=None,
+                 obstacles=None):
         self.watchdog, self.max_speed, self.chain, self.tol = watchdog, max_speed, chain, tol
         self.goal = np.asarray(goal, dtype=float)
+        self.obstacles = check_obstacles(obstacles).reshape(-1, 3)
         self.lockstep = isinstance(watchdog, Lockstep)
         self.joints = [', '.join(names) for names in joints] if joints is not None else [
             f'joint_{i + 1}' for i in range(watchdog.n)]
@@ -270,6 +281,19 @@ class Physics:
                     'once)')))
         return decisions
 
+    def on_contacts(self, onsets):
+        """The links and obstacles (``(link, obstacle)``, 0-based) that began to touch in the
+        step just taken: each pair said once."""
+        decisions = []
+        for link, k in onsets:
+            if self._first(('contact', link, k)):
+                shown = point_text(self.obstacles[k]) if k < len(self.obstacles) else ''
+                decisions.append(Log(Severity.WARN, (
+                    f'link_{link // self.dof + 1} touches obstacle {k + 1} {shown} at state '
+                    f'{self.step} (said once for this link and obstacle; every contact is '
+                    'counted)')))
+        return decisions
+
     def on_bad_command(self, i, kind, reason):
         """Module ``i`` sent a command that cannot be used (a ``CommandFault``), for ``reason``;
         said once per kind."""
@@ -301,6 +325,8 @@ class Physics:
         if reason is None:
             braked = [i for i, b in enumerate(self.braked) if b] if theta is not None else ()
             reason = goal_refusal(self.chain, sent, theta, braked, self.tol)
+        if reason is None and len(self.obstacles):
+            reason = obstacle_refusal(self.chain, self.obstacles, goal=sent, tol=self.tol)
         if reason is not None:
             kept = point_text(self.goal)
             return [GoalRefused(reason, sent, goal_answer(sent, self.goal, reason)),
@@ -338,6 +364,15 @@ class Physics:
             return 'only the lockstep barrier waits for a joining module'
         return None
 
+    def parameter_context(self, theta):
+        """What a parameter change is checked with besides the parameters
+        (``interface.params.check``, as at start-up): the goal now and the angles ``theta``
+        (rad) now in place of the start's ``goal`` and ``initial``, so that a new set of
+        obstacles is refused when it covers the goal or touches the arm as it is; and no
+        obstacles unless a new set is the change (the current ones were checked when taken)."""
+        return {'goal': self.goal.tolist(), 'initial': [float(v) for v in theta],
+                'obstacles': []}
+
     def on_parameters(self, changed, c):
         """``changed`` parameters (names) now have the values of ``c`` (the checked
         parameters, seconds and Hz as set): each applied where it acts, converted once here;
@@ -352,17 +387,27 @@ class Physics:
         period = bool({'state_rate', 'min_state_rate'} & changed) and not self.lockstep
         if period:
             self.watchdog.retarget(c.state_rate, c.min_state_rate)
+        if 'obstacles' in changed:
+            self.obstacles = obstacles_of(c.obstacles)
         return [Derived('max_joint_speed' in changed, period,
-                        bool({'state_rate', 'marker_rate'} & changed))]
+                        bool({'state_rate', 'marker_rate'} & changed), 'obstacles' in changed)]
 
     # queries --------------------------------------------------------------------------------
-    def report(self):
+    def report(self, contacts=None):
         """The physics' ``Report``: realtime says how the state rate holds against the target,
         the share answered and the modules late, braked or joining, and warns ``overloaded``
-        while the rate is below the target or a module is late."""
+        while the rate is below the target or a module is late. With ``contacts`` (the world's
+        ``sim.world.Contacts``) it says them: ``contacts`` (the count), ``first_contact``
+        (``link 3, obstacle 1 at t=0.760 s``, or empty), ``min_clearance_mm`` (chain unit;
+        ``none`` while no obstacle was there)."""
         values = {'mode': 'lockstep' if self.lockstep else 'realtime', 'steps': self.step,
                   'brakes': self.brakes, 'refused_answers': self.refused,
                   'limit_holds': self.limit_holds}
+        if contacts is not None:
+            clearance = contacts.min_clearance
+            values.update(contacts=contacts.count, first_contact=self._first_contact(contacts),
+                          min_clearance_mm=f'{clearance:.3f}' if math.isfinite(clearance)
+                          else 'none')
         if self.lockstep:
             return Report(Health.OK, 'running', tuple(values.items()))
         watchdog, pacer = self.watchdog, self.watchdog.pacer
@@ -383,16 +428,27 @@ class Physics:
                                                     else ''))
         return Report(level, message, tuple(values.items()))
 
-    def summary(self, elapsed, states, max_gap):
+    def summary(self, elapsed, states, max_gap, contacts=None):
         """The run's last line: ``elapsed`` ns since state 0, ``states`` published, and
-        (lockstep) the engine's largest gap to eq. 1, rad."""
+        (lockstep) the engine's largest gap to eq. 1, rad; with ``contacts`` (the world's
+        ``sim.world.Contacts``) the obstacles' (``contact_text``)."""
         wall = max(seconds(elapsed), 1e-9)
         gap = f', engine gap to eq. 1 pinned: max {max_gap:.3g} rad' if self.lockstep else ''
+        touched = '' if contacts is None else contact_text(
+            contacts.count, self._first_contact(contacts), contacts.min_clearance)
         return (f'{self.step} steps in {wall:.2f} s wall ({states / wall:.1f} Hz){gap}; brakes '
                 f'{self.brakes}, late holds {self.lates}, refused answers {self.refused}'
-                + (f', limit holds {self.limit_holds}' if self.limit_holds else ''))
+                + (f', limit holds {self.limit_holds}' if self.limit_holds else '')
+                + (f'; {touched}' if touched else ''))
 
     # internals ------------------------------------------------------------------------------
+    def _first_contact(self, contacts):
+        """The first contact of ``contacts`` as a person reads it, or ''."""
+        if contacts.first is None:
+            return ''
+        link, k, t = contacts.first
+        return f'link {link // self.dof + 1}, obstacle {k + 1} at t={t:.3f} s'
+
     def _first(self, key):
         """True the first time ``key`` is said."""
         first = key not in self.said
@@ -466,6 +522,22 @@ class Physics:
         return tuple(bool(f) for f in flags)
 
 
+def contact_text(count, first, min_clearance):
+    """What a run's contacts were, as its summary says them (the physics' last line and the
+    launcher's): ``touched an obstacle 2 times (first: link 3, obstacle 1 at t=0.760 s), min
+    clearance -22.2 mm``, ``no contact with an obstacle, min clearance 12.5 mm``, or '' when no
+    obstacle was there (``min_clearance`` not finite). ``first``: the first contact as the
+    report says it (``first_contact``)."""
+    if not math.isfinite(min_clearance):
+        return ''
+    clearance = f'min clearance {min_clearance:.3g} mm'
+    if not count:
+        return f'no contact with an obstacle, {clearance}'
+    times = 'once' if count == 1 else f'{count} times'
+    return f'touched an obstacle {times} (first: {first}), {clearance}'
+
+
+
 def physics_of(c, chain, joints, now, tick_period):
     """The physics' rules for the checked parameters ``c`` (``interface.params.check``, seconds
     and Hz as set; converted to ns here, once): a ``Physics`` over the ``Lockstep`` barrier
@@ -482,7 +554,7 @@ def physics_of(c, chain, joints, now, tick_period):
         watchdog = Realtime(len(joints), ns(c.command_timeout), ns(1.0 / c.state_rate), dof,
                             min_rate=c.min_state_rate, now=now)
     return Physics(watchdog, c.max_joint_speed, chain, goal_vector(c), c.goal_tolerance, joints,
-                   now, arm_values(arm_text(c, MUST_AGREE)))
+                   now, arm_values(arm_text(c, MUST_AGREE)), obstacles_of(c.obstacles))
 
 
 def markers_every(c):

@@ -21,7 +21,15 @@ integrates the arm's rigid-body dynamics under the servos' torques. Two ways to 
   returned.
 
 A braked joint (``brake``) holds the angle it was braked at: its servo lands it there every
-step, within its torque limit. The body is loaded from
+step, within its torque limit.
+
+Obstacles (``obstacles``, ``set_obstacles``: circles (x, y, r) in the chain unit) stand in the
+world as static cylinders along z, as tall as the arm's reach, which the engine collides the
+links with. After each step the world measures every link's distance to every obstacle
+(PyBullet's closest points: the link's box to the cylinder, <= 0 touching) and counts each
+contact onset, a link and an obstacle that touch now and did not after the step before
+(``onsets``, ``contacts``). In lockstep the joints are pinned to eq. 1 all the same: an
+obstacle changes the engine's gap, never the angles. The body is loaded from
 ``urdf.chain_urdf`` (``description``) with its tip frames merged; a chain of more than
 ``MAX_LINKS`` (121) links is refused. PyBullet's own C output is shown only when a call fails.
 docs/design-decisions.md says why.
@@ -30,9 +38,11 @@ docs/design-decisions.md says why.
 import contextlib
 import ctypes
 import functools
+import math
 import os
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +50,7 @@ import numpy as np
 from ..core import Chain, SpatialChain
 from ..core._checks import finite_array
 from ..core.limits import limits_of, outside, saturate
+from ..core.obstacles import check_obstacles, obstacles_of
 from ..interface.topics import check_dof_per_module, joint_names
 from ..urdf import carried_inertia, chain_urdf
 from .servo import MAX_ACCELERATION, TIME_CONSTANT, Servo
@@ -94,6 +105,22 @@ MAX_LINKS = 121
 """The most links one PyBullet 3.2.7 multibody moves correctly (see Size above)."""
 URDF_FLAGS = pybullet.URDF_USE_INERTIA_FROM_FILE | pybullet.URDF_MERGE_FIXED_LINKS
 """How the body is loaded (see The body above)."""
+OBSTACLE_RGBA = (0.55, 0.55, 0.55, 1.0)
+"""The obstacles' colour in the GUI."""
+
+
+@dataclass
+class Contacts:
+    """A run's contacts between the links and the obstacles (``ChainWorld.contacts``).
+
+    ``count`` onsets so far; ``first`` the first as ``(link, obstacle, t)`` (0-based, ``t`` s of
+    the world's time: the durations stepped) or None; ``min_clearance`` the smallest distance of
+    any link to any obstacle after a step, chain unit (negative: a link inside one; inf: no
+    obstacle yet)."""
+
+    count: int = 0
+    first: tuple | None = None
+    min_clearance: float = math.inf
 
 
 class ChainWorld:
@@ -130,6 +157,9 @@ class ChainWorld:
         Lower and upper limits, rad (``core.limits.limits_of``: 2 entries or 2 per joint): no
         step takes a joint past them, whatever it is commanded (``limited`` says which joints
         a step clamped); default none.
+    obstacles : array_like, shape (K, 3), optional
+        Circles (x, y, r), chain unit: static cylinders the links collide with
+        (``set_obstacles``); default none.
 
     Attributes
     ----------
@@ -143,6 +173,18 @@ class ChainWorld:
         rad, the angle each braked joint is held at (the one it had when braked).
     servo : sim.servo.Servo
         The joints' servos (their gains and torque limits, which the URDF's efforts state).
+    obstacles : numpy.ndarray, shape (K, 3)
+        The obstacles in the world, chain unit.
+    clearance : numpy.ndarray, shape (joints, K)
+        Each link's distance to each obstacle after the last step (or ``set_obstacles``), chain
+        unit, from PyBullet's closest points (the link's box, not its centre line); <= 0:
+        touching.
+    onsets : list of (int, int)
+        The contacts that began in the last step, ``(link, obstacle)`` 0-based.
+    contacts : Contacts
+        The run's contact count, its first, and the smallest clearance after a step.
+    time : float
+        s, the durations stepped so far (the time ``Contacts.first`` is given in).
 
     Examples
     --------
@@ -171,6 +213,7 @@ class ChainWorld:
         initial=None,
         dof_per_module=1,
         joint_limits=None,
+        obstacles=None,
     ):
         self.dof_per_module = check_dof_per_module(dof_per_module)
         self.chain = (Chain if self.dof_per_module == 1 else SpatialChain)(lengths)
@@ -212,6 +255,10 @@ class ChainWorld:
         self.theta = np.zeros(self.joints)
         self.held_at = np.zeros(self.joints)  # rad, where each braked joint is held
         self.reset(np.zeros(self.joints) if initial is None else initial)
+        self.time, self.contacts, self.onsets = 0.0, Contacts(), []
+        self.obstacles, self.obstacle_bodies = np.zeros((0, 3)), []
+        self.clearance = np.zeros((self.joints, 0))
+        self.set_obstacles(obstacles)
 
     def description(self, max_speed):
         """The URDF of this body (the text it was loaded from: ``urdf``) with every joint's
@@ -245,6 +292,59 @@ class ChainWorld:
         c.setJointMotorControlArray(body, list(range(self.joints)), pybullet.VELOCITY_CONTROL,
                                     forces=[0.0] * self.joints)
         return body
+
+    def set_obstacles(self, obstacles):
+        """Put ``obstacles`` ((K, 3) circles (x, y, r), chain unit; None or empty: none) in the
+        world instead of those there: static cylinders along z through the arm's plane. A link
+        that touches a new one counts as an onset at the next step; the counts go on."""
+        circles = check_obstacles(obstacles).reshape(-1, 3)
+        c, scale = self.client, self.length_scale
+        for body in self.obstacle_bodies:
+            c.removeBody(body)
+        height = 2.0 * self.chain.reach * scale  # the links lie within +-a half width of z 0
+        self.obstacle_bodies = []
+        for x, y, r in circles:
+            shape = c.createCollisionShape(pybullet.GEOM_CYLINDER, radius=r * scale,
+                                           height=height)
+            look = c.createVisualShape(pybullet.GEOM_CYLINDER, radius=r * scale, length=height,
+                                       rgbaColor=OBSTACLE_RGBA)
+            self.obstacle_bodies.append(c.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=shape, baseVisualShapeIndex=look,
+                basePosition=[x * scale, y * scale, 0.0]))
+        self.obstacles = circles.copy()
+        self.clearance = self._clearance()
+        self._touching = np.zeros(self.clearance.shape, dtype=bool)
+
+    def _clearance(self):
+        """Each link's distance to each obstacle now, (joints, K), chain unit: PyBullet's closest
+        points between the link's collision box and the obstacle's cylinder."""
+        c, scale = self.client, self.length_scale
+        distance = np.full((self.joints, len(self.obstacle_bodies)), np.inf)
+        for k, (body, (x, y, r)) in enumerate(zip(self.obstacle_bodies, self.obstacles,
+                                                  strict=True)):
+            within = 2.0 * (self.chain.reach + math.hypot(x, y) + r) * scale  # every link's
+            for point in c.getClosestPoints(self.body, body, within):
+                link = point[3]
+                if 0 <= link < self.joints:
+                    distance[link, k] = min(distance[link, k], point[8] / scale)
+        return distance
+
+    def _sense(self, duration):
+        """After a step of ``duration`` s: the clearances, the onsets and the run's counts."""
+        self.time += duration
+        self.onsets = []
+        if not self.obstacle_bodies:
+            return
+        self.clearance = self._clearance()
+        touching = self.clearance <= 0.0
+        self.onsets = [(int(link), int(k)) for link, k in np.argwhere(touching
+                                                                       & ~self._touching)]
+        self._touching = touching
+        contacts = self.contacts
+        if self.onsets and contacts.first is None:
+            contacts.first = (*self.onsets[0], self.time)
+        contacts.count += len(self.onsets)
+        contacts.min_clearance = min(contacts.min_clearance, float(self.clearance.min()))
 
     def reset(self, theta, velocity=None):
         """Put the joints at ``theta`` (rad, shape (joints,)) with ``velocity`` (rad/s, default
@@ -318,6 +418,7 @@ class ChainWorld:
         """Drive the joints at ``commands`` (rad/s) with the servos for ``duration`` s."""
         self._advance(self._commands(commands, duration), duration)
         self.theta = self.measured()[0]
+        self._sense(duration)
         return self.theta.copy()
 
     def step_exact(self, commands, duration):
@@ -335,6 +436,7 @@ class ChainWorld:
         gap = float(np.max(np.abs(self.measured()[0] - target)))
         self.reset(target, commands)
         self.held_at = np.where(self.braked, held, target)
+        self._sense(duration)
         return gap
 
     def measured(self):
@@ -386,6 +488,7 @@ def world_of(c):
             servo_time_constant=c.servo_time_constant,
             gravity=c.gravity if c.dof_per_module == 1 else 0.0, initial=c.initial,
             max_speed=c.max_joint_speed, dof_per_module=c.dof_per_module,
-            joint_limits=getattr(c, 'joint_limits', None) or None)
+            joint_limits=getattr(c, 'joint_limits', None) or None,
+            obstacles=obstacles_of(getattr(c, 'obstacles', None)))
     except ValueError as error:
         raise ConfigError(f'n_modules: {error}') from None
