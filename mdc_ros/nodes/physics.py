@@ -56,7 +56,16 @@ from ..protocol.goal import frame_refusal
 from ..protocol.physics import markers_every, physics_of
 from ..sim.world import world_of
 from . import qos
-from .common import goal_point, log, module_lifecycle, ns_of, point_msg, status_array, time_of
+from .common import (
+    goal_point,
+    latched_publisher,
+    log,
+    module_lifecycle,
+    ns_of,
+    point_msg,
+    status_array,
+    time_of,
+)
 from .executors import ends_quietly_at_shutdown, run_nodes
 from .markers import chain_markers, obstacle_markers
 from .params import declare, follow
@@ -104,8 +113,8 @@ class PhysicsNode(Node):
         self.publish_description()
         self.arm_pub = self.create_publisher(String, ARM_TOPIC, qos.LATCHED)
         self.publish_arm()
-        self.obstacles_pub = self.create_publisher(Float64MultiArray, topics.OBSTACLES_TOPIC,
-                                                   qos.LATCHED)
+        self.obstacles_pub = latched_publisher(self, Float64MultiArray, topics.OBSTACLES_TOPIC,
+                                               qos.LATCHED, self.obstacles_msg)
         self.publish_obstacles()
         self.drawn = 0  # obstacle markers shown (a smaller set deletes the rest)
         self.marker_every = markers_every(self.config)
@@ -296,11 +305,14 @@ class PhysicsNode(Node):
         it takes, and checks its own against."""
         self.arm_pub.publish(String(data=arm_text(self.config)))
 
+    def obstacles_msg(self):
+        """The obstacles the physics has (``topics.OBSTACLES_TOPIC``): the flat list ``x_1,
+        y_1, r_1, ...``, chain unit."""
+        return Float64MultiArray(data=[float(v) for v in self.rules.obstacles.ravel()])
+
     def publish_obstacles(self):
-        """The obstacles the physics has (latched, ``topics.OBSTACLES_TOPIC``): the flat list
-        ``x_1, y_1, r_1, ...``, chain unit."""
-        self.obstacles_pub.publish(Float64MultiArray(
-            data=[float(v) for v in self.rules.obstacles.ravel()]))
+        """The obstacles, latched, and sent again to each reader that matches later."""
+        self.obstacles_pub.publish(self.obstacles_msg())
 
     def publish_report(self):
         self.publish_status(self.rules.report(self.world.contacts), 'mdc/physics')

@@ -176,7 +176,8 @@ class Physics:
                  obstacles=None):
         self.watchdog, self.max_speed, self.chain, self.tol = watchdog, max_speed, chain, tol
         self.goal = np.asarray(goal, dtype=float)
-        self.obstacles = check_obstacles(obstacles).reshape(-1, 3)
+        self.obstacles = check_obstacles(np.reshape(np.asarray(
+            [] if obstacles is None else obstacles, dtype=float), (-1, 3)))
         self.lockstep = isinstance(watchdog, Lockstep)
         self.joints = [', '.join(names) for names in joints] if joints is not None else [
             f'joint_{i + 1}' for i in range(watchdog.n)]

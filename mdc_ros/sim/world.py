@@ -297,7 +297,8 @@ class ChainWorld:
         """Put ``obstacles`` ((K, 3) circles (x, y, r), chain unit; None or empty: none) in the
         world instead of those there: static cylinders along z through the arm's plane. A link
         that touches a new one counts as an onset at the next step; the counts go on."""
-        circles = check_obstacles(obstacles).reshape(-1, 3)
+        circles = check_obstacles(np.reshape(np.asarray(
+            [] if obstacles is None else obstacles, dtype=float), (-1, 3)))
         c, scale = self.client, self.length_scale
         for body in self.obstacle_bodies:
             c.removeBody(body)
