@@ -9,6 +9,8 @@ validated by the same ``check``, applied by the node, logged); every other one i
 read-only, so ``ros2 param set`` refuses it ("Trying to set a read-only parameter").
 """
 
+import array
+
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -84,7 +86,7 @@ def follow(node, config, apply=None, refuse=None, context=None):
     names changed, for what the node derived from them (a period, a timeout in a protocol).
     """
     def validate(parameters):
-        values = {p.name: p.value for p in parameters}
+        values = {p.name: _plain(p.value) for p in parameters}
         now = context() if context is not None else {}
         try:
             check({**vars(config), **now, **values})
@@ -97,7 +99,7 @@ def follow(node, config, apply=None, refuse=None, context=None):
         return SetParametersResult(successful=True)
 
     def update(parameters):
-        checked = check({p.name: p.value for p in parameters if p.name in TABLE})
+        checked = check({p.name: _plain(p.value) for p in parameters if p.name in TABLE})
         changed = []
         for name, value in vars(checked).items():
             old = getattr(config, name)
@@ -110,6 +112,12 @@ def follow(node, config, apply=None, refuse=None, context=None):
 
     node.add_on_set_parameters_callback(validate)
     node.add_post_set_parameters_callback(update)
+
+
+def _plain(value):
+    """A parameter's value as the table's checks read it: a list for an array (rclpy hands a
+    double array set at run time over as an ``array.array``)."""
+    return value.tolist() if isinstance(value, array.array) else value
 
 
 def _override(node, name):
