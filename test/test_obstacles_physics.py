@@ -305,3 +305,22 @@ def test_the_runtime_refuses_a_goal_inside_an_obstacle_and_counts_a_contact(syst
     assert 'touched an obstacle once (first: link 2, obstacle 1 at t=' in launch.stdout()
     assert 'link_2 touches obstacle 1' in launch.log('physics')
     assert math.isfinite(float(report['min_clearance_mm']))
+
+
+def test_the_live_view_scene_draws_the_obstacles_as_cylinders_and_an_empty_set_clears_them():
+    from foxglove_helpers import decoded, xyz
+
+    from mdc_ros.interface import live_view
+
+    points = CHAIN.points(np.zeros(3))
+    scene = decoded(live_view.scene_update(points, CHAIN.reach, 0.001,
+                                           obstacles=[[100.0, 150.0, 30.0], [0.0, 250.0, 10.0]]))
+    arm, obstacles = scene.entities
+    assert (arm.id, obstacles.id, obstacles.frame_id) == ('arm', 'obstacles', 'base_link')
+    assert np.allclose([xyz(c.pose.position) for c in obstacles.cylinders],
+                       [[0.1, 0.15, 0.0], [0.0, 0.25, 0.0]])
+    assert [c.size.x for c in obstacles.cylinders] == pytest.approx([0.06, 0.02])
+    [_, empty] = decoded(live_view.scene_update(points, CHAIN.reach, 0.001,
+                                                obstacles=np.zeros((0, 3)))).entities
+    assert empty.id == 'obstacles' and len(empty.cylinders) == 0
+    assert len(decoded(live_view.scene_update(points, CHAIN.reach, 0.001)).entities) == 1

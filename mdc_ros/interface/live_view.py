@@ -28,6 +28,7 @@ from .topics import (
     EIGS_TOPIC,
     JOINT_STATES,
     NAMESPACE,
+    OBSTACLE_HEIGHT_SHARE,
     STABILITY_TOPIC,
 )
 
@@ -91,6 +92,7 @@ LINK_COLOUR = (0.2, 0.5, 0.9, 1.0)
 BRAKED_COLOUR = (0.9, 0.2, 0.2, 1.0)
 GOAL_COLOUR = (0.1, 0.8, 0.2, 0.8)
 EFFECTOR_COLOUR = (1.0, 0.6, 0.1, 1.0)
+OBSTACLE_COLOUR = (0.55, 0.55, 0.55, 0.8)
 WIDTH_SHARE = 0.03
 """The links' line width, as a share of the reach (joints and goal: twice it), as the markers."""
 
@@ -130,7 +132,8 @@ def arm_points(points, length_scale):
     return flat * length_scale
 
 
-def scene_update(points, reach, length_scale, braked=(), goal=None, stamp_ns=0):
+def scene_update(points, reach, length_scale, braked=(), goal=None, stamp_ns=0,
+                 obstacles=None):
     """The arm as a ``foxglove.messages.SceneUpdate`` in ``base_link``, metres.
 
     Parameters
@@ -145,12 +148,16 @@ def scene_update(points, reach, length_scale, braked=(), goal=None, stamp_ns=0):
         0-based modules whose joint sphere is drawn red.
     goal : (2,) or (3,) array or None
         The current goal, chain unit.
+    obstacles : (K, 3) array or None
+        The obstacles (x, y, r), chain unit (``/mdc/obstacles``); None: not known.
 
     Returns
     -------
     SceneUpdate
         Entity ``arm``: the links as one line strip and a sphere per joint; entity ``goal``
-        (when there is one): a green sphere. Each replaces the entity of the same id.
+        (when there is one): a green sphere; entity ``obstacles`` (when they are known, empty
+        for none): a grey cylinder along z per obstacle. Each replaces the entity of the same
+        id.
     """
     metres = arm_points(points, length_scale)
     width = WIDTH_SHARE * reach * length_scale
@@ -167,7 +174,23 @@ def scene_update(points, reach, length_scale, braked=(), goal=None, stamp_ns=0):
         entities.append(fm.SceneEntity(
             timestamp=stamp, frame_id=BASE_FRAME, id='goal',
             spheres=[_sphere(arm_points([goal], length_scale)[0], 2.0 * width, GOAL_COLOUR)]))
+    if obstacles is not None:
+        entities.append(fm.SceneEntity(
+            timestamp=stamp, frame_id=BASE_FRAME, id='obstacles',
+            cylinders=[_cylinder(arm_points([circle[:2]], length_scale)[0],
+                                 2.0 * float(circle[2]) * length_scale,
+                                 OBSTACLE_HEIGHT_SHARE * reach * length_scale)
+                       for circle in np.reshape(obstacles, (-1, 3))]))
     return fm.SceneUpdate(entities=entities)
+
+
+def _cylinder(centre, diameter, height):
+    x, y, z = (float(v) for v in centre)
+    return fm.CylinderPrimitive(
+        pose=fm.Pose(position=fm.Vector3(x=x, y=y, z=z),
+                     orientation=fm.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+        size=fm.Vector3(x=diameter, y=diameter, z=height), bottom_scale=1.0, top_scale=1.0,
+        color=_colour(OBSTACLE_COLOUR))
 
 
 def joint_states(names, positions, velocities=None, stamp_ns=0):

@@ -24,6 +24,9 @@ OBSTACLES_TOPIC = 'obstacles'
 """The obstacles the physics has (a std_msgs/Float64MultiArray, latched: ``x_1, y_1, r_1, x_2,
 ...`` in base_link, the chain unit; ``core.obstacles``), published at its start and whenever
 its ``obstacles`` parameter takes a new set; every module keeps clear of these."""
+OBSTACLE_HEIGHT_SHARE = 0.1
+"""How tall the views draw an obstacle (``/mdc/markers``, the live view's scene), as a share of
+the arm's reach."""
 DIAGNOSTICS_TOPIC = '/diagnostics'
 GOAL_STATUS = 'mdc/goal'
 """The name of the physics' answer to a goal on ``/diagnostics`` (a DiagnosticStatus): level OK

@@ -88,6 +88,7 @@ class FoxgloveNode(Node):
         self.state = None  # the newest /joint_states message
         self.braked = ()  # 0-based modules
         self.goal = None
+        self.obstacles = None  # (K, 3), chain unit, once /mdc/obstacles said them
         self.urdf_joints = ()
         self.create_subscription(JointState, topics.JOINT_STATES, self.on_state, qos.NEWEST_ONLY)
         self.create_subscription(JointState, topics.BRAKED_TOPIC, self.on_braked, qos.LATCHED)
@@ -102,6 +103,8 @@ class FoxgloveNode(Node):
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, self.on_diagnostics,
                                  qos.TOOLS_DEFAULT)
         self.create_subscription(String, topics.DESCRIPTION_TOPIC, self.on_description,
+                                 qos.LATCHED)
+        self.create_subscription(Float64MultiArray, topics.OBSTACLES_TOPIC, self.on_obstacles,
                                  qos.LATCHED)
         self.create_timer(1.0 / c.foxglove_rate, self.send)
         self.get_logger().info(f'Foxglove WebSocket server on '
@@ -126,6 +129,11 @@ class FoxgloveNode(Node):
         self.goal = point_of(msg)[:self.chain.dim]
         stamp = ns_of(msg.header.stamp)
         self.pending[live_view.GOAL.topic] = lambda: live_view.point_in_frame(self.goal, stamp)
+        if self.state is not None:
+            self.pending[live_view.SCENE.topic] = self.scene
+
+    def on_obstacles(self, msg):
+        self.obstacles = np.reshape(np.asarray(msg.data, dtype=float), (-1, 3))
         if self.state is not None:
             self.pending[live_view.SCENE.topic] = self.scene
 
@@ -185,7 +193,7 @@ class FoxgloveNode(Node):
             return None
         return live_view.scene_update(self.chain.points(theta), self.chain.reach,
                                       self.config.length_scale, self.braked, self.goal,
-                                      ns_of(self.state.header.stamp))
+                                      ns_of(self.state.header.stamp), self.obstacles)
 
     def frames(self):
         theta = self.theta()

@@ -286,12 +286,12 @@ class PhysicsNode(Node):
         self.effector_pub.publish(PointStamped(header=header,
                                                point=point_msg(self.world.effector())))
         if self.rules.step % self.marker_every == 0:
-            scale, circles = self.config.length_scale, self.rules.obstacles
+            circles, reach = self.rules.obstacles, self.chain.reach
+            scale = self.config.length_scale
             self.marker_pub.publish(MarkerArray(markers=chain_markers(
-                header, self.chain.points(theta), self.rules.goal, self.rules.held, scale,
-                self.chain.reach) + obstacle_markers(header, circles, scale,
-                                                     0.1 * self.chain.reach * scale,
-                                                     self.drawn)))
+                header, self.chain.points(theta), self.rules.goal, self.rules.held, scale, reach)
+                + obstacle_markers(header, circles, scale,
+                                   topics.OBSTACLE_HEIGHT_SHARE * reach * scale, self.drawn)))
             self.drawn = len(circles)
         self.rules.published(ns_of(stamp), time.monotonic_ns())
 
