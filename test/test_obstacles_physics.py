@@ -8,6 +8,7 @@ contact it makes."""
 import json
 import math
 import signal
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -183,6 +184,9 @@ def test_each_contact_is_said_once_per_link_and_obstacle_and_reported():
     assert isinstance(said, Log) and said.level == Severity.WARN
     assert said.text.startswith('link_2 touches obstacle 1 (100, 150, 30) at state 0')
     assert rules.on_contacts([(1, 0)]) == [] and len(rules.on_contacts([(2, 0), (1, 1)])) == 2
+    rules.on_parameters(['obstacles'], SimpleNamespace(obstacles=[50.0, 250.0, 10.0]))
+    [again] = rules.on_contacts([(1, 0)])  # obstacle 1 of the new set is another circle
+    assert again.text.startswith('link_2 touches obstacle 1 (50, 250, 10)')
     contacts = Contacts(count=4, first=(1, 0, 0.76), min_clearance=-22.16)
     values = dict(rules.report(contacts).values)
     assert values['contacts'] == 4 and values['min_clearance_mm'] == '-22.160'

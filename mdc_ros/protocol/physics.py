@@ -11,8 +11,7 @@ late holds and refused answers, keeps the goal (refusing one no module can close
 against the goal and the angles now: ``parameter_context``), says each contact of a link with
 an obstacle once per link and obstacle, decides when state 0 may go out
 (``startup_endpoints``), and writes every log line, the physics' report and its answer to a
-goal. Times are integer ns
-(``protocol.clock``).
+goal. Times are integer ns (``protocol.clock``).
 """
 
 import enum
@@ -284,11 +283,13 @@ class Physics:
 
     def on_contacts(self, onsets):
         """The links and obstacles (``(link, obstacle)``, 0-based) that began to touch in the
-        step just taken: each pair said once."""
+        step just taken: each link and circle said once (a new set's obstacle 1 is another
+        one)."""
         decisions = []
         for link, k in onsets:
-            if self._first(('contact', link, k)):
-                shown = point_text(self.obstacles[k]) if k < len(self.obstacles) else ''
+            circle = tuple(self.obstacles[k].tolist()) if k < len(self.obstacles) else ()
+            if self._first(('contact', link, circle)):
+                shown = point_text(circle)
                 decisions.append(Log(Severity.WARN, (
                     f'link_{link // self.dof + 1} touches obstacle {k + 1} {shown} at state '
                     f'{self.step} (said once for this link and obstacle; every contact is '
