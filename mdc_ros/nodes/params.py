@@ -9,6 +9,8 @@ validated by the same ``check``, applied by the node, logged); every other one i
 read-only, so ``ros2 param set`` refuses it ("Trying to set a read-only parameter").
 """
 
+import array
+
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -73,19 +75,21 @@ def declare(node, names, dynamic=(), checked=True, defaults=None):
     return check(values) if checked else values
 
 
-def follow(node, config, apply=None, refuse=None):
+def follow(node, config, apply=None, refuse=None, context=None):
     """Keep ``config`` (from ``declare``) in step with the node's writable parameters.
 
-    A change is checked as at start-up (``check``, with every other value as it is), then
+    A change is checked as at start-up (``check``, with every other value as it is, or as
+    ``context()`` says it is now: ``{name: value}``, the physics' goal and angles), then
     ``refuse(name, value)`` may still refuse it with a reason (a change this node cannot make in
     its mode, say); a refused change leaves everything as it was and the caller gets the reason.
     An accepted one is written into ``config``, logged, and ``apply(names)`` is called with the
     names changed, for what the node derived from them (a period, a timeout in a protocol).
     """
     def validate(parameters):
-        values = {p.name: p.value for p in parameters}
+        values = {p.name: _plain(p.value) for p in parameters}
+        now = context() if context is not None else {}
         try:
-            check({**vars(config), **values})
+            check({**vars(config), **now, **values})
         except ConfigError as error:
             return SetParametersResult(successful=False, reason=str(error))
         for name, value in values.items():
@@ -95,7 +99,7 @@ def follow(node, config, apply=None, refuse=None):
         return SetParametersResult(successful=True)
 
     def update(parameters):
-        checked = check({p.name: p.value for p in parameters if p.name in TABLE})
+        checked = check({p.name: _plain(p.value) for p in parameters if p.name in TABLE})
         changed = []
         for name, value in vars(checked).items():
             old = getattr(config, name)
@@ -108,6 +112,12 @@ def follow(node, config, apply=None, refuse=None):
 
     node.add_on_set_parameters_callback(validate)
     node.add_post_set_parameters_callback(update)
+
+
+def _plain(value):
+    """A parameter's value as the table's checks read it: a list for an array (rclpy hands a
+    double array set at run time over as an ``array.array``)."""
+    return value.tolist() if isinstance(value, array.array) else value
 
 
 def _override(node, name):
