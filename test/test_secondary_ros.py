@@ -16,6 +16,7 @@ from mdc_ros.core.secondary import Secondary, secondary_field, simulate_secondar
 from mdc_ros.protocol import Log
 from mdc_ros.protocol.clock import ns
 from mdc_ros.protocol.module import module_protocol
+from mdc_ros.protocol.network import Network
 
 N = 12
 LIMIT = np.radians(150.0)
@@ -112,3 +113,28 @@ def test_a_lockstep_arm_keeps_clear_of_the_obstacle_and_is_the_cores_secondary_l
     assert np.abs(theta).max() <= LIMIT + 1e-12
     clearance = link_clearance(chain, theta, OBSTACLE)[0]
     assert clearance.min() > 5.0
+
+
+def test_the_neighbour_protocol_on_the_reference_bus_is_the_cores_secondary_law():
+    # the real module protocol, neighbour topology, lockstep, on the reference bus: poses
+    # down, partial sums up, w down, every state; the core's law with the exact gradient
+    chain = Chain([100.0] * N)
+    rule = Secondary(limits=[-LIMIT, LIMIT], obstacles=OBSTACLE, k_null=2.0, relayed=True)
+    core = simulate_secondary(chain, START, GOAL, dt=0.01, secondary=rule, record_every=1)
+    steps = int(core.steps[0])
+    bus = Network([100.0] * N, START, GOAL, gain=1.0, dt=0.01, strict=True,
+                  limits=limits_of([-LIMIT, LIMIT], N), k_null=2.0, obstacles=OBSTACLE)
+    bus.run_lockstep(steps)
+    path = np.array(bus.history)
+    assert len(path) == steps + 1
+    assert np.abs(path - core.path[:, 0]).max() <= 1e-9
+    assert link_clearance(chain, path, OBSTACLE)[0].min() > 5.0
+
+
+def test_a_neighbour_module_without_limits_or_obstacles_sends_no_null_relay():
+    bus = Network([100.0] * 4, np.radians([10.0] * 4), (150.0, 200.0), gain=1.0, dt=0.01,
+                  strict=True, k_null=2.0)
+    bus.run_lockstep(5)
+    sent = {decision.topic for _, _, decision in bus.decisions
+            if type(decision).__name__ == 'Send'}
+    assert sent == {'goal', 'effector'}

@@ -51,7 +51,7 @@ from .goal import Outcome, goal_reached, settled
 from .kinematics import perp
 from .law import check_goal, mdc_field
 from .limits import limits_of, saturate
-from .obstacles import check_obstacles, link_clearance, obstacle_refusal, segment_clearance
+from .obstacles import check_obstacles, link_clearance, obstacle_refusal
 from .relay import effector_upstream, rotate
 from .simulate import default_dt
 
@@ -186,37 +186,69 @@ def module_null(pose, theta, length, effector, above, cost):
     the modules above ``above`` (``NULL_ZERO`` at the tip) and its ``cost``
     (``ModuleCost``). ``s_i`` is its share of the descent (``descent``'s entry i), ``j_i`` its
     column of J, ``partial`` the sums ``(M, b, F, T)`` of modules i..n that it sends module
-    i - 1 (``F``, ``T``: the clearance's downstream sums, ``clearance_share``)."""
+    i - 1 (``F``, ``T``: the clearance's downstream sums, ``clearance_share``). Plain floats,
+    a few microseconds: a module runs it once per state."""
     mxx, mxy, myy, bx, by, fx, fy, moment = above
-    joint = np.array(pose[:2])
-    bearing = pose[2] + theta
-    end = joint + length * np.array([math.sin(bearing), math.cos(bearing)])
-    view = rotate(effector, pose[2])  # e - p_(i-1), in base_link
-    jx, jy = view[1], -view[0]  # perp
-    share = float(limit_share(np.array([theta]), cost.lower, cost.upper, cost.band)[0])
+    x0, y0, bearing = pose
+    bearing = bearing + theta
+    x1, y1 = x0 + length * math.sin(bearing), y0 + length * math.cos(bearing)
+    vx, vy = rotate(effector, pose[2])  # e - p_(i-1), in base_link
+    jx, jy = vy, -vx  # perp
+    share = _limit_share(theta, cost.lower, cost.upper, cost.band)
     if len(cost.obstacles) and cost.weight:
-        distance, closest, normal = segment_clearance(joint[None], end[None], [length],
-                                                      cost.obstacles, cost.reach)
-        rho = max(0.0, 1.0 - float(distance[0]) / cost.influence) if np.isfinite(
-            distance[0]) else 0.0
-        push = rho * normal[0] / length  # f_i
+        distance, (cx, cy), (nx, ny) = _segment_clearance(x0, y0, x1, y1, length,
+                                                          cost.obstacles, cost.reach)
+        rho = max(0.0, 1.0 - distance / cost.influence) if math.isfinite(distance) else 0.0
+        px, py = rho * nx / length, rho * ny / length  # f_i
         if cost.relayed:
-            fx, fy = fx + push[0], fy + push[1]
-            moment = moment + float(np.sum(push * perp(closest[0])))
-            clearance = moment - float(np.sum(np.array([fx, fy]) * perp(joint)))
+            fx, fy = fx + px, fy + py
+            moment = moment + (px * cy + py * -cx)  # f_i . perp(x_i)
+            clearance = moment - (fx * y0 + fy * -x0)  # - F_i . perp(p_(i-1))
         else:
-            clearance = float(np.sum(push * perp(closest[0] - joint)))
+            clearance = px * (cy - y0) + py * -(cx - x0)
         share = share + cost.weight * clearance
     return share, (jx, jy), (mxx + jx * jx, mxy + jx * jy, myy + jy * jy, bx + jx * share,
                              by + jy * share, fx, fy, moment)
 
 
+def _limit_share(theta, lower, upper, band):
+    """``limit_share`` of one joint, plain floats."""
+    width = band * (upper - lower)
+    if not math.isfinite(width):
+        return 0.0
+    return max(0.0, 1.0 - (theta - lower) / width) - max(0.0, 1.0 - (upper - theta) / width)
+
+
+def _segment_clearance(x0, y0, x1, y1, length, obstacles, reach):
+    """``segment_clearance`` of one link, plain floats: ``(distance, closest, normal)``."""
+    best = (math.inf, (x0, y0), (0.0, 0.0))
+    lx, ly = x1 - x0, y1 - y0
+    for cx, cy, radius in obstacles.tolist():
+        along = min(1.0, max(0.0, ((cx - x0) * lx + (cy - y0) * ly) / (lx * lx + ly * ly)))
+        px, py = x0 + along * lx, y0 + along * ly
+        ox, oy = px - cx, py - cy
+        gap = math.hypot(ox, oy)
+        if gap - radius < best[0]:
+            normal = (ox / gap, oy / gap) if gap > 1e-12 * reach else (ly / length,
+                                                                        -lx / length)
+            best = (gap - radius, (px, py), normal)
+    return best
+
+
 def null_weights(total, singular_share=SINGULAR_SHARE):
     """``w = (M + lambda^2 I)^-1 b`` (base_link) from the chain's sums ``total`` (module 1's
     partial, or the lowest live module's): what travels down, so that module i's secondary
-    command is ``q_i = s_i - j_i . w`` (``module_projection``)."""
-    jjt = np.array([[total[0], total[1]], [total[1], total[2]]])
-    return tuple(float(v) for v in damped_inverse(jjt, singular_share) @ np.array(total[3:5]))
+    command is ``q_i = s_i - j_i . w`` (``module_projection``). ``damped_inverse``'s rule in
+    plain floats."""
+    mxx, mxy, myy, bx, by = total[:5]
+    trace = mxx + myy
+    smallest = trace / 2.0 - math.hypot((mxx - myy) / 2.0, mxy)
+    damping = max(0.0, singular_share * trace - smallest)
+    a, d = mxx + damping, myy + damping
+    det = a * d - mxy * mxy
+    if det == 0.0:  # no live module sees the effector: no projection
+        return (0.0, 0.0)
+    return ((d * bx - mxy * by) / det, (a * by - mxy * bx) / det)
 
 
 def neighbour_null(chain, theta, secondary):

@@ -10,10 +10,11 @@ the joint states the process reads already.
 """
 
 from geometry_msgs.msg import PointStamped
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ..interface import topics
-from ..protocol.neighbour import JOINT
+from ..protocol.neighbour import JOINT, NAMED
 from . import qos
 from .common import latched_publisher, ns_of, time_of
 from .executors import ends_quietly_at_shutdown
@@ -28,12 +29,13 @@ class Relays:
 
     def __init__(self, node, bus, index, frames, dim, heard):
         self.node, self.bus, self.index, self.dim, self.heard = node, bus, index, dim, heard
-        self.msgs = {topic: PointStamped(header=Header(frame_id=frame))
+        self.msgs = {topic: JointState(header=Header(frame_id=frame), name=list(NAMED[topic]))
+                     if topic in NAMED else PointStamped(header=Header(frame_id=frame))
                      for topic, frame in frames.items()}
         self.values = {}  # topic -> (stamp, vector) last sent (its message filled lazily)
         self.active = False  # an inactive module is not to be heard, even by a late reader
         self.writers = {topic: latched_publisher(
-            node, PointStamped, topics.relay_topic(index, topic), qos.LATCHED,
+            node, type(self.msgs[topic]), topics.relay_topic(index, topic), qos.LATCHED,
             lambda topic=topic: self.last(topic)) for topic in frames}
         self.reading = {}  # (Topic, module) -> its reader (DDS or LocalBus)
 
@@ -54,7 +56,10 @@ class Relays:
         msg = self.msgs[topic]
         stamp, vector = self.values[topic]
         msg.header.stamp = time_of(stamp)
-        msg.point.x, msg.point.y, msg.point.z = (*vector, 0.0)[:3]  # planar: z = 0
+        if topic in NAMED:
+            msg.position = [float(v) for v in vector]
+        else:
+            msg.point.x, msg.point.y, msg.point.z = (*vector, 0.0)[:3]  # planar: z = 0
         return msg
 
     def send(self, send):
@@ -62,7 +67,8 @@ class Relays:
         writer = self.writers[send.topic]
         msg = None
         if send.vector is None:
-            msg = PointStamped(header=Header(stamp=self.node.get_clock().now().to_msg()))
+            msg = type(self.msgs[send.topic])(
+                header=Header(stamp=self.node.get_clock().now().to_msg()))
             value = ('', ns_of(msg.header.stamp), *(0.0,) * self.dim)
         else:
             self.values[send.topic] = (send.stamp, send.vector)
@@ -93,14 +99,18 @@ class Relays:
                     'on_relay', topic, j, frame, stamp, point))
         else:
             self.reading[decision.key] = self.node.create_subscription(
-                PointStamped, topics.relay_topic(j, topic),
+                JointState if topic in NAMED else PointStamped, topics.relay_topic(j, topic),
                 lambda msg, topic=topic, j=j: self.on_relay(topic, j, msg), qos.LATCHED)
 
     @ends_quietly_at_shutdown
     def on_relay(self, topic, module, msg):
-        point = msg.point
-        self.heard('on_relay', topic, module, msg.header.frame_id,
-                   ns_of(msg.header.stamp), (point.x, point.y, point.z))
+        if topic in NAMED:
+            values = tuple(msg.position) if list(msg.name) == list(NAMED[topic]) or (
+                not msg.header.frame_id) else ()  # names that differ: no value of this relay
+        else:
+            values = (msg.point.x, msg.point.y, msg.point.z)
+        self.heard('on_relay', topic, module, msg.header.frame_id, ns_of(msg.header.stamp),
+                   values)
 
     def unsubscribe(self, decision):
         self._drop(self.reading.pop(decision.key))

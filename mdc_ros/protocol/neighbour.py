@@ -51,6 +51,7 @@ from ..core.relay import (
 )
 from ..core.secondary import (
     BASE_POSE,
+    NULL_NAMES,
     NULL_ZERO,
     module_null,
     null_weights,
@@ -99,7 +100,11 @@ DOWNSTREAM = (GOAL, ALIGNMENT_DOWN, POSE, NULL_DOWN)
 """The relays a module sends to module i + 1 (the others go to module i - 1)."""
 NULL_TOPICS = (POSE, NULL_UP, NULL_DOWN)
 """The null relay's (the secondary term's, ``core.secondary``): values in base_link."""
-SIZES = {ALIGNMENT_UP: 3, ALIGNMENT_DOWN: 3, POSE: 3, NULL_UP: 8, NULL_DOWN: 2}
+NAMED = {POSE: ('x', 'y', 'bearing'), NULL_UP: NULL_NAMES, NULL_DOWN: ('w_x', 'w_y')}
+"""The null relay's values by name: each travels as a sensor_msgs/JointState whose ``name``
+says what each ``position`` entry is (the other relays: a geometry_msgs/PointStamped)."""
+SIZES = {ALIGNMENT_UP: 3, ALIGNMENT_DOWN: 3} | {topic: len(names) for topic, names in
+                                               NAMED.items()}
 """Floats a value of each relay has (the goal's and the effector's: the chain's dimension)."""
 
 

@@ -95,7 +95,9 @@ class Network:
     ``delay_margin`` and ``relay_hold`` (s) are the module parameters of the same names
     (``delay_margin`` 0, the default here: the gain as set, the law the delay analysis
     studies). ``spatial``: the spatial arm (``theta0`` 2n angles, yaw and pitch of each module;
-    the goal (x, y, z)). ``law``: a ``core.laws.Law`` or its name (None: ``p``).
+    the goal (x, y, z)). ``law``: a ``core.laws.Law`` or its name (None: ``p``). ``limits``
+    (``(lower, upper)`` per joint), ``k_null`` and ``obstacles`` (K, 3): the secondary term
+    (``core.secondary``), as the module parameters of the same names.
 
     ``decisions`` lists ``(time ns, module, decision)`` of every relay (``Neighbourhood``)
     decision as the protocol carries it (``Command``, ``Send``, ``Lost``, ``Back``, ``Again``);
@@ -105,8 +107,9 @@ class Network:
 
     def __init__(self, lengths, theta0, goal, *, gain, dt, strict, hop=0.0, dead=(),
                  command_timeout=0.25, join_timeout=10.0, delay_margin=0.0, relay_hold=0.0,
-                 spatial=False, law=None):
+                 spatial=False, law=None, limits=None, k_null=0.0, obstacles=()):
         self.chain = (SpatialChain if spatial else Chain)(lengths)
+        self.secondary = dict(limits=limits, k_null=k_null, obstacles=obstacles)
         self.n, self.spatial = self.chain.n, spatial
         self.theta = np.array(theta0, dtype=float)
         self.gain, self.dt, self.strict, self.hop = float(gain), float(dt), strict, ns(hop)
@@ -145,7 +148,7 @@ class Network:
             self.chain, i, law=self.law, topology=Topology.NEIGHBOUR,
             realtime=not self.strict, dt=self.dt, gain=self.gain, now=self.now,
             trace=lambda decision, i=i: self.decisions.append((self.now, i, decision)),
-            **self.timing)
+            **self.timing, **self.secondary)
         self.modules[i] = module
         self.reading[i] = set()
         self._deliver(i, module.start())
@@ -234,11 +237,11 @@ class Network:
             module = self.modules[event.reader]
             if event.topic == JOINT:
                 decisions = module.on_joint(event.module, event.stamp, event.value, now, now)
-            else:  # as a node hears it: a frame ('' for a sign of life) and three floats
+            else:  # as a node hears it: a frame ('' for a sign of life) and its floats
                 frame, point = '', (0.0, 0.0, 0.0)
                 if event.value is not None:
                     frame = relay_frame(event.topic, event.module)
-                    point = (*event.value, 0.0)[:3]
+                    point = (*event.value, 0.0)  # a planar point's z, ignored
                 decisions = module.on_relay(event.topic, event.module, frame, event.stamp,
                                             point, now, now)
             self._deliver(event.reader, decisions)
