@@ -1,7 +1,8 @@
-"""The secondary term on the runtime (issue 34): a module of the global topology adds its share
-of the joint-limit and clearance descent, projected into the self-motion (``core.secondary``),
-and takes the physics' obstacles from ``/mdc/obstacles``; a lockstep run of the real system is
-the core's simulation to 1e-9 rad and stays clear of the obstacle that eq. 1 alone touches."""
+"""The secondary term on the runtime (issue 34): each module adds its share of the joint-limit
+and clearance descent, projected into the self-motion (``core.secondary``; the global topology
+from every joint, the neighbour topology from the null relay), and takes the physics' obstacles
+from ``/mdc/obstacles``; a lockstep run of the real system, in both topologies, is the core's
+simulation to 1e-9 rad and stays clear of the obstacle that eq. 1 alone touches."""
 
 import numpy as np
 import pytest
@@ -87,9 +88,11 @@ def test_the_core_problem_eq1_touches_and_the_secondary_term_clears():
 
 
 @pytest.mark.ros
-def test_a_lockstep_arm_keeps_clear_of_the_obstacle_and_is_the_cores_secondary_law(tmp_path):
+@pytest.mark.parametrize('topology', ['global', 'neighbour'])
+def test_a_lockstep_arm_keeps_clear_of_the_obstacle_and_is_the_cores_secondary_law(
+        tmp_path, topology):
     launch = Launch(tmp_path, free_domain_id(), '--modules', N, '--lengths', *[100.0] * N,
-                    '--topology', 'global', '--isolation', 'threads',
+                    '--topology', topology, '--isolation', 'threads',
                     '--initial', *np.degrees(START), '--goal', *GOAL,
                     '--joint-limits', -150, 150, '--obstacles', *OBSTACLE.ravel(),
                     '--record', tmp_path / 'run.csv', '--duration', 150)
@@ -99,6 +102,7 @@ def test_a_lockstep_arm_keeps_clear_of_the_obstacle_and_is_the_cores_secondary_l
         launch.stop()
     out = launch.stdout()
     assert f'mdc-launch: goal reached (lockstep, {N} modules' in out, out
+    assert 'no contact with an obstacle' in out, out  # the physics' PyBullet count
     t, theta, _ = read_record(tmp_path / 'run.csv', N)
     steps = np.rint(t / 0.01).astype(int)
     chain = Chain([100.0] * N)
@@ -129,6 +133,28 @@ def test_the_neighbour_protocol_on_the_reference_bus_is_the_cores_secondary_law(
     assert len(path) == steps + 1
     assert np.abs(path - core.path[:, 0]).max() <= 1e-9
     assert link_clearance(chain, path, OBSTACLE)[0].min() > 5.0
+    sent = {decision.topic for _, _, decision in bus.decisions
+            if type(decision).__name__ == 'Send'}
+    assert sent == {'goal', 'effector', 'pose', 'null_up', 'null_down'}
+
+
+@pytest.mark.parametrize('dead', [2, 3])
+def test_a_dead_module_next_to_the_obstacle_leaves_the_rest_clear_of_it(dead):
+    # modules 2 and 3 start 34.5 and 39.1 mm from the obstacle; dead from the start, each
+    # joint held at 12 deg and routed around: the others close the goal and keep clear,
+    # which eq. 1 with the same dead module does not (it cuts 32-69 mm into the obstacle)
+    chain = Chain([100.0] * N)
+    paths = {}
+    for k_null in (0.0, 2.0):
+        bus = Network([100.0] * N, START, GOAL, gain=1.0, dt=0.01, strict=True, dead=(dead,),
+                      limits=limits_of([-LIMIT, LIMIT], N), k_null=k_null, obstacles=OBSTACLE)
+        bus.run_lockstep(700)
+        paths[k_null] = np.array(bus.history)
+    for path in paths.values():
+        assert np.all(path[:, dead - 1] == START[dead - 1])  # held
+        assert np.linalg.norm(chain.effector(path[-1]) - GOAL) < 1e-3
+    assert link_clearance(chain, paths[0.0], OBSTACLE)[0].min() < -30.0
+    assert link_clearance(chain, paths[2.0], OBSTACLE)[0].min() > 2.0
 
 
 def test_a_neighbour_module_without_limits_or_obstacles_sends_no_null_relay():
