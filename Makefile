@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint bench analysis clean
+.PHONY: demo demo-obstacles test lint bench analysis clean
 
 $(STAMP): requirements.txt setup.py
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,6 +18,16 @@ $(STAMP): requirements.txt setup.py
 
 demo: $(STAMP)
 	$(BIN)/mdc-launch --record demo-out/run.csv --plot demo-out/run.png
+
+# Twelve modules past two obstacles, within +-150 deg, the neighbour topology: eq. 1 alone
+# (k_null 0) cuts into them, the secondary term keeps clear (docs/nullspace.md). Two plots.
+OBSTACLE_RUN := --modules 12 --lengths $(foreach k,1 2 3 4 5 6 7 8 9 10 11 12,100.0) \
+	--initial $(foreach k,1 2 3 4 5 6 7 8 9 10 11 12,12) --goal -270.7 645.9 \
+	--joint-limits -150 150 --obstacles -54.7 205.0 78.1 -356.9 483.3 77.1
+demo-obstacles: $(STAMP)
+	$(BIN)/mdc-launch $(OBSTACLE_RUN) --k-null 0 --plot demo-out/obstacles-eq1.png
+	$(BIN)/mdc-launch $(OBSTACLE_RUN) --record demo-out/obstacles.csv \
+		--plot demo-out/obstacles.png
 
 test: $(STAMP)
 	$(BIN)/ruff check .

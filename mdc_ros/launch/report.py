@@ -6,6 +6,7 @@ import sys
 import numpy as np
 
 from ..core.law import angles_text
+from ..core.obstacles import obstacles_of
 from ..core.reach import point_text
 from ..interface import params
 from ..interface.params import Mode
@@ -150,7 +151,8 @@ def summary_lines(launcher, observer, code, result):
     if args.plot is not None:
         title = (f'MDC, {arm} ({c.mode}), gain {c.gain:g}, dt {c.dt:g} s, '
                  f'goal {point_text(snapshot.goal)} mm: {headline}')
-        write_plot(args.plot, observer, chain, title, launcher.events(observer))
+        write_plot(args.plot, observer, chain, title, launcher.events(observer),
+                   obstacles_of(getattr(c, 'obstacles', None)))
         lines.append(f'  plot: {args.plot}')
     return lines
 
@@ -249,12 +251,17 @@ EVENT_STYLES = {'end': ('tab:red', '--', 'process ended'),
 """How the run plot marks an event on its time axes: colour, line style, legend entry."""
 
 
-def write_plot(path, observer, chain, title, events=()):
+GHOSTS = 12
+"""How many times the run plot draws the arm on its way when there are obstacles."""
+
+
+def write_plot(path, observer, chain, title, events=(), obstacles=None):
     """A PNG of the run (``run_figure``) at ``path``; nothing when no state was recorded."""
     rows = observer.record.rows()
     if not rows:
         return
-    fig = run_figure(rows, observer.t0(), observer.latest().goal, chain, title, events)
+    fig = run_figure(rows, observer.t0(), observer.latest().goal, chain, title, events,
+                     obstacles)
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -262,11 +269,13 @@ def write_plot(path, observer, chain, title, events=()):
     plt.close(fig)
 
 
-def run_figure(rows, origin, goal, chain, title, events=()):
+def run_figure(rows, origin, goal, chain, title, events=(), obstacles=None):
     """The run's figure: the effector's path, the joint angles and the eigenvalues of A over
     the run time (the recorded ``rows`` of states and analyses, stamps from ``origin`` ns), the
     ``events`` (run time ns, kind of ``EVENT_STYLES``, what) marked on both time axes; the
-    eigenvalues' legend names the modes there are at the end only."""
+    eigenvalues' legend names the modes there are at the end only. With ``obstacles`` (K, 3
+    circles, the planar arm) the path panel draws them and the arm on its way, ``GHOSTS``
+    times, evenly spaced along the effector's path."""
     import matplotlib
 
     matplotlib.use('Agg')
@@ -279,6 +288,16 @@ def run_figure(rows, origin, goal, chain, title, events=()):
     if chain.dim == 3:  # the spatial arm: the path in 3-D
         ax_path.remove()
         ax_path = fig.add_subplot(1, 3, 1, projection='3d')
+    if obstacles is not None and len(obstacles) and chain.dim == 2:
+        for k, (x, y, r) in enumerate(obstacles):
+            ax_path.add_patch(plt.Circle((x, y), r, color='tab:red', alpha=0.35,
+                                         label='obstacle' if k == 0 else None))
+        travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(effector, axis=0),
+                                                                    axis=-1))])
+        rows_at = np.searchsorted(travelled, np.linspace(0.0, travelled[-1], GHOSTS))
+        for k, row in enumerate(np.minimum(rows_at, len(theta) - 1)):
+            ax_path.plot(*chain.points(theta[row]).T, color='grey', alpha=0.4, lw=1,
+                         label='arm on its way' if k == 0 else None)
     for row, style, label in ((0, ':', 'arm at start'), (-1, '-', 'arm at end')):
         pts = chain.points(theta[row])
         ax_path.plot(*pts.T, style, color='grey', marker='o', ms=4, label=label)
