@@ -15,6 +15,7 @@ needs to know, and from whom (``NEEDS``; ``needs_text`` renders it; x: the law n
     the reach, sum of l_k (boost's gate)    configuration                      -  -   -    x
     S, a sum over all n modules             alignment relay: T_(i+1), Z_i      -  -   -    x
     the law's own state                     itself (pi: z_i; pid: z_i, f_i)    -  x   x    -
+    k_null: pose, M, b, F, T, w             null relay (docs/nullspace.md)     x  x   x    x
 
 ``G_i`` and ``E_i`` are the neighbour relay's vectors (``core.relay``): ``v_i = G_i`` and
 ``w_i = E_i`` in the frame of link i - 1. ``p``, ``pi`` and ``pid`` use only the bearing
@@ -114,6 +115,7 @@ NEEDS = (
     ("the reach, sum of l_k (boost's gate)", 'configuration', ('boost',)),
     ('S, a sum over all n modules', 'alignment relay: T_(i+1), Z_i', ('boost',)),
     ("the law's own state", 'itself (pi: z_i; pid: z_i, f_i)', ('pi', 'pid')),
+    ('k_null: pose, M, b, F, T, w', 'null relay (docs/nullspace.md)', LAWS),
 )
 """What module i needs to know, from whom, and which laws need it: ``(what, from, laws)``.
 The alignment relay (``core.relay.alignment_relay``) brings ``T_(i+1)`` from module i + 1 and

@@ -36,9 +36,14 @@ The cost ``H = sum_i (B_i(theta_i) + C_i(d_i))``, its descent ``s = -grad H`` ta
   downstream links, ``f_k = rho_k n_k / l_k``: then s is the exact gradient).
 
 What module i must know (``NEEDS``): its angle and limits, its view of the effector
-``e - p_{i-1}`` (for j_i; the law already has it), its link's distance to the nearest obstacle,
-the closest point's place along the link and the normal's direction in the link's frame (a
-proximity sensor on the module), and the relayed sums M and b.
+``e - p_{i-1}`` (for j_i; the law already has it), its link's clearance (computed from the
+obstacles and its link's pose, which the null relay brings down the chain), and the relayed
+sums. The null relay, in base_link (``pose_downstream``, ``module_null``, ``null_weights``;
+``neighbour_null`` runs it for a whole chain): joint poses go down with the goal; the partial
+sums ``(M, b, F, T)`` of modules i..n go up with the effector, each module adding its own term
+(its share needs ``F``, ``T`` from above and its pose from below); the lowest live module
+turns the chain's sums into ``w = (M + lambda^2 I)^-1 b`` and ``w`` goes down, so that
+``q_i = s_i - j_i . w``. Three O(1) values per module per state, three passes of n - 1 hops.
 """
 
 import math
@@ -68,11 +73,15 @@ INFLUENCE = 0.5
 NEEDS = (
     ('its angle theta_i and limits lower_i, upper_i', 'encoder; configuration'),
     ('its view of the effector e - p_(i-1) (for j_i)', 'itself (the law has it)'),
-    ("its link's distance d_i to the nearest obstacle", 'proximity sensor on the module'),
-    ('where on its link (x_i - p_(i-1)) and the normal n_i', 'proximity sensor on the module'),
-    ('M = J J^T = sum_k j_k j_k^T (2 x 2)', 'relay: upstream partial sums, downstream totals'),
-    ('b = J s = sum_k j_k s_k (2-vector)', 'relay, as M'),
-    ('sum_k f_k, sum_k f_k . perp(x_k), k > i (relayed=True)', 'relay from downstream only'),
+    ("its joint's pose (x, y, bearing) in base_link", 'null relay: module i - 1 (module 1: the '
+     'base)'),
+    ('the obstacles (x, y, r)', '/mdc/obstacles (the physics)'),
+    ("its link's distance d_i, closest point x_i, normal n_i", 'itself: its link (pose, '
+     'angle, length) and the obstacles'),
+    ('M = sum j_k j_k^T, b = sum j_k s_k, F, T over k >= i', 'null relay: module i + 1 '
+     '(partial sums)'),
+    ('w = (M + lambda^2 I)^-1 b of the chain', 'null relay: module i - 1 (the lowest live '
+     'module: its own sums)'),
 )
 """What module i needs for the secondary term, and where it gets it (docs/nullspace.md)."""
 
