@@ -152,7 +152,7 @@ def checked_at_run_time(rules, theta, obstacles):
     ([200.0, 0.0], '3 entries per circle'),
     ([0.0, 0.0, 50.0], r'obstacle \(0, 0, 50\) covers the base'),
     ([-80.0, 120.0, 20.0], r'covers the goal \(-80, 120\)'),  # the goal now, not the start's
-    ([130.0, 75.0, 20.0], r'the start arm touches an obstacle \(link 2\)'),  # the arm now
+    ([130.0, 75.0, 20.0], r'obstacle \(130, 75, 20\) touches the arm \(link 2\)'),  # the arm now
 ])
 def test_a_new_set_is_checked_against_the_goal_and_the_angles_now(obstacles, message):
     rules = physics([], goal=(-80.0, 120.0))
@@ -172,7 +172,7 @@ def test_a_set_over_the_start_goal_and_the_start_arm_is_taken_once_both_moved():
     # refused for the obstacles, which were checked when taken
     through = np.array([math.atan2(100.0, 150.0), 0.0, 0.0])
     config = {**vars(taken), 'initial': [0.0, 0.0, 0.0]}
-    with pytest.raises(params.ConfigError, match='touches an obstacle'):
+    with pytest.raises(params.ConfigError, match='touches the arm'):
         params.check({**config, 'initial': through.tolist(), 'max_joint_speed': 5.0})
     assert params.check({**config, **rules.parameter_context(through),
                          'max_joint_speed': 5.0}).max_joint_speed == 5.0

@@ -42,7 +42,7 @@ def _text(circle):
 def obstacle_refusal(chain, obstacles, goal=None, theta=None, margin=0.0, tol=0.0):
     """Why no run may start with ``obstacles`` (K, 3), by name, or None: a circle over the
     base, one around ``goal`` (the goal within ``r + margin + tol`` of its centre: the effector
-    cannot settle there), or one the arm at ``theta`` (the start) already touches."""
+    cannot settle there), or one the arm at ``theta`` (the start, or the angles now) touches."""
     circles = check_obstacles(obstacles)
     for circle in circles:
         x, y, r = (float(v) for v in circle)
@@ -50,11 +50,11 @@ def obstacle_refusal(chain, obstacles, goal=None, theta=None, margin=0.0, tol=0.
             return f'obstacle {_text(circle)} covers the base'
         if goal is not None and np.hypot(goal[0] - x, goal[1] - y) <= r + margin + tol:
             return f'obstacle {_text(circle)} covers the goal {_text(goal[:2])}'
-    if theta is not None and len(circles):
-        distance, _, _ = link_clearance(chain, np.asarray(theta, dtype=float), circles)
+    for circle in circles if theta is not None else ():
+        distance, _, _ = link_clearance(chain, np.asarray(theta, dtype=float), circle[None])
         touching = np.flatnonzero(distance <= 0.0)
         if touching.size:
-            return f'the start arm touches an obstacle (link {int(touching[0]) + 1})'
+            return f'obstacle {_text(circle)} touches the arm (link {int(touching[0]) + 1})'
     return None
 
 
