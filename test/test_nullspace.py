@@ -35,7 +35,7 @@ def test_quick_study_writes_its_page_with_sources(tmp_path):
     assert (tmp_path / 'figures' / results['figure']).exists()
     page = (tmp_path / 'nullspace.md').read_text()
     found = tables(page)
-    assert len(found) == 5  # the runtime table, in the template
+    assert len(found) == 6  # the runtime table (in the template) and the rates at the goal
     assert all(source and source.startswith(SOURCE) for _, _, source in found)
     for n, by_variant in saved['summary'].items():
         for name in nullspace.VARIANTS[1:]:

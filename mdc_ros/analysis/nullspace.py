@@ -223,10 +223,17 @@ def eigen(ns, count, k_null, horizon_s, progress):
                     rows.append({'n': n, 'centring': centring, 'at_goal': False})
                     continue
                 here = replace(rule, obstacles=obstacles[k])
-                values = np.linalg.eigvals(command_matrix(chain, run.theta[k], goals[k], 1.0,
-                                                          here)).real
+                full = np.linalg.eigvals(command_matrix(chain, run.theta[k], goals[k], 1.0,
+                                                        here))
+                plain = np.linalg.eigvals(command_matrix(chain, run.theta[k], goals[k], 1.0,
+                                                         replace(here, k_null=0.0)))
+                values = full.real
                 slow = np.sort(values)[-(n - 2):]
                 rows.append({'n': n, 'centring': centring, 'at_goal': True,
+                             'fastest': float(np.abs(full).max()),
+                             'plain_fastest': float(np.abs(plain).max()),
+                             'sampled_dt': sampled_limit(full),
+                             'plain_sampled_dt': sampled_limit(plain),
                              'marginal': int(np.sum(np.abs(values) < MARGINAL)),
                              'unstable': int(np.sum(values >= MARGINAL)),
                              'slowest_stable_rate': float(-np.max(slow[slow < -MARGINAL]))
@@ -234,6 +241,14 @@ def eigen(ns, count, k_null, horizon_s, progress):
                              'settled': bool(run.reason[k] != 'horizon')})
             progress.step(count, f'eigen n = {n}, centring {centring:g}')
     return rows
+
+
+def sampled_limit(values):
+    """The largest dt (s) at which Euler steps of a loop with eigenvalues ``values`` (1/s)
+    stay stable, ``|1 + dt lambda| < 1`` for each stable one: ``min -2 Re lambda / |lambda|^2``
+    (the marginal ones are left out: they stay on the unit circle at any dt)."""
+    stable = values[values.real < -MARGINAL]
+    return float(np.min(-2.0 * stable.real / np.abs(stable) ** 2)) if stable.size else None
 
 
 def spread(finals):
@@ -361,6 +376,30 @@ def markdown(results):
              f'with p + secondary past the goal until settled or {s["eigen_horizon_s"]:g} s at '
              f'dt = 0.5/n; the command field differentiated numerically there; marginal: |Re '
              f'lambda| < {MARGINAL:g} 1/s).', '']
+    head = ['n', 'centring c', 'fastest abs(lambda), 1/s: eq. 1 / with the term (median, max)',
+            'sampled-loop dt limit, s: eq. 1 / with the term (median, min)',
+            'abs(lambda) <= n gain (the delay-aware gain assumes it)']
+    rows = []
+    for n in s['eigen_ns']:
+        for centring in (0.0, CENTRING):
+            at = [r for r in results['eigen'] if r['n'] == n and r['centring'] == centring
+                  and r['at_goal'] and 'fastest' in r]
+            if not at:
+                continue
+            fastest = [r['fastest'] for r in at]
+            plain = [r['plain_fastest'] for r in at]
+            limit = [r['sampled_dt'] for r in at if r['sampled_dt']]
+            plain_limit = [r['plain_sampled_dt'] for r in at if r['plain_sampled_dt']]
+            rows.append([n, f'{centring:g}',
+                         f'{number(np.median(plain))}, {number(max(plain))} / '
+                         f'{number(np.median(fastest))}, {number(max(fastest))}',
+                         f'{number(np.median(plain_limit))}, {number(min(plain_limit))} / '
+                         f'{number(np.median(limit))}, {number(min(limit))}',
+                         f'{sum(f <= n * (1 + 1e-9) for f in fastest)} of {len(at)}'])
+    text += [markdown_table(head, rows, fmt=str), '',
+             f'Source: `{command}` (the configurations of the table above, gain 1 1/s, k_null '
+             f'{s["k_null"]:g} 1/s; eq. 1: the same configuration with k_null 0; the limit at '
+             'gain r and k_null scaled together is this one over r).', '']
     head = ['rule (n = 12, one goal, many starts)', 'median pairwise distance of the finals, rad']
     text += [markdown_table(head, [[k, f'{v:.3g}'] for k, v in results['spread'].items()],
                             fmt=str), '',
@@ -454,6 +493,19 @@ def findings(results):
                          f'configurations the median number of marginal modes is '
                          f'{np.median(marginal):g} (of n - 2 = '
                          f'{", ".join(str(n - 2) for n in results["settings"]["eigen_ns"])}).')
+    rated = [r for r in results['eigen'] if r['at_goal'] and 'fastest' in r]
+    if rated:
+        ratio = [r['fastest'] / r['plain_fastest'] for r in rated]
+        held = sum(r['fastest'] <= r['n'] * (1 + 1e-9) for r in rated)
+        same = max(abs(v - 1.0) for v in ratio) < 1e-3
+        verdict = ("the fast modes are the effector's, which the term leaves alone: the "
+                   'sampled-loop limit and the bound the delay-aware gain rests on stay those of '
+                   'eq. 1 there' if same else
+                   'the term changes the fast modes: the sampled-loop limit and the delay-aware '
+                   "gain's bound must be taken from the table above, not from eq. 1")
+        lines.append(f'- Rates at the goal: the fastest |lambda| with the term is '
+                     f"{min(ratio):.4g} to {max(ratio):.4g} times eq. 1's at the same "
+                     f'configuration, and within n gain at {held} of {len(rated)}: {verdict}.')
     return '\n'.join(lines)
 
 
