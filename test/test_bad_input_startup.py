@@ -54,6 +54,21 @@ TOL = 0.05
          '[-0.5235987755982988, 0.5235987755982988]'),
         (['--joint-limits', '-30', '30', '10'], 'joint_limits must have 2 entries (every '
                                                 'joint) or 2 per joint, 2 * 3 = 6, got 3'),
+        (['--obstacles', '150', '50', '0'], 'obstacle 1 (150, 50, 0): it must be finite with a '
+                                            'radius r > 0'),
+        (['--obstacles', '150', '50', '-5'], 'obstacle 1 (150, 50, -5): it must be finite'),
+        (['--obstacles', '150', '50', 'nan'], 'obstacles must have entries in [-1e+09, 1e+09]'),
+        (['--obstacles', '150', '50'], 'obstacles must have 3 entries per circle (x, y, r), '
+                                       'got 2'),
+        (['--obstacles', '10', '10', '30'], 'obstacles refused: obstacle (10, 10, 30) covers '
+                                            'the base'),
+        (['--obstacles', '0', '110', '20'], 'obstacles refused: obstacle (0, 110, 20) covers '
+                                            'the goal (0, 100)'),
+        (['--obstacles', '0', '260', '20'], 'obstacles refused: obstacle (0, 260, 20) touches '
+                                            'the arm (link 3)'),
+        (['--dof-per-module', '2', '--goal', '0', '100', '50', '--obstacles', '150', '50', '20'],
+         'obstacles are circles in the plane: the planar arm (dof_per_module 1) only'),
+        (['--k-null', '-1'], 'k_null must be in [0, 1000], got -1.0'),
     ],
 )
 def test_the_launcher_refuses_a_bad_configuration_before_starting_anything(args, reason,
