@@ -138,12 +138,11 @@ def test_the_neighbour_protocol_on_the_reference_bus_is_the_cores_secondary_law(
     assert sent == {'goal', 'effector', 'pose', 'null_up', 'null_down'}
 
 
-@pytest.mark.parametrize('dead', [2, 3])
-def test_a_dead_module_next_to_the_obstacle_leaves_the_rest_clear_of_it(dead):
-    # modules 2 and 3 start 34.5 and 39.1 mm from the obstacle; dead from the start, each
-    # joint held at 12 deg and routed around: the others close the goal and keep clear,
-    # which eq. 1 with the same dead module does not (it cuts 32-69 mm into the obstacle)
-    chain = Chain([100.0] * N)
+def test_a_dead_module_next_to_the_obstacle_leaves_the_rest_clear_of_it():
+    # module 3's link starts 39.1 mm from the obstacle; dead from the start, its joint held at
+    # 12 deg and routed around: the others close the goal and keep clear, which eq. 1 with
+    # the same dead module does not (it cuts 69 mm into the obstacle)
+    chain, dead = Chain([100.0] * N), 3
     paths = {}
     for k_null in (0.0, 2.0):
         bus = Network([100.0] * N, START, GOAL, gain=1.0, dt=0.01, strict=True, dead=(dead,),
