@@ -15,7 +15,7 @@ from mdc_ros.core.limits import limits_of
 from mdc_ros.core.obstacles import link_clearance
 from mdc_ros.core.secondary import Secondary, secondary_field, simulate_secondary
 from mdc_ros.protocol import Log
-from mdc_ros.protocol.clock import ns
+from mdc_ros.protocol.clock import ns, seconds
 from mdc_ros.protocol.module import module_protocol
 from mdc_ros.protocol.network import Network
 
@@ -163,3 +163,18 @@ def test_a_neighbour_module_without_limits_or_obstacles_sends_no_null_relay():
     sent = {decision.topic for _, _, decision in bus.decisions
             if type(decision).__name__ == 'Send'}
     assert sent == {'goal', 'effector'}
+
+
+def test_realtime_on_the_reference_bus_the_newest_w_keeps_the_arm_clear():
+    # free running, 1 ms a hop: each command takes the newest w, up to 3 (n - 1) hops old
+    # (eq. 1 alone cuts 56 mm into the obstacle on this bus)
+    chain = Chain([100.0] * N)
+    bus = Network([100.0] * N, START, GOAL, gain=1.0, dt=0.01, strict=False, hop=0.001,
+                  limits=limits_of([-LIMIT, LIMIT], N), k_null=2.0, obstacles=OBSTACLE)
+    bus.run_realtime(4.0)
+    path = np.array(bus.history)
+    assert np.linalg.norm(chain.effector(path[-1]) - GOAL) < 1e-3
+    assert link_clearance(chain, path, OBSTACLE)[0].min() > 10.0
+    ages = np.array([seconds(at - d.null_stamp) for at, _, d in bus.decisions
+                     if type(d).__name__ == 'Command' and d.null_stamp is not None])
+    assert ages.min() >= 0.0 and np.median(ages) >= 0.02  # w 28-42 ms old: 3-4 states
