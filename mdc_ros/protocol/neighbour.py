@@ -7,14 +7,19 @@ joint i + 1, in the frame at the tip of link i) and module i - 1 ``E_i`` (the ef
 to joint i, in the frame at the tip of link i - 1). With ``alignment`` (law ``boost``) two more
 travel, the alignment relay of ``core.relay``: ``T_i`` upstream with ``E_i`` (``ALIGNMENT_UP``,
 in ``E_i``'s frame) and ``Z_{i+1}`` downstream with ``G_{i+1}`` (``ALIGNMENT_DOWN``, in
-``G_{i+1}``'s frame), each ``(re, im, count)``. Each value is stamped with the oldest joint
+``G_{i+1}``'s frame), each ``(re, im, count)``. With a ``cost`` (the secondary term,
+``core.secondary``) the null relay travels too, in base_link: the pose of joint i + 1 down with
+the goal (``POSE``), the partial sums of M, b, F, T up with the effector (``NULL_UP``), and
+``w = (M + lambda^2 I)^-1 b`` down (``NULL_DOWN``) from the lowest live module, which makes it
+from its own sums. Each value is stamped with the oldest joint
 state it was composed from (integer ns on the physics' clock); the goal and the tip's zero
 effector (and zero sum) never age (``FRESH``). A value, or the command, goes out when its stamp
 advances:
 
 - lockstep (``strict``): composed only of parts stamped with this module's current state, so
   the run is eq. 1 exactly; one value and one command per state (with ``alignment`` the
-  command waits for its ``Z_i`` of that state too: the sum's round trip to module 1 and back);
+  command waits for its ``Z_i`` of that state too: the sum's round trip to module 1 and back;
+  with a ``cost``, for its ``w``);
 - realtime: the newest part of each kind, stamped with the oldest; relayed at once; the
   command carries the newest ``Z_i`` heard, with its own stamp (None before the first).
 
@@ -393,7 +398,10 @@ class Neighbourhood:
     ``limit`` is the distance within which a module has no view (``DEGENERATE_DISTANCE`` times
     the reach); ``silence`` and ``join_silence`` are the routing limits. Times (``now``) and
     durations are monotonic integer ns; stamps integer ns on the physics' clock. ``alignment``
-    (planar only): relay the chain's alignment sum too (law ``boost``).
+    (planar only): relay the chain's alignment sum too (law ``boost``). ``cost`` (planar only,
+    a ``core.secondary.ModuleCost``, or None): run the null relay, and give each command its
+    secondary term's parts (``Command.null``); ``cost`` may be replaced at run time (new
+    obstacles).
     """
 
     def __init__(self, lengths, index, *, strict, silence, join_silence, limit, now=0,
