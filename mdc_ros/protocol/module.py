@@ -358,7 +358,8 @@ class ModuleProtocol:
 
 class GlobalModule(ModuleProtocol):
     """A module of the global topology: it reads every joint of the chain (``on_chain_state``)
-    and commands its law at them (``core.scalar_view``)."""
+    and commands its law at them (``core.scalar_view``), plus its secondary term from the whole
+    chain (``_null_space``)."""
 
     topology = Topology.GLOBAL
 
@@ -423,7 +424,8 @@ class NeighbourModule(ModuleProtocol):
     around dead neighbours (``Subscribe`` / ``Unsubscribe``) and reports. Under law ``boost``
     it relays the chain's alignment sum too: a lockstep command waits for the sum of its own
     state; a realtime one uses the newest sum heard, and runs ``p`` while it has none, or only
-    one older than ``command_timeout``."""
+    one older than ``command_timeout``. With ``k_null`` and joint limits or obstacles it runs
+    the null relay too, and adds ``k_null q_i`` by the same rules (``_null_term``)."""
 
     topology = Topology.NEIGHBOUR
 
