@@ -178,3 +178,15 @@ def test_realtime_on_the_reference_bus_the_newest_w_keeps_the_arm_clear():
     ages = np.array([seconds(at - d.null_stamp) for at, _, d in bus.decisions
                      if type(d).__name__ == 'Command' and d.null_stamp is not None])
     assert ages.min() >= 0.0 and np.median(ages) >= 0.02  # w 28-42 ms old: 3-4 states
+
+
+def test_a_null_relay_of_the_wrong_size_or_frame_or_not_finite_is_refused_by_name():
+    module = protocol('neighbour', 2, limits_of([-LIMIT, LIMIT], N), obstacles=OBSTACLE.ravel())
+    module.start()
+    said = module.on_relay('null_up', 3, 'base_link', 0, (1.0, 2.0, 3.0), 0, 0)
+    assert [d.text for d in said] == [
+        'module_3 null_up relay has 3 values, expected 8: ignored']
+    said = module.on_relay('null_up', 3, 'link_2_tip', 0, (0.0,) * 8, 0, 0)
+    assert "expected 'base_link': ignored" in said[0].text
+    said = module.on_relay('pose', 1, 'base_link', 0, (0.0, float('nan'), 0.0), 0, 0)
+    assert 'is not finite: ignored' in said[0].text
