@@ -88,11 +88,14 @@ def test_the_core_problem_eq1_touches_and_the_secondary_term_clears():
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('topology', ['global', 'neighbour'])
+@pytest.mark.parametrize('topology, isolation', [
+    ('global', ['--isolation', 'threads']),
+    # two containers: the null relay within each on its bus, between them on DDS
+    ('neighbour', ['--isolation', 'containers', '--containers', 2])])
 def test_a_lockstep_arm_keeps_clear_of_the_obstacle_and_is_the_cores_secondary_law(
-        tmp_path, topology):
+        tmp_path, topology, isolation):
     launch = Launch(tmp_path, free_domain_id(), '--modules', N, '--lengths', *[100.0] * N,
-                    '--topology', topology, '--isolation', 'threads',
+                    '--topology', topology, *isolation,
                     '--initial', *np.degrees(START), '--goal', *GOAL,
                     '--joint-limits', -150, 150, '--obstacles', *OBSTACLE.ravel(),
                     '--record', tmp_path / 'run.csv', '--duration', 150)
