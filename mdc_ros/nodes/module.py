@@ -18,9 +18,10 @@ A managed node, as ROS 2 drivers are: ``configure`` makes its endpoints, ``activ
 fresh protocol, ``deactivate`` stops it (the physics holds its joint, the neighbours route
 around it), ``cleanup`` undoes ``configure``; with ``autostart`` (the default) it configures
 and activates itself. Every rule is ``protocol.module``'s (``module_protocol``, the module of
-its topology) and ``protocol.lifecycle.ModuleLifecycle``'s: this node makes the endpoints,
-converts messages into their events and carries out what they return. ``ticker.Ticker`` times
-its periodic checks, which run on the executor thread.
+its topology), ``protocol.lifecycle.ModuleLifecycle``'s and, for the arm,
+``protocol.arm_fit.ArmFit``'s: this node makes the endpoints, converts messages into their
+events and carries out what they return. ``ticker.Ticker`` times its periodic checks, which run
+on the executor thread.
 """
 
 import time
@@ -34,16 +35,9 @@ from std_msgs.msg import Float64MultiArray, Header, String
 
 from ..core.obstacles import obstacles_of
 from ..interface import params, topics
-from ..interface.arm import (
-    ARM_TOPIC,
-    MUST_AGREE,
-    NEEDED,
-    SHOWN,
-    arm_text,
-    arm_values,
-    contradictions,
-)
+from ..interface.arm import ARM_TOPIC, MUST_AGREE, arm_text
 from ..interface.params import Mode, Topology
+from ..protocol.arm_fit import ArmFit, Configure, Configured, Refuse, Unconfigure, Wait
 from ..protocol.clock import ns, seconds
 from ..protocol.lifecycle import Lifecycle, ModuleLifecycle
 from ..protocol.module import Answer, Subscribe, Unsubscribe, module_protocol
@@ -58,9 +52,6 @@ from .params import declare, follow
 from .relays import Relays
 from .ticker import IDLE, Ticker
 
-WAITING = (f"waiting for the arm's configuration on /mdc/{ARM_TOPIC} (started without n_modules "
-           'or lengths: it takes what it was not given from there)')
-"""Why a module started without ``interface.arm.NEEDED`` cannot configure yet."""
 HOLD_PERIOD = ns(0.002)
 """ns between two looks for held relay values that are due (``relay_hold``, fault injection)."""
 
@@ -70,8 +61,9 @@ class ModuleNode(ManagedNode):
 
     ``node_options`` go to ``rclpy.node.Node`` (the container passes each module its own
     ``cli_args``, and the ``LocalBus`` its modules' relays travel on: ``bus``; the container
-    hands each module the arm, ``on_arm``). Its parameters are declared and checked by
-    ``set_up``, at once or, when it waits for the arm, once the arm is known.
+    hands each module the arm, ``on_arm``). Its parameters are declared (``declare_all``) and
+    checked (``protocol.arm_fit.ArmFit``) at once or, when it waits for the arm, once the arm is
+    known.
     """
 
     def __init__(self, bus=None, **node_options):
@@ -85,45 +77,36 @@ class ModuleNode(ManagedNode):
         self.relays = self.feed = self.diagnostics_pub = None
         self.wall_clock = True  # the ROS clock is the system clock (no sim time)
         self.carry = {Answer: self.publish_answer, Log: lambda d: log(self.get_logger(), d),
-                      Report: self.publish_report}
-        overrides = self._parameter_overrides  # what its command line and params files set
-        self.given = frozenset(overrides)
-        self.autostart = overrides['autostart'].value if 'autostart' in overrides else True
+                      Report: self.publish_report, Wait: self.wait, Configure: self.declare_all,
+                      Configured: self.set_up, Unconfigure: self.unconfigure,
+                      Refuse: self.refuse}
+        given = self._parameter_overrides  # what its command line and params files set
+        self.arm_fit = ArmFit({name: p.value for name, p in given.items()}, bus is not None)
         if bus is None:  # a container reads the arm once for its modules (``on_arm``)
             self.create_subscription(String, ARM_TOPIC, self.on_arm, qos.LATCHED)
-        if bus is None and not set(NEEDED) <= self.given:
-            index = overrides['index'].value if 'index' in overrides else 1
-            self.lifecycle = ModuleLifecycle(index, (), WAITING)
-            try:  # what it was given must pass on its own already
-                params.check({name: overrides[name].value for name in params.MODULE
-                              if name in self.given})
-            except params.ConfigError as error:
-                if self.autostart:
-                    raise
-                self.refuse(f'configuration refused: {error}', index)
-                return
-            self.get_logger().info(WAITING)
-            return
-        self.set_up()
+        self.carry_each(self.arm_fit.start())
 
-    def set_up(self, arm=None):
-        """Declare and check its parameters (``arm``: the arm's values, ``interface.arm``, for
-        those it was not given), then configure and activate with ``autostart``. With
-        ``autostart`` a bad value at start ends the process (exit code 2); without, the node
-        stays up, unconfigured, and refuses ``configure`` with the reason."""
+    # the arm's configuration (``protocol.arm_fit``) --------------------------------------
+    def on_arm(self, msg):
+        """``/mdc/arm``: waiting, the module takes what it was not given from it; configured, it
+        checks its own values against it and is refused when they contradict it."""
+        if not self.closed:
+            self.carry_each(self.arm_fit.on_arm(msg.data))
+
+    def wait(self, waiting):
+        """Not configurable until the arm comes: ``configure`` fails with the reason."""
+        self.lifecycle = ModuleLifecycle(waiting.index, (), waiting.reason)
+
+    def declare_all(self, configure):
+        """Declare its parameters (``configure.defaults`` for those it was not given) and hand
+        them to ``ArmFit`` to check."""
         values = declare(self, params.MODULE, params.MODULE_DYNAMIC, checked=False,
-                         defaults=arm)
-        try:
-            if arm is not None:
-                own = params.check({name: values[name] for name in MUST_AGREE
-                                    if name in self.given})
-                self.refuse_misfit(vars(own), arm)
-            self.config = c = params.check(values)
-        except params.ConfigError as error:
-            if self.autostart and arm is None:
-                raise
-            self.refuse(f'configuration refused: {error}', values['index'])
-            return
+                         defaults=configure.defaults)
+        self.carry_each(self.arm_fit.declared(values))
+
+    def set_up(self, configured):
+        """Set up for the checked config, then configure and activate with ``autostart``."""
+        self.config = c = configured.config
         self.index, self.chain, self.dof = c.index, params.chain_of(c), c.dof_per_module
         self.obstacles = obstacles_of(c.obstacles)  # then /mdc/obstacles' (``on_obstacles``)
         self.names = topics.joint_names(self.chain.n, self.dof)
@@ -140,50 +123,21 @@ class ModuleNode(ManagedNode):
             if self.configured:
                 self.trigger_activate()
 
-    # the arm's configuration (``interface.arm``) ---------------------------------------------
-    def on_arm(self, msg):
-        """``/mdc/arm``: waiting, the module takes what it was not given from it; configured, it
-        checks its own values against it and is refused when they contradict it."""
-        if self.closed or self.lifecycle.refused not in (None, WAITING):
-            return
-        try:
-            arm = arm_values(msg.data, SHOWN)
-        except params.ConfigError as error:
-            if self.lifecycle.refused == WAITING or self.config is None:
-                self.get_logger().error(f'{ARM_TOPIC}: {error}; still waiting for one to use')
-            return
-        if self.config is None:
-            self.set_up(arm)
-            return
-        try:
-            self.refuse_misfit({name: getattr(self.config, name) for name in MUST_AGREE}, arm)
-        except params.ConfigError as error:
-            if self.lifecycle.state is Lifecycle.ACTIVE:
-                self.trigger_deactivate()
-            if self.lifecycle.state is Lifecycle.INACTIVE:
-                self.trigger_cleanup()
-            self.refuse(f'configuration refused: {error}', self.index)
+    def unconfigure(self, _):
+        """Back to unconfigured by the transitions it is allowed."""
+        if self.lifecycle.state is Lifecycle.ACTIVE:
+            self.trigger_deactivate()
+        if self.lifecycle.state is Lifecycle.INACTIVE:
+            self.trigger_cleanup()
 
-    def refuse_misfit(self, own, arm):
-        """Raise ``ConfigError`` naming each of ``own`` (checked values) that contradicts
-        ``arm``."""
-        differ = contradictions(own, arm)
-        if differ:
-            raise params.ConfigError(
-                f'{"; ".join(differ)}: this module does not fit the arm '
-                f"({topics.NAMESPACE}/{ARM_TOPIC}); start it with the arm's values, or without "
-                'n_modules and lengths to take them all')
-
-    def refuse(self, reason, index):
-        """Refused for ``reason``: unconfigured from now on, ``configure`` fails with it; with
-        ``autostart``, a process of its own ends (exit code 2)."""
-        self.get_logger().error(f'{reason}; configure fails until the node is started with '
-                                'parameters that pass')
+    def refuse(self, refusal):
+        """Unconfigured from now on: ``configure`` and ``ros2 param set`` fail with the reason;
+        a process of its own ends with the refusal's exit code."""
         self.add_on_set_parameters_callback(
-            lambda _: SetParametersResult(successful=False, reason=reason))
-        self.lifecycle = ModuleLifecycle(index, (), reason)
-        if self.autostart and self.container_bus is None:
-            end_refused(self, self.get_name(), reason)
+            lambda _: SetParametersResult(successful=False, reason=refusal.reason))
+        self.lifecycle = ModuleLifecycle(refusal.index, (), refusal.reason)
+        if refusal.exit_code is not None:  # ``end_refused``'s code, EXIT_BAD_CONFIG
+            end_refused(self, self.get_name(), refusal.reason)
 
     def make_protocol(self):
         c = self.config
@@ -363,9 +317,12 @@ class ModuleNode(ManagedNode):
             self.hold_timer = None
 
     # messages out --------------------------------------------------------------------------
-    def carry_out(self, decisions):
+    def carry_each(self, decisions):
         for decision in decisions:
             self.carry[type(decision)](decision)
+
+    def carry_out(self, decisions):
+        self.carry_each(decisions)
         if self.hold_timer is None and self.protocol is not None and self.protocol.holding:
             self.hold_timer = self.create_timer(seconds(HOLD_PERIOD),
                                                 lambda: self.act('release_held'))
