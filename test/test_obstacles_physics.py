@@ -328,3 +328,17 @@ def test_the_live_view_scene_draws_the_obstacles_as_cylinders_and_an_empty_set_c
                                                 obstacles=np.zeros((0, 3)))).entities
     assert empty.id == 'obstacles' and len(empty.cylinders) == 0
     assert len(decoded(live_view.scene_update(points, CHAIN.reach, 0.001)).entities) == 1
+
+
+def test_a_set_taken_at_run_time_that_the_modules_do_not_follow_is_said():
+    # modules started without joint limits and obstacles read no /mdc/obstacles
+    watchdog = Lockstep(3, ns(0.25), ns(10.0), ns(30.0), ns(0.005), 0)
+    rules = Physics(watchdog, 10.0, CHAIN, (100.0, 150.0), obstacles=None, followed=False)
+    said = rules.on_parameters({'obstacles'}, SimpleNamespace(obstacles=[-150.0, 50.0, 25.0]))
+    assert [d.text for d in said if isinstance(d, Log)] == [
+        'obstacles taken, but the modules started without joint limits and obstacles (or with '
+        'k_null 0): they read no /mdc/obstacles and do not steer clear of these; restart the '
+        'run with obstacles to have them do so (contacts are counted all the same)']
+    followed = physics([[-150.0, 50.0, 25.0]])
+    assert not [d for d in followed.on_parameters({'obstacles'}, SimpleNamespace(
+        obstacles=[-150.0, 60.0, 25.0])) if isinstance(d, Log)]

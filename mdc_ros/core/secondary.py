@@ -288,6 +288,14 @@ def neighbour_null(chain, theta, secondary):
     return np.array([share - (column[0] * w[0] + column[1] * w[1]) for share, column in steps])
 
 
+def secondary_acts(k_null, dof, limits, obstacles):
+    """Whether a module's secondary term has anything to do: ``k_null`` > 0, the planar arm
+    (``dof`` 1; the spatial arm's limits saturate only), and joint ``limits`` or ``obstacles``
+    (K, 3, or the flat list). A module for which it has not reads no ``/mdc/obstacles`` and
+    sends no null relay: the arm's endpoints and messages are those of eq. 1."""
+    return k_null > 0.0 and dof == 1 and (limits is not None or len(obstacles) > 0)
+
+
 def check_limits(chain, limits):
     """``(lower, upper)`` each (n,) rad from ``limits`` (2,) for every module or (n, 2), by
     ``core.limits.limits_of``'s rules (a ValueError naming the bad limit). ``None``: no limits

@@ -34,6 +34,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, String
 
 from ..core.obstacles import obstacles_of
+from ..core.secondary import secondary_acts
 from ..interface import params, topics
 from ..interface.arm import ARM_TOPIC, MUST_AGREE, arm_text
 from ..interface.params import Mode, Topology
@@ -159,9 +160,11 @@ class ModuleNode(ManagedNode):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
                                                      qos.TOOLS_DEFAULT)
         made = [self.command_pub, self.diagnostics_pub, self.create_subscription(
-            PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal, qos.LATCHED),
-            self.create_subscription(Float64MultiArray, topics.OBSTACLES_TOPIC,
-                                     self.on_obstacles, qos.LATCHED)]
+            PointStamped, topics.CURRENT_GOAL_TOPIC, self.on_goal, qos.LATCHED)]
+        c = self.config
+        if secondary_acts(c.k_null, self.dof, params.limits(c), c.obstacles):
+            made.append(self.create_subscription(Float64MultiArray, topics.OBSTACLES_TOPIC,
+                                                 self.on_obstacles, qos.LATCHED))
         states = qos.state_reader(self.config.mode)
         if self.config.topology is Topology.GLOBAL:
             self.by_name = ChainReader(self.names)

@@ -25,7 +25,13 @@ from ..core.obstacles import obstacles_of
 from ..core.reach import joints_at, point_text
 from ..core.relay import boost_view_term
 from ..core.scalar_view import ScalarView, SpatialView
-from ..core.secondary import Secondary, descent, module_cost, null_space_command
+from ..core.secondary import (
+    Secondary,
+    descent,
+    module_cost,
+    null_space_command,
+    secondary_acts,
+)
 from ..core.spatial import boost_terms, modules_without_view
 from ..interface.params import Topology
 from .clock import SECOND, ns, seconds
@@ -222,8 +228,7 @@ class ModuleProtocol:
         limits nor obstacles). A module of the global topology reads every joint, so it takes
         the clearance's exact gradient (``relayed``: every link downstream of its joint, not its
         own link alone)."""
-        if self.k_null == 0.0 or self.dof != 1 or (self.chain_limits is None
-                                                  and not len(obstacles)):
+        if not secondary_acts(self.k_null, self.dof, self.chain_limits, obstacles):
             return Secondary(limits=None, obstacles=obstacles, k_null=0.0)
         limits = None if self.chain_limits is None else list(zip(*self.chain_limits, strict=True))
         return Secondary(limits=limits, obstacles=obstacles, k_null=self.k_null, relayed=True)
@@ -583,8 +588,8 @@ class NeighbourModule(ModuleProtocol):
             return 0.0, []
         if not self.hood.null:
             return 0.0, self._once('null off', (
-                'k_null: the null relay is off (this module started without joint limits and '
-                'obstacles): no secondary term until the modules are restarted with them'))
+                'k_null: the null relay is off (this module started with k_null 0): no '
+                'secondary term until the modules are restarted with it'))
         if decision.null is None or decision.null[2] is None:
             return 0.0, self._once('no w', 'k_null: no w = M^-1 b from the null relay yet: '
                                    'no secondary term until the first arrives')

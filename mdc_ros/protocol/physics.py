@@ -23,8 +23,9 @@ import numpy as np
 
 from ..core.obstacles import check_obstacles, obstacle_refusal, obstacles_of
 from ..core.reach import goal_refusal, point_text
+from ..core.secondary import secondary_acts
 from ..interface.arm import MUST_AGREE, arm_text, arm_values, contradictions
-from ..interface.params import ConfigError, Mode, goal_vector
+from ..interface.params import ConfigError, Mode, goal_vector, limits
 from .clock import ns, seconds
 from .lifecycle import Lifecycle
 from .pacer import Paced
@@ -169,10 +170,15 @@ class Physics:
     obstacles : array_like, shape (K, 3), optional
         The obstacles at start (checked by the parameter checks), circles (x, y, r), chain
         unit: a goal inside one is refused. Default none.
+    followed : bool
+        The modules keep clear of obstacles (``core.secondary.secondary_acts`` of the start's
+        k_null, joint limits and obstacles): a set taken at run time when they do not is said
+        (they read no ``/mdc/obstacles``).
     """
 
     def __init__(self, watchdog, max_speed, chain, goal, tol=0.0, joints=None, now=0, arm=None,
-                 obstacles=None):
+                 obstacles=None, followed=True):
+        self.followed = followed
         self.watchdog, self.max_speed, self.chain, self.tol = watchdog, max_speed, chain, tol
         self.goal = np.asarray(goal, dtype=float)
         self.obstacles = check_obstacles(np.reshape(np.asarray(
@@ -389,10 +395,18 @@ class Physics:
         period = bool({'state_rate', 'min_state_rate'} & changed) and not self.lockstep
         if period:
             self.watchdog.retarget(c.state_rate, c.min_state_rate)
+        said = []
         if 'obstacles' in changed:
             self.obstacles = obstacles_of(c.obstacles)
-        return [Derived('max_joint_speed' in changed, period,
-                        bool({'state_rate', 'marker_rate'} & changed), 'obstacles' in changed)]
+            if not self.followed and len(self.obstacles):
+                said.append(Log(Severity.WARN, (
+                    'obstacles taken, but the modules started without joint limits and '
+                    'obstacles (or with k_null 0): they read no /mdc/obstacles and do not steer '
+                    'clear of these; restart the run with obstacles to have them do so '
+                    '(contacts are counted all the same)')))
+        return [*said, Derived('max_joint_speed' in changed, period,
+                               bool({'state_rate', 'marker_rate'} & changed),
+                               'obstacles' in changed)]
 
     # queries --------------------------------------------------------------------------------
     def report(self, contacts=None):
@@ -556,7 +570,8 @@ def physics_of(c, chain, joints, now, tick_period):
         watchdog = Realtime(len(joints), ns(c.command_timeout), ns(1.0 / c.state_rate), dof,
                             min_rate=c.min_state_rate, now=now)
     return Physics(watchdog, c.max_joint_speed, chain, goal_vector(c), c.goal_tolerance, joints,
-                   now, arm_values(arm_text(c, MUST_AGREE)), obstacles_of(c.obstacles))
+                   now, arm_values(arm_text(c, MUST_AGREE)), obstacles_of(c.obstacles),
+                   secondary_acts(c.k_null, dof, limits(c), c.obstacles))
 
 
 def markers_every(c):
