@@ -7,13 +7,16 @@
   commands, what is said and logged, counts, the goal, state 0's endpoints, parameters, its
   report;
 - ``lifecycle``: a module's lifecycle (``ModuleLifecycle``) and how others read it
-  (``lifecycle_of``); ``goal``: which goal messages a node takes (``accept_goal``);
+  (``lifecycle_of``); ``arm_fit``: a module's fit to the arm's configuration (``ArmFit``: wait
+  for it, take its values, or refuse); ``goal``: which goal messages a node takes
+  (``accept_goal``);
 - ``module``: every rule of a module (``ModuleProtocol``, shared: the states it answers,
   ``StateGate``, its law and command; ``GlobalModule`` and ``NeighbourModule``, made by
   ``module_protocol``; the neighbour relay, ``neighbour``); ``loop_clock``: its period and
   view age, integer ns; ``pacer``: the realtime backpressure;
-- ``neighbour``: one module's side of the neighbour relay (``Neighbourhood``), and ``network``,
-  the relay of a whole chain on a simulated bus;
+- ``neighbour``: one module's side of the neighbour relay (``Neighbourhood``; with a cost, the
+  null relay of the secondary term too), and ``network``, the relay of a whole chain on a
+  simulated bus;
 - ``monitor``: the monitor's rules (``MonitorPolicy``): which states it analyses, when it
   analyses the delayed loop, and what it warns about;
 - ``report``: what a state machine asks a node to log (``Log``) or report (``Report``);
