@@ -736,12 +736,18 @@ class Neighbourhood:
             if part is None:
                 return None
             stamp, partial = part
+        stamp = self._passed_stamp(stamp, passed)
+        return None if stamp is None else (stamp, partial)
+
+    def _passed_stamp(self, stamp, passed):
+        """``stamp`` of a value passed unchanged through the dead modules ``passed``, made
+        no newer than their joints' states (None before each has one)."""
         for j in passed:
             joint = self._part((JOINT, j))
             if joint is None:
                 return None
             stamp = min(stamp, joint[0])
-        return stamp, partial
+        return stamp
 
     def _null_below(self, own):
         """``(stamp, w)`` or None: ``w = (M + lambda^2 I)^-1 b`` of the chain, from the live
@@ -758,12 +764,8 @@ class Neighbourhood:
             return None
         else:
             stamp, weights = own[0], null_weights(own[1])
-        for j in passed:
-            joint = self._part((JOINT, j))
-            if joint is None:
-                return None
-            stamp = min(stamp, joint[0])
-        return stamp, weights
+        stamp = self._passed_stamp(stamp, passed)
+        return None if stamp is None else (stamp, weights)
 
     def _relay_null(self, effector_stamp, mine, now):
         """The null relay (the secondary term, ``core.secondary``): ``(sends, ((stamp, s_i,
