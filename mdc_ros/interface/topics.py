@@ -22,7 +22,8 @@ MARKERS_TOPIC = 'markers'
 BRAKED_TOPIC = 'braked'
 OBSTACLES_TOPIC = 'obstacles'
 """The obstacles the physics has (a std_msgs/Float64MultiArray, latched: ``x_1, y_1, r_1, x_2,
-...`` in base_link, the chain unit; ``core.obstacles``), published at its start and whenever
+...`` in base_link, the chain unit, the layout K ``obstacle`` of 3 ``x_y_r``;
+``core.obstacles``), published at its start and whenever
 its ``obstacles`` parameter takes a new set; every module keeps clear of these."""
 OBSTACLE_HEIGHT_SHARE = 0.1
 """How tall the views draw an obstacle (``/mdc/markers``, the live view's scene), as a share of

@@ -29,7 +29,7 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, Header, String
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, String
 from visualization_msgs.msg import MarkerArray
 
 from ..core.reach import point_text
@@ -307,8 +307,12 @@ class PhysicsNode(Node):
 
     def obstacles_msg(self):
         """The obstacles the physics has (``topics.OBSTACLES_TOPIC``): the flat list ``x_1,
-        y_1, r_1, ...``, chain unit."""
-        return Float64MultiArray(data=[float(v) for v in self.rules.obstacles.ravel()])
+        y_1, r_1, ...``, chain unit, its layout K obstacles of 3 (``x_y_r``)."""
+        count = len(self.rules.obstacles)
+        return Float64MultiArray(layout=MultiArrayLayout(dim=[
+            MultiArrayDimension(label='obstacle', size=count, stride=3 * count),
+            MultiArrayDimension(label='x_y_r', size=3, stride=3)]),
+            data=[float(v) for v in self.rules.obstacles.ravel()])
 
     def publish_obstacles(self):
         """The obstacles, latched, and sent again to each reader that matches later."""
