@@ -111,8 +111,12 @@ def test_dead_modules_are_routed_around_and_the_rest_reach_the_goal(dead, tmp_pa
 @pytest.mark.parametrize('dead', [(1,), (N,), (3,), (3, 4)],
                          ids=['first', 'last', 'middle', 'adjacent'])
 def test_a_restarted_module_is_routed_through_again(dead, tmp_path):
+    # the run's window: a restarted module 6 was active 1.2-1.5 s after its restart here, had
+    # the latched goal 3.7-4.0 s after it and was heard again 6.4-6.9 s after it (2026-12-24,
+    # alone on this machine; discovery of a new participant); 12 s left the arm 0.06 mm short
+    # of TOL, or module_6 unheard, in two of two full suites
     launch, code = run(tmp_path, dead, '--respawn', '--respawn-delay', 1.0, '--keep-running',
-                       '--duration', 12)
+                       '--duration', 18)
     out, err = launch.stdout(), launch.stderr()
     assert sorted(name for name, *_ in restarts(err)) == sorted(f'module_{k}' for k in dead)
     check_exact(launch, tmp_path, dead)
