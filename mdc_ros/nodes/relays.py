@@ -1,12 +1,13 @@
 """A neighbour module node's relay endpoints: the relays it writes and the ones it reads.
 
 ``Relays`` writes each relay the protocol sends (``Send``) to the modules of its process
-through the process's ``LocalBus``, and on DDS (a latched PointStamped per relay, ``frame_id``
-the frame the value is relative to, ``header.stamp`` the oldest joint state it was composed
-from; an empty frame for a sign of life) unless only the bus's readers read it. It reads what
-the protocol asks for (``Subscribe`` / ``Unsubscribe``): a neighbour's relay, from the bus when
-that neighbour runs in this process and from DDS otherwise, or a dead neighbour's joint, from
-the joint states the process reads already.
+through the process's ``LocalBus``, and on DDS (a latched PointStamped per relay, or for the
+null relay's a JointState whose ``name`` labels each ``position``, ``neighbour.NAMED``;
+``frame_id`` the frame the value is relative to, ``header.stamp`` the oldest joint state it
+was composed from; an empty frame for a sign of life) unless only the bus's readers read it.
+It reads what the protocol asks for (``Subscribe`` / ``Unsubscribe``): a neighbour's relay,
+from the bus when that neighbour runs in this process and from DDS otherwise, or a dead
+neighbour's joint, from the joint states the process reads already.
 """
 
 from geometry_msgs.msg import PointStamped
